@@ -1,0 +1,28 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'scara_sim'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    package_data={package_name: ['data/*']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='vsfuzzy developers',
+    maintainer_email='dev@vsfuzzy.invalid',
+    description="The simulated SCARA (coupled stick-slip dynamics, resolver quantisation, disturbances) in lock-step or real time, the hardware bridge to the real drives, and an emulator of the I/O board.",
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'sim = scara_sim.node:main',
+        ],
+    },
+)

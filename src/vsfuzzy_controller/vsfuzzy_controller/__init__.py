@@ -1,0 +1,1 @@
+"""vsfuzzy_controller."""

@@ -1,0 +1,30 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'vsfuzzy_experiments'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test']),
+    package_data={package_name: ['data/*']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='vsfuzzy developers',
+    maintainer_email='dev@vsfuzzy.invalid',
+    description="Experiments of the vsfuzzy project: scenarios, the experiment runner, MCAP bag recording and replay, analysis (ISE, steady-state errors, plots, reports).",
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'record = vsfuzzy_experiments.record:main',
+            'play = vsfuzzy_experiments.play:main',
+            'analyse = vsfuzzy_experiments.analyse_cli:main',
+        ],
+    },
+)

@@ -1,0 +1,312 @@
+"""The control laws: variable-structure fuzzy (the paper's proposal), conventional fuzzy PD, PID.
+
+All three share one interface (:class:`Controller`): per sample, measured (theta, theta_dot) and
+reference (theta_d, theta_dot_d) of both joints in, saturated torques out; per-axis diagnostics are
+left in ``controller.diagnostics``.  They never read a clock, log or publish: the sample time is a
+setting, so a run is a pure function of its inputs.
+
+Variable structure (paper §2.2), per axis, at sample k:
+
+    e(k) = theta_d - theta,   e_dot = (e(k) - e(k-1)) / T
+    flag ON  when |e(k) - e(k-1)| < threshold and |e(k)| < e_ss_max
+    flag OFF (and the integral reset) when either fails
+    integral = sum_{i=j}^{k} e(i) T, j = the sample at which the flag turned on
+    U = f(E, DE) when the flag is off,  U = f(E, DE, SE) when it is on
+    u = U * output gain, saturated at the motor's torque limit
+"""
+
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import Sequence
+
+from .fuzzy import FuzzyKnowledge
+from .lut import FuzzyTables, build_tables
+
+__all__ = [
+    'AxisDiagnostics',
+    'AxisFuzzyParams',
+    'AxisPidParams',
+    'Controller',
+    'FuzzyController',
+    'PidController',
+    'MODE_PD',
+    'MODE_PID',
+    'ERROR_RATE_SOURCES',
+    'SURFACES',
+    'DirectSurface',
+]
+
+MODE_PD = 0    # values equal vsfuzzy_msgs/JointControlState MODE_PD / MODE_PID
+MODE_PID = 1
+ERROR_RATE_SOURCES = ('difference', 'velocity')
+SURFACES = ('paper', 'fine', 'direct')
+
+
+class AxisDiagnostics:
+    """What one axis did at the last sample (mutable, reused every sample to keep the loop cheap)."""
+
+    __slots__ = ('mode', 'error', 'error_rate', 'error_integral', 'scaled_error', 'scaled_error_rate',
+                 'scaled_error_integral', 'output', 'torque', 'saturated', 'fallback')
+
+    def __init__(self) -> None:
+        self.mode = MODE_PD
+        self.error = self.error_rate = self.error_integral = 0.0
+        self.scaled_error = self.scaled_error_rate = self.scaled_error_integral = 0.0
+        self.output = self.torque = 0.0
+        self.saturated = False
+        self.fallback = False
+
+    def as_dict(self) -> dict:
+        return {k: getattr(self, k) for k in self.__slots__}
+
+
+class Controller(ABC):
+    """One control law for both joints."""
+
+    name: str = ''
+
+    def __init__(self, sample_time: float, torque_limits: Sequence[float]) -> None:
+        if not (math.isfinite(sample_time) and sample_time > 0.0):
+            raise ValueError(f'sample_time must be > 0, got {sample_time}')
+        if len(torque_limits) != 2 or not all(t > 0 for t in torque_limits):
+            raise ValueError(f'torque_limits must be two positive values, got {torque_limits}')
+        self.sample_time = float(sample_time)
+        self.torque_limits = (float(torque_limits[0]), float(torque_limits[1]))
+        self.diagnostics = [AxisDiagnostics(), AxisDiagnostics()]
+
+    @abstractmethod
+    def reset(self) -> None:
+        """Forget the past (previous errors, integrals, flags)."""
+
+    @abstractmethod
+    def step(self, theta: Sequence[float], omega: Sequence[float],
+             theta_d: Sequence[float], omega_d: Sequence[float]) -> tuple[float, float]:
+        """Torques [N m] answering one sample; angles in rad, rates in rad/s."""
+
+
+def _clip1(x: float) -> float:
+    return -1.0 if x < -1.0 else (1.0 if x > 1.0 else x)
+
+
+@dataclass(frozen=True)
+class AxisFuzzyParams:
+    """Scaling (paper Table 1) and switching thresholds of one axis."""
+
+    error_scale: float            # rad mapped to E = 1
+    error_rate_scale: float       # rad/s mapped to DE = 1
+    error_integral_scale: float   # rad s mapped to SE = 1
+    output_gain: float            # N m for U = 1
+    threshold: float = 3e-5       # rad, |e(k) - e(k-1)| below it may start steady state
+    max_steady_state_error: float = 0.01   # rad, |e| below it may start steady state
+
+    def __post_init__(self) -> None:
+        for key in ('error_scale', 'error_rate_scale', 'error_integral_scale', 'output_gain',
+                    'threshold', 'max_steady_state_error'):
+            v = getattr(self, key)
+            if not (math.isfinite(v) and v > 0.0):
+                raise ValueError(f'{key} must be finite and > 0, got {v}')
+
+
+class DirectSurface:
+    """Direct inference in place of the tables (same interface as :class:`FuzzyTables`)."""
+
+    def __init__(self, knowledge: FuzzyKnowledge) -> None:
+        self.knowledge = knowledge
+
+    def pd(self, e: float, de: float) -> float:
+        return self.knowledge.pd(e, de)
+
+    def pid(self, e: float, de: float, se: float) -> tuple[float, bool]:
+        res = self.knowledge.pid(e, de, se)
+        return res.output, res.fallback
+
+
+def make_surface(knowledge: FuzzyKnowledge, surface: str = 'paper', fine_step: float = 0.02):
+    """'paper': the paper's 0.1 tables; 'fine': tables at ``fine_step``; 'direct': no table."""
+    if surface == 'paper':
+        return build_tables(knowledge, 0.1)
+    if surface == 'fine':
+        return build_tables(knowledge, fine_step)
+    if surface == 'direct':
+        return DirectSurface(knowledge)
+    raise ValueError(f"surface must be one of {', '.join(SURFACES)}, got '{surface}'")
+
+
+class FuzzyController(Controller):
+    """The variable-structure fuzzy controller; with ``switching=False`` the conventional fuzzy PD."""
+
+    def __init__(self, surface: FuzzyTables | DirectSurface, axes: Sequence[AxisFuzzyParams],
+                 sample_time: float, torque_limits: Sequence[float], *, switching: bool = True,
+                 error_rate_source: str = 'difference') -> None:
+        super().__init__(sample_time, torque_limits)
+        if len(axes) != 2:
+            raise ValueError('two axes expected')
+        if error_rate_source not in ERROR_RATE_SOURCES:
+            raise ValueError(f"error_rate_source must be one of {ERROR_RATE_SOURCES}, got '{error_rate_source}'")
+        self.surface = surface
+        self.axes = tuple(axes)
+        self.switching = switching
+        self.error_rate_source = error_rate_source
+        self.name = 'vsfuzzy' if switching else 'fuzzy_pd'
+        self.reset()
+
+    def reset(self) -> None:
+        self._prev_error: list[float | None] = [None, None]
+        self._integral = [0.0, 0.0]
+        self._flag = [False, False]
+        self.diagnostics = [AxisDiagnostics(), AxisDiagnostics()]
+
+    def set_axes(self, axes: Sequence[AxisFuzzyParams]) -> None:
+        """New scaling / thresholds between samples; state carries over (the law is memoryless
+        apart from e(k-1) and the integral, both in physical units)."""
+        if len(axes) != 2:
+            raise ValueError('two axes expected')
+        self.axes = tuple(axes)
+
+    def step(self, theta, omega, theta_d, omega_d) -> tuple[float, float]:
+        T = self.sample_time
+        surface = self.surface
+        out = [0.0, 0.0]
+        for i in (0, 1):
+            p = self.axes[i]
+            d = self.diagnostics[i]
+            e = theta_d[i] - theta[i]
+            prev = self._prev_error[i]
+            if prev is None or self.error_rate_source == 'velocity':
+                e_dot = omega_d[i] - omega[i]
+            else:
+                e_dot = (e - prev) / T
+            # Steady-state detection needs e(k-1): never on the first sample.
+            steady = (self.switching and prev is not None
+                      and abs(e - prev) < p.threshold and abs(e) < p.max_steady_state_error)
+            if steady:
+                self._integral[i] = self._integral[i] + e * T if self._flag[i] else e * T
+                self._flag[i] = True
+            else:
+                self._flag[i] = False
+                self._integral[i] = 0.0
+            self._prev_error[i] = e
+            E = _clip1(e / p.error_scale)
+            DE = _clip1(e_dot / p.error_rate_scale)
+            if steady:
+                SE = _clip1(self._integral[i] / p.error_integral_scale)
+                U, fallback = surface.pid(E, DE, SE)
+            else:
+                SE = 0.0
+                U = surface.pd(E, DE)
+                fallback = False
+            u = U * p.output_gain
+            limit = self.torque_limits[i]
+            tau = limit if u > limit else (-limit if u < -limit else u)
+            d.mode = MODE_PID if steady else MODE_PD
+            d.error, d.error_rate, d.error_integral = e, e_dot, self._integral[i]
+            d.scaled_error, d.scaled_error_rate, d.scaled_error_integral = E, DE, SE
+            d.output, d.torque, d.saturated, d.fallback = U, tau, tau != u, fallback
+            out[i] = tau
+        return out[0], out[1]
+
+
+# ---- PID ------------------------------------------------------------------------------------------
+
+DERIVATIVE_MODES = ('error', 'measurement')
+ANTI_WINDUP_MODES = ('conditional', 'back_calculation', 'none')
+
+
+@dataclass(frozen=True)
+class AxisPidParams:
+    """Gains of one axis: u = kp e + ki sum(e T) + kd d/dt(.) [N m/rad, N m/(rad s), N m s/rad]."""
+
+    kp: float
+    ki: float
+    kd: float
+    tracking_time: float = 0.05   # s, back-calculation time constant
+
+    def __post_init__(self) -> None:
+        for key in ('kp', 'ki', 'kd'):
+            v = getattr(self, key)
+            if not (math.isfinite(v) and v >= 0.0):
+                raise ValueError(f'{key} must be finite and >= 0, got {v}')
+        if not (math.isfinite(self.tracking_time) and self.tracking_time > 0.0):
+            raise ValueError(f'tracking_time must be > 0, got {self.tracking_time}')
+
+
+class PidController(Controller):
+    """Discrete PID per axis with output saturation and anti-windup.
+
+    * derivative on ``'error'``: (e(k) - e(k-1)) / T, or on ``'measurement'``: -(theta(k) -
+      theta(k-1)) / T plus the reference velocity theta_dot_d (so tracking keeps its feed-through but a
+      step in the reference gives no derivative kick);
+    * the integral is kept in torque units (sum of ki e T), so a change of ki is bumpless;
+    * anti-windup ``'conditional'``: the integral does not grow while the output is saturated in the
+      direction the error pushes; ``'back_calculation'``: the integral is bled by
+      (tau_sat - u) T / tracking_time; ``'none'``.
+    """
+
+    name = 'pid'
+
+    def __init__(self, gains: Sequence[AxisPidParams], sample_time: float,
+                 torque_limits: Sequence[float], *, derivative: str = 'error',
+                 anti_windup: str = 'conditional') -> None:
+        super().__init__(sample_time, torque_limits)
+        if derivative not in DERIVATIVE_MODES:
+            raise ValueError(f"derivative must be one of {DERIVATIVE_MODES}, got '{derivative}'")
+        if anti_windup not in ANTI_WINDUP_MODES:
+            raise ValueError(f"anti_windup must be one of {ANTI_WINDUP_MODES}, got '{anti_windup}'")
+        if len(gains) != 2:
+            raise ValueError('two axes expected')
+        self.gains = tuple(gains)
+        self.derivative = derivative
+        self.anti_windup = anti_windup
+        self.reset()
+
+    def reset(self) -> None:
+        self._prev_error: list[float | None] = [None, None]
+        self._prev_theta: list[float | None] = [None, None]
+        self._integral = [0.0, 0.0]
+        self.diagnostics = [AxisDiagnostics(), AxisDiagnostics()]
+
+    def set_gains(self, gains: Sequence[AxisPidParams]) -> None:
+        if len(gains) != 2:
+            raise ValueError('two axes expected')
+        self.gains = tuple(gains)
+
+    def step(self, theta, omega, theta_d, omega_d) -> tuple[float, float]:
+        T = self.sample_time
+        out = [0.0, 0.0]
+        for i in (0, 1):
+            g = self.gains[i]
+            d = self.diagnostics[i]
+            e = theta_d[i] - theta[i]
+            prev_e, prev_th = self._prev_error[i], self._prev_theta[i]
+            if prev_e is None:
+                rate = omega_d[i] - omega[i]
+            elif self.derivative == 'error':
+                rate = (e - prev_e) / T
+            else:
+                rate = omega_d[i] - (theta[i] - prev_th) / T
+            self._prev_error[i], self._prev_theta[i] = e, theta[i]
+            integral = self._integral[i]
+            candidate = integral + g.ki * e * T
+            u = g.kp * e + candidate + g.kd * rate
+            limit = self.torque_limits[i]
+            tau = limit if u > limit else (-limit if u < -limit else u)
+            saturated = tau != u
+            if self.anti_windup == 'conditional':
+                if not (saturated and e * u > 0.0):
+                    integral = candidate
+            elif self.anti_windup == 'back_calculation':
+                integral = candidate + (tau - u) * T / g.tracking_time
+            else:
+                integral = candidate
+            self._integral[i] = integral
+            d.mode = MODE_PD
+            d.error, d.error_rate = e, rate
+            d.error_integral = integral / g.ki if g.ki > 0.0 else 0.0   # rad s
+            d.scaled_error = d.scaled_error_rate = d.scaled_error_integral = 0.0
+            d.output = u / limit
+            d.torque, d.saturated, d.fallback = tau, saturated, False
+            out[i] = tau
+        return out[0], out[1]

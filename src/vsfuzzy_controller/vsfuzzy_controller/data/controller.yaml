@@ -1,0 +1,37 @@
+# Parameters of the controller node (ROS 2 parameter file).  Pass it, or a copy, with
+#   ros2 run vsfuzzy_controller controller --ros-args --params-file controller.yaml
+# The node's defaults ARE this file (installed under share/vsfuzzy_controller/config/).
+/**:
+  ros__parameters:
+    controller: vsfuzzy          # vsfuzzy | fuzzy_pd | pid
+    timing: lockstep             # lockstep: pair joint_states and joint_reference by stamp
+                                 # realtime: answer each joint_states with the freshest reference
+    max_reference_age: 0.02      # s, realtime: an older reference is refused (zero torque)
+    pairing_window: 400          # samples kept while waiting for the partner message (lockstep)
+
+    # Paper Table 1: the physical value mapped to 1.0, per joint [base, upper].
+    scaling:
+      error: [0.30, 0.10]              # rad
+      error_rate: [4.0, 4.0]           # rad/s
+      error_integral: [3.0e-4, 8.0e-4] # rad s
+      output: [145.0, 9.8]             # N m (paper §3)
+
+    # Steady-state detection (paper §2.2; values are the project's, DESIGN.md §2).
+    switching:
+      threshold: [3.0e-5, 3.0e-5]                 # rad, |e(k) - e(k-1)| below it
+      max_steady_state_error: [0.01, 0.005]       # rad, |e(k)| below it
+
+    error_rate_source: difference   # difference: (e(k)-e(k-1))/T (paper) | velocity: theta_dot_d - theta_dot
+    surface: paper                  # paper: 21x21 + 11x11x21 tables | fine: tables at fine_step | direct
+    fine_step: 0.02                 # step of the fine tables
+    rules_file: ''                  # empty: the paper's rules (vsfuzzy_controller/data/paper_rules.yaml)
+
+    # PID baseline.  Ziegler-Nichols start from scripts/tune-pid (ultimate gain of the discrete loop
+    # on the linearised joint), then tuned on the 200 mm/s square; see vsfuzzy_controller/data/pid_tuning.md.
+    pid:
+      kp: [9000.0, 600.0]      # N m/rad
+      ki: [30000.0, 2000.0]    # N m/(rad s)
+      kd: [150.0, 10.0]        # N m s/rad
+      derivative: error        # error | measurement
+      anti_windup: conditional # conditional | back_calculation | none
+      tracking_time: [0.05, 0.05]   # s, back-calculation time constant

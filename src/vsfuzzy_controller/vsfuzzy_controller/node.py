@@ -1,0 +1,210 @@
+"""The controller node: joint_states + joint_reference in, joint_commands + controller_state out.
+
+    ros2 run vsfuzzy_controller controller [--ros-args -p controller:=fuzzy_pd ...]
+
+Lock-step timing pairs a joint_states and a joint_reference carrying the same stamp (the sample) and
+answers with a joint_commands of that stamp; nothing is answered twice or paired with the wrong
+sample, so a simulated run is deterministic.  Real-time timing answers each joint_states with the
+freshest reference, refusing one older than ``max_reference_age``.
+
+A malformed message (wrong names or lengths, NaN / inf, a stamp going back) is rejected, counted and
+logged (throttled); the sample it belongs to is answered with zero torque when its stamp is known,
+and the law restarts from scratch when valid data returns.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import OrderedDict
+
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from scara_model import load_model
+from vsfuzzy_msgs.msg import ControllerState, JointControlState
+from vsfuzzy_ros import qos
+from vsfuzzy_ros.joint_state import JointStateError, make_joint_state, parse_joint_state, stamp_to_ns
+from vsfuzzy_ros.node import StartupError, run
+from vsfuzzy_ros.params import ParameterError, declare_parameters, validate
+
+from .controllers import FuzzyController, PidController
+from .settings import RUNTIME_FIXED, SPECS, build_controller, default_parameters, fuzzy_axes, pid_gains
+
+THROTTLE_S = 2.0
+
+
+class ControllerNode(Node):
+
+    def __init__(self) -> None:
+        super().__init__('controller')
+        self.model = load_model()
+        self.names = self.model.joint_names
+        try:
+            self.values = declare_parameters(self, SPECS, default_parameters())
+            self.law = build_controller(self.values, self.model)
+        except ParameterError as exc:
+            raise StartupError(str(exc)) from exc
+        self.lockstep = self.values['timing'] == 'lockstep'
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+
+        self.pub_cmd = self.create_publisher(JointState, 'joint_commands', qos.CONTROL)
+        self.pub_state = self.create_publisher(ControllerState, 'controller_state', qos.CONTROL)
+        self.create_subscription(JointState, 'joint_states', self._on_state, qos.CONTROL)
+        self.create_subscription(JointState, 'joint_reference', self._on_reference, qos.CONTROL)
+
+        self.pending_states: OrderedDict[int, tuple] = OrderedDict()
+        self.pending_refs: OrderedDict[int, tuple] = OrderedDict()
+        self.latest_ref: tuple | None = None
+        self.last_state_stamp = -1
+        self.last_ref_stamp = -1
+        self.rejected = 0
+        self.answered = 0
+        self.unpaired_dropped = 0
+        self._law_fresh = True
+        self.get_logger().info(
+            f"{self.law.name} controller, {self.values['timing']} timing, "
+            f"surface {self.values['surface']}, T = {self.model.sample_time * 1e3:.1f} ms")
+
+    # ---- parameters ---------------------------------------------------------------------------
+    def _check_parameters(self, params) -> SetParametersResult:
+        changed = {p.name: p.value for p in params}
+        fixed = sorted(set(changed) & RUNTIME_FIXED)
+        if fixed:
+            return SetParametersResult(successful=False, reason=(
+                f"parameter '{fixed[0]}' cannot change while running (a new law would not be "
+                'bumpless): restart the node with the new value'))
+        try:
+            candidate = validate(SPECS, {**self.values, **changed})
+            fuzzy_axes(candidate)
+            pid_gains(candidate)
+        except (ParameterError, ValueError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params) -> None:
+        self.values = validate(SPECS, {**self.values, **{p.name: p.value for p in params}})
+        # Scaling, thresholds and gains act from the next sample; the law keeps its state (errors
+        # and integrals are in physical units), so the change is bumpless.
+        if isinstance(self.law, FuzzyController):
+            self.law.set_axes(fuzzy_axes(self.values))
+            self.law.error_rate_source = self.values['error_rate_source']
+        elif isinstance(self.law, PidController):
+            self.law.set_gains(pid_gains(self.values))
+            self.law.derivative = self.values['pid.derivative']
+            self.law.anti_windup = self.values['pid.anti_windup']
+        self.get_logger().info('parameters updated: ' + ', '.join(p.name for p in params))
+
+    # ---- input --------------------------------------------------------------------------------
+    def _reject(self, what: str, reason: str, stamp_ns: int | None) -> None:
+        self.rejected += 1
+        self.get_logger().warning(f'rejected {what} ({self.rejected} so far): {reason}',
+                                  throttle_duration_sec=THROTTLE_S)
+        self._law_fresh = True
+        if what == 'joint_states' and stamp_ns is not None:
+            self._publish_zero(stamp_ns)
+
+    def _on_state(self, msg: JointState) -> None:
+        stamp = stamp_to_ns(msg.header.stamp)
+        try:
+            _, pos, vel, _ = parse_joint_state(msg, self.names)
+        except JointStateError as exc:
+            self._reject('joint_states', str(exc), stamp)
+            return
+        if stamp <= self.last_state_stamp:
+            self._reject('joint_states', f'stamp {stamp} ns is not after the last one '
+                         f'({self.last_state_stamp} ns)', None)
+            return
+        self.last_state_stamp = stamp
+        if self.lockstep:
+            ref = self.pending_refs.pop(stamp, None)
+            if ref is None:
+                self._remember(self.pending_states, stamp, (pos, vel, msg.header.stamp))
+                return
+            self._answer(msg.header.stamp, stamp, pos, vel, ref)
+        else:
+            ref = self.latest_ref
+            age = (stamp - ref[2]) * 1e-9 if ref is not None else None
+            if ref is None or age > self.values['max_reference_age']:
+                self._reject('joint_reference', 'no reference yet' if ref is None else
+                             f'the freshest reference is {age * 1e3:.1f} ms old (max_reference_age '
+                             f"{self.values['max_reference_age'] * 1e3:.1f} ms)", None)
+                self._publish_zero(stamp)
+                return
+            self._answer(msg.header.stamp, stamp, pos, vel, ref)
+
+    def _on_reference(self, msg: JointState) -> None:
+        stamp = stamp_to_ns(msg.header.stamp)
+        try:
+            _, pos, vel, _ = parse_joint_state(msg, self.names)
+        except JointStateError as exc:
+            self._reject('joint_reference', str(exc), None)
+            return
+        if stamp <= self.last_ref_stamp:
+            self._reject('joint_reference', f'stamp {stamp} ns is not after the last one', None)
+            return
+        self.last_ref_stamp = stamp
+        ref = (pos, vel, stamp)
+        if not self.lockstep:
+            self.latest_ref = ref
+            return
+        state = self.pending_states.pop(stamp, None)
+        if state is None:
+            self._remember(self.pending_refs, stamp, ref)
+            return
+        self._answer(state[2], stamp, state[0], state[1], ref)
+
+    def _remember(self, pending: OrderedDict, stamp: int, item: tuple) -> None:
+        pending[stamp] = item
+        while len(pending) > self.values['pairing_window']:
+            pending.popitem(last=False)
+            self.unpaired_dropped += 1
+            self.get_logger().warning(
+                f'{self.unpaired_dropped} samples dropped unpaired (no partner within '
+                f"{self.values['pairing_window']} samples): is the planner or the plant running?",
+                throttle_duration_sec=THROTTLE_S)
+
+    # ---- output -------------------------------------------------------------------------------
+    def _answer(self, stamp_msg, stamp_ns: int, pos, vel, ref) -> None:
+        # Everything before this sample is settled: partner-less leftovers can never pair now.
+        for pending in (self.pending_states, self.pending_refs):
+            while pending and next(iter(pending)) < stamp_ns:
+                pending.popitem(last=False)
+        if self._law_fresh:
+            self.law.reset()
+            self._law_fresh = False
+        t0 = time.perf_counter()
+        tau = self.law.step(pos, vel, ref[0], ref[1])
+        compute = time.perf_counter() - t0
+        self.pub_cmd.publish(make_joint_state(self.names, stamp_msg, effort=tau))
+        self.answered += 1
+        self.pub_state.publish(self._state_message(stamp_msg, pos, vel, ref, compute))
+
+    def _publish_zero(self, stamp_ns: int) -> None:
+        self.pub_cmd.publish(make_joint_state(self.names, stamp_ns, effort=(0.0, 0.0)))
+
+    def _state_message(self, stamp_msg, pos, vel, ref, compute: float) -> ControllerState:
+        msg = ControllerState(controller=self.law.name, compute_time=compute,
+                              rejected_inputs=self.rejected)
+        msg.header.stamp = stamp_msg
+        joints = []
+        for i, d in enumerate(self.law.diagnostics):
+            joints.append(JointControlState(
+                name=self.names[i], mode=d.mode,
+                reference_position=ref[0][i], reference_velocity=ref[1][i],
+                measured_position=pos[i], measured_velocity=vel[i],
+                error=d.error, error_rate=d.error_rate, error_integral=d.error_integral,
+                scaled_error=d.scaled_error, scaled_error_rate=d.scaled_error_rate,
+                scaled_error_integral=d.scaled_error_integral, output=d.output,
+                torque=d.torque, saturated=d.saturated))
+        msg.joints = joints
+        return msg
+
+
+def main(args=None) -> int:
+    return run(ControllerNode, args, name='controller')
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,189 @@
+"""Parameter specifications shared by the project's nodes: name, type, description, range, choices.
+
+Each node lists its parameters once as :class:`ParamSpec` objects; the defaults come from the node's
+YAML file in ``config/`` (ROS 2 parameter-file format), so a value lives in one place.  Validation is
+pure Python (used at start-up, on every runtime change, and by the in-process experiment runner).
+:func:`declare_parameters` turns the specs into ROS parameter declarations with descriptors; it only
+needs a node object and imports ``rcl_interfaces`` when called, so this module stays importable
+without ROS.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import yaml
+
+__all__ = ['ParamSpec', 'ParameterError', 'load_parameter_file', 'validate', 'declare_parameters',
+           'read_parameters']
+
+KINDS = ('double', 'int', 'bool', 'string', 'double_array', 'string_array')
+
+
+class ParameterError(ValueError):
+    """A parameter value is out of range, of the wrong type, or unknown; the message names it."""
+
+    def __init__(self, name: str, message: str) -> None:
+        super().__init__(f"parameter '{name}': {message}")
+        self.name = name
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    name: str
+    kind: str
+    description: str
+    lo: float | None = None          # inclusive range for numbers (each element for arrays)
+    hi: float | None = None
+    choices: tuple[str, ...] = ()
+    length: int | None = None        # required length of an array
+    read_only: bool = False          # cannot change after start-up
+    lo_exclusive: bool = False       # lo itself not allowed (e.g. a time step > 0)
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise ValueError(f'{self.name}: unknown kind {self.kind}')
+
+    def check(self, value: Any) -> Any:
+        """The value normalised to the spec's type, or ParameterError."""
+        kind = self.kind
+        if kind in ('double', 'int'):
+            value = self._number(value, kind == 'int')
+        elif kind == 'bool':
+            if not isinstance(value, bool):
+                raise ParameterError(self.name, f'expected true or false, got {value!r}')
+        elif kind == 'string':
+            if not isinstance(value, str):
+                raise ParameterError(self.name, f'expected a string, got {value!r}')
+            if self.choices and value not in self.choices:
+                raise ParameterError(self.name, f"'{value}' is not one of {', '.join(self.choices)}")
+        else:
+            if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+                try:
+                    value = list(value)
+                except TypeError:
+                    raise ParameterError(self.name, f'expected a list, got {value!r}') from None
+            if self.length is not None and len(value) != self.length:
+                raise ParameterError(self.name, f'expected {self.length} values, got {len(value)}')
+            if kind == 'double_array':
+                value = [self._number(v, False) for v in value]
+            else:
+                if not all(isinstance(v, str) for v in value):
+                    raise ParameterError(self.name, f'expected a list of strings, got {value!r}')
+                value = list(value)
+        return value
+
+    def _number(self, value: Any, integer: bool) -> float | int:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(self.name, f'expected a number, got {value!r}')
+        if integer and float(value) != int(value):
+            raise ParameterError(self.name, f'expected a whole number, got {value!r}')
+        value = int(value) if integer else float(value)
+        if not math.isfinite(value):
+            raise ParameterError(self.name, f'must be finite, got {value}')
+        if self.lo is not None and (value < self.lo or (self.lo_exclusive and value == self.lo)):
+            raise ParameterError(self.name, f"{value} is below the range {self.range_text()}")
+        if self.hi is not None and value > self.hi:
+            raise ParameterError(self.name, f"{value} is above the range {self.range_text()}")
+        return value
+
+    def range_text(self) -> str:
+        left = '(' if self.lo_exclusive else '['
+        return f"{left}{self.lo if self.lo is not None else '-inf'}, {self.hi if self.hi is not None else 'inf'}]"
+
+
+def load_parameter_file(path: str | Path, node_name: str | None = None) -> dict[str, Any]:
+    """Flat {dotted.name: value} from a ROS 2 parameter file (``/**`` or ``node_name`` sections)."""
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except OSError as exc:
+        raise ParameterError('params-file', f'cannot read {path}: {exc.strerror}') from exc
+    except yaml.YAMLError as exc:
+        raise ParameterError('params-file', f'{path} is not valid YAML: {exc}') from exc
+    if not isinstance(data, Mapping):
+        raise ParameterError('params-file', f'{path}: expected a mapping of node names')
+    flat: dict[str, Any] = {}
+    for section, body in data.items():
+        if section not in ('/**', node_name, f'/{node_name}') or not isinstance(body, Mapping):
+            continue
+        params = body.get('ros__parameters')
+        if not isinstance(params, Mapping):
+            raise ParameterError('params-file', f"{path}: section '{section}' has no ros__parameters")
+        _flatten(params, '', flat)
+    return flat
+
+
+def _flatten(tree: Mapping[str, Any], prefix: str, out: dict[str, Any]) -> None:
+    for key, value in tree.items():
+        name = f'{prefix}{key}'
+        if isinstance(value, Mapping):
+            _flatten(value, name + '.', out)
+        else:
+            out[name] = value
+
+
+def validate(specs: Iterable[ParamSpec], values: Mapping[str, Any], *,
+             require_all: bool = True) -> dict[str, Any]:
+    """Check every value against its spec; unknown names and (optionally) missing ones are errors."""
+    specs = {s.name: s for s in specs}
+    unknown = sorted(set(values) - set(specs))
+    if unknown:
+        raise ParameterError(unknown[0], f"unknown parameter (known: {', '.join(sorted(specs))})")
+    out = {}
+    for name, spec in specs.items():
+        if name not in values:
+            if require_all:
+                raise ParameterError(name, 'missing (no value and no default)')
+            continue
+        out[name] = spec.check(values[name])
+    return out
+
+
+def declare_parameters(node, specs: Iterable[ParamSpec], defaults: Mapping[str, Any]) -> dict[str, Any]:
+    """Declare every spec on an rclpy node with a descriptor; returns the validated values.
+
+    Overrides given on the command line or in a --params-file win over ``defaults``.
+    """
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+    from rcl_interfaces.msg import ParameterType as T
+
+    types = {'double': T.PARAMETER_DOUBLE, 'int': T.PARAMETER_INTEGER, 'bool': T.PARAMETER_BOOL,
+             'string': T.PARAMETER_STRING, 'double_array': T.PARAMETER_DOUBLE_ARRAY,
+             'string_array': T.PARAMETER_STRING_ARRAY}
+    values = {}
+    for spec in specs:
+        extra = []
+        if spec.choices:
+            extra.append(f"one of: {', '.join(spec.choices)}")
+        if spec.length:
+            extra.append(f'{spec.length} values')
+        if spec.lo is not None or spec.hi is not None:
+            extra.append(f'range {spec.range_text()}')
+        desc = ParameterDescriptor(
+            name=spec.name, type=types[spec.kind], read_only=spec.read_only,
+            description=spec.description + (f" ({'; '.join(extra)})" if extra else ''),
+            additional_constraints='; '.join(extra))
+        # Ranges in the descriptor only for scalars with both ends (rclpy enforces them itself).
+        if spec.kind == 'double' and spec.lo is not None and spec.hi is not None and not spec.lo_exclusive:
+            desc.floating_point_range = [FloatingPointRange(from_value=float(spec.lo),
+                                                            to_value=float(spec.hi), step=0.0)]
+        if spec.kind == 'int' and spec.lo is not None and spec.hi is not None:
+            desc.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(spec.hi), step=1)]
+        if spec.name not in defaults:
+            raise ParameterError(spec.name, 'no default in the configuration file')
+        default = defaults[spec.name]
+        if spec.kind == 'double_array':
+            default = [float(v) for v in default]
+        elif spec.kind == 'double':
+            default = float(default)
+        param = node.declare_parameter(spec.name, default, desc)
+        values[spec.name] = spec.check(param.value)
+    return values
+
+
+def read_parameters(node, specs: Iterable[ParamSpec]) -> dict[str, Any]:
+    """Current values of declared parameters, validated."""
+    return {s.name: s.check(node.get_parameter(s.name).value) for s in specs}

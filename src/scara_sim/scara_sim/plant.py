@@ -22,13 +22,13 @@ The class holds state and nothing else: no clock, no I/O.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 from typing import Sequence
 
 from scara_model import Payload, ScaraModel, dynamics_params
 from scara_model.kinematics import forward_kinematics
 
-__all__ = ['SimConfig', 'TipForce', 'ScaraPlant', 'VELOCITY_MEASUREMENTS']
+__all__ = ['FRAMES', 'SimConfig', 'TipForce', 'ScaraPlant', 'VELOCITY_MEASUREMENTS']
 
 VELOCITY_MEASUREMENTS = ('difference', 'true')
 
@@ -51,24 +51,30 @@ class SimConfig:
             raise ValueError(f'velocity_measurement must be one of {VELOCITY_MEASUREMENTS}')
 
 
+FRAMES = ('base', 'link')
+
+
 @dataclass(frozen=True)
 class TipForce:
-    """A force at the tip of the upper link for [start, start + duration) [s].
+    """A force [N] at the tip of the upper link during [start, start + duration) [s].
 
-    Either a fixed vector (fx, fy) in the base frame [N], or ``normal``: a magnitude [N] applied
-    perpendicular to the upper link (positive = counter-clockwise), evaluated as the arm moves.
+    ``frame='base'``: (fx, fy) in the base frame.  ``frame='link'``: fx along the upper link (away
+    from the elbow), fy perpendicular to it (counter-clockwise), so the force turns with the arm.
     """
 
     start: float
     duration: float
     fx: float = 0.0
     fy: float = 0.0
-    normal: float | None = None
+    frame: str = 'base'
 
     def __post_init__(self) -> None:
-        values = [self.start, self.duration, self.fx, self.fy] + ([self.normal] if self.normal is not None else [])
-        if not all(math.isfinite(v) for v in values) or self.duration <= 0.0:
-            raise ValueError('a tip force needs finite values and a duration > 0')
+        if not all(math.isfinite(v) for v in (self.start, self.duration, self.fx, self.fy)):
+            raise ValueError('a tip force needs finite start, duration and components')
+        if self.duration <= 0.0:
+            raise ValueError(f'a tip force needs a duration > 0, got {self.duration}')
+        if self.frame not in FRAMES:
+            raise ValueError(f"frame must be one of {FRAMES}, got '{self.frame}'")
 
 
 @dataclass
@@ -91,8 +97,10 @@ class ScaraPlant:
         self.reset(initial, payload)
 
     # ---- state ---------------------------------------------------------------------------------
-    def reset(self, initial: Sequence[float], payload: Payload | None = None) -> None:
-        """At rest at ``initial`` [rad]; time and sample counter back to zero; disturbances cleared."""
+    def reset(self, initial: Sequence[float], payload: Payload | None = None, *,
+              keep_time: bool = False) -> None:
+        """At rest at ``initial`` [rad], disturbances cleared; time and the sample counter go back
+        to zero unless ``keep_time`` (the simulator node's reset service keeps its clock running)."""
         if len(initial) != 2 or not all(math.isfinite(v) for v in initial):
             raise ValueError(f'initial pose must be two finite angles, got {initial!r}')
         if payload is not None:
@@ -103,12 +111,14 @@ class ScaraPlant:
             self._T = p.coulomb if self.config.coulomb else (0.0, 0.0)
             self._limits = p.torque_limits
         self.s = _State(float(initial[0]), float(initial[1]), 0.0, 0.0)
-        self.time = 0.0
-        self.sample = 0
+        if not keep_time:
+            self.time = 0.0
+            self.sample = 0
         self.applied = (0.0, 0.0)
         self.disturbances = []
         self.stuck = [True, True]
         self._prev_meas = self._reported_positions()
+        self._fresh = True      # no previous sample to difference velocities against
         self.crossings = 0      # velocity zero crossings located (diagnostics)
 
     def set_config(self, config: SimConfig) -> None:
@@ -145,7 +155,7 @@ class ScaraPlant:
         pos = self._reported_positions()
         if self.config.velocity_measurement == 'true':
             vel = (self.s.omega1, self.s.omega2)
-        elif self.sample == 0:
+        elif self._fresh:
             vel = (0.0, 0.0)
         else:
             T = self.sample_time
@@ -162,10 +172,10 @@ class ScaraPlant:
         fx = fy = 0.0
         for d in self.disturbances:
             if d.start <= t < d.start + d.duration:
-                if d.normal is not None:
-                    phi = th1 + th2
-                    fx -= d.normal * math.sin(phi)
-                    fy += d.normal * math.cos(phi)
+                if d.frame == 'link':
+                    c, s = math.cos(th1 + th2), math.sin(th1 + th2)
+                    fx += c * d.fx - s * d.fy
+                    fy += s * d.fx + c * d.fy
                 else:
                     fx += d.fx
                     fy += d.fy
@@ -309,6 +319,7 @@ class ScaraPlant:
             tau2 = max(-l2, min(l2, tau2))
         self.applied = (tau1, tau2)
         self._prev_meas = self._reported_positions()
+        self._fresh = False
         h_sub = self.sample_time / self.config.sub_steps
         t = self.time
         s = self.s

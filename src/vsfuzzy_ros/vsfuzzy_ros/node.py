@@ -1,8 +1,9 @@
 """The main loop every node of the project uses.
 
 ``run(factory)`` initialises rclpy, builds the node, spins it on the chosen executor and shuts down
-cleanly on Ctrl-C (SIGINT) and SIGTERM.  A node ends itself with an exit code by raising
-:class:`NodeExit` from a callback (the planner when its path is done, the simulator on a timeout).
+cleanly on Ctrl-C (SIGINT) and SIGTERM.  A node ends itself with an exit code by calling
+:func:`request_exit` from a callback (the planner when its path is done, the simulator on a timeout);
+the loop finishes the current callback, logs the message and returns the code.
 A :class:`StartupError` (bad parameters, invalid path, ...) prints one clear line and exits with 2.
 """
 
@@ -16,17 +17,18 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
-__all__ = ['NodeExit', 'StartupError', 'run', 'make_executor', 'EXECUTOR_ENV']
+__all__ = ['StartupError', 'request_exit', 'run', 'make_executor', 'EXECUTOR_ENV']
 
 EXECUTOR_ENV = 'VSFUZZY_EXECUTOR'
 
 
-class NodeExit(Exception):
-    """Raised from a callback to end the node with ``code``."""
+def request_exit(node: Node, code: int = 0, message: str = '') -> None:
+    """Ask :func:`run` to end ``node`` with ``code`` once the current callback returns.
 
-    def __init__(self, code: int = 0, message: str = '') -> None:
-        super().__init__(message)
-        self.code = code
+    (Not an exception: executors log an exception escaping a callback as FATAL with a traceback,
+    which is wrong for a planned end.)"""
+    if getattr(node, '_vsfuzzy_exit', None) is None:
+        node._vsfuzzy_exit = (code, message)
 
 
 class StartupError(Exception):
@@ -54,11 +56,13 @@ def run(factory: Callable[[], Node], args: list[str] | None = None, name: str = 
         node = factory()
         executor = make_executor()
         executor.add_node(node)
-        executor.spin()
-    except NodeExit as stop:
-        code = stop.code
-        if stop.args and stop.args[0] and node is not None:
-            (node.get_logger().error if code else node.get_logger().info)(stop.args[0])
+        # spin_once in a loop, not spin(): the EventsExecutor's spin() swallows exceptions raised
+        # in callbacks and never returns; spin_once propagates them.
+        while rclpy.ok() and getattr(node, '_vsfuzzy_exit', None) is None:
+            executor.spin_once(timeout_sec=0.5)
+        code, message = getattr(node, '_vsfuzzy_exit', None) or (0, '')
+        if message:
+            (node.get_logger().error if code else node.get_logger().info)(message)
     except StartupError as exc:
         print(f'[{name}] cannot start: {exc}', file=sys.stderr, flush=True)
         code = 2

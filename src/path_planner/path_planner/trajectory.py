@@ -1,0 +1,377 @@
+"""Paths, timing and joint references (the paper's Fig. 8 and Fig. 9 front end).
+
+* Cartesian paths: straight sides between vertices (regular polygons or any list of points), each
+  timed by an LSPB profile in path length — constant acceleration over the first ``accel_fraction``
+  of the side, cruise at ``v_max``, constant deceleration over the last ``decel_fraction`` — stopping
+  at every vertex, with an optional dwell.  With the paper's 1/6, 2/3, 1/6 a side of length d takes
+  4 d / (3 v_max).
+* Joint-space moves: 7th-order polynomials (zero velocity, acceleration and jerk at both ends).
+* References per sample: theta_d from the closed-form inverse kinematics (one elbow branch, unwrapped
+  so it is continuous), theta_dot_d = J^-1 x_dot_d, the Cartesian point and velocity.
+* Validation of every sample before anything moves: reachable, away from the singular boundary,
+  joint angles and speeds within the motors' limits.  A failure is a :class:`PathError` naming the
+  side / vertex / time and the limit; a path is never returned half-valid.
+
+Times in s, lengths in m, angles in rad.  No ROS import.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from scara_model import ScaraModel, Unreachable
+from scara_model.kinematics import (
+    cartesian_velocity,
+    forward_kinematics,
+    inverse_kinematics_array,
+    joint_velocities,
+    radial_margin,
+)
+
+__all__ = [
+    'LspbProfile',
+    'PathError',
+    'Reference',
+    'Timing',
+    'regular_polygon',
+    'PRESETS',
+    'preset_vertices',
+    'plan_cartesian',
+    'plan_joint_moves',
+    'poly7',
+    'validate_reference',
+]
+
+
+class PathError(ValueError):
+    """A path that cannot be executed; ``kind`` says which limit, the message where and why."""
+
+    def __init__(self, kind: str, message: str, *, side: int | None = None,
+                 vertex: int | None = None, time: float | None = None) -> None:
+        super().__init__(message)
+        self.kind = kind
+        self.side = side
+        self.vertex = vertex
+        self.time = time
+
+
+# ---- geometry -------------------------------------------------------------------------------------
+
+def regular_polygon(sides: int, centre: Sequence[float], *, side_length: float | None = None,
+                    circumradius: float | None = None, rotation: float = 0.0) -> np.ndarray:
+    """Vertices (sides x 2) of a regular polygon, counter-clockwise.
+
+    With ``rotation = 0`` the first side is horizontal at the bottom, run left to right (the square
+    starts at its bottom-left corner).  Give exactly one of ``side_length`` or ``circumradius``.
+    """
+    if not (isinstance(sides, int) and sides >= 3):
+        raise PathError('geometry', f'a polygon needs at least 3 sides, got {sides}')
+    if (side_length is None) == (circumradius is None):
+        raise PathError('geometry', 'give exactly one of side_length or circumradius')
+    if side_length is not None:
+        if not side_length > 0:
+            raise PathError('geometry', f'side_length must be > 0, got {side_length}')
+        circumradius = side_length / (2.0 * math.sin(math.pi / sides))
+    elif not circumradius > 0:
+        raise PathError('geometry', f'circumradius must be > 0, got {circumradius}')
+    start = -math.pi / 2 - math.pi / sides + rotation
+    angles = start + 2.0 * math.pi * np.arange(sides) / sides
+    return np.column_stack([centre[0] + circumradius * np.cos(angles),
+                            centre[1] + circumradius * np.sin(angles)])
+
+
+# DESIGN.md §5: polygons centred at (0.35, 0.0) m.
+PRESETS = {
+    'square': dict(sides=4, side_length=0.2),
+    'triangle': dict(sides=3, side_length=0.2),
+    'hexagon': dict(sides=6, side_length=0.1),
+}
+DEFAULT_CENTRE = (0.35, 0.0)
+
+
+def preset_vertices(name: str, centre: Sequence[float] = DEFAULT_CENTRE, rotation: float = 0.0,
+                    scale: float = 1.0) -> np.ndarray:
+    try:
+        spec = PRESETS[name]
+    except KeyError:
+        raise PathError('geometry', f"unknown preset '{name}' (known: {', '.join(PRESETS)})") from None
+    return regular_polygon(spec['sides'], centre, side_length=spec['side_length'] * scale,
+                           rotation=rotation)
+
+
+# ---- timing -----------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Timing:
+    """LSPB settings: cruise speed [m/s], blend fractions of each side's length, dwell [s]."""
+
+    v_max: float = 0.2
+    accel_fraction: float = 1.0 / 6.0
+    decel_fraction: float = 1.0 / 6.0
+    dwell: float = 0.0            # at each vertex after a side
+    end_hold: float = 0.5         # after the last side
+    sample_time: float = 0.005
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.v_max) and self.v_max > 0):
+            raise PathError('timing', f'v_max must be > 0, got {self.v_max}')
+        fa, fd = self.accel_fraction, self.decel_fraction
+        if not (0 < fa < 1 and 0 < fd < 1 and fa + fd <= 1.0 + 1e-12):
+            raise PathError('timing', f'blend fractions must be in (0, 1) with a sum <= 1, got {fa}, {fd}')
+        for key in ('dwell', 'end_hold'):
+            v = getattr(self, key)
+            if not (math.isfinite(v) and v >= 0):
+                raise PathError('timing', f'{key} must be >= 0, got {v}')
+        if not self.sample_time > 0:
+            raise PathError('timing', f'sample_time must be > 0, got {self.sample_time}')
+
+
+@dataclass(frozen=True)
+class LspbProfile:
+    """Path length s(t) along one side of length d: accelerate, cruise, decelerate, stop."""
+
+    length: float
+    v_max: float
+    accel_fraction: float
+    decel_fraction: float
+
+    @property
+    def t_accel(self) -> float:
+        return 2.0 * self.accel_fraction * self.length / self.v_max
+
+    @property
+    def t_cruise(self) -> float:
+        return (1.0 - self.accel_fraction - self.decel_fraction) * self.length / self.v_max
+
+    @property
+    def t_decel(self) -> float:
+        return 2.0 * self.decel_fraction * self.length / self.v_max
+
+    @property
+    def duration(self) -> float:
+        return self.t_accel + self.t_cruise + self.t_decel
+
+    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(s, s_dot) at times t (clipped to [0, duration])."""
+        t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
+        v, d = self.v_max, self.length
+        ta, tc, td = self.t_accel, self.t_cruise, self.t_decel
+        a_acc = v / ta
+        a_dec = v / td
+        s_a = self.accel_fraction * d
+        s_c = s_a + (1.0 - self.accel_fraction - self.decel_fraction) * d
+        t1, t2 = ta, ta + tc
+        s = np.where(t < t1, 0.5 * a_acc * t * t,
+                     np.where(t < t2, s_a + v * (t - t1),
+                              s_c + v * (t - t2) - 0.5 * a_dec * (t - t2) ** 2))
+        sd = np.where(t < t1, a_acc * t, np.where(t < t2, v, v - a_dec * (t - t2)))
+        return np.minimum(s, d), np.maximum(sd, 0.0)
+
+
+# ---- references ------------------------------------------------------------------------------------
+
+@dataclass
+class Reference:
+    """The planned references, one row per control sample k (t = k T)."""
+
+    name: str
+    t: np.ndarray                 # (N,) s
+    theta: np.ndarray             # (N, 2) rad
+    omega: np.ndarray             # (N, 2) rad/s
+    xy: np.ndarray                # (N, 2) m, tool position (FK of theta for joint moves)
+    vxy: np.ndarray               # (N, 2) m/s
+    segment: np.ndarray           # (N,) int: side index (-1 before the path / in the end hold)
+    vertices: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    vertex_times: np.ndarray = field(default_factory=lambda: np.zeros(0))   # arrival times [s]
+    sample_time: float = 0.005
+
+    @property
+    def samples(self) -> int:
+        return len(self.t)
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1]) if len(self.t) else 0.0
+
+
+def _sample_times(duration: float, T: float) -> np.ndarray:
+    n = int(math.ceil(duration / T - 1e-9)) + 1
+    return np.arange(n) * T
+
+
+def plan_cartesian(model: ScaraModel, vertices: Sequence[Sequence[float]], timing: Timing, *,
+                   closed: bool = True, elbow: int = 1, repeat: int = 1,
+                   start: Sequence[float] | None = None, name: str = 'path',
+                   singularity_margin: float = 0.01, speed_fraction: float = 1.0) -> Reference:
+    """Plan and validate a Cartesian path through ``vertices`` (m).
+
+    ``closed`` returns to the first vertex; ``repeat`` runs the loop that many times; ``start`` is the
+    tool position the arm is at (a straight LSPB move to the first vertex is prepended when it is
+    elsewhere).  Raises :class:`PathError` unless every sample passes :func:`validate_reference`.
+    """
+    pts = np.asarray(vertices, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
+        raise PathError('geometry', f'need at least two (x, y) vertices, got shape {pts.shape}')
+    if not np.all(np.isfinite(pts)):
+        raise PathError('geometry', 'vertices must be finite numbers')
+    if not (isinstance(repeat, int) and repeat >= 1):
+        raise PathError('geometry', f'repeat must be an integer >= 1, got {repeat}')
+    loop = list(pts) + ([pts[0]] if closed else [])
+    waypoints = []
+    labels = []          # side index of each leg; -1 = approach move
+    if start is not None and math.hypot(start[0] - pts[0][0], start[1] - pts[0][1]) > 1e-9:
+        waypoints.append(np.asarray(start, dtype=float))
+        labels.append(-1)
+    waypoints.append(loop[0])
+    n_sides = len(loop) - 1
+    for r in range(repeat):
+        for i in range(1, len(loop)):
+            waypoints.append(loop[i])
+            labels.append(i - 1)
+    # Legs: (from, to, label); zero-length legs are an input error (two equal vertices).
+    legs = []
+    for j, label in enumerate(labels):
+        a, b = waypoints[j], waypoints[j + 1]
+        d = float(np.hypot(*(b - a)))
+        if d < 1e-9:
+            raise PathError('geometry', f'side {label} has zero length (repeated vertex)',
+                            side=label, vertex=(label + 1) % max(n_sides, 1))
+        legs.append((a, b, d, label))
+
+    # Piecewise timeline.
+    T = timing.sample_time
+    starts, profiles = [], []
+    t = 0.0
+    vertex_times = []
+    for a, b, d, label in legs:
+        prof = LspbProfile(d, timing.v_max, timing.accel_fraction, timing.decel_fraction)
+        starts.append(t)
+        profiles.append(prof)
+        t += prof.duration
+        vertex_times.append(t)
+        t += timing.dwell
+    total = t - timing.dwell + timing.end_hold
+    ts = _sample_times(total, T)
+    xy = np.empty((len(ts), 2))
+    vxy = np.zeros((len(ts), 2))
+    segment = np.full(len(ts), -1, dtype=int)
+    xy[:] = waypoints[0]
+    for (a, b, d, label), t0, prof in zip(legs, starts, profiles):
+        u = (b - a) / d
+        mask_after = ts >= t0
+        s, sd = prof.evaluate(ts[mask_after] - t0)
+        xy[mask_after] = a + np.outer(s, u)
+        vxy[mask_after] = np.outer(sd, u)
+        inside = mask_after & (ts < t0 + prof.duration)
+        segment[inside] = label
+    theta1, theta2, codes = inverse_kinematics_array(model, xy[:, 0], xy[:, 1], elbow)
+    bad = np.nonzero(codes != Unreachable.OK)[0]
+    if len(bad):
+        k = int(bad[0])
+        raise PathError('reach', f'{_where(segment[k], ts[k])}: point ({xy[k, 0]:.4f}, {xy[k, 1]:.4f}) m '
+                        f'is unreachable: {Unreachable.TEXT[int(codes[k])]}',
+                        side=int(segment[k]), time=float(ts[k]))
+    theta = np.column_stack([np.unwrap(theta1), np.unwrap(theta2)])
+    w1, w2 = joint_velocities(model, theta[:, 0], theta[:, 1], vxy[:, 0], vxy[:, 1])
+    ref = Reference(name, ts, theta, np.column_stack([w1, w2]), xy, vxy, segment,
+                    vertices=pts, vertex_times=np.asarray(vertex_times), sample_time=T)
+    validate_reference(model, ref, singularity_margin=singularity_margin, speed_fraction=speed_fraction)
+    return ref
+
+
+def poly7(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The 7th-order rest-to-rest blend s(tau) on [0, 1] and its first three derivatives in tau."""
+    tau = np.clip(tau, 0.0, 1.0)
+    s = tau ** 4 * (35 - 84 * tau + 70 * tau ** 2 - 20 * tau ** 3)
+    ds = 140 * tau ** 3 * (1 - tau) ** 3
+    dds = 420 * tau ** 2 * (1 - tau) ** 2 * (1 - 2 * tau)
+    ddds = 840 * tau * (1 - tau) * (5 * tau ** 2 - 5 * tau + 1)
+    return s, ds, dds, ddds
+
+
+def plan_joint_moves(model: ScaraModel, start: Sequence[float],
+                     moves: Sequence[tuple[Sequence[float], float, float]], sample_time: float, *,
+                     name: str = 'joint_move', speed_fraction: float = 1.0) -> Reference:
+    """Joint-space moves from ``start``: each (goal [rad], move time [s], hold after it [s]).
+
+    The paper's test is ``[((1.0, 1.0), 1.5, 2.0)]`` from (0, 0): 0 -> 1 rad in 1.5 s, hold to 3.5 s.
+    """
+    if not moves:
+        raise PathError('geometry', 'a joint-space plan needs at least one move')
+    q0 = np.asarray(start, dtype=float)
+    if q0.shape != (2,) or not np.all(np.isfinite(q0)):
+        raise PathError('geometry', f'start must be two finite angles, got {start!r}')
+    pieces = []
+    t = 0.0
+    for i, (goal, move_time, hold) in enumerate(moves):
+        q1 = np.asarray(goal, dtype=float)
+        if q1.shape != (2,) or not np.all(np.isfinite(q1)):
+            raise PathError('geometry', f'move {i}: goal must be two finite angles, got {goal!r}')
+        if not (move_time > 0 and hold >= 0):
+            raise PathError('timing', f'move {i}: move time must be > 0 and hold >= 0')
+        pieces.append((t, move_time, q0, q1, i))
+        t += move_time + hold
+        q0 = q1
+    ts = _sample_times(t, sample_time)
+    theta = np.empty((len(ts), 2))
+    omega = np.zeros((len(ts), 2))
+    segment = np.full(len(ts), -1, dtype=int)
+    theta[:] = pieces[0][2]
+    for t0, dur, a, b, i in pieces:
+        after = ts >= t0
+        s, ds, _, _ = poly7((ts[after] - t0) / dur)
+        theta[after] = a + np.outer(s, b - a)
+        omega[after] = np.outer(ds / dur, b - a)
+        segment[after & (ts < t0 + dur)] = i
+    x, y = forward_kinematics(model, theta[:, 0], theta[:, 1])
+    vx, vy = cartesian_velocity(model, theta[:, 0], theta[:, 1], omega[:, 0], omega[:, 1])
+    ref = Reference(name, ts, theta, omega, np.column_stack([x, y]), np.column_stack([vx, vy]),
+                    segment, vertex_times=np.array([p[0] + p[1] for p in pieces]),
+                    sample_time=sample_time)
+    validate_reference(model, ref, singularity_margin=None, speed_fraction=speed_fraction)
+    return ref
+
+
+def _where(segment: int, t: float) -> str:
+    return f'side {segment} at t = {t:.3f} s' if segment >= 0 else f'at t = {t:.3f} s'
+
+
+def validate_reference(model: ScaraModel, ref: Reference, *, singularity_margin: float | None = 0.01,
+                       speed_fraction: float = 1.0) -> None:
+    """Every sample within the limits, or a :class:`PathError` for the first that is not."""
+    if not (0 < speed_fraction <= 1.0):
+        raise PathError('timing', f'speed_fraction must be in (0, 1], got {speed_fraction}')
+    if not (np.all(np.isfinite(ref.theta)) and np.all(np.isfinite(ref.omega))):
+        k = int(np.nonzero(~(np.isfinite(ref.theta).all(1) & np.isfinite(ref.omega).all(1)))[0][0])
+        raise PathError('singularity', f'{_where(ref.segment[k], ref.t[k])}: joint rates are not finite '
+                        '(the path passes through the singularity)', side=int(ref.segment[k]),
+                        time=float(ref.t[k]))
+    if singularity_margin is not None:
+        margin = radial_margin(model, ref.xy[:, 0], ref.xy[:, 1])
+        bad = np.nonzero(margin < singularity_margin)[0]
+        if len(bad):
+            k = int(bad[0])
+            raise PathError('singularity', f'{_where(ref.segment[k], ref.t[k])}: point '
+                            f'({ref.xy[k, 0]:.4f}, {ref.xy[k, 1]:.4f}) m is {margin[k] * 1e3:.1f} mm from '
+                            f'the singular workspace boundary (margin {singularity_margin * 1e3:.1f} mm)',
+                            side=int(ref.segment[k]), time=float(ref.t[k]))
+    for j, spec in enumerate(model.joints):
+        lo, hi = spec.position_limits
+        bad = np.nonzero((ref.theta[:, j] < lo) | (ref.theta[:, j] > hi))[0]
+        if len(bad):
+            k = int(bad[0])
+            raise PathError('position', f'{_where(ref.segment[k], ref.t[k])}: {spec.name} at '
+                            f'{ref.theta[k, j]:.4f} rad is outside its limits [{lo:.4f}, {hi:.4f}] rad',
+                            side=int(ref.segment[k]), time=float(ref.t[k]))
+        limit = spec.speed_limit * speed_fraction
+        bad = np.nonzero(np.abs(ref.omega[:, j]) > limit)[0]
+        if len(bad):
+            k = int(bad[0])
+            raise PathError('speed', f'{_where(ref.segment[k], ref.t[k])}: {spec.name} needs '
+                            f'{abs(ref.omega[k, j]):.2f} rad/s, above its limit {limit:.2f} rad/s'
+                            + (f' ({speed_fraction:.0%} of {spec.speed_limit:.2f})' if speed_fraction < 1 else ''),
+                            side=int(ref.segment[k]), time=float(ref.t[k]))

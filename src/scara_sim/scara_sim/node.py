@@ -1,0 +1,260 @@
+"""The simulator node: the SCARA of the paper behind joint_states / joint_commands.
+
+    ros2 run scara_sim sim [--ros-args -p timing:=realtime -p payload_mass:=3.76 ...]
+
+Publishes ``joint_states`` (measured: resolver-quantised positions, reported velocities, applied
+torque as effort), ``~/true_joint_states`` (the true state, for analysis), ``tool_position``
+(geometry_msgs/PointStamped, true tip position) and, in lock-step, ``/clock``.  Subscribes
+``joint_commands`` (effort = torque) and ``disturbance`` (vsfuzzy_msgs/TipDisturbance); serves
+``~/reset`` (vsfuzzy_msgs/srv/ResetSim).
+
+Lock-step: sample k is published, then the plant waits for the command stamped k, integrates 5 ms
+and publishes k+1 — deterministic, as fast as the graph allows.  The first sample goes out only once
+a controller (and, with ``min_clock_subscribers``, a planner) is connected; without a command for
+``command_timeout`` seconds the run ends with exit code 1.
+Real time: a 200 Hz wall-clock timer applies the latest command; one older than ``watchdog_samples``
+samples is replaced by zero torque and reported, as a drive's watchdog would.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+from geometry_msgs.msg import PointStamped
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from scara_model import Payload, load_model
+from vsfuzzy_msgs.msg import TipDisturbance
+from vsfuzzy_msgs.srv import ResetSim
+from vsfuzzy_ros import qos
+from vsfuzzy_ros.joint_state import JointStateError, make_joint_state, ns_to_stamp, parse_joint_state, stamp_to_ns
+from vsfuzzy_ros.node import StartupError, request_exit, run
+from vsfuzzy_ros.params import ParameterError, declare_parameters, validate
+
+from .plant import TipForce
+from .settings import RUNTIME_FIXED, SPECS, build_plant, default_parameters, sim_config
+
+THROTTLE_S = 2.0
+
+
+class SimNode(Node):
+
+    def __init__(self) -> None:
+        super().__init__('sim')
+        self.model = load_model()
+        self.names = self.model.joint_names
+        try:
+            self.values = declare_parameters(self, SPECS, default_parameters())
+            self.plant = build_plant(self.values, self.model)
+        except (ParameterError, ValueError) as exc:
+            raise StartupError(str(exc)) from exc
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.lockstep = self.values['timing'] == 'lockstep'
+        self.ns_per_sample = int(round(self.model.sample_time * 1e9))
+
+        self.pub_states = self.create_publisher(JointState, 'joint_states', qos.CONTROL)
+        self.pub_true = self.create_publisher(JointState, '~/true_joint_states', qos.CONTROL)
+        self.pub_tool = self.create_publisher(PointStamped, 'tool_position', qos.CONTROL)
+        self.pub_clock = self.create_publisher(Clock, '/clock', qos.CLOCK) if self.lockstep else None
+        self.sub_cmd = self.create_subscription(JointState, 'joint_commands', self._on_command, qos.CONTROL)
+        self.create_subscription(TipDisturbance, 'disturbance', self._on_disturbance, qos.CONTROL)
+        self.create_service(ResetSim, '~/reset', self._on_reset)
+
+        self.rejected = 0          # malformed commands
+        self.stale = 0             # commands for a sample other than the one waited for
+        self.watchdog_trips = 0    # realtime: samples run with zero torque for want of a command
+        self.started = False
+        self.waiting_for: int | None = None     # lockstep: stamp [ns] whose command is awaited
+        self.latest_cmd: tuple[tuple[float, float], int] | None = None   # realtime
+        self.t_created = time.monotonic()
+        self.t_start = 0.0
+        self.t_sent = 0.0
+        self._watchdog_active = False
+
+        if self.lockstep:
+            self.create_timer(0.05, self._supervise)
+            self.get_logger().info('lock-step: waiting for a controller on joint_commands / joint_states'
+                                   + (f" and {self.values['min_clock_subscribers']} /clock subscriber(s)"
+                                      if self.values['min_clock_subscribers'] else ''))
+        else:
+            self.t_start = time.monotonic()
+            self.started = True
+            self.create_timer(self.model.sample_time, self._realtime_tick)
+            self._publish_sample(self.get_clock().now().nanoseconds)
+            self.get_logger().info('real time: 200 Hz on the wall clock')
+
+    # ---- parameters ---------------------------------------------------------------------------
+    def _check_parameters(self, params) -> SetParametersResult:
+        changed = {p.name: p.value for p in params}
+        if set(changed) & RUNTIME_FIXED:
+            return SetParametersResult(successful=False, reason="'timing' cannot change while running")
+        try:
+            validate(SPECS, {**self.values, **changed})
+        except ParameterError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params) -> None:
+        self.values = validate(SPECS, {**self.values, **{p.name: p.value for p in params}})
+        names = {p.name for p in params}
+        if names & {'sub_steps', 'quantise', 'velocity_measurement', 'coulomb_friction', 'viscous_friction'}:
+            self.plant.config = sim_config(self.values)
+        if names & {'payload_mass', 'payload_inertia'}:
+            self.get_logger().info('payload changes take effect at the next ~/reset')
+
+    # ---- lock-step ----------------------------------------------------------------------------
+    def _supervise(self) -> None:
+        now = time.monotonic()
+        if not self.started:
+            ready = (self.count_subscribers('joint_states') >= 1
+                     and self.count_publishers('joint_commands') >= 1
+                     and self.count_subscribers('/clock') >= self.values['min_clock_subscribers'])
+            if ready:
+                self.started = True
+                self.t_start = now
+                self.get_logger().info('controller connected: starting at sample 0')
+                self._publish_sample(0)
+            elif now - self.t_created > self.values['startup_timeout']:
+                request_exit(self, 1, f"no controller appeared within startup_timeout "
+                               f"({self.values['startup_timeout']} s): joint_states subscribers "
+                               f"{self.count_subscribers('joint_states')}, joint_commands publishers "
+                               f"{self.count_publishers('joint_commands')}, /clock subscribers "
+                               f"{self.count_subscribers('/clock')}")
+            return
+        if self.waiting_for is not None and now - self.t_sent > self.values['command_timeout']:
+            request_exit(self, 1, f'no command for sample {self.waiting_for // self.ns_per_sample} '
+                           f"within command_timeout ({self.values['command_timeout']} s): has the "
+                           'controller died?' + self._summary())
+
+    def _on_command(self, msg: JointState) -> None:
+        stamp = stamp_to_ns(msg.header.stamp)
+        try:
+            tau = parse_joint_state(msg, self.names, position=False, velocity=False, effort=True)[3]
+        except JointStateError as exc:
+            self.rejected += 1
+            self.get_logger().warning(f'rejected joint_commands ({self.rejected} so far): {exc}; '
+                                      'zero torque for that sample', throttle_duration_sec=THROTTLE_S)
+            tau = (0.0, 0.0)
+            if not self.lockstep:
+                self.latest_cmd = (tau, stamp)
+                return
+        if not self.lockstep:
+            self.latest_cmd = (tau, stamp)
+            return
+        if stamp != self.waiting_for:
+            self.stale += 1
+            self.get_logger().warning(f'ignored a command for stamp {stamp} ns while waiting for '
+                                      f'{self.waiting_for} ns ({self.stale} so far)',
+                                      throttle_duration_sec=THROTTLE_S)
+            return
+        self.waiting_for = None
+        self.plant.step(tau)
+        if self._finished():
+            return
+        self._publish_sample(self.plant.sample * self.ns_per_sample)
+
+    def _finished(self) -> bool:
+        """True (and exit requested) once the configured duration has been simulated."""
+        duration = self.values['duration']
+        if duration > 0.0 and self.plant.time >= duration - 1e-12:
+            request_exit(self, 0, f'simulated {self.plant.time:.3f} s' + self._summary())
+            return True
+        return False
+
+    # ---- real time ----------------------------------------------------------------------------
+    def _realtime_tick(self) -> None:
+        last_published = self._last_stamp
+        tau = (0.0, 0.0)
+        fresh = False
+        if self.latest_cmd is not None:
+            age = (last_published - self.latest_cmd[1]) / self.ns_per_sample
+            fresh = age <= self.values['watchdog_samples']
+            if fresh:
+                tau = self.latest_cmd[0]
+        if not fresh:
+            self.watchdog_trips += 1
+            if not self._watchdog_active:
+                self.get_logger().warning('command watchdog: no fresh joint_commands within '
+                                          f"{self.values['watchdog_samples']} samples, zero torque")
+            self._watchdog_active = True
+        elif self._watchdog_active:
+            self.get_logger().info('command watchdog: fresh commands again')
+            self._watchdog_active = False
+        self.plant.step(tau)
+        if self._finished():
+            return
+        self._publish_sample(self.get_clock().now().nanoseconds)
+
+    # ---- output -------------------------------------------------------------------------------
+    def _publish_sample(self, stamp_ns: int) -> None:
+        stamp = ns_to_stamp(stamp_ns)
+        if self.pub_clock is not None:
+            self.pub_clock.publish(Clock(clock=stamp))
+        pos, vel = self.plant.measure()
+        applied = self.plant.applied
+        self.pub_states.publish(make_joint_state(self.names, stamp, pos, vel, applied))
+        self.pub_true.publish(make_joint_state(self.names, stamp, self.plant.theta, self.plant.omega, applied))
+        x, y = self.plant.tool_position()
+        tool = PointStamped()
+        tool.header.stamp = stamp
+        tool.header.frame_id = 'base_link'
+        tool.point.x, tool.point.y = x, y
+        self.pub_tool.publish(tool)
+        self._last_stamp = stamp_ns
+        if self.lockstep:
+            self.waiting_for = stamp_ns
+            self.t_sent = time.monotonic()
+
+    # ---- inputs besides commands ----------------------------------------------------------------
+    def _on_disturbance(self, msg: TipDisturbance) -> None:
+        start = stamp_to_ns(msg.header.stamp) * 1e-9 if self.lockstep else 0.0
+        if start == 0.0:
+            start = self.plant.time
+        frame = 'link' if msg.frame == TipDisturbance.FRAME_LINK else 'base'
+        try:
+            force = TipForce(start, msg.duration, msg.force.x, msg.force.y, frame)
+        except ValueError as exc:
+            self.get_logger().warning(f'rejected disturbance: {exc}')
+            return
+        self.plant.add_disturbance(force)
+        self.get_logger().info(f'tip force ({force.fx:.1f}, {force.fy:.1f}) N in the {frame} frame '
+                               f'for {force.duration * 1e3:.0f} ms from t = {force.start:.3f} s')
+
+    def _on_reset(self, request: ResetSim.Request, response: ResetSim.Response) -> ResetSim.Response:
+        pose = list(request.position) or list(self.values['initial_position'])
+        try:
+            if len(pose) != 2 or not all(math.isfinite(v) for v in pose):
+                raise ValueError(f'position must be two finite angles, got {pose}')
+            payload = Payload(request.payload_mass, request.payload_inertia)
+            self.plant.reset(pose, payload, keep_time=True)
+        except ValueError as exc:
+            response.success, response.message = False, str(exc)
+            return response
+        response.success = True
+        response.message = (f'at rest at ({pose[0]:.4f}, {pose[1]:.4f}) rad, payload '
+                            f'{payload.mass} kg / {payload.inertia} kg m^2, from the next sample')
+        self.get_logger().info('reset: ' + response.message)
+        return response
+
+    # ---- end ----------------------------------------------------------------------------------
+    def _summary(self) -> str:
+        wall = time.monotonic() - self.t_start if self.started else 0.0
+        rtf = self.plant.time / wall if wall > 0 else 0.0
+        return (f'; {self.plant.sample} samples, real-time factor {rtf:.2f}, rejected commands '
+                f'{self.rejected}, stale {self.stale}, watchdog trips {self.watchdog_trips}')
+
+    def close(self) -> None:
+        self.get_logger().info('sim stopped' + self._summary())
+
+
+def main(args=None) -> int:
+    return run(SimNode, args, name='sim')
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,78 @@
+"""Parameters of the simulator (one list, descriptions and ranges) and the plant factory."""
+
+from __future__ import annotations
+
+from importlib import resources
+from typing import Any, Mapping
+
+from scara_model import Payload, ScaraModel
+from vsfuzzy_ros.params import ParamSpec, load_parameter_file, validate
+
+from .plant import FRAMES, VELOCITY_MEASUREMENTS, ScaraPlant, SimConfig, TipForce
+
+__all__ = ['SPECS', 'RUNTIME_FIXED', 'default_parameters', 'build_plant', 'disturbance_from']
+
+SPECS = (
+    ParamSpec('timing', 'string', 'lockstep: integrate sample k+1 only after the command answering '
+              'sample k (deterministic); realtime: 200 Hz from the wall clock with a command watchdog',
+              choices=('lockstep', 'realtime'), read_only=True),
+    ParamSpec('sub_steps', 'int', 'RK4 sub-steps per sample', lo=1, hi=1000),
+    ParamSpec('payload_mass', 'double', 'Payload mass Mp [kg]', lo=0.0, hi=50.0),
+    ParamSpec('payload_inertia', 'double', 'Payload moment of inertia Ip [kg m^2]', lo=0.0, hi=5.0),
+    ParamSpec('initial_position', 'double_array', 'Initial joint angles, at rest [rad]', lo=-7.0,
+              hi=7.0, length=2),
+    ParamSpec('quantise', 'bool', 'Report positions in whole resolver counts'),
+    ParamSpec('velocity_measurement', 'string', 'Reported velocity: difference of reported positions '
+              'over T (a counter board), or the true velocity', choices=VELOCITY_MEASUREMENTS),
+    ParamSpec('coulomb_friction', 'bool', 'Coulomb friction and stiction on'),
+    ParamSpec('viscous_friction', 'bool', 'Viscous friction on'),
+    ParamSpec('duration', 'double', 'Simulated time to run, then exit 0 [s]; 0 runs until stopped',
+              lo=0.0, hi=1e6),
+    ParamSpec('startup_timeout', 'double', 'Wall time to wait for the controller (and planner) to '
+              'appear [s]', lo=0.0, hi=3600.0, lo_exclusive=True),
+    ParamSpec('command_timeout', 'double', 'Lockstep: wall time without the command for the current '
+              'sample before the run ends with an error [s]', lo=0.0, hi=3600.0, lo_exclusive=True),
+    ParamSpec('min_clock_subscribers', 'int', 'Lockstep: /clock subscribers to wait for before the '
+              'first sample (the planner)', lo=0, hi=100),
+    ParamSpec('watchdog_samples', 'int', 'Realtime: a command older than this many samples is '
+              'replaced by zero torque', lo=1, hi=1000),
+    ParamSpec('disturbance.force', 'double_array', 'Tip force from parameters [N]', lo=-1e4, hi=1e4,
+              length=2),
+    ParamSpec('disturbance.frame', 'string', 'Frame of disturbance.force', choices=FRAMES),
+    ParamSpec('disturbance.start', 'double', 'Start of the tip force [s]', lo=0.0, hi=1e6),
+    ParamSpec('disturbance.duration', 'double', 'Duration of the tip force [s]; 0 = none', lo=0.0,
+              hi=1e6),
+)
+
+RUNTIME_FIXED = frozenset({'timing'})
+
+
+def default_parameters() -> dict[str, Any]:
+    path = resources.files('scara_sim').joinpath('data', 'sim.yaml')
+    with resources.as_file(path) as p:
+        return load_parameter_file(p)
+
+
+def sim_config(values: Mapping[str, Any]) -> SimConfig:
+    return SimConfig(sub_steps=values['sub_steps'], quantise=values['quantise'],
+                     velocity_measurement=values['velocity_measurement'],
+                     coulomb=values['coulomb_friction'], viscous=values['viscous_friction'])
+
+
+def disturbance_from(values: Mapping[str, Any]) -> TipForce | None:
+    if values['disturbance.duration'] <= 0.0:
+        return None
+    fx, fy = values['disturbance.force']
+    return TipForce(values['disturbance.start'], values['disturbance.duration'], fx, fy,
+                    values['disturbance.frame'])
+
+
+def build_plant(values: Mapping[str, Any], model: ScaraModel) -> ScaraPlant:
+    """A plant from parameter values (validated here, defaults filled in)."""
+    values = validate(SPECS, {**default_parameters(), **values})
+    plant = ScaraPlant(model, Payload(values['payload_mass'], values['payload_inertia']),
+                       sim_config(values), values['initial_position'])
+    force = disturbance_from(values)
+    if force is not None:
+        plant.add_disturbance(force)
+    return plant

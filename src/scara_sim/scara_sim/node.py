@@ -75,6 +75,8 @@ class SimNode(Node):
         self.t_start = 0.0
         self.t_sent = 0.0
         self._watchdog_active = False
+        self._t_ready: float | None = None
+        self._t_progress = 0.0
 
         if self.lockstep:
             self.create_timer(0.05, self._supervise)
@@ -111,10 +113,12 @@ class SimNode(Node):
     def _supervise(self) -> None:
         now = time.monotonic()
         if not self.started:
-            ready = (self.count_subscribers('joint_states') >= 1
+            ready = (self.count_subscribers('joint_states') >= self.values['min_state_subscribers']
                      and self.count_publishers('joint_commands') >= 1
                      and self.count_subscribers('/clock') >= self.values['min_clock_subscribers'])
-            if ready:
+            if ready and self._t_ready is None:
+                self._t_ready = now
+            if ready and now - self._t_ready >= self.values['start_delay']:
                 self.started = True
                 self.t_start = now
                 self.get_logger().info('controller connected: starting at sample 0')
@@ -160,6 +164,12 @@ class SimNode(Node):
 
     def _finished(self) -> bool:
         """True (and exit requested) once the configured duration has been simulated."""
+        interval = self.values['progress_interval']
+        if interval > 0.0:
+            now = time.monotonic()
+            if now - self._t_progress >= interval:
+                self._t_progress = now
+                self.get_logger().info(f'simulated {self.plant.time:.3f} s' + self._summary())
         duration = self.values['duration']
         if duration > 0.0 and self.plant.time >= duration - 1e-12:
             request_exit(self, 0, f'simulated {self.plant.time:.3f} s' + self._summary())

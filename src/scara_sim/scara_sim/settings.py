@@ -34,8 +34,14 @@ SPECS = (
               'sample before the run ends with an error [s]', lo=0.0, hi=3600.0, lo_exclusive=True),
     ParamSpec('min_clock_subscribers', 'int', 'Lockstep: /clock subscribers to wait for before the '
               'first sample (the planner)', lo=0, hi=100),
+    ParamSpec('min_state_subscribers', 'int', 'Lockstep: joint_states subscribers to wait for before '
+              'the first sample (the controller; 2 with a recorder)', lo=1, hi=100),
+    ParamSpec('start_delay', 'double', 'Lockstep: wall time to wait once everybody is connected [s]',
+              lo=0.0, hi=60.0),
     ParamSpec('watchdog_samples', 'int', 'Realtime: a command older than this many samples is '
               'replaced by zero torque', lo=1, hi=1000),
+    ParamSpec('progress_interval', 'double', 'Wall time between progress log lines [s]; 0 = none',
+              lo=0.0, hi=3600.0),
     ParamSpec('disturbance.force', 'double_array', 'Tip force from parameters [N]', lo=-1e4, hi=1e4,
               length=2),
     ParamSpec('disturbance.frame', 'string', 'Frame of disturbance.force', choices=FRAMES),

@@ -17,7 +17,10 @@
     startup_timeout: 60.0     # s (wall) to wait for the controller (and planner) to appear
     command_timeout: 10.0     # s (wall), lockstep: no command for the current sample -> exit 1
     min_clock_subscribers: 1  # lockstep: start once this many nodes listen to /clock (the planner)
+    min_state_subscribers: 1  # lockstep: ... and this many to joint_states (2 with a recorder)
+    start_delay: 0.0          # s (wall) to wait after that, so late discoveries settle (recorders)
     watchdog_samples: 4       # realtime: a command older than this many samples -> zero torque
+    progress_interval: 0.0    # s (wall) between "simulated t s" log lines; 0 = none
 
     # A tip force from parameters (deterministic experiments); duration 0 = none.
     disturbance:

@@ -1,0 +1,159 @@
+"""rosbag2 bags (metadata.yaml + .mcap) written from serialized messages, read back into arrays.
+
+Writing uses ``rosbags`` (rosbag2 metadata version 9, MCAP storage, ros2msg schemas with the same
+RIHS01 type hashes the live graph reports).  The project's own message types are added to the Jazzy
+type store from the ``.msg`` files installed with ``vsfuzzy_msgs``.
+
+Crash safety: the writer closes its current MCAP chunk and flushes the file on :meth:`BagWriter.flush`
+(the recorder does it every second), so after a SIGKILL everything before the last flush is on disk;
+:func:`read_mcap_stream` reads such a file without its summary or metadata.yaml.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+__all__ = ['BagWriter', 'BagError', 'project_typestore', 'read_mcap_stream', 'qos_for_bag']
+
+
+class BagError(RuntimeError):
+    """A bag that cannot be written or read; the message names the file and what is wrong."""
+
+
+_MSG_FIELD_TYPE = re.compile(r'^\s*([A-Za-z_][\w/]*)(?:\[[^\]]*\])?\s+\w+')
+
+
+def _find_msg_file(msgtype: str) -> Path | None:
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+    pkg, _, name = msgtype.split('/')
+    try:
+        path = Path(get_package_share_directory(pkg)) / 'msg' / f'{name}.msg'
+    except PackageNotFoundError:
+        return None
+    return path if path.exists() else None
+
+
+def project_typestore(extra_types: tuple[str, ...] = ()):
+    """The Jazzy type store plus vsfuzzy_msgs (and any ``extra_types`` found via the ament index)."""
+    store = get_typestore(Stores.ROS2_JAZZY)
+    wanted = ['vsfuzzy_msgs/msg/JointControlState', 'vsfuzzy_msgs/msg/ControllerState',
+              'vsfuzzy_msgs/msg/TipDisturbance', 'vsfuzzy_msgs/msg/PlannerStatus', *extra_types]
+    add_types(store, wanted)
+    return store
+
+
+def add_types(store, msgtypes) -> None:
+    """Register message types (and the unknown types they use) from their installed .msg files."""
+    pending = [t for t in msgtypes if t not in store.types]
+    found = {}
+    while pending:
+        msgtype = pending.pop()
+        if msgtype in found or msgtype in store.types:
+            continue
+        path = _find_msg_file(msgtype)
+        if path is None:
+            raise BagError(f'message type {msgtype} is unknown and no .msg file was found for it')
+        text = path.read_text()
+        found.update(get_types_from_msg(text, msgtype))
+        pkg = msgtype.split('/')[0]
+        for line in text.splitlines():
+            m = _MSG_FIELD_TYPE.match(line.split('#')[0])
+            if not m or '=' in line.split('#')[0]:
+                continue
+            ftype = m.group(1)
+            if '/' in ftype:
+                p, n = ftype.split('/')[0], ftype.split('/')[-1]
+                full = f'{p}/msg/{n}'
+            elif ftype[0].isupper() and ftype != 'Header':
+                full = f'{pkg}/msg/{ftype}'
+            else:
+                continue
+            if full not in store.types and full not in found:
+                pending.append(full)
+    store.register(found)
+
+
+def qos_for_bag(reliable: bool, transient_local: bool, depth: int = 100) -> Qos:
+    """The offered QoS profile as rosbag2 records it in metadata.yaml."""
+    zero = QosTime(0, 0)
+    return Qos(QosHistory.KEEP_LAST, depth,
+               QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
+               QosDurability.TRANSIENT_LOCAL if transient_local else QosDurability.VOLATILE,
+               zero, zero, QosLiveliness.AUTOMATIC, zero, False)
+
+
+@dataclass
+class _Topic:
+    connection: object
+    count: int = 0
+    last_stamp: int = -1
+
+
+class BagWriter:
+    """A rosbag2 bag written from serialized (CDR) messages; close() writes metadata.yaml."""
+
+    def __init__(self, path: str | Path, *, compress: bool = False, typestore=None) -> None:
+        self.path = Path(path)
+        if self.path.exists():
+            raise BagError(f'{self.path} exists already: choose a new bag name (or remove it)')
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.typestore = typestore or project_typestore()
+        self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        if compress:
+            self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+        self._writer.open()
+        self.topics: dict[str, _Topic] = {}
+        self.closed = False
+
+    def add_topic(self, topic: str, msgtype: str, qos: Qos | None = None) -> None:
+        """Declare a topic before writing to it; ``msgtype`` like 'sensor_msgs/msg/JointState'."""
+        if topic in self.topics:
+            return
+        if msgtype not in self.typestore.types:
+            add_types(self.typestore, [msgtype])
+        conn = self._writer.add_connection(topic, msgtype, typestore=self.typestore,
+                                           offered_qos_profiles=[qos or qos_for_bag(True, False)])
+        self.topics[topic] = _Topic(conn)
+
+    def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
+        entry = self.topics[topic]
+        self._writer.write(entry.connection, int(log_time_ns), data)
+        entry.count += 1
+
+    def flush(self) -> None:
+        """Everything written so far reaches the file (survives a crash of this process)."""
+        storage = self._writer.storage   # rosbags' MCAP storage: chunk in memory, file buffered
+        if storage is not None and storage.chunk.bio.tell():
+            storage.close_chunk()
+        if storage is not None:
+            storage.bio.flush()
+
+    def close(self) -> dict[str, int]:
+        """Finish the MCAP summary and metadata.yaml; returns the message count per topic."""
+        if not self.closed:
+            self._writer.close()
+            self.closed = True
+        return {t: e.count for t, e in self.topics.items()}
+
+
+def read_mcap_stream(path: str | Path) -> Iterator[tuple[str, str, int, bytes]]:
+    """(topic, schema name, log time, data) of every complete message in an MCAP file, in file
+    order — also for a file whose writer was killed (no summary, truncated last record)."""
+    import struct
+    from mcap.exceptions import McapError
+    from mcap.reader import NonSeekingReader
+    path = Path(path)
+    with path.open('rb') as f:
+        reader = NonSeekingReader(f, validate_crcs=True)
+        try:
+            for schema, channel, message in reader.iter_messages():
+                yield channel.topic, schema.name if schema else '', message.log_time, message.data
+        except (McapError, EOFError, struct.error):
+            return      # the truncated tail of a killed writer: everything before it was read

@@ -1,0 +1,206 @@
+"""Scenarios and the two ways to run one.
+
+A scenario (YAML in ``config/scenarios``) gives the planner's, the simulator's and the controller's
+parameters.  :func:`run_in_process` runs the three cores in one Python loop (no DDS);
+:func:`run_over_dds` starts the simulator, the planner, the controller and the recorder as separate
+processes on a private ROS_DOMAIN_ID, in lock-step, and loads the bag.  Both give a :class:`Run`
+with the same arrays, so their metrics can be compared exactly.
+"""
+
+from __future__ import annotations
+
+import copy
+import re
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping
+
+import numpy as np
+import yaml
+
+from path_planner.settings import plan_from_parameters
+from path_planner.trajectory import Reference
+from scara_model import ScaraModel
+from scara_sim.settings import build_plant
+from vsfuzzy_controller.settings import build_controller
+
+from .processes import NodeGroup, NodeSpec
+from .runs import Run, load_bag
+
+__all__ = ['Scenario', 'ScenarioError', 'scenario_dir', 'list_scenarios', 'run_in_process',
+           'run_over_dds', 'PAYLOADS']
+
+PAYLOADS = {'none': (0.0, 0.0), 'paper': (3.76, 0.012)}
+
+
+class ScenarioError(ValueError):
+    """A scenario file that is missing, malformed or names unknown parameters."""
+
+
+def scenario_dir() -> Path:
+    """Installed scenarios (share/vsfuzzy_experiments/config/scenarios)."""
+    from ament_index_python.packages import get_package_share_directory
+    return Path(get_package_share_directory('vsfuzzy_experiments')) / 'config' / 'scenarios'
+
+
+def list_scenarios() -> list[str]:
+    return sorted(p.stem for p in scenario_dir().glob('*.yaml'))
+
+
+@dataclass
+class Scenario:
+    name: str
+    description: str = ''
+    planner: dict[str, Any] = field(default_factory=dict)
+    sim: dict[str, Any] = field(default_factory=dict)
+    controller: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def load(cls, name_or_path: str | Path) -> 'Scenario':
+        path = Path(name_or_path)
+        if not path.suffix:
+            path = scenario_dir() / f'{name_or_path}.yaml'
+        if not path.exists():
+            raise ScenarioError(f"scenario '{name_or_path}' not found (known: {', '.join(list_scenarios())})")
+        try:
+            data = yaml.safe_load(path.read_text())
+        except yaml.YAMLError as exc:
+            raise ScenarioError(f'{path} is not valid YAML: {exc}') from exc
+        if not isinstance(data, dict):
+            raise ScenarioError(f'{path}: expected a mapping')
+        unknown = set(data) - {'name', 'description', 'planner', 'sim', 'controller'}
+        if unknown:
+            raise ScenarioError(f"{path}: unknown key(s) {', '.join(sorted(unknown))}")
+        return cls(name=str(data.get('name', path.stem)), description=str(data.get('description', '')),
+                   planner=dict(data.get('planner') or {}), sim=dict(data.get('sim') or {}),
+                   controller=dict(data.get('controller') or {}))
+
+    def with_overrides(self, *, controller: str | None = None, payload: str | float | None = None,
+                       speed_mm_s: float | None = None, quantise: bool | None = None,
+                       name: str | None = None) -> 'Scenario':
+        s = copy.deepcopy(self)
+        tags = []
+        if controller is not None:
+            s.controller['controller'] = controller
+        if payload is not None:
+            if isinstance(payload, str) and payload in PAYLOADS:
+                mass, inertia = PAYLOADS[payload]
+            else:
+                try:
+                    mass, inertia = float(payload), 0.0
+                except ValueError:
+                    raise ScenarioError(f"payload must be 'none', 'paper' or a mass in kg, got {payload!r}") from None
+            s.sim['payload_mass'], s.sim['payload_inertia'] = mass, inertia
+            tags.append(f'payload{mass:g}')
+        if speed_mm_s is not None:
+            if not speed_mm_s > 0:
+                raise ScenarioError(f'speed must be > 0 mm/s, got {speed_mm_s}')
+            s.planner['v_max'] = speed_mm_s / 1000.0
+            tags.append(f'{speed_mm_s:g}mms')
+        if quantise is not None:
+            s.sim['quantise'] = quantise
+            if not quantise:
+                tags.append('noquant')
+        s.name = name or '_'.join([self.name, *tags])
+        return s
+
+    @property
+    def controller_name(self) -> str:
+        return self.controller.get('controller', 'vsfuzzy')
+
+    def plan(self, model: ScaraModel) -> Reference:
+        return plan_from_parameters(self.planner, model)
+
+    def sim_parameters(self, ref: Reference) -> dict[str, Any]:
+        """The simulator's parameters: the scenario's, the arm at rest on the path's first pose, and
+        the run as long as the path."""
+        params = dict(self.sim)
+        params['initial_position'] = [float(v) for v in ref.theta[0]]
+        params['duration'] = ref.samples * ref.sample_time
+        return params
+
+
+def run_in_process(scenario: Scenario, model: ScaraModel, *, surface=None) -> Run:
+    """The scenario with the three cores in one loop: what the DDS graph computes, without DDS."""
+    ref = scenario.plan(model)
+    plant = build_plant(scenario.sim_parameters(ref), model)
+    law = build_controller(scenario.controller, model, surface=surface)
+    n = ref.samples
+    meas = np.empty((n, 2))
+    true = np.empty((n, 2))
+    torque = np.empty((n, 2))
+    mode = np.empty((n, 2), dtype=np.int8)
+    sat = np.empty((n, 2), dtype=bool)
+    for k in range(n):
+        pos, vel = plant.measure()
+        meas[k] = pos
+        true[k] = plant.theta
+        tau = law.step(pos, vel, tuple(map(float, ref.theta[k])), tuple(map(float, ref.omega[k])))
+        torque[k] = tau
+        d0, d1 = law.diagnostics
+        mode[k] = (d0.mode, d1.mode)
+        sat[k] = (d0.saturated, d1.saturated)
+        plant.step(tau)
+    return Run(scenario.name, ref.t.copy(), ref.theta.copy(), ref.omega.copy(), meas, true, torque,
+               mode, sat, ref.xy.copy(), controller=law.name, sample_time=ref.sample_time,
+               source='in-process')
+
+
+_PROGRESS = re.compile(r'simulated ([0-9.]+) s')
+
+
+def run_over_dds(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_id: int,
+                 log_dir: Path | None = None, progress: Callable[[str], None] | None = None,
+                 timeout: float | None = None) -> Run:
+    """The scenario as four processes over DDS in lock-step, recorded to ``bag`` and loaded back."""
+    ref = scenario.plan(model)
+    duration = ref.samples * ref.sample_time
+    sim = {**scenario.sim_parameters(ref), 'min_state_subscribers': 2, 'min_clock_subscribers': 2,
+           'start_delay': 0.5, 'progress_interval': 1.0}
+    planner = {**scenario.planner, 'exit_when_done': True}
+    specs = [
+        NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {'use_sim_time': True}, ('-o', str(bag))),
+        NodeSpec('controller', 'vsfuzzy_controller', 'controller', scenario.controller),
+        NodeSpec('planner', 'path_planner', 'planner', planner),
+        NodeSpec('sim', 'scara_sim', 'sim', sim),
+    ]
+    log_dir = Path(log_dir) if log_dir else bag.parent / f'{bag.name}.logs'
+    timeout = timeout or (60.0 + 2.0 * duration)
+    t0 = time.monotonic()
+    with NodeGroup(specs, domain_id=domain_id, log_dir=log_dir) as group:
+        deadline = t0 + timeout
+        last = ''
+        while True:
+            code = group['sim'].returncode
+            if code is not None:
+                break
+            for name, proc in group.procs.items():
+                if name != 'sim' and proc.returncode not in (None, 0):
+                    raise RuntimeError(f'{scenario.name}: node {name} failed (exit code '
+                                       f'{proc.returncode}); its log ({proc.log_path}):\n{proc.tail()}')
+            if time.monotonic() > deadline:
+                raise TimeoutError(f'{scenario.name}: the simulator did not finish within {timeout:.0f} s; '
+                                   f'its log:\n{group["sim"].tail()}')
+            if progress is not None:
+                found = _PROGRESS.findall(group['sim'].log()[-400:])
+                if found and found[-1] != last:
+                    last = found[-1]
+                    progress(f'{scenario.name}: {float(last):5.2f} / {duration:.2f} s simulated')
+            time.sleep(0.2)
+        if code != 0:
+            raise RuntimeError(f'{scenario.name}: the simulator failed (exit code {code}); its log:\n'
+                               f'{group["sim"].tail()}')
+        codes = group.stop()
+    if codes.get('recorder') not in (0, None):
+        raise RuntimeError(f'{scenario.name}: the recorder failed (exit code {codes["recorder"]})')
+    run = load_bag(bag, name=scenario.name, sample_time=model.sample_time)
+    if run.samples != ref.samples:
+        raise RuntimeError(f'{scenario.name}: the bag holds {run.samples} paired samples, the path '
+                           f'{ref.samples}: samples were lost or not paired')
+    return run
+
+
+def stderr_progress(line: str) -> None:
+    print(f'\r  {line}', end='', file=sys.stderr, flush=True)

@@ -1,0 +1,160 @@
+"""Record topics to a rosbag2 bag (metadata.yaml + .mcap), serialized, as they arrive.
+
+    ros2 run vsfuzzy_experiments record -o bags/run1                 # the experiment's topics
+    ros2 run vsfuzzy_experiments record -o bags/run1 --all           # every topic that appears
+    ros2 run vsfuzzy_experiments record -o bags/run1 joint_states /clock --compress
+
+Subscriptions are raw (no deserialisation) with a QoS compatible with the topic's publishers: best
+effort when any publisher is best effort, transient local when all of them are (so latched messages
+like planned_path are recorded).  Topics that appear later are picked up.  Log times follow the
+node's clock, so with ``-p use_sim_time:=true`` they are sim time.  The bag is flushed every
+``--flush-interval`` seconds; SIGINT / SIGTERM close it cleanly and print per-topic counts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import time
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.utilities import remove_ros_args
+
+from vsfuzzy_ros.node import StartupError, run
+
+from .bagio import BagError, BagWriter, qos_for_bag
+
+# Every topic of an experiment (DESIGN.md §3) with its type and whether it is latched; relative names
+# resolve in the recorder's namespace.  These are subscribed at once, before their publishers exist,
+# so the first samples of a lock-step run are not lost to discovery.
+EXPERIMENT_TOPICS = {
+    'joint_states': ('sensor_msgs/msg/JointState', False),
+    'joint_commands': ('sensor_msgs/msg/JointState', False),
+    'joint_reference': ('sensor_msgs/msg/JointState', False),
+    'cartesian_reference': ('geometry_msgs/msg/PointStamped', False),
+    'controller_state': ('vsfuzzy_msgs/msg/ControllerState', False),
+    'planned_path': ('nav_msgs/msg/Path', True),
+    'planner_status': ('vsfuzzy_msgs/msg/PlannerStatus', True),
+    'tool_position': ('geometry_msgs/msg/PointStamped', False),
+    'sim/true_joint_states': ('sensor_msgs/msg/JointState', False),
+    'disturbance': ('vsfuzzy_msgs/msg/TipDisturbance', False),
+    '/clock': ('rosgraph_msgs/msg/Clock', False),
+}
+DEPTH = 1000
+
+
+def message_class(type_name: str):
+    """'pkg/msg/Type' -> the Python class (what rosidl_runtime_py.get_message does)."""
+    pkg, kind, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
+
+
+class Recorder(Node):
+
+    def __init__(self, options: argparse.Namespace) -> None:
+        super().__init__('recorder')
+        self.options = options
+        try:
+            self.bag = BagWriter(options.output, compress=options.compress)
+        except (BagError, OSError) as exc:
+            raise StartupError(str(exc)) from exc
+        self.wanted = None if options.all else {self.resolve_topic_name(t) for t in options.topics}
+        self.subs = {}      # topic -> (subscription or None, reliable, latched)
+        self.t0 = time.monotonic()
+        known = {self.resolve_topic_name(t): v for t, v in EXPERIMENT_TOPICS.items()}
+        for topic, (type_name, latched) in known.items():
+            if self.wanted is None or topic in self.wanted:
+                self._subscribe(topic, type_name, True, latched)
+        self.create_timer(0.1, self._discover)
+        self.create_timer(options.flush_interval, self.bag.flush)
+        self._discover()
+        self.get_logger().info(f'recording to {options.output}: '
+                               + ('every topic' if self.wanted is None else ', '.join(sorted(self.wanted))))
+
+    def _subscribe(self, topic: str, type_name: str, reliable: bool, latched: bool) -> None:
+        old = self.subs.get(topic)
+        if old is not None and old[0] is not None:
+            self.destroy_subscription(old[0])
+        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEPTH,
+                         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+        try:
+            cls = message_class(type_name)
+            self.bag.add_topic(topic, type_name, qos_for_bag(reliable, latched, DEPTH))
+        except (ImportError, AttributeError, BagError, ValueError) as exc:
+            self.get_logger().warning(f'cannot record {topic} ({type_name}): {exc}')
+            self.subs[topic] = (None, reliable, latched)
+            return
+        sub = self.create_subscription(cls, topic, self._writer_for(topic), qos, raw=True)
+        self.subs[topic] = (sub, reliable, latched)
+
+    def _discover(self) -> None:
+        """Subscribe to new topics; re-subscribe where a publisher needs another QoS to match."""
+        for topic, types in self.get_topic_names_and_types():
+            if self.wanted is not None and topic not in self.wanted:
+                continue
+            if self.wanted is None and topic in ('/rosout', '/parameter_events'):
+                continue
+            current = self.subs.get(topic)
+            if current is not None and current[0] is None:
+                continue          # known to be unrecordable
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue          # only subscribers so far: wait for a publisher to learn its QoS
+            # A best-effort subscription matches every publisher; a reliable one only reliable
+            # publishers.  A transient-local subscription only matches transient-local publishers.
+            reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
+            latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+            if current is not None:
+                _, sub_reliable, sub_latched = current
+                if (sub_reliable and not reliable) or (sub_latched and not latched):
+                    self.get_logger().info(f're-subscribing {topic}: a publisher offers '
+                                           f"{'best effort' if not reliable else 'volatile'}")
+                    self._subscribe(topic, types[0], reliable and sub_reliable, latched and sub_latched)
+                continue
+            self._subscribe(topic, types[0], reliable, latched)
+            self.get_logger().info(f'recording {topic} [{types[0]}]'
+                                   f"{' best effort' if not reliable else ''}{' latched' if latched else ''}")
+
+    def _writer_for(self, topic: str):
+        write = self.bag.write
+        clock = self.get_clock()
+
+        def on_message(data: bytes) -> None:
+            write(topic, clock.now().nanoseconds, data)
+        return on_message
+
+    def close(self) -> None:
+        counts = self.bag.close()
+        wall = time.monotonic() - self.t0
+        lines = [f'  {topic:32s} {n:8d}' for topic, n in sorted(counts.items())]
+        total = sum(counts.values())
+        print(f'[recorder] closed {self.options.output}: {total} messages in {wall:.1f} s\n'
+              + '\n'.join(lines), file=sys.stderr, flush=True)
+
+
+def parse_args(argv: list[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog='record', description=__doc__.split('\n\n')[0])
+    parser.add_argument('topics', nargs='*', default=list(EXPERIMENT_TOPICS),
+                        help='topics to record (default: every topic of an experiment)')
+    parser.add_argument('-o', '--output', required=True, help='bag directory to create')
+    parser.add_argument('--all', action='store_true', help='record every topic that appears')
+    parser.add_argument('--compress', action='store_true', help='zstd-compress the MCAP chunks')
+    parser.add_argument('--flush-interval', type=float, default=1.0, metavar='S',
+                        help='seconds between flushes to disk (default 1)')
+    options = parser.parse_args(argv)
+    if options.flush_interval <= 0:
+        parser.error('--flush-interval must be > 0')
+    return options
+
+
+def main(args=None) -> int:
+    argv = remove_ros_args(sys.argv if args is None else args)[1:]
+    options = parse_args(argv)
+    return run(lambda: Recorder(options), args, name='recorder')
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,162 @@
+"""A run as arrays (one row per control sample), from a bag or from an in-process simulation.
+
+The loader reads a rosbag2 bag — the project's recorder, ``ros2 bag record -s mcap`` with the same
+topics, or an MCAP file whose recorder was killed — and aligns every topic on the sample stamp of
+``joint_states`` (the sample-stamp pairing of DESIGN.md §4).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .bagio import BagError, project_typestore, read_mcap_stream
+
+__all__ = ['Run', 'TopicTiming', 'load_bag', 'REQUIRED_TOPICS']
+
+REQUIRED_TOPICS = ('/joint_states', '/joint_reference')
+# Topics published when something happens, not every sample: no period statistics for them.
+EVENT_TOPICS = ('/planned_path', '/planner_status', '/disturbance')
+
+
+@dataclass
+class TopicTiming:
+    """Sample-period health of one topic, from its header stamps."""
+
+    topic: str
+    count: int
+    period_median: float      # s
+    period_min: float
+    period_max: float
+    gaps: int                 # periods above 1.5 T
+    lost: int                 # samples missing between first and last stamp
+
+    def as_dict(self) -> dict:
+        return self.__dict__.copy()
+
+
+@dataclass
+class Run:
+    """Aligned arrays of one run; optional parts are None when the source lacked them."""
+
+    name: str
+    t: np.ndarray                         # (N,) s, sample times
+    theta_ref: np.ndarray                 # (N, 2) rad
+    omega_ref: np.ndarray                 # (N, 2) rad/s
+    theta_meas: np.ndarray                # (N, 2) rad (resolver)
+    theta_true: np.ndarray | None = None  # (N, 2) rad
+    torque: np.ndarray | None = None      # (N, 2) N m, commanded (after the controller's saturation)
+    mode: np.ndarray | None = None        # (N, 2) 0 PD / 1 PID
+    saturated: np.ndarray | None = None   # (N, 2) bool
+    xy_ref: np.ndarray | None = None      # (N, 2) m
+    controller: str = ''
+    sample_time: float = 0.005
+    timing: list[TopicTiming] = field(default_factory=list)
+    source: str = ''
+
+    @property
+    def samples(self) -> int:
+        return len(self.t)
+
+
+def _stamp(msg) -> int:
+    st = msg.header.stamp
+    return st.sec * 1_000_000_000 + st.nanosec
+
+
+def _iter_messages(path: Path):
+    """(topic, msgtype, log_time, message object) of every message of a bag directory or .mcap file."""
+    from rosbags.highlevel import AnyReader, AnyReaderError
+    from rosbags.rosbag2 import ReaderError
+    if not path.exists():
+        raise BagError(f'bag {path} does not exist')
+    reader = AnyReader([path])
+    try:
+        reader.open()
+    except (AnyReaderError, ReaderError, OSError) as exc:
+        # No usable metadata (e.g. a recorder killed before it closed the bag): read the MCAP stream.
+        yield from _iter_mcap_stream(path, exc)
+        return
+    try:
+        for conn, log_time, raw in reader.messages():
+            yield conn.topic, conn.msgtype, log_time, reader.deserialize(raw, conn.msgtype)
+    finally:
+        reader.close()
+
+
+def _iter_mcap_stream(path: Path, cause: Exception):
+    mcaps = [path] if path.suffix == '.mcap' else sorted(path.glob('*.mcap'))
+    if not mcaps:
+        raise BagError(f'{path} is not a readable bag ({cause}) and holds no .mcap file') from cause
+    store = project_typestore()
+    n = 0
+    for mcap in mcaps:
+        for topic, msgtype, log_time, data in read_mcap_stream(mcap):
+            if msgtype not in store.types:
+                continue
+            n += 1
+            yield topic, msgtype, log_time, store.deserialize_cdr(data, msgtype)
+    if n == 0:
+        raise BagError(f'{path}: no readable message ({cause})')
+
+
+def _timing(topic: str, stamps: list[int], T: float) -> TopicTiming:
+    s = np.asarray(sorted(stamps), dtype=np.int64)
+    if len(s) < 2:
+        return TopicTiming(topic, len(s), 0.0, 0.0, 0.0, 0, 0)
+    d = np.diff(s) * 1e-9
+    expected = int(round((s[-1] - s[0]) * 1e-9 / T)) + 1
+    return TopicTiming(topic, len(s), float(np.median(d)), float(d.min()), float(d.max()),
+                       int(np.sum(d > 1.5 * T)), max(expected - len(s), 0))
+
+
+def load_bag(path: str | Path, *, name: str | None = None, sample_time: float = 0.005) -> Run:
+    """Load a bag into a :class:`Run`; a missing file or topic is a :class:`BagError` naming it."""
+    path = Path(path)
+    states: dict[int, object] = {}
+    refs: dict[int, object] = {}
+    true: dict[int, object] = {}
+    ctrl: dict[int, object] = {}
+    xy: dict[int, object] = {}
+    stamps: dict[str, list[int]] = {}
+    for topic, msgtype, _, msg in _iter_messages(path):
+        if not hasattr(msg, 'header'):
+            continue
+        stamp = _stamp(msg)
+        stamps.setdefault(topic, []).append(stamp)
+        if topic == '/joint_states':
+            states[stamp] = msg
+        elif topic == '/joint_reference':
+            refs[stamp] = msg
+        elif topic.endswith('/true_joint_states'):
+            true[stamp] = msg
+        elif topic == '/controller_state':
+            ctrl[stamp] = msg
+        elif topic == '/cartesian_reference':
+            xy[stamp] = msg
+    missing = [t for t, d in (('/joint_states', states), ('/joint_reference', refs)) if not d]
+    if missing:
+        raise BagError(f"{path} lacks the topic(s) {', '.join(missing)} (found: "
+                       f"{', '.join(sorted(stamps)) or 'no stamped messages'})")
+    keys = sorted(k for k in states if k in refs)
+    if not keys:
+        raise BagError(f'{path}: no joint_states sample has a joint_reference of the same stamp')
+    t0 = keys[0]
+    t = (np.asarray(keys, dtype=np.int64) - t0) * 1e-9
+    pair = lambda d, field: np.array([list(getattr(d[k], field)) for k in keys])  # noqa: E731
+    run = Run(name or path.name, t, pair(refs, 'position'), pair(refs, 'velocity'),
+              pair(states, 'position'), sample_time=sample_time, source=str(path))
+    if all(k in true for k in keys):
+        run.theta_true = pair(true, 'position')
+    if all(k in ctrl for k in keys):
+        run.torque = np.array([[j.torque for j in ctrl[k].joints] for k in keys])
+        run.mode = np.array([[j.mode for j in ctrl[k].joints] for k in keys], dtype=np.int8)
+        run.saturated = np.array([[j.saturated for j in ctrl[k].joints] for k in keys])
+        run.controller = ctrl[keys[0]].controller
+    if all(k in xy for k in keys):
+        run.xy_ref = np.array([[xy[k].point.x, xy[k].point.y] for k in keys])
+    run.timing = [_timing(topic, s, sample_time) for topic, s in sorted(stamps.items())
+                  if topic not in EVENT_TOPICS]
+    return run

@@ -39,8 +39,8 @@ STATUS_EVERY = 100      # samples between progress updates on planner_status
 
 class PlannerNode(Node):
 
-    def __init__(self) -> None:
-        super().__init__('planner')
+    def __init__(self, **node_options) -> None:
+        super().__init__('planner', **node_options)
         self.model = load_model()
         self.names = self.model.joint_names
         self.ns_per_sample = int(round(self.model.sample_time * 1e9))

@@ -43,8 +43,8 @@ THROTTLE_S = 2.0
 
 class SimNode(Node):
 
-    def __init__(self) -> None:
-        super().__init__('sim')
+    def __init__(self, **node_options) -> None:
+        super().__init__('sim', **node_options)
         self.model = load_model()
         self.names = self.model.joint_names
         try:

@@ -36,8 +36,8 @@ THROTTLE_S = 2.0
 
 class ControllerNode(Node):
 
-    def __init__(self) -> None:
-        super().__init__('controller')
+    def __init__(self, **node_options) -> None:
+        super().__init__('controller', **node_options)
         self.model = load_model()
         self.names = self.model.joint_names
         try:

@@ -8,7 +8,6 @@ SIGTERM, then SIGKILL, each after a timeout, so no test leaves a process behind.
 
 from __future__ import annotations
 
-import itertools
 import os
 import signal
 import subprocess
@@ -20,7 +19,7 @@ from typing import Any, Iterable, Mapping
 
 import yaml
 
-__all__ = ['NodeSpec', 'NodeProcess', 'NodeGroup', 'executable_path', 'test_domain_ids', 'write_params']
+__all__ = ['NodeSpec', 'NodeProcess', 'NodeGroup', 'executable_path', 'write_params']
 
 
 def executable_path(package: str, executable: str) -> Path:
@@ -45,18 +44,6 @@ def write_params(params: Mapping[str, Any], path: Path) -> Path:
         node[parts[-1]] = value
     path.write_text(yaml.safe_dump({'/**': {'ros__parameters': tree}}, sort_keys=False))
     return path
-
-
-_domains = None
-
-
-def test_domain_ids() -> Iterable[int]:
-    """Domain ids for one test run: VSFUZZY_TEST_DOMAIN_BASE (set by scripts/test) upwards, in 1..101."""
-    global _domains
-    if _domains is None:
-        base = int(os.environ.get('VSFUZZY_TEST_DOMAIN_BASE', '60'))
-        _domains = (1 + (base - 1 + i) % 101 for i in itertools.count())
-    return _domains
 
 
 @dataclass

@@ -1,0 +1,186 @@
+"""The plant: energy, stick-slip, convergence, agreement with scipy, determinism, disturbances."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from scara_model import Payload, coriolis, dynamics_params, load_model, mass_matrix
+from scara_sim.plant import ScaraPlant, SimConfig, TipForce
+
+
+@pytest.fixture(scope='module')
+def model():
+    return load_model()
+
+
+FRICTIONLESS = SimConfig(coulomb=False, viscous=False, quantise=False)
+
+
+def spin_up(plant, torque, samples):
+    for _ in range(samples):
+        plant.step(torque)
+
+
+def test_energy_is_conserved_without_friction_and_torque(model):
+    plant = ScaraPlant(model, Payload(), FRICTIONLESS, (0.3, 1.0))
+    spin_up(plant, (20.0, 2.0), 40)             # give it some motion (0.2 s)
+    e0 = plant.kinetic_energy()
+    assert e0 > 0.1
+    energies = []
+    for _ in range(2000):                         # 10 s coasting
+        plant.step((0.0, 0.0))
+        energies.append(plant.kinetic_energy())
+    drift = np.max(np.abs(np.array(energies) - e0)) / e0
+    assert drift < 1e-6
+
+
+@pytest.mark.parametrize('joint', [0, 1])
+def test_torque_below_coulomb_leaves_the_joint_exactly_at_rest(model, joint):
+    plant = ScaraPlant(model, Payload(), SimConfig(quantise=False), (0.2, 0.7))
+    tau = [0.0, 0.0]
+    tau[joint] = 0.95 * model.coulomb_friction[joint]
+    start = plant.theta
+    for _ in range(400):
+        plant.step(tau)
+    assert plant.theta == start and plant.omega == (0.0, 0.0)
+    assert plant.stuck == [True, True]
+
+
+def test_base_stays_stuck_while_the_upper_joint_moves(model):
+    # The upper joint is driven back and forth; the reaction on the base (m12 * a2 - w2^2 p1 sin th2,
+    # about 1.6 N m at most here) stays below T1 = 3.2 N m, so the base must not creep at all.
+    plant = ScaraPlant(model, Payload(), SimConfig(quantise=False), (0.0, 0.5))
+    upper = []
+    for k in range(200):
+        plant.step((0.0, 0.6 if k < 100 else -0.6))
+        assert plant.theta[0] == 0.0 and plant.omega[0] == 0.0
+        upper.append(plant.theta[1])
+    assert max(upper) - 0.5 > 0.05               # the upper joint really moved
+    assert plant.crossings >= 1                 # and reversed
+
+
+def test_upper_stays_stuck_while_the_base_moves(model):
+    # A gentle base acceleration: the inertial reaction on the upper joint stays below T2.
+    plant = ScaraPlant(model, Payload(), SimConfig(quantise=False), (0.0, 1.2))
+    for _ in range(200):
+        plant.step((3.5, 0.0))
+        assert plant.theta[1] == 1.2 and plant.omega[1] == 0.0
+    assert plant.theta[0] > 1e-3
+
+
+def test_coupling_can_break_the_other_joint_away(model):
+    # A hard base acceleration drags the (unpowered) upper joint loose through the coupling.
+    plant = ScaraPlant(model, Payload(), SimConfig(quantise=False), (0.0, 1.2))
+    spin_up(plant, (140.0, 0.0), 40)
+    assert plant.theta[1] != 1.2
+
+
+@pytest.mark.parametrize('joint', [0, 1])
+def test_torque_above_coulomb_breaks_away_in_its_direction(model, joint):
+    for sign in (1.0, -1.0):
+        plant = ScaraPlant(model, Payload(), SimConfig(quantise=False), (0.2, 0.7))
+        tau = [0.0, 0.0]
+        tau[joint] = sign * 1.2 * model.coulomb_friction[joint]
+        spin_up(plant, tau, 20)
+        assert sign * (plant.theta[joint] - (0.2, 0.7)[joint]) > 0
+        assert sign * plant.omega[joint] > 0
+
+
+def test_joint_coming_to_rest_stops_without_chatter(model):
+    plant = ScaraPlant(model, Payload(), SimConfig(quantise=False), (0.0, 0.5))
+    spin_up(plant, (20.0, 1.0), 20)
+    positions = []
+    for _ in range(600):                           # coast: friction stops both joints
+        plant.step((0.0, 0.0))
+        positions.append(plant.theta)
+    assert plant.omega == (0.0, 0.0) and plant.stuck == [True, True]
+    tail = positions[-300:]
+    assert all(p == tail[0] for p in tail)          # exactly at rest: no creep, no chatter
+    assert plant.crossings >= 2
+
+
+def _trajectory(model, sub_steps, samples=300):
+    plant = ScaraPlant(model, Payload(3.76, 0.012), SimConfig(sub_steps=sub_steps, quantise=False), (0.1, 0.9))
+    out = []
+    for k in range(samples):
+        t = k * model.sample_time
+        plant.step((25.0 * math.sin(5 * t), 2.0 * math.cos(7 * t)))
+        out.append(plant.theta + plant.omega)
+    return np.array(out)
+
+
+def test_results_converge_as_the_sub_step_shrinks(model):
+    ref = _trajectory(model, 64)
+    errors = [np.max(np.abs(_trajectory(model, n) - ref)) for n in (1, 2, 4, 8)]
+    assert all(b < a for a, b in zip(errors, errors[1:]))       # monotone
+    assert errors[2] < 1e-6                                        # the default (4) is accurate
+
+
+def test_agrees_with_solve_ivp_on_a_smooth_frictionless_case(model):
+    payload = Payload(3.76, 0.012)
+    params = dynamics_params(model, payload)
+    T = model.sample_time
+    taus = [(10.0 * math.sin(3 * k * T), 1.0 * math.cos(4 * k * T)) for k in range(400)]
+    plant = ScaraPlant(model, payload, FRICTIONLESS, (0.2, 1.1))
+    for tau in taus:
+        plant.step(tau)
+
+    x = np.array([0.2, 1.1, 0.0, 0.0])
+    for tau in taus:
+        def f(t, s, tau=tau):
+            M = mass_matrix(params, s[1])
+            v = coriolis(params, s[1], s[2], s[3])
+            acc = np.linalg.solve(M, np.array(tau) - np.array(v))
+            return [s[2], s[3], acc[0], acc[1]]
+        x = solve_ivp(f, (0.0, T), x, rtol=1e-11, atol=1e-12, method='DOP853').y[:, -1]
+    assert np.allclose(plant.theta + plant.omega, x, atol=1e-8)
+
+
+def test_identical_results_in_two_runs(model):
+    assert np.array_equal(_trajectory(model, 4), _trajectory(model, 4))
+
+
+def test_torque_is_saturated_and_must_be_finite(model):
+    plant = ScaraPlant(model, Payload(), SimConfig(quantise=False))
+    plant.step((1000.0, -50.0))
+    assert plant.applied == (147.0, -9.8)
+    with pytest.raises(ValueError, match='finite'):
+        plant.step((math.nan, 0.0))
+
+
+def test_measurements_are_quantised_to_counts(model):
+    plant = ScaraPlant(model, Payload(), SimConfig(), (0.1234567, -0.7654321))
+    pos, vel = plant.measure()
+    for j, p in enumerate(pos):
+        counts = p / model.joints[j].radians_per_count
+        assert counts == pytest.approx(round(counts), abs=1e-6)
+        assert 0 <= plant.theta[j] - p < model.joints[j].radians_per_count
+    assert vel == (0.0, 0.0)
+    spin_up(plant, (30.0, 2.0), 10)
+    pos2, vel2 = plant.measure()
+    prev = plant._prev_meas
+    assert vel2[0] == pytest.approx((pos2[0] - prev[0]) / model.sample_time)
+    exact = ScaraPlant(model, Payload(), SimConfig(quantise=False, velocity_measurement='true'))
+    spin_up(exact, (30.0, 2.0), 10)
+    assert exact.measure() == (exact.theta, exact.omega)
+
+
+def test_tip_force_maps_through_the_jacobian_transpose(model):
+    base = ScaraPlant(model, Payload(), FRICTIONLESS, (0.0, math.pi / 2))
+    pushed = ScaraPlant(model, Payload(), FRICTIONLESS, (0.0, math.pi / 2))
+    # The tip at (a1, a2); a force along +x: tau = J^T F = (-a2 * F, -a2 * F).
+    pushed.add_disturbance(TipForce(0.0, 0.01, 100.0, 0.0, 'base'))
+    assert pushed._tip_torques(0.0, 0.0, math.pi / 2) == pytest.approx((-25.0, -25.0))
+    # In the link frame, y is perpendicular to the upper link (here along -x).
+    pushed.disturbances = [TipForce(0.0, 0.01, 0.0, 100.0, 'link')]
+    tau = pushed._tip_torques(0.0, 0.0, math.pi / 2)
+    assert tau[1] == pytest.approx(100.0 * model.a2)      # perpendicular push: full lever arm a2
+    for _ in range(4):
+        base.step((0.0, 0.0))
+        pushed.step((0.0, 0.0))
+    assert pushed.omega[1] > 0 and base.omega == (0.0, 0.0)
+    assert pushed._tip_torques(0.5, 0.0, 0.0) == (0.0, 0.0)       # over after its duration
+    with pytest.raises(ValueError, match='duration'):
+        TipForce(0.0, 0.0, 1.0, 0.0)

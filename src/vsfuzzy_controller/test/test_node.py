@@ -1,0 +1,147 @@
+"""The controller node in-process: lock-step pairing, real-time ages, bad input, parameters."""
+
+import math
+
+import pytest
+import rclpy
+from rclpy.parameter import Parameter
+
+from scara_model import load_model
+from vsfuzzy_controller.node import ControllerNode
+from vsfuzzy_ros.joint_state import make_joint_state
+from vsfuzzy_ros.node import StartupError
+from vsfuzzy_ros.testing import fresh_domain_ids
+
+NAMES = load_model().joint_names
+NS = 5_000_000
+
+
+@pytest.fixture(scope='module', autouse=True)
+def ros():
+    rclpy.init(domain_id=next(fresh_domain_ids()))
+    yield
+    rclpy.shutdown()
+
+
+class Captured:
+    def __init__(self, node):
+        self.commands, self.states = [], []
+        node.pub_cmd.publish = self.commands.append
+        node.pub_state.publish = self.states.append
+
+
+def make_node(**params):
+    overrides = [Parameter(k, value=v) for k, v in params.items()]
+    node = ControllerNode(parameter_overrides=overrides)
+    return node, Captured(node)
+
+
+def state(k, pos=(0.0, 0.0), vel=(0.0, 0.0), names=NAMES):
+    return make_joint_state(names, k * NS, pos, vel)
+
+
+def ref(k, pos=(0.01, 0.02), vel=(0.0, 0.0), names=NAMES):
+    return make_joint_state(names, k * NS, pos, vel)
+
+
+def test_lockstep_pairs_by_stamp_in_any_arrival_order():
+    node, out = make_node()
+    node._on_reference(ref(0))
+    assert out.commands == []                       # waits for the state of sample 0
+    node._on_state(state(0))
+    node._on_state(state(1))                        # state first this time
+    assert len(out.commands) == 1
+    node._on_reference(ref(1, pos=(0.02, 0.0)))
+    assert [c.header.stamp.nanosec for c in out.commands] == [0, NS]
+    # Each command is the law applied to the pair of its own sample.
+    assert out.commands[0].effort[0] == pytest.approx(145.0 * 0.01 / 0.30)
+    assert out.states[1].joints[0].reference_position == 0.02
+    assert out.states[1].header.stamp.nanosec == NS
+    assert out.states[0].controller == 'vsfuzzy' and out.states[0].compute_time > 0
+    node.destroy_node()
+
+
+def test_no_sample_is_answered_twice_or_with_a_wrong_reference():
+    node, out = make_node()
+    for k in range(5):
+        node._on_reference(ref(k, pos=(0.001 * k, 0.0)))
+    for k in (0, 1, 2, 3, 4):
+        node._on_state(state(k))
+    node._on_reference(ref(2))                      # a late duplicate: stamp going back
+    stamps = [c.header.stamp.nanosec for c in out.commands]
+    assert stamps == [0, NS, 2 * NS, 3 * NS, 4 * NS]
+    assert [s.joints[0].reference_position for s in out.states] == pytest.approx([0.001 * k for k in range(5)])
+    assert node.rejected == 1
+    node.destroy_node()
+
+
+@pytest.mark.parametrize('bad, reason', [
+    (lambda: state(0, pos=(math.nan, 0.0)), 'non-finite'),
+    (lambda: state(0, vel=(0.0, math.inf)), 'non-finite'),
+    (lambda: state(0, names=('a', 'b')), 'do not match'),
+    (lambda: state(0, names=tuple(reversed(NAMES))), 'do not match'),
+    (lambda: make_joint_state(NAMES, 0, (0.0,), (0.0, 0.0)), 'position has 1 values'),
+])
+def test_malformed_state_gets_zero_torque_and_is_counted(bad, reason, caplog):
+    node, out = make_node()
+    node._on_reference(ref(0))
+    node._on_state(bad())
+    assert node.rejected == 1
+    assert len(out.commands) == 1 and list(out.commands[0].effort) == [0.0, 0.0]
+    assert out.commands[0].header.stamp.nanosec == 0
+    # Valid data again: the law answers normally (and has restarted from scratch).
+    node._on_reference(ref(1))
+    node._on_state(state(1))
+    assert out.commands[-1].effort[0] == pytest.approx(145.0 * 0.01 / 0.30)
+    node.destroy_node()
+
+
+def test_malformed_reference_never_produces_a_command():
+    node, out = make_node()
+    node._on_reference(ref(0, pos=(math.nan, 0.0)))
+    node._on_reference(ref(1, names=('x', 'y')))
+    node._on_state(state(0))
+    assert node.rejected == 2 and out.commands == []
+    node.destroy_node()
+
+
+def test_stamps_going_back_are_rejected():
+    node, out = make_node()
+    node._on_reference(ref(5))
+    node._on_state(state(5))
+    node._on_state(state(4))
+    assert node.rejected == 1 and len(out.commands) == 1
+    node.destroy_node()
+
+
+def test_realtime_uses_the_freshest_reference_and_refuses_old_ones():
+    node, out = make_node(timing='realtime', max_reference_age=0.012)
+    node._on_state(state(0))
+    assert list(out.commands[-1].effort) == [0.0, 0.0]            # no reference yet
+    node._on_reference(ref(1, pos=(0.01, 0.0)))
+    node._on_reference(ref(2, pos=(0.02, 0.0)))
+    node._on_state(state(3))
+    assert out.states[-1].joints[0].reference_position == 0.02     # freshest
+    node._on_state(state(5))                                       # 15 ms old: refused
+    assert list(out.commands[-1].effort) == [0.0, 0.0]
+    assert out.commands[-1].header.stamp.nanosec == 5 * NS
+    node.destroy_node()
+
+
+def test_parameters_are_validated_at_runtime():
+    node, _ = make_node()
+    res = node.set_parameters([Parameter('scaling.error', value=[0.3, -1.0])])[0]
+    assert not res.successful and 'scaling.error' in res.reason
+    res = node.set_parameters([Parameter('controller', value='pid')])[0]
+    assert not res.successful and 'cannot change while running' in res.reason
+    res = node.set_parameters([Parameter('switching.threshold', value=[1e-4, 1e-4])])[0]
+    assert res.successful
+    assert node.law.axes[0].threshold == 1e-4
+    node.destroy_node()
+
+
+def test_invalid_parameters_refuse_to_start():
+    with pytest.raises(StartupError, match="'controller'.*not one of"):
+        ControllerNode(parameter_overrides=[Parameter('controller', value='lqr')])
+    with pytest.raises(StartupError, match="'switching.max_steady_state_error': expected 2 values"):
+        ControllerNode(parameter_overrides=[Parameter('switching.max_steady_state_error', value=[0.1])])

@@ -39,12 +39,27 @@ def cartesian_error(model: ScaraModel, xy_ref: np.ndarray, theta: np.ndarray) ->
     return np.asarray(xy_ref) - np.column_stack([x, y])
 
 
-def corner_indices(xy_ref: np.ndarray, *, tol: float = 1e-12) -> np.ndarray:
-    """Samples at which the reference arrives at rest after moving (the vertices of a path)."""
+def corner_indices(xy_ref: np.ndarray, *, rest_fraction: float = 0.02) -> np.ndarray:
+    """Samples at which the reference stops at a vertex: local minima of its speed below
+    ``rest_fraction`` of the peak speed (the LSPB profile stops at every vertex), one per stop."""
     step = np.hypot(*np.diff(xy_ref, axis=0).T)
-    moving = step > tol
-    arrivals = np.nonzero(moving[:-1] & ~moving[1:])[0] + 1
-    return arrivals
+    if len(step) < 3 or step.max() == 0.0:
+        return np.zeros(0, dtype=int)
+    slow = step <= rest_fraction * step.max()
+    corners = []
+    k = 0
+    while k < len(step):
+        if slow[k]:
+            j = k
+            while j + 1 < len(step) and slow[j + 1]:
+                j += 1
+            # A stop after motion; the sample where the reference is slowest within it.
+            if k > 0:
+                corners.append(k + int(np.argmin(step[k:j + 1])) + 1)
+            k = j + 1
+        else:
+            k += 1
+    return np.asarray(corners, dtype=int)
 
 
 def corner_errors(error_norm: np.ndarray, corners: np.ndarray, window: int) -> np.ndarray:

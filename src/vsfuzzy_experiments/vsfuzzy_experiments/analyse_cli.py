@@ -1,0 +1,73 @@
+"""Analyse recorded runs: metrics, timing health, plots and a report.
+
+    ros2 run vsfuzzy_experiments analyse BAG [BAG ...] [-o OUT_DIR] [--title TEXT]
+
+BAG is a bag directory (metadata.yaml + .mcap) recorded by the project's recorder or by
+``ros2 bag record -s mcap`` with the same topics, or a bare .mcap file (also one whose recorder was
+killed).  Several bags are compared in one table and overlaid in the plots.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from scara_model import load_model
+
+from .bagio import BagError
+from .metrics import compute_metrics
+from .report import metrics_table, plot_errors, plot_torque, plot_xy, text_table, write_report
+from .runs import load_bag
+
+
+def timing_rows(run) -> list[list[str]]:
+    rows = [['topic', 'messages', 'period median [ms]', 'min [ms]', 'max [ms]', 'gaps', 'lost']]
+    for t in run.timing:
+        rows.append([t.topic, str(t.count), f'{t.period_median * 1e3:.3f}', f'{t.period_min * 1e3:.3f}',
+                     f'{t.period_max * 1e3:.3f}', str(t.gaps), str(t.lost)])
+    return rows
+
+
+def analyse(bags: list[Path], out_dir: Path, title: str) -> int:
+    model = load_model()
+    runs = []
+    for bag in bags:
+        try:
+            runs.append(load_bag(bag, sample_time=model.sample_time))
+        except BagError as exc:
+            print(f'error: {exc}', file=sys.stderr)
+            return 1
+    metrics = [compute_metrics(r, model) for r in runs]
+    table = metrics_table(metrics)
+    print(text_table(table))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    plots = [plot_errors(runs, out_dir / 'joint_errors.png', title),
+             plot_xy(runs, model, out_dir / 'xy.png', title),
+             plot_torque(runs, model, out_dir / 'torque.png', title)]
+    sections = [('Comparison', 'Errors from the true joint positions where the bag has them.', table,
+                 [p for p in plots if p is not None])]
+    for run in runs:
+        rows = timing_rows(run)
+        bad = [r for r in rows[1:] if r[5] != '0' or r[6] != '0']
+        print(f'\n{run.name}: {run.samples} samples, timing '
+              + ('healthy (no gaps, nothing lost)' if not bad else f'PROBLEMS on {len(bad)} topic(s)'))
+        sections.append((f'Timing health: {run.name}', f'source: {run.source}', rows, []))
+    paths = write_report(out_dir, title, sections, metrics)
+    print(f"\nreport: {paths['html']}  ({paths['md'].name}, {paths['csv'].name}, {paths['json'].name}, plots)")
+    return 0
+
+
+def main(args=None) -> int:
+    parser = argparse.ArgumentParser(prog='analyse', description=__doc__.split('\n\n')[0])
+    parser.add_argument('bags', nargs='+', type=Path, help='bag directories or .mcap files')
+    parser.add_argument('-o', '--output', type=Path, help='report directory (default: <first bag>.report)')
+    parser.add_argument('--title', default='', help='title of the report and plots')
+    options = parser.parse_args(sys.argv[1:] if args is None else args)
+    out = options.output or options.bags[0].parent / f'{options.bags[0].name}.report'
+    title = options.title or ', '.join(b.name for b in options.bags)
+    return analyse(options.bags, out, title)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -17,9 +17,17 @@ import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 
-__all__ = ['StartupError', 'request_exit', 'run', 'make_executor', 'EXECUTOR_ENV']
+__all__ = ['StartupError', 'request_exit', 'run', 'make_executor', 'wait_for_acks', 'EXECUTOR_ENV']
 
 EXECUTOR_ENV = 'VSFUZZY_EXECUTOR'
+ACK_TIMEOUT_S = 5.0
+
+
+def wait_for_acks(node: Node, timeout: float) -> bool:
+    """Wait until every reliable subscriber acknowledged everything ``node`` published."""
+    from rclpy.duration import Duration
+    deadline = Duration(seconds=timeout)
+    return all(pub.wait_for_all_acked(deadline) for pub in node.publishers)
 
 
 def request_exit(node: Node, code: int = 0, message: str = '') -> None:
@@ -63,6 +71,10 @@ def run(factory: Callable[[], Node], args: list[str] | None = None, name: str = 
         code, message = getattr(node, '_vsfuzzy_exit', None) or (0, '')
         if message:
             (node.get_logger().error if code else node.get_logger().info)(message)
+        if rclpy.ok():
+            # A planned end: what was published must reach its subscribers (a recorder that lags
+            # behind) before the writers disappear with the process.
+            wait_for_acks(node, ACK_TIMEOUT_S)
     except StartupError as exc:
         print(f'[{name}] cannot start: {exc}', file=sys.stderr, flush=True)
         code = 2

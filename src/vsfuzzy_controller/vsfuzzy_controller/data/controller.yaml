@@ -26,12 +26,14 @@
     fine_step: 0.02                 # step of the fine tables
     rules_file: ''                  # empty: the paper's rules (vsfuzzy_controller/data/paper_rules.yaml)
 
-    # PID baseline.  Ziegler-Nichols start from scripts/tune-pid (ultimate gain of the discrete loop
-    # on the linearised joint), then tuned on the 200 mm/s square; see vsfuzzy_controller/data/pid_tuning.md.
+    # PID baseline: Ziegler-Nichols start (ultimate gain of the sampled loop on each linearised joint:
+    # kp 57.6/8.40, ki 141/26.9, kd 5.88/0.655), then a coordinate search on the ISE of the 200 mm/s
+    # square within the proposed controller's torque-rate budget.  Reproduce with scripts/tune-pid;
+    # the record is vsfuzzy_controller/data/pid_tuning.md.
     pid:
-      kp: [9000.0, 600.0]      # N m/rad
-      ki: [30000.0, 2000.0]    # N m/(rad s)
-      kd: [150.0, 10.0]        # N m s/rad
+      kp: [13523.4, 414.634]   # N m/rad
+      ki: [108.806, 7.34292]   # N m/(rad s)
+      kd: [60.9999, 1.85322]   # N m s/rad
       derivative: error        # error | measurement
       anti_windup: conditional # conditional | back_calculation | none
       tracking_time: [0.05, 0.05]   # s, back-calculation time constant

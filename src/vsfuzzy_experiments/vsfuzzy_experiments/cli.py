@@ -1,0 +1,148 @@
+"""The experiment commands behind scripts/experiment, scripts/demo and scripts/reproduce-paper.
+
+    python -m vsfuzzy_experiments.cli experiment SCENARIO [--controller C] [--payload P] [--speed MM_S]
+    python -m vsfuzzy_experiments.cli demo
+    python -m vsfuzzy_experiments.cli reproduce [--dds]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import random
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+
+from scara_model import load_model
+
+from .experiment import Scenario, ScenarioError, run_in_process, run_over_dds, stderr_progress
+from .metrics import compute_metrics
+from .report import metrics_table, plot_errors, plot_torque, plot_xy, text_table, write_report
+
+CONTROLLERS = ('vsfuzzy', 'fuzzy_pd', 'pid')
+
+
+def private_domain() -> int:
+    """A ROS_DOMAIN_ID for one experiment: VSFUZZY_DOMAIN, else random, never the user's own."""
+    if os.environ.get('VSFUZZY_DOMAIN'):
+        return int(os.environ['VSFUZZY_DOMAIN'])
+    own = os.environ.get('ROS_DOMAIN_ID')
+    choices = [d for d in range(1, 102) if str(d) != own]
+    return random.Random(os.getpid() ^ int(time.time())).choice(choices)
+
+
+def default_bag_root() -> Path:
+    root = os.environ.get('VSFUZZY_BAGS')
+    return Path(root) if root else Path.cwd() / 'bags'
+
+
+def stamp() -> str:
+    return datetime.now().strftime('%Y%m%d-%H%M%S')
+
+
+def run_one(scenario: Scenario, model, *, dds: bool, bag_dir: Path, domain: int):
+    """One run, over DDS into a bag (with progress) or in-process."""
+    if not dds:
+        return run_in_process(scenario, model)
+    bag = bag_dir / scenario.name
+    t0 = time.monotonic()
+    run = run_over_dds(scenario, model, bag, domain_id=domain, progress=stderr_progress)
+    print(f'\r  {scenario.name}: done in {time.monotonic() - t0:.1f} s, bag {bag}' + ' ' * 20,
+          file=sys.stderr, flush=True)
+    return run
+
+
+def compare(runs, model, out_dir: Path, title: str, intro: str = '') -> str:
+    metrics = [compute_metrics(r, model) for r in runs]
+    table = metrics_table(metrics)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    plots = [plot_errors(runs, out_dir / 'joint_errors.png', title),
+             plot_xy(runs, model, out_dir / 'xy.png', title),
+             plot_torque(runs, model, out_dir / 'torque.png', title)]
+    paths = write_report(out_dir, title, [('Comparison', 'Errors from the true joint positions.', table,
+                                           [p for p in plots if p is not None])], metrics, intro)
+    return f'{text_table(table)}\n\nreport: {paths["html"]}'
+
+
+# ---- commands -------------------------------------------------------------------------------------
+
+def cmd_experiment(options) -> int:
+    model = load_model()
+    scenario = Scenario.load(options.scenario).with_overrides(
+        controller=options.controller, payload=options.payload, speed_mm_s=options.speed,
+        quantise=False if options.no_quantise else None)
+    scenario.name = f'{scenario.name}_{scenario.controller_name}'
+    out = (options.out or default_bag_root()) / f'{scenario.name}-{stamp()}'
+    domain = private_domain()
+    print(f'{scenario.name}: {"in-process" if options.in_process else f"4 processes over DDS, domain {domain}"}'
+          f'; output {out}', file=sys.stderr)
+    run = run_one(scenario, model, dds=not options.in_process, bag_dir=out, domain=domain)
+    print(compare([run], model, out / 'report', scenario.name))
+    return 0
+
+
+def cmd_demo(options) -> int:
+    """The README's main job: the 200 mm/s square with the three controllers, over DDS, compared."""
+    model = load_model()
+    out = (options.out or default_bag_root()) / f'demo-{stamp()}'
+    domain = private_domain()
+    t0 = time.monotonic()
+    base = Scenario.load('square_200')
+    print(f'demo: the 200 mm/s square with {", ".join(CONTROLLERS)}; each run = simulator, planner, '
+          f'controller and recorder as separate processes over DDS (domain {domain}), lock-step.\n'
+          f'bags and report under {out}', file=sys.stderr)
+    runs = []
+    for controller in CONTROLLERS:
+        scenario = base.with_overrides(controller=controller, name=f'square_200_{controller}')
+        runs.append(run_one(scenario, model, dds=True, bag_dir=out, domain=domain))
+    print()
+    print(compare(runs, model, out / 'report', 'Demo: 200 mm/s square, three controllers',
+                  'Each run recorded to an MCAP bag beside this report; analyse again with '
+                  'scripts/analyse BAG...'))
+    print(f'\ndemo finished in {time.monotonic() - t0:.0f} s')
+    return 0
+
+
+def cmd_reproduce(options) -> int:
+    from .paper import reproduce
+    out = (options.out or default_bag_root()) / f'paper-{stamp()}'
+    return reproduce(out, dds=options.dds, domain=private_domain())
+
+
+def main(args=None) -> int:
+    parser = argparse.ArgumentParser(prog='vsfuzzy-experiments')
+    sub = parser.add_subparsers(dest='command', required=True)
+    p = sub.add_parser('experiment', help='run one scenario')
+    p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
+    p.add_argument('--controller', choices=CONTROLLERS)
+    p.add_argument('--payload', help="'none', 'paper' (3.76 kg, 0.012 kg m^2) or a mass in kg")
+    p.add_argument('--speed', type=float, metavar='MM_S', help='LSPB cruise speed [mm/s]')
+    p.add_argument('--no-quantise', action='store_true', help='report exact positions (no resolver counts)')
+    p.add_argument('--in-process', action='store_true', help='no DDS: the three cores in one loop')
+    p.add_argument('--out', type=Path, help='output root (default: ./bags or $VSFUZZY_BAGS)')
+    p.set_defaults(func=cmd_experiment)
+    p = sub.add_parser('demo', help='the 200 mm/s square with the three controllers')
+    p.add_argument('--out', type=Path)
+    p.set_defaults(func=cmd_demo)
+    p = sub.add_parser('reproduce', help="the paper's experiments and a report beside its numbers")
+    p.add_argument('--out', type=Path)
+    p.add_argument('--dds', action='store_true', help='run the polygon experiments over DDS (slower)')
+    p.set_defaults(func=cmd_reproduce)
+    options = parser.parse_args(sys.argv[1:] if args is None else args)
+    try:
+        return options.func(options)
+    except ScenarioError as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print('\ninterrupted: all nodes stopped, bags closed', file=sys.stderr)
+        return 130
+    except (RuntimeError, TimeoutError) as exc:
+        print(f'\nerror: {exc}', file=sys.stderr)
+        return 1
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

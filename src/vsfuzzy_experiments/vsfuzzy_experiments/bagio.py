@@ -112,14 +112,20 @@ class BagWriter:
         self.topics: dict[str, _Topic] = {}
         self.closed = False
 
-    def add_topic(self, topic: str, msgtype: str, qos: Qos | None = None) -> None:
-        """Declare a topic before writing to it; ``msgtype`` like 'sensor_msgs/msg/JointState'."""
-        if topic in self.topics:
-            return
+    def typestore_has(self, msgtype: str) -> None:
+        """Make sure the type can be written (BagError when its definition cannot be found)."""
         if msgtype not in self.typestore.types:
             add_types(self.typestore, [msgtype])
+
+    def add_topic(self, topic: str, msgtype: str, qos: Qos | list[Qos] | None = None) -> None:
+        """Declare a topic before writing to it; ``msgtype`` like 'sensor_msgs/msg/JointState';
+        ``qos``: the publishers' offered profiles."""
+        if topic in self.topics:
+            return
+        self.typestore_has(msgtype)
+        profiles = qos if isinstance(qos, list) else [qos or qos_for_bag(True, False)]
         conn = self._writer.add_connection(topic, msgtype, typestore=self.typestore,
-                                           offered_qos_profiles=[qos or qos_for_bag(True, False)])
+                                           offered_qos_profiles=profiles or [qos_for_bag(True, False)])
         self.topics[topic] = _Topic(conn)
 
     def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
@@ -153,7 +159,9 @@ def read_mcap_stream(path: str | Path) -> Iterator[tuple[str, str, int, bytes]]:
     with path.open('rb') as f:
         reader = NonSeekingReader(f, validate_crcs=True)
         try:
-            for schema, channel, message in reader.iter_messages():
+            # File order, not log-time order: sorting would buffer everything and yield nothing
+            # before the truncated tail raises.
+            for schema, channel, message in reader.iter_messages(log_time_order=False):
                 yield channel.topic, schema.name if schema else '', message.log_time, message.data
         except (McapError, EOFError, struct.error):
             return      # the truncated tail of a killed writer: everything before it was read

@@ -82,12 +82,12 @@ class Recorder(Node):
                          durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
         try:
             cls = message_class(type_name)
-            self.bag.add_topic(topic, type_name, qos_for_bag(reliable, latched, DEPTH))
+            self.bag.typestore_has(type_name)
         except (ImportError, AttributeError, BagError, ValueError) as exc:
             self.get_logger().warning(f'cannot record {topic} ({type_name}): {exc}')
             self.subs[topic] = (None, reliable, latched)
             return
-        sub = self.create_subscription(cls, topic, self._writer_for(topic), qos, raw=True)
+        sub = self.create_subscription(cls, topic, self._writer_for(topic, type_name), qos, raw=True)
         self.subs[topic] = (sub, reliable, latched)
 
     def _discover(self) -> None:
@@ -118,12 +118,24 @@ class Recorder(Node):
             self.get_logger().info(f'recording {topic} [{types[0]}]'
                                    f"{' best effort' if not reliable else ''}{' latched' if latched else ''}")
 
-    def _writer_for(self, topic: str):
-        write = self.bag.write
+    def _offered_qos(self, topic: str) -> list:
+        """The publishers' QoS as rosbag2 records it ('offered_qos_profiles')."""
+        out = []
+        for info in self.get_publishers_info_by_topic(topic):
+            q = info.qos_profile
+            out.append(qos_for_bag(q.reliability == ReliabilityPolicy.RELIABLE,
+                                   q.durability == DurabilityPolicy.TRANSIENT_LOCAL, q.depth))
+        return out
+
+    def _writer_for(self, topic: str, type_name: str):
+        bag = self.bag
         clock = self.get_clock()
 
         def on_message(data: bytes) -> None:
-            write(topic, clock.now().nanoseconds, data)
+            if topic not in bag.topics:
+                # The first message: its publishers are known now, so record their QoS.
+                bag.add_topic(topic, type_name, self._offered_qos(topic))
+            bag.write(topic, clock.now().nanoseconds, data)
         return on_message
 
     def close(self) -> None:

@@ -72,8 +72,8 @@ def _iter_messages(path: Path):
     from rosbags.rosbag2 import ReaderError
     if not path.exists():
         raise BagError(f'bag {path} does not exist')
-    reader = AnyReader([path])
     try:
+        reader = AnyReader([path])
         reader.open()
     except (AnyReaderError, ReaderError, OSError) as exc:
         # No usable metadata (e.g. a recorder killed before it closed the bag): read the MCAP stream.

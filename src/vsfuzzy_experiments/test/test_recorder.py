@@ -1,0 +1,164 @@
+"""The recorder over real DDS: nothing lost, QoS matched, clean close on signals, crash safety,
+and bags readable by independent readers (rosbags, mcap + mcap-ros2-support)."""
+
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from vsfuzzy_experiments.processes import NodeGroup, NodeSpec
+from vsfuzzy_ros.testing import fresh_domain_ids
+
+pytestmark = pytest.mark.e2e
+
+# A publisher process: N JointState on joint_states (reliable) and N PointStamped on
+# cartesian_reference (best effort) at 400 Hz, plus one latched planned_path; it waits for the
+# recorder's subscriptions first.  The stamps count the messages.
+PUBLISHER = textwrap.dedent('''
+    import sys, time, rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy, DurabilityPolicy
+    from sensor_msgs.msg import JointState
+    from geometry_msgs.msg import PointStamped
+    from nav_msgs.msg import Path
+    n, rate, keep_alive = int(sys.argv[1]), float(sys.argv[2]), float(sys.argv[3])
+    rclpy.init()
+    node = rclpy.create_node('known_publisher')
+    reliable = node.create_publisher(JointState, 'joint_states', QoSProfile(depth=100))
+    best = node.create_publisher(PointStamped, 'cartesian_reference',
+                                 QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
+    latched = node.create_publisher(Path, 'planned_path',
+                                    QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    latched.publish(Path())
+    deadline = time.monotonic() + 30
+    while (reliable.get_subscription_count() == 0 or best.get_subscription_count() == 0) \\
+            and time.monotonic() < deadline:
+        time.sleep(0.01)
+    time.sleep(0.5)
+    t0 = time.monotonic()
+    for k in range(n):
+        js = JointState(name=['a', 'b'], position=[k * 1.0, 0.0], velocity=[0.0, 0.0])
+        js.header.stamp.sec, js.header.stamp.nanosec = divmod(k * 2_500_000, 1_000_000_000)
+        reliable.publish(js)
+        p = PointStamped()
+        p.header.stamp = js.header.stamp
+        p.point.x = float(k)
+        best.publish(p)
+        delay = t0 + (k + 1) / rate - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+    print('published', n, flush=True)
+    time.sleep(keep_alive)
+    node.destroy_node()
+    rclpy.shutdown()
+''')
+
+
+def start_publisher(tmp_path: Path, env, n: int, rate: float, keep_alive: float = 2.0):
+    script = tmp_path / 'pub.py'
+    script.write_text(PUBLISHER)
+    return subprocess.Popen([sys.executable, str(script), str(n), str(rate), str(keep_alive)], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def record(tmp_path, n=2000, rate=400.0, stop=signal.SIGINT, flush=1.0):
+    """Record the publisher's topics; returns (bag path, recorder exit code, recorder log)."""
+    bag = tmp_path / 'bag'
+    spec = NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {},
+                    ('-o', str(bag), '--flush-interval', str(flush)))
+    with NodeGroup([spec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / 'logs') as group:
+        pub = start_publisher(tmp_path, group.env, n, rate)
+        try:
+            out, _ = pub.communicate(timeout=120)
+        finally:
+            if pub.poll() is None:
+                pub.kill()
+        assert f'published {n}' in out, out
+        proc = group['recorder']
+        if stop is signal.SIGKILL:
+            time.sleep(flush * 2.5)       # a flush after the last message
+        os.killpg(proc.proc.pid, stop)
+        code = proc.wait(timeout=30)
+        log = proc.log()
+    return bag, code, log
+
+
+def _stamps_rosbags(bag: Path):
+    from rosbags.highlevel import AnyReader
+    out = {}
+    with AnyReader([bag]) as reader:
+        for conn, _, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            value = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+            out.setdefault(conn.topic, []).append(value)
+    return out
+
+
+@pytest.mark.parametrize('stop', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
+def test_records_everything_in_order_and_closes_on_signals(tmp_path, stop):
+    n = 2000
+    bag, code, log = record(tmp_path, n=n, rate=400.0, stop=stop)
+    assert code == 0, log
+    meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert meta['version'] == 9 and meta['storage_identifier'] == 'mcap'
+    counts = {t['topic_metadata']['name']: t['message_count'] for t in meta['topics_with_message_count']}
+    assert counts['/joint_states'] == n and counts['/cartesian_reference'] == n
+    assert counts['/planned_path'] == 1                      # latched, published before we subscribed
+    stamps = _stamps_rosbags(bag)
+    expected = [k * 2_500_000 for k in range(n)]
+    assert stamps['/joint_states'] == expected                # all of them, in order
+    assert stamps['/cartesian_reference'] == expected         # best effort publisher recorded
+    qos = {t['topic_metadata']['name']: t['topic_metadata']['offered_qos_profiles'][0]
+           for t in meta['topics_with_message_count']}
+    assert qos['/cartesian_reference']['reliability'] == 'best_effort'
+    assert qos['/planned_path']['durability'] == 'transient_local'
+    assert f'{n:8d}' in log                                   # per-topic counts printed at the end
+
+
+def test_bag_is_readable_by_mcap_ros2_support(tmp_path):
+    bag, code, _ = record(tmp_path, n=300, rate=400.0)
+    assert code == 0
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    mcaps = list(bag.glob('*.mcap'))
+    assert len(mcaps) == 1
+    seen = {}
+    with mcaps[0].open('rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        schemas = {s.name: s.encoding for s in summary.schemas.values()}
+        assert schemas['sensor_msgs/msg/JointState'] == 'ros2msg'
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            seen.setdefault(channel.topic, []).append(decoded)
+    assert len(seen['/joint_states']) == 300
+    assert [m.position[0] for m in seen['/joint_states']] == [float(k) for k in range(300)]
+    assert seen['/cartesian_reference'][-1].point.x == 299.0
+
+
+def test_sigkill_keeps_what_was_flushed(tmp_path):
+    from vsfuzzy_experiments.bagio import read_mcap_stream
+    from vsfuzzy_experiments.runs import _iter_messages
+    n = 600
+    bag, code, _ = record(tmp_path, n=n, rate=400.0, stop=signal.SIGKILL, flush=0.5)
+    assert code == -signal.SIGKILL
+    assert not (bag / 'metadata.yaml').exists()               # it never closed
+    mcap = next(bag.glob('*.mcap'))
+    joint = [m for m in read_mcap_stream(mcap) if m[0] == '/joint_states']
+    assert len(joint) == n                                    # everything had been flushed
+    # The project's loader falls back to the stream as well.
+    msgs = [m for m in _iter_messages(bag) if m[0] == '/joint_states']
+    assert [int(m[3].position[0]) for m in msgs] == list(range(n))
+
+
+def test_output_that_exists_is_refused(tmp_path):
+    (tmp_path / 'bag').mkdir()
+    spec = NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {}, ('-o', str(tmp_path / 'bag')))
+    with NodeGroup([spec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / 'logs') as group:
+        code = group['recorder'].wait(timeout=30)
+        assert code == 2
+        assert 'exists already' in group['recorder'].log()

@@ -67,7 +67,14 @@ def run(factory: Callable[[], Node], args: list[str] | None = None, name: str = 
         # spin_once in a loop, not spin(): the EventsExecutor's spin() swallows exceptions raised
         # in callbacks and never returns; spin_once propagates them.
         while rclpy.ok() and getattr(node, '_vsfuzzy_exit', None) is None:
-            executor.spin_once(timeout_sec=0.5)
+            try:
+                executor.spin_once(timeout_sec=0.5)
+            except Exception:
+                if rclpy.ok():
+                    raise
+                # SIGINT / SIGTERM shut the context down while a callback was publishing: that
+                # publish fails ("context is invalid"); it is the signal's doing, not an error.
+                break
         code, message = getattr(node, '_vsfuzzy_exit', None) or (0, '')
         if message:
             (node.get_logger().error if code else node.get_logger().info)(message)

@@ -149,6 +149,7 @@ def declare_parameters(node, specs: Iterable[ParamSpec], defaults: Mapping[str, 
     """
     from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
     from rcl_interfaces.msg import ParameterType as T
+    from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 
     types = {'double': T.PARAMETER_DOUBLE, 'int': T.PARAMETER_INTEGER, 'bool': T.PARAMETER_BOOL,
              'string': T.PARAMETER_STRING, 'double_array': T.PARAMETER_DOUBLE_ARRAY,
@@ -179,7 +180,11 @@ def declare_parameters(node, specs: Iterable[ParamSpec], defaults: Mapping[str, 
             default = [float(v) for v in default]
         elif spec.kind == 'double':
             default = float(default)
-        param = node.declare_parameter(spec.name, default, desc)
+        try:
+            param = node.declare_parameter(spec.name, default, desc)
+        except (ParameterException, InvalidParameterTypeException) as exc:
+            # rclpy enforces the descriptor's range and type itself for overrides.
+            raise ParameterError(spec.name, str(exc).split('. Reason: ')[-1]) from exc
         values[spec.name] = spec.check(param.value)
     return values
 

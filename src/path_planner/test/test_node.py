@@ -1,0 +1,95 @@
+"""The planner node: streaming by stamp, hold before and after, services, invalid paths."""
+
+import pytest
+import rclpy
+from rclpy.parameter import Parameter
+from std_srvs.srv import Trigger
+
+from path_planner.node import PlannerNode
+from vsfuzzy_experiments.processes import NodeGroup, NodeSpec
+from vsfuzzy_msgs.msg import PlannerStatus
+from vsfuzzy_ros.node import StartupError
+from vsfuzzy_ros.testing import fresh_domain_ids
+
+NS = 5_000_000
+
+
+@pytest.fixture(scope='module', autouse=True)
+def ros():
+    rclpy.init(domain_id=next(fresh_domain_ids()))
+    yield
+    rclpy.shutdown()
+
+
+def planner(**params):
+    node = PlannerNode(parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+    refs, status = [], []
+    node.pub_ref.publish = refs.append
+    node.pub_xy.publish = lambda m: None
+    node.pub_status.publish = status.append
+    return node, refs, status
+
+
+def test_reference_for_each_tick_carries_its_stamp():
+    node, refs, _ = planner(path='square')
+    for k in range(5):
+        node._stream(1_000_000_000 + k * NS)        # the ticks of a sim that started at t = 1 s
+    assert [r.header.stamp.nanosec for r in refs] == [k * NS for k in range(5)]
+    assert [r.header.stamp.sec for r in refs] == [1] * 5
+    for k, r in enumerate(refs):
+        assert list(r.position) == pytest.approx(node.ref.theta[k].tolist())
+        assert list(r.velocity) == pytest.approx(node.ref.omega[k].tolist())
+    node.destroy_node()
+
+
+def test_holds_before_start_and_after_the_end_and_reports_done():
+    node, refs, status = planner(path='hexagon', autostart=False, end_hold=0.0)
+    node._stream(0)
+    assert list(refs[-1].position) == pytest.approx(node.ref.theta[0].tolist())
+    assert list(refs[-1].velocity) == [0.0, 0.0]
+    assert node._on_start(Trigger.Request(), Trigger.Response()).success
+    n = node.ref.samples
+    for k in range(1, n + 5):
+        node._stream(k * NS)
+    assert status[-1].state == PlannerStatus.STATE_DONE
+    assert list(refs[-1].position) == pytest.approx(node.ref.theta[-1].tolist())
+    assert list(refs[-1].velocity) == [0.0, 0.0]
+    node.destroy_node()
+
+
+def test_stop_holds_the_current_pose():
+    node, refs, status = planner(path='square')
+    for k in range(100):
+        node._stream(k * NS)
+    res = node._on_stop(Trigger.Request(), Trigger.Response())
+    assert res.success and 'sample 99' in res.message
+    node._stream(100 * NS)
+    node._stream(101 * NS)
+    assert list(refs[-1].position) == pytest.approx(node.ref.theta[99].tolist())
+    assert status[-1].state == PlannerStatus.STATE_IDLE
+    node.destroy_node()
+
+
+def test_exit_when_done_requests_exit_zero():
+    node, refs, _ = planner(path='hexagon', exit_when_done=True, v_max=0.4, end_hold=0.0)
+    for k in range(node.ref.samples):
+        node._stream(k * NS)
+    assert node._vsfuzzy_exit[0] == 0
+    node.destroy_node()
+
+
+def test_invalid_path_refuses_to_start():
+    with pytest.raises(StartupError, match='invalid path: .*beyond the outer reach'):
+        PlannerNode(parameter_overrides=[Parameter('centre', value=[0.55, 0.0])])
+    with pytest.raises(StartupError, match="'vertices' needs x0, y0"):
+        PlannerNode(parameter_overrides=[Parameter('path', value='vertices'),
+                                         Parameter('vertices', value=[0.3, 0.0, 0.4])])
+
+
+@pytest.mark.e2e
+def test_invalid_path_exits_with_code_2_and_publishes_nothing_but_failed(tmp_path):
+    spec = NodeSpec('planner', 'path_planner', 'planner', {'path': 'square', 'v_max': 9.0})
+    with NodeGroup([spec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path) as group:
+        assert group['planner'].wait(timeout=30) == 2
+        log = group['planner'].log()
+    assert 'cannot start: invalid path' in log and 'above its limit' in log

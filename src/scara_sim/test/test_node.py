@@ -1,0 +1,144 @@
+"""The simulator node in-process (lock-step stepping, bad commands, watchdog, reset, disturbance)
+and as a process (start-up and command timeouts)."""
+
+import math
+
+import pytest
+import rclpy
+from rclpy.parameter import Parameter
+
+from scara_model import load_model
+from scara_sim.node import SimNode
+from vsfuzzy_experiments.processes import NodeGroup, NodeSpec
+from vsfuzzy_msgs.msg import TipDisturbance
+from vsfuzzy_msgs.srv import ResetSim
+from vsfuzzy_ros.joint_state import make_joint_state
+from vsfuzzy_ros.node import StartupError
+from vsfuzzy_ros.testing import fresh_domain_ids
+
+MODEL = load_model()
+NAMES = MODEL.joint_names
+NS = 5_000_000
+
+
+@pytest.fixture(scope='module', autouse=True)
+def ros():
+    rclpy.init(domain_id=next(fresh_domain_ids()))
+    yield
+    rclpy.shutdown()
+
+
+class Captured:
+    def __init__(self, node):
+        self.states, self.clock, self.true = [], [], []
+        node.pub_states.publish = self.states.append
+        node.pub_clock.publish = self.clock.append
+        node.pub_true.publish = self.true.append
+
+
+def started(**params):
+    node = SimNode(parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+    out = Captured(node)
+    node.started = True
+    node._publish_sample(0)
+    return node, out
+
+
+def command(k, effort=(0.0, 0.0), names=NAMES):
+    return make_joint_state(names, k * NS, effort=effort)
+
+
+def test_lockstep_steps_once_per_matching_command():
+    node, out = started(quantise=False)
+    assert len(out.states) == 1 and out.clock[0].clock.nanosec == 0
+    node._on_command(command(0, (10.0, 1.0)))
+    node._on_command(command(0, (10.0, 1.0)))          # a duplicate: ignored
+    node._on_command(command(5, (10.0, 1.0)))          # a future sample: ignored
+    assert node.plant.sample == 1 and node.stale == 2
+    assert [s.header.stamp.nanosec for s in out.states] == [0, NS]
+    assert list(out.states[1].effort) == [10.0, 1.0]   # applied torque reported as effort
+    assert out.true[1].position[0] > 0.0
+    node.destroy_node()
+
+
+@pytest.mark.parametrize('bad', [
+    command(0, (math.nan, 0.0)), command(0, (0.0, math.inf)), command(0, (1.0,)),
+    command(0, (1.0, 1.0), names=('x', 'y')),
+])
+def test_malformed_command_applies_zero_torque_and_counts(bad):
+    node, out = started(quantise=False)
+    node._on_command(bad)
+    assert node.rejected == 1 and node.plant.sample == 1
+    assert node.plant.applied == (0.0, 0.0) and node.plant.theta == (0.0, 0.0)
+    node.destroy_node()
+
+
+def test_torque_is_saturated():
+    node, out = started()
+    node._on_command(command(0, (500.0, -80.0)))
+    assert node.plant.applied == (147.0, -9.8)
+    node.destroy_node()
+
+
+def test_realtime_watchdog_zeroes_stale_commands():
+    node = SimNode(parameter_overrides=[Parameter('timing', value='realtime'),
+                                        Parameter('watchdog_samples', value=2)])
+    node.pub_states.publish = lambda m: None
+    t0 = node._last_stamp
+    node.latest_cmd = ((20.0, 2.0), t0)
+    node._realtime_tick()
+    assert node.plant.applied == (20.0, 2.0) and node.watchdog_trips == 0
+    node._last_stamp = t0 + 3 * NS                     # the command is now 3 samples old
+    node._realtime_tick()
+    assert node.plant.applied == (0.0, 0.0) and node.watchdog_trips == 1
+    node.destroy_node()
+
+
+def test_reset_service_and_disturbance():
+    node, out = started(quantise=False)
+    res = node._on_reset(ResetSim.Request(position=[0.5, 1.0], payload_mass=3.76, payload_inertia=0.012),
+                         ResetSim.Response())
+    assert res.success and node.plant.theta == (0.5, 1.0) and node.plant.payload.mass == 3.76
+    bad = node._on_reset(ResetSim.Request(position=[math.nan, 0.0]), ResetSim.Response())
+    assert not bad.success and 'finite' in bad.message
+    bad = node._on_reset(ResetSim.Request(payload_mass=-1.0), ResetSim.Response())
+    assert not bad.success and 'mass' in bad.message
+    msg = TipDisturbance(frame=TipDisturbance.FRAME_LINK, duration=0.02)
+    msg.force.y = 100.0
+    node._on_disturbance(msg)
+    assert len(node.plant.disturbances) == 1 and node.plant.disturbances[0].frame == 'link'
+    node._on_disturbance(TipDisturbance(duration=-1.0))
+    assert len(node.plant.disturbances) == 1           # rejected
+    node.destroy_node()
+
+
+def test_invalid_parameters_refuse_to_start():
+    with pytest.raises(StartupError, match="'sub_steps'.*out of range"):
+        SimNode(parameter_overrides=[Parameter('sub_steps', value=0)])
+    with pytest.raises(StartupError, match="'initial_position': expected 2 values"):
+        SimNode(parameter_overrides=[Parameter('initial_position', value=[0.0])])
+
+
+@pytest.mark.e2e
+def test_no_controller_ends_with_a_clear_error(tmp_path):
+    spec = NodeSpec('sim', 'scara_sim', 'sim', {'startup_timeout': 1.0})
+    with NodeGroup([spec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path) as group:
+        assert group['sim'].wait(timeout=30) == 1
+        log = group['sim'].log()
+    assert 'no controller appeared within startup_timeout' in log and 'joint_commands publishers 0' in log
+
+
+@pytest.mark.e2e
+def test_a_dead_controller_ends_the_run_after_the_command_timeout(tmp_path):
+    specs = [NodeSpec('controller', 'vsfuzzy_controller', 'controller', {}),
+             NodeSpec('planner', 'path_planner', 'planner', {}),
+             NodeSpec('sim', 'scara_sim', 'sim', {'command_timeout': 1.0})]
+    with NodeGroup(specs, domain_id=next(fresh_domain_ids()), log_dir=tmp_path) as group:
+        import time
+        deadline = time.monotonic() + 30
+        while 'starting at sample 0' not in group['sim'].log() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        group['controller'].stop()                     # the controller dies mid-run
+        assert group['sim'].wait(timeout=30) == 1
+        log = group['sim'].log()
+    assert 'within command_timeout' in log and 'has the controller died?' in log

@@ -201,7 +201,11 @@ def reproduce(out: Path, *, dds: bool, domain: int) -> int:
         ('1. Table 3: steady-state errors (joint move 0 → 1 rad)',
          'True position error at t = 3.5 s. The paper gives no switching thresholds; these runs use '
          'DESIGN.md §2 (3e-5 rad, e_ss_max 0.01 / 0.005 rad). A is where stiction caught the arm, so it '
-         'varies with the trajectory; the sweep below averages over amplitudes.', t3_rows, [fig7_plot]),
+         'varies with the trajectory; the sweep below averages over amplitudes. With quantised feedback '
+         'the proposed controller stops within about one resolver count (1.6e-4 rad base, 2.5e-4 rad '
+         'upper): a true error inside the count it reads as zero is invisible to it. Where the '
+         'conventional controller happened to stop closer than that (B/A above 100 %), the bar below '
+         'does not apply (its error is under 1 mrad).', t3_rows, [fig7_plot]),
         ('Table 3, amplitude sweep 0.8 … 1.2 rad (quantised)', '', sw_rows, []),
         ('2. Fig. 10: ISE of the polygons [mm²·s]',
          'ISE = Σ ‖x_d − x‖² [mm²] · T, Cartesian, true positions. The paper prints these values only '

@@ -77,6 +77,7 @@ class SimNode(Node):
         self._watchdog_active = False
         self._t_ready: float | None = None
         self._t_progress = 0.0
+        self.t_end: float | None = None      # wall time the run ended (its duration was reached)
 
         if self.lockstep:
             self.create_timer(0.05, self._supervise)
@@ -172,6 +173,7 @@ class SimNode(Node):
                 self.get_logger().info(f'simulated {self.plant.time:.3f} s' + self._summary())
         duration = self.values['duration']
         if duration > 0.0 and self.plant.time >= duration - 1e-12:
+            self.t_end = time.monotonic()
             request_exit(self, 0, f'simulated {self.plant.time:.3f} s' + self._summary())
             return True
         return False
@@ -253,7 +255,8 @@ class SimNode(Node):
 
     # ---- end ----------------------------------------------------------------------------------
     def _summary(self) -> str:
-        wall = time.monotonic() - self.t_start if self.started else 0.0
+        end = self.t_end if self.t_end is not None else time.monotonic()
+        wall = end - self.t_start if self.started else 0.0
         rtf = self.plant.time / wall if wall > 0 else 0.0
         return (f'; {self.plant.sample} samples, real-time factor {rtf:.2f}, rejected commands '
                 f'{self.rejected}, stale {self.stale}, watchdog trips {self.watchdog_trips}')

@@ -1,0 +1,332 @@
+"""Benchmarks that print their figures (scripts/bench).  Side by side in one run; medians and p99.
+
+    scripts/bench [--only controller|plant|planner|latency|loop] [--calls 20000]
+
+controller  one control step for both joints: LUT vsfuzzy, direct-inference vsfuzzy, PID, and the same
+            27-rule controller in scikit-fuzzy and simpful (agreement with the project's inference)
+plant       one 5 ms sample of the stick-slip plant (integration alone)
+planner     planning + validating the 400 mm/s hexagon; CPU of the planner node streaming at 200 Hz
+latency     joint_states -> joint_commands through the controller node, another process
+loop        closed loop sim + controller + planner over DDS in lock-step: real-time factor, per-sample
+            round trip, EventsExecutor vs SingleThreadedExecutor
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import re
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from scara_model import load_model
+
+SECTIONS = ('controller', 'plant', 'planner', 'latency', 'loop')
+
+
+def stats(samples_ns) -> str:
+    a = np.asarray(samples_ns, dtype=float) / 1e3
+    return f'median {np.median(a):8.2f} us   p99 {np.percentile(a, 99):8.2f} us   (n = {len(a)})'
+
+
+def timed(fn, args_list) -> np.ndarray:
+    out = np.empty(len(args_list))
+    clock = time.perf_counter_ns
+    for i, args in enumerate(args_list):
+        t0 = clock()
+        fn(*args)
+        out[i] = clock() - t0
+    return out
+
+
+# ---- controller -------------------------------------------------------------------------------------
+
+def _inputs(n, seed=1):
+    """Realistic sample inputs: transient tracking and steady state (so both tables are used)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(n):
+        if k % 2:
+            theta = tuple(rng.normal(0.0, 0.01, 2))
+        else:
+            theta = (1e-4, -1e-4)               # constant: steady state, PID mode after 2 samples
+        out.append((theta, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0)))
+    return out
+
+
+def _skfuzzy_controller(kb):
+    import skfuzzy as fuzz
+    from skfuzzy import control as ctrl
+    universe = np.linspace(-1, 1, 201)
+    def var(cls, name, v):
+        x = cls(universe, name)
+        for s in v.sets:
+            a, b, c = s.centre - s.half_width, s.centre, s.centre + s.half_width
+            if s.left_shoulder:
+                x[s.label] = fuzz.trapmf(universe, [-2, -2, b, c])
+            elif s.right_shoulder:
+                x[s.label] = fuzz.trapmf(universe, [a, b, 2, 2])
+            else:
+                x[s.label] = fuzz.trimf(universe, [a, b, c])
+        return x
+    E, DE, SE = (var(ctrl.Antecedent, v.name, v) for v in kb.three_input.inputs)
+    U = var(ctrl.Consequent, 'U', kb.three_input.output)
+    rules = []
+    for r in kb.three_input.rules:
+        labels = [v.sets[i].label for v, i in zip(kb.three_input.inputs, r.antecedent)]
+        rules.append(ctrl.Rule(E[labels[0]] & DE[labels[1]] & SE[labels[2]],
+                               U[kb.three_input.output.sets[r.consequent].label]))
+    return ctrl.ControlSystemSimulation(ctrl.ControlSystem(rules))
+
+
+def _simpful_controller(kb):
+    from simpful import FuzzySet, FuzzySystem, LinguisticVariable, Triangular_MF
+    fs = FuzzySystem(show_banner=False, verbose=False)
+    for v in kb.three_input.inputs:
+        sets = []
+        for s in v.sets:
+            a, b, c = s.centre - s.half_width, s.centre, s.centre + s.half_width
+            if s.left_shoulder:
+                sets.append(FuzzySet(points=[[-2.0, 1.0], [b, 1.0], [c, 0.0]], term=s.label))
+            elif s.right_shoulder:
+                sets.append(FuzzySet(points=[[a, 0.0], [b, 1.0], [2.0, 1.0]], term=s.label))
+            else:
+                sets.append(FuzzySet(function=Triangular_MF(a, b, c), term=s.label))
+        fs.add_linguistic_variable(v.name, LinguisticVariable(sets, universe_of_discourse=[-2, 2]))
+    for s in kb.three_input.output.sets:
+        fs.set_crisp_output_value(s.label, s.centre)
+    rules = []
+    for r in kb.three_input.rules:
+        labels = [v.sets[i].label for v, i in zip(kb.three_input.inputs, r.antecedent)]
+        rules.append(f'IF (E IS {labels[0]}) AND (DE IS {labels[1]}) AND (SE IS {labels[2]}) '
+                     f'THEN (U IS {kb.three_input.output.sets[r.consequent].label})')
+    fs.add_rules(rules)
+    return fs
+
+
+def bench_controller(calls: int) -> None:
+    from vsfuzzy_controller.fuzzy import load_rule_base
+    from vsfuzzy_controller.settings import build_controller
+    model = load_model()
+    print('\n== controller: one control step for both joints (Python %s)' % sys.version.split()[0])
+    inputs = _inputs(calls)
+    laws = {'vsfuzzy, paper tables (LUT)': build_controller({'controller': 'vsfuzzy'}, model),
+            'vsfuzzy, direct inference': build_controller({'controller': 'vsfuzzy', 'surface': 'direct'}, model),
+            'fuzzy_pd, paper table': build_controller({'controller': 'fuzzy_pd'}, model),
+            'pid': build_controller({'controller': 'pid'}, model)}
+    results = {}
+    for name, law in laws.items():
+        law.step(*inputs[0])
+        t = timed(law.step, inputs)
+        results[name] = np.median(t)
+        print(f'  {name:34s} {stats(t)}')
+    kb = load_rule_base()
+    rng = np.random.default_rng(3)
+    pts = np.column_stack([rng.uniform(-0.45, 0.45, (400, 2)), rng.uniform(-0.95, 0.95, 400)])
+    exact = np.array([kb.pid(*p).output for p in pts])
+    try:
+        sk = _skfuzzy_controller(kb)
+    except ImportError:
+        print('  scikit-fuzzy not installed (scripts/bench installs requirements/bench.txt)')
+        sk = None
+    if sk is not None:
+        def sk_step(e):
+            out = []
+            for j in (0, 1):            # both joints, as the project's step does
+                sk.input['E'], sk.input['DE'], sk.input['SE'] = e
+                sk.compute()
+                out.append(sk.output['U'])
+            return out
+        n = max(200, calls // 50)
+        t = timed(sk_step, [(tuple(p),) for p in pts[np.arange(n) % len(pts)]])
+        results['scikit-fuzzy'] = np.median(t)
+        diff = np.array([sk_step(tuple(p))[0] for p in pts[:200]]) - exact[:200]
+        print(f'  {"scikit-fuzzy 0.5 (Mamdani, centroid)":34s} {stats(t)}')
+        print(f'      agreement with the paper\'s inference: max |dU| {np.abs(diff).max():.3f}, RMS '
+              f'{np.sqrt(np.mean(diff ** 2)):.3f} (it has min implication and centroid only: no '
+              'Larsen product or centre average, so it cannot match)')
+    try:
+        sp = _simpful_controller(kb)
+    except ImportError:
+        sp = None
+    if sp is not None:
+        def sp_step(e):
+            out = []
+            for j in (0, 1):
+                sp.set_variable('E', e[0])
+                sp.set_variable('DE', e[1])
+                sp.set_variable('SE', e[2])
+                out.append(sp.Sugeno_inference(['U'])['U'])
+            return out
+        n = max(500, calls // 20)
+        t = timed(sp_step, [(tuple(p),) for p in pts[np.arange(n) % len(pts)]])
+        results['simpful'] = np.median(t)
+        diff = np.array([sp_step(tuple(p))[0] for p in pts]) - exact
+        print(f'  {"simpful 2.12 (Sugeno, singletons)":34s} {stats(t)}')
+        print(f'      agreement with the paper\'s inference: max |dU| {np.abs(diff).max():.2e} (zero-order '
+              'Sugeno with min AND = Larsen product + centre average on symmetric sets)')
+    lut = results['vsfuzzy, paper tables (LUT)']
+    for other in ('scikit-fuzzy', 'simpful'):
+        if other in results:
+            print(f'  LUT vsfuzzy is {results[other] / lut:,.0f}x faster than {other} (medians)')
+    print(f'  target: LUT vsfuzzy <= 10 us median: {"met" if lut / 1e3 <= 10 else "NOT met"} '
+          f'({lut / 1e3:.2f} us)')
+
+
+# ---- plant ------------------------------------------------------------------------------------------
+
+def bench_plant(calls: int) -> None:
+    from scara_sim.plant import ScaraPlant, SimConfig
+    model = load_model()
+    print('\n== plant: one 5 ms sample (RK4 sub-steps, stick-slip)')
+    rng = np.random.default_rng(4)
+    for sub in (1, 4, 16):
+        plant = ScaraPlant(model, model.payload('paper'), SimConfig(sub_steps=sub), (0.3, 1.2))
+        torques = [(float(30 * math.sin(0.01 * k)) + rng.normal(0, 5), float(2 * math.cos(0.013 * k)))
+                   for k in range(calls)]
+        t = timed(plant.step, [(tq,) for tq in torques])
+        print(f'  sub_steps {sub:3d} ({"default" if sub == 4 else "       "})  {stats(t)}   '
+              f'{5e6 / np.median(t):6.0f}x real time')
+
+
+# ---- planner ----------------------------------------------------------------------------------------
+
+def bench_planner(seconds: float = 10.0) -> None:
+    from path_planner.settings import plan_from_parameters
+    model = load_model()
+    print('\n== planner')
+    t = []
+    for _ in range(30):
+        t0 = time.perf_counter_ns()
+        ref = plan_from_parameters({'path': 'hexagon', 'v_max': 0.4}, model)
+        t.append(time.perf_counter_ns() - t0)
+    print(f'  plan + validate the hexagon at 400 mm/s ({ref.samples} samples): '
+          f'median {np.median(t) / 1e6:.2f} ms, max {np.max(t) / 1e6:.2f} ms (target <= 50 ms)')
+    from .processes import NodeGroup, NodeSpec
+    spec = NodeSpec('planner', 'path_planner', 'planner', {'timing': 'realtime', 'path': 'hexagon',
+                                                           'v_max': 0.4, 'repeat': 50})
+    with NodeGroup([spec], domain_id=_domain()) as group:
+        time.sleep(2.0)                                  # started and streaming
+        pid = group['planner'].proc.pid
+        c0, w0 = _cpu_seconds(pid), time.monotonic()
+        time.sleep(seconds)
+        c1, w1 = _cpu_seconds(pid), time.monotonic()
+    share = (c1 - c0) / (w1 - w0)
+    print(f'  planner node streaming at 200 Hz (real time, no subscriber): {share:.1%} of one core '
+          f'over {seconds:.0f} s, whole process incl. DDS threads (target < 5 %)')
+
+
+def _cpu_seconds(pid: int) -> float:
+    fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def _domain() -> int:
+    from vsfuzzy_ros.testing import fresh_domain_ids
+    os.environ.setdefault('VSFUZZY_TEST_DOMAIN_BASE', str(30 + os.getpid() % 40))
+    return next(fresh_domain_ids())
+
+
+# ---- latency ----------------------------------------------------------------------------------------
+
+def bench_latency(samples: int) -> None:
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    from vsfuzzy_ros import qos
+    from vsfuzzy_ros.joint_state import make_joint_state
+    from vsfuzzy_ros.node import make_executor
+
+    from .processes import NodeGroup, NodeSpec
+    model = load_model()
+    names = model.joint_names
+    print(f'\n== latency: joint_states -> joint_commands through the controller node (another process), '
+          f'{samples} samples')
+    for executor in ('events', 'single'):
+        os.environ['VSFUZZY_EXECUTOR'] = executor
+        domain = _domain()
+        with NodeGroup([NodeSpec('controller', 'vsfuzzy_controller', 'controller', {})], domain_id=domain) as group:
+            rclpy.init(domain_id=domain)
+            node = rclpy.create_node('latency_driver')
+            got = []
+            node.create_subscription(JointState, 'joint_commands', lambda m: got.append(time.perf_counter_ns()),
+                                     qos.CONTROL)
+            pub_s = node.create_publisher(JointState, 'joint_states', qos.CONTROL)
+            pub_r = node.create_publisher(JointState, 'joint_reference', qos.CONTROL)
+            ex = make_executor('events')
+            ex.add_node(node)
+            deadline = time.monotonic() + 30
+            while (pub_s.get_subscription_count() == 0 or node.count_publishers('joint_commands') == 0) \
+                    and time.monotonic() < deadline:
+                ex.spin_once(timeout_sec=0.05)
+            time.sleep(0.5)
+            rtt = []
+            rng = np.random.default_rng(5)
+            for k in range(samples + 200):
+                stamp = k * 5_000_000
+                pos = tuple(rng.normal(0, 0.01, 2))
+                pub_r.publish(make_joint_state(names, stamp, (0.0, 0.0), (0.0, 0.0)))
+                n0 = len(got)
+                t0 = time.perf_counter_ns()
+                pub_s.publish(make_joint_state(names, stamp, pos, (0.0, 0.0)))
+                while len(got) == n0:
+                    ex.spin_once(timeout_sec=1.0)
+                if k >= 200:                                  # warm-up excluded
+                    rtt.append(got[-1] - t0)
+            node.destroy_node()
+            rclpy.shutdown()
+        label = 'EventsExecutor' if executor == 'events' else 'SingleThreadedExecutor'
+        print(f'  controller on the {label:22s} round trip {stats(rtt)}')
+    os.environ.pop('VSFUZZY_EXECUTOR', None)
+    print('  (a round trip is two DDS hops plus the controller: an upper bound on the node\'s own '
+          'latency; target <= 1 ms p99)')
+
+
+# ---- closed loop -------------------------------------------------------------------------------------
+
+def bench_loop(seconds: float) -> None:
+    from .processes import NodeGroup, NodeSpec
+    print(f'\n== closed loop over DDS in lock-step: sim + controller + planner, {seconds:.0f} s simulated')
+    for executor in ('events', 'single'):
+        os.environ['VSFUZZY_EXECUTOR'] = executor
+        specs = [NodeSpec('controller', 'vsfuzzy_controller', 'controller', {}),
+                 NodeSpec('planner', 'path_planner', 'planner', {'path': 'square', 'repeat': 10}),
+                 NodeSpec('sim', 'scara_sim', 'sim', {'duration': seconds})]
+        with tempfile.TemporaryDirectory() as logs, NodeGroup(specs, domain_id=_domain(), log_dir=Path(logs)) as g:
+            g.wait_for('sim', 60 + seconds * 2)
+            log = g['sim'].log()
+        rtf = float(re.findall(rf'simulated {seconds:.3f} s; \d+ samples, real-time factor ([0-9.]+)', log)[-1])
+        label = 'EventsExecutor' if executor == 'events' else 'SingleThreadedExecutor'
+        print(f'  {label:22s} real-time factor {rtf:5.2f}   per-sample round trip {5.0 / rtf:.3f} ms '
+              '(sim publishes sample k -> planner and controller answer -> sim integrates 5 ms)')
+    os.environ.pop('VSFUZZY_EXECUTOR', None)
+    print('  targets: >= 5x real time, stretch 10x')
+
+
+def main(args=None) -> int:
+    parser = argparse.ArgumentParser(prog='bench', description=__doc__.split('\n\n')[0])
+    parser.add_argument('--only', choices=SECTIONS, action='append')
+    parser.add_argument('--calls', type=int, default=20000, help='calls per timed step (>= 10000)')
+    options = parser.parse_args(sys.argv[1:] if args is None else args)
+    sections = options.only or SECTIONS
+    print(f'vsfuzzy benchmarks on {os.cpu_count()} cores, {time.strftime("%Y-%m-%d %H:%M")}')
+    if 'controller' in sections:
+        bench_controller(options.calls)
+    if 'plant' in sections:
+        bench_plant(options.calls)
+    if 'planner' in sections:
+        bench_planner()
+    if 'latency' in sections:
+        bench_latency(10000)
+    if 'loop' in sections:
+        bench_loop(20.0)
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -153,7 +153,7 @@ _PROGRESS = re.compile(r'simulated ([0-9.]+) s')
 
 def run_over_dds(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_id: int,
                  log_dir: Path | None = None, progress: Callable[[str], None] | None = None,
-                 timeout: float | None = None) -> Run:
+                 timeout: float | None = None, compress: bool = False) -> Run:
     """The scenario as four processes over DDS in lock-step, recorded to ``bag`` and loaded back."""
     ref = scenario.plan(model)
     duration = ref.samples * ref.sample_time
@@ -161,7 +161,8 @@ def run_over_dds(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_id:
            'start_delay': 0.5, 'progress_interval': 1.0}
     planner = {**scenario.planner, 'exit_when_done': True}
     specs = [
-        NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {'use_sim_time': True}, ('-o', str(bag))),
+        NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {'use_sim_time': True},
+                 ('-o', str(bag)) + (('--compress',) if compress else ())),
         NodeSpec('controller', 'vsfuzzy_controller', 'controller', scenario.controller),
         NodeSpec('planner', 'path_planner', 'planner', planner),
         NodeSpec('sim', 'scara_sim', 'sim', sim),

@@ -23,6 +23,8 @@ setup(
     entry_points={
         'console_scripts': [
             'sim = scara_sim.node:main',
+            'hardware_bridge = scara_sim.bridge:main',
+            'device_emulator = scara_sim.emulator:main',
         ],
     },
 )

@@ -141,12 +141,23 @@ def load_bag(path: str | Path, *, name: str | None = None, sample_time: float = 
         raise BagError(f"{path} lacks the topic(s) {', '.join(missing)} (found: "
                        f"{', '.join(sorted(stamps)) or 'no stamped messages'})")
     keys = sorted(k for k in states if k in refs)
+    if len(keys) >= 0.9 * len(states):
+        ref_of = {k: k for k in keys}                 # lock-step: the same sample stamp
+    else:
+        # Real time: the controller used the freshest reference at or before each state.
+        ref_stamps = np.asarray(sorted(refs), dtype=np.int64)
+        state_stamps = np.asarray(sorted(states), dtype=np.int64)
+        idx = np.searchsorted(ref_stamps, state_stamps, side='right') - 1
+        ref_of = {int(s): int(ref_stamps[i]) for s, i in zip(state_stamps, idx) if i >= 0}
+        keys = sorted(ref_of)
     if not keys:
-        raise BagError(f'{path}: no joint_states sample has a joint_reference of the same stamp')
+        raise BagError(f'{path}: no joint_states sample has a joint_reference of the same or an '
+                       'earlier stamp')
     t0 = keys[0]
     t = (np.asarray(keys, dtype=np.int64) - t0) * 1e-9
     pair = lambda d, field: np.array([list(getattr(d[k], field)) for k in keys])  # noqa: E731
-    run = Run(name or path.name, t, pair(refs, 'position'), pair(refs, 'velocity'),
+    ref_pair = lambda field: np.array([list(getattr(refs[ref_of[k]], field)) for k in keys])  # noqa: E731
+    run = Run(name or path.name, t, ref_pair('position'), ref_pair('velocity'),
               pair(states, 'position'), sample_time=sample_time, source=str(path))
     if all(k in true for k in keys):
         run.theta_true = pair(true, 'position')
@@ -155,8 +166,8 @@ def load_bag(path: str | Path, *, name: str | None = None, sample_time: float = 
         run.mode = np.array([[j.mode for j in ctrl[k].joints] for k in keys], dtype=np.int8)
         run.saturated = np.array([[j.saturated for j in ctrl[k].joints] for k in keys])
         run.controller = ctrl[keys[0]].controller
-    if all(k in xy for k in keys):
-        run.xy_ref = np.array([[xy[k].point.x, xy[k].point.y] for k in keys])
+    if all(ref_of[k] in xy for k in keys):
+        run.xy_ref = np.array([[xy[ref_of[k]].point.x, xy[ref_of[k]].point.y] for k in keys])
     run.timing = [_timing(topic, s, sample_time) for topic, s in sorted(stamps.items())
                   if topic not in EVENT_TOPICS]
     return run

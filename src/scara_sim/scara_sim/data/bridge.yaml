@@ -1,0 +1,23 @@
+# Parameters of the hardware bridge (ROS 2 parameter file); the node's defaults ARE this file.
+#   ros2 run scara_sim hardware_bridge --ros-args -p transport:=serial -p serial_port:=/dev/ttyUSB0
+/**:
+  ros__parameters:
+    transport: udp            # udp | serial
+    address: 127.0.0.1        # udp: the board
+    port: 9750                # udp: the board's port
+    local_port: 0             # udp: our port (0 = any)
+    serial_port: /dev/ttyUSB0 # serial
+    baud: 921600              # serial
+
+    counts_per_rev: [38400, 25600]   # resolver counts per revolution (paper §3)
+    volts_per_newton_metre: [0.06802721088435375, 1.0204081632653061]   # drive gain: 10 V / (147, 9.8) N m
+    offsets: [0.0, 0.0]       # rad added after counts -> rad (the arm's zero)
+    signs: [1, 1]             # +1 / -1: counter direction relative to the joint's
+    position_lower: [-3.141592653589793, -2.6]   # rad: beyond -> fault, outputs to 0 V
+    position_upper: [3.141592653589793, 2.6]
+    speed_limits: [18.84955592153876, 28.274333882308138]   # rad/s (3, 4.5 rev/s): beyond -> fault
+
+    watchdog_samples: 4       # board samples without a fresh joint_commands while enabled -> 0 V, latched fault
+    link_timeout: 0.1         # s without a status frame -> link lost (timeout counted), reconnect
+    reconnect_max_backoff: 2.0   # s, back-off doubles from 0.05 s up to this
+    diagnostics_period: 1.0   # s between /diagnostics messages

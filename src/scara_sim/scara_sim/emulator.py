@@ -1,0 +1,208 @@
+"""Emulator of the I/O board (DACs + quadrature counters) with the simulated arm behind it.
+
+    ros2 run scara_sim device_emulator --udp 127.0.0.1:9750          # or, without ROS:
+    python -m scara_sim.emulator --pty                                 # prints the serial port to open
+
+At 200 Hz on the wall clock it integrates the plant (the same model and stick-slip code as the
+simulator) with the torque of the last COMMAND (volts -> torque of the drives; 0 V while disabled),
+then sends a STATUS: the quadrature counters (true angle in whole counts, 32-bit, wrapping), the
+velocities, its clock, fault bits, the sequence number of the command applied and the DAC values
+applied.  Like a real board it has its own watchdog: no command for ``--board-watchdog`` samples puts
+the outputs to 0 V and sets the watchdog fault bit until commands return.
+
+Fault injection: ``--drop P`` and ``--corrupt P`` (probability per outgoing frame), ``--delay-ms D``
+(every outgoing frame late by D ms), ``--disconnect-at T --disconnect-for D`` (silent for D seconds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import random
+import signal
+import sys
+import time
+from collections import deque
+
+from scara_model import Payload, load_model
+
+from .link.counters import counts_to_u32
+from .link.protocol import (
+    PROTOCOL_VERSION,
+    Command,
+    FrameDecoder,
+    Hello,
+    HelloReply,
+    Status,
+    dac_to_volts,
+    encode,
+)
+from .link.transport import LinkError, PtyTransport, UdpTransport
+from .plant import ScaraPlant, SimConfig
+
+FAULT_WATCHDOG = 0x0001
+
+
+class BoardEmulator:
+    def __init__(self, transport, *, payload: Payload = Payload(), initial=(0.0, 0.0),
+                 counter_offset=(0, 0), drop: float = 0.0, corrupt: float = 0.0, delay: float = 0.0,
+                 disconnect_at: float | None = None, disconnect_for: float = 0.0,
+                 board_watchdog: int = 20, seed: int = 1) -> None:
+        self.model = load_model()
+        self.transport = transport
+        self.plant = ScaraPlant(self.model, payload, SimConfig(quantise=False, velocity_measurement='true'),
+                                initial)
+        self.rate_hz = int(round(1.0 / self.model.sample_time))
+        self.counter_offset = counter_offset
+        self.decoder = FrameDecoder()
+        self.rng = random.Random(seed)
+        self.drop, self.corrupt, self.delay = drop, corrupt, delay
+        self.disconnect_at, self.disconnect_for = disconnect_at, disconnect_for
+        self.board_watchdog = board_watchdog
+        self.dac = (0, 0)
+        self.enabled = False
+        self.last_seq = 0
+        self.since_command = 10 ** 9
+        self.seq = 0
+        self.pending: deque[tuple[float, bytes]] = deque()
+        self.sent = self.dropped = self.corrupted = 0
+        self.t0 = time.monotonic()
+
+    def _counts(self, joint: int) -> int:
+        step = self.model.joints[joint].radians_per_count
+        return counts_to_u32(math.floor(self.plant.theta[joint] / step) + self.counter_offset[joint])
+
+    def _silent(self, now: float) -> bool:
+        if self.disconnect_at is None:
+            return False
+        t = now - self.t0
+        return self.disconnect_at <= t < self.disconnect_at + self.disconnect_for
+
+    def _send(self, msg, now: float) -> None:
+        data = encode(msg)
+        self.seq = (self.seq + 1) & 0xFFFF
+        if self.rng.random() < self.drop:
+            self.dropped += 1
+            return
+        if self.rng.random() < self.corrupt:
+            data = bytearray(data)
+            i = self.rng.randrange(len(data) - 1)
+            data[i] ^= 1 << self.rng.randrange(8)
+            data = bytes(data)
+            self.corrupted += 1
+        self.pending.append((now + self.delay, data))
+
+    def _flush(self, now: float) -> None:
+        while self.pending and self.pending[0][0] <= now:
+            _, data = self.pending.popleft()
+            try:
+                self.transport.send(data)
+                self.sent += 1
+            except LinkError:
+                pass                                   # nobody listening: the PC is away
+
+    def _receive(self, now: float) -> None:
+        try:
+            data = self.transport.recv(0.0)
+        except LinkError:
+            return
+        for msg in self.decoder.feed(data):
+            if isinstance(msg, Hello):
+                self._send(HelloReply(self.seq, *PROTOCOL_VERSION, self.rate_hz,
+                                      tuple(j.counts_per_rev for j in self.model.joints)), now)
+            elif isinstance(msg, Command):
+                self.dac, self.enabled, self.last_seq = msg.dac, msg.enable, msg.seq
+                self.since_command = 0
+
+    def tick(self, now: float) -> None:
+        """One board cycle: read commands, integrate 5 ms, send the status."""
+        silent = self._silent(now)
+        if not silent:
+            self._receive(now)
+        self.since_command += 1
+        watchdog = self.since_command > self.board_watchdog
+        applied = self.dac if (self.enabled and not watchdog) else (0, 0)
+        torque = [self.model.volts_to_torque(j, dac_to_volts(applied[j])) for j in (0, 1)]
+        self.plant.step(torque)
+        if silent:
+            self.pending.clear()
+            return
+        vel = [int(round(self.plant.omega[j] / self.model.joints[j].radians_per_count)) for j in (0, 1)]
+        board_us = int((now - self.t0) * 1e6) & 0xFFFFFFFF
+        self._send(Status(self.seq, (self._counts(0), self._counts(1)), (vel[0], vel[1]), board_us,
+                          FAULT_WATCHDOG if watchdog else 0, self.last_seq, applied), now)
+        self._flush(now)
+
+    def run(self, duration: float | None = None) -> None:
+        period = self.model.sample_time
+        next_tick = time.monotonic()
+        end = None if duration is None else next_tick + duration
+        while end is None or next_tick < end:
+            now = time.monotonic()
+            if now < next_tick:
+                # Sleep in short steps so delayed frames go out on time.
+                self._flush(now)
+                time.sleep(min(next_tick - now, 0.0005))
+                continue
+            self.tick(now)
+            next_tick += period
+            if now - next_tick > 10 * period:         # fell far behind (machine busy): do not race
+                next_tick = now + period
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def main(args=None) -> int:
+    parser = argparse.ArgumentParser(prog='device_emulator', description=__doc__.split('\n\n')[0])
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument('--udp', default='127.0.0.1:9750', metavar='HOST:PORT', help='listen on UDP (default)')
+    where.add_argument('--pty', action='store_true', help='a pseudo-terminal; its path is printed')
+    parser.add_argument('--payload-mass', type=float, default=0.0)
+    parser.add_argument('--payload-inertia', type=float, default=0.0)
+    parser.add_argument('--initial', type=float, nargs=2, default=(0.0, 0.0), metavar=('THETA1', 'THETA2'))
+    parser.add_argument('--counter-offset', type=int, nargs=2, default=(0, 0), metavar=('C1', 'C2'),
+                        help='counts added to the counters (e.g. near 2^32 to exercise the wrap)')
+    parser.add_argument('--drop', type=float, default=0.0, help='probability of dropping an outgoing frame')
+    parser.add_argument('--corrupt', type=float, default=0.0, help='probability of flipping a bit in one')
+    parser.add_argument('--delay-ms', type=float, default=0.0, help='delay of every outgoing frame [ms]')
+    parser.add_argument('--disconnect-at', type=float, default=None, metavar='S')
+    parser.add_argument('--disconnect-for', type=float, default=0.0, metavar='S')
+    parser.add_argument('--board-watchdog', type=int, default=20, help='samples without a command -> 0 V')
+    parser.add_argument('--duration', type=float, default=None, help='run this long [s], then exit')
+    parser.add_argument('--seed', type=int, default=1)
+    o = parser.parse_args(sys.argv[1:] if args is None else args)
+    for name in ('drop', 'corrupt'):
+        if not 0.0 <= getattr(o, name) <= 1.0:
+            parser.error(f'--{name} must be a probability in [0, 1]')
+    if o.pty:
+        transport = PtyTransport()
+        where_text = f'serial port {transport.slave_name}'
+    else:
+        host, _, port = o.udp.rpartition(':')
+        try:
+            transport = UdpTransport((host or '127.0.0.1', int(port)))
+        except (ValueError, LinkError) as exc:
+            parser.error(str(exc))
+        where_text = f'UDP {host}:{port}'
+    board = BoardEmulator(transport, payload=Payload(o.payload_mass, o.payload_inertia), initial=o.initial,
+                          counter_offset=tuple(o.counter_offset), drop=o.drop, corrupt=o.corrupt,
+                          delay=o.delay_ms * 1e-3, disconnect_at=o.disconnect_at,
+                          disconnect_for=o.disconnect_for, board_watchdog=o.board_watchdog, seed=o.seed)
+    print(f'[device_emulator] board at {board.rate_hz} Hz on {where_text}', flush=True)
+    signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        board.run(o.duration)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        transport.close()
+        print(f'[device_emulator] stopped: {board.plant.sample} samples, frames sent {board.sent}, '
+              f'dropped {board.dropped}, corrupted {board.corrupted}, received good '
+              f'{board.decoder.good} bad {board.decoder.bad}', flush=True)
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""The link to the I/O board: protocol (pure), transports, counter conversions."""

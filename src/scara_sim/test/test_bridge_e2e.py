@@ -1,0 +1,213 @@
+"""The hardware bridge against the device emulator: real processes, a real UDP or serial (pty) link."""
+
+import re
+import socket
+import time
+
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Bool
+from std_srvs.srv import SetBool, Trigger
+
+from scara_model import load_model
+from vsfuzzy_experiments.processes import NodeGroup, NodeSpec
+from vsfuzzy_ros import qos
+from vsfuzzy_ros.joint_state import make_joint_state
+from rclpy.executors import SingleThreadedExecutor
+from vsfuzzy_ros.testing import fresh_domain_ids
+
+pytestmark = pytest.mark.e2e
+NAMES = load_model().joint_names
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+class Driver:
+    """The test's own ROS node: plays the controller and the operator."""
+
+    def __init__(self, domain: int) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node('bridge_test', context=self.context)
+        self.states: list[JointState] = []
+        self.diag: list[DiagnosticArray] = []
+        self.node.create_subscription(JointState, 'joint_states', self.states.append, qos.CONTROL)
+        self.node.create_subscription(DiagnosticArray, '/diagnostics', self.diag.append, 10)
+        self.cmd = self.node.create_publisher(JointState, 'joint_commands', qos.CONTROL)
+        self.estop = self.node.create_publisher(Bool, 'hardware_bridge/estop', 10)
+        self.enable_cli = self.node.create_client(SetBool, 'hardware_bridge/enable')
+        self.reset_cli = self.node.create_client(Trigger, 'hardware_bridge/reset')
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def wait_states(self, n: int, timeout: float = 20.0) -> None:
+        end = time.monotonic() + timeout
+        start = len(self.states)
+        while len(self.states) < start + n and time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.05)
+        assert len(self.states) >= start + n, f'only {len(self.states) - start} joint_states in {timeout} s'
+
+    def call(self, client, request, timeout: float = 10.0):
+        assert client.wait_for_service(timeout_sec=timeout), client.srv_name
+        future = client.call_async(request)
+        end = time.monotonic() + timeout
+        while not future.done() and time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.05)
+        return future.result()
+
+    def answer(self, torque, samples: int) -> None:
+        """Act as a controller: answer each joint_states with ``torque``."""
+        for _ in range(samples):
+            n = len(self.states)
+            while len(self.states) == n:
+                self.executor.spin_once(timeout_sec=0.1)
+            self.cmd.publish(make_joint_state(NAMES, self.states[-1].header.stamp, effort=torque))
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+def bridge_group(tmp_path, port, *, emulator_args=(), bridge=None):
+    domain = next(fresh_domain_ids())
+    specs = [NodeSpec('emulator', 'scara_sim', 'device_emulator', {}, ('--udp', f'127.0.0.1:{port}', *emulator_args)),
+             NodeSpec('bridge', 'scara_sim', 'hardware_bridge', {'port': port, **(bridge or {})})]
+    return NodeGroup(specs, domain_id=domain, log_dir=tmp_path), domain
+
+
+def effort(msg):
+    return tuple(round(e, 3) for e in msg.effort)
+
+
+def test_starts_disabled_then_drives_and_the_watchdog_zeroes_within_two_samples(tmp_path):
+    port = free_udp_port()
+    group, domain = bridge_group(tmp_path, port, bridge={'watchdog_samples': 1})
+    with group:
+        d = Driver(domain)
+        try:
+            d.wait_states(20)
+            assert all(effort(m) == (0.0, 0.0) for m in d.states)          # starts at 0 V
+            d.answer((5.0, 0.5), 20)
+            assert effort(d.states[-1]) == (0.0, 0.0)                      # disabled: commands ignored
+            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            d.spin(0.3)                                                    # enabled, no command yet: no fault
+            d.answer((5.0, 0.5), 60)
+            assert effort(d.states[-1]) == pytest.approx((5.0, 0.5), abs=0.01)
+            # Commands stop now: at most two samples stamped after the last command still show
+            # the old output (joint_states stamps and time.time() are the same wall clock).
+            stopped = time.time()
+            d.wait_states(10)
+            after = [m for m in d.states if m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 > stopped]
+            still_driving = [m for m in after if effort(m) != (0.0, 0.0)]
+            assert len(still_driving) <= 2
+            assert all(effort(m) == (0.0, 0.0) for m in after[len(still_driving):])
+            d.spin(1.2)
+            last = d.diag[-1].status[0]
+            values = {kv.key: kv.value for kv in last.values}
+            assert 'command watchdog' in values['faults'] and int(values['watchdog_trips']) >= 1
+            assert last.level == last.ERROR
+            refused = d.call(d.enable_cli, SetBool.Request(data=True))
+            assert not refused.success and 'watchdog' in refused.message
+            assert d.call(d.reset_cli, Trigger.Request()).success
+            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+        finally:
+            d.close()
+
+
+def test_disable_and_estop_give_zero_output(tmp_path):
+    port = free_udp_port()
+    group, domain = bridge_group(tmp_path, port)
+    with group:
+        d = Driver(domain)
+        try:
+            d.wait_states(10)
+            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            d.answer((-4.0, 0.3), 40)
+            assert effort(d.states[-1]) == pytest.approx((-4.0, 0.3), abs=0.01)
+            assert d.call(d.enable_cli, SetBool.Request(data=False)).success
+            d.answer((-4.0, 0.3), 10)                                      # commands keep coming
+            assert effort(d.states[-1]) == (0.0, 0.0)
+            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            d.answer((-4.0, 0.3), 20)
+            assert effort(d.states[-1]) == pytest.approx((-4.0, 0.3), abs=0.01)
+            d.estop.publish(Bool(data=True))
+            d.answer((-4.0, 0.3), 10)
+            assert effort(d.states[-1]) == (0.0, 0.0)
+            res = d.call(d.enable_cli, SetBool.Request(data=True))
+            assert not res.success and 'emergency stop' in res.message       # latched
+            assert 'emergency stop' in d.call(d.reset_cli, Trigger.Request()).message
+            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+        finally:
+            d.close()
+        bridge_log = group['bridge'].log()
+    assert 'EMERGENCY STOP' in bridge_log
+
+
+def test_counters_wrap_and_the_link_comes_back_after_the_emulator_restarts(tmp_path):
+    port = free_udp_port()
+    near_wrap = 2 ** 32 - 200                   # the base counter wraps as soon as the arm moves +
+    group, domain = bridge_group(tmp_path, port, emulator_args=('--counter-offset', str(near_wrap), '0'))
+    with group:
+        d = Driver(domain)
+        try:
+            d.wait_states(10)
+            start = d.states[-1].position[0]
+            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            d.answer((10.0, 0.0), 100)                                      # the base turns +
+            moved = d.states[-1].position[0] - start
+            assert 0.05 < moved < 1.0                                       # continuous through 2^32
+            group['emulator'].stop()                                        # the board disappears
+            d.spin(1.0)
+            n_before = len(d.states)
+            spec = NodeSpec('emulator2', 'scara_sim', 'device_emulator', {}, ('--udp', f'127.0.0.1:{port}'))
+            from vsfuzzy_experiments.processes import NodeProcess
+            again = NodeProcess(spec, group.env, tmp_path)
+            try:
+                d.wait_states(20, timeout=30)                               # it reconnected
+                assert len(d.states) > n_before
+                d.spin(1.2)
+                values = {kv.key: kv.value for kv in d.diag[-1].status[0].values}
+                assert int(values['timeouts']) >= 1 and int(values['reconnects']) >= 2
+                assert values['connected'] == 'True' and values['enabled'] == 'False'   # re-enable by hand
+                assert 'link lost while enabled' in values['faults']
+            finally:
+                again.stop()
+        finally:
+            d.close()
+
+
+def test_serial_link_over_a_pseudo_terminal(tmp_path):
+    domain = next(fresh_domain_ids())
+    emu = NodeSpec('emulator', 'scara_sim', 'device_emulator', {}, ('--pty',))
+    with NodeGroup([emu], domain_id=domain, log_dir=tmp_path) as group:
+        end = time.monotonic() + 20
+        while not re.search(r'serial port (\S+)', group['emulator'].log()) and time.monotonic() < end:
+            time.sleep(0.05)
+        pty = re.search(r'serial port (\S+)', group['emulator'].log()).group(1)
+        from vsfuzzy_experiments.processes import NodeProcess
+        bridge = NodeProcess(NodeSpec('bridge', 'scara_sim', 'hardware_bridge',
+                                      {'transport': 'serial', 'serial_port': pty, 'baud': 921600}),
+                             group.env, tmp_path)
+        d = Driver(domain)
+        try:
+            d.wait_states(50)
+            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            d.answer((0.0, 0.4), 40)
+            assert effort(d.states[-1]) == pytest.approx((0.0, 0.4), abs=0.01)
+            d.spin(1.2)
+            values = {kv.key: kv.value for kv in d.diag[-1].status[0].values}
+            assert int(values['frames_good']) > 50 and float(values['rtt_median_ms']) < 20
+        finally:
+            d.close()
+            bridge.stop()

@@ -135,7 +135,7 @@ class PlannerNode(Node):
         self._stream(stamp_to_ns(msg.clock))
 
     def _realtime_tick(self) -> None:
-        self._stream(self.get_clock().now().nanoseconds)
+        self._stream(self.get_clock().now().nanoseconds + int(self.values['lookahead'] * 1e9))
 
     def _stream(self, stamp_ns: int) -> None:
         ref = self.ref

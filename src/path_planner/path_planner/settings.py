@@ -58,6 +58,8 @@ SPECS = (
     ParamSpec('joint.hold', 'double', 'path=joint: hold after the move [s]', lo=0.0, hi=3600.0),
     ParamSpec('timing', 'string', 'lockstep: one reference per /clock tick with its stamp; realtime: '
               '200 Hz on the wall clock', choices=('lockstep', 'realtime'), read_only=True),
+    ParamSpec('lookahead', 'double', 'Realtime: how far ahead of its time each reference is published '
+              '(and stamped) [s]', lo=0.0, hi=1.0, read_only=True),
     ParamSpec('autostart', 'bool', 'Start streaming at once (else wait for ~/start)'),
     ParamSpec('exit_when_done', 'bool', 'Exit with code 0 after the last sample'),
 )

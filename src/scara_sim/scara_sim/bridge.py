@@ -20,6 +20,7 @@ Safety, as a motor driver has it:
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections import deque
 
@@ -114,7 +115,12 @@ class HardwareBridge(Node):
         self.last_status = 0.0
         self.backoff = 0.05
         self.next_attempt = 0.0
-        self.create_timer(0.001, self._poll)
+        # The link is served by a thread that blocks on the transport (no busy polling); callbacks
+        # of the executor (commands, services, e-stop) take the same lock.
+        self._lock = threading.RLock()
+        self._stop = threading.Event()
+        self._reader = threading.Thread(target=self._read_loop, name='board-link', daemon=True)
+        self._reader.start()
         self.create_timer(self.p['diagnostics_period'], self._publish_diagnostics)
         self.get_logger().info(f"hardware bridge over {self.p['transport']}: outputs DISABLED until "
                                '~/enable is called')
@@ -152,28 +158,34 @@ class HardwareBridge(Node):
         from .link.protocol import encode
         self.transport.send(encode(msg))
 
-    def _poll(self) -> None:
-        now = time.monotonic()
-        if self.transport is None or not self.connected:
-            if self.transport is None or now >= self.next_attempt:
-                self._connect(now)
-        if self.transport is None:
-            return
-        try:
-            data = self.transport.recv(0.0)
-        except LinkError as exc:
-            self._link_lost(f'read failed: {exc}')
-            self._drop_transport()
-            return
-        if data:
-            for msg in self.decoder.feed(data):
-                if isinstance(msg, Status):
-                    self._on_status(msg, now)
-                elif isinstance(msg, HelloReply):
-                    self._on_hello(msg)
-        if self.connected and now - self.last_status > self.p['link_timeout']:
-            self.counts['timeouts'] += 1
-            self._link_lost(f"no status for {self.p['link_timeout'] * 1e3:.0f} ms")
+    def _read_loop(self) -> None:
+        while not self._stop.is_set():
+            with self._lock:
+                now = time.monotonic()
+                if self.transport is None or (not self.connected and now >= self.next_attempt):
+                    self._connect(now)
+                transport = self.transport
+            if transport is None:
+                self._stop.wait(0.01)
+                continue
+            try:
+                data = transport.recv(0.01)        # blocks until bytes arrive or 10 ms pass
+            except (LinkError, ValueError, OSError) as exc:
+                with self._lock:
+                    if transport is self.transport:
+                        self._link_lost(f'read failed: {exc}')
+                        self._drop_transport()
+                continue
+            with self._lock:
+                now = time.monotonic()
+                for msg in self.decoder.feed(data) if data else ():
+                    if isinstance(msg, Status):
+                        self._on_status(msg, now)
+                    elif isinstance(msg, HelloReply):
+                        self._on_hello(msg)
+                if self.connected and now - self.last_status > self.p['link_timeout']:
+                    self.counts['timeouts'] += 1
+                    self._link_lost(f"no status for {self.p['link_timeout'] * 1e3:.0f} ms")
 
     def _on_hello(self, msg: HelloReply) -> None:
         want = tuple(int(c) for c in self.p['counts_per_rev'])
@@ -249,6 +261,10 @@ class HardwareBridge(Node):
             self._drop_transport()
 
     def _on_command(self, msg: JointState) -> None:
+        with self._lock:
+            self._handle_command(msg)
+
+    def _handle_command(self, msg: JointState) -> None:
         try:
             tau = parse_joint_state(msg, self.names, position=False, velocity=False, effort=True)[3]
         except JointStateError as exc:
@@ -271,6 +287,10 @@ class HardwareBridge(Node):
 
     # ---- services and topics ------------------------------------------------------------------
     def _on_enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
+        with self._lock:
+            return self._enable(request, response)
+
+    def _enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         if not request.data:
             self.enabled = False
             self._command((0.0, 0.0))
@@ -291,6 +311,10 @@ class HardwareBridge(Node):
         return response
 
     def _on_estop(self, msg: Bool) -> None:
+        with self._lock:
+            self._estop(msg)
+
+    def _estop(self, msg: Bool) -> None:
         if msg.data and not self.estop:
             self.estop = True
             self.enabled = False
@@ -298,6 +322,10 @@ class HardwareBridge(Node):
             self.get_logger().error('EMERGENCY STOP: outputs to 0 V, latched until ~/reset')
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        with self._lock:
+            return self._reset(response)
+
+    def _reset(self, response: Trigger.Response) -> Trigger.Response:
         cleared = (['emergency stop'] if self.estop else []) + self.faults
         self.estop = False
         self.faults = []
@@ -307,6 +335,10 @@ class HardwareBridge(Node):
         return response
 
     def _publish_diagnostics(self) -> None:
+        with self._lock:
+            self._diagnostics()
+
+    def _diagnostics(self) -> None:
         rtt = sorted(self.rtt)
         med = rtt[len(rtt) // 2] * 1e3 if rtt else math.nan
         p99 = rtt[min(len(rtt) - 1, int(0.99 * len(rtt)))] * 1e3 if rtt else math.nan
@@ -331,6 +363,8 @@ class HardwareBridge(Node):
 
     def close(self) -> None:
         """Shutdown: outputs to 0 V and disabled, whatever state we are in."""
+        self._stop.set()
+        self._reader.join(timeout=2.0)
         self.enabled = False
         for _ in range(3):
             self._command((0.0, 0.0))

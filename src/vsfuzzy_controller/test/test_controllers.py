@@ -172,3 +172,19 @@ def test_surfaces_agree_on_grid_points(model):
         ctrl.step((0.0, 0.0), (0.0, 0.0), (0.03, 0.01), (0.0, 0.0))
     assert paper.diagnostics[0].torque == pytest.approx(direct.diagnostics[0].torque, abs=1e-9)
     assert fine.diagnostics[1].torque == pytest.approx(direct.diagnostics[1].torque, abs=1e-9)
+
+
+def test_actual_interval_is_used_when_a_sample_was_lost(model):
+    nominal = build_controller({'controller': 'fuzzy_pd'}, model)
+    lost = build_controller({'controller': 'fuzzy_pd'}, model)
+    for ctrl in (nominal, lost):
+        ctrl.step((0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
+    # The reference ramps at 1 rad/s: after one sample e = 0.005, after a lost one e = 0.010.
+    nominal.step((0.0, 0.0), (0.0, 0.0), (0.005, 0.0), (1.0, 0.0))
+    lost.step((0.0, 0.0), (0.0, 0.0), (0.010, 0.0), (1.0, 0.0), dt=2 * T)
+    assert nominal.diagnostics[0].error_rate == pytest.approx(1.0)
+    assert lost.diagnostics[0].error_rate == pytest.approx(1.0)      # not 2.0: no derivative kick
+    vs = build_controller({'controller': 'vsfuzzy'}, model)
+    for _ in range(3):
+        vs.step((0.0, 0.0), (0.0, 0.0), (0.002, 0.0), (0.0, 0.0), dt=2 * T)
+    assert vs.diagnostics[0].error_integral == pytest.approx(2 * 0.002 * 2 * T)

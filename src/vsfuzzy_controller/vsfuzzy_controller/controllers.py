@@ -83,8 +83,11 @@ class Controller(ABC):
 
     @abstractmethod
     def step(self, theta: Sequence[float], omega: Sequence[float],
-             theta_d: Sequence[float], omega_d: Sequence[float]) -> tuple[float, float]:
-        """Torques [N m] answering one sample; angles in rad, rates in rad/s."""
+             theta_d: Sequence[float], omega_d: Sequence[float], dt: float | None = None) -> tuple[float, float]:
+        """Torques [N m] answering one sample; angles in rad, rates in rad/s.
+
+        ``dt``: the time since the previous sample [s] when it is not the nominal sample time (real
+        time, where a sample can be lost); differences and integrals use it."""
 
 
 def _clip1(x: float) -> float:
@@ -166,8 +169,8 @@ class FuzzyController(Controller):
             raise ValueError('two axes expected')
         self.axes = tuple(axes)
 
-    def step(self, theta, omega, theta_d, omega_d) -> tuple[float, float]:
-        T = self.sample_time
+    def step(self, theta, omega, theta_d, omega_d, dt=None) -> tuple[float, float]:
+        T = self.sample_time if dt is None else dt
         surface = self.surface
         out = [0.0, 0.0]
         for i in (0, 1):
@@ -273,8 +276,8 @@ class PidController(Controller):
             raise ValueError('two axes expected')
         self.gains = tuple(gains)
 
-    def step(self, theta, omega, theta_d, omega_d) -> tuple[float, float]:
-        T = self.sample_time
+    def step(self, theta, omega, theta_d, omega_d, dt=None) -> tuple[float, float]:
+        T = self.sample_time if dt is None else dt
         out = [0.0, 0.0]
         for i in (0, 1):
             g = self.gains[i]

@@ -15,7 +15,7 @@ and the law restarts from scratch when valid data returns.
 from __future__ import annotations
 
 import time
-from collections import OrderedDict
+from collections import OrderedDict, deque
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -32,6 +32,7 @@ from .controllers import FuzzyController, PidController
 from .settings import RUNTIME_FIXED, SPECS, build_controller, default_parameters, fuzzy_axes, pid_gains
 
 THROTTLE_S = 2.0
+MAX_DT_SAMPLES = 10     # real time: a longer gap is treated as 10 samples (the law restarts after a rejection anyway)
 
 
 class ControllerNode(Node):
@@ -57,12 +58,14 @@ class ControllerNode(Node):
         self.pending_states: OrderedDict[int, tuple] = OrderedDict()
         self.pending_refs: OrderedDict[int, tuple] = OrderedDict()
         self.latest_ref: tuple | None = None
+        self.recent_refs: deque[tuple] = deque(maxlen=400)     # realtime: (pos, vel, stamp) ascending
         self.last_state_stamp = -1
         self.last_ref_stamp = -1
         self.rejected = 0
         self.answered = 0
         self.unpaired_dropped = 0
         self._law_fresh = True
+        self._last_answered = 0
         self.get_logger().info(
             f"{self.law.name} controller, {self.values['timing']} timing, "
             f"surface {self.values['surface']}, T = {self.model.sample_time * 1e3:.1f} ms")
@@ -124,12 +127,12 @@ class ControllerNode(Node):
                 return
             self._answer(msg.header.stamp, stamp, pos, vel, ref)
         else:
-            ref = self.latest_ref
-            age = (stamp - ref[2]) * 1e-9 if ref is not None else None
-            if ref is None or age > self.values['max_reference_age']:
-                self._reject('joint_reference', 'no reference yet' if ref is None else
-                             f'the freshest reference is {age * 1e3:.1f} ms old (max_reference_age '
-                             f"{self.values['max_reference_age'] * 1e3:.1f} ms)", None)
+            ref = self._reference_at(stamp)
+            if ref is None:
+                newest = self.latest_ref
+                self._reject('joint_reference', 'no reference yet' if newest is None else
+                             f'the freshest reference is {(stamp - newest[2]) * 1e-6:.1f} ms old '
+                             f"(max_reference_age {self.values['max_reference_age'] * 1e3:.1f} ms)", None)
                 self._publish_zero(stamp)
                 return
             self._answer(msg.header.stamp, stamp, pos, vel, ref)
@@ -148,12 +151,34 @@ class ControllerNode(Node):
         ref = (pos, vel, stamp)
         if not self.lockstep:
             self.latest_ref = ref
+            self.recent_refs.append(ref)
             return
         state = self.pending_states.pop(stamp, None)
         if state is None:
             self._remember(self.pending_refs, stamp, ref)
             return
         self._answer(state[2], stamp, state[0], state[1], ref)
+
+    def _reference_at(self, stamp: int) -> tuple | None:
+        """Real time: the reference at a state's stamp, interpolated linearly between the two
+        references around it (the planner streams slightly ahead, see its ``lookahead``); the newest
+        one if the state is later than all of them but within max_reference_age; None otherwise."""
+        refs = self.recent_refs
+        if not refs:
+            return None
+        newest = refs[-1]
+        if stamp >= newest[2]:
+            return newest if (stamp - newest[2]) * 1e-9 <= self.values['max_reference_age'] else None
+        if not self.values['reference_interpolation'] or stamp <= refs[0][2]:
+            older = [r for r in refs if r[2] <= stamp]
+            return older[-1] if older else refs[0]
+        hi = len(refs) - 1
+        while refs[hi - 1][2] > stamp:
+            hi -= 1
+        a, b = refs[hi - 1], refs[hi]
+        w = (stamp - a[2]) / (b[2] - a[2])
+        return (tuple(x + w * (y - x) for x, y in zip(a[0], b[0])),
+                tuple(x + w * (y - x) for x, y in zip(a[1], b[1])), stamp)
 
     def _remember(self, pending: OrderedDict, stamp: int, item: tuple) -> None:
         pending[stamp] = item
@@ -171,11 +196,18 @@ class ControllerNode(Node):
         for pending in (self.pending_states, self.pending_refs):
             while pending and next(iter(pending)) < stamp_ns:
                 pending.popitem(last=False)
+        dt = None
         if self._law_fresh:
             self.law.reset()
             self._law_fresh = False
+        elif not self.lockstep:
+            # Real time: the interval since the last answered state (a lost sample makes it 2 T);
+            # lock-step uses the nominal T exactly, for determinism.
+            dt = min(max((stamp_ns - self._last_answered) * 1e-9, 0.2 * self.model.sample_time),
+                     MAX_DT_SAMPLES * self.model.sample_time)
+        self._last_answered = stamp_ns
         t0 = time.perf_counter()
-        tau = self.law.step(pos, vel, ref[0], ref[1])
+        tau = self.law.step(pos, vel, ref[0], ref[1], dt)
         compute = time.perf_counter() - t0
         self.pub_cmd.publish(make_joint_state(self.names, stamp_msg, effort=tau))
         self.answered += 1

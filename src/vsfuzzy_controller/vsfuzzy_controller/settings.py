@@ -36,6 +36,8 @@ SPECS = (
               read_only=True),
     ParamSpec('max_reference_age', 'double', 'Realtime: a reference older than this [s] is refused '
               'and zero torque commanded', lo=0.0, hi=10.0, lo_exclusive=True),
+    ParamSpec('reference_interpolation', 'bool', 'Realtime: interpolate the reference at the stamp of '
+              'each joint_states (else the latest reference at or before it)'),
     ParamSpec('pairing_window', 'int', 'Lockstep: samples kept while waiting for the partner message',
               lo=1, hi=100000),
     ParamSpec('scaling.error', 'double_array', 'Position error mapped to E = 1, per joint [rad] (Table 1)',

@@ -29,7 +29,7 @@ from vsfuzzy_controller.settings import build_controller
 from .processes import NodeGroup, NodeSpec
 from .runs import Run, load_bag
 
-__all__ = ['Scenario', 'ScenarioError', 'scenario_dir', 'list_scenarios', 'run_in_process',
+__all__ = ['Scenario', 'ScenarioError', 'scenario_dir', 'list_scenarios', 'run_in_process', 'run_on_hardware',
            'run_over_dds', 'PAYLOADS']
 
 PAYLOADS = {'none': (0.0, 0.0), 'paper': (3.76, 0.012)}
@@ -205,3 +205,92 @@ def run_over_dds(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_id:
 
 def stderr_progress(line: str) -> None:
     print(f'\r  {line}', end='', file=sys.stderr, flush=True)
+
+
+def run_on_hardware(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_id: int,
+                    board: tuple[str, int] = ('127.0.0.1', 9750), emulator_args: tuple[str, ...] | None = (),
+                    bridge: Mapping[str, Any] | None = None, log_dir: Path | None = None,
+                    timeout: float | None = None) -> tuple[Run, dict[str, str]]:
+    """The scenario in real time through the hardware bridge: planner, controller, bridge and a
+    recorder as processes (plus the device emulator unless ``emulator_args`` is None — then a real
+    board must answer at ``board``).  The bridge is enabled, the planner started, and the run ends
+    when the path is done.  Returns the run and the bridge's last diagnostics values."""
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.executors import SingleThreadedExecutor
+    from std_srvs.srv import SetBool, Trigger
+
+    ref = scenario.plan(model)
+    log_dir = Path(log_dir) if log_dir else bag.parent / f'{bag.name}.logs'
+    specs = [NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {}, ('-o', str(bag)))]
+    if emulator_args is not None:
+        payload = (str(scenario.sim.get('payload_mass', 0.0)), str(scenario.sim.get('payload_inertia', 0.0)))
+        specs.append(NodeSpec('emulator', 'scara_sim', 'device_emulator', {},
+                              ('--udp', f'{board[0]}:{board[1]}', '--initial', *map(str, ref.theta[0]),
+                               '--payload-mass', payload[0], '--payload-inertia', payload[1], *emulator_args)))
+    specs += [
+        NodeSpec('bridge', 'scara_sim', 'hardware_bridge', {'address': board[0], 'port': board[1], **(bridge or {})}),
+        NodeSpec('controller', 'vsfuzzy_controller', 'controller', {**scenario.controller, 'timing': 'realtime'}),
+        NodeSpec('planner', 'path_planner', 'planner', {**scenario.planner, 'timing': 'realtime',
+                                                        'autostart': False, 'exit_when_done': True}),
+    ]
+    timeout = timeout or (60.0 + 3.0 * ref.duration)
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    node = rclpy.create_node('experiment_runner', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    diag: list[DiagnosticArray] = []
+    node.create_subscription(DiagnosticArray, '/diagnostics', diag.append, 10)
+
+    # Every client exists before anything moves: creating endpoints mid-run sets off discovery
+    # traffic that stalled the Python nodes for tens of ms here (and tripped the watchdog).
+    clients = {'hardware_bridge/enable': node.create_client(SetBool, 'hardware_bridge/enable'),
+               'planner/start': node.create_client(Trigger, 'planner/start')}
+
+    def call(name, request):
+        client = clients[name]
+        if not client.wait_for_service(timeout_sec=30.0):
+            raise RuntimeError(f'{scenario.name}: service {name} did not appear')
+        future = client.call_async(request)
+        end = time.monotonic() + 10.0
+        while not future.done() and time.monotonic() < end:
+            executor.spin_once(timeout_sec=0.05)
+        if not future.done() or not future.result().success:
+            raise RuntimeError(f'{scenario.name}: {name} failed: '
+                               f'{future.result().message if future.done() else "no answer"}')
+
+    try:
+        with NodeGroup(specs, domain_id=domain_id, log_dir=log_dir) as group:
+            end = time.monotonic() + 30.0
+            while 'board connected' not in group['bridge'].log() and time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.05)
+            for name, client in clients.items():
+                if not client.wait_for_service(timeout_sec=30.0):
+                    raise RuntimeError(f'{scenario.name}: service {name} did not appear')
+            time.sleep(1.0)                      # the controller and planner discover the bridge
+            call('hardware_bridge/enable', SetBool.Request(data=True))
+            time.sleep(0.5)                      # holding the first pose under control
+            call('planner/start', Trigger.Request())
+            deadline = time.monotonic() + timeout
+            while group['planner'].returncode is None:
+                for name, proc in group.procs.items():
+                    if name != 'planner' and proc.returncode is not None:
+                        raise RuntimeError(f'{scenario.name}: node {name} ended (exit code {proc.returncode}):\n'
+                                           f'{proc.tail()}')
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f'{scenario.name}: the path did not complete within {timeout:.0f} s')
+                executor.spin_once(timeout_sec=0.1)
+            # Outputs off before the graph goes down (stopping the controller first would rightly
+            # trip the bridge's watchdog), then a last diagnostics message.
+            call('hardware_bridge/enable', SetBool.Request(data=False))
+            diag.clear()
+            end = time.monotonic() + 5.0
+            while not diag and time.monotonic() < end:
+                executor.spin_once(timeout_sec=0.05)
+            group.stop()
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=context)
+    values = {kv.key: kv.value for kv in diag[-1].status[0].values} if diag else {}
+    return load_bag(bag, name=scenario.name, sample_time=model.sample_time), values

@@ -153,6 +153,11 @@ def load_bag(path: str | Path, *, name: str | None = None, sample_time: float = 
     if not keys:
         raise BagError(f'{path}: no joint_states sample has a joint_reference of the same or an '
                        'earlier stamp')
+    # A few references without their cartesian_reference (a recorder that discovered that
+    # publisher a moment late) lose their samples rather than the whole Cartesian analysis.
+    with_xy = [k for k in keys if ref_of[k] in xy]
+    if xy and len(keys) - len(with_xy) <= 0.01 * len(keys):
+        keys = with_xy
     t0 = keys[0]
     t = (np.asarray(keys, dtype=np.int64) - t0) * 1e-9
     pair = lambda d, field: np.array([list(getattr(d[k], field)) for k in keys])  # noqa: E731

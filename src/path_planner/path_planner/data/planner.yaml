@@ -28,5 +28,8 @@
       hold: 2.0             # s
 
     timing: lockstep        # lockstep: one reference per /clock tick, same stamp | realtime: 200 Hz wall clock
+    lookahead: 0.05         # s, realtime: publish each reference this far ahead of its time (stamped
+                            # with it), so the controller interpolates at every state's stamp and
+                            # planner stalls shorter than this never reach the arm
     autostart: true         # start at once (else wait for ~/start)
     exit_when_done: false   # exit with code 0 after the last sample (scripted experiments)

@@ -17,7 +17,10 @@
     position_upper: [3.141592653589793, 2.6]
     speed_limits: [18.84955592153876, 28.274333882308138]   # rad/s (3, 4.5 rev/s): beyond -> fault
 
-    watchdog_samples: 4       # board samples without a fresh joint_commands while enabled -> 0 V, latched fault
-    link_timeout: 0.1         # s without a status frame -> link lost (timeout counted), reconnect
+    watchdog_samples: 20      # board samples (100 ms, as EtherCAT's default sync-manager watchdog) without a
+                              # fresh joint_commands while enabled -> 0 V, latched fault.  A PC that is not
+                              # real-time stalls tens of ms (measured here: 20-30 ms every 0.5 s)
+    link_timeout: 0.25        # s without a status frame -> link lost (timeout counted), reconnect; the board's
+                              # own watchdog has already put the outputs to 0 V by then
     reconnect_max_backoff: 2.0   # s, back-off doubles from 0.05 s up to this
     diagnostics_period: 1.0   # s between /diagnostics messages

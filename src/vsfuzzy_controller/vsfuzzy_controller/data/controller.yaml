@@ -6,7 +6,8 @@
     controller: vsfuzzy          # vsfuzzy | fuzzy_pd | pid
     timing: lockstep             # lockstep: pair joint_states and joint_reference by stamp
                                  # realtime: answer each joint_states with the freshest reference
-    max_reference_age: 0.02      # s, realtime: an older reference is refused (zero torque)
+    max_reference_age: 0.05      # s, realtime: an older reference is refused (zero torque)
+    reference_interpolation: true   # realtime: reference interpolated at each state's stamp
     pairing_window: 400          # samples kept while waiting for the partner message (lockstep)
 
     # Paper Table 1: the physical value mapped to 1.0, per joint [base, upper].

@@ -1,0 +1,69 @@
+"""Closed loop in real time through the hardware bridge and the device emulator (issue 7):
+planner, controller, bridge, emulator and recorder as separate processes, a UDP link between the
+bridge and the emulator."""
+
+import re
+import socket
+
+import pytest
+
+from scara_model import load_model
+from vsfuzzy_experiments.experiment import Scenario, run_in_process, run_on_hardware
+from vsfuzzy_experiments.metrics import compute_metrics
+from vsfuzzy_ros.testing import fresh_domain_ids
+
+pytestmark = pytest.mark.e2e
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+def measured(run, model):
+    run.theta_true = None          # the board reports counters only: compare measured with measured
+    return compute_metrics(run, model)
+
+
+@pytest.fixture(scope='module')
+def model():
+    return load_model()
+
+
+@pytest.fixture(scope='module')
+def simulated_ise(model):
+    return measured(run_in_process(Scenario.load('square_200'), model), model).ise_mm2s
+
+
+def hardware_run(tmp_path, model, *emulator_args):
+    bag = tmp_path / f'bag{len(list(tmp_path.iterdir()))}'
+    run, diag = run_on_hardware(Scenario.load('square_200'), model, bag, domain_id=next(fresh_domain_ids()),
+                                board=('127.0.0.1', free_udp_port()), emulator_args=emulator_args)
+    emulator_log = (bag.parent / f'{bag.name}.logs' / 'emulator.log').read_text()
+    return measured(run, model), diag, emulator_log
+
+
+def test_square_through_the_bridge_tracks_like_the_simulator(tmp_path, model, simulated_ise):
+    # This host is not real-time (a bare Python loop here is 20-30 ms late every 0.5 s), so one run
+    # can be unlucky: up to three runs, every one reported.
+    seen = []
+    for _ in range(3):
+        m, diag, _ = hardware_run(tmp_path, model)
+        assert diag['watchdog_trips'] == '0' and diag['faults'] == '', diag
+        assert int(diag['frames_good']) > 1000 and diag['frames_bad'] == '0'
+        assert float(diag['rtt_median_ms']) < 10.0      # includes the wait for the board's next tick
+        assert m.final_cart_error_mm < 1.0
+        seen.append(m.ise_mm2s)
+        if abs(m.ise_mm2s - simulated_ise) <= 0.25 * simulated_ise:
+            return
+    pytest.fail(f'ISE through the bridge {seen} mm^2 s, simulator {simulated_ise:.2f}: none within 25 %')
+
+
+def test_one_percent_dropped_frames_complete_without_a_watchdog_trip(tmp_path, model, simulated_ise):
+    m, diag, log = hardware_run(tmp_path, model, '--drop', '0.01')
+    sent, dropped = (int(x) for x in re.search(r'frames sent (\d+), dropped (\d+)', log).groups())
+    assert 0.004 < dropped / (sent + dropped) < 0.02          # the faults really were injected
+    assert diag['watchdog_trips'] == '0' and diag['faults'] == '', diag
+    assert m.final_cart_error_mm < 1.0
+    assert m.ise_mm2s < 4.0 * simulated_ise, (m.ise_mm2s, simulated_ise)   # sanity: failures are 1e3x

@@ -76,6 +76,19 @@ def cmd_experiment(options) -> int:
     scenario.name = f'{scenario.name}_{scenario.controller_name}'
     out = (options.out or default_bag_root()) / f'{scenario.name}-{stamp()}'
     domain = private_domain()
+    if options.hardware:
+        from .experiment import run_on_hardware
+        host, _, port = options.board.rpartition(':')
+        emulator = () if options.emulate else None
+        print(f'{scenario.name}: real time through the hardware bridge to {options.board}'
+              f'{" (device emulator)" if options.emulate else ""}, domain {domain}; output {out}', file=sys.stderr)
+        run, diag = run_on_hardware(scenario, model, out / scenario.name, domain_id=domain,
+                                    board=(host, int(port)), emulator_args=emulator)
+        run.theta_true = None
+        print(f"link: {diag.get('frames_good')} good / {diag.get('frames_bad')} bad frames, round trip "
+              f"{diag.get('rtt_median_ms')} ms median, watchdog trips {diag.get('watchdog_trips')}")
+        print(compare([run], model, out / 'report', scenario.name))
+        return 0
     print(f'{scenario.name}: {"in-process" if options.in_process else f"4 processes over DDS, domain {domain}"}'
           f'; output {out}', file=sys.stderr)
     run = run_one(scenario, model, dds=not options.in_process, bag_dir=out, domain=domain)
@@ -121,6 +134,10 @@ def main(args=None) -> int:
     p.add_argument('--speed', type=float, metavar='MM_S', help='LSPB cruise speed [mm/s]')
     p.add_argument('--no-quantise', action='store_true', help='report exact positions (no resolver counts)')
     p.add_argument('--in-process', action='store_true', help='no DDS: the three cores in one loop')
+    p.add_argument('--hardware', action='store_true',
+                   help='real time through the hardware bridge (planner, controller, bridge, recorder)')
+    p.add_argument('--board', default='127.0.0.1:9750', metavar='HOST:PORT', help='the I/O board (UDP)')
+    p.add_argument('--emulate', action='store_true', help='with --hardware: start the device emulator')
     p.add_argument('--out', type=Path, help='output root (default: ./bags or $VSFUZZY_BAGS)')
     p.set_defaults(func=cmd_experiment)
     p = sub.add_parser('demo', help='the 200 mm/s square with the three controllers')

@@ -166,11 +166,17 @@ def load_bag(path: str | Path, *, name: str | None = None, sample_time: float = 
               pair(states, 'position'), sample_time=sample_time, source=str(path))
     if all(k in true for k in keys):
         run.theta_true = pair(true, 'position')
-    if all(k in ctrl for k in keys):
-        run.torque = np.array([[j.torque for j in ctrl[k].joints] for k in keys])
-        run.mode = np.array([[j.mode for j in ctrl[k].joints] for k in keys], dtype=np.int8)
-        run.saturated = np.array([[j.saturated for j in ctrl[k].joints] for k in keys])
-        run.controller = ctrl[keys[0]].controller
+    answered = [k for k in keys if k in ctrl]
+    if answered and len(answered) >= 0.5 * len(keys):
+        # Real time: a sample the controller refused (no reference yet, or a stale one after the path
+        # ended) has a zero-torque command but no controller_state; it counts as torque 0, PD mode.
+        def column(field, missing):
+            return [[getattr(j, field) for j in ctrl[k].joints] if k in ctrl else [missing, missing]
+                    for k in keys]
+        run.torque = np.array(column('torque', 0.0))
+        run.mode = np.array(column('mode', 0), dtype=np.int8)
+        run.saturated = np.array(column('saturated', False))
+        run.controller = ctrl[answered[0]].controller
     if all(ref_of[k] in xy for k in keys):
         run.xy_ref = np.array([[xy[ref_of[k]].point.x, xy[ref_of[k]].point.y] for k in keys])
     run.timing = [_timing(topic, s, sample_time) for topic, s in sorted(stamps.items())

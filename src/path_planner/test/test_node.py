@@ -1,7 +1,6 @@
 """The planner node: streaming by stamp, hold before and after, services, invalid paths."""
 
 import pytest
-import rclpy
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
@@ -9,20 +8,16 @@ from path_planner.node import PlannerNode
 from vsfuzzy_experiments.processes import NodeGroup, NodeSpec
 from vsfuzzy_msgs.msg import PlannerStatus
 from vsfuzzy_ros.node import StartupError
-from vsfuzzy_ros.testing import fresh_domain_ids
+from vsfuzzy_ros.testing import fresh_domain_ids, parameters, rclpy_on_fresh_domain
 
 NS = 5_000_000
 
 
-@pytest.fixture(scope='module', autouse=True)
-def ros():
-    rclpy.init(domain_id=next(fresh_domain_ids()))
-    yield
-    rclpy.shutdown()
+ros = pytest.fixture(scope='module', autouse=True)(rclpy_on_fresh_domain)
 
 
 def planner(**params):
-    node = PlannerNode(parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+    node = PlannerNode(parameter_overrides=parameters(**params))
     refs, status = [], []
     node.pub_ref.publish = refs.append
     node.pub_xy.publish = lambda m: None

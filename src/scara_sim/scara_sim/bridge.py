@@ -24,6 +24,7 @@ import threading
 import time
 from collections import deque
 
+import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -36,7 +37,7 @@ from vsfuzzy_ros.joint_state import JointStateError, make_joint_state, parse_joi
 from vsfuzzy_ros.node import StartupError, run
 from vsfuzzy_ros.params import ParamSpec, ParameterError, declare_parameters, load_parameter_file
 
-from .link.counters import CounterUnwrapper
+from .link.counters import BoardClock, CounterUnwrapper
 from .link.protocol import Command, FrameDecoder, Hello, HelloReply, Status, dac_to_volts, volts_to_dac
 from .link.transport import LinkError, open_transport
 
@@ -91,6 +92,7 @@ class HardwareBridge(Node):
             raise StartupError(str(exc)) from exc
         self.counters = [CounterUnwrapper(int(self.p['counts_per_rev'][j]), int(self.p['signs'][j]),
                                           self.p['offsets'][j]) for j in (0, 1)]
+        self.clock_map = BoardClock()
         self.pub_states = self.create_publisher(JointState, 'joint_states', qos.CONTROL)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.create_subscription(JointState, 'joint_commands', self._on_command, qos.CONTROL)
@@ -177,15 +179,25 @@ class HardwareBridge(Node):
                         self._drop_transport()
                 continue
             with self._lock:
-                now = time.monotonic()
-                for msg in self.decoder.feed(data) if data else ():
-                    if isinstance(msg, Status):
-                        self._on_status(msg, now)
-                    elif isinstance(msg, HelloReply):
-                        self._on_hello(msg)
-                if self.connected and now - self.last_status > self.p['link_timeout']:
-                    self.counts['timeouts'] += 1
-                    self._link_lost(f"no status for {self.p['link_timeout'] * 1e3:.0f} ms")
+                try:
+                    self._handle_incoming(data)
+                except Exception as exc:                # noqa: BLE001 - a driver thread must not die
+                    if not rclpy.ok():
+                        break                           # shutting down: close() zeroes the outputs
+                    self.get_logger().error(f'link thread: {type(exc).__name__}: {exc}',
+                                            throttle_duration_sec=2.0)
+                    self._latch(f'internal error in the link thread: {exc}')
+
+    def _handle_incoming(self, data: bytes) -> None:
+        now = time.monotonic()
+        for msg in self.decoder.feed(data) if data else ():
+            if isinstance(msg, Status):
+                self._on_status(msg, now)
+            elif isinstance(msg, HelloReply):
+                self._on_hello(msg)
+        if self.connected and now - self.last_status > self.p['link_timeout']:
+            self.counts['timeouts'] += 1
+            self._link_lost(f"no status for {self.p['link_timeout'] * 1e3:.0f} ms")
 
     def _on_hello(self, msg: HelloReply) -> None:
         want = tuple(int(c) for c in self.p['counts_per_rev'])
@@ -211,6 +223,7 @@ class HardwareBridge(Node):
             self.counts['reconnects'] += 1
             for c in self.counters:
                 c.reset()
+            self.clock_map.reset()
             self.get_logger().info('board connected')
         self.last_status = now
         self.counts['status'] += 1
@@ -222,7 +235,9 @@ class HardwareBridge(Node):
         pos = [self.counters[j].update(st.counter[j]) for j in (0, 1)]
         vel = [self.counters[j].velocity(st.velocity[j]) for j in (0, 1)]
         applied = [dac_to_volts(st.applied_dac[j]) / self.p['volts_per_newton_metre'][j] for j in (0, 1)]
-        self.pub_states.publish(make_joint_state(self.names, self.get_clock().now().to_msg(), pos, vel, applied))
+        # Stamped with the board's sample time (mapped to this clock), not with our receive time.
+        stamp = self.clock_map.stamp_ns(st.board_time_us, self.get_clock().now().nanoseconds)
+        self.pub_states.publish(make_joint_state(self.names, stamp, pos, vel, applied))
         for j in (0, 1):
             if not self.p['position_lower'][j] <= pos[j] <= self.p['position_upper'][j]:
                 self._latch(f'{self.names[j]} at {pos[j]:.4f} rad is outside its position limits')

@@ -120,3 +120,19 @@ def test_counter_wrap_around():
     assert flipped.velocity(25600) == pytest.approx(-2 * math.pi)
     c.reset()
     assert c.update(0) == 0.0
+
+
+def test_board_clock_keeps_the_board_intervals():
+    from scara_sim.link.counters import BoardClock
+    clock = BoardClock()
+    # Statuses every 5000 us on the board, received with jitter (and one very late).
+    arrivals = [(0, 1_000_300), (5000, 1_006_100), (10000, 1_010_400), (15000, 1_019_900)]
+    stamps = [clock.stamp_ns(b, t * 1000) for b, t in arrivals]
+    assert [b - a for a, b in zip(stamps, stamps[1:])] == [5_000_000] * 3
+    # A status that arrives earlier than the offset allows re-anchors the mapping (never in the future).
+    s = clock.stamp_ns(20000, 1_020_250 * 1000)
+    assert s <= 1_020_250 * 1000
+    wrap = BoardClock()
+    a = wrap.stamp_ns(2 ** 32 - 2500, 10 ** 9)
+    b = wrap.stamp_ns(2500, 10 ** 9 + 5_000_000)          # the u32 us counter wrapped
+    assert b - a == 5_000_000

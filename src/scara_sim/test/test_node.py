@@ -4,7 +4,6 @@ and as a process (start-up and command timeouts)."""
 import math
 
 import pytest
-import rclpy
 from rclpy.parameter import Parameter
 
 from scara_model import load_model
@@ -14,18 +13,14 @@ from vsfuzzy_msgs.msg import TipDisturbance
 from vsfuzzy_msgs.srv import ResetSim
 from vsfuzzy_ros.joint_state import make_joint_state
 from vsfuzzy_ros.node import StartupError
-from vsfuzzy_ros.testing import fresh_domain_ids
+from vsfuzzy_ros.testing import fresh_domain_ids, parameters, rclpy_on_fresh_domain
 
 MODEL = load_model()
 NAMES = MODEL.joint_names
 NS = 5_000_000
 
 
-@pytest.fixture(scope='module', autouse=True)
-def ros():
-    rclpy.init(domain_id=next(fresh_domain_ids()))
-    yield
-    rclpy.shutdown()
+ros = pytest.fixture(scope='module', autouse=True)(rclpy_on_fresh_domain)
 
 
 class Captured:
@@ -37,7 +32,7 @@ class Captured:
 
 
 def started(**params):
-    node = SimNode(parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+    node = SimNode(parameter_overrides=parameters(**params))
     out = Captured(node)
     node.started = True
     node._publish_sample(0)

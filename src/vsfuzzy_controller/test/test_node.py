@@ -3,24 +3,19 @@
 import math
 
 import pytest
-import rclpy
 from rclpy.parameter import Parameter
 
 from scara_model import load_model
 from vsfuzzy_controller.node import ControllerNode
 from vsfuzzy_ros.joint_state import make_joint_state
 from vsfuzzy_ros.node import StartupError
-from vsfuzzy_ros.testing import fresh_domain_ids
+from vsfuzzy_ros.testing import parameters, rclpy_on_fresh_domain
 
 NAMES = load_model().joint_names
 NS = 5_000_000
 
 
-@pytest.fixture(scope='module', autouse=True)
-def ros():
-    rclpy.init(domain_id=next(fresh_domain_ids()))
-    yield
-    rclpy.shutdown()
+ros = pytest.fixture(scope='module', autouse=True)(rclpy_on_fresh_domain)
 
 
 class Captured:
@@ -31,8 +26,7 @@ class Captured:
 
 
 def make_node(**params):
-    overrides = [Parameter(k, value=v) for k, v in params.items()]
-    node = ControllerNode(parameter_overrides=overrides)
+    node = ControllerNode(parameter_overrides=parameters(**params))
     return node, Captured(node)
 
 

@@ -250,7 +250,7 @@ def bench_latency(samples: int) -> None:
     for executor in ('events', 'single'):
         os.environ['VSFUZZY_EXECUTOR'] = executor
         domain = _domain()
-        with NodeGroup([NodeSpec('controller', 'vsfuzzy_controller', 'controller', {})], domain_id=domain) as group:
+        with NodeGroup([NodeSpec('controller', 'vsfuzzy_controller', 'controller', {})], domain_id=domain):
             rclpy.init(domain_id=domain)
             node = rclpy.create_node('latency_driver')
             got = []

@@ -6,7 +6,7 @@ import itertools
 import os
 from typing import Iterator
 
-__all__ = ['fresh_domain_ids']
+__all__ = ['fresh_domain_ids', 'parameters', 'rclpy_on_fresh_domain']
 
 _domains: Iterator[int] | None = None
 
@@ -20,3 +20,22 @@ def fresh_domain_ids() -> Iterator[int]:
         base = int(os.environ.get('VSFUZZY_TEST_DOMAIN_BASE', '60'))
         _domains = (1 + (base - 1 + i) % 101 for i in itertools.count())
     return _domains
+
+
+def parameters(**values):
+    """``parameter_overrides`` for a node under test: parameters(timing='realtime', ...)."""
+    from rclpy.parameter import Parameter
+    return [Parameter(name, value=value) for name, value in values.items()]
+
+
+def rclpy_on_fresh_domain():
+    """A pytest fixture body: rclpy initialised on a fresh domain for one test module.
+
+    In a test module::
+
+        ros = pytest.fixture(scope='module', autouse=True)(rclpy_on_fresh_domain)
+    """
+    import rclpy
+    rclpy.init(domain_id=next(fresh_domain_ids()))
+    yield
+    rclpy.shutdown()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-__all__ = ['CounterUnwrapper', 'counts_to_u32']
+__all__ = ['BoardClock', 'CounterUnwrapper', 'counts_to_u32']
 
 _WRAP = 1 << 32
 _HALF = 1 << 31
@@ -48,3 +48,31 @@ class CounterUnwrapper:
 
     def velocity(self, counts_per_second: int) -> float:
         return self.sign * counts_per_second * self.radians_per_count
+
+
+class BoardClock:
+    """The board's u32 microsecond clock mapped onto the PC's clock [ns].
+
+    The first status after a (re)connection fixes the offset; a status that would then seem to
+    arrive before it was sent (the first one was delayed) moves the offset back.  Stamping
+    joint_states with board time keeps the sample intervals exact (5 ms, or 10 ms after a lost
+    frame) instead of carrying the PC's receive jitter into the controller's differences.
+    """
+
+    def __init__(self) -> None:
+        self._unwrap = CounterUnwrapper(1)           # reused for the 32-bit wrap only
+        self.offset_ns: int | None = None
+
+    def reset(self) -> None:
+        self._unwrap.reset()
+        self.offset_ns = None
+
+    def stamp_ns(self, board_us: int, now_ns: int) -> int:
+        board_ns = self._unwrap_us(board_us) * 1000
+        if self.offset_ns is None or board_ns + self.offset_ns > now_ns:
+            self.offset_ns = now_ns - board_ns
+        return board_ns + self.offset_ns
+
+    def _unwrap_us(self, board_us: int) -> int:
+        self._unwrap.update(board_us)
+        return self._unwrap.total

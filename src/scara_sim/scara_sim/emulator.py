@@ -47,7 +47,7 @@ class BoardEmulator:
     def __init__(self, transport, *, payload: Payload = Payload(), initial=(0.0, 0.0),
                  counter_offset=(0, 0), drop: float = 0.0, corrupt: float = 0.0, delay: float = 0.0,
                  disconnect_at: float | None = None, disconnect_for: float = 0.0,
-                 board_watchdog: int = 20, seed: int = 1) -> None:
+                 board_watchdog: int = 20, seed: int = 1, catch_up: bool = False) -> None:
         self.model = load_model()
         self.transport = transport
         self.plant = ScaraPlant(self.model, payload, SimConfig(quantise=False, velocity_measurement='true'),
@@ -66,6 +66,8 @@ class BoardEmulator:
         self.seq = 0
         self.pending: deque[tuple[float, bytes]] = deque()
         self.sent = self.dropped = self.corrupted = 0
+        self.catch_up = catch_up
+        self.skipped_ticks = 0       # ticks lost to stalls of this host (not caught up by default)
         self.t0 = time.monotonic()
 
     def _counts(self, joint: int) -> int:
@@ -146,7 +148,13 @@ class BoardEmulator:
                 continue
             self.tick(now)
             next_tick += period
-            if now - next_tick > 10 * period:         # fell far behind (machine busy): do not race
+            late = now - next_tick
+            if late > (10 if self.catch_up else 1) * period:
+                # This host stalled (here: 20-30 ms every 0.5 s).  A real board would not, and the
+                # PC beside it stalled with us; catching up would run the arm open loop on a stale
+                # command for the whole stall, an artefact of the emulation.  So the emulated
+                # world pauses with the host, as the simulator's real-time timer does.
+                self.skipped_ticks += int(late / period)
                 next_tick = now + period
 
 
@@ -172,6 +180,9 @@ def main(args=None) -> int:
     parser.add_argument('--board-watchdog', type=int, default=20, help='samples without a command -> 0 V')
     parser.add_argument('--duration', type=float, default=None, help='run this long [s], then exit')
     parser.add_argument('--seed', type=int, default=1)
+    parser.add_argument('--catch-up', action='store_true',
+                        help='after a stall of this host run the missed ticks at once (as a board would '
+                             'while only the PC stalls); default: the emulated world pauses')
     o = parser.parse_args(sys.argv[1:] if args is None else args)
     for name in ('drop', 'corrupt'):
         if not 0.0 <= getattr(o, name) <= 1.0:
@@ -189,7 +200,8 @@ def main(args=None) -> int:
     board = BoardEmulator(transport, payload=Payload(o.payload_mass, o.payload_inertia), initial=o.initial,
                           counter_offset=tuple(o.counter_offset), drop=o.drop, corrupt=o.corrupt,
                           delay=o.delay_ms * 1e-3, disconnect_at=o.disconnect_at,
-                          disconnect_for=o.disconnect_for, board_watchdog=o.board_watchdog, seed=o.seed)
+                          disconnect_for=o.disconnect_for, board_watchdog=o.board_watchdog, seed=o.seed,
+                          catch_up=o.catch_up)
     print(f'[device_emulator] board at {board.rate_hz} Hz on {where_text}', flush=True)
     signal.signal(signal.SIGTERM, _interrupt)
     try:
@@ -200,7 +212,8 @@ def main(args=None) -> int:
         transport.close()
         print(f'[device_emulator] stopped: {board.plant.sample} samples, frames sent {board.sent}, '
               f'dropped {board.dropped}, corrupted {board.corrupted}, received good '
-              f'{board.decoder.good} bad {board.decoder.bad}', flush=True)
+              f'{board.decoder.good} bad {board.decoder.bad}, ticks skipped in host stalls '
+              f'{board.skipped_ticks}', flush=True)
     return 0
 
 

@@ -29,6 +29,7 @@ def test_nodes_stop_cleanly(tmp_path, sig):
         t0 = time.monotonic()
         codes = {name: proc.wait(timeout=15) for name, proc in group.procs.items()}
         elapsed = time.monotonic() - t0
-    assert codes == {name: 0 for name in codes}, codes
+        tails = {name: proc.tail(8) for name, proc in group.procs.items() if codes[name] != 0}
+    assert codes == {name: 0 for name in codes}, (codes, tails)
     assert elapsed < 10.0
     assert (tmp_path / 'bag' / 'metadata.yaml').exists()  # the recorder closed its bag

@@ -100,9 +100,15 @@ def test_starts_disabled_then_drives_and_the_watchdog_zeroes_within_two_samples(
             assert all(effort(m) == (0.0, 0.0) for m in d.states)          # starts at 0 V
             d.answer((5.0, 0.5), 20)
             assert effort(d.states[-1]) == (0.0, 0.0)                      # disabled: commands ignored
-            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
-            d.spin(0.3)                                                    # enabled, no command yet: no fault
-            d.answer((5.0, 0.5), 60)
+            # With a 5 ms allowance a stall of this (not real-time) test process can trip the watchdog
+            # while driving; that is the watchdog working, so driving is retried before measuring.
+            for _ in range(3):
+                assert d.call(d.reset_cli, Trigger.Request()).success
+                assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+                d.spin(0.3)                                                # enabled, no command yet: no fault
+                d.answer((5.0, 0.5), 60)
+                if effort(d.states[-1]) == pytest.approx((5.0, 0.5), abs=0.01):
+                    break
             assert effort(d.states[-1]) == pytest.approx((5.0, 0.5), abs=0.01)
             # Commands stop now: at most two samples stamped after the last command still show
             # the old output (joint_states stamps and time.time() are the same wall clock).

@@ -1,5 +1,6 @@
 """The hardware bridge against the device emulator: real processes, a real UDP or serial (pty) link."""
 
+import gc
 import re
 import socket
 import time
@@ -15,7 +16,7 @@ from scara_model import load_model
 from vsfuzzy_experiments.processes import NodeGroup, NodeSpec
 from vsfuzzy_ros import qos
 from vsfuzzy_ros.joint_state import make_joint_state
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from vsfuzzy_ros.testing import fresh_domain_ids
 
 pytestmark = pytest.mark.e2e
@@ -43,7 +44,7 @@ class Driver:
         self.estop = self.node.create_publisher(Bool, 'hardware_bridge/estop', 10)
         self.enable_cli = self.node.create_client(SetBool, 'hardware_bridge/enable')
         self.reset_cli = self.node.create_client(Trigger, 'hardware_bridge/reset')
-        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
 
     def spin(self, seconds: float) -> None:
@@ -67,12 +68,17 @@ class Driver:
         return future.result()
 
     def answer(self, torque, samples: int) -> None:
-        """Act as a controller: answer each joint_states with ``torque``."""
-        for _ in range(samples):
-            n = len(self.states)
-            while len(self.states) == n:
-                self.executor.spin_once(timeout_sec=0.1)
-            self.cmd.publish(make_joint_state(NAMES, self.states[-1].header.stamp, effort=torque))
+        """Act as a controller: answer each joint_states with ``torque`` (garbage collection off
+        meanwhile: in a long test session a collection can pause this process longer than a sample)."""
+        gc.disable()
+        try:
+            for _ in range(samples):
+                n = len(self.states)
+                while len(self.states) == n:
+                    self.executor.spin_once(timeout_sec=0.1)
+                self.cmd.publish(make_joint_state(NAMES, self.states[-1].header.stamp, effort=torque))
+        finally:
+            gc.enable()
 
     def close(self) -> None:
         self.node.destroy_node()

@@ -27,13 +27,14 @@ from collections import deque
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool, Trigger
 
 from scara_model import load_model
 from vsfuzzy_ros import qos
-from vsfuzzy_ros.joint_state import JointStateError, make_joint_state, parse_joint_state
+from vsfuzzy_ros.joint_state import JointStateError, make_joint_state, ns_to_stamp, parse_joint_state
 from vsfuzzy_ros.node import StartupError, run
 from vsfuzzy_ros.params import ParamSpec, ParameterError, declare_parameters, load_parameter_file
 
@@ -66,6 +67,8 @@ SPECS = (
               lo=0.0, hi=60.0, lo_exclusive=True),
     ParamSpec('reconnect_max_backoff', 'double', 'Longest wait between reconnection attempts [s]',
               lo=0.05, hi=600.0),
+    ParamSpec('publish_clock', 'bool', 'Publish /clock from the board\'s sample time, so the planner and '
+              'the controller can run lock-step with the board (board-synchronous)', read_only=True),
     ParamSpec('diagnostics_period', 'double', 'Period of /diagnostics [s]', lo=0.05, hi=60.0),
 )
 
@@ -95,6 +98,7 @@ class HardwareBridge(Node):
         self.clock_map = BoardClock()
         self.pub_states = self.create_publisher(JointState, 'joint_states', qos.CONTROL)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.pub_clock = self.create_publisher(Clock, '/clock', qos.CLOCK) if self.p['publish_clock'] else None
         self.create_subscription(JointState, 'joint_commands', self._on_command, qos.CONTROL)
         self.create_subscription(Bool, '~/estop', self._on_estop, 10)
         self.create_service(SetBool, '~/enable', self._on_enable)
@@ -237,6 +241,8 @@ class HardwareBridge(Node):
         applied = [dac_to_volts(st.applied_dac[j]) / self.p['volts_per_newton_metre'][j] for j in (0, 1)]
         # Stamped with the board's sample time (mapped to this clock), not with our receive time.
         stamp = self.clock_map.stamp_ns(st.board_time_us, self.get_clock().now().nanoseconds)
+        if self.pub_clock is not None:
+            self.pub_clock.publish(Clock(clock=ns_to_stamp(stamp)))
         self.pub_states.publish(make_joint_state(self.names, stamp, pos, vel, applied))
         for j in (0, 1):
             if not self.p['position_lower'][j] <= pos[j] <= self.p['position_upper'][j]:

@@ -130,7 +130,8 @@ class BoardEmulator:
             self.pending.clear()
             return
         vel = [int(round(self.plant.omega[j] / self.model.joints[j].radians_per_count)) for j in (0, 1)]
-        board_us = int((now - self.t0) * 1e6) & 0xFFFFFFFF
+        # The board's clock is its sample counter (a hardware timer): 5000 us a tick.
+        board_us = (self.plant.sample * int(round(self.model.sample_time * 1e6))) & 0xFFFFFFFF
         self._send(Status(self.seq, (self._counts(0), self._counts(1)), (vel[0], vel[1]), board_us,
                           FAULT_WATCHDOG if watchdog else 0, self.last_seq, applied), now)
         self._flush(now)

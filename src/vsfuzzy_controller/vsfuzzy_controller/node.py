@@ -66,6 +66,7 @@ class ControllerNode(Node):
         self.unpaired_dropped = 0
         self._law_fresh = True
         self._last_answered = 0
+        self.ns_per_sample = int(round(self.model.sample_time * 1e9))
         self.get_logger().info(
             f"{self.law.name} controller, {self.values['timing']} timing, "
             f"surface {self.values['surface']}, T = {self.model.sample_time * 1e3:.1f} ms")
@@ -200,10 +201,11 @@ class ControllerNode(Node):
         if self._law_fresh:
             self.law.reset()
             self._law_fresh = False
-        elif not self.lockstep:
-            # Real time: the interval since the last answered state (a lost sample makes it 2 T);
-            # lock-step uses the nominal T exactly, for determinism.
-            dt = min(max((stamp_ns - self._last_answered) * 1e-9, 0.2 * self.model.sample_time),
+        elif not self.lockstep or stamp_ns - self._last_answered != self.ns_per_sample:
+            # The interval since the last answered state when it is not one sample (real time, or a
+            # lost sample of a board-synchronous run: 2 T).  One sample exactly uses the nominal T,
+            # so a lock-step simulation stays bit-for-bit deterministic.
+            dt = min(max((stamp_ns - self._last_answered) / 1e9, 0.2 * self.model.sample_time),
                      MAX_DT_SAMPLES * self.model.sample_time)
         self._last_answered = stamp_ns
         t0 = time.perf_counter()

@@ -23,7 +23,9 @@ def free_udp_port() -> int:
 
 def measured(run, model):
     run.theta_true = None          # the board reports counters only: compare measured with measured
-    return compute_metrics(run, model)
+    metrics = compute_metrics(run, model)
+    assert metrics.ise_mm2s is not None, f'{run.name}: no Cartesian reference in the bag'
+    return metrics
 
 
 @pytest.fixture(scope='module')
@@ -36,10 +38,11 @@ def simulated_ise(model):
     return measured(run_in_process(Scenario.load('square_200'), model), model).ise_mm2s
 
 
-def hardware_run(tmp_path, model, *emulator_args):
+def hardware_run(tmp_path, model, *emulator_args, timing='board'):
     bag = tmp_path / f'bag{len(list(tmp_path.iterdir()))}'
     run, diag = run_on_hardware(Scenario.load('square_200'), model, bag, domain_id=next(fresh_domain_ids()),
-                                board=('127.0.0.1', free_udp_port()), emulator_args=emulator_args)
+                                board=('127.0.0.1', free_udp_port()), emulator_args=emulator_args,
+                                timing=timing)
     emulator_log = (bag.parent / f'{bag.name}.logs' / 'emulator.log').read_text()
     return measured(run, model), diag, emulator_log
 
@@ -50,14 +53,10 @@ def valid(diag) -> bool:
     return diag['watchdog_trips'] == '0' and diag['faults'] == ''
 
 
-# The issue asks for 25 % of the simulator.  This host is not real-time (a bare Python loop here is
-# 20-30 ms late every 0.5 s): the real-time *simulator* itself lands 7-31 % above its lock-step run,
-# and the bridge 12-37 %.  The tests hold the bridge to 50 % in one of up to three runs; the note
-# on issue 7 records the spread.
-BOUND = 0.50
-
-
 def test_square_through_the_bridge_tracks_like_the_simulator(tmp_path, model, simulated_ise):
+    """Board-synchronous (the bridge publishes /clock from the board, planner and controller run
+    lock-step on it): within 25 % of the simulator.  This host is not real-time (a bare Python loop
+    here is 20-30 ms late every 0.5 s, sometimes 100 ms), so up to three runs, all reported."""
     seen = []
     for _ in range(3):
         m, diag, _ = hardware_run(tmp_path, model)
@@ -67,10 +66,10 @@ def test_square_through_the_bridge_tracks_like_the_simulator(tmp_path, model, si
         assert int(diag['frames_good']) > 1000 and diag['frames_bad'] == '0'
         assert float(diag['rtt_median_ms']) < 10.0      # includes the wait for the board's next tick
         assert m.final_cart_error_mm < 1.0
-        if abs(m.ise_mm2s - simulated_ise) <= BOUND * simulated_ise:
+        if abs(m.ise_mm2s - simulated_ise) <= 0.25 * simulated_ise:
             return
     pytest.fail(f'ISE through the bridge (ISE, watchdog trips) {seen}, simulator {simulated_ise:.2f} mm^2 s: '
-                f'none within {BOUND:.0%}')
+                'none within 25 %')
 
 
 def test_one_percent_dropped_frames_complete_without_a_watchdog_trip(tmp_path, model, simulated_ise):
@@ -80,6 +79,18 @@ def test_one_percent_dropped_frames_complete_without_a_watchdog_trip(tmp_path, m
         sent, dropped = (int(x) for x in re.search(r'frames sent (\d+), dropped (\d+)', log).groups())
         assert 0.004 < dropped / (sent + dropped) < 0.02      # the faults really were injected
         seen.append((round(m.ise_mm2s, 2), diag['watchdog_trips']))
-        if valid(diag) and m.final_cart_error_mm < 1.0 and m.ise_mm2s < 4.0 * simulated_ise:
+        if valid(diag) and m.final_cart_error_mm < 1.0 and m.ise_mm2s < 1.25 * simulated_ise:
             return
     pytest.fail(f'with 1 % dropped frames (ISE, watchdog trips) {seen}, simulator {simulated_ise:.2f}')
+
+
+def test_wall_clock_real_time_through_the_bridge(tmp_path, model, simulated_ise):
+    """Planner and controller on the wall clock (reference lookahead and interpolation): host stalls
+    reach the arm here, so the bound is 50 % (the real-time simulator itself lands 7-31 % above)."""
+    seen = []
+    for _ in range(3):
+        m, diag, _ = hardware_run(tmp_path, model, timing='realtime')
+        seen.append((round(m.ise_mm2s, 2), diag['watchdog_trips']))
+        if valid(diag) and m.final_cart_error_mm < 1.0 and abs(m.ise_mm2s - simulated_ise) <= 0.5 * simulated_ise:
+            return
+    pytest.fail(f'wall-clock real time through the bridge {seen}, simulator {simulated_ise:.2f}')

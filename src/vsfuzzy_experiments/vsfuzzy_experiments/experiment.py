@@ -210,11 +210,18 @@ def stderr_progress(line: str) -> None:
 def run_on_hardware(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_id: int,
                     board: tuple[str, int] = ('127.0.0.1', 9750), emulator_args: tuple[str, ...] | None = (),
                     bridge: Mapping[str, Any] | None = None, log_dir: Path | None = None,
-                    timeout: float | None = None) -> tuple[Run, dict[str, str]]:
+                    timeout: float | None = None, timing: str = 'board') -> tuple[Run, dict[str, str]]:
     """The scenario in real time through the hardware bridge: planner, controller, bridge and a
     recorder as processes (plus the device emulator unless ``emulator_args`` is None — then a real
     board must answer at ``board``).  The bridge is enabled, the planner started, and the run ends
-    when the path is done.  Returns the run and the bridge's last diagnostics values."""
+    when the path is done.  Returns the run and the bridge's last diagnostics values.
+
+    ``timing='board'``: the board is the clock — the bridge publishes /clock from its sample time and
+    the planner and the controller run lock-step on it (references paired by exact stamp).
+    ``timing='realtime'``: planner and controller on the wall clock (reference interpolation)."""
+    if timing not in ('board', 'realtime'):
+        raise ValueError(f"timing must be 'board' or 'realtime', got '{timing}'")
+    node_timing = 'lockstep' if timing == 'board' else 'realtime'
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
     from rclpy.executors import SingleThreadedExecutor
@@ -229,10 +236,13 @@ def run_on_hardware(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_
                               ('--udp', f'{board[0]}:{board[1]}', '--initial', *map(str, ref.theta[0]),
                                '--payload-mass', payload[0], '--payload-inertia', payload[1], *emulator_args)))
     specs += [
-        NodeSpec('bridge', 'scara_sim', 'hardware_bridge', {'address': board[0], 'port': board[1], **(bridge or {})}),
-        NodeSpec('controller', 'vsfuzzy_controller', 'controller', {**scenario.controller, 'timing': 'realtime'}),
-        NodeSpec('planner', 'path_planner', 'planner', {**scenario.planner, 'timing': 'realtime',
-                                                        'autostart': False, 'exit_when_done': True}),
+        NodeSpec('bridge', 'scara_sim', 'hardware_bridge', {'address': board[0], 'port': board[1],
+                                                            'publish_clock': timing == 'board', **(bridge or {})}),
+        NodeSpec('controller', 'vsfuzzy_controller', 'controller', {**scenario.controller, 'timing': node_timing}),
+        # The planner keeps holding the last pose after the path (no exit): a lock-step controller
+        # without references would stop answering and rightly trip the bridge's watchdog.
+        NodeSpec('planner', 'path_planner', 'planner', {**scenario.planner, 'timing': node_timing,
+                                                        'autostart': False}),
     ]
     timeout = timeout or (60.0 + 3.0 * ref.duration)
     context = rclpy.Context()
@@ -242,6 +252,10 @@ def run_on_hardware(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_
     executor.add_node(node)
     diag: list[DiagnosticArray] = []
     node.create_subscription(DiagnosticArray, '/diagnostics', diag.append, 10)
+    status: list = []
+    from vsfuzzy_msgs.msg import PlannerStatus
+    from vsfuzzy_ros import qos
+    node.create_subscription(PlannerStatus, 'planner_status', status.append, qos.LATCHED)
 
     # Every client exists before anything moves: creating endpoints mid-run sets off discovery
     # traffic that stalled the Python nodes for tens of ms here (and tripped the watchdog).
@@ -273,9 +287,9 @@ def run_on_hardware(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_
             time.sleep(0.5)                      # holding the first pose under control
             call('planner/start', Trigger.Request())
             deadline = time.monotonic() + timeout
-            while group['planner'].returncode is None:
+            while not (status and status[-1].state == PlannerStatus.STATE_DONE):
                 for name, proc in group.procs.items():
-                    if name != 'planner' and proc.returncode is not None:
+                    if proc.returncode is not None:
                         raise RuntimeError(f'{scenario.name}: node {name} ended (exit code {proc.returncode}):\n'
                                            f'{proc.tail()}')
                 if time.monotonic() > deadline:

@@ -153,11 +153,7 @@ def load_bag(path: str | Path, *, name: str | None = None, sample_time: float = 
     if not keys:
         raise BagError(f'{path}: no joint_states sample has a joint_reference of the same or an '
                        'earlier stamp')
-    # A few references without their cartesian_reference (a recorder that discovered that
-    # publisher a moment late) lose their samples rather than the whole Cartesian analysis.
-    with_xy = [k for k in keys if ref_of[k] in xy]
-    if xy and len(keys) - len(with_xy) <= 0.01 * len(keys):
-        keys = with_xy
+
     t0 = keys[0]
     t = (np.asarray(keys, dtype=np.int64) - t0) * 1e-9
     pair = lambda d, field: np.array([list(getattr(d[k], field)) for k in keys])  # noqa: E731
@@ -177,8 +173,13 @@ def load_bag(path: str | Path, *, name: str | None = None, sample_time: float = 
         run.mode = np.array(column('mode', 0), dtype=np.int8)
         run.saturated = np.array(column('saturated', False))
         run.controller = ctrl[answered[0]].controller
-    if all(ref_of[k] in xy for k in keys):
-        run.xy_ref = np.array([[xy[ref_of[k]].point.x, xy[ref_of[k]].point.y] for k in keys])
+    if xy:
+        # A reference whose cartesian_reference is missing (a recorder that discovered that
+        # publisher a moment late) gets FK(theta_d): the planner's own IK round trip is exact to 1e-12 m.
+        from scara_model import forward_kinematics, load_model
+        fx, fy = forward_kinematics(load_model(), run.theta_ref[:, 0], run.theta_ref[:, 1])
+        run.xy_ref = np.array([[xy[ref_of[k]].point.x, xy[ref_of[k]].point.y] if ref_of[k] in xy
+                               else [fx[i], fy[i]] for i, k in enumerate(keys)])
     run.timing = [_timing(topic, s, sample_time) for topic, s in sorted(stamps.items())
                   if topic not in EVENT_TOPICS]
     return run

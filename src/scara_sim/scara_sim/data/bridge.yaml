@@ -24,3 +24,5 @@
                               # own watchdog has already put the outputs to 0 V by then
     reconnect_max_backoff: 2.0   # s, back-off doubles from 0.05 s up to this
     diagnostics_period: 1.0   # s between /diagnostics messages
+    publish_clock: false      # true: /clock from the board's sample time; run the planner and the
+                              # controller with timing:=lockstep and they follow the board exactly

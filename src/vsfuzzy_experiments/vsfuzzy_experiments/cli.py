@@ -83,7 +83,8 @@ def cmd_experiment(options) -> int:
         print(f'{scenario.name}: real time through the hardware bridge to {options.board}'
               f'{" (device emulator)" if options.emulate else ""}, domain {domain}; output {out}', file=sys.stderr)
         run, diag = run_on_hardware(scenario, model, out / scenario.name, domain_id=domain,
-                                    board=(host, int(port)), emulator_args=emulator)
+                                    board=(host, int(port)), emulator_args=emulator,
+                                    timing='realtime' if options.wall_clock else 'board')
         run.theta_true = None
         print(f"link: {diag.get('frames_good')} good / {diag.get('frames_bad')} bad frames, round trip "
               f"{diag.get('rtt_median_ms')} ms median, watchdog trips {diag.get('watchdog_trips')}")
@@ -138,6 +139,9 @@ def main(args=None) -> int:
                    help='real time through the hardware bridge (planner, controller, bridge, recorder)')
     p.add_argument('--board', default='127.0.0.1:9750', metavar='HOST:PORT', help='the I/O board (UDP)')
     p.add_argument('--emulate', action='store_true', help='with --hardware: start the device emulator')
+    p.add_argument('--wall-clock', action='store_true',
+                   help='with --hardware: planner and controller on the wall clock instead of following '
+                        "the board's /clock")
     p.add_argument('--out', type=Path, help='output root (default: ./bags or $VSFUZZY_BAGS)')
     p.set_defaults(func=cmd_experiment)
     p = sub.add_parser('demo', help='the 200 mm/s square with the three controllers')

@@ -2,13 +2,12 @@
 
 from __future__ import annotations
 
-from importlib import resources
 from typing import Any, Mapping
 
 import numpy as np
 
 from scara_model import ScaraModel
-from vsfuzzy_ros.params import ParamSpec, load_parameter_file, validate
+from vsfuzzy_ros.params import ParamSpec, packaged_parameters, validate
 
 from .trajectory import (
     PRESETS,
@@ -65,10 +64,8 @@ SPECS = (
 )
 
 
-def default_parameters() -> dict[str, Any]:
-    path = resources.files('path_planner').joinpath('data', 'planner.yaml')
-    with resources.as_file(path) as p:
-        return load_parameter_file(p)
+def default_parameters() -> dict:
+    return packaged_parameters('path_planner', 'planner.yaml')
 
 
 def plan_from_parameters(values: Mapping[str, Any], model: ScaraModel,

@@ -36,10 +36,10 @@ from scara_model import load_model
 from vsfuzzy_ros import qos
 from vsfuzzy_ros.joint_state import JointStateError, make_joint_state, ns_to_stamp, parse_joint_state
 from vsfuzzy_ros.node import StartupError, run
-from vsfuzzy_ros.params import ParamSpec, ParameterError, declare_parameters, load_parameter_file
+from vsfuzzy_ros.params import ParamSpec, ParameterError, declare_parameters, packaged_parameters
 
 from .link.counters import BoardClock, CounterUnwrapper
-from .link.protocol import Command, FrameDecoder, Hello, HelloReply, Status, dac_to_volts, volts_to_dac
+from .link.protocol import Command, FrameDecoder, Hello, HelloReply, Status, dac_to_volts, encode, volts_to_dac
 from .link.transport import LinkError, open_transport
 
 SPECS = (
@@ -74,9 +74,7 @@ SPECS = (
 
 
 def default_parameters() -> dict:
-    from importlib import resources
-    with resources.as_file(resources.files('scara_sim').joinpath('data', 'bridge.yaml')) as p:
-        return load_parameter_file(p)
+    return packaged_parameters('scara_sim', 'bridge.yaml')
 
 
 class HardwareBridge(Node):
@@ -161,7 +159,6 @@ class HardwareBridge(Node):
         return self.seq
 
     def _send(self, msg) -> None:
-        from .link.protocol import encode
         self.transport.send(encode(msg))
 
     def _read_loop(self) -> None:

@@ -145,9 +145,6 @@ class SimNode(Node):
             self.get_logger().warning(f'rejected joint_commands ({self.rejected} so far): {exc}; '
                                       'zero torque for that sample', throttle_duration_sec=THROTTLE_S)
             tau = (0.0, 0.0)
-            if not self.lockstep:
-                self.latest_cmd = (tau, stamp)
-                return
         if not self.lockstep:
             self.latest_cmd = (tau, stamp)
             return

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-from importlib import resources
 from typing import Any, Mapping
 
 from scara_model import Payload, ScaraModel
-from vsfuzzy_ros.params import ParamSpec, load_parameter_file, validate
+from vsfuzzy_ros.params import ParamSpec, packaged_parameters, validate
 
 from .plant import FRAMES, VELOCITY_MEASUREMENTS, ScaraPlant, SimConfig, TipForce
 
@@ -53,10 +52,8 @@ SPECS = (
 RUNTIME_FIXED = frozenset({'timing'})
 
 
-def default_parameters() -> dict[str, Any]:
-    path = resources.files('scara_sim').joinpath('data', 'sim.yaml')
-    with resources.as_file(path) as p:
-        return load_parameter_file(p)
+def default_parameters() -> dict:
+    return packaged_parameters('scara_sim', 'sim.yaml')
 
 
 def sim_config(values: Mapping[str, Any]) -> SimConfig:

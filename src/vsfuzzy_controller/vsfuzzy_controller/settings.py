@@ -3,11 +3,10 @@ validated values into a control law.  Shared by the node and the in-process expe
 
 from __future__ import annotations
 
-from importlib import resources
 from typing import Any, Mapping
 
 from scara_model import ScaraModel
-from vsfuzzy_ros.params import ParameterError, ParamSpec, load_parameter_file, validate
+from vsfuzzy_ros.params import ParameterError, ParamSpec, packaged_parameters, validate
 
 from .controllers import (
     ANTI_WINDUP_MODES,
@@ -76,11 +75,9 @@ SPECS = (
 RUNTIME_FIXED = frozenset({'controller', 'timing', 'surface', 'fine_step', 'rules_file'})
 
 
-def default_parameters() -> dict[str, Any]:
+def default_parameters() -> dict:
     """The packaged ``controller.yaml`` as a flat dict (the node's defaults)."""
-    path = resources.files('vsfuzzy_controller').joinpath('data', 'controller.yaml')
-    with resources.as_file(path) as p:
-        return load_parameter_file(p)
+    return packaged_parameters('vsfuzzy_controller', 'controller.yaml')
 
 
 def fuzzy_axes(values: Mapping[str, Any]) -> list[AxisFuzzyParams]:

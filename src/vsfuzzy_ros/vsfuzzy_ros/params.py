@@ -17,8 +17,8 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import yaml
 
-__all__ = ['ParamSpec', 'ParameterError', 'load_parameter_file', 'validate', 'declare_parameters',
-           'read_parameters']
+__all__ = ['ParamSpec', 'ParameterError', 'load_parameter_file', 'packaged_parameters', 'validate',
+           'declare_parameters', 'read_parameters']
 
 KINDS = ('double', 'int', 'bool', 'string', 'double_array', 'string_array')
 
@@ -114,6 +114,13 @@ def load_parameter_file(path: str | Path, node_name: str | None = None) -> dict[
             raise ParameterError('params-file', f"{path}: section '{section}' has no ros__parameters")
         _flatten(params, '', flat)
     return flat
+
+
+def packaged_parameters(package: str, filename: str) -> dict[str, Any]:
+    """A node's defaults: ``<package>/data/<filename>`` (installed with the Python package)."""
+    from importlib import resources
+    with resources.as_file(resources.files(package).joinpath('data', filename)) as path:
+        return load_parameter_file(path)
 
 
 def _flatten(tree: Mapping[str, Any], prefix: str, out: dict[str, Any]) -> None:

@@ -177,6 +177,12 @@ def run_over_dds(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_id:
             code = group['sim'].returncode
             if code is not None:
                 break
+            if 'sim stopped' in group['sim'].log()[-600:]:
+                # Its run is over and its publishers acknowledged; a teardown of rclpy / Fast DDS
+                # that hangs (seen here once, for a minute) must not hold the experiment up: the
+                # group's stop() below escalates to SIGTERM / SIGKILL.
+                code = 0 if re.search(rf'simulated {duration:.3f} s', group['sim'].log()) else 1
+                break
             for name, proc in group.procs.items():
                 if name != 'sim' and proc.returncode not in (None, 0):
                     raise RuntimeError(f'{scenario.name}: node {name} failed (exit code '

@@ -240,7 +240,10 @@ def run_on_hardware(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_
         payload = (str(scenario.sim.get('payload_mass', 0.0)), str(scenario.sim.get('payload_inertia', 0.0)))
         specs.append(NodeSpec('emulator', 'scara_sim', 'device_emulator', {},
                               ('--udp', f'{board[0]}:{board[1]}', '--initial', *map(str, ref.theta[0]),
-                               '--payload-mass', payload[0], '--payload-inertia', payload[1], *emulator_args)))
+                               '--payload-mass', payload[0], '--payload-inertia', payload[1],
+                               # On the wall clock the board must keep wall time through host stalls
+                               # (a real board's timer does); board-synchronous runs pause with it.
+                               *(('--catch-up',) if timing == 'realtime' else ()), *emulator_args)))
     specs += [
         NodeSpec('bridge', 'scara_sim', 'hardware_bridge', {'address': board[0], 'port': board[1],
                                                             'publish_clock': timing == 'board', **(bridge or {})}),

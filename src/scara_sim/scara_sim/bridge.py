@@ -4,28 +4,25 @@
 
 Publishes ``joint_states`` at the board's rate (counters -> rad with offsets, signs and 32-bit
 wrap-around; velocities in rad/s; the torque the board applied as effort) and ``/diagnostics``;
-subscribes ``joint_commands`` (torque -> volts, clamped to +-10 V and to the motors' torque limits).
+subscribes ``joint_commands`` (torque -> volts, clamped to the drives' input range and to the
+motors' torque limits).
 
-Safety, as a motor driver has it:
-* starts disabled with 0 V; ``~/enable`` (std_srvs/SetBool) enables or disables the outputs;
-* ``~/estop`` (std_msgs/Bool, true) latches an emergency stop until ``~/reset`` (std_srvs/Trigger);
-* command watchdog: enabled, commands flowing, then none for ``watchdog_samples`` board samples ->
-  0 V and a latched fault (it arms with the first command after ~/enable);
-* a position or speed beyond its limit -> 0 V and a latched fault;
-* 0 V on shutdown, on any fault and whenever the link is lost (the board's own watchdog does the same);
-* link: CRC errors and timeouts counted; reconnection with exponential back-off (HELLO until the board
-  answers); round-trip latency from the command sequence number the board echoes.
+The link is protocol v2 (``link/protocol.py``): an authenticated session with the arm's secret from
+``key_file`` (default: the per-user default key, created owner-only on first use).  Without a usable
+key the outputs cannot be enabled unless ``allow_unauthenticated`` is set.  The safety rules (start
+disabled, e-stop, command watchdog, position and speed limits, 0 V on any fault and on link loss)
+are :class:`~scara_sim.safety.DriveSafety`; this node only adapts them to topics and services:
+``~/enable`` (std_srvs/SetBool), ``~/estop`` (std_msgs/Bool, true latches), ``~/reset``
+(std_srvs/Trigger).  Limits, watchdog, timeouts and the diagnostics period are live parameters
+(validated as a set; limits the arm is already outside are refused); the rest are read-only.
 """
 
 from __future__ import annotations
 
-import math
-import threading
-import time
-from collections import deque
+import os
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -36,19 +33,28 @@ from scara_model import load_model
 from vsfuzzy_ros import qos
 from vsfuzzy_ros.joint_state import JointStateError, make_joint_state, ns_to_stamp, parse_joint_state
 from vsfuzzy_ros.node import StartupError, run
-from vsfuzzy_ros.params import ParamSpec, ParameterError, declare_parameters, packaged_parameters
+from vsfuzzy_ros.params import ParamSpec, ParameterError, declare_parameters, packaged_parameters, validate
 
+from .link.client import LinkClient
 from .link.counters import BoardClock, CounterUnwrapper
-from .link.protocol import Command, FrameDecoder, Hello, HelloReply, Status, dac_to_volts, encode, volts_to_dac
-from .link.transport import LinkError, open_transport
+from .link.keys import KeyFileError, load_key, load_or_create_default
+from .link.protocol import HelloReply, Status, dac_to_volts, volts_to_dac
+from .link.transport import LinkError, open_transport, resolve_udp
+from .safety import DriveLimits, DriveSafety
+
+THROTTLE_S = 2.0
 
 SPECS = (
     ParamSpec('transport', 'string', 'Link to the board', choices=('udp', 'serial'), read_only=True),
-    ParamSpec('address', 'string', 'UDP: the board\'s address', read_only=True),
+    ParamSpec('address', 'string', 'UDP: the board\'s address (name or IPv4)', read_only=True),
     ParamSpec('port', 'int', 'UDP: the board\'s port', lo=1, hi=65535, read_only=True),
     ParamSpec('local_port', 'int', 'UDP: our port (0 = any)', lo=0, hi=65535, read_only=True),
     ParamSpec('serial_port', 'string', 'Serial: the device', read_only=True),
     ParamSpec('baud', 'int', 'Serial: baud rate', lo=1200, hi=12_000_000, read_only=True),
+    ParamSpec('key_file', 'string', "The arm's link secret (owner-only file); empty: the default key "
+              '($VSFUZZY_BOARD_KEY or ~/.config/vsfuzzy/board.key, created on first use)', read_only=True),
+    ParamSpec('allow_unauthenticated', 'bool', 'Allow enabling the outputs over a link without a key '
+              '(anybody who reaches the board could then drive the arm)', read_only=True),
     ParamSpec('counts_per_rev', 'double_array', 'Resolver counts per revolution, per joint', lo=1.0,
               hi=1e9, length=2, read_only=True),
     ParamSpec('volts_per_newton_metre', 'double_array', 'Drive gain per joint [V/(N m)]', lo=0.0, hi=100.0,
@@ -77,6 +83,17 @@ def default_parameters() -> dict:
     return packaged_parameters('scara_sim', 'bridge.yaml')
 
 
+def drive_limits(p) -> DriveLimits:
+    """The safety limits a parameter set describes (ValueError naming the problem)."""
+    if any(s not in (-1.0, 1.0) for s in p['signs']):
+        raise ValueError("parameter 'signs': each sign must be +1 or -1")
+    try:
+        return DriveLimits(tuple(p['position_lower']), tuple(p['position_upper']), tuple(p['speed_limits']),
+                           p['watchdog_samples'])
+    except ValueError as exc:
+        raise ValueError(f"parameters 'position_lower' / 'position_upper': {exc}") from None
+
+
 class HardwareBridge(Node):
 
     def __init__(self, **node_options) -> None:
@@ -85,15 +102,17 @@ class HardwareBridge(Node):
         self.names = self.model.joint_names
         try:
             self.p = declare_parameters(self, SPECS, default_parameters())
-            if any(s not in (-1.0, 1.0) for s in self.p['signs']):
-                raise ParameterError('signs', 'each sign must be +1 or -1')
-            if any(lo >= hi for lo, hi in zip(self.p['position_lower'], self.p['position_upper'])):
-                raise ParameterError('position_lower', 'each lower limit must be below its upper limit')
-        except ParameterError as exc:
+            limits = drive_limits(self.p)
+        except (ParameterError, ValueError) as exc:
             raise StartupError(str(exc)) from exc
+        secret, key_problem = self._secret()
+        self.safety = DriveSafety(limits, self.names, authenticated=not key_problem,
+                                  unauthenticated_reason=key_problem)
         self.counters = [CounterUnwrapper(int(self.p['counts_per_rev'][j]), int(self.p['signs'][j]),
                                           self.p['offsets'][j]) for j in (0, 1)]
         self.clock_map = BoardClock()
+        self.full_scale = self.model.volts_full_scale
+        self.rejected_commands = 0
         self.pub_states = self.create_publisher(JointState, 'joint_states', qos.CONTROL)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.pub_clock = self.create_publisher(Clock, '/clock', qos.CLOCK) if self.p['publish_clock'] else None
@@ -101,295 +120,197 @@ class HardwareBridge(Node):
         self.create_subscription(Bool, '~/estop', self._on_estop, 10)
         self.create_service(SetBool, '~/enable', self._on_enable)
         self.create_service(Trigger, '~/reset', self._on_reset)
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.client = LinkClient(self._transport_factory(), secret, link_timeout=self.p['link_timeout'],
+                                 max_backoff=self.p['reconnect_max_backoff'], on_status=self._on_status,
+                                 on_reply=self._on_hello, on_lost=self._on_lost, on_error=self._log_error)
+        self.lock = self.client.lock
+        self._diag_timer = self.create_timer(self.p['diagnostics_period'], self._publish_diagnostics)
+        self.client.start()
+        self.get_logger().info(f"hardware bridge over {self.p['transport']} ({self.where}), "
+                               f"{'authenticated' if not key_problem else 'NOT authenticated'}: outputs "
+                               'DISABLED until ~/enable is called')
 
-        self.transport = None
-        self.decoder = FrameDecoder()
-        self.connected = False
-        self.enabled = False
-        self.armed = False                          # the command watchdog runs once commands came
-        self.estop = False
-        self.faults: list[str] = []                 # latched, cleared by ~/reset
-        self.torque = (0.0, 0.0)                    # the last valid command
-        self.samples_since_command = 10 ** 9
-        self.seq = 0
-        self.sent_at: dict[int, float] = {}
-        self.rtt = deque(maxlen=500)
-        self.counts = dict(status=0, timeouts=0, reconnects=0, watchdog_trips=0, rejected_commands=0,
-                           board_faults=0)
-        self.last_status = 0.0
-        self.backoff = 0.05
-        self.next_attempt = 0.0
-        # The link is served by a thread that blocks on the transport (no busy polling); callbacks
-        # of the executor (commands, services, e-stop) take the same lock.
-        self._lock = threading.RLock()
-        self._stop = threading.Event()
-        self._reader = threading.Thread(target=self._read_loop, name='board-link', daemon=True)
-        self._reader.start()
-        self.create_timer(self.p['diagnostics_period'], self._publish_diagnostics)
-        self.get_logger().info(f"hardware bridge over {self.p['transport']}: outputs DISABLED until "
-                               '~/enable is called')
-
-    # ---- link ---------------------------------------------------------------------------------
-    def _connect(self, now: float) -> None:
-        if now < self.next_attempt:
-            return
-        self.next_attempt = now + self.backoff
-        self.backoff = min(self.backoff * 2.0, self.p['reconnect_max_backoff'])
+    def _secret(self) -> tuple[bytes, str]:
+        """(secret, '' or why the link is not authenticated)."""
         try:
-            if self.transport is None:
-                self.transport = open_transport(self.p['transport'], address=self.p['address'],
-                                                port=self.p['port'], local_port=self.p['local_port'],
-                                                serial_port=self.p['serial_port'], baud=self.p['baud'])
-            self._send(Hello(self._next_seq()))
-        except LinkError as exc:
-            self.get_logger().warning(f'board not reachable: {exc}; next attempt in {self.backoff:.2f} s',
-                                      throttle_duration_sec=5.0)
-            self._drop_transport()
+            if self.p['key_file']:
+                return load_key(self.p['key_file']), ''
+            key, path, created = load_or_create_default()
+            if created:
+                self.get_logger().warning(f'created a new default link key {path} (owner-only); the '
+                                          'device emulator uses the same one')
+            return key, ''
+        except KeyFileError as exc:
+            if not self.p['allow_unauthenticated']:
+                self.get_logger().error(f'{exc}: the outputs cannot be enabled (fix the key, or set '
+                                        'allow_unauthenticated:=true to run without one)')
+                return b'', f'{exc}; set key_file, or allow_unauthenticated:=true'
+            self.get_logger().warning(f'{exc}: running UNAUTHENTICATED (allow_unauthenticated is set)')
+            return b'', ''
 
-    def _drop_transport(self) -> None:
-        if self.transport is not None:
+    def _transport_factory(self):
+        if self.p['transport'] == 'udp':
             try:
-                self.transport.close()
-            except OSError:
-                pass
-        self.transport = None
+                address = resolve_udp(self.p['address'], self.p['port'])
+            except LinkError as exc:
+                raise StartupError(str(exc)) from exc
+            self.where = f'{address[0]}:{address[1]}'
+            return lambda: open_transport('udp', address=address, local_port=self.p['local_port'])
+        if not os.path.exists(self.p['serial_port']):
+            raise StartupError(f"serial port {self.p['serial_port']} does not exist (parameter serial_port)")
+        self.where = self.p['serial_port']
+        return lambda: open_transport('serial', serial_port=self.p['serial_port'], baud=self.p['baud'])
 
-    def _next_seq(self) -> int:
-        self.seq = (self.seq + 1) & 0xFFFF
-        return self.seq
+    # ---- parameters ---------------------------------------------------------------------------
+    def _check_parameters(self, params) -> SetParametersResult:
+        try:
+            candidate = validate(SPECS, {**self.p, **{p.name: p.value for p in params}})
+            with self.lock:
+                self.safety.check_limits(drive_limits(candidate))
+        except (ParameterError, ValueError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
 
-    def _send(self, msg) -> None:
-        self.transport.send(encode(msg))
+    def _apply_parameters(self, params) -> None:
+        with self.lock:
+            self.p = validate(SPECS, {**self.p, **{p.name: p.value for p in params}})
+            self.safety.limits = drive_limits(self.p)
+            self.client.link_timeout = self.p['link_timeout']
+            self.client.max_backoff = self.p['reconnect_max_backoff']
+        if any(p.name == 'diagnostics_period' for p in params):
+            self._diag_timer.cancel()
+            self._diag_timer = self.create_timer(self.p['diagnostics_period'], self._publish_diagnostics)
+        self.get_logger().info('parameters updated: ' + ', '.join(p.name for p in params))
 
-    def _read_loop(self) -> None:
-        while not self._stop.is_set():
-            with self._lock:
-                now = time.monotonic()
-                if self.transport is None or (not self.connected and now >= self.next_attempt):
-                    self._connect(now)
-                transport = self.transport
-            if transport is None:
-                self._stop.wait(0.01)
-                continue
-            try:
-                data = transport.recv(0.01)        # blocks until bytes arrive or 10 ms pass
-            except (LinkError, ValueError, OSError) as exc:
-                with self._lock:
-                    if transport is self.transport:
-                        self._link_lost(f'read failed: {exc}')
-                        self._drop_transport()
-                continue
-            with self._lock:
-                try:
-                    self._handle_incoming(data)
-                except Exception as exc:                # noqa: BLE001 - a driver thread must not die
-                    if not rclpy.ok():
-                        break                           # shutting down: close() zeroes the outputs
-                    self.get_logger().error(f'link thread: {type(exc).__name__}: {exc}',
-                                            throttle_duration_sec=2.0)
-                    self._latch(f'internal error in the link thread: {exc}')
-
-    def _handle_incoming(self, data: bytes) -> None:
-        now = time.monotonic()
-        for msg in self.decoder.feed(data) if data else ():
-            if isinstance(msg, Status):
-                self._on_status(msg, now)
-            elif isinstance(msg, HelloReply):
-                self._on_hello(msg)
-        if self.connected and now - self.last_status > self.p['link_timeout']:
-            self.counts['timeouts'] += 1
-            self._link_lost(f"no status for {self.p['link_timeout'] * 1e3:.0f} ms")
+    # ---- link callbacks (link thread, lock held) ----------------------------------------------------
+    def _log_error(self, text: str) -> None:
+        self.get_logger().error(text, throttle_duration_sec=THROTTLE_S)
+        if text.startswith('internal error'):
+            self._latch('internal', text)
 
     def _on_hello(self, msg: HelloReply) -> None:
         want = tuple(int(c) for c in self.p['counts_per_rev'])
         if msg.counts_per_rev != want:
             self.get_logger().error(f'the board reports {msg.counts_per_rev} counts per rev, configured '
                                     f'{want}: check counts_per_rev', throttle_duration_sec=5.0)
-        self.get_logger().info(f'board v{msg.major}.{msg.minor} at {msg.rate_hz} Hz')
+        self.get_logger().info(f'board v{msg.major}.{msg.minor} at {msg.rate_hz} Hz, session {msg.session:#010x}')
 
-    def _link_lost(self, why: str) -> None:
-        if self.connected:
-            self.get_logger().error(f'link to the board lost ({why}): outputs disabled, reconnecting')
-            if self.enabled:
-                self._latch('link lost while enabled')
-        self.connected = False
-        self.enabled = False
-        self.backoff = 0.05
-        self.next_attempt = 0.0
+    def _on_lost(self, why: str) -> None:
+        self.get_logger().error(f'link to the board lost ({why}): outputs disabled, reconnecting')
+        self.safety.link_lost(why)
 
-    # ---- status -> joint_states ---------------------------------------------------------------
     def _on_status(self, st: Status, now: float) -> None:
-        if not self.connected:
-            self.connected = True
-            self.counts['reconnects'] += 1
+        if not self.safety.connected:
+            self.safety.link_up()
             for c in self.counters:
                 c.reset()
             self.clock_map.reset()
-            self.get_logger().info('board connected')
-        self.last_status = now
-        self.counts['status'] += 1
-        if st.faults:
-            self.counts['board_faults'] += 1
-        sent = self.sent_at.pop(st.last_command_seq, None)
-        if sent is not None:
-            self.rtt.append(now - sent)
+            self.get_logger().info(f'board connected (handshake {self.client.handshake_time * 1e3:.1f} ms)')
         pos = [self.counters[j].update(st.counter[j]) for j in (0, 1)]
         vel = [self.counters[j].velocity(st.velocity[j]) for j in (0, 1)]
-        applied = [dac_to_volts(st.applied_dac[j]) / self.p['volts_per_newton_metre'][j] for j in (0, 1)]
+        applied = [dac_to_volts(st.applied_dac[j], self.full_scale) / self.p['volts_per_newton_metre'][j]
+                   for j in (0, 1)]
         # Stamped with the board's sample time (mapped to this clock), not with our receive time.
         stamp = self.clock_map.stamp_ns(st.board_time_us, self.get_clock().now().nanoseconds)
         if self.pub_clock is not None:
             self.pub_clock.publish(Clock(clock=ns_to_stamp(stamp)))
         self.pub_states.publish(make_joint_state(self.names, stamp, pos, vel, applied))
-        for j in (0, 1):
-            if not self.p['position_lower'][j] <= pos[j] <= self.p['position_upper'][j]:
-                self._latch(f'{self.names[j]} at {pos[j]:.4f} rad is outside its position limits')
-            if abs(vel[j]) > self.p['speed_limits'][j]:
-                self._latch(f'{self.names[j]} at {vel[j]:.2f} rad/s is above its speed limit')
-        self.samples_since_command += 1
-        # Armed by the first command after ~/enable: enabling before the controller runs is no fault
-        # (the outputs stay at 0 V until a command arrives).
-        if self.enabled and self.armed and self.samples_since_command > self.p['watchdog_samples']:
-            self.counts['watchdog_trips'] += 1
-            self._latch(f"command watchdog: no joint_commands for {self.p['watchdog_samples']} samples")
-        if not self._output_allowed():
-            self._command((0.0, 0.0))
+        for kind in self.safety.on_sample(pos, vel):
+            self._log_fault(kind)
+        if not self.safety.output_allowed:
+            self._send((0.0, 0.0))
 
     # ---- commands -----------------------------------------------------------------------------
-    def _output_allowed(self) -> bool:
-        return self.enabled and self.connected and not self.estop and not self.faults
-
-    def _command(self, torque) -> None:
-        """Send a COMMAND: the torque when outputs are allowed, else 0 V with enable off."""
-        if self.transport is None:
-            return
-        allowed = self._output_allowed()
+    def _send(self, torque) -> None:
+        """A COMMAND: the torque when outputs are allowed, else 0 V with enable off."""
+        allowed = self.safety.output_allowed
         dac = (0, 0)
         if allowed:
-            dac = tuple(volts_to_dac(self.model.saturate_torque(j, torque[j]) * self.p['volts_per_newton_metre'][j])
-                        for j in (0, 1))
-        seq = self._next_seq()
-        self.sent_at[seq] = time.monotonic()
-        if len(self.sent_at) > 1000:
-            self.sent_at.pop(next(iter(self.sent_at)))
-        try:
-            self._send(Command(seq, dac, allowed))
-        except LinkError as exc:
-            self._link_lost(f'write failed: {exc}')
-            self._drop_transport()
+            dac = tuple(volts_to_dac(self.model.saturate_torque(j, torque[j]) * self.p['volts_per_newton_metre'][j],
+                                     self.full_scale) for j in (0, 1))
+        self.client.send_command(dac, allowed)
 
     def _on_command(self, msg: JointState) -> None:
-        with self._lock:
-            self._handle_command(msg)
-
-    def _handle_command(self, msg: JointState) -> None:
         try:
             tau = parse_joint_state(msg, self.names, position=False, velocity=False, effort=True)[3]
         except JointStateError as exc:
-            self.counts['rejected_commands'] += 1
-            self.get_logger().warning(f'rejected joint_commands: {exc}', throttle_duration_sec=2.0)
+            self.rejected_commands += 1
+            self.get_logger().warning(f'rejected joint_commands ({self.rejected_commands} so far): {exc}',
+                                      throttle_duration_sec=THROTTLE_S)
             return
-        self.torque = tau
-        self.samples_since_command = 0
-        if self.enabled:
-            self.armed = True
-        if self._output_allowed():
-            self._command(tau)
+        with self.lock:
+            self.safety.on_command()
+            if self.safety.output_allowed:
+                self._send(tau)
 
-    def _latch(self, why: str) -> None:
-        if why not in self.faults:
-            self.faults.append(why)
-            self.get_logger().error(f'FAULT (latched, outputs to 0 V until ~/reset): {why}')
-        self.enabled = False
-        self._command((0.0, 0.0))
+    def _latch(self, kind: str, why: str) -> None:
+        if self.safety.latch(kind, why):
+            self._log_fault(kind)
+        self._send((0.0, 0.0))
+
+    def _log_fault(self, kind: str) -> None:
+        self.get_logger().error(f'FAULT (latched, outputs to 0 V until ~/reset): {self.safety.faults[kind].first}')
 
     # ---- services and topics ------------------------------------------------------------------
     def _on_enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
-        with self._lock:
-            return self._enable(request, response)
-
-    def _enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
-        if not request.data:
-            self.enabled = False
-            self._command((0.0, 0.0))
-            response.success, response.message = True, 'outputs disabled (0 V)'
-            return response
-        blockers = (['emergency stop latched'] if self.estop else []) + self.faults
-        if not self.connected:
-            blockers.append('no link to the board')
-        if blockers:
-            response.success = False
-            response.message = 'cannot enable: ' + '; '.join(blockers) + ' (call ~/reset first)'
-            return response
-        self.enabled = True
-        self.armed = False
-        self.samples_since_command = 0
-        response.success, response.message = True, 'outputs enabled (the command watchdog arms with the first command)'
-        self.get_logger().info('outputs ENABLED')
+        with self.lock:
+            response.success, response.message = self.safety.request_enable(request.data)
+            if not self.safety.output_allowed:
+                self._send((0.0, 0.0))
+        if response.success and request.data:
+            self.get_logger().info('outputs ENABLED')
         return response
 
     def _on_estop(self, msg: Bool) -> None:
-        with self._lock:
-            self._estop(msg)
-
-    def _estop(self, msg: Bool) -> None:
-        if msg.data and not self.estop:
-            self.estop = True
-            self.enabled = False
-            self._command((0.0, 0.0))
+        if not msg.data:
+            return
+        with self.lock:
+            new = self.safety.request_estop()
+            self._send((0.0, 0.0))
+        if new:
             self.get_logger().error('EMERGENCY STOP: outputs to 0 V, latched until ~/reset')
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        with self._lock:
-            return self._reset(response)
-
-    def _reset(self, response: Trigger.Response) -> Trigger.Response:
-        cleared = (['emergency stop'] if self.estop else []) + self.faults
-        self.estop = False
-        self.faults = []
-        response.success = True
-        response.message = ('cleared: ' + '; '.join(cleared) if cleared else 'nothing latched') + \
-            '; outputs stay disabled until ~/enable'
+        with self.lock:
+            response.success, response.message = True, self.safety.reset()
         return response
 
     def _publish_diagnostics(self) -> None:
-        with self._lock:
-            self._diagnostics()
-
-    def _diagnostics(self) -> None:
-        rtt = sorted(self.rtt)
-        med = rtt[len(rtt) // 2] * 1e3 if rtt else math.nan
-        p99 = rtt[min(len(rtt) - 1, int(0.99 * len(rtt)))] * 1e3 if rtt else math.nan
+        with self.lock:
+            s = self.safety
+            values = {'connected': s.connected, 'enabled': s.enabled, 'estop': s.estop,
+                      'authenticated': s.authenticated, 'faults': s.fault_text(),
+                      **{f'trips_{k}': v for k, v in sorted(s.totals.items())},
+                      'watchdog_trips': s.totals['watchdog'], 'rejected_commands': self.rejected_commands,
+                      **self.client.figures()}
         level = DiagnosticStatus.OK
-        if self.faults or self.estop:
+        if s.faults or s.estop or not s.authenticated:
             level = DiagnosticStatus.ERROR
-        elif not self.connected:
+        elif not s.connected:
             level = DiagnosticStatus.WARN
-        values = {'connected': self.connected, 'enabled': self.enabled, 'estop': self.estop,
-                  'faults': '; '.join(self.faults), 'frames_good': self.decoder.good,
-                  'frames_bad': self.decoder.bad, 'last_frame_error': self.decoder.last_error,
-                  'rtt_median_ms': f'{med:.3f}', 'rtt_p99_ms': f'{p99:.3f}', **self.counts}
-        status = DiagnosticStatus(level=level, name='hardware_bridge: link and drives',
-                                  hardware_id=f"{self.p['transport']}", message=(
-                                      'fault' if level == DiagnosticStatus.ERROR else
-                                      'link lost' if not self.connected else
-                                      'enabled' if self.enabled else 'disabled'),
-                                  values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+        status = DiagnosticStatus(level=level, name='hardware_bridge: link and drives', hardware_id=self.where,
+                                  message=('fault' if s.faults or s.estop else
+                                           'not authenticated' if not s.authenticated else
+                                           'link lost' if not s.connected else
+                                           'enabled' if s.enabled else 'disabled'),
+                                  values=[KeyValue(key=k, value=str(v)[:200]) for k, v in values.items()])
         msg = DiagnosticArray(status=[status])
         msg.header.stamp = self.get_clock().now().to_msg()
         self.pub_diag.publish(msg)
 
     def close(self) -> None:
         """Shutdown: outputs to 0 V and disabled, whatever state we are in."""
-        self._stop.set()
-        self._reader.join(timeout=2.0)
-        self.enabled = False
-        for _ in range(3):
-            self._command((0.0, 0.0))
-        self._drop_transport()
-        self.get_logger().info(f"bridge stopped: {self.counts['status']} status frames, bad "
-                               f"{self.decoder.bad}, timeouts {self.counts['timeouts']}, watchdog trips "
-                               f"{self.counts['watchdog_trips']}")
+        self.client.stop()
+        with self.lock:
+            self.safety.enabled = False
+            for _ in range(3):
+                self._send((0.0, 0.0))
+            self.client.close()
+        c = self.client.counts
+        self.get_logger().info(f"bridge stopped: {c['status']} status frames, bad {self.client.link.bad}, "
+                               f"timeouts {c['timeouts']}, watchdog trips {self.safety.totals['watchdog']}")
 
 
 def main(args=None) -> int:

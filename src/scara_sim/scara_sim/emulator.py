@@ -10,6 +10,10 @@ velocities, its clock, fault bits, the sequence number of the command applied an
 applied.  Like a real board it has its own watchdog: no command for ``--board-watchdog`` samples puts
 the outputs to 0 V and sets the watchdog fault bit until commands return.
 
+The link is protocol v2: it accepts a session only from a bridge that holds the same secret
+(``--key-file``, default: the per-user default key, created owner-only on first use), talks only to
+that session's peer, and hands the session over only to a completed handshake.
+
 Fault injection: ``--drop P`` and ``--corrupt P`` (probability per outgoing frame), ``--delay-ms D``
 (every outgoing frame late by D ms), ``--disconnect-at T --disconnect-for D`` (silent for D seconds).
 """
@@ -27,16 +31,8 @@ from collections import deque
 from scara_model import Payload, load_model
 
 from .link.counters import counts_to_u32
-from .link.protocol import (
-    PROTOCOL_VERSION,
-    Command,
-    FrameDecoder,
-    Hello,
-    HelloReply,
-    Status,
-    dac_to_volts,
-    encode,
-)
+from .link.keys import KeyFileError, load_key, load_or_create_default
+from .link.protocol import BoardLink, dac_to_volts
 from .link.transport import LinkError, PtyTransport, UdpTransport
 from .plant import ScaraPlant, SimConfig
 
@@ -44,7 +40,7 @@ FAULT_WATCHDOG = 0x0001
 
 
 class BoardEmulator:
-    def __init__(self, transport, *, payload: Payload = Payload(), initial=(0.0, 0.0),
+    def __init__(self, transport, secret: bytes, *, payload: Payload = Payload(), initial=(0.0, 0.0),
                  counter_offset=(0, 0), drop: float = 0.0, corrupt: float = 0.0, delay: float = 0.0,
                  disconnect_at: float | None = None, disconnect_for: float = 0.0,
                  board_watchdog: int = 20, seed: int = 1, catch_up: bool = False) -> None:
@@ -54,7 +50,9 @@ class BoardEmulator:
                                 initial)
         self.rate_hz = int(round(1.0 / self.model.sample_time))
         self.counter_offset = counter_offset
-        self.decoder = FrameDecoder()
+        self.link = BoardLink(secret, self.rate_hz, tuple(j.counts_per_rev for j in self.model.joints))
+        self.peer = None
+        self.full_scale = self.model.volts_full_scale
         self.rng = random.Random(seed)
         self.drop, self.corrupt, self.delay = drop, corrupt, delay
         self.disconnect_at, self.disconnect_for = disconnect_at, disconnect_for
@@ -63,8 +61,7 @@ class BoardEmulator:
         self.enabled = False
         self.last_seq = 0
         self.since_command = 10 ** 9
-        self.seq = 0
-        self.pending: deque[tuple[float, bytes]] = deque()
+        self.pending: deque[tuple[float, bytes, object]] = deque()
         self.sent = self.dropped = self.corrupted = 0
         self.catch_up = catch_up
         self.skipped_ticks = 0       # ticks lost to stalls of this host (not caught up by default)
@@ -80,9 +77,9 @@ class BoardEmulator:
         t = now - self.t0
         return self.disconnect_at <= t < self.disconnect_at + self.disconnect_for
 
-    def _send(self, msg, now: float) -> None:
-        data = encode(msg)
-        self.seq = (self.seq + 1) & 0xFFFF
+    def _send(self, data: bytes | None, now: float, to=None) -> None:
+        if data is None:
+            return
         if self.rng.random() < self.drop:
             self.dropped += 1
             return
@@ -92,27 +89,31 @@ class BoardEmulator:
             data[i] ^= 1 << self.rng.randrange(8)
             data = bytes(data)
             self.corrupted += 1
-        self.pending.append((now + self.delay, data))
+        self.pending.append((now + self.delay, data, to or self.link.peer))
 
     def _flush(self, now: float) -> None:
         while self.pending and self.pending[0][0] <= now:
-            _, data = self.pending.popleft()
+            _, data, to = self.pending.popleft()
             try:
-                self.transport.send(data)
+                self.transport.send(data, to)
                 self.sent += 1
             except LinkError:
                 pass                                   # nobody listening: the PC is away
 
     def _receive(self, now: float) -> None:
         try:
-            data = self.transport.recv(0.0)
+            frames = self.transport.frames(0.0)
         except LinkError:
             return
-        for msg in self.decoder.feed(data):
-            if isinstance(msg, Hello):
-                self._send(HelloReply(self.seq, *PROTOCOL_VERSION, self.rate_hz,
-                                      tuple(j.counts_per_rev for j in self.model.joints)), now)
-            elif isinstance(msg, Command):
+        for encoded, peer in frames:
+            msg, reply = self.link.receive(encoded, peer)
+            if reply is not None:
+                self._send(reply, now, peer)
+            if msg is not None:
+                if peer != self.peer:
+                    print(f'[device_emulator] session {msg.session:#010x} from {peer}'
+                          + (f' took over from {self.peer}' if self.peer is not None else ''), flush=True)
+                    self.peer = peer
                 self.dac, self.enabled, self.last_seq = msg.dac, msg.enable, msg.seq
                 self.since_command = 0
 
@@ -124,7 +125,7 @@ class BoardEmulator:
         self.since_command += 1
         watchdog = self.since_command > self.board_watchdog
         applied = self.dac if (self.enabled and not watchdog) else (0, 0)
-        torque = [self.model.volts_to_torque(j, dac_to_volts(applied[j])) for j in (0, 1)]
+        torque = [self.model.volts_to_torque(j, dac_to_volts(applied[j], self.full_scale)) for j in (0, 1)]
         self.plant.step(torque)
         if silent:
             self.pending.clear()
@@ -132,8 +133,8 @@ class BoardEmulator:
         vel = [int(round(self.plant.omega[j] / self.model.joints[j].radians_per_count)) for j in (0, 1)]
         # The board's clock is its sample counter (a hardware timer): 5000 us a tick.
         board_us = (self.plant.sample * int(round(self.model.sample_time * 1e6))) & 0xFFFFFFFF
-        self._send(Status(self.seq, (self._counts(0), self._counts(1)), (vel[0], vel[1]), board_us,
-                          FAULT_WATCHDOG if watchdog else 0, self.last_seq, applied), now)
+        self._send(self.link.status((self._counts(0), self._counts(1)), (vel[0], vel[1]), board_us,
+                                    FAULT_WATCHDOG if watchdog else 0, self.last_seq, applied), now)
         self._flush(now)
 
     def run(self, duration: float | None = None) -> None:
@@ -168,6 +169,11 @@ def main(args=None) -> int:
     where = parser.add_mutually_exclusive_group()
     where.add_argument('--udp', default='127.0.0.1:9750', metavar='HOST:PORT', help='listen on UDP (default)')
     where.add_argument('--pty', action='store_true', help='a pseudo-terminal; its path is printed')
+    parser.add_argument('--key-file', metavar='PATH',
+                        help="the arm's link secret (owner-only file); default: the per-user default key "
+                             '($VSFUZZY_BOARD_KEY or ~/.config/vsfuzzy/board.key), created on first use')
+    parser.add_argument('--allow-unauthenticated', action='store_true',
+                        help='accept sessions from a bridge without a key (anybody could drive the arm)')
     parser.add_argument('--payload-mass', type=float, default=0.0)
     parser.add_argument('--payload-inertia', type=float, default=0.0)
     parser.add_argument('--initial', type=float, nargs=2, default=(0.0, 0.0), metavar=('THETA1', 'THETA2'))
@@ -188,6 +194,20 @@ def main(args=None) -> int:
     for name in ('drop', 'corrupt'):
         if not 0.0 <= getattr(o, name) <= 1.0:
             parser.error(f'--{name} must be a probability in [0, 1]')
+    try:
+        if o.allow_unauthenticated and not o.key_file:
+            secret = b''
+            print('[device_emulator] WARNING: unauthenticated: anybody who reaches this port can drive the '
+                  'arm', flush=True)
+        elif o.key_file:
+            secret = load_key(o.key_file)
+        else:
+            secret, path, created = load_or_create_default()
+            if created:
+                print(f'[device_emulator] created a new default link key {path} (owner-only)', flush=True)
+    except KeyFileError as exc:
+        print(f'[device_emulator] cannot start: {exc}', file=sys.stderr, flush=True)
+        return 2
     if o.pty:
         transport = PtyTransport()
         where_text = f'serial port {transport.slave_name}'
@@ -198,7 +218,7 @@ def main(args=None) -> int:
         except (ValueError, LinkError) as exc:
             parser.error(str(exc))
         where_text = f'UDP {host}:{port}'
-    board = BoardEmulator(transport, payload=Payload(o.payload_mass, o.payload_inertia), initial=o.initial,
+    board = BoardEmulator(transport, secret, payload=Payload(o.payload_mass, o.payload_inertia), initial=o.initial,
                           counter_offset=tuple(o.counter_offset), drop=o.drop, corrupt=o.corrupt,
                           delay=o.delay_ms * 1e-3, disconnect_at=o.disconnect_at,
                           disconnect_for=o.disconnect_for, board_watchdog=o.board_watchdog, seed=o.seed,
@@ -213,8 +233,9 @@ def main(args=None) -> int:
         transport.close()
         print(f'[device_emulator] stopped: {board.plant.sample} samples, frames sent {board.sent}, '
               f'dropped {board.dropped}, corrupted {board.corrupted}, received good '
-              f'{board.decoder.good} bad {board.decoder.bad}, ticks skipped in host stalls '
-              f'{board.skipped_ticks}', flush=True)
+              f'{board.link.good} rejected {dict(board.link.rejected)}, datagrams malformed '
+              f'{getattr(transport, "malformed", 0)}, session takeovers {board.link.takeovers}, ticks '
+              f'skipped in host stalls {board.skipped_ticks}', flush=True)
     return 0
 
 

@@ -1,8 +1,10 @@
 """The hardware bridge against the device emulator: real processes, a real UDP or serial (pty) link."""
 
 import gc
+import os
 import re
 import socket
+import threading
 import time
 
 import pytest
@@ -226,3 +228,210 @@ def test_serial_link_over_a_pseudo_terminal(tmp_path):
         finally:
             d.close()
             bridge.stop()
+
+
+# ---- attacks on the link (protocol v2): real UDP, real processes ------------------------------------
+
+def forged_frames():
+    """What a stranger without the key can send: v2 frames MAC'd with a wrong key, a v1 COMMAND
+    (the old protocol had no MAC), and garbage."""
+    import struct
+    from scara_sim.link.protocol import Command, Hello, cobs_encode, encode
+    wrong = b'not the secret of this arm'
+    v1 = struct.pack('<BBH', 1, 3, 7) + struct.pack('<hhB', 32767, 32767, 1) + b'\x00\x00'
+    return [encode(Command(k, (32767, 32767), True, s), wrong) for k in range(1, 5) for s in (0, 1)] + \
+        [encode(Hello(1, bytes(16)), wrong), cobs_encode(v1) + b'\x00', b'\x05' * 40 + b'\x00', b'\x05']
+
+
+def emulator_rejections(log: str) -> dict:
+    import ast
+    m = re.search(r'rejected (\{.*?\})', log)
+    return ast.literal_eval(m.group(1)) if m else {}
+
+
+def diag_values(d):
+    d.spin(1.2)
+    return {kv.key: kv.value for kv in d.diag[-1].status[0].values}
+
+
+def test_forged_frames_and_a_strangers_hello_first_never_move_a_disabled_arm(tmp_path):
+    port = free_udp_port()
+    attacker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    domain = next(fresh_domain_ids())
+    emu = NodeSpec('emulator', 'scara_sim', 'device_emulator', {}, ('--udp', f'127.0.0.1:{port}'))
+    with NodeGroup([emu], domain_id=domain, log_dir=tmp_path) as group:
+        end = time.monotonic() + 20
+        while 'board at' not in group['emulator'].log() and time.monotonic() < end:
+            time.sleep(0.05)
+        for frame in forged_frames():                         # a stranger says HELLO first
+            attacker.sendto(frame, ('127.0.0.1', port))
+        from vsfuzzy_experiments.processes import NodeProcess
+        bridge = NodeProcess(NodeSpec('bridge', 'scara_sim', 'hardware_bridge', {'port': port}), group.env, tmp_path)
+        d = Driver(domain)
+        try:
+            d.wait_states(20)                                 # the real bridge connected all the same
+            start = d.states[-1].position
+            frames = forged_frames()
+            t_end = time.monotonic() + 1.0                    # 1 s of forged commands at ~1 kHz
+            while time.monotonic() < t_end:
+                for frame in frames:
+                    attacker.sendto(frame, ('127.0.0.1', port))
+                d.executor.spin_once(timeout_sec=0.001)
+            d.wait_states(10)
+            assert all(effort(m) == (0.0, 0.0) for m in d.states)           # never any torque
+            assert d.states[-1].position[0] == pytest.approx(start[0], abs=1e-9)
+            values = diag_values(d)
+            assert values['reconnects'] == '1' and values['timeouts'] == '0'
+        finally:
+            d.close()
+            bridge.stop()
+        group['emulator'].stop()
+        rejected = emulator_rejections(group['emulator'].log())
+    # Forged COMMANDs fail at the session or the MAC check, v1 frames at the version, garbage at the framing.
+    assert sum(rejected.values()) >= 1000 and rejected.get('version', 0) >= 100, rejected
+    assert rejected.get('mac', 0) >= 100 and rejected.get('session', 0) >= 100, rejected
+
+
+class Relay(threading.Thread):
+    """A UDP relay between the bridge and the board that records what the bridge sends: the
+    captured frames an attacker on the wire would replay (from the bridge's own address)."""
+
+    def __init__(self, board_port: int) -> None:
+        super().__init__(daemon=True)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(('127.0.0.1', 0))
+        self.port = self.sock.getsockname()[1]
+        self.board = ('127.0.0.1', board_port)
+        self.bridge = None
+        self.recorded: list[bytes] = []
+        self.running = True
+
+    def run(self) -> None:
+        import select
+        while self.running:
+            if not select.select([self.sock], [], [], 0.05)[0]:
+                continue
+            data, addr = self.sock.recvfrom(2048)
+            if addr == self.board:
+                if self.bridge:
+                    self.sock.sendto(data, self.bridge)
+            else:
+                self.bridge = addr
+                self.recorded.append(data)
+                self.sock.sendto(data, self.board)
+
+    def replay(self) -> int:
+        for data in list(self.recorded):
+            self.sock.sendto(data, self.board)
+        return len(self.recorded)
+
+
+def test_replayed_frames_from_the_bridges_own_address_are_rejected(tmp_path):
+    port = free_udp_port()
+    relay = Relay(port)
+    relay.start()
+    domain = next(fresh_domain_ids())
+    specs = [NodeSpec('emulator', 'scara_sim', 'device_emulator', {}, ('--udp', f'127.0.0.1:{port}')),
+             NodeSpec('bridge', 'scara_sim', 'hardware_bridge', {'port': relay.port})]
+    with NodeGroup(specs, domain_id=domain, log_dir=tmp_path) as group:
+        d = Driver(domain)
+        try:
+            d.wait_states(10)
+            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            d.answer((20.0, 1.0), 30)                         # recorded: enabling commands
+            assert d.call(d.enable_cli, SetBool.Request(data=False)).success
+            end = time.monotonic() + 10.0                     # let it coast to rest
+            while time.monotonic() < end and not (len(d.states) > 20 and all(
+                    m.velocity[0] == 0.0 and m.velocity[1] == 0.0 for m in d.states[-20:])):
+                d.wait_states(5)
+            still = d.states[-1].position
+            replayed = 0
+            for _ in range(5):
+                replayed += relay.replay()                    # every captured frame, again and again
+                d.spin(0.05)
+            d.wait_states(10)
+            assert all(effort(m) == (0.0, 0.0) for m in d.states[-10:])
+            assert list(d.states[-1].position) == list(still)           # at rest, and it stays there
+            values = diag_values(d)
+            assert values['connected'] == 'True' and values['timeouts'] == '0'
+        finally:
+            d.close()
+            relay.running = False
+        group['emulator'].stop()
+        rejected = emulator_rejections(group['emulator'].log())
+    # (The board reads what its socket buffer kept of the bursts; every one it read was refused.)
+    assert rejected.get('replay', 0) >= 200 and 'took over' not in group['emulator'].log(), (rejected, replayed)
+
+
+def test_garbage_at_1khz_breaks_no_frame_and_a_restarted_bridge_takes_over_within_1s(tmp_path):
+    port, bridge_port, new_port = free_udp_port(), free_udp_port(), free_udp_port()
+    group, domain = bridge_group(tmp_path, port, bridge={'local_port': bridge_port})
+    noise = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    with group:
+        d = Driver(domain)
+        try:
+            d.wait_states(10)
+            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            gc.disable()
+            try:
+                t_end = time.monotonic() + 2.0
+                k = 0
+                while time.monotonic() < t_end:               # one 0x05 byte a millisecond to each port
+                    noise.sendto(b'\x05', ('127.0.0.1', port))
+                    noise.sendto(b'\x05', ('127.0.0.1', bridge_port))
+                    k += 1
+                    n = len(d.states)
+                    d.executor.spin_once(timeout_sec=0.001)
+                    if len(d.states) > n:
+                        d.cmd.publish(make_joint_state(NAMES, d.states[-1].header.stamp, effort=(0.0, 0.2)))
+            finally:
+                gc.enable()
+            values = diag_values(d)
+            assert k > 1000
+            assert values['timeouts'] == '0' and values['reconnects'] == '1', values   # no link loss
+            assert int(values['datagrams_foreign']) >= 1000 and values['frames_bad'] == '0'
+            group['bridge'].stop()                            # the bridge restarts on another port
+            from vsfuzzy_experiments.processes import NodeProcess
+            again = NodeProcess(NodeSpec('bridge2', 'scara_sim', 'hardware_bridge',
+                                         {'port': port, 'local_port': new_port}), group.env, tmp_path)
+            try:
+                end = time.monotonic() + 30
+                while 'board connected' not in again.log() and time.monotonic() < end:
+                    time.sleep(0.05)
+                m = re.search(r'board connected \(handshake ([0-9.]+) ms\)', again.log())
+                assert m, again.tail()
+                assert float(m.group(1)) < 1000.0               # took the session over within 1 s
+                print(f'restarted bridge: handshake {m.group(1)} ms')
+            finally:
+                again.stop()
+        finally:
+            d.close()
+        group['emulator'].stop()
+        log = group['emulator'].log()
+    assert f"('127.0.0.1', {new_port}) took over" in log and 'session takeovers 1' in log
+
+
+def test_keys_others_can_read_are_refused_and_bad_addresses_exit_2(tmp_path):
+    from scara_sim.link.keys import create_key
+    key = tmp_path / 'arm.key'
+    create_key(key)
+    os.chmod(key, 0o644)
+    domain = next(fresh_domain_ids())
+    port = free_udp_port()
+    specs = [NodeSpec('emulator', 'scara_sim', 'device_emulator', {}, ('--key-file', str(key))),
+             NodeSpec('unresolvable', 'scara_sim', 'hardware_bridge', {'address': 'no-such-board.invalid'}),
+             NodeSpec('noserial', 'scara_sim', 'hardware_bridge', {'transport': 'serial',
+                                                                    'serial_port': str(tmp_path / 'ttyNONE')}),
+             NodeSpec('bridge', 'scara_sim', 'hardware_bridge', {'key_file': str(key), 'port': port})]
+    with NodeGroup(specs, domain_id=domain, log_dir=tmp_path) as group:
+        for name in ('emulator', 'unresolvable', 'noserial'):
+            assert group[name].wait(timeout=30) == 2, group[name].log()
+        assert 'chmod 600' in group['emulator'].log()
+        assert 'does not resolve' in group['unresolvable'].log()
+        assert 'does not exist' in group['noserial'].log()
+        d = Driver(domain)
+        try:
+            res = d.call(d.enable_cli, SetBool.Request(data=True))
+            assert not res.success and 'not authenticated' in res.message and 'chmod 600' in res.message
+        finally:
+            d.close()

@@ -1,39 +1,43 @@
-"""The link protocol (pure): framing, CRC, round trips, corruption, resynchronisation, counters."""
+"""The link protocol v2 (pure): framing, MAC, sessions, replay, takeover, keys, counters."""
 
 import math
+import os
+import struct
 
 import pytest
 
 from scara_sim.link.counters import CounterUnwrapper, counts_to_u32
+from scara_sim.link.keys import KeyFileError, create_key, load_key
 from scara_sim.link.protocol import (
     DAC_FULL_SCALE,
+    BoardLink,
     Command,
-    FrameDecoder,
+    FrameSplitter,
     Hello,
     HelloReply,
+    PcLink,
     ProtocolError,
     Status,
     cobs_decode,
     cobs_encode,
-    crc16,
     dac_to_volts,
-    decode_frame,
+    decode,
     encode,
+    parse,
+    unframe_datagram,
     volts_to_dac,
 )
 
+KEY = bytes(range(32))
+N1, N2 = b'\x11' * 16, b'\x22' * 16
 MESSAGES = [
-    Hello(1),
-    HelloReply(2, 1, 0, 200, (38400, 25600)),
-    Command(65535, (32767, -32767), True),
-    Command(0, (0, 0), False),
-    Status(7, (0xFFFFFFFF, 0), (-123456, 987654), 0xFFFFFFFF, 0x0001, 65535, (-32767, 100)),
-    Status(8, (0, 12800), (0, 0), 0, 0, 0, (0, 0)),
+    Hello(1, N1),
+    HelloReply(2, 0xDEADBEEF, 200, (38400, 25600), N1, N2),
+    Command(2 ** 64 - 1, (32767, -32767), True, 7),
+    Command(1, (0, 0), False, 7),
+    Status(7, (0xFFFFFFFF, 0), (-123456, 987654), 0xFFFFFFFF, 0x0001, 2 ** 40, (-32767, 100), 7),
+    Status(8, (0, 12800), (0, 0), 0, 0, 0, (0, 0), 7),
 ]
-
-
-def test_crc_check_value():
-    assert crc16(b'123456789') == 0x29B1
 
 
 @pytest.mark.parametrize('data', [b'', b'\x00', b'\x00\x00', b'\x11\x00\x22', bytes(range(256)),
@@ -46,67 +50,186 @@ def test_cobs_round_trip(data):
 
 @pytest.mark.parametrize('msg', MESSAGES)
 def test_round_trip(msg):
-    wire = encode(msg)
+    wire = encode(msg, KEY)
     assert wire.endswith(b'\x00') and wire.count(0) == 1
-    assert decode_frame(wire[:-1]) == msg
+    assert decode(wire[:-1], KEY) == msg
 
 
 @pytest.mark.parametrize('msg', MESSAGES)
 def test_every_single_bit_corruption_is_rejected(msg):
-    wire = encode(msg)[:-1]
+    wire = encode(msg, KEY)[:-1]
     for i in range(len(wire)):
         for bit in range(8):
             bad = bytearray(wire)
             bad[i] ^= 1 << bit
-            decoder = FrameDecoder()
-            # A flip may break the COBS code, the CRC, or create a 0x00 that splits the frame in two:
-            # either way nothing may come out, and the loss is counted.
-            got = list(decoder.feed(bytes(bad) + b'\x00'))
-            assert got == [], (i, bit, got)
-            assert decoder.bad >= 1, (i, bit)
+            # A flip may break the COBS code, the layout or the MAC, or create a 0x00 that splits
+            # the frame: either way nothing may come out.
+            for chunk in FrameSplitter().feed(bytes(bad) + b'\x00'):
+                with pytest.raises(ProtocolError):
+                    decode(chunk, KEY)
 
 
-def test_truncated_and_concatenated_frames():
-    wire = b''.join(encode(m) for m in MESSAGES)
-    decoder = FrameDecoder()
-    assert list(decoder.feed(wire)) == MESSAGES                 # concatenated
-    assert decoder.good == len(MESSAGES) and decoder.bad == 0
-    one = encode(MESSAGES[4])
-    decoder = FrameDecoder()
-    assert list(decoder.feed(one[:10])) == []                   # truncated: waits for the rest
-    assert list(decoder.feed(one[10:])) == [MESSAGES[4]]
-    decoder = FrameDecoder()
-    assert list(decoder.feed(one[:-5] + b'\x00')) == []         # cut short then delimited: rejected
-    assert decoder.bad == 1 and decoder.last_error
+@pytest.mark.parametrize('msg', MESSAGES)
+def test_another_key_or_direction_is_rejected(msg):
+    wire = encode(msg, KEY)[:-1]
+    with pytest.raises(ProtocolError, match='MAC') as err:
+        decode(wire, b'another key of sixteen bytes')
+    assert err.value.kind == 'mac'
+    # The same bytes with the type of the other direction (a frame reflected to its sender) fail.
+    frame = bytearray(cobs_decode(wire))
+    frame[1] = {1: 2, 2: 1, 3: 4, 4: 3}[frame[1]]
+    with pytest.raises(ProtocolError):
+        decode(cobs_encode(bytes(frame)), KEY)
 
 
-def test_resynchronisation_after_garbage():
-    decoder = FrameDecoder()
+def test_datagrams_hold_exactly_one_frame_and_streams_resynchronise():
+    one = encode(MESSAGES[2], KEY)
+    assert unframe_datagram(one) == one[:-1]
+    for bad in (one[:-1], one + one, b'\x00'):
+        with pytest.raises(ProtocolError) as err:
+            unframe_datagram(bad)
+        assert err.value.kind == 'framing'
+    with pytest.raises(ProtocolError):                       # a byte glued to the front
+        decode(unframe_datagram(b'\x05' + one), KEY)
+    splitter = FrameSplitter()
     garbage = bytes([0x13, 0x37, 0x42, 0x99, 0x00, 0x05, 0x01, 0x02, 0x00])
-    msgs = list(decoder.feed(garbage + encode(MESSAGES[2]) + b'\xde\xad' + encode(MESSAGES[4])))
-    # the bytes before each 0x00 are discarded frames; the next valid frame is found again
-    assert MESSAGES[2] in msgs
-    assert decoder.bad >= 2
-    decoder = FrameDecoder()
-    assert list(decoder.feed(bytes([0x7F]) * 5000)) == [] and decoder.bad == 1   # no delimiter at all
-    assert list(decoder.feed(encode(MESSAGES[0]))) == [MESSAGES[0]]
+    chunks = list(splitter.feed(garbage + one + b'\xde\xad' + encode(MESSAGES[4], KEY)))
+    good = []
+    for c in chunks:
+        try:
+            good.append(decode(c, KEY))
+        except ProtocolError:
+            pass
+    assert good == [MESSAGES[2]]          # the second frame has garbage glued to its front
+    splitter = FrameSplitter()
+    assert list(splitter.feed(bytes([0x7F]) * 5000)) == [] and splitter.overflows == 1
+    assert list(splitter.feed(one)) == [one[:-1]]
 
 
-def test_unknown_version_and_type_are_errors():
-    import struct
-    frame = struct.pack('<BBH', 9, 3, 1) + struct.pack('<hhB', 0, 0, 0)
-    frame += struct.pack('<H', crc16(frame))
-    with pytest.raises(ProtocolError, match='protocol version 9'):
-        decode_frame(cobs_encode(frame))
-    frame = struct.pack('<BBH', 1, 42, 1)
-    frame += struct.pack('<H', crc16(frame))
+def test_version_1_and_unknown_types_are_errors():
+    v1 = struct.pack('<BBH', 1, 3, 1) + struct.pack('<hhB', 0, 0, 0) + b'\x00\x00'
+    with pytest.raises(ProtocolError, match='protocol version 1') as err:
+        parse(cobs_encode(v1 + bytes(16)))
+    assert err.value.kind == 'version'
+    frame = struct.pack('<BBIQ', 2, 42, 0, 1) + bytes(16)
     with pytest.raises(ProtocolError, match='unknown message type 42'):
-        decode_frame(cobs_encode(frame))
+        parse(cobs_encode(frame))
+
+
+def counter(start):
+    n = iter(range(start, 10 ** 6))
+    return lambda: next(n).to_bytes(16, 'little')
+
+
+def handshake(board, pc, peer='bridge'):
+    cmd, reply = board.receive(pc.hello()[:-1], peer)
+    assert cmd is None and reply is not None
+    assert isinstance(pc.receive(reply[:-1]), HelloReply) and pc.established
+    seq, data = pc.command((0, 0), False)
+    cmd, reply = board.receive(data[:-1], peer)
+    assert isinstance(cmd, Command) and reply is None
+    return cmd
+
+
+def status(board):
+    return board.status((1, 2), (0, 0), 5000, 0, 1, (0, 0))[:-1]
+
+
+def test_a_session_opens_only_with_the_key_and_then_carries_both_directions():
+    board = BoardLink(KEY, 200, (38400, 25600), nonce=counter(1))
+    stranger = PcLink(b'not the key of this arm', nonce=counter(100))
+    assert board.receive(stranger.hello()[:-1], 'x') == (None, None)
+    assert board.rejected['mac'] == 1 and board.current is None
+    assert board.status((0, 0), (0, 0), 0, 0, 0, (0, 0)) is None       # no session: silent
+    pc = PcLink(KEY, nonce=counter(200))
+    handshake(board, pc)
+    assert board.peer == 'bridge'
+    msg = pc.receive(status(board))
+    assert isinstance(msg, Status) and msg.counter == (1, 2)
+
+
+def test_replayed_old_and_foreign_frames_are_rejected_and_counted():
+    board = BoardLink(KEY, 200, (38400, 25600), nonce=counter(1))
+    pc = PcLink(KEY, nonce=counter(200))
+    handshake(board, pc)
+    seq, data = pc.command((32767, 32767), True)
+    assert board.receive(data[:-1], 'bridge')[0].dac == (32767, 32767)
+    for _ in range(3):                                       # the same frame again: replay
+        assert board.receive(data[:-1], 'bridge') == (None, None)
+    assert board.rejected['replay'] == 3
+    _, newer = pc.command((0, 0), False)
+    _, older = pc.command((1, 1), True)                      # sent later, but arrives...
+    assert board.receive(older[:-1], 'bridge')[0] is not None
+    assert board.receive(newer[:-1], 'bridge') == (None, None)      # ...before: old now
+    assert board.rejected['replay'] == 4
+    _, other = pc.command((5, 5), True)                      # a valid frame from another address
+    assert board.receive(other[:-1], 'attacker') == (None, None) and board.rejected['session'] + board.rejected['peer'] == 1
+    st = status(board)
+    assert pc.receive(st) is not None and pc.receive(st) is None and pc.rejected['replay'] == 1
+
+
+def test_a_replayed_hello_never_takes_the_session_but_a_restarted_bridge_does():
+    board = BoardLink(KEY, 200, (38400, 25600), nonce=counter(1))
+    pc = PcLink(KEY, nonce=counter(200))
+    old_hello = pc.hello()
+    handshake(board, pc)
+    # An attacker replays the recorded HELLO (valid MAC) from its own address: it gets a reply it
+    # cannot use, and the session stays the bridge's.
+    _, reply = board.receive(old_hello[:-1], 'attacker')
+    assert reply is not None and board.peer == 'bridge'
+    # A recorded HELLO_REPLY does not open a session on the PC either (its nonce is not the newest).
+    pc2 = PcLink(KEY, nonce=counter(300))
+    pc2.hello()
+    assert pc2.receive(reply[:-1]) is None and pc2.rejected['nonce'] == 1 and not pc2.established
+    # The bridge restarts on a new port: a full handshake takes over at once.
+    restarted = PcLink(KEY, nonce=counter(400))
+    handshake(board, restarted, peer='bridge:new-port')
+    assert board.peer == 'bridge:new-port' and board.takeovers == 1
+    _, stale = pc.command((9, 9), True)                      # the old process, still sending
+    assert board.receive(stale[:-1], 'bridge') == (None, None)
+    assert isinstance(restarted.receive(status(board)), Status)
+
+
+def test_pending_handshakes_are_per_address_and_bounded():
+    board = BoardLink(KEY, 200, (38400, 25600), nonce=counter(1))
+    pc = PcLink(KEY, nonce=counter(200))
+    _, reply = board.receive(pc.hello()[:-1], 'bridge')
+    flood = PcLink(KEY, nonce=counter(5000))
+    hello = flood.hello()
+    for i in range(3):                                       # fewer than MAX_PENDING strangers
+        board.receive(hello[:-1], f'attacker{i}')
+    assert pc.receive(reply[:-1]) is not None
+    _, data = pc.command((0, 0), False)
+    assert board.receive(data[:-1], 'bridge')[0] is not None and board.peer == 'bridge'
+    for i in range(50):
+        board.receive(hello[:-1], f'attacker{i}')
+    assert len(board._pending) == BoardLink.MAX_PENDING
+
+
+def test_key_files_must_be_owner_only(tmp_path):
+    path = tmp_path / 'keys' / 'arm.key'
+    key = create_key(path)
+    assert len(key) == 32 and load_key(path) == key
+    assert (os.stat(path).st_mode & 0o777) == 0o600
+    with pytest.raises(FileExistsError):
+        create_key(path)                                     # never overwritten
+    os.chmod(path, 0o644)
+    with pytest.raises(KeyFileError, match='chmod 600'):
+        load_key(path)
+    os.chmod(path, 0o600)
+    short = tmp_path / 'short.key'
+    short.write_text('abcd\n')
+    os.chmod(short, 0o600)
+    with pytest.raises(KeyFileError, match='at least 16'):
+        load_key(short)
+    with pytest.raises(KeyFileError, match='does not exist'):
+        load_key(tmp_path / 'missing.key')
 
 
 def test_dac_scaling():
-    assert volts_to_dac(10.0) == DAC_FULL_SCALE and volts_to_dac(-12.0) == -DAC_FULL_SCALE
-    assert dac_to_volts(volts_to_dac(3.3)) == pytest.approx(3.3, abs=1e-3)
+    assert volts_to_dac(10.0, 10.0) == DAC_FULL_SCALE and volts_to_dac(-12.0, 10.0) == -DAC_FULL_SCALE
+    assert dac_to_volts(volts_to_dac(3.3, 10.0), 10.0) == pytest.approx(3.3, abs=1e-3)
+    assert volts_to_dac(5.0, 5.0) == DAC_FULL_SCALE
 
 
 def test_counter_wrap_around():

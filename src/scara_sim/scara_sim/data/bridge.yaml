@@ -8,6 +8,8 @@
     local_port: 0             # udp: our port (0 = any)
     serial_port: /dev/ttyUSB0 # serial
     baud: 921600              # serial
+    key_file: ''              # the arm's link secret (owner-only); '' = the default key, created on first use
+    allow_unauthenticated: false   # true: the outputs may be enabled over a link without a key
 
     counts_per_rev: [38400, 25600]   # resolver counts per revolution (paper §3)
     volts_per_newton_metre: [0.06802721088435375, 1.0204081632653061]   # drive gain: 10 V / (147, 9.8) N m

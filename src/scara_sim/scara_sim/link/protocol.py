@@ -1,43 +1,80 @@
-"""The PC <-> I/O-board link protocol, version 1 (pure encode / decode, no I/O).
+"""The PC <-> I/O-board link protocol, version 2 (pure encode / decode and session logic, no I/O).
+
+Why version 2: version 1 trusted anyone who could reach the board's port (forged COMMANDs moved a
+disabled arm, replayed frames were applied again, one stream of garbage broke every frame of every
+sender).  Version 2 keeps v1's framing and adds an authenticated session.
 
 Framing
-    Each frame is COBS-encoded and ends with one 0x00 byte, so a receiver resynchronises at the next
-    0x00 after any garbage.  Decoded, a frame is
+    Each frame is COBS-encoded and ends with one 0x00 byte.  Over UDP a datagram carries exactly one
+    frame and is decoded on its own (nobody else's bytes can break it); over a serial line the
+    receiver resynchronises at the next 0x00 after any garbage.  Decoded, a frame is
 
-        version u8 | type u8 | seq u16 | body ... | crc u16
+        version u8 (= 2) | type u8 | session u32 | seq u64 | body ... | mac 16 bytes
 
-    little-endian; crc is CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF) over everything before it.
+    little-endian.  ``mac`` is HMAC-SHA256 truncated to 16 bytes over
 
-Messages (body layouts)
-    HELLO         PC -> board   major u8, minor u8                         ask for the board's identity
-    HELLO_REPLY   board -> PC   major u8, minor u8, rate_hz u16,           identity and configuration
-                                counts_per_rev 2 x u32
-    COMMAND       PC -> board   dac 2 x i16, flags u8                      DAC set-points; flags bit 0 =
-                                                                           enable (0: outputs held at 0 V)
-    STATUS        board -> PC   counter 2 x u32, velocity 2 x i32,         quadrature counters (wrap at
-                                board_time_us u32, faults u16,             2^32), velocities [counts/s],
-                                last_command_seq u16, applied_dac 2 x i16   board clock [us, wraps], fault
-                                                                           bits, the last command applied,
-                                                                           and the DAC values it applied
+        direction u8 | version | type | session | seq | body
 
-DAC values are signed 16-bit: +-32767 is +-10 V full scale.  Sequence numbers wrap at 2^16.
+    with ``direction`` 1 for PC -> board and 2 for board -> PC (a frame reflected back to its sender
+    fails), keyed with the arm's secret (HELLO, HELLO_REPLY) or with the session key (COMMAND,
+    STATUS).  The MAC replaces v1's CRC: it also catches every transmission error.
+
+Session (opened by an authenticated handshake, nonces from both sides)
+    PC -> board  HELLO        session 0; body: major u8, minor u8, nonce_pc 16 bytes
+    board -> PC  HELLO_REPLY  session = a new random id; body: major u8, minor u8, rate_hz u16,
+                              counts_per_rev 2 x u32, nonce_pc 16 bytes (echoed), nonce_board 16 bytes
+    session key = HMAC-SHA256(secret, "vsfuzzy-link-v2" | nonce_pc | nonce_board | session u32)
+
+    The PC accepts only a reply that echoes its newest nonce (a recorded reply is useless).  The
+    board keeps its current session until the first COMMAND of the new one arrives, authenticated
+    with the new session key, from the address the HELLO came from; then the new session takes over
+    at once and that address becomes the board's only peer (a restarted bridge on any port takes
+    over within one round trip; a replayed HELLO, or an unauthenticated one, never does).  The
+    board keeps a few pending handshakes, one per address, so a stranger's HELLOs cannot push out
+    the real bridge's.
+
+Sequence numbers
+    u64 per direction and session, starting at 1, strictly increasing (gaps allowed: a datagram may
+    be lost).  A frame whose number is not above the last accepted one is rejected and counted.
+
+Messages (bodies)
+    COMMAND  PC -> board   dac 2 x i16, flags u8          DAC set-points; flags bit 0 = enable
+                                                         (0: outputs held at 0 V)
+    STATUS   board -> PC   counter 2 x u32,               quadrature counters (wrap at 2^32),
+                           velocity 2 x i32,              velocities [counts/s],
+                           board_time_us u32,             board clock [us, wraps],
+                           faults u16,                    fault bits,
+                           last_command_seq u64,          the last command applied,
+                           applied_dac 2 x i16            and the DAC values it applied
+
+DAC values are signed 16-bit: +-32767 is the drives' full-scale input voltage.
+
+Unauthenticated mode: with an empty secret both sides still compute the MAC (it then only detects
+transmission errors).  The bridge uses it only when ``allow_unauthenticated`` is set.
 """
 
 from __future__ import annotations
 
+import hashlib
+import hmac
+import os
 import struct
+from collections import Counter, OrderedDict
 from dataclasses import dataclass
-from typing import Iterator
+from typing import Callable, Hashable, Iterator
 
 __all__ = [
-    'PROTOCOL_VERSION', 'DAC_FULL_SCALE', 'Hello', 'HelloReply', 'Command', 'Status', 'FrameDecoder',
-    'ProtocolError', 'encode', 'decode_frame', 'crc16', 'cobs_encode', 'cobs_decode', 'FAULT_BITS',
-    'volts_to_dac', 'dac_to_volts',
+    'PROTOCOL_VERSION', 'DAC_FULL_SCALE', 'MAC_SIZE', 'NONCE_SIZE', 'Hello', 'HelloReply', 'Command',
+    'Status', 'ProtocolError', 'FrameSplitter', 'encode', 'decode', 'unframe_datagram', 'cobs_encode',
+    'cobs_decode', 'FAULT_BITS', 'volts_to_dac', 'dac_to_volts', 'session_key', 'PcLink', 'BoardLink',
 ]
 
-PROTOCOL_VERSION = (1, 0)
-DAC_FULL_SCALE = 32767          # counts for +10 V
+PROTOCOL_VERSION = (2, 0)
+DAC_FULL_SCALE = 32767          # counts for the full-scale voltage
 MAX_FRAME = 256                 # bytes of a decoded frame; longer ones are rejected
+MAC_SIZE = 16
+NONCE_SIZE = 16
+TO_BOARD, TO_PC = 1, 2          # directions, in the MAC
 
 # Board fault bits (STATUS.faults).
 FAULT_BITS = {
@@ -48,33 +85,45 @@ FAULT_BITS = {
 }
 
 _T_HELLO, _T_HELLO_REPLY, _T_COMMAND, _T_STATUS = 1, 2, 3, 4
-_HEADER = struct.Struct('<BBH')
+_HEADER = struct.Struct('<BBIQ')
 _BODIES = {
-    _T_HELLO: struct.Struct('<BB'),
-    _T_HELLO_REPLY: struct.Struct('<BBHII'),
+    _T_HELLO: struct.Struct(f'<BB{NONCE_SIZE}s'),
+    _T_HELLO_REPLY: struct.Struct(f'<BBHII{NONCE_SIZE}s{NONCE_SIZE}s'),
     _T_COMMAND: struct.Struct('<hhB'),
-    _T_STATUS: struct.Struct('<IIiiIHHhh'),
+    _T_STATUS: struct.Struct('<IIiiIHQhh'),
 }
+_DIRECTION = {_T_HELLO: TO_BOARD, _T_COMMAND: TO_BOARD, _T_HELLO_REPLY: TO_PC, _T_STATUS: TO_PC}
+_U64 = (1 << 64) - 1
 
 
 class ProtocolError(ValueError):
-    """A frame that cannot be used: bad COBS, CRC mismatch, unknown version or type, bad length."""
+    """A frame that cannot be used.  ``kind`` names the reason for counting: framing, version,
+    type, length, mac, replay, session, nonce, peer."""
+
+    def __init__(self, kind: str, message: str) -> None:
+        super().__init__(message)
+        self.kind = kind
 
 
 @dataclass(frozen=True)
 class Hello:
     seq: int
+    nonce: bytes
     major: int = PROTOCOL_VERSION[0]
     minor: int = PROTOCOL_VERSION[1]
+    session: int = 0
 
 
 @dataclass(frozen=True)
 class HelloReply:
     seq: int
-    major: int
-    minor: int
+    session: int
     rate_hz: int
     counts_per_rev: tuple[int, int]
+    nonce_pc: bytes
+    nonce_board: bytes
+    major: int = PROTOCOL_VERSION[0]
+    minor: int = PROTOCOL_VERSION[1]
 
 
 @dataclass(frozen=True)
@@ -82,6 +131,7 @@ class Command:
     seq: int
     dac: tuple[int, int]
     enable: bool
+    session: int = 0
 
 
 @dataclass(frozen=True)
@@ -93,30 +143,13 @@ class Status:
     faults: int
     last_command_seq: int
     applied_dac: tuple[int, int]
+    session: int = 0
+
+
+Message = Hello | HelloReply | Command | Status
 
 
 # ---- primitives -----------------------------------------------------------------------------------
-
-def _crc_table() -> list[int]:
-    table = []
-    for byte in range(256):
-        crc = byte << 8
-        for _ in range(8):
-            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else (crc << 1)
-        table.append(crc & 0xFFFF)
-    return table
-
-
-_CRC_TABLE = _crc_table()
-
-
-def crc16(data: bytes) -> int:
-    """CRC-16/CCITT-FALSE (check value of b'123456789' is 0x29B1)."""
-    crc = 0xFFFF
-    for b in data:
-        crc = ((crc << 8) & 0xFFFF) ^ _CRC_TABLE[((crc >> 8) ^ b) & 0xFF]
-    return crc
-
 
 def cobs_encode(data: bytes) -> bytes:
     out = bytearray()
@@ -143,14 +176,14 @@ def cobs_decode(data: bytes) -> bytes:
     while i < n:
         code = data[i]
         if code == 0:
-            raise ProtocolError('COBS: zero byte inside a frame')
+            raise ProtocolError('framing', 'COBS: zero byte inside a frame')
         i += 1
         end = i + code - 1
         if end > n:
-            raise ProtocolError('COBS: block runs past the end of the frame')
+            raise ProtocolError('framing', 'COBS: block runs past the end of the frame')
         block = data[i:end]
         if 0 in block:
-            raise ProtocolError('COBS: zero byte inside a frame')
+            raise ProtocolError('framing', 'COBS: zero byte inside a frame')
         out += block
         i = end
         if code != 255 and i < n:
@@ -158,95 +191,312 @@ def cobs_decode(data: bytes) -> bytes:
     return bytes(out)
 
 
-def volts_to_dac(volts: float) -> int:
-    """-10 .. 10 V to the signed DAC value (clamped)."""
-    v = max(-10.0, min(10.0, volts))
-    return int(round(v / 10.0 * DAC_FULL_SCALE))
+def volts_to_dac(volts: float, full_scale: float) -> int:
+    """Volts to the signed DAC value, clamped to +-``full_scale`` (the drives' input range)."""
+    v = max(-full_scale, min(full_scale, volts))
+    return int(round(v / full_scale * DAC_FULL_SCALE))
 
 
-def dac_to_volts(dac: int) -> float:
-    return dac * 10.0 / DAC_FULL_SCALE
+def dac_to_volts(dac: int, full_scale: float) -> float:
+    return dac * full_scale / DAC_FULL_SCALE
+
+
+def session_key(secret: bytes, nonce_pc: bytes, nonce_board: bytes, session: int) -> bytes:
+    return hmac.new(secret, b'vsfuzzy-link-v2' + nonce_pc + nonce_board + struct.pack('<I', session),
+                    hashlib.sha256).digest()
+
+
+def _mac(key: bytes, frame: bytes, direction: int) -> bytes:
+    return hmac.new(key, bytes((direction,)) + frame, hashlib.sha256).digest()[:MAC_SIZE]
 
 
 # ---- messages -----------------------------------------------------------------------------------------
 
-def encode(msg: Hello | HelloReply | Command | Status) -> bytes:
-    """The wire bytes of a message: COBS(frame) + 0x00."""
+def _pack(msg: Message) -> tuple[int, int, bytes]:
     if isinstance(msg, Hello):
-        mtype, body = _T_HELLO, _BODIES[_T_HELLO].pack(msg.major, msg.minor)
-    elif isinstance(msg, HelloReply):
-        mtype, body = _T_HELLO_REPLY, _BODIES[_T_HELLO_REPLY].pack(msg.major, msg.minor, msg.rate_hz,
-                                                                   *msg.counts_per_rev)
-    elif isinstance(msg, Command):
-        mtype, body = _T_COMMAND, _BODIES[_T_COMMAND].pack(*msg.dac, 1 if msg.enable else 0)
-    elif isinstance(msg, Status):
-        mtype, body = _T_STATUS, _BODIES[_T_STATUS].pack(*msg.counter, *msg.velocity, msg.board_time_us,
-                                                         msg.faults, msg.last_command_seq, *msg.applied_dac)
-    else:
-        raise TypeError(f'cannot encode {type(msg).__name__}')
-    frame = _HEADER.pack(PROTOCOL_VERSION[0], mtype, msg.seq & 0xFFFF) + body
-    frame += struct.pack('<H', crc16(frame))
-    return cobs_encode(frame) + b'\x00'
+        return _T_HELLO, 0, _BODIES[_T_HELLO].pack(msg.major, msg.minor, msg.nonce)
+    if isinstance(msg, HelloReply):
+        return _T_HELLO_REPLY, msg.session, _BODIES[_T_HELLO_REPLY].pack(
+            msg.major, msg.minor, msg.rate_hz, *msg.counts_per_rev, msg.nonce_pc, msg.nonce_board)
+    if isinstance(msg, Command):
+        return _T_COMMAND, msg.session, _BODIES[_T_COMMAND].pack(*msg.dac, 1 if msg.enable else 0)
+    if isinstance(msg, Status):
+        return _T_STATUS, msg.session, _BODIES[_T_STATUS].pack(
+            *msg.counter, *msg.velocity, msg.board_time_us, msg.faults, msg.last_command_seq,
+            *msg.applied_dac)
+    raise TypeError(f'cannot encode {type(msg).__name__}')
 
 
-def decode_frame(encoded: bytes):
-    """One message from the bytes between two 0x00 delimiters (ProtocolError when unusable)."""
+def encode(msg: Message, key: bytes) -> bytes:
+    """The wire bytes of a message, MAC'd with ``key``: COBS(frame) + 0x00."""
+    mtype, session, body = _pack(msg)
+    frame = _HEADER.pack(PROTOCOL_VERSION[0], mtype, session, msg.seq & _U64) + body
+    return cobs_encode(frame + _mac(key, frame, _DIRECTION[mtype])) + b'\x00'
+
+
+@dataclass(frozen=True)
+class RawFrame:
+    """A frame whose layout is valid but whose MAC is not checked yet (the key depends on it)."""
+
+    mtype: int
+    session: int
+    seq: int
+    fields: tuple
+    signed: bytes
+    mac: bytes
+
+    def verify(self, key: bytes) -> None:
+        if not hmac.compare_digest(_mac(key, self.signed, _DIRECTION[self.mtype]), self.mac):
+            raise ProtocolError('mac', 'MAC mismatch (not from the peer that holds the key, or corrupted)')
+
+    def message(self) -> Message:
+        f, seq, session = self.fields, self.seq, self.session
+        if self.mtype == _T_HELLO:
+            return Hello(seq, f[2], f[0], f[1])
+        if self.mtype == _T_HELLO_REPLY:
+            return HelloReply(seq, session, f[2], (f[3], f[4]), f[5], f[6], f[0], f[1])
+        if self.mtype == _T_COMMAND:
+            return Command(seq, (f[0], f[1]), bool(f[2] & 1), session)
+        return Status(seq, (f[0], f[1]), (f[2], f[3]), f[4], f[5], f[6], (f[7], f[8]), session)
+
+
+def parse(encoded: bytes) -> RawFrame:
+    """The layout of the bytes between two 0x00 delimiters (ProtocolError when unusable)."""
+    if len(encoded) > 2 * MAX_FRAME:
+        raise ProtocolError('length', f'frame too long ({len(encoded)} bytes)')
     frame = cobs_decode(encoded)
-    if len(frame) < _HEADER.size + 2:
-        raise ProtocolError(f'frame too short ({len(frame)} bytes)')
+    if frame and frame[0] != PROTOCOL_VERSION[0]:
+        raise ProtocolError('version', f'protocol version {frame[0]}, this side speaks {PROTOCOL_VERSION[0]}')
+    if len(frame) < _HEADER.size + MAC_SIZE:
+        raise ProtocolError('length', f'frame too short ({len(frame)} bytes)')
     if len(frame) > MAX_FRAME:
-        raise ProtocolError(f'frame too long ({len(frame)} bytes)')
-    (crc,) = struct.unpack_from('<H', frame, len(frame) - 2)
-    if crc16(frame[:-2]) != crc:
-        raise ProtocolError('CRC mismatch')
-    version, mtype, seq = _HEADER.unpack_from(frame)
-    if version != PROTOCOL_VERSION[0]:
-        raise ProtocolError(f'protocol version {version}, this side speaks {PROTOCOL_VERSION[0]}')
+        raise ProtocolError('length', f'frame too long ({len(frame)} bytes)')
+    version, mtype, session, seq = _HEADER.unpack_from(frame)
     body_struct = _BODIES.get(mtype)
     if body_struct is None:
-        raise ProtocolError(f'unknown message type {mtype}')
-    body = frame[_HEADER.size:-2]
+        raise ProtocolError('type', f'unknown message type {mtype}')
+    signed, mac = frame[:-MAC_SIZE], frame[-MAC_SIZE:]
+    body = signed[_HEADER.size:]
     if len(body) != body_struct.size:
-        raise ProtocolError(f'message type {mtype}: body of {len(body)} bytes, expected {body_struct.size}')
-    f = body_struct.unpack(body)
-    if mtype == _T_HELLO:
-        return Hello(seq, f[0], f[1])
-    if mtype == _T_HELLO_REPLY:
-        return HelloReply(seq, f[0], f[1], f[2], (f[3], f[4]))
-    if mtype == _T_COMMAND:
-        return Command(seq, (f[0], f[1]), bool(f[2] & 1))
-    return Status(seq, (f[0], f[1]), (f[2], f[3]), f[4], f[5], f[6], (f[7], f[8]))
+        raise ProtocolError('length', f'message type {mtype}: body of {len(body)} bytes, expected {body_struct.size}')
+    return RawFrame(mtype, session, seq, body_struct.unpack(body), signed, mac)
 
 
-class FrameDecoder:
-    """Streaming decoder: feed bytes as they arrive, get messages; bad frames are counted, skipped,
-    and the decoder resynchronises at the next 0x00."""
+def decode(encoded: bytes, key: bytes) -> Message:
+    """Parse and verify with one key (tests and tools; the sessions below pick the key per type)."""
+    raw = parse(encoded)
+    raw.verify(key)
+    return raw.message()
+
+
+def unframe_datagram(data: bytes) -> bytes:
+    """The encoded frame a UDP datagram carries: exactly one frame, ending with its 0x00."""
+    if len(data) < 2 or not data.endswith(b'\x00') or data.count(0) != 1:
+        raise ProtocolError('framing', 'a datagram must hold exactly one frame ending in 0x00')
+    return data[:-1]
+
+
+class FrameSplitter:
+    """Serial lines: bytes as they arrive -> the encoded frames between 0x00 delimiters.  Garbage
+    ends at the next 0x00; a run without any delimiter is dropped once it is too long for a frame."""
 
     def __init__(self) -> None:
         self._buf = bytearray()
-        self.good = 0
-        self.bad = 0
-        self.last_error = ''
+        self.overflows = 0
 
-    def feed(self, data: bytes) -> Iterator:
+    def feed(self, data: bytes) -> Iterator[bytes]:
         self._buf += data
         while True:
             end = self._buf.find(0)
             if end < 0:
-                if len(self._buf) > 4 * MAX_FRAME:      # garbage without delimiters: drop it
+                if len(self._buf) > 4 * MAX_FRAME:
                     self._buf.clear()
-                    self.bad += 1
-                    self.last_error = 'no frame delimiter in the incoming bytes'
+                    self.overflows += 1
                 return
             chunk = bytes(self._buf[:end])
             del self._buf[:end + 1]
-            if not chunk:
-                continue                                # delimiter run (idle line)
-            try:
-                msg = decode_frame(chunk)
-            except ProtocolError as exc:
-                self.bad += 1
-                self.last_error = str(exc)
-                continue
-            self.good += 1
-            yield msg
+            if chunk:
+                yield chunk
+
+
+# ---- sessions (pure state machines; the transports and the clocks are the caller's) ---------------
+
+def _random_nonce() -> bytes:
+    return os.urandom(NONCE_SIZE)
+
+
+class _Counted:
+    def __init__(self) -> None:
+        self.good = 0
+        self.rejected: Counter[str] = Counter()
+        self.last_error = ''
+
+    def _reject(self, exc: ProtocolError) -> None:
+        self.rejected[exc.kind] += 1
+        self.last_error = f'{exc.kind}: {exc}'
+
+    @property
+    def bad(self) -> int:
+        return sum(self.rejected.values())
+
+
+class PcLink(_Counted):
+    """The bridge's end of a session: HELLO, then COMMANDs; STATUS frames in, verified."""
+
+    def __init__(self, secret: bytes, *, nonce: Callable[[], bytes] = _random_nonce) -> None:
+        super().__init__()
+        self.secret = secret
+        self._nonce_source = nonce
+        self._nonce: bytes | None = None
+        self._hello_seq = 0
+        self.session: int | None = None
+        self._key = b''
+        self._tx_seq = 0
+        self._rx_seq = 0
+        self.board: HelloReply | None = None
+
+    @property
+    def established(self) -> bool:
+        return self.session is not None
+
+    def hello(self) -> bytes:
+        """A HELLO with a fresh nonce (it supersedes every earlier one)."""
+        self._nonce = self._nonce_source()
+        self._hello_seq += 1
+        return encode(Hello(self._hello_seq, self._nonce), self.secret)
+
+    def close(self) -> None:
+        self.session = None
+        self._nonce = None
+
+    def command(self, dac: tuple[int, int], enable: bool) -> tuple[int, bytes]:
+        """(seq, wire bytes) of a COMMAND in the current session."""
+        if self.session is None:
+            raise ProtocolError('session', 'no session: the handshake has not completed')
+        self._tx_seq += 1
+        return self._tx_seq, encode(Command(self._tx_seq, dac, enable, self.session), self._key)
+
+    def receive(self, encoded: bytes) -> HelloReply | Status | None:
+        """The message a frame from the board carries, or None (rejected and counted)."""
+        try:
+            msg = self._accept(parse(encoded))
+        except ProtocolError as exc:
+            self._reject(exc)
+            return None
+        self.good += 1
+        return msg
+
+    def _accept(self, raw: RawFrame) -> HelloReply | Status:
+        if raw.mtype == _T_HELLO_REPLY:
+            raw.verify(self.secret)
+            reply = raw.message()
+            if self._nonce is None or not hmac.compare_digest(reply.nonce_pc, self._nonce):
+                raise ProtocolError('nonce', 'HELLO_REPLY to a HELLO we did not send last (replayed?)')
+            self.session = reply.session
+            self._key = session_key(self.secret, self._nonce, reply.nonce_board, reply.session)
+            self._nonce = None                     # one reply per HELLO
+            self._tx_seq = self._rx_seq = 0
+            self.board = reply
+            return reply
+        if raw.mtype != _T_STATUS:
+            raise ProtocolError('type', f'message type {raw.mtype} is not for the PC')
+        if self.session is None or raw.session != self.session:
+            raise ProtocolError('session', f'STATUS of session {raw.session:#010x}, ours is '
+                                f"{'none' if self.session is None else f'{self.session:#010x}'}")
+        raw.verify(self._key)
+        if raw.seq <= self._rx_seq:
+            raise ProtocolError('replay', f'STATUS seq {raw.seq} is not above {self._rx_seq} (old or repeated)')
+        self._rx_seq = raw.seq
+        return raw.message()
+
+
+@dataclass
+class _BoardSession:
+    session: int
+    key: bytes
+    peer: Hashable
+    rx_seq: int = 0
+    tx_seq: int = 0
+
+
+class BoardLink(_Counted):
+    """The board's end: one session at a time, taken over only by a completed handshake.
+
+    ``receive(encoded, peer)`` returns ``(message, reply)``: the COMMAND to apply (or None) and the
+    bytes to send back to ``peer`` (a HELLO_REPLY, or None).  ``status(...)`` encodes a STATUS for
+    the current peer.
+    """
+
+    MAX_PENDING = 4
+
+    def __init__(self, secret: bytes, rate_hz: int, counts_per_rev: tuple[int, int], *,
+                 nonce: Callable[[], bytes] = _random_nonce) -> None:
+        super().__init__()
+        self.secret = secret
+        self.rate_hz = rate_hz
+        self.counts_per_rev = counts_per_rev
+        self._nonce_source = nonce
+        self.current: _BoardSession | None = None
+        self._pending: OrderedDict[Hashable, _BoardSession] = OrderedDict()
+        self.takeovers = 0
+
+    @property
+    def peer(self) -> Hashable | None:
+        return self.current.peer if self.current else None
+
+    def receive(self, encoded: bytes, peer: Hashable) -> tuple[Command | None, bytes | None]:
+        try:
+            out = self._accept(parse(encoded), peer)
+        except ProtocolError as exc:
+            self._reject(exc)
+            return None, None
+        self.good += 1
+        return out
+
+    def _accept(self, raw: RawFrame, peer: Hashable):
+        if raw.mtype == _T_HELLO:
+            raw.verify(self.secret)
+            hello = raw.message()
+            if hello.major != PROTOCOL_VERSION[0]:
+                raise ProtocolError('version', f'HELLO for protocol {hello.major}')
+            nonce_board = self._nonce_source()
+            session = int.from_bytes(self._nonce_source()[:4], 'little') or 1
+            pending = _BoardSession(session, session_key(self.secret, hello.nonce, nonce_board, session), peer)
+            self._pending.pop(peer, None)
+            self._pending[peer] = pending
+            while len(self._pending) > self.MAX_PENDING:
+                self._pending.popitem(last=False)
+            pending.tx_seq += 1
+            reply = HelloReply(pending.tx_seq, session, self.rate_hz, self.counts_per_rev, hello.nonce, nonce_board)
+            return None, encode(reply, self.secret)
+        if raw.mtype != _T_COMMAND:
+            raise ProtocolError('type', f'message type {raw.mtype} is not for the board')
+        cur = self.current
+        if cur is not None and raw.session == cur.session:
+            if peer != cur.peer:
+                raise ProtocolError('peer', f'COMMAND of the current session from {peer}, not its peer {cur.peer}')
+            raw.verify(cur.key)
+            if raw.seq <= cur.rx_seq:
+                raise ProtocolError('replay', f'COMMAND seq {raw.seq} is not above {cur.rx_seq} (old or repeated)')
+            cur.rx_seq = raw.seq
+            return raw.message(), None
+        pending = self._pending.get(peer)
+        if pending is None or raw.session != pending.session:
+            raise ProtocolError('session', f'COMMAND of unknown session {raw.session:#010x} from {peer}')
+        raw.verify(pending.key)
+        # The new session proved itself: it takes over (a restarted bridge, or the first one).
+        del self._pending[peer]
+        if self.current is not None:
+            self.takeovers += 1
+        pending.rx_seq = raw.seq
+        self.current = pending
+        return raw.message(), None
+
+    def status(self, counter, velocity, board_time_us: int, faults: int, last_command_seq: int,
+               applied_dac) -> bytes | None:
+        cur = self.current
+        if cur is None:
+            return None
+        cur.tx_seq += 1
+        return encode(Status(cur.tx_seq, tuple(counter), tuple(velocity), board_time_us, faults,
+                             last_command_seq, tuple(applied_dac), cur.session), cur.key)

@@ -1,6 +1,10 @@
 """Byte transports for the board link: UDP and a serial port (pyserial; a pseudo-terminal in tests).
 
-All of them: ``send(bytes)``, ``recv(timeout) -> bytes`` (b'' when nothing arrived), ``close()``.
+All of them: ``send(bytes)``, ``frames(timeout) -> list[(encoded frame, peer)]`` (empty when nothing
+arrived), ``close()``.  UDP hands over one frame per datagram (a datagram is decoded on its own, so
+nobody else's bytes can break a frame); the PC side keeps only datagrams from the board's address
+and port and counts the others as ``foreign``.  A serial line is point to point: its bytes are split
+at the 0x00 delimiters.
 """
 
 from __future__ import annotations
@@ -11,20 +15,32 @@ import socket
 import termios
 import tty
 
-__all__ = ['LinkError', 'UdpTransport', 'SerialTransport', 'PtyTransport', 'open_transport']
+from .protocol import FrameSplitter, ProtocolError, unframe_datagram
+
+__all__ = ['LinkError', 'UdpTransport', 'SerialTransport', 'PtyTransport', 'open_transport', 'resolve_udp']
+
+SERIAL_PEER = 'serial'
 
 
 class LinkError(OSError):
     """The transport failed (port missing, device gone); the bridge reconnects with back-off."""
 
 
+def resolve_udp(host: str, port: int) -> tuple[str, int]:
+    """(IPv4 address, port) of a board address; LinkError when the name does not resolve."""
+    try:
+        infos = socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)
+    except (socket.gaierror, UnicodeError) as exc:
+        raise LinkError(f"board address '{host}' does not resolve: {exc}") from None
+    return infos[0][4][0], int(port)
+
+
 class UdpTransport:
-    """Datagrams to ``remote``; with ``remote=None`` the peer is learnt from the first datagram
-    (the board side)."""
+    """Datagrams to ``remote`` (the PC side: only the remote's datagrams are accepted); with
+    ``remote=None`` every sender is handed over with its address (the board side decides)."""
 
     def __init__(self, local: tuple[str, int] = ('127.0.0.1', 0), remote: tuple[str, int] | None = None) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             self.sock.bind(local)
         except OSError as exc:
@@ -32,44 +48,66 @@ class UdpTransport:
             raise LinkError(f'cannot bind UDP {local[0]}:{local[1]}: {exc.strerror}') from exc
         self.sock.setblocking(False)
         self.remote = remote
+        self.foreign = 0             # datagrams from anybody but the remote (PC side)
+        self.malformed = 0           # datagrams that are not exactly one frame
+        self.last_error = ''
 
     @property
     def local_address(self) -> tuple[str, int]:
         return self.sock.getsockname()
 
-    def send(self, data: bytes) -> None:
-        if self.remote is None:
+    def send(self, data: bytes, to: tuple[str, int] | None = None) -> None:
+        to = to or self.remote
+        if to is None:
             return
         try:
-            self.sock.sendto(data, self.remote)
+            self.sock.sendto(data, to)
         except OSError as exc:        # e.g. ECONNREFUSED reported for an earlier datagram
-            raise LinkError(f'UDP send to {self.remote}: {exc.strerror}') from exc
+            raise LinkError(f'UDP send to {to}: {exc.strerror}') from exc
 
-    def recv(self, timeout: float = 0.0) -> bytes:
+    def frames(self, timeout: float = 0.0, limit: int = 256) -> list[tuple[bytes, tuple[str, int]]]:
         if timeout > 0 and not select.select([self.sock], [], [], timeout)[0]:
-            return b''
-        chunks = []
-        while True:
+            return []
+        out = []
+        for _ in range(limit):
             try:
-                data, addr = self.sock.recvfrom(4096)
+                data, addr = self.sock.recvfrom(2048)
             except BlockingIOError:
                 break
             except ConnectionRefusedError:
                 continue              # ICMP for an earlier datagram: the peer is not there (yet)
-            if self.remote is None:
-                self.remote = addr
-            chunks.append(data)
-        return b''.join(chunks)
+            if self.remote is not None and addr != self.remote:
+                self.foreign += 1
+                continue
+            try:
+                out.append((unframe_datagram(data), addr))
+            except ProtocolError as exc:
+                self.malformed += 1
+                self.last_error = str(exc)
+        return out
 
     def close(self) -> None:
         self.sock.close()
 
 
-class SerialTransport:
+class _StreamFrames:
+    """Shared by the serial and pty transports: bytes -> frames at the 0x00 delimiters."""
+
+    def _split(self, data: bytes) -> list[tuple[bytes, str]]:
+        return [(chunk, SERIAL_PEER) for chunk in self.splitter.feed(data)]
+
+    @property
+    def malformed(self) -> int:
+        return self.splitter.overflows
+
+
+class SerialTransport(_StreamFrames):
     """A serial port through pyserial (a USB-serial adapter, or the slave side of a pty)."""
 
     def __init__(self, port: str, baud: int = 921600) -> None:
         import serial
+        self.splitter = FrameSplitter()
+        self.foreign = 0
         try:
             self.port = serial.Serial(port, baudrate=baud, timeout=0, write_timeout=0.1)
         except (serial.SerialException, OSError) as exc:
@@ -82,23 +120,25 @@ class SerialTransport:
         except (serial.SerialException, OSError) as exc:
             raise LinkError(f'serial write: {exc}') from exc
 
-    def recv(self, timeout: float = 0.0) -> bytes:
+    def frames(self, timeout: float = 0.0) -> list[tuple[bytes, str]]:
         import serial
         try:
             if timeout > 0 and not select.select([self.port.fileno()], [], [], timeout)[0]:
-                return b''
-            return self.port.read(self.port.in_waiting or 1) if self.port.in_waiting else b''
+                return []
+            data = self.port.read(self.port.in_waiting) if self.port.in_waiting else b''
         except (serial.SerialException, OSError, TypeError) as exc:
             raise LinkError(f'serial read: {exc}') from exc
+        return self._split(data)
 
     def close(self) -> None:
         self.port.close()
 
 
-class PtyTransport:
+class PtyTransport(_StreamFrames):
     """The board's end of a pseudo-terminal pair; ``slave_name`` is the path the PC side opens."""
 
     def __init__(self) -> None:
+        self.splitter = FrameSplitter()
         self.master, slave = os.openpty()
         tty.setraw(slave)                        # no line discipline: bytes pass untouched
         attrs = termios.tcgetattr(slave)
@@ -108,7 +148,7 @@ class PtyTransport:
         self._slave = slave                      # kept open so the pty survives PC reconnects
         os.set_blocking(self.master, False)
 
-    def send(self, data: bytes) -> None:
+    def send(self, data: bytes, to=None) -> None:
         try:
             os.write(self.master, data)
         except BlockingIOError:
@@ -116,27 +156,28 @@ class PtyTransport:
         except OSError as exc:
             raise LinkError(f'pty write: {exc.strerror}') from exc
 
-    def recv(self, timeout: float = 0.0) -> bytes:
+    def frames(self, timeout: float = 0.0) -> list[tuple[bytes, str]]:
         if timeout > 0 and not select.select([self.master], [], [], timeout)[0]:
-            return b''
+            return []
         try:
-            return os.read(self.master, 4096)
+            data = os.read(self.master, 4096)
         except BlockingIOError:
-            return b''
+            return []
         except OSError as exc:
             raise LinkError(f'pty read: {exc.strerror}') from exc
+        return self._split(data)
 
     def close(self) -> None:
         os.close(self.master)
         os.close(self._slave)
 
 
-def open_transport(kind: str, *, address: str = '127.0.0.1', port: int = 9750, local_port: int = 0,
+def open_transport(kind: str, *, address: tuple[str, int] = ('127.0.0.1', 9750), local_port: int = 0,
                    serial_port: str = '', baud: int = 921600):
-    """The PC side of the link: 'udp' to address:port, or 'serial' on serial_port."""
+    """The PC side of the link: 'udp' to a resolved (address, port), or 'serial' on serial_port."""
     if kind == 'udp':
-        return UdpTransport(('0.0.0.0' if address not in ('127.0.0.1', 'localhost') else '127.0.0.1',
-                             local_port), (address, port))
+        local = '127.0.0.1' if address[0].startswith('127.') else '0.0.0.0'
+        return UdpTransport((local, local_port), address)
     if kind == 'serial':
         return SerialTransport(serial_port, baud)
     raise LinkError(f"transport must be 'udp' or 'serial', got '{kind}'")

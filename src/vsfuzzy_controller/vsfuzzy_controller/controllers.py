@@ -91,7 +91,13 @@ class Controller(ABC):
 
 
 def _clip1(x: float) -> float:
-    return -1.0 if x < -1.0 else (1.0 if x > 1.0 else x)
+    """Clip to [-1, 1]; NaN (an input no sensor produces) counts as 0, never as a torque."""
+    return -1.0 if x < -1.0 else (1.0 if x > 1.0 else (x if x == x else 0.0))
+
+
+def _saturate(u: float, limit: float) -> float:
+    """Clip to [-limit, limit]; NaN gives 0 (so no input whatever makes a non-finite torque)."""
+    return limit if u > limit else (-limit if u < -limit else (u if u == u else 0.0))
 
 
 @dataclass(frozen=True)
@@ -191,7 +197,7 @@ class FuzzyController(Controller):
             else:
                 self._flag[i] = False
                 self._integral[i] = 0.0
-            self._prev_error[i] = e
+            self._prev_error[i] = e if math.isfinite(e) else None
             E = _clip1(e / p.error_scale)
             DE = _clip1(e_dot / p.error_rate_scale)
             if steady:
@@ -203,7 +209,7 @@ class FuzzyController(Controller):
                 fallback = False
             u = U * p.output_gain
             limit = self.torque_limits[i]
-            tau = limit if u > limit else (-limit if u < -limit else u)
+            tau = _saturate(u, limit)
             d.mode = MODE_PID if steady else MODE_PD
             d.error, d.error_rate, d.error_integral = e, e_dot, self._integral[i]
             d.scaled_error, d.scaled_error_rate, d.scaled_error_integral = E, DE, SE
@@ -290,12 +296,13 @@ class PidController(Controller):
                 rate = (e - prev_e) / T
             else:
                 rate = omega_d[i] - (theta[i] - prev_th) / T
-            self._prev_error[i], self._prev_theta[i] = e, theta[i]
+            finite = math.isfinite(e) and math.isfinite(theta[i])
+            self._prev_error[i], self._prev_theta[i] = (e, theta[i]) if finite else (None, None)
             integral = self._integral[i]
             candidate = integral + g.ki * e * T
             u = g.kp * e + candidate + g.kd * rate
             limit = self.torque_limits[i]
-            tau = limit if u > limit else (-limit if u < -limit else u)
+            tau = _saturate(u, limit)
             saturated = tau != u
             if self.anti_windup == 'conditional':
                 if not (saturated and e * u > 0.0):
@@ -304,12 +311,13 @@ class PidController(Controller):
                 integral = candidate + (tau - u) * T / g.tracking_time
             else:
                 integral = candidate
-            self._integral[i] = integral
+            if math.isfinite(integral):          # an absurd input must not poison later samples
+                self._integral[i] = integral
             d.mode = MODE_PD
             d.error, d.error_rate = e, rate
             d.error_integral = integral / g.ki if g.ki > 0.0 else 0.0   # rad s
             d.scaled_error = d.scaled_error_rate = d.scaled_error_integral = 0.0
-            d.output = u / limit
+            d.output = u / limit if math.isfinite(u) else tau / limit
             d.torque, d.saturated, d.fallback = tau, saturated, False
             out[i] = tau
         return out[0], out[1]

@@ -15,7 +15,6 @@ and the law restarts from scratch when valid data returns.
 from __future__ import annotations
 
 import time
-from collections import OrderedDict, deque
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -29,7 +28,9 @@ from vsfuzzy_ros.node import StartupError, run
 from vsfuzzy_ros.params import ParameterError, declare_parameters, validate
 
 from .controllers import FuzzyController, PidController
-from .settings import RUNTIME_FIXED, SPECS, build_controller, default_parameters, fuzzy_axes, pid_gains
+from .pairing import DUPLICATE, InputRejected, LockstepPairing, ReferenceBuffer
+from .settings import (RUNTIME_FIXED, SPECS, build_controller, default_parameters, fuzzy_axes, input_guard,
+                       pid_gains)
 
 THROTTLE_S = 2.0
 MAX_DT_SAMPLES = 10     # real time: a longer gap is treated as 10 samples (the law restarts after a rejection anyway)
@@ -55,18 +56,18 @@ class ControllerNode(Node):
         self.create_subscription(JointState, 'joint_states', self._on_state, qos.CONTROL)
         self.create_subscription(JointState, 'joint_reference', self._on_reference, qos.CONTROL)
 
-        self.pending_states: OrderedDict[int, tuple] = OrderedDict()
-        self.pending_refs: OrderedDict[int, tuple] = OrderedDict()
-        self.latest_ref: tuple | None = None
-        self.recent_refs: deque[tuple] = deque(maxlen=400)     # realtime: (pos, vel, stamp) ascending
+        self.ns_per_sample = int(round(self.model.sample_time * 1e9))
+        self.pairing = LockstepPairing(self.values['pairing_window'], self.ns_per_sample)
+        self.references = ReferenceBuffer()
+        self.guard = input_guard(self.values, self.model)
+        self._window_ns = self.values['pairing_window'] * self.ns_per_sample
         self.last_state_stamp = -1
-        self.last_ref_stamp = -1
         self.rejected = 0
         self.answered = 0
-        self.unpaired_dropped = 0
+        self.duplicates = 0
         self._law_fresh = True
         self._last_answered = 0
-        self.ns_per_sample = int(round(self.model.sample_time * 1e9))
+        self._last_command: JointState | None = None
         self.get_logger().info(
             f"{self.law.name} controller, {self.values['timing']} timing, "
             f"surface {self.values['surface']}, T = {self.model.sample_time * 1e3:.1f} ms")
@@ -83,12 +84,16 @@ class ControllerNode(Node):
             candidate = validate(SPECS, {**self.values, **changed})
             fuzzy_axes(candidate)
             pid_gains(candidate)
+            input_guard(candidate, self.model)
         except (ParameterError, ValueError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
     def _apply_parameters(self, params) -> None:
         self.values = validate(SPECS, {**self.values, **{p.name: p.value for p in params}})
+        self.pairing.window = self.values['pairing_window']
+        self._window_ns = self.values['pairing_window'] * self.ns_per_sample
+        self.guard = input_guard(self.values, self.model)
         # Scaling, thresholds and gains act from the next sample; the law keeps its state (errors
         # and integrals are in physical units), so the change is bumpless.
         if isinstance(self.law, FuzzyController):
@@ -109,94 +114,79 @@ class ControllerNode(Node):
         if what == 'joint_states' and stamp_ns is not None:
             self._publish_zero(stamp_ns)
 
-    def _on_state(self, msg: JointState) -> None:
+    def _parse(self, msg: JointState, what: str):
+        """(stamp, position, velocity), or None when rejected (counted, logged)."""
         stamp = stamp_to_ns(msg.header.stamp)
         try:
             _, pos, vel, _ = parse_joint_state(msg, self.names)
-        except JointStateError as exc:
-            self._reject('joint_states', str(exc), stamp)
+            (self.guard.check_state if what == 'joint_states' else self.guard.check_reference)(pos, vel)
+        except (JointStateError, InputRejected) as exc:
+            self._reject(what, str(exc), stamp if self._plausible_stamp(stamp) else None)
+            return None
+        return stamp, pos, vel
+
+    def _plausible_stamp(self, stamp: int) -> bool:
+        """Worth a zero-torque answer: a stamp a partner may wait for (never one far ahead)."""
+        if self.lockstep:
+            last = self.pairing.last_answered
+            return last is None or last < stamp <= last + self.pairing.window * self.ns_per_sample
+        return abs(stamp - self.get_clock().now().nanoseconds) <= self._window_ns
+
+    def _on_state(self, msg: JointState) -> None:
+        parsed = self._parse(msg, 'joint_states')
+        if parsed is None:
             return
-        if stamp <= self.last_state_stamp:
-            self._reject('joint_states', f'stamp {stamp} ns is not after the last one '
-                         f'({self.last_state_stamp} ns)', None)
+        stamp, pos, vel = parsed
+        if self.lockstep:
+            try:
+                pair = self.pairing.add_state(stamp, (pos, vel, msg.header.stamp))
+            except InputRejected as exc:
+                self._reject('joint_states', str(exc), None)
+                return
+            if pair == DUPLICATE:
+                self.duplicates += 1          # a re-published sample: the same answer again
+                if self._last_command is not None:
+                    self.pub_cmd.publish(self._last_command)
+            elif pair is not None:
+                self._answer(pair.state[2], stamp, pos, vel, pair.reference)
+            return
+        if stamp <= self.last_state_stamp or stamp > self.get_clock().now().nanoseconds + self._window_ns:
+            self._reject('joint_states', f'stamp {stamp} ns is not after the last one ({self.last_state_stamp} '
+                         'ns) or ahead of this clock by more than the pairing window', None)
             return
         self.last_state_stamp = stamp
-        if self.lockstep:
-            ref = self.pending_refs.pop(stamp, None)
-            if ref is None:
-                self._remember(self.pending_states, stamp, (pos, vel, msg.header.stamp))
-                return
-            self._answer(msg.header.stamp, stamp, pos, vel, ref)
-        else:
-            ref = self._reference_at(stamp)
-            if ref is None:
-                newest = self.latest_ref
-                self._reject('joint_reference', 'no reference yet' if newest is None else
-                             f'the freshest reference is {(stamp - newest[2]) * 1e-6:.1f} ms old '
-                             f"(max_reference_age {self.values['max_reference_age'] * 1e3:.1f} ms)", None)
-                self._publish_zero(stamp)
-                return
-            self._answer(msg.header.stamp, stamp, pos, vel, ref)
+        ref = self.references.at(stamp, self.values['max_reference_age'], self.values['reference_interpolation'])
+        if ref is None:
+            newest = self.references.newest
+            self._reject('joint_reference', 'no reference yet' if newest is None else
+                         f'the freshest reference is {(stamp - newest[2]) * 1e-6:.1f} ms old '
+                         f"(max_reference_age {self.values['max_reference_age'] * 1e3:.1f} ms)", None)
+            self._publish_zero(stamp)
+            return
+        self._answer(msg.header.stamp, stamp, pos, vel, ref)
 
     def _on_reference(self, msg: JointState) -> None:
-        stamp = stamp_to_ns(msg.header.stamp)
+        parsed = self._parse(msg, 'joint_reference')
+        if parsed is None:
+            return
+        stamp, pos, vel = parsed
         try:
-            _, pos, vel, _ = parse_joint_state(msg, self.names)
-        except JointStateError as exc:
+            if not self.lockstep:
+                if stamp > self.get_clock().now().nanoseconds + self._window_ns:
+                    raise InputRejected(f'joint_reference stamp {stamp} ns is ahead of this clock by more '
+                                        'than the pairing window')
+                self.references.add(stamp, pos, vel)
+                return
+            pair = self.pairing.add_reference(stamp, (pos, vel, stamp))
+        except InputRejected as exc:
             self._reject('joint_reference', str(exc), None)
             return
-        if stamp <= self.last_ref_stamp:
-            self._reject('joint_reference', f'stamp {stamp} ns is not after the last one', None)
-            return
-        self.last_ref_stamp = stamp
-        ref = (pos, vel, stamp)
-        if not self.lockstep:
-            self.latest_ref = ref
-            self.recent_refs.append(ref)
-            return
-        state = self.pending_states.pop(stamp, None)
-        if state is None:
-            self._remember(self.pending_refs, stamp, ref)
-            return
-        self._answer(state[2], stamp, state[0], state[1], ref)
-
-    def _reference_at(self, stamp: int) -> tuple | None:
-        """Real time: the reference at a state's stamp, interpolated linearly between the two
-        references around it (the planner streams slightly ahead, see its ``lookahead``); the newest
-        one if the state is later than all of them but within max_reference_age; None otherwise."""
-        refs = self.recent_refs
-        if not refs:
-            return None
-        newest = refs[-1]
-        if stamp >= newest[2]:
-            return newest if (stamp - newest[2]) * 1e-9 <= self.values['max_reference_age'] else None
-        if not self.values['reference_interpolation'] or stamp <= refs[0][2]:
-            older = [r for r in refs if r[2] <= stamp]
-            return older[-1] if older else refs[0]
-        hi = len(refs) - 1
-        while refs[hi - 1][2] > stamp:
-            hi -= 1
-        a, b = refs[hi - 1], refs[hi]
-        w = (stamp - a[2]) / (b[2] - a[2])
-        return (tuple(x + w * (y - x) for x, y in zip(a[0], b[0])),
-                tuple(x + w * (y - x) for x, y in zip(a[1], b[1])), stamp)
-
-    def _remember(self, pending: OrderedDict, stamp: int, item: tuple) -> None:
-        pending[stamp] = item
-        while len(pending) > self.values['pairing_window']:
-            pending.popitem(last=False)
-            self.unpaired_dropped += 1
-            self.get_logger().warning(
-                f'{self.unpaired_dropped} samples dropped unpaired (no partner within '
-                f"{self.values['pairing_window']} samples): is the planner or the plant running?",
-                throttle_duration_sec=THROTTLE_S)
+        if pair is not None:
+            state = pair.state
+            self._answer(state[2], stamp, state[0], state[1], pair.reference)
 
     # ---- output -------------------------------------------------------------------------------
     def _answer(self, stamp_msg, stamp_ns: int, pos, vel, ref) -> None:
-        # Everything before this sample is settled: partner-less leftovers can never pair now.
-        for pending in (self.pending_states, self.pending_refs):
-            while pending and next(iter(pending)) < stamp_ns:
-                pending.popitem(last=False)
         dt = None
         if self._law_fresh:
             self.law.reset()
@@ -211,7 +201,8 @@ class ControllerNode(Node):
         t0 = time.perf_counter()
         tau = self.law.step(pos, vel, ref[0], ref[1], dt)
         compute = time.perf_counter() - t0
-        self.pub_cmd.publish(make_joint_state(self.names, stamp_msg, effort=tau))
+        self._last_command = make_joint_state(self.names, stamp_msg, effort=tau)
+        self.pub_cmd.publish(self._last_command)
         self.answered += 1
         self.pub_state.publish(self._state_message(stamp_msg, pos, vel, ref, compute))
 

@@ -21,9 +21,10 @@ from .controllers import (
     make_surface,
 )
 from .fuzzy import RuleBaseError, load_rule_base
+from .pairing import InputGuard
 
 __all__ = ['CONTROLLERS', 'SPECS', 'RUNTIME_FIXED', 'default_parameters', 'build_controller',
-           'ParameterError']
+           'input_guard', 'ParameterError']
 
 CONTROLLERS = ('vsfuzzy', 'fuzzy_pd', 'pid')
 
@@ -39,6 +40,11 @@ SPECS = (
               'each joint_states (else the latest reference at or before it)'),
     ParamSpec('pairing_window', 'int', 'Lockstep: samples kept while waiting for the partner message',
               lo=1, hi=100000),
+    ParamSpec('plausibility.position_margin', 'double', 'joint_states beyond the joint limits by more '
+              'than this [rad] are rejected (zero torque); references must be within the limits',
+              lo=0.0, hi=10.0),
+    ParamSpec('plausibility.speed_factor', 'double', 'joint_states and references faster than this '
+              'multiple of the speed limits are rejected (zero torque)', lo=1.0, hi=100.0),
     ParamSpec('scaling.error', 'double_array', 'Position error mapped to E = 1, per joint [rad] (Table 1)',
               lo=0.0, hi=10.0, length=2, lo_exclusive=True),
     ParamSpec('scaling.error_rate', 'double_array', 'Error rate mapped to DE = 1, per joint [rad/s]',
@@ -88,6 +94,12 @@ def fuzzy_axes(values: Mapping[str, Any]) -> list[AxisFuzzyParams]:
         output_gain=values['scaling.output'][i],
         threshold=values['switching.threshold'][i],
         max_steady_state_error=values['switching.max_steady_state_error'][i]) for i in (0, 1)]
+
+
+def input_guard(values: Mapping[str, Any], model: ScaraModel) -> InputGuard:
+    return InputGuard([j.position_limits for j in model.joints], model.speed_limits,
+                      position_margin=values['plausibility.position_margin'],
+                      speed_factor=values['plausibility.speed_factor'])
 
 
 def pid_gains(values: Mapping[str, Any]) -> list[AxisPidParams]:

@@ -8,7 +8,11 @@
                                  # realtime: answer each joint_states with the freshest reference
     max_reference_age: 0.05      # s, realtime: an older reference is refused (zero torque)
     reference_interpolation: true   # realtime: reference interpolated at each state's stamp
-    pairing_window: 400          # samples kept while waiting for the partner message (lockstep)
+    pairing_window: 400          # samples kept while waiting for the partner message (lockstep); a
+                                 # stamp further ahead of the last answered sample is rejected
+    plausibility:                # inputs no arm can produce are rejected, zero torque, counted
+      position_margin: 0.5       # rad beyond the joint limits (scara.yaml) for joint_states
+      speed_factor: 2.0          # x the speed limits, for joint_states and joint_reference
 
     # Paper Table 1: the physical value mapped to 1.0, per joint [base, upper].
     scaling:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import time
 
 from geometry_msgs.msg import PointStamped, PoseStamped
+from rcl_interfaces.msg import SetParametersResult
 from nav_msgs.msg import Path
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -29,7 +30,7 @@ from vsfuzzy_msgs.msg import PlannerStatus
 from vsfuzzy_ros import qos
 from vsfuzzy_ros.joint_state import JointStateError, make_joint_state, ns_to_stamp, parse_joint_state, stamp_to_ns
 from vsfuzzy_ros.node import StartupError, request_exit, run
-from vsfuzzy_ros.params import ParameterError, declare_parameters
+from vsfuzzy_ros.params import ParameterError, declare_parameters, validate
 
 from .settings import SPECS, default_parameters, plan_from_parameters
 from .trajectory import PathError, Reference
@@ -50,6 +51,9 @@ class PlannerNode(Node):
         except ParameterError as exc:
             raise StartupError(str(exc)) from exc
         self.lockstep = self.values['timing'] == 'lockstep'
+        self._replanned: Reference | None = None
+        self.add_on_set_parameters_callback(self._check_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
         self.pub_ref = self.create_publisher(JointState, 'joint_reference', qos.CONTROL)
         self.pub_xy = self.create_publisher(PointStamped, 'cartesian_reference', qos.CONTROL)
         self.pub_path = self.create_publisher(Path, 'planned_path', qos.LATCHED)
@@ -92,6 +96,40 @@ class PlannerNode(Node):
         self.get_logger().info(f'planned {self.ref.name}: {self.ref.samples} samples, '
                                f'{self.ref.duration:.3f} s, v_max {self.values["v_max"]} m/s'
                                + ('' if self.running else '; waiting for ~/start'))
+
+    # ---- runtime parameters: a new path is planned (from the pose held now) or the change refused --
+    def _check_parameters(self, params) -> SetParametersResult:
+        changed = {p.name: p.value for p in params}
+        if set(changed) <= {'exit_when_done'}:
+            try:
+                validate(SPECS, {**self.values, **changed})
+            except ParameterError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+            return SetParametersResult(successful=True)
+        if self.running:
+            return SetParametersResult(successful=False, reason='the path is running: call ~/stop first, '
+                                       'then change the path parameters')
+        if self.ref is None:
+            return SetParametersResult(successful=False, reason='no path planned yet (waiting for joint_states)')
+        try:
+            candidate = validate(SPECS, {**self.values, **changed})
+            held = tuple(float(v) for v in self.ref.theta[self.hold_index])
+            x, y = forward_kinematics(self.model, held[0], held[1])
+            self._replanned = plan_from_parameters(candidate, self.model, (float(x), float(y)), held)
+        except (ParameterError, PathError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params) -> None:
+        self.values = validate(SPECS, {**self.values, **{p.name: p.value for p in params}})
+        if self._replanned is not None:
+            self.ref, self._replanned = self._replanned, None
+            self.hold_index = 0                      # the new path starts where the arm is held
+            self.start_ns = None
+            self.pub_path.publish(self._path_message(self.ref))
+            self._status(PlannerStatus.STATE_IDLE, f'replanned {self.ref.name}: {self.ref.samples} samples; '
+                         'waiting for ~/start')
+        self.get_logger().info('parameters updated: ' + ', '.join(p.name for p in params))
 
     def _on_first_state(self, msg: JointState) -> None:
         if self.ref is not None:

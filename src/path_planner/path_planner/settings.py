@@ -49,7 +49,7 @@ SPECS = (
     ParamSpec('speed_fraction', 'double', "Fraction of the motors' speed limits the path may use",
               lo=0.0, hi=1.0, lo_exclusive=True),
     ParamSpec('start_from_joint_states', 'bool', "Plan from the arm's pose: a straight move to the "
-              'first vertex when it is elsewhere'),
+              'first vertex when it is elsewhere', read_only=True),
     ParamSpec('joint.start', 'double_array', 'path=joint: start pose [rad]', lo=-7.0, hi=7.0, length=2),
     ParamSpec('joint.goal', 'double_array', 'path=joint: goal pose [rad]', lo=-7.0, hi=7.0, length=2),
     ParamSpec('joint.move_time', 'double', 'path=joint: duration of the move [s]', lo=0.0, hi=3600.0,
@@ -59,7 +59,7 @@ SPECS = (
               '200 Hz on the wall clock', choices=('lockstep', 'realtime'), read_only=True),
     ParamSpec('lookahead', 'double', 'Realtime: how far ahead of its time each reference is published '
               '(and stamped) [s]', lo=0.0, hi=1.0, read_only=True),
-    ParamSpec('autostart', 'bool', 'Start streaming at once (else wait for ~/start)'),
+    ParamSpec('autostart', 'bool', 'Start streaming at once (else wait for ~/start)', read_only=True),
     ParamSpec('exit_when_done', 'bool', 'Exit with code 0 after the last sample'),
 )
 

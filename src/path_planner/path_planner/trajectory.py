@@ -293,6 +293,19 @@ def poly7(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarr
     return s, ds, dds, ddds
 
 
+# Peaks of the blend's derivatives in tau (ds at tau = 1/2; |dds| at tau = (1 -+ 1/sqrt(5)) / 2).
+POLY7_PEAK_RATE = 35.0 / 16.0
+POLY7_PEAK_ACCEL = float(np.max(np.abs(poly7(np.linspace(0.0, 1.0, 200_001))[2])))
+
+
+def acceleration_limits(model: ScaraModel) -> tuple[float, float]:
+    """What each motor can reach at its torque limit against the largest inertia it sees without
+    payload (rad/s^2): base tau_1 / (p3 + 2 p1), upper tau_2 / p2.  A move asking more cannot be
+    followed by any controller."""
+    p1, p2, p3 = model.inertia_terms()
+    return (model.joints[0].torque_limit / (p3 + 2.0 * p1), model.joints[1].torque_limit / p2)
+
+
 def plan_joint_moves(model: ScaraModel, start: Sequence[float],
                      moves: Sequence[tuple[Sequence[float], float, float]], sample_time: float, *,
                      name: str = 'joint_move', speed_fraction: float = 1.0) -> Reference:
@@ -313,6 +326,19 @@ def plan_joint_moves(model: ScaraModel, start: Sequence[float],
             raise PathError('geometry', f'move {i}: goal must be two finite angles, got {goal!r}')
         if not (move_time > 0 and hold >= 0):
             raise PathError('timing', f'move {i}: move time must be > 0 and hold >= 0')
+        # The blend's peaks, not the samples: a move shorter than a sample has no sample at its peak.
+        for j, spec in enumerate(model.joints):
+            dq = abs(float(q1[j] - q0[j]))
+            peak_v, peak_a = POLY7_PEAK_RATE * dq / move_time, POLY7_PEAK_ACCEL * dq / move_time ** 2
+            v_lim, a_lim = spec.speed_limit * speed_fraction, acceleration_limits(model)[j]
+            if peak_v > v_lim:
+                raise PathError('speed', f'move {i}: {spec.name} would peak at {peak_v:.4g} rad/s, above its '
+                                f'limit {v_lim:.4g} rad/s: give the move at least '
+                                f'{POLY7_PEAK_RATE * dq / v_lim:.4g} s', time=t)
+            if peak_a > a_lim:
+                raise PathError('acceleration', f'move {i}: {spec.name} would peak at {peak_a:.4g} rad/s^2, '
+                                f'above what its motor reaches ({a_lim:.4g} rad/s^2): give the move at least '
+                                f'{math.sqrt(POLY7_PEAK_ACCEL * dq / a_lim):.4g} s', time=t)
         pieces.append((t, move_time, q0, q1, i))
         t += move_time + hold
         q0 = q1

@@ -18,7 +18,6 @@ samples is replaced by zero torque and reported, as a drive's watchdog would.
 
 from __future__ import annotations
 
-import math
 import time
 
 from geometry_msgs.msg import PointStamped
@@ -36,7 +35,8 @@ from vsfuzzy_ros.node import StartupError, request_exit, run
 from vsfuzzy_ros.params import ParameterError, declare_parameters, validate
 
 from .plant import TipForce
-from .settings import RUNTIME_FIXED, SPECS, build_plant, default_parameters, sim_config
+from .settings import (DISTURBANCE_FRAMES, RUNTIME_FIXED, SPECS, build_plant, check_disturbance, check_reset,
+                       default_parameters, sim_config)
 
 THROTTLE_S = 2.0
 
@@ -66,6 +66,7 @@ class SimNode(Node):
         self.create_service(ResetSim, '~/reset', self._on_reset)
 
         self.rejected = 0          # malformed commands
+        self.rejected_inputs = 0   # refused resets and disturbances
         self.stale = 0             # commands for a sample other than the one waited for
         self.watchdog_trips = 0    # realtime: samples run with zero torque for want of a command
         self.started = False
@@ -104,11 +105,11 @@ class SimNode(Node):
 
     def _apply_parameters(self, params) -> None:
         self.values = validate(SPECS, {**self.values, **{p.name: p.value for p in params}})
-        names = {p.name for p in params}
-        if names & {'sub_steps', 'quantise', 'velocity_measurement', 'coulomb_friction', 'viscous_friction'}:
-            self.plant.config = sim_config(self.values)
-        if names & {'payload_mass', 'payload_inertia'}:
-            self.get_logger().info('payload changes take effect at the next ~/reset')
+        # Options and payload act from the next sample, the motion carrying on (friction constants and
+        # inertia terms recomputed); initial_position is the pose of the next ~/reset.
+        self.plant.configure(sim_config(self.values), Payload(self.values['payload_mass'],
+                                                              self.values['payload_inertia']))
+        self.get_logger().info('parameters updated: ' + ', '.join(p.name for p in params))
 
     # ---- lock-step ----------------------------------------------------------------------------
     def _supervise(self) -> None:
@@ -224,11 +225,16 @@ class SimNode(Node):
         start = stamp_to_ns(msg.header.stamp) * 1e-9 if self.lockstep else 0.0
         if start == 0.0:
             start = self.plant.time
-        frame = 'link' if msg.frame == TipDisturbance.FRAME_LINK else 'base'
         try:
-            force = TipForce(start, msg.duration, msg.force.x, msg.force.y, frame)
+            frame = DISTURBANCE_FRAMES.get(msg.frame)
+            if frame is None:
+                raise ValueError(f'unknown frame {msg.frame} (FRAME_BASE {TipDisturbance.FRAME_BASE} or '
+                                 f'FRAME_LINK {TipDisturbance.FRAME_LINK})')
+            force = check_disturbance(TipForce(start, msg.duration, msg.force.x, msg.force.y, frame))
         except ValueError as exc:
-            self.get_logger().warning(f'rejected disturbance: {exc}')
+            self.rejected_inputs += 1
+            self.get_logger().warning(f'rejected disturbance ({self.rejected_inputs} inputs so far): {exc}',
+                                      throttle_duration_sec=THROTTLE_S)
             return
         self.plant.add_disturbance(force)
         self.get_logger().info(f'tip force ({force.fx:.1f}, {force.fy:.1f}) N in the {frame} frame '
@@ -237,12 +243,12 @@ class SimNode(Node):
     def _on_reset(self, request: ResetSim.Request, response: ResetSim.Response) -> ResetSim.Response:
         pose = list(request.position) or list(self.values['initial_position'])
         try:
-            if len(pose) != 2 or not all(math.isfinite(v) for v in pose):
-                raise ValueError(f'position must be two finite angles, got {pose}')
-            payload = Payload(request.payload_mass, request.payload_inertia)
+            pose, payload = check_reset(self.model, pose, request.payload_mass, request.payload_inertia)
             self.plant.reset(pose, payload, keep_time=True)
         except ValueError as exc:
-            response.success, response.message = False, str(exc)
+            self.rejected_inputs += 1
+            response.success, response.message = False, f'refused: {exc}'
+            self.get_logger().warning(f'sim/reset {response.message}', throttle_duration_sec=THROTTLE_S)
             return response
         response.success = True
         response.message = (f'at rest at ({pose[0]:.4f}, {pose[1]:.4f}) rad, payload '

@@ -105,11 +105,7 @@ class ScaraPlant:
             raise ValueError(f'initial pose must be two finite angles, got {initial!r}')
         if payload is not None:
             self.payload = payload
-            p = dynamics_params(self.model, payload)
-            self._p1, self._p2, self._p3 = p.p1, p.p2, p.p3
-            self._b = p.viscous if self.config.viscous else (0.0, 0.0)
-            self._T = p.coulomb if self.config.coulomb else (0.0, 0.0)
-            self._limits = p.torque_limits
+            self._derive()
         self.s = _State(float(initial[0]), float(initial[1]), 0.0, 0.0)
         if not keep_time:
             self.time = 0.0
@@ -121,9 +117,26 @@ class ScaraPlant:
         self._fresh = True      # no previous sample to difference velocities against
         self.crossings = 0      # velocity zero crossings located (diagnostics)
 
+    def _derive(self) -> None:
+        """The constants the integrator uses, from the payload and the options."""
+        p = dynamics_params(self.model, self.payload)
+        self._p1, self._p2, self._p3 = p.p1, p.p2, p.p3
+        self._b = p.viscous if self.config.viscous else (0.0, 0.0)
+        self._T = p.coulomb if self.config.coulomb else (0.0, 0.0)
+        self._limits = p.torque_limits
+
     def set_config(self, config: SimConfig) -> None:
         self.config = config
         self.reset((self.s.theta1, self.s.theta2), self.payload)
+
+    def configure(self, config: SimConfig | None = None, payload: Payload | None = None) -> None:
+        """New options and/or payload from the next sample on, the motion carrying on (a runtime
+        parameter change; a payload picked up)."""
+        if config is not None:
+            self.config = config
+        if payload is not None:
+            self.payload = payload
+        self._derive()
 
     @property
     def theta(self) -> tuple[float, float]:
@@ -229,9 +242,12 @@ class ScaraPlant:
         a1 = (tau1 + w2 * (2.0 * w1 + w2) * h - b1 * w1 - T1 * d[0]) / m11
         return 0.0, tau2 - w1 * w1 * h - m12 * a1
 
-    def _decide_contact(self, tau1, tau2):
-        """Contact state at the current instant: which resting joints stick, which break away."""
+    def _decide_contact(self, tau1, tau2, t):
+        """Contact state at the current instant: which resting joints stick, which break away
+        (under the motor torque and any external push at the tip)."""
         s = self.s
+        e1, e2 = self._tip_torques(t, s.theta1, s.theta2)
+        tau1, tau2 = tau1 + e1, tau2 + e2
         T = self._T
         w = (s.omega1, s.omega2)
         # Without Coulomb friction there is no stiction: such a joint always "slides" with d = 0.
@@ -326,7 +342,7 @@ class ScaraPlant:
         for _ in range(self.config.sub_steps):
             remaining = h_sub
             for _guard in range(8):     # at most a few crossings per sub-step
-                mode, d1, d2 = self._decide_contact(tau1, tau2)
+                mode, d1, d2 = self._decide_contact(tau1, tau2, t)
                 x = (s.theta1, s.theta2, s.omega1, s.omega2)
                 x1 = self._rk4(x, remaining, tau1, tau2, mode, d1, d2, t)
                 # A sliding joint whose velocity reversed crossed zero inside the step.
@@ -351,4 +367,4 @@ class ScaraPlant:
         self.sample += 1
         self.time = self.sample * self.sample_time
         # Mode at the end of the sample (for diagnostics): resting joints under the held torque.
-        self._decide_contact(tau1, tau2)
+        self._decide_contact(tau1, tau2, self.time)

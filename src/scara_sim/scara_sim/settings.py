@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any, Mapping
 
 from scara_model import Payload, ScaraModel
@@ -41,15 +42,42 @@ SPECS = (
               'replaced by zero torque', lo=1, hi=1000),
     ParamSpec('progress_interval', 'double', 'Wall time between progress log lines [s]; 0 = none',
               lo=0.0, hi=3600.0),
-    ParamSpec('disturbance.force', 'double_array', 'Tip force from parameters [N]', lo=-1e4, hi=1e4,
-              length=2),
-    ParamSpec('disturbance.frame', 'string', 'Frame of disturbance.force', choices=FRAMES),
-    ParamSpec('disturbance.start', 'double', 'Start of the tip force [s]', lo=0.0, hi=1e6),
+    ParamSpec('disturbance.force', 'double_array', 'Tip force from parameters [N] (scheduled at start; '
+              'at runtime publish on the disturbance topic)', lo=-1e4, hi=1e4, length=2, read_only=True),
+    ParamSpec('disturbance.frame', 'string', 'Frame of disturbance.force', choices=FRAMES, read_only=True),
+    ParamSpec('disturbance.start', 'double', 'Start of the tip force [s]', lo=0.0, hi=1e6, read_only=True),
     ParamSpec('disturbance.duration', 'double', 'Duration of the tip force [s]; 0 = none', lo=0.0,
-              hi=1e6),
+              hi=1e6, read_only=True),
 )
 
 RUNTIME_FIXED = frozenset({'timing'})
+SPEC = {s.name: s for s in SPECS}
+DISTURBANCE_FRAMES = {0: 'base', 1: 'link'}      # vsfuzzy_msgs/TipDisturbance FRAME_BASE, FRAME_LINK
+MAX_TIP_FORCE = SPEC['disturbance.force'].hi     # N, per component: the same limit as the parameter
+MAX_DISTURBANCE_DURATION = SPEC['disturbance.duration'].hi
+
+
+def check_disturbance(force: TipForce) -> TipForce:
+    """The force, or ValueError when it is beyond what the sim accepts from a topic or a parameter."""
+    if max(abs(force.fx), abs(force.fy)) > MAX_TIP_FORCE:
+        raise ValueError(f'tip force ({force.fx:.6g}, {force.fy:.6g}) N is beyond +-{MAX_TIP_FORCE:g} N per component')
+    if force.duration > MAX_DISTURBANCE_DURATION:
+        raise ValueError(f'duration {force.duration:.6g} s is beyond {MAX_DISTURBANCE_DURATION:g} s')
+    return force
+
+
+def check_reset(model: ScaraModel, pose, mass: float, inertia: float) -> tuple[list[float], Payload]:
+    """A reset's pose (within the joint limits) and payload (within the payload parameters' ranges)."""
+    if len(pose) != 2 or not all(math.isfinite(v) for v in pose):
+        raise ValueError(f'position must be two finite angles, got {list(pose)}')
+    for j, (v, (lo, hi)) in enumerate(zip(pose, (jt.position_limits for jt in model.joints))):
+        if not lo <= v <= hi:
+            raise ValueError(f'{model.joint_names[j]} at {v:.6g} rad is outside its limits [{lo:.4g}, {hi:.4g}] rad')
+    for name, v in (('payload_mass', mass), ('payload_inertia', inertia)):
+        spec = SPEC[name]
+        if not (math.isfinite(v) and spec.lo <= v <= spec.hi):
+            raise ValueError(f'{name} {v:.6g} is outside {spec.range_text()} (the parameter range)')
+    return [float(v) for v in pose], Payload(mass, inertia)
 
 
 def default_parameters() -> dict:
@@ -66,8 +94,8 @@ def disturbance_from(values: Mapping[str, Any]) -> TipForce | None:
     if values['disturbance.duration'] <= 0.0:
         return None
     fx, fy = values['disturbance.force']
-    return TipForce(values['disturbance.start'], values['disturbance.duration'], fx, fy,
-                    values['disturbance.frame'])
+    return check_disturbance(TipForce(values['disturbance.start'], values['disturbance.duration'], fx, fy,
+                                      values['disturbance.frame']))
 
 
 def build_plant(values: Mapping[str, Any], model: ScaraModel) -> ScaraPlant:

@@ -197,7 +197,9 @@ def test_counters_wrap_and_the_link_comes_back_after_the_emulator_restarts(tmp_p
                 values = {kv.key: kv.value for kv in d.diag[-1].status[0].values}
                 assert int(values['timeouts']) >= 1 and int(values['reconnects']) >= 2
                 assert values['connected'] == 'True' and values['enabled'] == 'False'   # re-enable by hand
-                assert 'link lost while enabled' in values['faults']
+                # Latched while enabled: the link loss, or (when stopping the emulator took longer than
+                # the watchdog's 100 ms) the watchdog first.
+                assert 'link lost while enabled' in values['faults'] or 'watchdog' in values['faults']
             finally:
                 again.stop()
         finally:

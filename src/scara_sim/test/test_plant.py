@@ -184,3 +184,74 @@ def test_tip_force_maps_through_the_jacobian_transpose(model):
     assert pushed._tip_torques(0.5, 0.0, 0.0) == (0.0, 0.0)       # over after its duration
     with pytest.raises(ValueError, match='duration'):
         TipForce(0.0, 0.0, 1.0, 0.0)
+
+
+# ---- bad input: pushes, resets, absurd values -----------------------------------------------------
+
+def test_a_push_beyond_breakaway_moves_a_resting_arm_as_it_moves_a_moving_one(model):
+    # 60 N perpendicular to the upper link at its tip: 15 N m about the elbow (T2 = 0.17 N m) and
+    # more about the base (T1 = 3.2 N m).  Both from rest and while moving, the push accelerates.
+    push = TipForce(0.0, 0.05, 0.0, 60.0, 'link')
+    resting = ScaraPlant(model, initial=(0.3, 0.5))
+    resting.add_disturbance(push)
+    for _ in range(5):
+        resting.step((0.0, 0.0))
+    assert resting.omega[1] > 0.5 and resting.theta[1] > 0.5
+    moving = ScaraPlant(model, initial=(0.3, 0.5))
+    spin_up(moving, (0.0, 0.2), 10)                   # the upper joint slides slowly
+    w0 = moving.omega[1]
+    moving.add_disturbance(TipForce(moving.time, 0.05, 0.0, 60.0, 'link'))
+    for _ in range(5):
+        moving.step((0.0, 0.2))
+    assert moving.omega[1] - w0 > 0.5
+    small = ScaraPlant(model, initial=(0.3, 0.5))
+    small.add_disturbance(TipForce(0.0, 0.05, 0.0, 0.5, 'link'))   # 0.125 N m < T2: stays
+    for _ in range(5):
+        small.step((0.0, 0.0))
+    assert small.omega == (0.0, 0.0) and small.theta == (0.3, 0.5)
+
+
+def test_resets_and_disturbances_outside_the_documented_ranges_are_refused(model):
+    from scara_sim.settings import check_disturbance, check_reset
+    assert check_reset(model, [0.5, -0.5], 3.76, 0.012)[1] == Payload(3.76, 0.012)
+    for pose, mass, inertia in (([1e300, 0.0], 0.0, 0.0), ([0.0, 3.0], 0.0, 0.0), ([0.0, 0.0], 1e300, 0.0),
+                                ([0.0, 0.0], -3.0, 0.0), ([0.0, 0.0], 0.0, math.nan), ([0.0], 0.0, 0.0)):
+        with pytest.raises(ValueError):
+            check_reset(model, pose, mass, inertia)
+    check_disturbance(TipForce(0.0, 0.02, 100.0, 0.0))
+    for fx in (1e5, 1e6, 1e8):
+        with pytest.raises(ValueError, match='beyond'):
+            check_disturbance(TipForce(0.0, 0.02, fx, 0.0))
+
+
+def test_runtime_configuration_recomputes_friction_and_keeps_the_motion(model):
+    plant = ScaraPlant(model, initial=(0.0, 0.0))
+    plant.step((2.0, 0.0))                            # below T1 = 3.2 N m: stuck
+    assert plant.omega == (0.0, 0.0)
+    plant.configure(SimConfig(coulomb=False))
+    plant.step((2.0, 0.0))                            # without Coulomb friction it moves at once
+    assert plant.omega[0] > 0.0
+    plant.configure(payload=Payload(3.76, 0.012))
+    assert plant.omega[0] > 0.0 and plant.payload.mass == 3.76
+
+
+def test_the_plant_never_raises_on_an_accepted_input(model):
+    from hypothesis import given, settings, strategies as st
+    from scara_sim.settings import MAX_TIP_FORCE
+
+    torque = st.floats(-1e6, 1e6, allow_nan=False)
+    force = st.floats(-MAX_TIP_FORCE, MAX_TIP_FORCE, allow_nan=False)
+
+    @settings(max_examples=60, deadline=None)
+    @given(st.lists(st.tuples(torque, torque), min_size=1, max_size=40), force, force,
+           st.sampled_from(['base', 'link']), st.floats(0.001, 0.5),
+           st.tuples(st.floats(-3.1, 3.1), st.floats(-2.6, 2.6)), st.booleans())
+    def run(torques, fx, fy, frame, duration, start, quantise):
+        plant = ScaraPlant(model, initial=start, config=SimConfig(quantise=quantise))
+        plant.add_disturbance(TipForce(0.0, duration, fx, fy, frame))
+        for tau in torques:
+            plant.step(tau)
+            pos, vel = plant.measure()
+            assert all(math.isfinite(v) for v in (*plant.theta, *plant.omega, *pos, *vel))
+
+    run()

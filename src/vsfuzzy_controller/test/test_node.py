@@ -139,3 +139,54 @@ def test_invalid_parameters_refuse_to_start():
         ControllerNode(parameter_overrides=[Parameter('controller', value='lqr')])
     with pytest.raises(StartupError, match="'switching.max_steady_state_error': expected 2 values"):
         ControllerNode(parameter_overrides=[Parameter('switching.max_steady_state_error', value=[0.1])])
+
+
+@pytest.mark.parametrize('topic', ['joint_states', 'joint_reference'])
+def test_one_future_stamped_message_does_not_disable_the_lockstep_controller(topic):
+    node, out = make_node()
+    node._on_reference(ref(0))
+    node._on_state(state(0))
+    bogus = make_joint_state(NAMES, 2_000_000_000 * 1_000_000_000, (0.0, 0.0), (0.0, 0.0))   # sec = 2e9
+    (node._on_state if topic == 'joint_states' else node._on_reference)(bogus)
+    assert node.rejected == 1
+    for k in range(1, 51):                           # every one of the next 50 good samples answered
+        node._on_reference(ref(k))
+        node._on_state(state(k))
+    assert [c.header.stamp.nanosec + c.header.stamp.sec * 10 ** 9 for c in out.commands] == \
+        [k * NS for k in range(51)]
+    node.destroy_node()
+
+
+@pytest.mark.parametrize('law', ['vsfuzzy', 'pid'])
+def test_absurd_but_finite_inputs_are_rejected_with_zero_torque_and_later_torques_stay_finite(law):
+    node, out = make_node(controller=law, **{'pid.anti_windup': 'back_calculation'})
+    node._on_reference(ref(0))
+    node._on_state(state(0, pos=(1.7e308, 0.0)))      # a state no resolver produces
+    assert out.commands[-1].effort.tolist() == [0.0, 0.0] and node.rejected == 1
+    node._on_reference(ref(1, pos=(100.0, 0.0)))     # a reference outside the joint limits
+    node._on_state(state(1))
+    assert out.commands[-1].effort.tolist() == [0.0, 0.0] and node.rejected == 2
+    node._on_state(state(2, vel=(1e6, 0.0)))          # faster than any motor
+    assert node.rejected == 3
+    for k in range(3, 20):
+        node._on_reference(ref(k))
+        node._on_state(state(k))
+    assert len(out.commands) >= 18
+    assert all(math.isfinite(e) for c in out.commands for e in c.effort)
+    assert abs(out.commands[-1].effort[0]) > 0.0
+    node.destroy_node()
+
+
+def test_a_republished_sample_is_answered_again_with_the_same_command():
+    node, out = make_node()
+    node._on_reference(ref(0))
+    node._on_state(state(0))
+    node._on_state(state(0))                         # the sim re-published sample 0 (a lost command)
+    assert len(out.commands) == 2 and out.commands[0] is out.commands[1]
+    assert node.duplicates == 1 and node.rejected == 0
+    node.destroy_node()
+
+
+def test_an_unknown_parameter_is_a_startup_error_naming_the_nearest():
+    with pytest.raises(StartupError, match="did you mean 'pairing_window'"):
+        make_node(pairing_windo=10)

@@ -16,6 +16,7 @@ from pathlib import Path
 from scara_model import load_model
 
 from .bagio import BagError
+from .cli_args import new_path
 from .metrics import compute_metrics
 from .report import metrics_table, plot_errors, plot_torque, plot_xy, text_table, write_report
 from .runs import load_bag
@@ -61,7 +62,7 @@ def analyse(bags: list[Path], out_dir: Path, title: str) -> int:
 def main(args=None) -> int:
     parser = argparse.ArgumentParser(prog='analyse', description=__doc__.split('\n\n')[0])
     parser.add_argument('bags', nargs='+', type=Path, help='bag directories or .mcap files')
-    parser.add_argument('-o', '--output', type=Path, help='report directory (default: <first bag>.report)')
+    parser.add_argument('-o', '--output', type=new_path, help='report directory (default: <first bag>.report)')
     parser.add_argument('--title', default='', help='title of the report and plots')
     options = parser.parse_args(sys.argv[1:] if args is None else args)
     out = options.output or options.bags[0].parent / f'{options.bags[0].name}.report'

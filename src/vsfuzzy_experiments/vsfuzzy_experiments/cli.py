@@ -17,6 +17,7 @@ from pathlib import Path
 
 from scara_model import load_model
 
+from .cli_args import host_port, number
 from .experiment import Scenario, ScenarioError, run_in_process, run_over_dds, stderr_progress
 from .metrics import compute_metrics
 from .report import metrics_table, plot_errors, plot_torque, plot_xy, text_table, write_report
@@ -74,13 +75,14 @@ def cmd_experiment(options) -> int:
         controller=options.controller, payload=options.payload, speed_mm_s=options.speed,
         quantise=False if options.no_quantise else None)
     scenario.name = f'{scenario.name}_{scenario.controller_name}'
+    scenario.check(model)
     out = (options.out or default_bag_root()) / f'{scenario.name}-{stamp()}'
     domain = private_domain()
     if options.hardware:
         from .experiment import run_on_hardware
-        host, _, port = options.board.rpartition(':')
+        host, port = options.board
         emulator = () if options.emulate else None
-        print(f'{scenario.name}: real time through the hardware bridge to {options.board}'
+        print(f'{scenario.name}: real time through the hardware bridge to {host}:{port}'
               f'{" (device emulator)" if options.emulate else ""}, domain {domain}; output {out}', file=sys.stderr)
         run, diag = run_on_hardware(scenario, model, out / scenario.name, domain_id=domain,
                                     board=(host, int(port)), emulator_args=emulator,
@@ -132,12 +134,14 @@ def main(args=None) -> int:
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
     p.add_argument('--controller', choices=CONTROLLERS)
     p.add_argument('--payload', help="'none', 'paper' (3.76 kg, 0.012 kg m^2) or a mass in kg")
-    p.add_argument('--speed', type=float, metavar='MM_S', help='LSPB cruise speed [mm/s]')
+    p.add_argument('--speed', type=number(0.0, 10000.0, lo_exclusive=True), metavar='MM_S',
+                   help='LSPB cruise speed [mm/s], in (0, 10000]; the path must also respect the motors')
     p.add_argument('--no-quantise', action='store_true', help='report exact positions (no resolver counts)')
     p.add_argument('--in-process', action='store_true', help='no DDS: the three cores in one loop')
     p.add_argument('--hardware', action='store_true',
                    help='real time through the hardware bridge (planner, controller, bridge, recorder)')
-    p.add_argument('--board', default='127.0.0.1:9750', metavar='HOST:PORT', help='the I/O board (UDP)')
+    p.add_argument('--board', type=host_port, default=('127.0.0.1', 9750), metavar='HOST:PORT',
+                   help='the I/O board (UDP), default 127.0.0.1:9750')
     p.add_argument('--emulate', action='store_true', help='with --hardware: start the device emulator')
     p.add_argument('--wall-clock', action='store_true',
                    help='with --hardware: planner and controller on the wall clock instead of following '

@@ -10,6 +10,7 @@ with the same arrays, so their metrics can be compared exactly.
 from __future__ import annotations
 
 import copy
+import math
 import re
 import sys
 import time
@@ -91,12 +92,14 @@ class Scenario:
                 try:
                     mass, inertia = float(payload), 0.0
                 except ValueError:
-                    raise ScenarioError(f"payload must be 'none', 'paper' or a mass in kg, got {payload!r}") from None
+                    mass = math.nan
+                if not (math.isfinite(mass) and 0.0 <= mass <= 50.0):
+                    raise ScenarioError(f"--payload must be 'none', 'paper' or a mass in [0, 50] kg, got {payload!r}")
             s.sim['payload_mass'], s.sim['payload_inertia'] = mass, inertia
             tags.append(f'payload{mass:g}')
         if speed_mm_s is not None:
-            if not speed_mm_s > 0:
-                raise ScenarioError(f'speed must be > 0 mm/s, got {speed_mm_s}')
+            if not (math.isfinite(speed_mm_s) and 0 < speed_mm_s <= 10000):
+                raise ScenarioError(f'--speed must be in (0, 10000] mm/s, got {speed_mm_s}')
             s.planner['v_max'] = speed_mm_s / 1000.0
             tags.append(f'{speed_mm_s:g}mms')
         if quantise is not None:
@@ -112,6 +115,27 @@ class Scenario:
 
     def plan(self, model: ScaraModel) -> Reference:
         return plan_from_parameters(self.planner, model)
+
+    def check(self, model: ScaraModel) -> Reference:
+        """Every block validated and the path planned before anything starts: a ScenarioError
+        naming the block and the parameter otherwise.  Returns the plan."""
+        from path_planner.settings import SPECS as PLANNER
+        from path_planner.trajectory import PathError
+        from scara_sim.settings import SPECS as SIM
+        from vsfuzzy_controller.settings import SPECS as CONTROLLER
+        from vsfuzzy_ros.params import ParameterError, validate
+        for block, specs, values in (('planner', PLANNER, self.planner), ('sim', SIM, self.sim),
+                                     ('controller', CONTROLLER, self.controller)):
+            try:
+                validate(specs, values, require_all=False)
+            except ParameterError as exc:
+                raise ScenarioError(f'scenario {self.name}, {block}: {exc}') from None
+        try:
+            ref = self.plan(model)
+            build_plant(self.sim_parameters(ref), model)
+        except (PathError, ParameterError, ValueError) as exc:
+            raise ScenarioError(f'scenario {self.name}: {exc}') from None
+        return ref
 
     def sim_parameters(self, ref: Reference) -> dict[str, Any]:
         """The simulator's parameters: the scenario's, the arm at rest on the path's first pose, and

@@ -23,6 +23,7 @@ from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
 from .bagio import BagError
+from .cli_args import number
 from .record import message_class
 
 
@@ -111,16 +112,15 @@ def main(args=None) -> int:
     argv = remove_ros_args(sys.argv if args is None else args)[1:]
     parser = argparse.ArgumentParser(prog='play', description=__doc__.split('\n\n')[0])
     parser.add_argument('bag', type=Path, help='bag directory (metadata.yaml + .mcap)')
-    parser.add_argument('--rate', type=float, default=1.0, help='time scale (default 1)')
+    parser.add_argument('--rate', type=number(0.0, 1000.0, lo_exclusive=True), default=1.0,
+                        help='time scale, in (0, 1000] (default 1)')
     parser.add_argument('--topics', nargs='+', help='only these topics')
     parser.add_argument('--clock', action='store_true', help='publish /clock from the log times')
-    parser.add_argument('--start', type=float, default=0.0, metavar='S', help='start offset [s]')
-    parser.add_argument('--stop', type=float, default=None, metavar='S', help='stop offset [s]')
-    parser.add_argument('--delay', type=float, default=3.0, metavar='S',
+    parser.add_argument('--start', type=number(0.0, 1e6), default=0.0, metavar='S', help='start offset [s]')
+    parser.add_argument('--stop', type=number(0.0, 1e6), default=None, metavar='S', help='stop offset [s]')
+    parser.add_argument('--delay', type=number(0.0, 600.0), default=3.0, metavar='S',
                         help='longest wait for subscribers before the first message (default 3 s)')
     options = parser.parse_args(argv)
-    if options.rate <= 0:
-        parser.error('--rate must be > 0')
     if options.start < 0 or (options.stop is not None and options.stop <= options.start):
         parser.error('need 0 <= --start < --stop')
     return play(options, args)

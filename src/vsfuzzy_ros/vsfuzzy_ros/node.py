@@ -57,7 +57,12 @@ def make_executor(kind: str | None = None):
 
 def run(factory: Callable[[], Node], args: list[str] | None = None, name: str = 'node') -> int:
     """Build the node with ``factory`` and spin it; returns the process exit code."""
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except Exception as exc:  # noqa: BLE001 - rclpy raises its RCLError for unusable --ros-args
+        reason = str(exc).split(', at /')[0]
+        print(f'[{name}] cannot start: invalid ROS arguments: {reason}', file=sys.stderr, flush=True)
+        return 2
     node = None
     code = 0
     try:

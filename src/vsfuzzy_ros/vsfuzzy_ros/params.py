@@ -193,7 +193,25 @@ def declare_parameters(node, specs: Iterable[ParamSpec], defaults: Mapping[str, 
             # rclpy enforces the descriptor's range and type itself for overrides.
             raise ParameterError(spec.name, str(exc).split('. Reason: ')[-1]) from exc
         values[spec.name] = spec.check(param.value)
+    check_overrides(getattr(node, '_parameter_overrides', {}), [s.name for s in specs])
     return values
+
+
+# Parameters every rclpy node has, or that ROS tools set on any node.
+STANDARD_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+
+
+def check_overrides(overrides, known: Sequence[str]) -> None:
+    """An override (``-p`` or a --params-file entry) that names no parameter of the node is a
+    ParameterError naming the nearest valid name, not a value silently ignored."""
+    import difflib
+    valid = list(known) + list(STANDARD_PARAMETERS)
+    for name in sorted(overrides):
+        if name in valid or name.startswith('qos_overrides.'):
+            continue
+        near = difflib.get_close_matches(name, valid, n=1, cutoff=0.5)
+        raise ParameterError(name, 'unknown parameter' + (f"; did you mean '{near[0]}'?" if near else
+                                                          f" (known: {', '.join(known)})"))
 
 
 def read_parameters(node, specs: Iterable[ParamSpec]) -> dict[str, Any]:

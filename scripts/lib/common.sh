@@ -31,8 +31,17 @@ vsfuzzy_activate() {
     source "$VSFUZZY_INSTALL/setup.bash"
   fi
   [ $had_u = 1 ] && set -u
-  # One host unless the user says otherwise; logs inside the repository unless the user chose a place.
-  export ROS_AUTOMATIC_DISCOVERY_RANGE="${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}"
+  # One host unless the user says otherwise (a set ROS_AUTOMATIC_DISCOVERY_RANGE or ROS_STATIC_PEERS
+  # is kept: README "Running across machines"); logs inside the repository unless the user chose a place.
+  if [ -z "${ROS_AUTOMATIC_DISCOVERY_RANGE:-}" ] && [ -z "${ROS_STATIC_PEERS:-}" ]; then
+    export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+  fi
+  # Across hosts: Fast DDS reliability timers that repair a lost datagram in milliseconds
+  # (vsfuzzy_ros/config/fastdds_profiles.xml; on one host nothing is lost and they only cost time).
+  local profile="$VSFUZZY_INSTALL/vsfuzzy_ros/share/vsfuzzy_ros/config/fastdds_profiles.xml"
+  if [ "${ROS_AUTOMATIC_DISCOVERY_RANGE:-}" != LOCALHOST ] && [ -z "${FASTRTPS_DEFAULT_PROFILES_FILE:-}" ] && [ -f "$profile" ]; then
+    export FASTRTPS_DEFAULT_PROFILES_FILE="$profile"
+  fi
   export ROS_LOG_DIR="${ROS_LOG_DIR:-$VSFUZZY_ROOT/log/ros}"
   export PYTHONUNBUFFERED=1
 }

@@ -75,6 +75,10 @@ class SimNode(Node):
         self.t_created = time.monotonic()
         self.t_start = 0.0
         self.t_sent = 0.0
+        self.t_waiting = 0.0
+        self.republished = 0       # lockstep: samples published again for want of a command
+        self.repeated = 0          # lockstep: answers to those that came after the first answer
+        self._last_applied: int | None = None
         self._watchdog_active = False
         self._t_ready: float | None = None
         self._t_progress = 0.0
@@ -132,10 +136,21 @@ class SimNode(Node):
                                f"{self.count_publishers('joint_commands')}, /clock subscribers "
                                f"{self.count_subscribers('/clock')}")
             return
-        if self.waiting_for is not None and now - self.t_sent > self.values['command_timeout']:
+        if self.waiting_for is None:
+            return
+        if now - self.t_waiting > self.values['command_timeout']:
             request_exit(self, 1, f'no command for sample {self.waiting_for // self.ns_per_sample} '
                            f"within command_timeout ({self.values['command_timeout']} s): has the "
                            'controller died?' + self._summary())
+        elif 0.0 < self.values['republish_timeout'] < now - self.t_sent:
+            # Lost on the way (the sample, the reference, or the command): ask again.  Everybody
+            # answers a repeated sample exactly as the first time, so the run stays deterministic.
+            self.republished += 1
+            self.get_logger().info(f'sample {self.waiting_for // self.ns_per_sample} published again '
+                                   f'({self.republished} so far): no command after '
+                                   f"{self.values['republish_timeout'] * 1e3:.0f} ms",
+                                   throttle_duration_sec=THROTTLE_S)
+            self._publish_sample(self.waiting_for, again=True)
 
     def _on_command(self, msg: JointState) -> None:
         stamp = stamp_to_ns(msg.header.stamp)
@@ -149,6 +164,9 @@ class SimNode(Node):
         if not self.lockstep:
             self.latest_cmd = (tau, stamp)
             return
+        if stamp == self._last_applied:
+            self.repeated += 1               # the answer to a sample published again: already applied
+            return
         if stamp != self.waiting_for:
             self.stale += 1
             self.get_logger().warning(f'ignored a command for stamp {stamp} ns while waiting for '
@@ -156,6 +174,7 @@ class SimNode(Node):
                                       throttle_duration_sec=THROTTLE_S)
             return
         self.waiting_for = None
+        self._last_applied = stamp
         self.plant.step(tau)
         if self._finished():
             return
@@ -201,7 +220,7 @@ class SimNode(Node):
         self._publish_sample(self.get_clock().now().nanoseconds)
 
     # ---- output -------------------------------------------------------------------------------
-    def _publish_sample(self, stamp_ns: int) -> None:
+    def _publish_sample(self, stamp_ns: int, again: bool = False) -> None:
         stamp = ns_to_stamp(stamp_ns)
         if self.pub_clock is not None:
             self.pub_clock.publish(Clock(clock=stamp))
@@ -219,6 +238,8 @@ class SimNode(Node):
         if self.lockstep:
             self.waiting_for = stamp_ns
             self.t_sent = time.monotonic()
+            if not again:
+                self.t_waiting = self.t_sent
 
     # ---- inputs besides commands ----------------------------------------------------------------
     def _on_disturbance(self, msg: TipDisturbance) -> None:
@@ -262,7 +283,8 @@ class SimNode(Node):
         wall = end - self.t_start if self.started else 0.0
         rtf = self.plant.time / wall if wall > 0 else 0.0
         return (f'; {self.plant.sample} samples, real-time factor {rtf:.2f}, rejected commands '
-                f'{self.rejected}, stale {self.stale}, watchdog trips {self.watchdog_trips}')
+                f'{self.rejected}, stale {self.stale}, republished {self.republished}, watchdog trips '
+                f'{self.watchdog_trips}')
 
     def close(self) -> None:
         self.get_logger().info('sim stopped' + self._summary())

@@ -32,6 +32,10 @@ SPECS = (
               'appear [s]', lo=0.0, hi=3600.0, lo_exclusive=True),
     ParamSpec('command_timeout', 'double', 'Lockstep: wall time without the command for the current '
               'sample before the run ends with an error [s]', lo=0.0, hi=3600.0, lo_exclusive=True),
+    ParamSpec('republish_timeout', 'double', 'Lockstep: wall time after which the current sample is '
+              'published again when its command has not come (a message lost on a lossy link; the '
+              'controller answers a repeated sample with the same command) [s]; 0 = never',
+              lo=0.0, hi=60.0),
     ParamSpec('min_clock_subscribers', 'int', 'Lockstep: /clock subscribers to wait for before the '
               'first sample (the planner)', lo=0, hi=100),
     ParamSpec('min_state_subscribers', 'int', 'Lockstep: joint_states subscribers to wait for before '

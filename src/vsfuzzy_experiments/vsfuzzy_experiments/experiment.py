@@ -177,8 +177,13 @@ _PROGRESS = re.compile(r'simulated ([0-9.]+) s')
 
 def run_over_dds(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_id: int,
                  log_dir: Path | None = None, progress: Callable[[str], None] | None = None,
-                 timeout: float | None = None, compress: bool = False) -> Run:
-    """The scenario as four processes over DDS in lock-step, recorded to ``bag`` and loaded back."""
+                 timeout: float | None = None, compress: bool = False, discovery: str | None = None,
+                 prefixes: Mapping[str, tuple[str, ...]] | None = None) -> Run:
+    """The scenario as four processes over DDS in lock-step, recorded to ``bag`` and loaded back.
+
+    ``discovery``: 'localhost' or 'subnet' (default: the user's ROS_AUTOMATIC_DISCOVERY_RANGE, else
+    localhost).  ``prefixes``: a command per node name to run it under (e.g. ``ip netns exec HOST``,
+    to place the nodes on two "hosts")."""
     ref = scenario.plan(model)
     duration = ref.samples * ref.sample_time
     sim = {**scenario.sim_parameters(ref), 'min_state_subscribers': 2, 'min_clock_subscribers': 2,
@@ -191,10 +196,12 @@ def run_over_dds(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_id:
         NodeSpec('planner', 'path_planner', 'planner', planner),
         NodeSpec('sim', 'scara_sim', 'sim', sim),
     ]
+    for spec in specs:
+        spec.prefix = tuple((prefixes or {}).get(spec.name, ()))
     log_dir = Path(log_dir) if log_dir else bag.parent / f'{bag.name}.logs'
     timeout = timeout or (60.0 + 2.0 * duration)
     t0 = time.monotonic()
-    with NodeGroup(specs, domain_id=domain_id, log_dir=log_dir) as group:
+    with NodeGroup(specs, domain_id=domain_id, log_dir=log_dir, discovery=discovery) as group:
         deadline = t0 + timeout
         last = ''
         while True:
@@ -223,10 +230,15 @@ def run_over_dds(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_id:
         if code != 0:
             raise RuntimeError(f'{scenario.name}: the simulator failed (exit code {code}); its log:\n'
                                f'{group["sim"].tail()}')
+        sim_log = group['sim'].log()
         codes = group.stop()
     if codes.get('recorder') not in (0, None):
         raise RuntimeError(f'{scenario.name}: the recorder failed (exit code {codes["recorder"]})')
     run = load_bag(bag, name=scenario.name, sample_time=model.sample_time)
+    found = re.findall(r'real-time factor ([0-9.]+)', sim_log)
+    run.real_time_factor = float(found[-1]) if found else None
+    found = re.findall(r'republished ([0-9]+)', sim_log)
+    run.republished = int(found[-1]) if found else 0
     if run.samples != ref.samples:
         raise RuntimeError(f'{scenario.name}: the bag holds {run.samples} paired samples, the path '
                            f'{ref.samples}: samples were lost or not paired')

@@ -19,7 +19,39 @@ from typing import Any, Iterable, Mapping
 
 import yaml
 
-__all__ = ['NodeSpec', 'NodeProcess', 'NodeGroup', 'executable_path', 'write_params']
+__all__ = ['NodeSpec', 'NodeProcess', 'NodeGroup', 'executable_path', 'write_params', 'apply_network_defaults',
+           'DISCOVERY']
+
+DISCOVERY = ('localhost', 'subnet')
+
+
+def fastdds_profile() -> str | None:
+    """The project's Fast DDS profile (vsfuzzy_ros/config/fastdds_profiles.xml), if installed."""
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        path = Path(get_package_share_directory('vsfuzzy_ros')) / 'config' / 'fastdds_profiles.xml'
+    except (ImportError, LookupError, ValueError):
+        return None
+    return str(path) if path.exists() else None
+
+
+def apply_network_defaults(env: dict, discovery: str | None = None) -> dict:
+    """The user's ROS_AUTOMATIC_DISCOVERY_RANGE / ROS_STATIC_PEERS are kept; LOCALHOST only when the
+    user set neither (``discovery`` = 'localhost' | 'subnet' overrides).  A graph that may span
+    hosts gets the project's Fast DDS profile (fast loss repair) unless the user named one; on one
+    host nothing is lost (shared memory) and its heartbeats would only cost time (about 15 % of the
+    lock-step speed here)."""
+    if discovery is not None:
+        if discovery not in DISCOVERY:
+            raise ValueError(f"discovery must be one of {DISCOVERY}, got '{discovery}'")
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = discovery.upper()
+    elif not env.get('ROS_AUTOMATIC_DISCOVERY_RANGE') and not env.get('ROS_STATIC_PEERS'):
+        env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    across = env.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '').upper() != 'LOCALHOST' or env.get('ROS_STATIC_PEERS')
+    profile = fastdds_profile()
+    if across and profile and not env.get('FASTRTPS_DEFAULT_PROFILES_FILE'):
+        env['FASTRTPS_DEFAULT_PROFILES_FILE'] = profile
+    return env
 
 
 def executable_path(package: str, executable: str) -> Path:
@@ -53,6 +85,7 @@ class NodeSpec:
     executable: str
     params: Mapping[str, Any] = field(default_factory=dict)
     args: tuple[str, ...] = ()         # extra arguments before --ros-args
+    prefix: tuple[str, ...] = ()       # a command to run it under, e.g. ('ip', 'netns', 'exec', 'hostA')
 
 
 class NodeProcess:
@@ -61,7 +94,7 @@ class NodeProcess:
     def __init__(self, spec: NodeSpec, env: Mapping[str, str], log_dir: Path) -> None:
         self.spec = spec
         self.log_path = log_dir / f'{spec.name}.log'
-        cmd = [str(executable_path(spec.package, spec.executable)), *spec.args]
+        cmd = [*spec.prefix, str(executable_path(spec.package, spec.executable)), *spec.args]
         if spec.params:
             params_file = write_params(spec.params, log_dir / f'{spec.name}.params.yaml')
             cmd += ['--ros-args', '--params-file', str(params_file)]
@@ -106,7 +139,7 @@ class NodeGroup:
     """Several nodes on one private domain; a context manager that always stops them all."""
 
     def __init__(self, specs: Iterable[NodeSpec], *, domain_id: int, log_dir: Path | None = None,
-                 env: Mapping[str, str] | None = None) -> None:
+                 env: Mapping[str, str] | None = None, discovery: str | None = None) -> None:
         self.specs = list(specs)
         self.domain_id = domain_id
         self._tmp = None
@@ -117,7 +150,7 @@ class NodeGroup:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.env = dict(os.environ if env is None else env)
         self.env['ROS_DOMAIN_ID'] = str(domain_id)
-        self.env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+        apply_network_defaults(self.env, discovery)
         self.env['ROS_LOG_DIR'] = str(self.log_dir / 'ros')
         self.env['PYTHONUNBUFFERED'] = '1'
         self.procs: dict[str, NodeProcess] = {}

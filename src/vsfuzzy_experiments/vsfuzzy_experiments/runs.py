@@ -55,6 +55,8 @@ class Run:
     sample_time: float = 0.005
     timing: list[TopicTiming] = field(default_factory=list)
     source: str = ''
+    real_time_factor: float | None = None  # simulated / wall time of a DDS run (the sim's own figure)
+    republished: int = 0                  # samples the sim published again (lost messages)
 
     @property
     def samples(self) -> int:
@@ -103,7 +105,7 @@ def _iter_mcap_stream(path: Path, cause: Exception):
 
 
 def _timing(topic: str, stamps: list[int], T: float) -> TopicTiming:
-    s = np.asarray(sorted(stamps), dtype=np.int64)
+    s = np.unique(np.asarray(stamps, dtype=np.int64))   # a sample published again counts once
     if len(s) < 2:
         return TopicTiming(topic, len(s), 0.0, 0.0, 0.0, 0, 0)
     d = np.diff(s) * 1e-9

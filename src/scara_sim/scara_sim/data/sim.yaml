@@ -16,6 +16,8 @@
     duration: 0.0             # s of simulated time, then exit 0; 0 = run until stopped
     startup_timeout: 60.0     # s (wall) to wait for the controller (and planner) to appear
     command_timeout: 10.0     # s (wall), lockstep: no command for the current sample -> exit 1
+    republish_timeout: 0.1    # s (wall), lockstep: the current sample again when its command is late
+                              # (a datagram lost between hosts); 0 = never
     min_clock_subscribers: 1  # lockstep: start once this many nodes listen to /clock (the planner)
     min_state_subscribers: 1  # lockstep: ... and this many to joint_states (2 with a recorder)
     start_delay: 0.0          # s (wall) to wait after that, so late discoveries settle (recorders)

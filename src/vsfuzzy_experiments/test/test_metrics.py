@@ -109,3 +109,29 @@ def test_missing_and_foreign_bags_are_clear_errors(tmp_path):
     (tmp_path / 'junk' / 'junk.mcap').write_bytes(b'not an mcap file at all')
     with pytest.raises(BagError, match='no readable message'):
         load_bag(tmp_path / 'junk')
+
+
+def test_sequence_gaps_count_losses_per_topic_and_publisher():
+    from vsfuzzy_experiments.bagio import SequenceGaps
+    g = SequenceGaps()
+    assert [g.record('/a', s) for s in (1, 2, 3, 7, 8)] == [0, 0, 0, 3, 0]
+    # A second publisher on /a counts from 1 as well; interleaved, each stream keeps its own count.
+    for s_a, s_b in zip(range(9, 20), range(1, 12)):
+        g.record('/a', s_a)
+        g.record('/a', s_b)
+    assert g.lost == {'/a': 3}
+    assert g.record('/a', 15) == 3 and g.lost['/a'] == 6 and g.total == 6
+    assert g.record('/b', 5) == 0                 # the first message seen may not be number 1
+
+
+def test_completeness_names_every_problem():
+    from vsfuzzy_experiments.runs import Completeness
+    from vsfuzzy_msgs.msg import PlannerStatus
+    ok = Completeness(planner_state=PlannerStatus.STATE_DONE, planned_samples=100, samples=100)
+    assert ok.problems() == []
+    bad = Completeness(closed=False, planner_state=PlannerStatus.STATE_RUNNING, planner_sample=40,
+                       planned_samples=100, samples=50, lost={'/joint_states': 3})
+    text = ' | '.join(bad.problems())
+    assert 'not closed' in text and 'RUNNING at sample 40 of 100' in text and '50 paired samples' in text
+    assert 'lost 3 messages' in text
+    assert 'end of the run is unknown' in Completeness().problems()[0]

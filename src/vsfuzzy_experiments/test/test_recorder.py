@@ -142,7 +142,7 @@ def test_bag_is_readable_by_mcap_ros2_support(tmp_path):
 
 def test_sigkill_keeps_what_was_flushed(tmp_path):
     from vsfuzzy_experiments.bagio import read_mcap_stream
-    from vsfuzzy_experiments.runs import _iter_messages
+    from vsfuzzy_experiments.runs import Completeness, _iter_messages
     n = 600
     bag, code, _ = record(tmp_path, n=n, rate=400.0, stop=signal.SIGKILL, flush=0.5)
     assert code == -signal.SIGKILL
@@ -151,7 +151,9 @@ def test_sigkill_keeps_what_was_flushed(tmp_path):
     joint = [m for m in read_mcap_stream(mcap) if m[0] == '/joint_states']
     assert len(joint) == n                                    # everything had been flushed
     # The project's loader falls back to the stream as well.
-    msgs = [m for m in _iter_messages(bag) if m[0] == '/joint_states']
+    c = Completeness()
+    msgs = [m for m in _iter_messages(bag, c) if m[0] == '/joint_states']
+    assert not c.closed
     assert [int(m[3].position[0]) for m in msgs] == list(range(n))
 
 
@@ -162,3 +164,27 @@ def test_output_that_exists_is_refused(tmp_path):
         code = group['recorder'].wait(timeout=30)
         assert code == 2
         assert 'exists already' in group['recorder'].log()
+
+
+def test_loss_is_detected_while_recording_counted_exactly_and_stored_with_the_bag(tmp_path):
+    """An overload (the flood publishes about twice what one core records here) loses messages:
+    the recorder warns while recording, and received + lost is exactly what was sent."""
+    import json
+
+    import yaml
+    bag = tmp_path / 'bag'
+    topics = [f'/flood/t{i}' for i in range(5)]
+    spec = NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {}, ('-o', str(bag), *topics))
+    with NodeGroup([spec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / 'logs') as group:
+        flood = subprocess.run([sys.executable, '-m', 'vsfuzzy_experiments.flood', '--rate', '200000',
+                                '--seconds', '1.5'], env=group.env, capture_output=True, text=True, timeout=120)
+        sent = int(flood.stdout.split()[1])
+        time.sleep(1.0)
+        os.killpg(group['recorder'].proc.pid, signal.SIGINT)
+        assert group['recorder'].wait(timeout=60) == 0
+        log = group['recorder'].log()
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    lost = json.loads(info['custom_data']['vsfuzzy.lost_messages'])
+    received = sum(t['message_count'] for t in info['topics_with_message_count'])
+    assert sum(lost.values()) > 0 and 'LOST messages on /flood/' in log, log[-2000:]
+    assert received + sum(lost.values()) == sent, (received, lost, sent)

@@ -20,11 +20,30 @@ def test_sample_bag_is_complete_and_analysable(tmp_path):
     m = compute_metrics(run, load_model())
     assert 0 < m.ise_mm2s < 100 and len(m.corner_errors_mm) == 4
     assert all(t.lost == 0 and t.gaps == 0 for t in run.timing)
+    assert run.completeness.problems() == []
     assert analyse([SAMPLE], tmp_path / 'report', 'sample') == 0
     for name in ('report.html', 'report.md', 'metrics.csv', 'metrics.json', 'joint_errors.png', 'xy.png',
                  'torque.png'):
         assert (tmp_path / 'report' / name).stat().st_size > 0
     assert 'data:image/png;base64,' in (tmp_path / 'report' / 'report.html').read_text()
+
+
+@pytest.mark.parametrize('damage', ['truncated', 'killed'])
+def test_a_truncated_or_killed_run_is_reported_incomplete_never_healthy(tmp_path, damage):
+    import shutil
+    bag = tmp_path / 'bag'
+    shutil.copytree(SAMPLE, bag)
+    mcap = next(bag.glob('*.mcap'))
+    with open(mcap, 'r+b') as f:
+        f.truncate(mcap.stat().st_size // 2)              # half of the file
+    if damage == 'killed':
+        (bag / 'metadata.yaml').unlink()                  # a recorder that never closed
+    run = load_bag(bag)
+    problems = run.completeness.problems()
+    assert any('never reported DONE' in p for p in problems), problems
+    assert any(f'{run.samples} paired samples, the planned path has 1168' in p for p in problems), problems
+    assert any('not closed' in p for p in problems), problems
+    assert analyse([bag], tmp_path / 'report', damage) == 3
 
 
 def test_sample_bag_reads_with_rosbags():

@@ -5,6 +5,12 @@
 BAG is a bag directory (metadata.yaml + .mcap) recorded by the project's recorder or by
 ``ros2 bag record -s mcap`` with the same topics, or a bare .mcap file (also one whose recorder was
 killed).  Several bags are compared in one table and overlaid in the plots.
+
+Each bag is checked against the run it claims: the recorder closed it, the planner reported DONE,
+it holds as many paired samples as the planned path, the recorder lost nothing, and the sample
+timing has no gaps.  Exit codes: 0 every bag complete and healthy; 3 the report is written but a bag
+is incomplete (a killed or truncated run), lossy or has timing gaps (each reason is printed);
+1 a bag cannot be read; 2 bad options.
 """
 
 from __future__ import annotations
@@ -48,15 +54,22 @@ def analyse(bags: list[Path], out_dir: Path, title: str) -> int:
              plot_torque(runs, model, out_dir / 'torque.png', title)]
     sections = [('Comparison', 'Errors from the true joint positions where the bag has them.', table,
                  [p for p in plots if p is not None])]
+    unhealthy = 0
     for run in runs:
         rows = timing_rows(run)
         bad = [r for r in rows[1:] if r[5] != '0' or r[6] != '0']
-        print(f'\n{run.name}: {run.samples} samples, timing '
-              + ('healthy (no gaps, nothing lost)' if not bad else f'PROBLEMS on {len(bad)} topic(s)'))
-        sections.append((f'Timing health: {run.name}', f'source: {run.source}', rows, []))
+        problems = (run.completeness.problems() if run.completeness else []) + \
+            ([f'timing gaps or missing samples on {len(bad)} topic(s)'] if bad else [])
+        unhealthy += bool(problems)
+        print(f'\n{run.name}: {run.samples} samples, ' + ('complete, timing healthy (no gaps, nothing lost)'
+                                                         if not problems else 'INCOMPLETE OR UNHEALTHY:'))
+        for p in problems:
+            print(f'  - {p}')
+        text = f'source: {run.source}' + ''.join(f'\n\n**Problem:** {p}' for p in problems)
+        sections.append((f'Completeness and timing: {run.name}', text, rows, []))
     paths = write_report(out_dir, title, sections, metrics)
     print(f"\nreport: {paths['html']}  ({paths['md'].name}, {paths['csv'].name}, {paths['json'].name}, plots)")
-    return 0
+    return 3 if unhealthy else 0
 
 
 def main(args=None) -> int:

@@ -20,7 +20,7 @@ from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, Qo
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-__all__ = ['BagWriter', 'BagError', 'project_typestore', 'read_mcap_stream', 'qos_for_bag']
+__all__ = ['SequenceGaps', 'BagWriter', 'BagError', 'project_typestore', 'read_mcap_stream', 'qos_for_bag']
 
 
 class BagError(RuntimeError):
@@ -96,6 +96,43 @@ class _Topic:
     last_stamp: int = -1
 
 
+class SequenceGaps:
+    """Messages lost on their way to a recorder, per topic, from the publishers' sequence numbers.
+
+    Each publisher numbers its messages 1, 2, 3, ...; a jump is a loss.  The message info carries
+    no publisher id, so a message is credited to the stream whose last number is the largest one
+    below it (several publishers on one topic, each counting from 1, are told apart that way).
+    """
+
+    MAX_STREAMS = 8
+
+    def __init__(self) -> None:
+        self.lost: dict[str, int] = {}
+        self._streams: dict[str, list[int]] = {}
+
+    def record(self, topic: str, seq: int) -> int:
+        """Note one received message; returns how many were found lost before it (0 usually)."""
+        streams = self._streams.setdefault(topic, [])
+        best = -1
+        for i, last in enumerate(streams):
+            if last < seq and (best < 0 or last > streams[best]):
+                best = i
+        if best < 0 or (seq == 1 and streams[best] != 0):
+            streams.append(seq)                  # a new publisher (or the first message)
+            if len(streams) > self.MAX_STREAMS:
+                streams.pop(0)
+            return 0
+        gap = seq - streams[best] - 1
+        streams[best] = seq
+        if gap > 0:
+            self.lost[topic] = self.lost.get(topic, 0) + gap
+        return gap
+
+    @property
+    def total(self) -> int:
+        return sum(self.lost.values())
+
+
 class BagWriter:
     """A rosbag2 bag written from serialized (CDR) messages; close() writes metadata.yaml."""
 
@@ -141,6 +178,10 @@ class BagWriter:
         if storage is not None:
             storage.bio.flush()
 
+    def set_custom_data(self, key: str, value: str) -> None:
+        """A string stored in metadata.yaml's custom_data (written at close)."""
+        self._writer.set_custom_data(key, value)
+
     def close(self) -> dict[str, int]:
         """Finish the MCAP summary and metadata.yaml; returns the message count per topic."""
         if not self.closed:
@@ -149,9 +190,10 @@ class BagWriter:
         return {t: e.count for t, e in self.topics.items()}
 
 
-def read_mcap_stream(path: str | Path) -> Iterator[tuple[str, str, int, bytes]]:
+def read_mcap_stream(path: str | Path, ended: dict | None = None) -> Iterator[tuple[str, str, int, bytes]]:
     """(topic, schema name, log time, data) of every complete message in an MCAP file, in file
-    order — also for a file whose writer was killed (no summary, truncated last record)."""
+    order — also for a file whose writer was killed (no summary, truncated last record).
+    ``ended['error']`` says why reading stopped early, when it did."""
     import struct
     from mcap.exceptions import McapError
     from mcap.reader import NonSeekingReader
@@ -163,5 +205,8 @@ def read_mcap_stream(path: str | Path) -> Iterator[tuple[str, str, int, bytes]]:
             # before the truncated tail raises.
             for schema, channel, message in reader.iter_messages(log_time_order=False):
                 yield channel.topic, schema.name if schema else '', message.log_time, message.data
-        except (McapError, EOFError, struct.error):
-            return      # the truncated tail of a killed writer: everything before it was read
+        except (McapError, EOFError, struct.error) as exc:
+            # The truncated tail of a killed writer: everything before it was read.
+            if ended is not None:
+                ended['error'] = f'{type(exc).__name__}: {exc}'
+            return

@@ -9,6 +9,12 @@ planner     planning + validating the 400 mm/s hexagon; CPU of the planner node 
 latency     joint_states -> joint_commands through the controller node, another process
 loop        closed loop sim + controller + planner over DDS in lock-step: real-time factor, per-sample
             round trip, EventsExecutor vs SingleThreadedExecutor
+recorder    the recorder under a flood of JointState messages on 5 topics: received / lost per rate
+            (target: 25k msg/s without loss)
+loss        the lock-step square across two network namespaces, loss-free and with 2 % of the
+            datagrams dropped both ways: real-time factors side by side, ISE identity (needs root)
+soak        an hour of simulated lock-step (--soak-seconds): RSS growth of each node after warm-up
+            (target <= 5 MB) and the real-time factor at the start and at the end
 """
 
 from __future__ import annotations
@@ -26,7 +32,8 @@ import numpy as np
 
 from scara_model import load_model
 
-SECTIONS = ('controller', 'plant', 'planner', 'latency', 'loop')
+SECTIONS = ('controller', 'plant', 'planner', 'latency', 'loop', 'recorder', 'loss', 'soak')
+DEFAULT_SECTIONS = ('controller', 'plant', 'planner', 'latency', 'loop', 'recorder', 'loss')
 
 
 def stats(samples_ns) -> str:
@@ -308,12 +315,134 @@ def bench_loop(seconds: float) -> None:
     print('  targets: >= 5x real time, stretch 10x')
 
 
+# ---- recorder throughput ----------------------------------------------------------------------------
+
+def _flood_once(rate: float, seconds: float) -> tuple[int, int, int]:
+    """(sent, received, lost) of one flood into a fresh recorder."""
+    import json
+    import signal
+    import subprocess
+
+    import yaml
+
+    from .processes import NodeGroup, NodeSpec
+    topics = [f'/flood/t{i}' for i in range(5)]
+    with tempfile.TemporaryDirectory() as tmp:
+        bag = Path(tmp) / 'bag'
+        spec = NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {}, ('-o', str(bag), *topics))
+        with NodeGroup([spec], domain_id=_domain(), log_dir=Path(tmp) / 'logs') as group:
+            out = subprocess.run([sys.executable, '-m', 'vsfuzzy_experiments.flood', '--rate', str(rate),
+                                  '--seconds', str(seconds)], env=group.env, capture_output=True, text=True,
+                                 timeout=300).stdout
+            time.sleep(1.5)
+            os.killpg(group['recorder'].proc.pid, signal.SIGINT)
+            group['recorder'].wait(timeout=120)
+        info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+        lost = sum(json.loads(info['custom_data']['vsfuzzy.lost_messages']).values())
+        received = sum(t['message_count'] for t in info['topics_with_message_count'])
+    return int(out.split()[1]), received, lost
+
+
+def bench_recorder(trials: int = 3, seconds: float = 4.0) -> None:
+    print(f'\n== recorder: JointState on 5 topics (reliable, depth 100), {seconds:.0f} s per trial, '
+          f'{trials} trials per rate; the publisher runs on the other core')
+    for rate in (12_500, 25_000, 35_000, 45_000, 200_000):
+        results = [_flood_once(rate, seconds) for _ in range(trials)]
+        shares = [lost / sent * 100 for sent, _, lost in results]
+        exact = all(received + lost == sent for sent, received, lost in results)
+        print(f'  {rate:7d} msg/s offered: lost ' + ', '.join(f'{x:5.2f} %' for x in shares)
+              + f'  (median {float(np.median(shares)):5.2f} %); received + counted lost == sent: {exact}')
+    print('  target: 25k msg/s over 5 topics without loss (the fault campaign measured loss from 12.5k, '
+          'silently); beyond what one core records, every lost message is counted')
+
+
+# ---- two hosts with packet loss -----------------------------------------------------------------------
+
+def bench_loss(trials: int = 3) -> None:
+    from .experiment import Scenario, run_in_process, run_over_dds
+    from .metrics import compute_metrics
+    from .netns import TwoHosts, namespaces_available
+    print(f'\n== lock-step square across two network namespaces (veth), {trials} runs each, side by side')
+    why = namespaces_available(loss=True)
+    if why:
+        print(f'  not run: {why}')
+        return
+    model = load_model()
+    scenario = Scenario.load('square_200')
+    expected = compute_metrics(run_in_process(scenario, model), model).ise_mm2s
+    rtf = {0.0: [], 2.0: []}
+    identical = True
+    for _ in range(trials):
+        for loss in rtf:
+            with tempfile.TemporaryDirectory() as tmp, TwoHosts(loss_percent=loss, tag=f'b{int(loss)}') as h:
+                pre = {'sim': h.a.prefix, 'recorder': h.a.prefix, 'planner': h.b.prefix, 'controller': h.b.prefix}
+                run = run_over_dds(scenario, model, Path(tmp) / 'bag', domain_id=_domain(), discovery='subnet',
+                                   prefixes=pre, timeout=300)
+            rtf[loss].append(run.real_time_factor)
+            identical &= compute_metrics(run, model).ise_mm2s == expected
+    med = {k: float(np.median(v)) for k, v in rtf.items()}
+    print(f'  loss-free: real-time factor {", ".join(f"{x:.2f}" for x in rtf[0.0])} (median {med[0.0]:.2f})')
+    print(f'  2 % loss : real-time factor {", ".join(f"{x:.2f}" for x in rtf[2.0])} (median {med[2.0]:.2f}), '
+          f'{med[2.0] / med[0.0] * 100:.0f} % of loss-free')
+    print(f'  ISE bit-identical to the in-process run in every run: {identical} ({expected!r} mm^2 s)')
+    print('  target: >= 50 % of the loss-free real-time factor, ISE identical')
+
+
+# ---- soak -------------------------------------------------------------------------------------------
+
+def _rss_mb(pid: int) -> float:
+    for line in Path(f'/proc/{pid}/status').read_text().splitlines():
+        if line.startswith('VmRSS:'):
+            return int(line.split()[1]) / 1024.0
+    return math.nan
+
+
+def bench_soak(seconds: float) -> None:
+    from .processes import NodeGroup, NodeSpec
+    print(f'\n== soak: {seconds:.0f} s of simulated lock-step (sim + controller + planner + recorder, the '
+          'square repeated), RSS sampled every 10 s of wall time')
+    repeat = int(seconds / 5.3) + 2
+    with tempfile.TemporaryDirectory() as tmp:
+        specs = [NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {'use_sim_time': True},
+                          ('-o', str(Path(tmp) / 'bag'), '--compress')),
+                 NodeSpec('controller', 'vsfuzzy_controller', 'controller', {}),
+                 NodeSpec('planner', 'path_planner', 'planner', {'path': 'square', 'repeat': repeat}),
+                 NodeSpec('sim', 'scara_sim', 'sim', {'duration': seconds, 'progress_interval': 10.0,
+                                                      'min_state_subscribers': 2, 'min_clock_subscribers': 2,
+                                                      'start_delay': 0.5})]
+        samples: dict[str, list[tuple[float, float]]] = {s.name: [] for s in specs}
+        with NodeGroup(specs, domain_id=_domain(), log_dir=Path(tmp) / 'logs') as g:
+            t0 = time.monotonic()
+            while g['sim'].returncode is None and time.monotonic() - t0 < seconds + 600:
+                for name, proc in g.procs.items():
+                    if proc.returncode is None:
+                        samples[name].append((time.monotonic() - t0, _rss_mb(proc.proc.pid)))
+                time.sleep(10.0)
+            log = g['sim'].log()
+        progress = [(float(w), float(t)) for w, t in re.findall(r'\[(\d+\.\d+)\] \[sim\]: simulated ([0-9.]+) s;', log)]
+    for name, series in samples.items():
+        if len(series) < 4:
+            print(f'  {name:10s} too few samples')
+            continue
+        warm = series[len(series) // 10 or 1]
+        print(f'  {name:10s} RSS after warm-up {warm[1]:7.1f} MB, at the end {series[-1][1]:7.1f} MB: growth '
+              f'{series[-1][1] - warm[1]:+6.1f} MB over {series[-1][0] - warm[0]:.0f} s wall')
+    if len(progress) >= 3:
+        # (wall, simulated) of the sim's progress lines: the rate of the first and of the last stretch.
+        def rate(a, b):
+            return (b[1] - a[1]) / (b[0] - a[0])
+        print(f'  real-time factor: {rate(progress[0], progress[1]):.2f} at the start, '
+              f'{rate(progress[-2], progress[-1]):.2f} at the end ({progress[-1][1]:.0f} s simulated)')
+    print('  target: RSS growth <= 5 MB per node after warm-up')
+
+
 def main(args=None) -> int:
     parser = argparse.ArgumentParser(prog='bench', description=__doc__.split('\n\n')[0])
     parser.add_argument('--only', choices=SECTIONS, action='append')
     parser.add_argument('--calls', type=int, default=20000, help='calls per timed step (>= 10000)')
+    parser.add_argument('--soak-seconds', type=float, default=3600.0, help='simulated time of the soak [s]')
     options = parser.parse_args(sys.argv[1:] if args is None else args)
-    sections = options.only or SECTIONS
+    sections = options.only or DEFAULT_SECTIONS
     print(f'vsfuzzy benchmarks on {os.cpu_count()} cores, {time.strftime("%Y-%m-%d %H:%M")}')
     if 'controller' in sections:
         bench_controller(options.calls)
@@ -325,6 +454,12 @@ def main(args=None) -> int:
         bench_latency(10000)
     if 'loop' in sections:
         bench_loop(20.0)
+    if 'recorder' in sections:
+        bench_recorder()
+    if 'loss' in sections:
+        bench_loss()
+    if 'soak' in sections:
+        bench_soak(options.soak_seconds)
     return 0
 
 

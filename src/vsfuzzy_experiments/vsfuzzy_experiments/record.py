@@ -15,16 +15,19 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import json
 import sys
+import threading
 import time
+from contextlib import ExitStack
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 
-from vsfuzzy_ros.node import StartupError, run
+from vsfuzzy_ros.node import StartupError, request_exit, run
 
-from .bagio import BagError, BagWriter, qos_for_bag
+from .bagio import BagError, BagWriter, SequenceGaps, qos_for_bag
 
 # Every topic of an experiment (DESIGN.md §3) with its type and whether it is latched; relative names
 # resolve in the recorder's namespace.  These are subscribed at once, before their publishers exist,
@@ -51,6 +54,86 @@ def message_class(type_name: str):
     return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
 
 
+class SubscriptionDrain:
+    """Takes the recorder's messages, with their message info, on a thread of its own.
+
+    Why not an executor callback: the EventsExecutor (twice the SingleThreadedExecutor's rate here)
+    hands a callback no message info, and the publisher's sequence number in it is how a loss is
+    seen.  So the subscriptions live on a node no executor spins, and this thread waits on all of
+    them in one wait set and drains each ready one (rclpy's take, as the executors do).
+    """
+
+    BURST = 32          # messages taken from one subscription before the next one's turn
+
+    def __init__(self, node: Node, lock: threading.Lock) -> None:
+        self.node = node
+        self.lock = lock
+        self.callbacks: dict[object, object] = {}      # subscription -> on_message(data, info)
+        self._wake = node.create_guard_condition(lambda: None)
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name='recorder-drain', daemon=True)
+        self.error: BaseException | None = None
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def add(self, sub, on_message) -> None:
+        with self.lock:
+            self.callbacks[sub] = on_message
+        self._wake.trigger()
+
+    def remove(self, sub) -> None:
+        with self.lock:
+            self.callbacks.pop(sub, None)
+
+    def _run(self) -> None:
+        from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+        context = self.node.context
+        try:
+            while not self._stop.is_set() and context.ok():
+                with self.lock:
+                    subs = list(self.callbacks.items())
+                with ExitStack() as stack:
+                    for sub, _ in subs:
+                        stack.enter_context(sub.handle)
+                    stack.enter_context(self._wake.handle)
+                    stack.enter_context(context.handle)
+                    ws = _rclpy.WaitSet(len(subs), 1, 0, 0, 0, 0, context.handle)
+                    ws.clear_entities()
+                    for sub, _ in subs:
+                        ws.add_subscription(sub.handle)
+                    ws.add_guard_condition(self._wake.handle)
+                    ws.wait(200_000_000)
+                    ready = set(ws.get_ready_entities('subscription'))
+                    # Round robin, a burst at a time: one busy topic must not starve the others
+                    # (their histories would overflow while it is drained).
+                    pending = [(sub, cb) for sub, cb in subs if sub.handle.pointer in ready]
+                    while pending:
+                        still = []
+                        for sub, on_message in pending:
+                            take, kind = sub.handle.take_message, sub.msg_type
+                            with self.lock:
+                                for _ in range(self.BURST):
+                                    taken = take(kind, True)
+                                    if taken is None:
+                                        break
+                                    on_message(taken[0], taken[1])
+                                else:
+                                    still.append((sub, on_message))
+                        pending = still
+        except Exception as exc:  # noqa: BLE001 - reported by the node, which then ends the recording
+            if context.ok() and not self._stop.is_set():
+                self.error = exc
+
+    def stop(self) -> None:
+        self._stop.set()
+        try:
+            self._wake.trigger()
+        except Exception:  # noqa: BLE001 - already destroyed at shutdown
+            pass
+        self._thread.join(timeout=5.0)
+
+
 class Recorder(Node):
 
     def __init__(self, options: argparse.Namespace) -> None:
@@ -62,21 +145,33 @@ class Recorder(Node):
             raise StartupError(str(exc)) from exc
         self.wanted = None if options.all else {self.resolve_topic_name(t) for t in options.topics}
         self.subs = {}      # topic -> (subscription or None, reliable, latched)
+        self.gaps = SequenceGaps()          # messages lost on the way here, per topic
         self.t0 = time.monotonic()
+        self.lock = threading.Lock()
+        self.sink = Node('recorder_sink', context=self.context)   # subscriptions only; never spun
+        self.drain = SubscriptionDrain(self.sink, self.lock)
         known = {self.resolve_topic_name(t): v for t, v in EXPERIMENT_TOPICS.items()}
         for topic, (type_name, latched) in known.items():
             if self.wanted is None or topic in self.wanted:
                 self._subscribe(topic, type_name, True, latched)
         self.create_timer(0.1, self._discover)
-        self.create_timer(options.flush_interval, self.bag.flush)
+        self.create_timer(options.flush_interval, self._flush)
         self._discover()
+        self.drain.start()
         self.get_logger().info(f'recording to {options.output}: '
                                + ('every topic' if self.wanted is None else ', '.join(sorted(self.wanted))))
+
+    def _flush(self) -> None:
+        if self.drain.error is not None:
+            request_exit(self, 1, f'recording failed: {type(self.drain.error).__name__}: {self.drain.error}')
+        with self.lock:
+            self.bag.flush()
 
     def _subscribe(self, topic: str, type_name: str, reliable: bool, latched: bool) -> None:
         old = self.subs.get(topic)
         if old is not None and old[0] is not None:
-            self.destroy_subscription(old[0])
+            self.drain.remove(old[0])
+            self.sink.destroy_subscription(old[0])
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEPTH,
                          reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
@@ -87,7 +182,8 @@ class Recorder(Node):
             self.get_logger().warning(f'cannot record {topic} ({type_name}): {exc}')
             self.subs[topic] = (None, reliable, latched)
             return
-        sub = self.create_subscription(cls, topic, self._writer_for(topic, type_name), qos, raw=True)
+        sub = self.sink.create_subscription(cls, topic, lambda _msg: None, qos, raw=True)
+        self.drain.add(sub, self._writer_for(topic, type_name))
         self.subs[topic] = (sub, reliable, latched)
 
     def _discover(self) -> None:
@@ -131,19 +227,32 @@ class Recorder(Node):
         bag = self.bag
         clock = self.get_clock()
 
-        def on_message(data: bytes) -> None:
+        record_seq = self.gaps.record
+        now = clock.now
+
+        def on_message(data: bytes, info) -> None:
             if topic not in bag.topics:
                 # The first message: its publishers are known now, so record their QoS.
                 bag.add_topic(topic, type_name, self._offered_qos(topic))
-            bag.write(topic, clock.now().nanoseconds, data)
+            bag.write(topic, now().nanoseconds, data)
+            # A loss shows as a gap in the publisher's sequence numbers.
+            if record_seq(topic, info['publication_sequence_number']):
+                self.get_logger().warning(
+                    f'LOST messages on {topic}: {self.gaps.lost[topic]} so far ({self.gaps.total} on all '
+                    'topics): the recorder cannot keep up, or the network drops them',
+                    throttle_duration_sec=1.0)
         return on_message
 
     def close(self) -> None:
+        self.drain.stop()
+        self.bag.set_custom_data('vsfuzzy.lost_messages', json.dumps(self.gaps.lost, sort_keys=True))
         counts = self.bag.close()
         wall = time.monotonic() - self.t0
         lines = [f'  {topic:32s} {n:8d}' for topic, n in sorted(counts.items())]
         total = sum(counts.values())
-        print(f'[recorder] closed {self.options.output}: {total} messages in {wall:.1f} s\n'
+        lost = self.gaps.total
+        print(f'[recorder] closed {self.options.output}: {total} messages in {wall:.1f} s'
+              + (f', LOST {lost} ({json.dumps(self.gaps.lost)})' if lost else ', none lost') + '\n'
               + '\n'.join(lines), file=sys.stderr, flush=True)
 
 

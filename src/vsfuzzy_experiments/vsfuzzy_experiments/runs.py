@@ -14,7 +14,7 @@ import numpy as np
 
 from .bagio import BagError, project_typestore, read_mcap_stream
 
-__all__ = ['Run', 'TopicTiming', 'load_bag', 'REQUIRED_TOPICS']
+__all__ = ['Completeness', 'Run', 'TopicTiming', 'load_bag', 'REQUIRED_TOPICS']
 
 REQUIRED_TOPICS = ('/joint_states', '/joint_reference')
 # Topics published when something happens, not every sample: no period statistics for them.
@@ -38,6 +38,39 @@ class TopicTiming:
 
 
 @dataclass
+class Completeness:
+    """What a bag says about the run it claims to hold (see :meth:`problems`)."""
+
+    closed: bool = True                   # metadata.yaml readable: the recorder closed the bag
+    read_error: str = ''                  # the stream ended early (a truncated or killed file)
+    planner_state: int | None = None      # the last vsfuzzy_msgs/PlannerStatus state, if any
+    planner_sample: int = 0
+    planned_samples: int = 0              # the path's length per the planner
+    lost: dict[str, int] = field(default_factory=dict)   # messages the recorder found lost
+    samples: int = 0                      # paired samples in the bag
+
+    def problems(self) -> list[str]:
+        """Why the bag is not a complete, loss-free record of its run (empty when it is)."""
+        from vsfuzzy_msgs.msg import PlannerStatus as PS
+        out = []
+        if not self.closed:
+            out.append('the bag was not closed (no usable metadata.yaml or MCAP summary: a killed recorder, or a truncated file)')
+        if self.read_error:
+            out.append(f'the recording ends early ({self.read_error})')
+        if self.planner_state is None:
+            out.append('no planner_status recorded: the end of the run is unknown')
+        elif self.planner_state != PS.STATE_DONE:
+            names = {PS.STATE_IDLE: 'IDLE', PS.STATE_RUNNING: 'RUNNING', PS.STATE_FAILED: 'FAILED'}
+            out.append(f'the planner never reported DONE (last: {names.get(self.planner_state, self.planner_state)} '
+                       f'at sample {self.planner_sample} of {self.planned_samples})')
+        if self.planned_samples and self.samples < self.planned_samples:
+            out.append(f'{self.samples} paired samples, the planned path has {self.planned_samples}')
+        if any(self.lost.values()):
+            out.append(f'the recorder lost {sum(self.lost.values())} messages ({self.lost})')
+        return out
+
+
+@dataclass
 class Run:
     """Aligned arrays of one run; optional parts are None when the source lacked them."""
 
@@ -57,6 +90,7 @@ class Run:
     source: str = ''
     real_time_factor: float | None = None  # simulated / wall time of a DDS run (the sim's own figure)
     republished: int = 0                  # samples the sim published again (lost messages)
+    completeness: Completeness | None = None   # bags only
 
     @property
     def samples(self) -> int:
@@ -68,7 +102,7 @@ def _stamp(msg) -> int:
     return st.sec * 1_000_000_000 + st.nanosec
 
 
-def _iter_messages(path: Path):
+def _iter_messages(path: Path, completeness: Completeness):
     """(topic, msgtype, log_time, message object) of every message of a bag directory or .mcap file."""
     from rosbags.highlevel import AnyReader, AnyReaderError
     from rosbags.rosbag2 import ReaderError
@@ -77,29 +111,58 @@ def _iter_messages(path: Path):
     try:
         reader = AnyReader([path])
         reader.open()
-    except (AnyReaderError, ReaderError, OSError) as exc:
+    except (AnyReaderError, ReaderError, OSError, ValueError, KeyError) as exc:
         # No usable metadata (e.g. a recorder killed before it closed the bag): read the MCAP stream.
-        yield from _iter_mcap_stream(path, exc)
+        completeness.closed = False
+        yield from _iter_mcap_stream(path, exc, completeness)
         return
+    _read_custom_data(path, completeness)
+    seen = 0
     try:
         for conn, log_time, raw in reader.messages():
+            seen += 1
             yield conn.topic, conn.msgtype, log_time, reader.deserialize(raw, conn.msgtype)
+    except Exception as exc:  # noqa: BLE001 - a damaged file: keep what was read, say it ended early
+        if seen == 0:
+            reader.close()
+            completeness.closed = False
+            yield from _iter_mcap_stream(path, exc, completeness)
+            return
+        completeness.read_error = f'{type(exc).__name__}: {exc}'
     finally:
         reader.close()
 
 
-def _iter_mcap_stream(path: Path, cause: Exception):
+def _read_custom_data(path: Path, completeness: Completeness) -> None:
+    import json
+
+    import yaml
+    meta = path / 'metadata.yaml' if path.is_dir() else None
+    if meta is None or not meta.exists():
+        return
+    try:
+        info = yaml.safe_load(meta.read_text())['rosbag2_bagfile_information']
+        lost = (info.get('custom_data') or {}).get('vsfuzzy.lost_messages')
+        completeness.lost = {str(k): int(v) for k, v in json.loads(lost).items()} if lost else {}
+    except (yaml.YAMLError, KeyError, TypeError, ValueError):
+        pass
+
+
+def _iter_mcap_stream(path: Path, cause: Exception, completeness: Completeness):
     mcaps = [path] if path.suffix == '.mcap' else sorted(path.glob('*.mcap'))
     if not mcaps:
         raise BagError(f'{path} is not a readable bag ({cause}) and holds no .mcap file') from cause
     store = project_typestore()
     n = 0
     for mcap in mcaps:
-        for topic, msgtype, log_time, data in read_mcap_stream(mcap):
+        ended = {}
+        for topic, msgtype, log_time, data in read_mcap_stream(mcap, ended):
             if msgtype not in store.types:
                 continue
             n += 1
             yield topic, msgtype, log_time, store.deserialize_cdr(data, msgtype)
+        if ended.get('error'):
+            completeness.read_error = ended['error']
     if n == 0:
         raise BagError(f'{path}: no readable message ({cause})')
 
@@ -123,9 +186,13 @@ def load_bag(path: str | Path, *, name: str | None = None, sample_time: float = 
     ctrl: dict[int, object] = {}
     xy: dict[int, object] = {}
     stamps: dict[str, list[int]] = {}
-    for topic, msgtype, _, msg in _iter_messages(path):
+    completeness = Completeness()
+    status = None
+    for topic, msgtype, _, msg in _iter_messages(path, completeness):
         if not hasattr(msg, 'header'):
             continue
+        if topic == '/planner_status':
+            status = msg
         stamp = _stamp(msg)
         stamps.setdefault(topic, []).append(stamp)
         if topic == '/joint_states':
@@ -184,4 +251,10 @@ def load_bag(path: str | Path, *, name: str | None = None, sample_time: float = 
                                else [fx[i], fy[i]] for i, k in enumerate(keys)])
     run.timing = [_timing(topic, s, sample_time) for topic, s in sorted(stamps.items())
                   if topic not in EVENT_TOPICS]
+    if status is not None:
+        completeness.planner_state = int(status.state)
+        completeness.planner_sample = int(status.sample)
+        completeness.planned_samples = int(status.total_samples)
+    completeness.samples = run.samples
+    run.completeness = completeness
     return run

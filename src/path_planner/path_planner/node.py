@@ -36,6 +36,7 @@ from .settings import SPECS, default_parameters, plan_from_parameters
 from .trajectory import PathError, Reference
 
 STATUS_EVERY = 100      # samples between progress updates on planner_status
+MAX_PATH_POSES = 20_000  # poses in planned_path at most
 
 
 class PlannerNode(Node):
@@ -149,10 +150,14 @@ class PlannerNode(Node):
         self.destroy_subscription(self._js_sub)
 
     def _path_message(self, ref: Reference) -> Path:
+        """The planned path, one pose per sample up to MAX_PATH_POSES (a long path is thinned evenly,
+        its last sample kept, so a 600-lap square stays a message of a few MB)."""
         msg = Path()
         msg.header.frame_id = 'base_link'
         poses = []
-        for t, (x, y) in zip(ref.t, ref.xy):
+        step = max(1, -(-ref.samples // MAX_PATH_POSES))
+        rows = list(range(0, ref.samples, step)) + ([ref.samples - 1] if (ref.samples - 1) % step else [])
+        for t, (x, y) in zip(ref.t[rows], ref.xy[rows]):
             p = PoseStamped()
             p.header.frame_id = 'base_link'
             p.header.stamp = ns_to_stamp(int(round(t * 1e9)))

@@ -260,14 +260,18 @@ def plan_cartesian(model: ScaraModel, vertices: Sequence[Sequence[float]], timin
     vxy = np.zeros((len(ts), 2))
     segment = np.full(len(ts), -1, dtype=int)
     xy[:] = waypoints[0]
-    for (a, b, d, label), t0, prof in zip(legs, starts, profiles):
+    # Each leg fills the samples from its start to the next leg's start (its dwell holds its end);
+    # every later sample belongs to a later leg.  (Linear in the samples: a 600-lap path plans too.)
+    ends = starts[1:] + [math.inf]
+    for (a, b, d, label), t0, t_next, prof in zip(legs, starts, ends, profiles):
         u = (b - a) / d
-        mask_after = ts >= t0
-        s, sd = prof.evaluate(ts[mask_after] - t0)
-        xy[mask_after] = a + np.outer(s, u)
-        vxy[mask_after] = np.outer(sd, u)
-        inside = mask_after & (ts < t0 + prof.duration)
-        segment[inside] = label
+        i0, i1 = np.searchsorted(ts, t0, 'left'), np.searchsorted(ts, t_next, 'left')
+        window = slice(i0, i1)
+        s, sd = prof.evaluate(ts[window] - t0)
+        xy[window] = a + np.outer(s, u)
+        vxy[window] = np.outer(sd, u)
+        i_end = np.searchsorted(ts, t0 + prof.duration, 'left')
+        segment[i0:max(i0, i_end)] = label
     theta1, theta2, codes = inverse_kinematics_array(model, xy[:, 0], xy[:, 1], elbow)
     bad = np.nonzero(codes != Unreachable.OK)[0]
     if len(bad):

@@ -88,3 +88,62 @@ def test_invalid_path_exits_with_code_2_and_publishes_nothing_but_failed(tmp_pat
         assert group['planner'].wait(timeout=30) == 2
         log = group['planner'].log()
     assert 'cannot start: invalid path' in log and 'above its limit' in log
+
+
+def test_runtime_path_parameters_replan_from_the_held_pose_or_are_refused():
+    node, refs, status = planner(path='square', autostart=False)
+    first = node.ref
+    assert not node.set_parameters([Parameter('v_max', value=-1.0)])[0].successful
+    assert not node.set_parameters([Parameter('v_max', value=9.0)])[0].successful    # beyond the motors
+    assert node.ref is first
+    assert node.set_parameters([Parameter('path', value='hexagon'), Parameter('v_max', value=0.4)])[0].successful
+    assert node.ref is not first and node.ref.name == 'hexagon'
+    # The new path starts where the arm is held (an approach from the square's first vertex).
+    assert node.ref.theta[0].tolist() == pytest.approx(first.theta[0].tolist(), abs=1e-9)
+    assert status[-1].state == PlannerStatus.STATE_IDLE and 'replanned' in status[-1].message
+    node._on_start(Trigger.Request(), Trigger.Response())
+    res = node.set_parameters([Parameter('v_max', value=0.1)])[0]
+    assert not res.successful and 'stop' in res.reason                               # running
+    assert node.set_parameters([Parameter('exit_when_done', value=True)])[0].successful
+    assert not node.set_parameters([Parameter('autostart', value=True)])[0].successful   # read-only
+    node.destroy_node()
+
+
+def test_a_joint_move_too_fast_for_the_motors_is_refused_however_short():
+    from path_planner.settings import plan_from_parameters
+    from path_planner.trajectory import PathError
+    from scara_model import load_model
+    model = load_model()
+    for move_time in (0.001, 0.004, 0.05):              # shorter than a sample, and not
+        with pytest.raises(PathError) as err:
+            plan_from_parameters({'path': 'joint', 'joint.goal': [1.0, 1.0], 'joint.move_time': move_time}, model)
+        assert err.value.kind in ('speed', 'acceleration') and 'at least' in str(err.value)
+    plan_from_parameters({'path': 'joint', 'joint.goal': [1.0, 1.0], 'joint.move_time': 1.5}, model)
+
+
+@pytest.mark.e2e
+def test_the_realtime_planner_ends_on_sigint_without_a_traceback(tmp_path):
+    import signal
+    import time
+    for k in range(3):
+        spec = NodeSpec('planner', 'path_planner', 'planner', {'timing': 'realtime'})
+        with NodeGroup([spec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / str(k)) as group:
+            deadline = time.monotonic() + 30
+            while 'planned square' not in group['planner'].log() and time.monotonic() < deadline:
+                time.sleep(0.05)
+            time.sleep(0.3 * k)                           # mid-stream, at different moments
+            import os
+            os.killpg(group['planner'].proc.pid, signal.SIGINT)
+            assert group['planner'].wait(timeout=20) == 0
+            log = group['planner'].log()
+        assert 'Traceback' not in log and 'FATAL' not in log and 'context is invalid' not in log, log
+        assert 'streamed' in log
+
+
+def test_a_long_path_plans_and_its_path_message_stays_bounded():
+    node, refs, status = planner(path='square', repeat=200, autostart=False)
+    msg = node._path_message(node.ref)
+    assert node.ref.samples > 200_000 and len(msg.poses) <= 20_000
+    last = msg.poses[-1].pose.position
+    assert (last.x, last.y) == pytest.approx(tuple(node.ref.xy[-1]))
+    node.destroy_node()

@@ -47,9 +47,9 @@ def test_lockstep_steps_once_per_matching_command():
     node, out = started(quantise=False)
     assert len(out.states) == 1 and out.clock[0].clock.nanosec == 0
     node._on_command(command(0, (10.0, 1.0)))
-    node._on_command(command(0, (10.0, 1.0)))          # a duplicate: ignored
-    node._on_command(command(5, (10.0, 1.0)))          # a future sample: ignored
-    assert node.plant.sample == 1 and node.stale == 2
+    node._on_command(command(0, (10.0, 1.0)))          # a duplicate (a repeated answer): ignored
+    node._on_command(command(5, (10.0, 1.0)))          # a future sample: ignored, stale
+    assert node.plant.sample == 1 and node.stale == 1 and node.repeated == 1
     assert [s.header.stamp.nanosec for s in out.states] == [0, NS]
     assert list(out.states[1].effort) == [10.0, 1.0]   # applied torque reported as effort
     assert out.true[1].position[0] > 0.0
@@ -137,3 +137,33 @@ def test_a_dead_controller_ends_the_run_after_the_command_timeout(tmp_path):
         assert group['sim'].wait(timeout=30) == 1
         log = group['sim'].log()
     assert 'within command_timeout' in log and 'has the controller died?' in log
+
+
+def test_absurd_resets_and_disturbances_are_refused_and_counted():
+    node, out = started(quantise=False)
+    for req in (ResetSim.Request(position=[1e300, 0.0]), ResetSim.Request(position=[0.0, 3.0]),
+                ResetSim.Request(payload_mass=1e300), ResetSim.Request(payload_inertia=-1.0)):
+        res = node._on_reset(req, ResetSim.Response())
+        assert not res.success and res.message.startswith('refused'), res.message
+    for fy, frame in ((1e5, TipDisturbance.FRAME_LINK), (1e8, TipDisturbance.FRAME_BASE), (10.0, 7)):
+        msg = TipDisturbance(frame=frame, duration=0.02)
+        msg.force.y = fy
+        node._on_disturbance(msg)
+    assert node.plant.disturbances == [] and node.rejected_inputs == 7
+    node._on_command(command(0, (0.0, 0.0)))             # and the sim carries on
+    assert len(out.states) == 2
+    node.destroy_node()
+
+
+def test_runtime_parameters_take_effect_at_the_next_sample_or_are_refused():
+    node, out = started(quantise=False)
+    node._on_command(command(0, (2.0, 0.0)))             # 2 N m < T1 = 3.2 N m: the base sticks
+    assert node.plant.omega[0] == 0.0
+    assert node.set_parameters([Parameter('coulomb_friction', value=False)])[0].successful
+    node._on_command(command(1, (2.0, 0.0)))             # no stiction any more: it moves at once
+    assert node.plant.omega[0] > 0.0
+    assert node.set_parameters([Parameter('payload_mass', value=3.76)])[0].successful
+    assert node.plant.payload.mass == 3.76
+    for name, value in (('timing', 'realtime'), ('payload_mass', -3.0), ('disturbance.duration', 1.0)):
+        assert not node.set_parameters([Parameter(name, value=value)])[0].successful, name
+    node.destroy_node()

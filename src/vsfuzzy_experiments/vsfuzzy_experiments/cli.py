@@ -20,6 +20,7 @@ from scara_model import load_model
 from .cli_args import host_port, number
 from .experiment import Scenario, ScenarioError, run_in_process, run_over_dds, stderr_progress
 from .metrics import compute_metrics
+from .processes import DISCOVERY
 from .report import metrics_table, plot_errors, plot_torque, plot_xy, text_table, write_report
 
 CONTROLLERS = ('vsfuzzy', 'fuzzy_pd', 'pid')
@@ -43,13 +44,13 @@ def stamp() -> str:
     return datetime.now().strftime('%Y%m%d-%H%M%S')
 
 
-def run_one(scenario: Scenario, model, *, dds: bool, bag_dir: Path, domain: int):
+def run_one(scenario: Scenario, model, *, dds: bool, bag_dir: Path, domain: int, discovery: str | None = None):
     """One run, over DDS into a bag (with progress) or in-process."""
     if not dds:
         return run_in_process(scenario, model)
     bag = bag_dir / scenario.name
     t0 = time.monotonic()
-    run = run_over_dds(scenario, model, bag, domain_id=domain, progress=stderr_progress)
+    run = run_over_dds(scenario, model, bag, domain_id=domain, progress=stderr_progress, discovery=discovery)
     print(f'\r  {scenario.name}: done in {time.monotonic() - t0:.1f} s, bag {bag}' + ' ' * 20,
           file=sys.stderr, flush=True)
     return run
@@ -94,7 +95,8 @@ def cmd_experiment(options) -> int:
         return 0
     print(f'{scenario.name}: {"in-process" if options.in_process else f"4 processes over DDS, domain {domain}"}'
           f'; output {out}', file=sys.stderr)
-    run = run_one(scenario, model, dds=not options.in_process, bag_dir=out, domain=domain)
+    run = run_one(scenario, model, dds=not options.in_process, bag_dir=out, domain=domain,
+                  discovery=options.discovery)
     print(compare([run], model, out / 'report', scenario.name))
     return 0
 
@@ -146,6 +148,8 @@ def main(args=None) -> int:
     p.add_argument('--wall-clock', action='store_true',
                    help='with --hardware: planner and controller on the wall clock instead of following '
                         "the board's /clock")
+    p.add_argument('--discovery', choices=DISCOVERY, help='DDS discovery range of the nodes (default: '
+                   'your ROS_AUTOMATIC_DISCOVERY_RANGE / ROS_STATIC_PEERS, else localhost)')
     p.add_argument('--out', type=Path, help='output root (default: ./bags or $VSFUZZY_BAGS)')
     p.set_defaults(func=cmd_experiment)
     p = sub.add_parser('demo', help='the 200 mm/s square with the three controllers')

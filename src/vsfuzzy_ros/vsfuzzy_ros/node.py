@@ -10,17 +10,20 @@ A :class:`StartupError` (bad parameters, invalid path, ...) prints one clear lin
 from __future__ import annotations
 
 import os
+import signal
 import sys
 from typing import Callable
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 __all__ = ['StartupError', 'request_exit', 'run', 'make_executor', 'wait_for_acks', 'EXECUTOR_ENV']
 
 EXECUTOR_ENV = 'VSFUZZY_EXECUTOR'
 ACK_TIMEOUT_S = 5.0
+SPIN_TIMEOUT_S = 0.1     # the longest an idle node takes to notice SIGINT / SIGTERM
 
 
 def wait_for_acks(node: Node, timeout: float) -> bool:
@@ -57,12 +60,18 @@ def make_executor(kind: str | None = None):
 
 def run(factory: Callable[[], Node], args: list[str] | None = None, name: str = 'node') -> int:
     """Build the node with ``factory`` and spin it; returns the process exit code."""
+    # SIGINT / SIGTERM end the loop through a flag, not by shutting the context down under a
+    # running callback (rclpy's own handlers): so no callback dies mid-publish with a traceback,
+    # and close() still runs with a valid context (it may publish, and log to /rosout).
+    signalled: list[int] = []
     try:
-        rclpy.init(args=args)
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # noqa: BLE001 - rclpy raises its RCLError for unusable --ros-args
         reason = str(exc).split(', at /')[0]
         print(f'[{name}] cannot start: invalid ROS arguments: {reason}', file=sys.stderr, flush=True)
         return 2
+    previous = {sig: signal.signal(sig, lambda signum, _frame: signalled.append(signum))
+                for sig in (signal.SIGINT, signal.SIGTERM)}
     node = None
     code = 0
     try:
@@ -71,19 +80,12 @@ def run(factory: Callable[[], Node], args: list[str] | None = None, name: str = 
         executor.add_node(node)
         # spin_once in a loop, not spin(): the EventsExecutor's spin() swallows exceptions raised
         # in callbacks and never returns; spin_once propagates them.
-        while rclpy.ok() and getattr(node, '_vsfuzzy_exit', None) is None:
-            try:
-                executor.spin_once(timeout_sec=0.5)
-            except Exception:
-                if rclpy.ok():
-                    raise
-                # SIGINT / SIGTERM shut the context down while a callback was publishing: that
-                # publish fails ("context is invalid"); it is the signal's doing, not an error.
-                break
+        while rclpy.ok() and getattr(node, '_vsfuzzy_exit', None) is None and not signalled:
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
         code, message = getattr(node, '_vsfuzzy_exit', None) or (0, '')
         if message:
             (node.get_logger().error if code else node.get_logger().info)(message)
-        if rclpy.ok():
+        if rclpy.ok() and not signalled:
             # A planned end: what was published must reach its subscribers (a recorder that lags
             # behind) before the writers disappear with the process.
             wait_for_acks(node, ACK_TIMEOUT_S)
@@ -99,4 +101,6 @@ def run(factory: Callable[[], Node], args: list[str] | None = None, name: str = 
                 closer()
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return code

@@ -29,6 +29,7 @@ import time
 from collections import deque
 
 from scara_model import Payload, load_model
+from vsfuzzy_ros.cli_args import host_port, number
 
 from .link.counters import counts_to_u32
 from .link.keys import KeyFileError, load_key, load_or_create_default
@@ -174,26 +175,27 @@ def main(args=None) -> int:
                              '($VSFUZZY_BOARD_KEY or ~/.config/vsfuzzy/board.key), created on first use')
     parser.add_argument('--allow-unauthenticated', action='store_true',
                         help='accept sessions from a bridge without a key (anybody could drive the arm)')
-    parser.add_argument('--payload-mass', type=float, default=0.0)
-    parser.add_argument('--payload-inertia', type=float, default=0.0)
-    parser.add_argument('--initial', type=float, nargs=2, default=(0.0, 0.0), metavar=('THETA1', 'THETA2'))
-    parser.add_argument('--counter-offset', type=int, nargs=2, default=(0, 0), metavar=('C1', 'C2'),
+    parser.add_argument('--payload-mass', type=number(0.0, 50.0), default=0.0, help='kg, in [0, 50]')
+    parser.add_argument('--payload-inertia', type=number(0.0, 5.0), default=0.0, help='kg m^2, in [0, 5]')
+    parser.add_argument('--initial', type=number(-7.0, 7.0), nargs=2, default=(0.0, 0.0),
+                        metavar=('THETA1', 'THETA2'), help='initial joint angles [rad], in [-7, 7]')
+    parser.add_argument('--counter-offset', type=number(-(2 ** 32), 2 ** 32, integer=True), nargs=2,
+                        default=(0, 0), metavar=('C1', 'C2'),
                         help='counts added to the counters (e.g. near 2^32 to exercise the wrap)')
-    parser.add_argument('--drop', type=float, default=0.0, help='probability of dropping an outgoing frame')
-    parser.add_argument('--corrupt', type=float, default=0.0, help='probability of flipping a bit in one')
-    parser.add_argument('--delay-ms', type=float, default=0.0, help='delay of every outgoing frame [ms]')
-    parser.add_argument('--disconnect-at', type=float, default=None, metavar='S')
-    parser.add_argument('--disconnect-for', type=float, default=0.0, metavar='S')
-    parser.add_argument('--board-watchdog', type=int, default=20, help='samples without a command -> 0 V')
-    parser.add_argument('--duration', type=float, default=None, help='run this long [s], then exit')
-    parser.add_argument('--seed', type=int, default=1)
+    parser.add_argument('--drop', type=number(0.0, 1.0), default=0.0, help='probability of dropping an outgoing frame')
+    parser.add_argument('--corrupt', type=number(0.0, 1.0), default=0.0, help='probability of flipping a bit in one')
+    parser.add_argument('--delay-ms', type=number(0.0, 10_000.0), default=0.0, help='delay of every outgoing frame [ms]')
+    parser.add_argument('--disconnect-at', type=number(0.0, 1e6), default=None, metavar='S')
+    parser.add_argument('--disconnect-for', type=number(0.0, 1e6), default=0.0, metavar='S')
+    parser.add_argument('--board-watchdog', type=number(1, 100_000, integer=True), default=20,
+                        help='samples without a command -> 0 V')
+    parser.add_argument('--duration', type=number(0.0, 1e7, lo_exclusive=True), default=None,
+                        help='run this long [s], then exit')
+    parser.add_argument('--seed', type=number(0, 2 ** 63, integer=True), default=1)
     parser.add_argument('--catch-up', action='store_true',
                         help='after a stall of this host run the missed ticks at once (as a board would '
                              'while only the PC stalls); default: the emulated world pauses')
     o = parser.parse_args(sys.argv[1:] if args is None else args)
-    for name in ('drop', 'corrupt'):
-        if not 0.0 <= getattr(o, name) <= 1.0:
-            parser.error(f'--{name} must be a probability in [0, 1]')
     try:
         if o.allow_unauthenticated and not o.key_file:
             secret = b''
@@ -212,10 +214,10 @@ def main(args=None) -> int:
         transport = PtyTransport()
         where_text = f'serial port {transport.slave_name}'
     else:
-        host, _, port = o.udp.rpartition(':')
+        host, port = o.udp
         try:
-            transport = UdpTransport((host or '127.0.0.1', int(port)))
-        except (ValueError, LinkError) as exc:
+            transport = UdpTransport((host, port))
+        except LinkError as exc:
             parser.error(str(exc))
         where_text = f'UDP {host}:{port}'
     board = BoardEmulator(transport, secret, payload=Payload(o.payload_mass, o.payload_inertia), initial=o.initial,

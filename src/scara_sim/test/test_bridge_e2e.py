@@ -437,3 +437,67 @@ def test_keys_others_can_read_are_refused_and_bad_addresses_exit_2(tmp_path):
             assert not res.success and 'not authenticated' in res.message and 'chmod 600' in res.message
         finally:
             d.close()
+
+
+def set_bridge_parameters(d, *params):
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+    client = AsyncParameterClient(d.node, 'hardware_bridge')
+    assert client.wait_for_services(timeout_sec=10.0)
+    future = client.set_parameters([Parameter(n, value=v) for n, v in params])
+    end = time.monotonic() + 10.0
+    while not future.done() and time.monotonic() < end:
+        d.executor.spin_once(timeout_sec=0.05)
+    return future.result().results
+
+
+def test_runtime_parameters_are_applied_as_a_set_or_refused(tmp_path):
+    port = free_udp_port()
+    group, domain = bridge_group(tmp_path, port, emulator_args=('--initial', '0.5', '0.5'))
+    with group:
+        d = Driver(domain)
+        try:
+            d.wait_states(10)
+            # Limits the arm (at 0.5 rad) is already outside, a negative speed limit, a read-only
+            # parameter: refused, with the reason.
+            res = set_bridge_parameters(d, ('position_upper', [0.1, 0.1]))
+            assert not res[0].successful and 'outside the new limits' in res[0].reason
+            res = set_bridge_parameters(d, ('speed_limits', [-1.0, 1.0]))
+            assert not res[0].successful and 'below the range' in res[0].reason
+            res = set_bridge_parameters(d, ('key_file', '/tmp/other.key'))
+            assert not res[0].successful
+            # A valid set takes effect: the arm is now beyond the new (inner) speed limit when it moves.
+            res = set_bridge_parameters(d, ('speed_limits', [0.05, 0.05]), ('watchdog_samples', 50))
+            assert all(r.successful for r in res)
+            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            d.answer((0.0, 1.0), 60)                                   # the upper joint speeds up
+            values = diag_values(d)
+            assert 'speed_limit' in values['faults'] and values['enabled'] == 'False', values
+        finally:
+            d.close()
+
+
+def test_forged_status_frames_never_become_joint_states(tmp_path):
+    from scara_sim.link.protocol import Status, cobs_encode, encode
+    import struct
+    port, bridge_port = free_udp_port(), free_udp_port()
+    group, domain = bridge_group(tmp_path, port, bridge={'local_port': bridge_port})
+    attacker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    forged = [encode(Status(k, (12_345_678, 9_999), (0, 0), 5000 * k, 0, 0, (0, 0), s), b'wrong key of the attacker')
+              for k in range(1, 20) for s in range(3)]
+    v1 = struct.pack('<BBH', 1, 4, 1) + struct.pack('<IIiiIHHhh', 12_345_678, 0, 0, 0, 0, 0, 0, 0, 0) + b'\x00\x00'
+    forged.append(cobs_encode(v1) + b'\x00')
+    with group:
+        d = Driver(domain)
+        try:
+            d.wait_states(10)
+            for _ in range(20):
+                for frame in forged:
+                    attacker.sendto(frame, ('127.0.0.1', bridge_port))
+                d.spin(0.01)
+            d.wait_states(20)
+            assert all(abs(p) < 0.01 for m in d.states for p in m.position)   # only the real board's
+            values = diag_values(d)
+            assert int(values['datagrams_foreign']) >= 20 * len(forged) and values['timeouts'] == '0'
+        finally:
+            d.close()

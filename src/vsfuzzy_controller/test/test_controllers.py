@@ -188,3 +188,78 @@ def test_actual_interval_is_used_when_a_sample_was_lost(model):
     for _ in range(3):
         vs.step((0.0, 0.0), (0.0, 0.0), (0.002, 0.0), (0.0, 0.0), dt=2 * T)
     assert vs.diagnostics[0].error_integral == pytest.approx(2 * 0.002 * 2 * T)
+
+
+# ---- soft switching ---------------------------------------------------------------------------------
+
+def test_soft_switching_at_mu_0_is_the_pd_table_and_at_mu_1_the_pid_table(model):
+    soft = build_controller({'controller': 'vsfuzzy', 'switching.mode': 'soft'}, model)
+    crisp_pd = build_controller({'controller': 'fuzzy_pd'}, model)
+    tables = soft.surface
+    # Far from steady state (|e| above error_zero): mu = 0, exactly the PD table.
+    for e in (0.05, -0.2, 0.02):
+        t_soft = soft.step((-e, -e), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
+        t_pd = crisp_pd.step((-e, -e), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
+        assert soft.diagnostics[0].membership == 0.0 and t_soft == t_pd
+    # At rest with a small constant error (|e| below error_full, no change): mu = 1, the PID table
+    # with the integral of every sample since.
+    soft.reset()
+    e = 0.001
+    for k in range(20):
+        tau = soft.step((-e, -e), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
+    d = soft.diagnostics[0]
+    assert d.membership == 1.0 and d.mode == MODE_PID
+    assert d.error_integral == pytest.approx(19 * e * T)          # mu = 0 on the first sample only
+    U, _ = tables.pid(d.scaled_error, d.scaled_error_rate, d.scaled_error_integral)
+    assert tau[0] == pytest.approx(U * 145.0)
+
+
+def test_soft_membership_blends_and_the_integral_leaks_instead_of_resetting(model):
+    soft = build_controller({'controller': 'vsfuzzy', 'switching.mode': 'soft'}, model)
+    for _ in range(30):
+        soft.step((-0.001, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
+    before = soft.diagnostics[0].error_integral
+    # The error changes by 2.5e-4 rad in one sample: between the rate breakpoints, 0 < mu < 1.
+    soft.step((-0.00125, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
+    d = soft.diagnostics[0]
+    assert 0.0 < d.membership < 1.0
+    assert 0.0 < d.error_integral < before + 0.00125 * T           # leaked, not reset
+    tables = soft.surface
+    blend = (1 - d.membership) * tables.pd(d.scaled_error, d.scaled_error_rate) + \
+        d.membership * tables.pid(d.scaled_error, d.scaled_error_rate, d.scaled_error_integral)[0]
+    assert d.output == pytest.approx(blend)
+
+
+def test_soft_switching_on_the_square_is_smoother_and_still_ends_within_two_counts(model):
+    """Base axis: the switching spikes (25 N m on a ~5 N m baseline) at least halve.  Upper axis: the
+    largest step falls too, but not to half: the fuzzy PD alone (no switching at all) already has
+    0.30 N m steps there (one resolver count of error), more than half of crisp's 0.43 N m."""
+    import numpy as np
+    from vsfuzzy_experiments.experiment import Scenario, run_in_process
+    runs = {}
+    for mode in ('crisp', 'soft'):
+        scenario = Scenario.load('square_200')
+        scenario.controller['switching.mode'] = mode            # the same (Table 1) scales
+        runs[mode] = run_in_process(scenario, model)
+    rate = {m: np.sqrt(np.mean(np.diff(r.torque, axis=0) ** 2, axis=0)) for m, r in runs.items()}
+    step = {m: np.max(np.abs(np.diff(r.torque, axis=0)), axis=0) for m, r in runs.items()}
+    print(f'torque-rate RMS crisp {rate["crisp"]} soft {rate["soft"]}; largest step crisp {step["crisp"]} '
+          f'soft {step["soft"]} N m')
+    assert np.all(rate['soft'] < rate['crisp'])
+    assert step['soft'][0] <= 0.5 * step['crisp'][0] and step['soft'][1] < step['crisp'][1]
+    counts = np.array([j.radians_per_count for j in model.joints])
+    final = np.abs(runs['soft'].theta_ref[-1] - runs['soft'].theta_true[-1]) / counts
+    assert np.all(final <= 2.0), final
+
+
+def test_laws_configure_validates_as_a_whole(model, vsf):
+    with pytest.raises(ValueError):
+        vsf.configure(error_rate_source='velocity', switching_mode='fuzzy')
+    assert vsf.error_rate_source == 'difference' and not vsf.soft       # nothing changed
+    vsf.configure(switching_mode='soft')
+    assert vsf.soft
+    vsf.configure(switching_mode='crisp')
+    pid = build_controller({'controller': 'pid'}, model)
+    with pytest.raises(ValueError):
+        pid.configure(derivative='measurement', anti_windup='sometimes')
+    assert pid.derivative == 'error'

@@ -35,6 +35,7 @@ __all__ = [
     'MODE_PD',
     'MODE_PID',
     'ERROR_RATE_SOURCES',
+    'SWITCHING_MODES',
     'SURFACES',
     'DirectSurface',
 ]
@@ -42,17 +43,19 @@ __all__ = [
 MODE_PD = 0    # values equal vsfuzzy_msgs/JointControlState MODE_PD / MODE_PID
 MODE_PID = 1
 ERROR_RATE_SOURCES = ('difference', 'velocity')
+SWITCHING_MODES = ('crisp', 'soft')
 SURFACES = ('paper', 'fine', 'direct')
 
 
 class AxisDiagnostics:
     """What one axis did at the last sample (mutable, reused every sample to keep the loop cheap)."""
 
-    __slots__ = ('mode', 'error', 'error_rate', 'error_integral', 'scaled_error', 'scaled_error_rate',
-                 'scaled_error_integral', 'output', 'torque', 'saturated', 'fallback')
+    __slots__ = ('mode', 'membership', 'error', 'error_rate', 'error_integral', 'scaled_error',
+                 'scaled_error_rate', 'scaled_error_integral', 'output', 'torque', 'saturated', 'fallback')
 
     def __init__(self) -> None:
         self.mode = MODE_PD
+        self.membership = 0.0     # of "steady state": 0 or 1 when crisp, in [0, 1] when soft
         self.error = self.error_rate = self.error_integral = 0.0
         self.scaled_error = self.scaled_error_rate = self.scaled_error_integral = 0.0
         self.output = self.torque = 0.0
@@ -95,6 +98,15 @@ def _clip1(x: float) -> float:
     return -1.0 if x < -1.0 else (1.0 if x > 1.0 else (x if x == x else 0.0))
 
 
+def _ramp_down(x: float, full: float, zero: float) -> float:
+    """1 for x <= full, 0 for x >= zero, linear between (NaN gives 0)."""
+    if x <= full:
+        return 1.0
+    if x < zero:
+        return (zero - x) / (zero - full)
+    return 0.0
+
+
 def _saturate(u: float, limit: float) -> float:
     """Clip to [-limit, limit]; NaN gives 0 (so no input whatever makes a non-finite torque)."""
     return limit if u > limit else (-limit if u < -limit else (u if u == u else 0.0))
@@ -110,13 +122,22 @@ class AxisFuzzyParams:
     output_gain: float            # N m for U = 1
     threshold: float = 3e-5       # rad, |e(k) - e(k-1)| below it may start steady state
     max_steady_state_error: float = 0.01   # rad, |e| below it may start steady state
+    # Soft switching: mu = min(ramp(|e(k) - e(k-1)|), ramp(|e|)), each ramp 1 up to its "full" value,
+    # falling linearly to 0 at its "zero" value [rad].
+    soft_rate_full: float = 1.5e-5
+    soft_rate_zero: float = 4.8e-4
+    soft_error_full: float = 0.005
+    soft_error_zero: float = 0.01
 
     def __post_init__(self) -> None:
         for key in ('error_scale', 'error_rate_scale', 'error_integral_scale', 'output_gain',
-                    'threshold', 'max_steady_state_error'):
+                    'threshold', 'max_steady_state_error', 'soft_rate_full', 'soft_rate_zero',
+                    'soft_error_full', 'soft_error_zero'):
             v = getattr(self, key)
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f'{key} must be finite and > 0, got {v}')
+        if not (self.soft_rate_full < self.soft_rate_zero and self.soft_error_full < self.soft_error_zero):
+            raise ValueError('soft switching: each "full" breakpoint must be below its "zero" breakpoint')
 
 
 class DirectSurface:
@@ -145,19 +166,30 @@ def make_surface(knowledge: FuzzyKnowledge, surface: str = 'paper', fine_step: f
 
 
 class FuzzyController(Controller):
-    """The variable-structure fuzzy controller; with ``switching=False`` the conventional fuzzy PD."""
+    """The variable-structure fuzzy controller; with ``switching=False`` the conventional fuzzy PD.
+
+    ``switching_mode='crisp'`` is the paper's flag.  ``'soft'`` (beyond the paper, its "future
+    work"): a membership mu of steady state from |e(k) - e(k-1)| and |e(k)| (``AxisFuzzyParams``
+    soft_*: mu = min of two ramps, 1 below the "full" breakpoint, 0 above the "zero" one) blends
+    the two surfaces, U = (1 - mu) U_PD + mu U_PID, and weights the integral,
+    I(k) = mu (I(k-1) + e(k) T), so it leaks away as mu falls instead of being reset: nothing jumps
+    at a switch.  At mu = 0 the output is the PD table's, at mu = 1 the PID table's.
+    """
 
     def __init__(self, surface: FuzzyTables | DirectSurface, axes: Sequence[AxisFuzzyParams],
                  sample_time: float, torque_limits: Sequence[float], *, switching: bool = True,
-                 error_rate_source: str = 'difference') -> None:
+                 error_rate_source: str = 'difference', switching_mode: str = 'crisp') -> None:
         super().__init__(sample_time, torque_limits)
         if len(axes) != 2:
             raise ValueError('two axes expected')
         if error_rate_source not in ERROR_RATE_SOURCES:
             raise ValueError(f"error_rate_source must be one of {ERROR_RATE_SOURCES}, got '{error_rate_source}'")
+        if switching_mode not in SWITCHING_MODES:
+            raise ValueError(f"switching_mode must be one of {SWITCHING_MODES}, got '{switching_mode}'")
         self.surface = surface
         self.axes = tuple(axes)
         self.switching = switching
+        self.soft = switching and switching_mode == 'soft'
         self.error_rate_source = error_rate_source
         self.name = 'vsfuzzy' if switching else 'fuzzy_pd'
         self.reset()
@@ -171,11 +203,28 @@ class FuzzyController(Controller):
     def set_axes(self, axes: Sequence[AxisFuzzyParams]) -> None:
         """New scaling / thresholds between samples; state carries over (the law is memoryless
         apart from e(k-1) and the integral, both in physical units)."""
-        if len(axes) != 2:
-            raise ValueError('two axes expected')
-        self.axes = tuple(axes)
+        self.configure(axes=axes)
+
+    def configure(self, *, axes: Sequence[AxisFuzzyParams] | None = None, error_rate_source: str | None = None,
+                  switching_mode: str | None = None) -> None:
+        """Change settings between samples, validated as a whole (nothing changes on an error); the
+        state carries over, so the change is bumpless."""
+        if axes is not None and (len(axes) != 2 or not all(isinstance(a, AxisFuzzyParams) for a in axes)):
+            raise ValueError('two AxisFuzzyParams expected')
+        if error_rate_source is not None and error_rate_source not in ERROR_RATE_SOURCES:
+            raise ValueError(f"error_rate_source must be one of {ERROR_RATE_SOURCES}, got '{error_rate_source}'")
+        if switching_mode is not None and switching_mode not in SWITCHING_MODES:
+            raise ValueError(f"switching_mode must be one of {SWITCHING_MODES}, got '{switching_mode}'")
+        if axes is not None:
+            self.axes = tuple(axes)
+        if error_rate_source is not None:
+            self.error_rate_source = error_rate_source
+        if switching_mode is not None:
+            self.soft = self.switching and switching_mode == 'soft'
 
     def step(self, theta, omega, theta_d, omega_d, dt=None) -> tuple[float, float]:
+        if self.soft:
+            return self._step_soft(theta, omega, theta_d, omega_d, dt)
         T = self.sample_time if dt is None else dt
         surface = self.surface
         out = [0.0, 0.0]
@@ -211,6 +260,45 @@ class FuzzyController(Controller):
             limit = self.torque_limits[i]
             tau = _saturate(u, limit)
             d.mode = MODE_PID if steady else MODE_PD
+            d.membership = 1.0 if steady else 0.0
+            d.error, d.error_rate, d.error_integral = e, e_dot, self._integral[i]
+            d.scaled_error, d.scaled_error_rate, d.scaled_error_integral = E, DE, SE
+            d.output, d.torque, d.saturated, d.fallback = U, tau, tau != u, fallback
+            out[i] = tau
+        return out[0], out[1]
+
+
+    def _step_soft(self, theta, omega, theta_d, omega_d, dt=None) -> tuple[float, float]:
+        T = self.sample_time if dt is None else dt
+        surface = self.surface
+        out = [0.0, 0.0]
+        for i in (0, 1):
+            p = self.axes[i]
+            d = self.diagnostics[i]
+            e = theta_d[i] - theta[i]
+            prev = self._prev_error[i]
+            if prev is None or self.error_rate_source == 'velocity':
+                e_dot = omega_d[i] - omega[i]
+            else:
+                e_dot = (e - prev) / T
+            mu = 0.0 if prev is None else min(_ramp_down(abs(e - prev), p.soft_rate_full, p.soft_rate_zero),
+                                              _ramp_down(abs(e), p.soft_error_full, p.soft_error_zero))
+            integral = mu * (self._integral[i] + e * T)
+            self._integral[i] = integral if math.isfinite(integral) else 0.0
+            self._prev_error[i] = e if math.isfinite(e) else None
+            E = _clip1(e / p.error_scale)
+            DE = _clip1(e_dot / p.error_rate_scale)
+            SE = _clip1(self._integral[i] / p.error_integral_scale)
+            U = surface.pd(E, DE)
+            fallback = False
+            if mu > 0.0:
+                U_pid, fallback = surface.pid(E, DE, SE)
+                U = (1.0 - mu) * U + mu * U_pid
+            u = U * p.output_gain
+            limit = self.torque_limits[i]
+            tau = _saturate(u, limit)
+            d.mode = MODE_PID if mu >= 0.5 else MODE_PD
+            d.membership = mu
             d.error, d.error_rate, d.error_integral = e, e_dot, self._integral[i]
             d.scaled_error, d.scaled_error_rate, d.scaled_error_integral = E, DE, SE
             d.output, d.torque, d.saturated, d.fallback = U, tau, tau != u, fallback
@@ -278,9 +366,24 @@ class PidController(Controller):
         self.diagnostics = [AxisDiagnostics(), AxisDiagnostics()]
 
     def set_gains(self, gains: Sequence[AxisPidParams]) -> None:
-        if len(gains) != 2:
-            raise ValueError('two axes expected')
-        self.gains = tuple(gains)
+        self.configure(gains=gains)
+
+    def configure(self, *, gains: Sequence[AxisPidParams] | None = None, derivative: str | None = None,
+                  anti_windup: str | None = None) -> None:
+        """Change settings between samples, validated as a whole (nothing changes on an error); the
+        integral is kept in torque units, so a change of gains is bumpless."""
+        if gains is not None and (len(gains) != 2 or not all(isinstance(g, AxisPidParams) for g in gains)):
+            raise ValueError('two AxisPidParams expected')
+        if derivative is not None and derivative not in DERIVATIVE_MODES:
+            raise ValueError(f"derivative must be one of {DERIVATIVE_MODES}, got '{derivative}'")
+        if anti_windup is not None and anti_windup not in ANTI_WINDUP_MODES:
+            raise ValueError(f"anti_windup must be one of {ANTI_WINDUP_MODES}, got '{anti_windup}'")
+        if gains is not None:
+            self.gains = tuple(gains)
+        if derivative is not None:
+            self.derivative = derivative
+        if anti_windup is not None:
+            self.anti_windup = anti_windup
 
     def step(self, theta, omega, theta_d, omega_d, dt=None) -> tuple[float, float]:
         T = self.sample_time if dt is None else dt

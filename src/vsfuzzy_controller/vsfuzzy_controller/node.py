@@ -97,12 +97,11 @@ class ControllerNode(Node):
         # Scaling, thresholds and gains act from the next sample; the law keeps its state (errors
         # and integrals are in physical units), so the change is bumpless.
         if isinstance(self.law, FuzzyController):
-            self.law.set_axes(fuzzy_axes(self.values))
-            self.law.error_rate_source = self.values['error_rate_source']
+            self.law.configure(axes=fuzzy_axes(self.values), error_rate_source=self.values['error_rate_source'],
+                               switching_mode=self.values['switching.mode'])
         elif isinstance(self.law, PidController):
-            self.law.set_gains(pid_gains(self.values))
-            self.law.derivative = self.values['pid.derivative']
-            self.law.anti_windup = self.values['pid.anti_windup']
+            self.law.configure(gains=pid_gains(self.values), derivative=self.values['pid.derivative'],
+                               anti_windup=self.values['pid.anti_windup'])
         self.get_logger().info('parameters updated: ' + ', '.join(p.name for p in params))
 
     # ---- input --------------------------------------------------------------------------------
@@ -216,7 +215,7 @@ class ControllerNode(Node):
         joints = []
         for i, d in enumerate(self.law.diagnostics):
             joints.append(JointControlState(
-                name=self.names[i], mode=d.mode,
+                name=self.names[i], mode=d.mode, steady_state_membership=d.membership,
                 reference_position=ref[0][i], reference_velocity=ref[1][i],
                 measured_position=pos[i], measured_velocity=vel[i],
                 error=d.error, error_rate=d.error_rate, error_integral=d.error_integral,

@@ -13,6 +13,7 @@ from .controllers import (
     DERIVATIVE_MODES,
     ERROR_RATE_SOURCES,
     SURFACES,
+    SWITCHING_MODES,
     AxisFuzzyParams,
     AxisPidParams,
     Controller,
@@ -57,6 +58,17 @@ SPECS = (
               'per joint [rad]', lo=0.0, hi=1.0, length=2, lo_exclusive=True),
     ParamSpec('switching.max_steady_state_error', 'double_array', 'Steady state needs |e(k)| below '
               'this, per joint [rad]', lo=0.0, hi=3.2, length=2, lo_exclusive=True),
+    ParamSpec('switching.mode', 'string', "crisp: the paper's steady-state flag; soft: a membership of "
+              'steady state blends the PD and PID surfaces and weights the integral (no jump at a switch)',
+              choices=SWITCHING_MODES),
+    ParamSpec('switching.soft.rate_full', 'double_array', 'Soft: |e(k) - e(k-1)| up to which the steady-state '
+              'membership is 1, per joint [rad]', lo=0.0, hi=1.0, length=2, lo_exclusive=True),
+    ParamSpec('switching.soft.rate_zero', 'double_array', 'Soft: |e(k) - e(k-1)| from which it is 0, per '
+              'joint [rad]', lo=0.0, hi=1.0, length=2, lo_exclusive=True),
+    ParamSpec('switching.soft.error_full', 'double_array', 'Soft: |e| up to which the membership is 1, per '
+              'joint [rad]', lo=0.0, hi=3.2, length=2, lo_exclusive=True),
+    ParamSpec('switching.soft.error_zero', 'double_array', 'Soft: |e| from which it is 0, per joint [rad]',
+              lo=0.0, hi=3.2, length=2, lo_exclusive=True),
     ParamSpec('error_rate_source', 'string', 'difference: (e(k) - e(k-1)) / T as the paper; velocity: '
               'reference minus measured velocity', choices=ERROR_RATE_SOURCES),
     ParamSpec('surface', 'string', "Fuzzy surface: the paper's look-up tables, finer tables, or direct "
@@ -93,7 +105,10 @@ def fuzzy_axes(values: Mapping[str, Any]) -> list[AxisFuzzyParams]:
         error_integral_scale=values['scaling.error_integral'][i],
         output_gain=values['scaling.output'][i],
         threshold=values['switching.threshold'][i],
-        max_steady_state_error=values['switching.max_steady_state_error'][i]) for i in (0, 1)]
+        max_steady_state_error=values['switching.max_steady_state_error'][i],
+        soft_rate_full=values['switching.soft.rate_full'][i], soft_rate_zero=values['switching.soft.rate_zero'][i],
+        soft_error_full=values['switching.soft.error_full'][i],
+        soft_error_zero=values['switching.soft.error_zero'][i]) for i in (0, 1)]
 
 
 def input_guard(values: Mapping[str, Any], model: ScaraModel) -> InputGuard:
@@ -125,5 +140,5 @@ def build_controller(values: Mapping[str, Any], model: ScaraModel, *, surface=No
         except ValueError as exc:
             raise ParameterError('fine_step', str(exc)) from exc
     return FuzzyController(surface, fuzzy_axes(values), model.sample_time, limits,
-                           switching=(name == 'vsfuzzy'),
-                           error_rate_source=values['error_rate_source'])
+                           switching=(name == 'vsfuzzy'), error_rate_source=values['error_rate_source'],
+                           switching_mode=values['switching.mode'])

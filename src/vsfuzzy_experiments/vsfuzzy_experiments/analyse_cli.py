@@ -22,7 +22,7 @@ from pathlib import Path
 from scara_model import load_model
 
 from .bagio import BagError
-from .cli_args import new_path
+from vsfuzzy_ros.cli_args import new_path
 from .metrics import compute_metrics
 from .report import metrics_table, plot_errors, plot_torque, plot_xy, text_table, write_report
 from .runs import load_bag

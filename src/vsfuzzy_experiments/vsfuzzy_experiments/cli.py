@@ -17,7 +17,7 @@ from pathlib import Path
 
 from scara_model import load_model
 
-from .cli_args import host_port, number
+from vsfuzzy_ros.cli_args import host_port, number
 from .experiment import Scenario, ScenarioError, run_in_process, run_over_dds, stderr_progress
 from .metrics import compute_metrics
 from .processes import DISCOVERY

@@ -23,7 +23,7 @@ from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 
 from .bagio import BagError
-from .cli_args import number
+from vsfuzzy_ros.cli_args import number
 from .record import message_class
 
 

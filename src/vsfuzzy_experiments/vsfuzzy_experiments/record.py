@@ -26,6 +26,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.utilities import remove_ros_args
 
 from vsfuzzy_ros.node import StartupError, request_exit, run
+from vsfuzzy_ros.params import ParameterError, check_overrides
 
 from .bagio import BagError, BagWriter, SequenceGaps, qos_for_bag
 
@@ -139,6 +140,10 @@ class Recorder(Node):
     def __init__(self, options: argparse.Namespace) -> None:
         super().__init__('recorder')
         self.options = options
+        try:
+            check_overrides(getattr(self, '_parameter_overrides', {}), [])
+        except ParameterError as exc:
+            raise StartupError(str(exc)) from exc
         try:
             self.bag = BagWriter(options.output, compress=options.compress)
         except (BagError, OSError) as exc:

@@ -4,7 +4,9 @@ uint8 MODE_PD = 0       # transient: two-input fuzzy PD (or the PID baseline's p
 uint8 MODE_PID = 1      # steady state detected: three-input fuzzy PID, the error integral is running
 
 string name             # joint name, as in sensor_msgs/JointState
-uint8 mode              # MODE_PD or MODE_PID
+uint8 mode              # MODE_PD or MODE_PID (soft switching: MODE_PID when the membership is >= 0.5)
+float64 steady_state_membership   # mu of "steady state" in [0, 1]: 0 or 1 with crisp switching,
+                                  # the blend U = (1 - mu) U_PD + mu U_PID with soft switching [-]
 
 float64 reference_position   # theta_d [rad]
 float64 reference_velocity   # theta_dot_d [rad/s]

@@ -23,8 +23,14 @@
 
     # Steady-state detection (paper §2.2; values are the project's, DESIGN.md §2).
     switching:
+      mode: crisp                                 # crisp (paper) | soft (membership blends PD and PID)
       threshold: [3.0e-5, 3.0e-5]                 # rad, |e(k) - e(k-1)| below it
       max_steady_state_error: [0.01, 0.005]       # rad, |e(k)| below it
+      soft:                                       # mu = min(ramp(|e(k) - e(k-1)|), ramp(|e|)): 1 up
+        rate_full: [1.5e-5, 1.5e-5]               # to "full", 0 from "zero" [rad]; chosen on the
+        rate_zero: [4.8e-4, 1.2e-4]               # 200 mm/s square for the smoothest torque that
+        error_full: [0.0025, 0.001]               # still ends within 2 counts (README)
+        error_zero: [0.01, 0.0025]
 
     error_rate_source: difference   # difference: (e(k)-e(k-1))/T (paper) | velocity: theta_dot_d - theta_dot
     surface: paper                  # paper: 21x21 + 11x11x21 tables | fine: tables at fine_step | direct

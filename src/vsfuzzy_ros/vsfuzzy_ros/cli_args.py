@@ -1,4 +1,4 @@
-"""argparse types for the command-line tools: every value checked before anything starts, one line
+"""argparse types for the command-line tools (pure Python): every value checked before anything starts, one line
 naming the option and the valid range (argparse prints it and exits with 2, no traceback)."""
 
 from __future__ import annotations

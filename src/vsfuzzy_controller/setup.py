@@ -13,6 +13,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob(package_name + '/data/*.yaml')),
+        ('share/' + package_name + '/config/tuned', glob('config/tuned/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

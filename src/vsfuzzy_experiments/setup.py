@@ -25,6 +25,7 @@ setup(
             'record = vsfuzzy_experiments.record:main',
             'play = vsfuzzy_experiments.play:main',
             'analyse = vsfuzzy_experiments.analyse_cli:main',
+            'tune = vsfuzzy_experiments.tuner:main',
         ],
     },
 )

@@ -169,7 +169,7 @@ class PlannerNode(Node):
 
     # ---- streaming ----------------------------------------------------------------------------
     def _connect_clock(self) -> None:
-        if self.count_subscribers('joint_reference') >= 1:
+        if self.count_subscribers('joint_reference') >= self.values['min_reference_subscribers']:
             self._clock_sub = self.create_subscription(Clock, '/clock', self._on_clock, qos.CLOCK)
             self._ready_timer.cancel()
             self.get_logger().info('controller connected: following /clock')

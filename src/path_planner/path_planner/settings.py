@@ -59,6 +59,9 @@ SPECS = (
               '200 Hz on the wall clock', choices=('lockstep', 'realtime'), read_only=True),
     ParamSpec('lookahead', 'double', 'Realtime: how far ahead of its time each reference is published '
               '(and stamped) [s]', lo=0.0, hi=1.0, read_only=True),
+    ParamSpec('min_reference_subscribers', 'int', 'Lockstep: joint_reference subscribers (the controller; '
+              '2 with a recorder) to wait for before following /clock, so no reference goes unrecorded',
+              lo=1, hi=100),
     ParamSpec('autostart', 'bool', 'Start streaming at once (else wait for ~/start)', read_only=True),
     ParamSpec('exit_when_done', 'bool', 'Exit with code 0 after the last sample'),
 )

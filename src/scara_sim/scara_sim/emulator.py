@@ -168,7 +168,8 @@ def _interrupt(signum, frame):
 def main(args=None) -> int:
     parser = argparse.ArgumentParser(prog='device_emulator', description=__doc__.split('\n\n')[0])
     where = parser.add_mutually_exclusive_group()
-    where.add_argument('--udp', default='127.0.0.1:9750', metavar='HOST:PORT', help='listen on UDP (default)')
+    where.add_argument('--udp', type=host_port, default=('127.0.0.1', 9750), metavar='HOST:PORT',
+                       help='listen on UDP (default 127.0.0.1:9750)')
     where.add_argument('--pty', action='store_true', help='a pseudo-terminal; its path is printed')
     parser.add_argument('--key-file', metavar='PATH',
                         help="the arm's link secret (owner-only file); default: the per-user default key "

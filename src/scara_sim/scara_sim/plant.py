@@ -43,8 +43,14 @@ class SimConfig:
     coulomb: bool = True                 # Coulomb friction and stiction
     viscous: bool = True                 # viscous friction
     saturate: bool = True                # motor torque limits
+    coulomb_scale: float = 1.0           # x the model's Coulomb / stiction levels (robustness studies)
+    viscous_scale: float = 1.0           # x the model's viscous coefficients
 
     def __post_init__(self) -> None:
+        for key in ('coulomb_scale', 'viscous_scale'):
+            v = getattr(self, key)
+            if not (math.isfinite(v) and 0.0 < v <= 100.0):
+                raise ValueError(f'{key} must be in (0, 100], got {v}')
         if not (isinstance(self.sub_steps, int) and 1 <= self.sub_steps <= 10000):
             raise ValueError(f'sub_steps must be an integer in [1, 10000], got {self.sub_steps}')
         if self.velocity_measurement not in VELOCITY_MEASUREMENTS:
@@ -121,8 +127,9 @@ class ScaraPlant:
         """The constants the integrator uses, from the payload and the options."""
         p = dynamics_params(self.model, self.payload)
         self._p1, self._p2, self._p3 = p.p1, p.p2, p.p3
-        self._b = p.viscous if self.config.viscous else (0.0, 0.0)
-        self._T = p.coulomb if self.config.coulomb else (0.0, 0.0)
+        c = self.config
+        self._b = tuple(b * c.viscous_scale for b in p.viscous) if c.viscous else (0.0, 0.0)
+        self._T = tuple(t * c.coulomb_scale for t in p.coulomb) if c.coulomb else (0.0, 0.0)
         self._limits = p.torque_limits
 
     def set_config(self, config: SimConfig) -> None:

@@ -26,6 +26,10 @@ SPECS = (
               'over T (a counter board), or the true velocity', choices=VELOCITY_MEASUREMENTS),
     ParamSpec('coulomb_friction', 'bool', 'Coulomb friction and stiction on'),
     ParamSpec('viscous_friction', 'bool', 'Viscous friction on'),
+    ParamSpec('friction_scale.coulomb', 'double', "Coulomb / stiction levels as a multiple of the model's "
+              '(robustness studies: the tuner runs 0.7 and 1.3)', lo=0.0, hi=100.0, lo_exclusive=True),
+    ParamSpec('friction_scale.viscous', 'double', "Viscous coefficients as a multiple of the model's",
+              lo=0.0, hi=100.0, lo_exclusive=True),
     ParamSpec('duration', 'double', 'Simulated time to run, then exit 0 [s]; 0 runs until stopped',
               lo=0.0, hi=1e6),
     ParamSpec('startup_timeout', 'double', 'Wall time to wait for the controller (and planner) to '
@@ -91,7 +95,8 @@ def default_parameters() -> dict:
 def sim_config(values: Mapping[str, Any]) -> SimConfig:
     return SimConfig(sub_steps=values['sub_steps'], quantise=values['quantise'],
                      velocity_measurement=values['velocity_measurement'],
-                     coulomb=values['coulomb_friction'], viscous=values['viscous_friction'])
+                     coulomb=values['coulomb_friction'], viscous=values['viscous_friction'],
+                     coulomb_scale=values['friction_scale.coulomb'], viscous_scale=values['friction_scale.viscous'])
 
 
 def disturbance_from(values: Mapping[str, Any]) -> TipForce | None:

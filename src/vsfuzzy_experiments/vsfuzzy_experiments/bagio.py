@@ -190,10 +190,12 @@ class BagWriter:
         return {t: e.count for t, e in self.topics.items()}
 
 
-def read_mcap_stream(path: str | Path, ended: dict | None = None) -> Iterator[tuple[str, str, int, bytes]]:
+def read_mcap_stream(path: str | Path, ended: dict | None = None,
+                     schemas: dict | None = None) -> Iterator[tuple[str, str, int, bytes]]:
     """(topic, schema name, log time, data) of every complete message in an MCAP file, in file
     order — also for a file whose writer was killed (no summary, truncated last record).
-    ``ended['error']`` says why reading stopped early, when it did."""
+    ``ended['error']`` says why reading stopped early, when it did; ``schemas`` collects each
+    schema's definition text (name -> str) as it appears."""
     import struct
     from mcap.exceptions import McapError
     from mcap.reader import NonSeekingReader
@@ -204,6 +206,8 @@ def read_mcap_stream(path: str | Path, ended: dict | None = None) -> Iterator[tu
             # File order, not log-time order: sorting would buffer everything and yield nothing
             # before the truncated tail raises.
             for schema, channel, message in reader.iter_messages(log_time_order=False):
+                if schema is not None and schemas is not None and schema.name not in schemas:
+                    schemas[schema.name] = schema.data.decode(errors='replace')
                 yield channel.topic, schema.name if schema else '', message.log_time, message.data
         except (McapError, EOFError, struct.error) as exc:
             # The truncated tail of a killed writer: everything before it was read.

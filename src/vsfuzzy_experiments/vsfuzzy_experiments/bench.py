@@ -13,6 +13,7 @@ recorder    the recorder under a flood of JointState messages on 5 topics: recei
             (target: 25k msg/s without loss)
 loss        the lock-step square across two network namespaces, loss-free and with 2 % of the
             datagrams dropped both ways: real-time factors side by side, ISE identity (needs root)
+tuner       trials per minute per core of the fair tuner (one worker, the default robust objective)
 soak        an hour of simulated lock-step (--soak-seconds): RSS growth of each node after warm-up
             (target <= 5 MB) and the real-time factor at the start and at the end
 """
@@ -32,8 +33,8 @@ import numpy as np
 
 from scara_model import load_model
 
-SECTIONS = ('controller', 'plant', 'planner', 'latency', 'loop', 'recorder', 'loss', 'soak')
-DEFAULT_SECTIONS = ('controller', 'plant', 'planner', 'latency', 'loop', 'recorder', 'loss')
+SECTIONS = ('controller', 'plant', 'planner', 'latency', 'loop', 'recorder', 'loss', 'tuner', 'soak')
+DEFAULT_SECTIONS = ('controller', 'plant', 'planner', 'latency', 'loop', 'recorder', 'loss', 'tuner')
 
 
 def stats(samples_ns) -> str:
@@ -388,6 +389,24 @@ def bench_loss(trials: int = 3) -> None:
     print('  target: >= 50 % of the loss-free real-time factor, ISE identical')
 
 
+# ---- tuner ------------------------------------------------------------------------------------------
+
+def bench_tuner(trials: int = 20) -> None:
+    from .tuner import LAWS, TuneSettings, make_study, worker_main
+    print(f'\n== tuner: {trials} trials per law, one worker (one core), robust objective (4 scenarios x 3 plants)')
+    for law in LAWS:
+        with tempfile.TemporaryDirectory() as tmp:
+            settings = TuneSettings(law=law, trials=trials, jobs=1)
+            t0 = time.monotonic()
+            worker_main(settings, str(Path(tmp) / 's.journal'), 'bench', 0)
+            wall = time.monotonic() - t0
+            n = len(make_study(settings, str(Path(tmp) / 's.journal'), 'bench').trials)
+        rate = n / wall * 60.0
+        print(f'  {law:12s} {rate:6.1f} trials/min per core -> 300 trials on 2 cores in about '
+              f'{300 / (2 * rate):4.1f} min')
+    print('  target: 300 trials with --jobs 2 in under 15 minutes')
+
+
 # ---- soak -------------------------------------------------------------------------------------------
 
 def _rss_mb(pid: int) -> float:
@@ -458,6 +477,8 @@ def main(args=None) -> int:
         bench_recorder()
     if 'loss' in sections:
         bench_loss()
+    if 'tuner' in sections:
+        bench_tuner()
     if 'soak' in sections:
         bench_soak(options.soak_seconds)
     return 0

@@ -75,6 +75,13 @@ def cmd_experiment(options) -> int:
     scenario = Scenario.load(options.scenario).with_overrides(
         controller=options.controller, payload=options.payload, speed_mm_s=options.speed,
         quantise=False if options.no_quantise else None)
+    if options.tuned is not None:
+        from .experiment import tuned_params_file
+        law = options.tuned or scenario.controller_name
+        scenario = scenario.with_controller_params(tuned_params_file(law))
+        scenario.name = f'{scenario.name}_tuned'
+    if options.controller_params:
+        scenario = scenario.with_controller_params(options.controller_params)
     scenario.name = f'{scenario.name}_{scenario.controller_name}'
     scenario.check(model)
     out = (options.out or default_bag_root()) / f'{scenario.name}-{stamp()}'
@@ -136,6 +143,11 @@ def main(args=None) -> int:
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
     p.add_argument('--controller', choices=CONTROLLERS)
     p.add_argument('--payload', help="'none', 'paper' (3.76 kg, 0.012 kg m^2) or a mass in kg")
+    p.add_argument('--controller-params', metavar='FILE',
+                   help="a controller --params-file merged over the scenario's controller block")
+    p.add_argument('--tuned', nargs='?', const='', default=None, metavar='NAME',
+                   help='the shipped tuned configuration of the controller (or NAME: vsfuzzy, '
+                        'vsfuzzy_soft, fuzzy_pd, pid) from share/vsfuzzy_controller/config/tuned')
     p.add_argument('--speed', type=number(0.0, 10000.0, lo_exclusive=True), metavar='MM_S',
                    help='LSPB cruise speed [mm/s], in (0, 10000]; the path must also respect the motors')
     p.add_argument('--no-quantise', action='store_true', help='report exact positions (no resolver counts)')

@@ -30,7 +30,7 @@ from vsfuzzy_controller.settings import build_controller
 from .processes import NodeGroup, NodeSpec
 from .runs import Run, load_bag
 
-__all__ = ['Scenario', 'ScenarioError', 'scenario_dir', 'list_scenarios', 'run_in_process', 'run_on_hardware',
+__all__ = ['Scenario', 'ScenarioError', 'tuned_params_file', 'scenario_dir', 'list_scenarios', 'run_in_process', 'run_on_hardware',
            'run_over_dds', 'PAYLOADS']
 
 PAYLOADS = {'none': (0.0, 0.0), 'paper': (3.76, 0.012)}
@@ -109,6 +109,22 @@ class Scenario:
         s.name = name or '_'.join([self.name, *tags])
         return s
 
+    def with_controller_params(self, path: str | Path) -> 'Scenario':
+        """The scenario with a controller params file (``--params-file`` format) merged over its
+        controller block; a ScenarioError naming the file and the key when it is unusable."""
+        from vsfuzzy_controller.settings import SPECS
+        from vsfuzzy_ros.params import ParameterError, load_parameter_file, validate
+        try:
+            values = load_parameter_file(path, 'controller')
+            validate(SPECS, values, require_all=False)
+        except ParameterError as exc:
+            raise ScenarioError(f'{path}: {exc}') from None
+        if not values:
+            raise ScenarioError(f'{path}: no controller parameters (a /** or /controller section)')
+        s = copy.deepcopy(self)
+        s.controller.update(values)
+        return s
+
     @property
     def controller_name(self) -> str:
         return self.controller.get('controller', 'vsfuzzy')
@@ -144,6 +160,16 @@ class Scenario:
         params['initial_position'] = [float(v) for v in ref.theta[0]]
         params['duration'] = ref.samples * ref.sample_time
         return params
+
+
+def tuned_params_file(law: str) -> Path:
+    """The shipped tuned configuration of a law (share/vsfuzzy_controller/config/tuned/LAW.yaml)."""
+    from ament_index_python.packages import get_package_share_directory
+    path = Path(get_package_share_directory('vsfuzzy_controller')) / 'config' / 'tuned' / f'{law}.yaml'
+    if not path.exists():
+        known = sorted(p.stem for p in path.parent.glob('*.yaml'))
+        raise ScenarioError(f"no tuned configuration '{law}' (shipped: {', '.join(known) or 'none'})")
+    return path
 
 
 def run_in_process(scenario: Scenario, model: ScaraModel, *, surface=None) -> Run:
@@ -188,7 +214,7 @@ def run_over_dds(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_id:
     duration = ref.samples * ref.sample_time
     sim = {**scenario.sim_parameters(ref), 'min_state_subscribers': 2, 'min_clock_subscribers': 2,
            'start_delay': 0.5, 'progress_interval': 1.0}
-    planner = {**scenario.planner, 'exit_when_done': True}
+    planner = {**scenario.planner, 'exit_when_done': True, 'min_reference_subscribers': 2}
     specs = [
         NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {'use_sim_time': True},
                  ('-o', str(bag)) + (('--compress',) if compress else ())),
@@ -231,6 +257,12 @@ def run_over_dds(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_id:
             raise RuntimeError(f'{scenario.name}: the simulator failed (exit code {code}); its log:\n'
                                f'{group["sim"].tail()}')
         sim_log = group['sim'].log()
+        # The planner ends by itself once every reliable subscriber — the recorder too — has
+        # acknowledged its last reference: wait for that, or a recorder across a lossy link (still
+        # repairing the last datagrams) would be stopped short of the end.
+        end = time.monotonic() + 15.0
+        while group['planner'].returncode is None and time.monotonic() < end:
+            time.sleep(0.05)
         codes = group.stop()
     if codes.get('recorder') not in (0, None):
         raise RuntimeError(f'{scenario.name}: the recorder failed (exit code {codes["recorder"]})')

@@ -12,7 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .bagio import BagError, project_typestore, read_mcap_stream
+from rosbags.typesys import Stores, get_typestore
+
+from .bagio import BagError, add_types, read_mcap_stream
 
 __all__ = ['Completeness', 'Run', 'TopicTiming', 'load_bag', 'REQUIRED_TOPICS']
 
@@ -152,11 +154,15 @@ def _iter_mcap_stream(path: Path, cause: Exception, completeness: Completeness):
     mcaps = [path] if path.suffix == '.mcap' else sorted(path.glob('*.mcap'))
     if not mcaps:
         raise BagError(f'{path} is not a readable bag ({cause}) and holds no .mcap file') from cause
-    store = project_typestore()
     n = 0
     for mcap in mcaps:
-        ended = {}
-        for topic, msgtype, log_time, data in read_mcap_stream(mcap, ended):
+        # Decode with the definitions the file carries (a bag of an older message version reads
+        # right); the installed ones only where the file has none.
+        store, ended, schemas, registered = get_typestore(Stores.ROS2_JAZZY), {}, {}, set()
+        for topic, msgtype, log_time, data in read_mcap_stream(mcap, ended, schemas):
+            if msgtype not in registered:
+                registered.add(msgtype)
+                _register(store, msgtype, schemas.get(msgtype, ''))
             if msgtype not in store.types:
                 continue
             n += 1
@@ -165,6 +171,23 @@ def _iter_mcap_stream(path: Path, cause: Exception, completeness: Completeness):
             completeness.read_error = ended['error']
     if n == 0:
         raise BagError(f'{path}: no readable message ({cause})')
+
+
+def _register(store, msgtype: str, text: str) -> None:
+    """A type from the definition the file carries, else from the installed .msg files."""
+    from rosbags.typesys import get_types_from_msg
+    if msgtype in store.types:
+        return
+    try:
+        types = get_types_from_msg(text, msgtype) if text else {}
+        store.register({k: v for k, v in types.items() if k not in store.types})
+    except Exception:  # noqa: BLE001 - an unparsable definition: fall back to the installed one
+        pass
+    if msgtype not in store.types:
+        try:
+            add_types(store, [msgtype])
+        except Exception:  # noqa: BLE001 - unknown here: its messages are skipped
+            pass
 
 
 def _timing(topic: str, stamps: list[int], T: float) -> TopicTiming:

@@ -31,5 +31,7 @@
     lookahead: 0.05         # s, realtime: publish each reference this far ahead of its time (stamped
                             # with it), so the controller interpolates at every state's stamp and
                             # planner stalls shorter than this never reach the arm
+    min_reference_subscribers: 1   # lockstep: follow /clock once this many listen to joint_reference
+                                   # (the controller; 2 with a recorder, so it misses nothing)
     autostart: true         # start at once (else wait for ~/start)
     exit_when_done: false   # exit with code 0 after the last sample (scripted experiments)

@@ -12,6 +12,9 @@
     velocity_measurement: difference   # difference of reported positions / T | true
     coulomb_friction: true    # Coulomb friction and stiction (T1 = 3.2, T2 = 0.17 N m)
     viscous_friction: true
+    friction_scale:           # x the model's friction (scara.yaml): robustness studies
+      coulomb: 1.0
+      viscous: 1.0
 
     duration: 0.0             # s of simulated time, then exit 0; 0 = run until stopped
     startup_timeout: 60.0     # s (wall) to wait for the controller (and planner) to appear

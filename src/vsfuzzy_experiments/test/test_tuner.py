@@ -70,3 +70,61 @@ def test_every_point_of_a_search_space_is_a_valid_controller(law):
     for corner in ('lo', 'hi'):
         values = controller_values(law, dims, {d.name: getattr(d, corner) for d in dims})
         build_controller(values, MODEL)                       # validated: raises on a bad value
+
+
+TUNED = Path(__file__).resolve().parents[2] / 'vsfuzzy_controller' / 'config' / 'tuned'
+
+
+@pytest.mark.parametrize('law', ['vsfuzzy', 'vsfuzzy_soft', 'fuzzy_pd', 'pid'])
+def test_shipped_tuned_files_say_how_and_load_in_the_controller(law):
+    from vsfuzzy_controller.settings import SPECS, build_controller
+    from vsfuzzy_ros.params import load_parameter_file, validate
+    path = TUNED / f'{law}.yaml'
+    text = path.read_text()
+    assert text.startswith(f'# Tuned {law} controller: scripts/tune --law {law} --trials 300')
+    assert 'seed 1' in text and 'budget' in text
+    values = load_parameter_file(path, 'controller')
+    validate(SPECS, values, require_all=False)
+    build_controller(values, MODEL)
+
+
+@pytest.mark.e2e
+def test_a_bad_value_in_a_tuned_file_is_a_startup_error_naming_the_key(tmp_path):
+    import subprocess
+    from vsfuzzy_experiments.processes import executable_path
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text((TUNED / 'vsfuzzy.yaml').read_text().replace('scaling:', 'scaling:\n      error_rate: [-4.0, 4.0]', 1)
+                   if 'error_rate:' not in (TUNED / 'vsfuzzy.yaml').read_text()
+                   else '\n'.join(('      error_rate: [-4.0, 4.0]' if ln.strip().startswith('error_rate:') else ln)
+                                  for ln in (TUNED / 'vsfuzzy.yaml').read_text().splitlines()))
+    res = subprocess.run([str(executable_path('vsfuzzy_controller', 'controller')), '--ros-args', '--params-file',
+                          str(bad)], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 2 and 'scaling.error_rate' in res.stderr + res.stdout, res.stderr + res.stdout
+
+
+def test_steady_state_survives_tuning():
+    """Joint move with 3.76 kg: the tuned proposed law ends within 2 resolver counts on both axes.
+
+    (The issue expected the tuned conventional fuzzy PD not to; it does, within one count: tuned to
+    millimetre-scale error scales its gain near zero is high enough that stiction no longer locks an
+    error of more than a count.  Printed here, reported in the README, not asserted either way.)"""
+    import numpy as np
+    from vsfuzzy_experiments.experiment import Scenario, run_in_process
+    counts = np.array([j.radians_per_count for j in MODEL.joints])
+    final = {}
+    for law in ('vsfuzzy', 'fuzzy_pd'):
+        s = Scenario.load('joint_move').with_overrides(payload='paper').with_controller_params(TUNED / f'{law}.yaml')
+        run = run_in_process(s, MODEL)
+        final[law] = np.abs(run.theta_ref[-1] - run.theta_true[-1]) / counts
+    print(f'final error [counts]: tuned vsfuzzy {final["vsfuzzy"]}, tuned fuzzy_pd {final["fuzzy_pd"]}')
+    assert np.all(final['vsfuzzy'] <= 2.0)
+
+
+@pytest.mark.e2e
+def test_tuned_vsfuzzy_over_dds_gives_the_in_process_ise_bit_for_bit(tmp_path):
+    from vsfuzzy_experiments.experiment import Scenario, run_in_process, run_over_dds
+    from vsfuzzy_experiments.metrics import compute_metrics
+    from vsfuzzy_ros.testing import fresh_domain_ids
+    s = Scenario.load('square_200').with_controller_params(TUNED / 'vsfuzzy.yaml')
+    dds = run_over_dds(s, MODEL, tmp_path / 'bag', domain_id=next(fresh_domain_ids()))
+    assert compute_metrics(dds, MODEL).ise_mm2s == compute_metrics(run_in_process(s, MODEL), MODEL).ise_mm2s

@@ -109,21 +109,31 @@ def cmd_experiment(options) -> int:
 
 
 def cmd_demo(options) -> int:
-    """The README's main job: the 200 mm/s square with the three controllers, over DDS, compared."""
+    """The README's main job: the 200 mm/s square with the three controllers (paper scaling, the
+    tuned PID baseline), then the tuned proposed law and the tuned PID, over DDS, compared."""
     model = load_model()
     out = (options.out or default_bag_root()) / f'demo-{stamp()}'
     domain = private_domain()
     t0 = time.monotonic()
     base = Scenario.load('square_200')
-    print(f'demo: the 200 mm/s square with {", ".join(CONTROLLERS)}; each run = simulator, planner, '
+    print(f'demo: the 200 mm/s square with {", ".join(CONTROLLERS)}, then tuned vsfuzzy and tuned pid; each run = simulator, planner, '
           f'controller and recorder as separate processes over DDS (domain {domain}), lock-step.\n'
           f'bags and report under {out}', file=sys.stderr)
     runs = []
     for controller in CONTROLLERS:
         scenario = base.with_overrides(controller=controller, name=f'square_200_{controller}')
         runs.append(run_one(scenario, model, dds=True, bag_dir=out, domain=domain))
+    from .experiment import tuned_params_file
+    for law in ('vsfuzzy', 'pid'):
+        try:
+            scenario = base.with_controller_params(tuned_params_file(law))
+        except ScenarioError as exc:
+            print(f'  (no tuned {law}: {exc})', file=sys.stderr)
+            continue
+        scenario.name = f'square_200_{law}_tuned'
+        runs.append(run_one(scenario, model, dds=True, bag_dir=out, domain=domain))
     print()
-    print(compare(runs, model, out / 'report', 'Demo: 200 mm/s square, three controllers',
+    print(compare(runs, model, out / 'report', 'Demo: 200 mm/s square, paper-scaled and tuned controllers',
                   'Each run recorded to an MCAP bag beside this report; analyse again with '
                   'scripts/analyse BAG...'))
     print(f'\ndemo finished in {time.monotonic() - t0:.0f} s')

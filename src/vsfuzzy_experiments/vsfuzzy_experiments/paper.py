@@ -23,7 +23,7 @@ from scara_model import load_model
 from vsfuzzy_controller.fuzzy import load_rule_base
 from vsfuzzy_controller.lut import build_tables
 
-from .experiment import Scenario, run_in_process, run_over_dds
+from .experiment import Scenario, ScenarioError, run_in_process, run_over_dds
 from .metrics import compute_metrics
 from .report import plot_errors, plot_xy, text_table, write_report
 
@@ -161,6 +161,28 @@ def lut_report() -> tuple[list, str]:
     return rows, text
 
 
+TUNED_LAWS = ('vsfuzzy', 'vsfuzzy_soft', 'fuzzy_pd', 'pid')
+
+
+def tuned_table(model, ise_runs) -> list[list[str]]:
+    """ISE of every polygon with the paper-scaled laws and with each shipped tuned configuration."""
+    from .experiment import tuned_params_file
+    rows = [['path', 'vsfuzzy paper', 'fuzzy_pd paper', *[f'{law} tuned' for law in TUNED_LAWS]]]
+    for shape in POLYGONS:
+        for speed in SPEEDS:
+            row = [f'{shape} {speed} mm/s',
+                   *[f"{compute_metrics(ise_runs[(shape, speed, c)], model).ise_mm2s:.3g}" for c in ('vsfuzzy', 'fuzzy_pd')]]
+            for law in TUNED_LAWS:
+                try:
+                    s = Scenario.load(f'{shape}_{speed}').with_controller_params(tuned_params_file(law))
+                except ScenarioError:
+                    row.append('—')
+                    continue
+                row.append(f'{compute_metrics(run_in_process(s, model), model).ise_mm2s:.3g}')
+            rows.append(row)
+    return rows
+
+
 def reproduce(out: Path, *, dds: bool, domain: int) -> int:
     model = load_model()
     t0 = time.monotonic()
@@ -192,8 +214,9 @@ def reproduce(out: Path, *, dds: bool, domain: int) -> int:
     impact_plots = [plot_errors(impact_runs, out / 'impact_joint_errors.png', 'Impact: 100 N for 20 ms at t = 2 s'),
                     plot_xy(impact_runs, model, out / 'impact_xy.png', 'Impact: tool path')]
 
-    _say('4/4 look-up tables')
+    _say('4/4 look-up tables; the tuned configurations on the polygons')
     lut_rows, lut_text = lut_report()
+    tuned_rows = tuned_table(model, ise_runs)
 
     checks = t3_checks + sw_checks + ise_checks
     failed = [c for c in checks if c.startswith('FAIL')]
@@ -216,6 +239,12 @@ def reproduce(out: Path, *, dds: bool, domain: int) -> int:
         ('3. Impact disturbance (Fig. 10(g))', 'All three controllers stay stable and return to the path.',
          impact_rows, impact_plots),
         ('4. Look-up tables', lut_text, lut_rows, []),
+        ('5. Tuned configurations on the polygons [ISE, mm²·s]',
+         'Each law tuned by scripts/tune with the same objective, budget (torque-rate RMS <= 5 / 1 N m, '
+         'saturation <= 1 %), trials and seed on the square at 200 / 400 mm/s and the joint move '
+         '(share/vsfuzzy_controller/config/tuned/; each file\'s header says how).  The triangles and '
+         'hexagons were never tuned on.  "paper" = Table 1 scaling (the PID baseline is the tuned one).',
+         tuned_rows, []),
         ('Checks', f'{len(checks) - len(failed)} of {len(checks)} pass; FAIL lines say by how much; '
          '"n/a" marks cases outside the bar (the conventional error is already below 1 mrad).',
          [['check']] + [[c] for c in checks], []),

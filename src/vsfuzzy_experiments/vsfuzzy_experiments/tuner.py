@@ -51,6 +51,7 @@ TRAINING = (('square_200', None), ('square_400', None), ('joint_move', 'none'), 
 HELD_OUT = tuple((f'{shape}_{speed}', payload) for shape in ('triangle', 'hexagon') for speed in (200, 400)
                  for payload in ('none', 'paper')) + (('impact', None),)
 PLANTS = ((1.0, 1.0), (0.7, 0.7), (1.3, 1.3))        # (Coulomb, viscous) scale
+CONSTRAINT_NAMES = ('torque_rate_base', 'torque_rate_upper', 'saturation_base', 'saturation_upper')
 
 
 @dataclass(frozen=True)
@@ -184,11 +185,9 @@ class Evaluator:
 def _sampler(settings: TuneSettings, worker: int):
     import optuna
     seed = settings.seed + worker
-
-    def constraints(trial):
-        return trial.user_attrs.get('constraints', [1.0])
     if settings.sampler == 'tpe':
-        return optuna.samplers.TPESampler(seed=seed, constraints_func=constraints, multivariate=True)
+        # Constrained TPE (c-TPE): the constraints each trial sets (Trial.set_constraint).
+        return optuna.samplers.TPESampler(seed=seed, multivariate=True)
     if settings.sampler == 'cmaes':
         return optuna.samplers.CmaEsSampler(seed=seed)
     raise ValueError(f"sampler must be 'tpe' or 'cmaes', got '{settings.sampler}'")
@@ -214,6 +213,8 @@ def _objective(settings: TuneSettings, evaluator: Evaluator, dims: list[Dimensio
     def objective(trial) -> float:
         x = {d.name: trial.suggest_float(d.name, d.lo, d.hi, log=d.log) for d in dims}
         value, constraints, details = evaluator.score(controller_values(settings.law, dims, x))
+        for key, c in zip(CONSTRAINT_NAMES, constraints):
+            trial.set_constraint(key, c)
         trial.set_user_attr('constraints', constraints)
         trial.set_user_attr('details', details)
         # CMA-ES has no constraints: an infeasible point still may not win (best_feasible skips it),

@@ -37,14 +37,13 @@
     fine_step: 0.02                 # step of the fine tables
     rules_file: ''                  # empty: the paper's rules (vsfuzzy_controller/data/paper_rules.yaml)
 
-    # PID baseline: Ziegler-Nichols start (ultimate gain of the sampled loop on each linearised joint:
-    # kp 57.6/8.40, ki 141/26.9, kd 5.88/0.655), then a coordinate search on the ISE of the 200 mm/s
-    # square within the proposed controller's torque-rate budget.  Reproduce with scripts/tune-pid;
-    # the record is vsfuzzy_controller/data/pid_tuning.md.
+    # PID baseline: the fair tuner's result (scripts/tune --law pid --trials 300 --jobs 2 --seed 1, the
+    # same objective, budget and trials as every other law; config/tuned/pid.yaml and
+    # vsfuzzy_controller/data/pid_tuning.md).
     pid:
-      kp: [13523.4, 414.634]   # N m/rad
-      ki: [108.806, 7.34292]   # N m/(rad s)
-      kd: [60.9999, 1.85322]   # N m s/rad
+      kp: [18211.411020877844, 1402.5388835713372]   # N m/rad
+      ki: [93.96449467794152, 82.19196940965948]     # N m/(rad s)
+      kd: [122.81829603970839, 3.8674826005387613]   # N m s/rad
       derivative: error        # error | measurement
       anti_windup: conditional # conditional | back_calculation | none
       tracking_time: [0.05, 0.05]   # s, back-calculation time constant

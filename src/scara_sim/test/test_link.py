@@ -196,7 +196,9 @@ def test_pending_handshakes_are_per_address_and_bounded():
     _, reply = board.receive(pc.hello()[:-1], 'bridge')
     flood = PcLink(KEY, nonce=counter(5000))
     hello = flood.hello()
-    for i in range(3):                                       # fewer than MAX_PENDING strangers
+    for _ in range(20):                                      # one stranger, many HELLOs
+        board.receive(hello[:-1], 'attacker')
+    for i in range(3):                                       # and a few more strangers
         board.receive(hello[:-1], f'attacker{i}')
     assert pc.receive(reply[:-1]) is not None
     _, data = pc.command((0, 0), False)
@@ -204,6 +206,18 @@ def test_pending_handshakes_are_per_address_and_bounded():
     for i in range(50):
         board.receive(hello[:-1], f'attacker{i}')
     assert len(board._pending) == BoardLink.MAX_PENDING
+
+
+def test_a_retried_hello_opens_one_session_and_the_late_answer_is_stale_not_bad():
+    board = BoardLink(KEY, 200, (38400, 25600), nonce=counter(1))
+    pc = PcLink(KEY, nonce=counter(200))
+    _, reply1 = board.receive(pc.hello()[:-1], 'bridge')
+    _, reply2 = board.receive(pc.hello()[:-1], 'bridge')     # the PC retried before reply1 came
+    assert isinstance(pc.receive(reply1[:-1]), HelloReply)
+    assert pc.receive(reply2[:-1]) is None and pc.stale == 1 and pc.bad == 0
+    _, data = pc.command((0, 0), False)
+    assert board.receive(data[:-1], 'bridge')[0] is not None  # the board knew both handshakes
+    assert isinstance(pc.receive(status(board)), Status)
 
 
 def test_key_files_must_be_owner_only(tmp_path):

@@ -92,11 +92,11 @@ def test_shipped_tuned_files_say_how_and_load_in_the_controller(law):
 def test_a_bad_value_in_a_tuned_file_is_a_startup_error_naming_the_key(tmp_path):
     import subprocess
     from vsfuzzy_experiments.processes import executable_path
+    import yaml
+    tree = yaml.safe_load((TUNED / 'vsfuzzy.yaml').read_text())
+    tree['/**']['ros__parameters']['scaling']['error_rate'] = [-4.0, 4.0]       # a negative scale
     bad = tmp_path / 'bad.yaml'
-    bad.write_text((TUNED / 'vsfuzzy.yaml').read_text().replace('scaling:', 'scaling:\n      error_rate: [-4.0, 4.0]', 1)
-                   if 'error_rate:' not in (TUNED / 'vsfuzzy.yaml').read_text()
-                   else '\n'.join(('      error_rate: [-4.0, 4.0]' if ln.strip().startswith('error_rate:') else ln)
-                                  for ln in (TUNED / 'vsfuzzy.yaml').read_text().splitlines()))
+    bad.write_text(yaml.safe_dump(tree))
     res = subprocess.run([str(executable_path('vsfuzzy_controller', 'controller')), '--ros-args', '--params-file',
                           str(bad)], capture_output=True, text=True, timeout=60)
     assert res.returncode == 2 and 'scaling.error_rate' in res.stderr + res.stdout, res.stderr + res.stdout

@@ -169,5 +169,6 @@ class LinkClient:
                 'datagrams_malformed': getattr(t, 'malformed', 0) if t else 0,
                 'last_frame_error': self.link.last_error, 'rtt_median_ms': f'{med:.3f}',
                 'rtt_p99_ms': f'{p99:.3f}', 'handshake_ms': f'{self.handshake_time * 1e3:.1f}',
+                'stale_replies': self.link.stale,
                 'session': f'{self.link.session:#010x}' if self.link.session is not None else 'none',
                 **self.counts}

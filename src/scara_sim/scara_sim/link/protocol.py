@@ -343,11 +343,15 @@ class _Counted:
 class PcLink(_Counted):
     """The bridge's end of a session: HELLO, then COMMANDs; STATUS frames in, verified."""
 
+    MAX_OUTSTANDING = 4
+
     def __init__(self, secret: bytes, *, nonce: Callable[[], bytes] = _random_nonce) -> None:
         super().__init__()
         self.secret = secret
         self._nonce_source = nonce
-        self._nonce: bytes | None = None
+        self._nonces: list[bytes] = []       # of the HELLOs of this attempt, not yet answered
+        self._spent: list[bytes] = []        # of earlier HELLOs of ours: a late answer is stale
+        self.stale = 0
         self._hello_seq = 0
         self.session: int | None = None
         self._key = b''
@@ -360,14 +364,20 @@ class PcLink(_Counted):
         return self.session is not None
 
     def hello(self) -> bytes:
-        """A HELLO with a fresh nonce (it supersedes every earlier one)."""
-        self._nonce = self._nonce_source()
+        """A HELLO with a fresh nonce.  A reply to any of the last few HELLOs of this attempt opens
+        the session (a retry must not make the answer to the first one an error)."""
+        nonce = self._nonce_source()
+        self._nonces = (self._nonces + [nonce])[-self.MAX_OUTSTANDING:]
         self._hello_seq += 1
-        return encode(Hello(self._hello_seq, self._nonce), self.secret)
+        return encode(Hello(self._hello_seq, nonce), self.secret)
 
     def close(self) -> None:
         self.session = None
-        self._nonce = None
+        self._spend()
+
+    def _spend(self) -> None:
+        self._spent = (self._spent + self._nonces)[-2 * self.MAX_OUTSTANDING:]
+        self._nonces = []
 
     def command(self, dac: tuple[int, int], enable: bool) -> tuple[int, bytes]:
         """(seq, wire bytes) of a COMMAND in the current session."""
@@ -383,18 +393,23 @@ class PcLink(_Counted):
         except ProtocolError as exc:
             self._reject(exc)
             return None
-        self.good += 1
+        if msg is not None:
+            self.good += 1
         return msg
 
-    def _accept(self, raw: RawFrame) -> HelloReply | Status:
+    def _accept(self, raw: RawFrame) -> HelloReply | Status | None:
         if raw.mtype == _T_HELLO_REPLY:
             raw.verify(self.secret)
             reply = raw.message()
-            if self._nonce is None or not hmac.compare_digest(reply.nonce_pc, self._nonce):
-                raise ProtocolError('nonce', 'HELLO_REPLY to a HELLO we did not send last (replayed?)')
+            nonce = next((n for n in self._nonces if hmac.compare_digest(reply.nonce_pc, n)), None)
+            if nonce is None:
+                if any(hmac.compare_digest(reply.nonce_pc, n) for n in self._spent):
+                    self.stale += 1                # the board answering a retry we no longer need
+                    return None
+                raise ProtocolError('nonce', 'HELLO_REPLY to no HELLO of ours (replayed?)')
             self.session = reply.session
-            self._key = session_key(self.secret, self._nonce, reply.nonce_board, reply.session)
-            self._nonce = None                     # one reply per HELLO
+            self._key = session_key(self.secret, nonce, reply.nonce_board, reply.session)
+            self._spend()                          # one session per attempt: later replies are stale
             self._tx_seq = self._rx_seq = 0
             self.board = reply
             return reply
@@ -427,7 +442,8 @@ class BoardLink(_Counted):
     the current peer.
     """
 
-    MAX_PENDING = 4
+    MAX_PENDING = 8          # handshakes in progress, in all
+    MAX_PENDING_PER_PEER = 2
 
     def __init__(self, secret: bytes, rate_hz: int, counts_per_rev: tuple[int, int], *,
                  nonce: Callable[[], bytes] = _random_nonce) -> None:
@@ -437,7 +453,7 @@ class BoardLink(_Counted):
         self.counts_per_rev = counts_per_rev
         self._nonce_source = nonce
         self.current: _BoardSession | None = None
-        self._pending: OrderedDict[Hashable, _BoardSession] = OrderedDict()
+        self._pending: OrderedDict[int, _BoardSession] = OrderedDict()     # by session id
         self.takeovers = 0
 
     @property
@@ -462,8 +478,10 @@ class BoardLink(_Counted):
             nonce_board = self._nonce_source()
             session = int.from_bytes(self._nonce_source()[:4], 'little') or 1
             pending = _BoardSession(session, session_key(self.secret, hello.nonce, nonce_board, session), peer)
-            self._pending.pop(peer, None)
-            self._pending[peer] = pending
+            mine = [sid for sid, p in self._pending.items() if p.peer == peer]
+            for sid in mine[:max(0, len(mine) - self.MAX_PENDING_PER_PEER + 1)]:
+                del self._pending[sid]             # a peer's oldest handshakes make room for its newest
+            self._pending[session] = pending
             while len(self._pending) > self.MAX_PENDING:
                 self._pending.popitem(last=False)
             pending.tx_seq += 1
@@ -480,12 +498,14 @@ class BoardLink(_Counted):
                 raise ProtocolError('replay', f'COMMAND seq {raw.seq} is not above {cur.rx_seq} (old or repeated)')
             cur.rx_seq = raw.seq
             return raw.message(), None
-        pending = self._pending.get(peer)
-        if pending is None or raw.session != pending.session:
+        pending = self._pending.get(raw.session)
+        if pending is None or pending.peer != peer:
             raise ProtocolError('session', f'COMMAND of unknown session {raw.session:#010x} from {peer}')
         raw.verify(pending.key)
-        # The new session proved itself: it takes over (a restarted bridge, or the first one).
-        del self._pending[peer]
+        # The new session proved itself: it takes over (a restarted bridge, or the first one); the
+        # peer's other handshakes are void.
+        for sid in [sid for sid, p in self._pending.items() if p.peer == peer]:
+            del self._pending[sid]
         if self.current is not None:
             self.takeovers += 1
         pending.rx_seq = raw.seq

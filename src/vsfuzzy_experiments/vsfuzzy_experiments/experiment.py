@@ -212,8 +212,13 @@ def run_over_dds(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_id:
     to place the nodes on two "hosts")."""
     ref = scenario.plan(model)
     duration = ref.samples * ref.sample_time
+    import os
+    from .processes import apply_network_defaults
+    across = apply_network_defaults(dict(os.environ), discovery).get('ROS_AUTOMATIC_DISCOVERY_RANGE') != 'LOCALHOST'
+    # Across hosts the recorder may see a remote writer a while after that writer saw it (discovery
+    # datagrams lost on the way): give discovery longer to settle before sample 0.
     sim = {**scenario.sim_parameters(ref), 'min_state_subscribers': 2, 'min_clock_subscribers': 2,
-           'start_delay': 0.5, 'progress_interval': 1.0}
+           'start_delay': 2.0 if across else 0.5, 'progress_interval': 1.0}
     planner = {**scenario.planner, 'exit_when_done': True, 'min_reference_subscribers': 2}
     specs = [
         NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {'use_sim_time': True},

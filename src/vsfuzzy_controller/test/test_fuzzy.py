@@ -200,3 +200,46 @@ def test_partition_with_gap(raw):
 def test_missing_rule_file(tmp_path):
     with pytest.raises(RuleBaseError, match='cannot read rule file'):
         load_rule_base(tmp_path / 'none.yaml')
+
+
+# ---- reshaped surfaces (the tuner's --tune-surface) -------------------------------------------------
+
+def test_reshaping_to_the_papers_values_is_the_same_knowledge():
+    from vsfuzzy_controller.fuzzy import reshape_knowledge
+    kb = load_rule_base()
+    assert reshape_knowledge(kb) is kb
+
+
+def test_a_reshaped_surface_stays_a_partition_odd_symmetric_and_monotone():
+    import numpy as np
+    from vsfuzzy_controller.fuzzy import reshape_knowledge
+    from vsfuzzy_controller.lut import build_tables
+    kb = reshape_knowledge(load_rule_base(), output=0.3, error=0.2, error_rate=0.7)
+    e_var = kb.two_input.inputs[0]
+    xs = np.linspace(-1, 1, 2001)
+    total = sum(s.membership_array(xs) for s in e_var.sets)
+    assert np.allclose(total, 1.0)                                    # a partition everywhere
+    assert [s.centre for s in kb.two_input.output.sets] == [-1.0, -0.3, 0.0, 0.3, 1.0]
+    assert [s.centre for s in e_var.sets] == [-1.0, -0.2, 0.0, 0.2, 1.0]
+    for e, de in ((0.1, 0.05), (0.3, -0.6), (0.9, 0.2)):
+        assert kb.pd(-e, -de) == pytest.approx(-kb.pd(e, de), abs=1e-12)      # odd symmetry
+    u = [kb.pd(e, 0.0) for e in np.linspace(-1, 1, 201)]
+    assert all(b >= a - 1e-12 for a, b in zip(u, u[1:]))                      # monotone in E
+    tables = build_tables(kb, 0.1)                                            # rebuilt tables
+    for e in np.linspace(-1, 1, 21):
+        for de in np.linspace(-1, 1, 21):
+            assert tables.pd(e, de) == pytest.approx(kb.pd(e, de), abs=1e-12)
+
+
+def test_the_shape_is_a_controller_parameter():
+    from scara_model import load_model
+    from vsfuzzy_controller.settings import build_controller
+    from vsfuzzy_ros.params import ParameterError
+    model = load_model()
+    paper = build_controller({'controller': 'vsfuzzy'}, model)
+    shaped = build_controller({'controller': 'vsfuzzy', 'shape.error': 0.2}, model)
+    a = paper.step((0.0, 0.0), (0.0, 0.0), (0.03, 0.01), (0.0, 0.0))
+    b = shaped.step((0.0, 0.0), (0.0, 0.0), (0.03, 0.01), (0.0, 0.0))
+    assert a != b
+    with pytest.raises(ParameterError, match='shape.error'):
+        build_controller({'shape.error': 1.0}, model)

@@ -30,7 +30,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import yaml
 
-__all__ = [
+__all__ = ['reshape_knowledge', 
     'FuzzyKnowledge',
     'FuzzySet',
     'Inference',
@@ -52,24 +52,30 @@ class RuleBaseError(ValueError):
 
 @dataclass(frozen=True)
 class FuzzySet:
-    """A triangular fuzzy set; a shoulder stays at membership 1 beyond its centre."""
+    """A triangular fuzzy set; a shoulder stays at membership 1 beyond its centre.  ``half_width``
+    on both sides, or on the left only when ``right_half_width`` is given (an asymmetric triangle,
+    as a reshaped partition needs)."""
 
     label: str
     centre: float
     half_width: float
     left_shoulder: bool = False
     right_shoulder: bool = False
+    right_half_width: float | None = None
 
     def membership(self, x: float) -> float:
         if self.left_shoulder and x <= self.centre:
             return 1.0
         if self.right_shoulder and x >= self.centre:
             return 1.0
-        mu = 1.0 - abs(x - self.centre) / self.half_width
+        w = self.half_width if self.right_half_width is None or x < self.centre else self.right_half_width
+        mu = 1.0 - abs(x - self.centre) / w
         return mu if mu > 0.0 else 0.0
 
     def membership_array(self, x: np.ndarray) -> np.ndarray:
-        mu = np.maximum(0.0, 1.0 - np.abs(x - self.centre) / self.half_width)
+        w = self.half_width if self.right_half_width is None else \
+            np.where(x < self.centre, self.half_width, self.right_half_width)
+        mu = np.maximum(0.0, 1.0 - np.abs(x - self.centre) / w)
         if self.left_shoulder:
             mu = np.where(x <= self.centre, 1.0, mu)
         if self.right_shoulder:
@@ -201,6 +207,42 @@ class FuzzyKnowledge:
 
 
 # ---- loading and validation ----------------------------------------------------------------------
+
+FIVE = ('NL', 'NS', 'ZO', 'PS', 'PL')
+
+
+def _reshaped(var: Variable, b: float) -> Variable:
+    """The five-set partition with its inner centres at +-b (0 < b < 1), still a partition: each
+    triangle reaches 0 at its neighbours' centres (asymmetric where the spacing is)."""
+    if tuple(s.label for s in var.sets) != FIVE:
+        raise ValueError(f'reshaping needs the five sets {FIVE} of the paper, {var.name} has '
+                         f'{tuple(s.label for s in var.sets)}')
+    if not 0.0 < b < 1.0:
+        raise ValueError(f'an inner breakpoint must be in (0, 1), got {b}')
+    return Variable(var.name, (FuzzySet('NL', -1.0, 1.0 - b, left_shoulder=True),
+                               FuzzySet('NS', -b, 1.0 - b, right_half_width=b),
+                               FuzzySet('ZO', 0.0, b),
+                               FuzzySet('PS', b, b, right_half_width=1.0 - b),
+                               FuzzySet('PL', 1.0, 1.0 - b, right_shoulder=True)))
+
+
+def reshape_knowledge(knowledge: FuzzyKnowledge, *, output: float = 0.5, error: float = 0.5,
+                      error_rate: float = 0.5) -> FuzzyKnowledge:
+    """The rule bases with reshaped sets, as MATLAB's ``tunefis`` tunes a surface: the output
+    singletons NS / PS at -+``output`` (odd-symmetric and monotone: NL -1 < NS < ZO 0 < PS < PL 1)
+    and the inner breakpoints of E and DE at +-``error`` / +-``error_rate``.  The paper's values
+    (0.5 each) return ``knowledge`` itself, so its tables stay bit for bit."""
+    if output == 0.5 and error == 0.5 and error_rate == 0.5:
+        return knowledge
+    two, three = knowledge.two_input, knowledge.three_input
+    e, de = _reshaped(two.inputs[0], error), _reshaped(two.inputs[1], error_rate)
+    if tuple(s.label for s in two.output.sets) != FIVE or not 0.0 < output < 1.0:
+        raise ValueError(f'the output needs the five sets {FIVE} and 0 < output < 1, got {output}')
+    u = Variable(two.output.name, tuple(FuzzySet(st.label, c, st.half_width, st.left_shoulder, st.right_shoulder)
+                                        for st, c in zip(two.output.sets, (-1.0, -output, 0.0, output, 1.0))))
+    return FuzzyKnowledge(two_input=RuleBase((e, de), u, two.rules),
+                          three_input=RuleBase((e, de, three.inputs[2]), u, three.rules))
+
 
 def _variable(name: str, raw: Any) -> Variable:
     if not isinstance(raw, Mapping) or not raw:

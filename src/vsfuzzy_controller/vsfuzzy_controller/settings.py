@@ -21,7 +21,7 @@ from .controllers import (
     PidController,
     make_surface,
 )
-from .fuzzy import RuleBaseError, load_rule_base
+from .fuzzy import RuleBaseError, load_rule_base, reshape_knowledge
 from .pairing import InputGuard
 
 __all__ = ['CONTROLLERS', 'SPECS', 'RUNTIME_FIXED', 'default_parameters', 'build_controller',
@@ -76,6 +76,13 @@ SPECS = (
     ParamSpec('fine_step', 'double', 'Grid step of the fine tables (must divide 0.5)', lo=0.005, hi=0.1,
               read_only=True),
     ParamSpec('rules_file', 'string', "Rule base YAML; empty for the paper's", read_only=True),
+    ParamSpec('shape.output', 'double', 'Output singletons NS / PS at -+ this (NL -1, ZO 0, PL 1; '
+              "the paper's 0.5); the tuner's --tune-surface", lo=0.0, hi=0.95, lo_exclusive=True, read_only=True),
+    ParamSpec('shape.error', 'double', 'Inner breakpoints of E: NS / PS centred at -+ this, the '
+              "partition reshaped to stay one (the paper's 0.5)", lo=0.0, hi=0.95, lo_exclusive=True,
+              read_only=True),
+    ParamSpec('shape.error_rate', 'double', 'Inner breakpoints of DE, likewise', lo=0.0, hi=0.95,
+              lo_exclusive=True, read_only=True),
     ParamSpec('pid.kp', 'double_array', 'PID proportional gain per joint [N m/rad]', lo=0.0, hi=1e7,
               length=2),
     ParamSpec('pid.ki', 'double_array', 'PID integral gain per joint [N m/(rad s)]', lo=0.0, hi=1e8,
@@ -90,7 +97,8 @@ SPECS = (
 )
 
 # Changing these at runtime would need a new surface or a jump in the law: refused while running.
-RUNTIME_FIXED = frozenset({'controller', 'timing', 'surface', 'fine_step', 'rules_file'})
+RUNTIME_FIXED = frozenset({'controller', 'timing', 'surface', 'fine_step', 'rules_file', 'shape.output',
+                           'shape.error', 'shape.error_rate'})
 
 
 def default_parameters() -> dict:
@@ -135,6 +143,12 @@ def build_controller(values: Mapping[str, Any], model: ScaraModel, *, surface=No
             knowledge = load_rule_base(values['rules_file'] or None)
         except RuleBaseError as exc:
             raise ParameterError('rules_file', str(exc)) from exc
+        try:
+            knowledge = reshape_knowledge(knowledge, output=values['shape.output'],
+                                          error=values['shape.error'],
+                                          error_rate=values['shape.error_rate'])
+        except ValueError as exc:       # a rules_file whose variables are not the paper's five sets
+            raise ParameterError('rules_file', f'the shape.* parameters need the paper\'s sets: {exc}') from exc
         try:
             surface = make_surface(knowledge, values['surface'], values['fine_step'])
         except ValueError as exc:

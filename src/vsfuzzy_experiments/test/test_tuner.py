@@ -128,3 +128,18 @@ def test_tuned_vsfuzzy_over_dds_gives_the_in_process_ise_bit_for_bit(tmp_path):
     s = Scenario.load('square_200').with_controller_params(TUNED / 'vsfuzzy.yaml')
     dds = run_over_dds(s, MODEL, tmp_path / 'bag', domain_id=next(fresh_domain_ids()))
     assert compute_metrics(dds, MODEL).ise_mm2s == compute_metrics(run_in_process(s, MODEL), MODEL).ise_mm2s
+
+
+def test_tune_surface_tunes_the_shape_and_its_result_is_a_controller(tmp_path):
+    from vsfuzzy_controller.settings import build_controller
+    s = settings(trials=3, tune_surface=True)
+    worker_main(s, str(tmp_path / 's.journal'), 'study', 0)
+    study = make_study(s, str(tmp_path / 's.journal'), 'study')
+    trial = min((t for t in study.trials if t.value is not None), key=lambda t: t.value)
+    assert {'shape.output', 'shape.error', 'shape.error_rate'} <= set(trial.params)
+    dims = search_space('vsfuzzy', MODEL, tune_surface=True)
+    values = controller_values('vsfuzzy', dims, trial.params)
+    assert 0.1 <= values['shape.output'] <= 0.9
+    build_controller(values, MODEL)
+    with pytest.raises(ValueError):
+        search_space('pid', MODEL, tune_surface=True)

@@ -18,6 +18,11 @@ Budget (the same for every law): on every training run and axis, the RMS of the 
 torque change at most ``--torque-rate-budget`` (default 5 N m base, 1 N m upper) and saturation on at
 most 1 % of the samples.  A trial beyond it is infeasible (Optuna constraints), never the best.
 
+With ``--tune-surface`` (fuzzy laws), as MATLAB's ``tunefis``, also the surface: the output
+singletons NS / PS (odd-symmetric and monotone by construction: at -+c with 0 < c < 1) and the inner
+breakpoints of E and DE (NS / PS at -+b, the partition reshaped to stay one); the tables are rebuilt
+per trial (about 2 ms) and the shape becomes the controller's ``shape.*`` parameters.
+
 Optuna, TPE by default (CMA-ES selectable); seeded, so a study with a seed and one worker is
 reproducible (worker i samples with seed + i).  The study lives in an Optuna storage (``--storage``,
 default a journal file in the output folder): Ctrl-C keeps every finished trial, the same command
@@ -59,19 +64,27 @@ class Dimension:
     """One tuned number: ``param`` (a controller parameter, an array) at ``axis``, in [lo, hi]."""
 
     param: str
-    axis: int
+    axis: int                 # -1: a scalar parameter (the surface's shape, shared by both axes)
     lo: float
     hi: float
     log: bool = True
 
     @property
     def name(self) -> str:
-        return f'{self.param}[{self.axis}]'
+        return self.param if self.axis < 0 else f'{self.param}[{self.axis}]'
 
 
-def search_space(law: str, model: ScaraModel) -> list[Dimension]:
-    """The dimensions of a law (see the module docstring)."""
-    dims = []
+SURFACE_DIMS = (Dimension('shape.output', -1, 0.1, 0.9, log=False),
+                Dimension('shape.error', -1, 0.1, 0.9, log=False),
+                Dimension('shape.error_rate', -1, 0.1, 0.9, log=False))
+
+
+def search_space(law: str, model: ScaraModel, *, tune_surface: bool = False) -> list[Dimension]:
+    """The dimensions of a law (see the module docstring); with ``tune_surface`` (fuzzy laws) also
+    the surface's shape: the output singletons and the inner breakpoints of E and DE."""
+    if tune_surface and law == 'pid':
+        raise ValueError('--tune-surface tunes a fuzzy surface: not for the pid law')
+    dims = list(SURFACE_DIMS) if tune_surface else []
     for j in (0, 1):
         limit = model.torque_limits[j]
         scales = [Dimension('scaling.error', j, 0.003, 1.0), Dimension('scaling.error_rate', j, 0.05, 40.0),
@@ -107,7 +120,10 @@ def controller_values(law: str, dims: list[Dimension], x: dict[str, float]) -> d
     defaults = default_parameters()
     values = base_controller(law)
     for d in dims:
-        values.setdefault(d.param, list(defaults[d.param]))[d.axis] = float(x[d.name])
+        if d.axis < 0:
+            values[d.param] = float(x[d.name])
+        else:
+            values.setdefault(d.param, list(defaults[d.param]))[d.axis] = float(x[d.name])
     if law == 'vsfuzzy_soft':
         for j in (0, 1):                         # each "full" below its "zero": sampled as a fraction
             for kind in ('rate', 'error'):
@@ -128,6 +144,7 @@ class TuneSettings:
     steady_weight: float = 0.05
     robust: bool = True
     training: tuple = TRAINING
+    tune_surface: bool = False
 
 
 def scenario_for(name: str, payload: str | None) -> Scenario:
@@ -143,16 +160,25 @@ class Evaluator:
         from vsfuzzy_controller.fuzzy import load_rule_base
         self.settings = settings
         self.model = model or load_model()
-        self.surface = make_surface(load_rule_base(None), 'paper')
+        self.knowledge = load_rule_base(None)
+        self.surface = make_surface(self.knowledge, 'paper')
         self.scenarios = [scenario_for(n, p) for n, p in settings.training]
         self.counts = np.array([j.radians_per_count for j in self.model.joints])
         self.reference = [self._run(s, {'controller': 'vsfuzzy'}, PLANTS[0])[0] for s in self.scenarios]
 
-    def _run(self, scenario: Scenario, controller: dict, plant: tuple[float, float]):
+    def surface_for(self, controller: dict):
+        """The tables of a configuration: the paper's, or rebuilt for a reshaped surface (~2 ms)."""
+        from vsfuzzy_controller.controllers import make_surface
+        from vsfuzzy_controller.fuzzy import reshape_knowledge
+        shape = {k.split('.')[1]: v for k, v in controller.items() if k.startswith('shape.')}
+        return make_surface(reshape_knowledge(self.knowledge, **shape), 'paper') if shape else self.surface
+
+    def _run(self, scenario: Scenario, controller: dict, plant: tuple[float, float], surface=None):
         s = Scenario(scenario.name, planner=scenario.planner,
                      sim={**scenario.sim, 'friction_scale.coulomb': plant[0], 'friction_scale.viscous': plant[1]},
                      controller={**scenario.controller, **controller})
-        run = run_in_process(s, self.model, surface=None if controller.get('controller') == 'pid' else self.surface)
+        run = run_in_process(s, self.model, surface=None if controller.get('controller') == 'pid'
+                             else (surface or self.surface))
         m = compute_metrics(run, self.model)
         d = np.diff(run.torque, axis=0)
         rate = np.sqrt(np.mean(d * d, axis=0))
@@ -165,10 +191,11 @@ class Evaluator:
         st = self.settings
         plants = PLANTS if st.robust else PLANTS[:1]
         objective, worst_rate, worst_sat, details = 0.0, np.zeros(2), np.zeros(2), {}
+        surface = None if controller.get('controller') == 'pid' else self.surface_for(controller)
         for scenario, ref_ise in zip(self.scenarios, self.reference):
             worst = 0.0
             for plant in plants:
-                ise, rate, sat, final = self._run(scenario, controller, plant)
+                ise, rate, sat, final = self._run(scenario, controller, plant, surface)
                 term = (ise / ref_ise if ise is not None and math.isfinite(ise) else 1e6) + \
                     st.steady_weight * float(final.sum())
                 worst = max(worst, term)
@@ -234,7 +261,7 @@ def worker_main(settings: TuneSettings, storage: str, name: str, worker: int) ->
     import optuna
     os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
     study = make_study(settings, storage, name, worker)
-    dims = search_space(settings.law, load_model())
+    dims = search_space(settings.law, load_model(), tune_surface=settings.tune_surface)
     evaluator = Evaluator(settings)
     stop = optuna.study.MaxTrialsCallback(settings.trials, states=(optuna.trial.TrialState.COMPLETE,))
     try:
@@ -335,6 +362,10 @@ def main(args=None) -> int:
     parser.add_argument('--steady-weight', type=number(0.0, 100.0), default=0.05,
                         help='weight of the final error in resolver counts in the objective')
     parser.add_argument('--no-robust', action='store_true', help='the nominal plant only')
+    parser.add_argument('--tune-surface', action='store_true',
+                        help='fuzzy laws: also tune the surface (output singletons NS/PS, kept odd-symmetric '
+                             'and monotone, and the inner breakpoints of E and DE, kept symmetric; the '
+                             'tables are rebuilt per trial and become the shape.* controller parameters)')
     parser.add_argument('--out', type=Path, default=None, help='output folder (default bags/tune-LAW)')
     parser.add_argument('--storage', default=None,
                         help='an Optuna storage URL or a journal file path (default OUT/study.journal)')
@@ -343,7 +374,9 @@ def main(args=None) -> int:
     o = parser.parse_args(sys.argv[1:] if args is None else args)
     settings = TuneSettings(law=o.law, trials=o.trials, jobs=o.jobs, seed=o.seed, sampler=o.sampler,
                             torque_rate_budget=tuple(o.torque_rate_budget), steady_weight=o.steady_weight,
-                            robust=not o.no_robust)
+                            robust=not o.no_robust, tune_surface=o.tune_surface)
+    if o.tune_surface and o.law == 'pid':
+        parser.error('--tune-surface tunes a fuzzy surface: use it with vsfuzzy, vsfuzzy_soft or fuzzy_pd')
     out = o.out or Path(os.environ.get('VSFUZZY_BAGS', 'bags')) / f'tune-{o.law}'
     out.mkdir(parents=True, exist_ok=True)
     storage = o.storage or str(out / 'study.journal')
@@ -365,7 +398,7 @@ def main(args=None) -> int:
     if best is None:
         print('error: no trial met the budget', file=sys.stderr)
         return 1
-    dims = search_space(o.law, load_model())
+    dims = search_space(o.law, load_model(), tune_surface=o.tune_surface)
     params = out / f'{o.law}.yaml'
     params.write_text(params_file_text(settings, best, command, dims))
     print(f'best trial {best.number}: objective {best.value:.4f} -> {params}')

@@ -36,6 +36,10 @@
     surface: paper                  # paper: 21x21 + 11x11x21 tables | fine: tables at fine_step | direct
     fine_step: 0.02                 # step of the fine tables
     rules_file: ''                  # empty: the paper's rules (vsfuzzy_controller/data/paper_rules.yaml)
+    shape:                          # the sets reshaped (the tuner's --tune-surface); 0.5 = the paper's
+      output: 0.5                   # output singletons NS / PS at -+ this
+      error: 0.5                    # E's NS / PS centres at -+ this (the partition reshaped with them)
+      error_rate: 0.5               # DE's likewise
 
     # PID baseline: the fair tuner's result (scripts/tune --law pid --trials 300 --jobs 2 --seed 1, the
     # same objective, budget and trials as every other law; config/tuned/pid.yaml and

@@ -222,6 +222,26 @@ class FuzzyController(Controller):
         if switching_mode is not None:
             self.soft = self.switching and switching_mode == 'soft'
 
+    def _error(self, i: int, theta, omega, theta_d, omega_d, T: float) -> tuple[float, float | None, float]:
+        """(e(k), e(k-1) or None, e_dot) of axis i."""
+        e = theta_d[i] - theta[i]
+        prev = self._prev_error[i]
+        if prev is None or self.error_rate_source == 'velocity':
+            return e, prev, omega_d[i] - omega[i]
+        return e, prev, (e - prev) / T
+
+    def _output(self, i: int, e: float, e_dot: float, E: float, DE: float, SE: float, U: float,
+                fallback: bool, mode: int, mu: float) -> float:
+        """The saturated torque of axis i, its diagnostics filled in."""
+        u = U * self.axes[i].output_gain
+        tau = _saturate(u, self.torque_limits[i])
+        d = self.diagnostics[i]
+        d.mode, d.membership = mode, mu
+        d.error, d.error_rate, d.error_integral = e, e_dot, self._integral[i]
+        d.scaled_error, d.scaled_error_rate, d.scaled_error_integral = E, DE, SE
+        d.output, d.torque, d.saturated, d.fallback = U, tau, tau != u, fallback
+        return tau
+
     def step(self, theta, omega, theta_d, omega_d, dt=None) -> tuple[float, float]:
         if self.soft:
             return self._step_soft(theta, omega, theta_d, omega_d, dt)
@@ -230,13 +250,7 @@ class FuzzyController(Controller):
         out = [0.0, 0.0]
         for i in (0, 1):
             p = self.axes[i]
-            d = self.diagnostics[i]
-            e = theta_d[i] - theta[i]
-            prev = self._prev_error[i]
-            if prev is None or self.error_rate_source == 'velocity':
-                e_dot = omega_d[i] - omega[i]
-            else:
-                e_dot = (e - prev) / T
+            e, prev, e_dot = self._error(i, theta, omega, theta_d, omega_d, T)
             # Steady-state detection needs e(k-1): never on the first sample.
             steady = (self.switching and prev is not None
                       and abs(e - prev) < p.threshold and abs(e) < p.max_steady_state_error)
@@ -256,17 +270,9 @@ class FuzzyController(Controller):
                 SE = 0.0
                 U = surface.pd(E, DE)
                 fallback = False
-            u = U * p.output_gain
-            limit = self.torque_limits[i]
-            tau = _saturate(u, limit)
-            d.mode = MODE_PID if steady else MODE_PD
-            d.membership = 1.0 if steady else 0.0
-            d.error, d.error_rate, d.error_integral = e, e_dot, self._integral[i]
-            d.scaled_error, d.scaled_error_rate, d.scaled_error_integral = E, DE, SE
-            d.output, d.torque, d.saturated, d.fallback = U, tau, tau != u, fallback
-            out[i] = tau
+            out[i] = self._output(i, e, e_dot, E, DE, SE, U, fallback, MODE_PID if steady else MODE_PD,
+                                  1.0 if steady else 0.0)
         return out[0], out[1]
-
 
     def _step_soft(self, theta, omega, theta_d, omega_d, dt=None) -> tuple[float, float]:
         T = self.sample_time if dt is None else dt
@@ -274,13 +280,7 @@ class FuzzyController(Controller):
         out = [0.0, 0.0]
         for i in (0, 1):
             p = self.axes[i]
-            d = self.diagnostics[i]
-            e = theta_d[i] - theta[i]
-            prev = self._prev_error[i]
-            if prev is None or self.error_rate_source == 'velocity':
-                e_dot = omega_d[i] - omega[i]
-            else:
-                e_dot = (e - prev) / T
+            e, prev, e_dot = self._error(i, theta, omega, theta_d, omega_d, T)
             mu = 0.0 if prev is None else min(_ramp_down(abs(e - prev), p.soft_rate_full, p.soft_rate_zero),
                                               _ramp_down(abs(e), p.soft_error_full, p.soft_error_zero))
             integral = mu * (self._integral[i] + e * T)
@@ -294,15 +294,7 @@ class FuzzyController(Controller):
             if mu > 0.0:
                 U_pid, fallback = surface.pid(E, DE, SE)
                 U = (1.0 - mu) * U + mu * U_pid
-            u = U * p.output_gain
-            limit = self.torque_limits[i]
-            tau = _saturate(u, limit)
-            d.mode = MODE_PID if mu >= 0.5 else MODE_PD
-            d.membership = mu
-            d.error, d.error_rate, d.error_integral = e, e_dot, self._integral[i]
-            d.scaled_error, d.scaled_error_rate, d.scaled_error_integral = E, DE, SE
-            d.output, d.torque, d.saturated, d.fallback = U, tau, tau != u, fallback
-            out[i] = tau
+            out[i] = self._output(i, e, e_dot, E, DE, SE, U, fallback, MODE_PID if mu >= 0.5 else MODE_PD, mu)
         return out[0], out[1]
 
 

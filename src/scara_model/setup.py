@@ -11,6 +11,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', ['scara_model/data/scara.yaml']),
+        ('share/' + package_name + '/urdf', ['urdf/scara.urdf']),
     ],
     install_requires=['setuptools', 'numpy', 'PyYAML'],
     zip_safe=True,
@@ -18,4 +19,5 @@ setup(
     maintainer_email='dev@vsfuzzy.invalid',
     description="The SCARA robot model: constants, kinematics, dynamics, conversions (pure Python).",
     license='Apache-2.0',
+    entry_points={'console_scripts': ['urdf = scara_model.urdf:main']},
 )

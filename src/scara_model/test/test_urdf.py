@@ -1,7 +1,6 @@
 """The URDF: generated from the model, committed unchanged, and checked by Pinocchio (the reference
 rigid-body library): forward kinematics, mass matrix and Coriolis/centrifugal terms."""
 
-import math
 from pathlib import Path
 
 import numpy as np

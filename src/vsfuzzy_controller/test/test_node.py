@@ -190,3 +190,17 @@ def test_a_republished_sample_is_answered_again_with_the_same_command():
 def test_an_unknown_parameter_is_a_startup_error_naming_the_nearest():
     with pytest.raises(StartupError, match="did you mean 'pairing_window'"):
         make_node(pairing_windo=10)
+
+
+def test_new_runtime_parameters_take_effect_or_are_refused():
+    node, out = make_node()
+    assert node.set_parameters([Parameter('switching.mode', value='soft')])[0].successful
+    assert node.law.soft
+    assert node.set_parameters([Parameter('plausibility.position_margin', value=0.0)])[0].successful
+    node._on_reference(ref(0))
+    node._on_state(state(0, pos=(3.2, 0.0)))          # beyond the limit, now without a margin
+    assert node.rejected == 1 and out.commands[-1].effort.tolist() == [0.0, 0.0]
+    for name, value in (('switching.mode', 'fuzzy'), ('shape.error', 0.3),
+                        ('switching.soft.rate_full', [1.0, 1.0])):   # full above zero: refused
+        assert not node.set_parameters([Parameter(name, value=value)])[0].successful, name
+    node.destroy_node()

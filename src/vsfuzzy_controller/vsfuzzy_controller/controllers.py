@@ -93,6 +93,16 @@ class Controller(ABC):
         time, where a sample can be lost); differences and integrals use it."""
 
 
+def _check_choice(name: str, value: str | None, choices: Sequence[str]) -> None:
+    if value is not None and value not in choices:
+        raise ValueError(f"{name} must be one of {tuple(choices)}, got '{value}'")
+
+
+def _check_pair(items, cls) -> None:
+    if items is not None and (len(items) != 2 or not all(isinstance(x, cls) for x in items)):
+        raise ValueError(f'two {cls.__name__} expected')
+
+
 def _clip1(x: float) -> float:
     """Clip to [-1, 1]; NaN (an input no sensor produces) counts as 0, never as a torque."""
     return -1.0 if x < -1.0 else (1.0 if x > 1.0 else (x if x == x else 0.0))
@@ -182,10 +192,8 @@ class FuzzyController(Controller):
         super().__init__(sample_time, torque_limits)
         if len(axes) != 2:
             raise ValueError('two axes expected')
-        if error_rate_source not in ERROR_RATE_SOURCES:
-            raise ValueError(f"error_rate_source must be one of {ERROR_RATE_SOURCES}, got '{error_rate_source}'")
-        if switching_mode not in SWITCHING_MODES:
-            raise ValueError(f"switching_mode must be one of {SWITCHING_MODES}, got '{switching_mode}'")
+        _check_choice('error_rate_source', error_rate_source, ERROR_RATE_SOURCES)
+        _check_choice('switching_mode', switching_mode, SWITCHING_MODES)
         self.surface = surface
         self.axes = tuple(axes)
         self.switching = switching
@@ -209,12 +217,9 @@ class FuzzyController(Controller):
                   switching_mode: str | None = None) -> None:
         """Change settings between samples, validated as a whole (nothing changes on an error); the
         state carries over, so the change is bumpless."""
-        if axes is not None and (len(axes) != 2 or not all(isinstance(a, AxisFuzzyParams) for a in axes)):
-            raise ValueError('two AxisFuzzyParams expected')
-        if error_rate_source is not None and error_rate_source not in ERROR_RATE_SOURCES:
-            raise ValueError(f"error_rate_source must be one of {ERROR_RATE_SOURCES}, got '{error_rate_source}'")
-        if switching_mode is not None and switching_mode not in SWITCHING_MODES:
-            raise ValueError(f"switching_mode must be one of {SWITCHING_MODES}, got '{switching_mode}'")
+        _check_pair(axes, AxisFuzzyParams)
+        _check_choice('error_rate_source', error_rate_source, ERROR_RATE_SOURCES)
+        _check_choice('switching_mode', switching_mode, SWITCHING_MODES)
         if axes is not None:
             self.axes = tuple(axes)
         if error_rate_source is not None:
@@ -340,10 +345,8 @@ class PidController(Controller):
                  torque_limits: Sequence[float], *, derivative: str = 'error',
                  anti_windup: str = 'conditional') -> None:
         super().__init__(sample_time, torque_limits)
-        if derivative not in DERIVATIVE_MODES:
-            raise ValueError(f"derivative must be one of {DERIVATIVE_MODES}, got '{derivative}'")
-        if anti_windup not in ANTI_WINDUP_MODES:
-            raise ValueError(f"anti_windup must be one of {ANTI_WINDUP_MODES}, got '{anti_windup}'")
+        _check_choice('derivative', derivative, DERIVATIVE_MODES)
+        _check_choice('anti_windup', anti_windup, ANTI_WINDUP_MODES)
         if len(gains) != 2:
             raise ValueError('two axes expected')
         self.gains = tuple(gains)
@@ -364,12 +367,9 @@ class PidController(Controller):
                   anti_windup: str | None = None) -> None:
         """Change settings between samples, validated as a whole (nothing changes on an error); the
         integral is kept in torque units, so a change of gains is bumpless."""
-        if gains is not None and (len(gains) != 2 or not all(isinstance(g, AxisPidParams) for g in gains)):
-            raise ValueError('two AxisPidParams expected')
-        if derivative is not None and derivative not in DERIVATIVE_MODES:
-            raise ValueError(f"derivative must be one of {DERIVATIVE_MODES}, got '{derivative}'")
-        if anti_windup is not None and anti_windup not in ANTI_WINDUP_MODES:
-            raise ValueError(f"anti_windup must be one of {ANTI_WINDUP_MODES}, got '{anti_windup}'")
+        _check_pair(gains, AxisPidParams)
+        _check_choice('derivative', derivative, DERIVATIVE_MODES)
+        _check_choice('anti_windup', anti_windup, ANTI_WINDUP_MODES)
         if gains is not None:
             self.gains = tuple(gains)
         if derivative is not None:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import copy
 import math
+import os
 import re
 import sys
 import time
@@ -27,7 +28,7 @@ from scara_model import ScaraModel
 from scara_sim.settings import build_plant
 from vsfuzzy_controller.settings import build_controller
 
-from .processes import NodeGroup, NodeSpec
+from .processes import NodeGroup, NodeSpec, apply_network_defaults
 from .runs import Run, load_bag
 
 __all__ = ['Scenario', 'ScenarioError', 'tuned_params_file', 'scenario_dir', 'list_scenarios', 'run_in_process', 'run_on_hardware',
@@ -212,8 +213,6 @@ def run_over_dds(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_id:
     to place the nodes on two "hosts")."""
     ref = scenario.plan(model)
     duration = ref.samples * ref.sample_time
-    import os
-    from .processes import apply_network_defaults
     across = apply_network_defaults(dict(os.environ), discovery).get('ROS_AUTOMATIC_DISCOVERY_RANGE') != 'LOCALHOST'
     # Across hosts the recorder may see a remote writer a while after that writer saw it (discovery
     # datagrams lost on the way): give discovery longer to settle before sample 0.

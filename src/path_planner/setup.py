@@ -18,7 +18,9 @@ setup(
     zip_safe=True,
     maintainer='vsfuzzy developers',
     maintainer_email='dev@vsfuzzy.invalid',
-    description="LSPB polygon paths in Cartesian space and 7th-order joint-space moves, turned into joint references by the SCARA's closed-form inverse kinematics: a pure core and the planner node.",
+    description='LSPB polygon paths in Cartesian space and 7th-order joint-space moves, turned '
+    "into joint references by the SCARA's closed-form inverse kinematics: a pure "
+    'core and the planner node.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

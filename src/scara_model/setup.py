@@ -17,7 +17,8 @@ setup(
     zip_safe=True,
     maintainer='vsfuzzy developers',
     maintainer_email='dev@vsfuzzy.invalid',
-    description="The SCARA robot model: constants, kinematics, dynamics, conversions (pure Python).",
+    description='The SCARA robot model: constants, kinematics, dynamics, conversions (pure '
+    'Python).',
     license='Apache-2.0',
     entry_points={'console_scripts': ['urdf = scara_model.urdf:main']},
 )

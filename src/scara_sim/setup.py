@@ -18,7 +18,9 @@ setup(
     zip_safe=True,
     maintainer='vsfuzzy developers',
     maintainer_email='dev@vsfuzzy.invalid',
-    description="The simulated SCARA (coupled stick-slip dynamics, resolver quantisation, disturbances) in lock-step or real time, the hardware bridge to the real drives, and an emulator of the I/O board.",
+    description='The simulated SCARA (coupled stick-slip dynamics, resolver quantisation, '
+    'disturbances) in lock-step or real time, the hardware bridge to the real '
+    'drives, and an emulator of the I/O board.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

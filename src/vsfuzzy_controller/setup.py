@@ -19,7 +19,9 @@ setup(
     zip_safe=True,
     maintainer='vsfuzzy developers',
     maintainer_email='dev@vsfuzzy.invalid',
-    description="The variable-structure fuzzy controller (fuzzy PD switching to a three-input fuzzy PID at steady state), the conventional fuzzy PD and a PID baseline: a pure core and the controller node.",
+    description='The variable-structure fuzzy controller (fuzzy PD switching to a three-input '
+    'fuzzy PID at steady state), the conventional fuzzy PD and a PID baseline: a '
+    'pure core and the controller node.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

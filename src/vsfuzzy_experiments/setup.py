@@ -18,7 +18,8 @@ setup(
     zip_safe=True,
     maintainer='vsfuzzy developers',
     maintainer_email='dev@vsfuzzy.invalid',
-    description="Experiments of the vsfuzzy project: scenarios, the experiment runner, MCAP bag recording and replay, analysis (ISE, steady-state errors, plots, reports).",
+    description='Experiments of the vsfuzzy project: scenarios, the experiment runner, MCAP bag '
+    'recording and replay, analysis (ISE, steady-state errors, plots, reports).',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -15,6 +15,7 @@ setup(
     zip_safe=True,
     maintainer='vsfuzzy developers',
     maintainer_email='dev@vsfuzzy.invalid',
-    description="The ROS layer shared by the vsfuzzy nodes: parameters, QoS, JointState, node main loop.",
+    description='The ROS layer shared by the vsfuzzy nodes: parameters, QoS, JointState, node '
+    'main loop.',
     license='Apache-2.0',
 )

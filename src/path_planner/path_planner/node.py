@@ -1,11 +1,12 @@
-"""The planner node: a validated path streamed as joint references, one per sample.
+"""
+The planner node: a validated path streamed as joint references, one per sample.
 
     ros2 run path_planner planner [--ros-args -p path:=hexagon -p v_max:=0.4 ...]
 
-Publishes ``joint_reference`` (sensor_msgs/JointState: theta_d, theta_dot_d), ``cartesian_reference``
-(geometry_msgs/PointStamped), ``planned_path`` (nav_msgs/Path, transient local, before streaming
-starts) and ``planner_status`` (vsfuzzy_msgs/PlannerStatus, transient local).  Services ``~/start``
-and ``~/stop`` (std_srvs/Trigger).
+Publishes ``joint_reference`` (sensor_msgs/JointState: theta_d, theta_dot_d),
+``cartesian_reference`` (geometry_msgs/PointStamped), ``planned_path`` (nav_msgs/Path, transient
+local, before streaming starts) and ``planner_status`` (vsfuzzy_msgs/PlannerStatus, transient
+local).  Services ``~/start`` and ``~/stop`` (std_srvs/Trigger).
 
 Lock-step: each /clock tick gets the reference of that sample, stamped with the tick, so the
 controller can pair it with the joint_states of the same sample.  Real time: a 200 Hz wall timer.
@@ -18,29 +19,33 @@ from __future__ import annotations
 import time
 
 from geometry_msgs.msg import PointStamped, PoseStamped
-from rcl_interfaces.msg import SetParametersResult
 from nav_msgs.msg import Path
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from scara_model import forward_kinematics, load_model
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
-
-from scara_model import forward_kinematics, load_model
 from vsfuzzy_msgs.msg import PlannerStatus
 from vsfuzzy_ros import qos
-from vsfuzzy_ros.joint_state import JointStateError, make_joint_state, ns_to_stamp, parse_joint_state, stamp_to_ns
-from vsfuzzy_ros.node import StartupError, request_exit, run
-from vsfuzzy_ros.params import ParameterError, declare_parameters, validate
+from vsfuzzy_ros.joint_state import (
+    JointStateError,
+    make_joint_state,
+    ns_to_stamp,
+    parse_joint_state,
+    stamp_to_ns,
+)
+from vsfuzzy_ros.node import request_exit, run, StartupError
+from vsfuzzy_ros.params import declare_parameters, ParameterError, validate
 
-from .settings import SPECS, default_parameters, plan_from_parameters
+from .settings import default_parameters, plan_from_parameters, SPECS
 from .trajectory import PathError, Reference
 
-STATUS_EVERY = 100      # samples between progress updates on planner_status
+STATUS_EVERY = 100  # samples between progress updates on planner_status
 MAX_PATH_POSES = 20_000  # poses in planned_path at most
 
 
 class PlannerNode(Node):
-
     def __init__(self, **node_options) -> None:
         super().__init__('planner', **node_options)
         self.model = load_model()
@@ -63,17 +68,20 @@ class PlannerNode(Node):
 
         self.ref: Reference | None = None
         self.running = False
-        self.start_ns: int | None = None     # stamp of the first sample of the run
-        self.hold_index = 0                  # the row held while not running
+        self.start_ns: int | None = None  # stamp of the first sample of the run
+        self.hold_index = 0  # the row held while not running
         self.state = PlannerStatus.STATE_IDLE
         self.last_index = 0
         self.streamed = 0
         self.cpu_time = 0.0
         self._clock_sub = None
         if self.values['start_from_joint_states']:
-            self._js_sub = self.create_subscription(JointState, 'joint_states', self._on_first_state,
-                                                    qos.CONTROL)
-            self.get_logger().info('waiting for the first joint_states to plan from the arm\'s pose')
+            self._js_sub = self.create_subscription(
+                JointState, 'joint_states', self._on_first_state, qos.CONTROL
+            )
+            self.get_logger().info(
+                "waiting for the first joint_states to plan from the arm's pose"
+            )
         else:
             self._plan(None, None)
         if self.lockstep:
@@ -92,13 +100,18 @@ class PlannerNode(Node):
             raise StartupError(f'invalid path: {exc}') from exc
         self.pub_path.publish(self._path_message(self.ref))
         self.running = self.values['autostart']
-        self._status(PlannerStatus.STATE_RUNNING if self.running else PlannerStatus.STATE_IDLE,
-                     f'{self.ref.name}: {self.ref.samples} samples, {self.ref.duration:.3f} s')
-        self.get_logger().info(f'planned {self.ref.name}: {self.ref.samples} samples, '
-                               f'{self.ref.duration:.3f} s, v_max {self.values["v_max"]} m/s'
-                               + ('' if self.running else '; waiting for ~/start'))
+        self._status(
+            PlannerStatus.STATE_RUNNING if self.running else PlannerStatus.STATE_IDLE,
+            f'{self.ref.name}: {self.ref.samples} samples, {self.ref.duration:.3f} s',
+        )
+        self.get_logger().info(
+            f'planned {self.ref.name}: {self.ref.samples} samples, '
+            f'{self.ref.duration:.3f} s, v_max {self.values["v_max"]} m/s'
+            + ('' if self.running else '; waiting for ~/start')
+        )
 
-    # ---- runtime parameters: a new path is planned (from the pose held now) or the change refused --
+    # ---- runtime parameters: a new path is planned (from the pose held now) or the change refused
+    # --
     def _check_parameters(self, params) -> SetParametersResult:
         changed = {p.name: p.value for p in params}
         if set(changed) <= {'exit_when_done'}:
@@ -108,15 +121,21 @@ class PlannerNode(Node):
                 return SetParametersResult(successful=False, reason=str(exc))
             return SetParametersResult(successful=True)
         if self.running:
-            return SetParametersResult(successful=False, reason='the path is running: call ~/stop first, '
-                                       'then change the path parameters')
+            return SetParametersResult(
+                successful=False,
+                reason='the path is running: call ~/stop first, then change the path parameters',
+            )
         if self.ref is None:
-            return SetParametersResult(successful=False, reason='no path planned yet (waiting for joint_states)')
+            return SetParametersResult(
+                successful=False, reason='no path planned yet (waiting for joint_states)'
+            )
         try:
             candidate = validate(SPECS, {**self.values, **changed})
             held = tuple(float(v) for v in self.ref.theta[self.hold_index])
             x, y = forward_kinematics(self.model, held[0], held[1])
-            self._replanned = plan_from_parameters(candidate, self.model, (float(x), float(y)), held)
+            self._replanned = plan_from_parameters(
+                candidate, self.model, (float(x), float(y)), held
+            )
         except (ParameterError, PathError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
@@ -125,11 +144,13 @@ class PlannerNode(Node):
         self.values = validate(SPECS, {**self.values, **{p.name: p.value for p in params}})
         if self._replanned is not None:
             self.ref, self._replanned = self._replanned, None
-            self.hold_index = 0                      # the new path starts where the arm is held
+            self.hold_index = 0  # the new path starts where the arm is held
             self.start_ns = None
             self.pub_path.publish(self._path_message(self.ref))
-            self._status(PlannerStatus.STATE_IDLE, f'replanned {self.ref.name}: {self.ref.samples} samples; '
-                         'waiting for ~/start')
+            self._status(
+                PlannerStatus.STATE_IDLE,
+                f'replanned {self.ref.name}: {self.ref.samples} samples; waiting for ~/start',
+            )
         self.get_logger().info('parameters updated: ' + ', '.join(p.name for p in params))
 
     def _on_first_state(self, msg: JointState) -> None:
@@ -138,8 +159,9 @@ class PlannerNode(Node):
         try:
             _, pos, _, _ = parse_joint_state(msg, self.names, velocity=False)
         except JointStateError as exc:
-            self.get_logger().warning(f'joint_states unusable for planning: {exc}',
-                                      throttle_duration_sec=2.0)
+            self.get_logger().warning(
+                f'joint_states unusable for planning: {exc}', throttle_duration_sec=2.0
+            )
             return
         x, y = forward_kinematics(self.model, pos[0], pos[1])
         try:
@@ -150,13 +172,19 @@ class PlannerNode(Node):
         self.destroy_subscription(self._js_sub)
 
     def _path_message(self, ref: Reference) -> Path:
-        """The planned path, one pose per sample up to MAX_PATH_POSES (a long path is thinned evenly,
-        its last sample kept, so a 600-lap square stays a message of a few MB)."""
+        """
+        Return the planned path, one pose per sample up to MAX_PATH_POSES.
+
+        A long path is thinned evenly, its last sample kept, so a 600-lap square stays a
+        message of a few MB.
+        """
         msg = Path()
         msg.header.frame_id = 'base_link'
         poses = []
         step = max(1, -(-ref.samples // MAX_PATH_POSES))
-        rows = list(range(0, ref.samples, step)) + ([ref.samples - 1] if (ref.samples - 1) % step else [])
+        rows = list(range(0, ref.samples, step)) + (
+            [ref.samples - 1] if (ref.samples - 1) % step else []
+        )
         for t, (x, y) in zip(ref.t[rows], ref.xy[rows]):
             p = PoseStamped()
             p.header.frame_id = 'base_link'
@@ -232,23 +260,33 @@ class PlannerNode(Node):
         self.hold_index = self.last_index
         self._status(PlannerStatus.STATE_IDLE, 'stopped')
         response.success = True
-        response.message = (f'stopped at sample {self.last_index}, holding that pose' if was_running
-                            else 'was not running')
+        response.message = (
+            f'stopped at sample {self.last_index}, holding that pose'
+            if was_running
+            else 'was not running'
+        )
         return response
 
     def _status(self, state: int, message: str) -> None:
         self.state = state
         ref = self.ref
-        msg = PlannerStatus(state=state, path_name=ref.name if ref else self.values.get('path', ''),
-                            sample=self.last_index, total_samples=ref.samples if ref else 0,
-                            duration=ref.duration if ref else 0.0, message=message)
+        msg = PlannerStatus(
+            state=state,
+            path_name=ref.name if ref else self.values.get('path', ''),
+            sample=self.last_index,
+            total_samples=ref.samples if ref else 0,
+            duration=ref.duration if ref else 0.0,
+            message=message,
+        )
         msg.header.stamp = self.get_clock().now().to_msg()
         self.pub_status.publish(msg)
 
     def close(self) -> None:
         if self.streamed:
-            self.get_logger().info(f'streamed {self.streamed} references, '
-                                   f'{self.cpu_time / self.streamed * 1e6:.1f} us CPU each')
+            self.get_logger().info(
+                f'streamed {self.streamed} references, '
+                f'{self.cpu_time / self.streamed * 1e6:.1f} us CPU each'
+            )
 
 
 def main(args=None) -> int:

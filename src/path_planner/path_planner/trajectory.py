@@ -1,13 +1,14 @@
-"""Paths, timing and joint references (the paper's Fig. 8 and Fig. 9 front end).
+"""
+Paths, timing and joint references (the paper's Fig. 8 and Fig. 9 front end).
 
 * Cartesian paths: straight sides between vertices (regular polygons or any list of points), each
   timed by an LSPB profile in path length — constant acceleration over the first ``accel_fraction``
-  of the side, cruise at ``v_max``, constant deceleration over the last ``decel_fraction`` — stopping
-  at every vertex, with an optional dwell.  With the paper's 1/6, 2/3, 1/6 a side of length d takes
-  4 d / (3 v_max).
+  of the side, cruise at ``v_max``, constant deceleration over the last ``decel_fraction`` —
+  stopping at every vertex, with an optional dwell.  With the paper's 1/6, 2/3, 1/6 a side of
+  length d takes 4 d / (3 v_max).
 * Joint-space moves: 7th-order polynomials (zero velocity, acceleration and jerk at both ends).
-* References per sample: theta_d from the closed-form inverse kinematics (one elbow branch, unwrapped
-  so it is continuous), theta_dot_d = J^-1 x_dot_d, the Cartesian point and velocity.
+* References per sample: theta_d from the closed-form inverse kinematics (one elbow branch,
+  unwrapped so it is continuous), theta_dot_d = J^-1 x_dot_d, the Cartesian point and velocity.
 * Validation of every sample before anything moves: reachable, away from the singular boundary,
   joint angles and speeds within the motors' limits.  A failure is a :class:`PathError` naming the
   side / vertex / time and the limit; a path is never returned half-valid.
@@ -17,12 +18,11 @@ Times in s, lengths in m, angles in rad.  No ROS import.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
+import math
 from typing import Sequence
 
 import numpy as np
-
 from scara_model import ScaraModel, Unreachable
 from scara_model.kinematics import (
     cartesian_velocity,
@@ -50,8 +50,15 @@ __all__ = [
 class PathError(ValueError):
     """A path that cannot be executed; ``kind`` says which limit, the message where and why."""
 
-    def __init__(self, kind: str, message: str, *, side: int | None = None,
-                 vertex: int | None = None, time: float | None = None) -> None:
+    def __init__(
+        self,
+        kind: str,
+        message: str,
+        *,
+        side: int | None = None,
+        vertex: int | None = None,
+        time: float | None = None,
+    ) -> None:
         super().__init__(message)
         self.kind = kind
         self.side = side
@@ -59,11 +66,20 @@ class PathError(ValueError):
         self.time = time
 
 
-# ---- geometry -------------------------------------------------------------------------------------
+# ---- geometry
+# -------------------------------------------------------------------------------------
 
-def regular_polygon(sides: int, centre: Sequence[float], *, side_length: float | None = None,
-                    circumradius: float | None = None, rotation: float = 0.0) -> np.ndarray:
-    """Vertices (sides x 2) of a regular polygon, counter-clockwise.
+
+def regular_polygon(
+    sides: int,
+    centre: Sequence[float],
+    *,
+    side_length: float | None = None,
+    circumradius: float | None = None,
+    rotation: float = 0.0,
+) -> np.ndarray:
+    """
+    Vertices (sides x 2) of a regular polygon, counter-clockwise.
 
     With ``rotation = 0`` the first side is horizontal at the bottom, run left to right (the square
     starts at its bottom-left corner).  Give exactly one of ``side_length`` or ``circumradius``.
@@ -80,30 +96,37 @@ def regular_polygon(sides: int, centre: Sequence[float], *, side_length: float |
         raise PathError('geometry', f'circumradius must be > 0, got {circumradius}')
     start = -math.pi / 2 - math.pi / sides + rotation
     angles = start + 2.0 * math.pi * np.arange(sides) / sides
-    return np.column_stack([centre[0] + circumradius * np.cos(angles),
-                            centre[1] + circumradius * np.sin(angles)])
+    return np.column_stack(
+        [centre[0] + circumradius * np.cos(angles), centre[1] + circumradius * np.sin(angles)]
+    )
 
 
 # DESIGN.md §5: polygons centred at (0.35, 0.0) m.
 PRESETS = {
-    'square': dict(sides=4, side_length=0.2),
-    'triangle': dict(sides=3, side_length=0.2),
-    'hexagon': dict(sides=6, side_length=0.1),
+    'square': {'sides': 4, 'side_length': 0.2},
+    'triangle': {'sides': 3, 'side_length': 0.2},
+    'hexagon': {'sides': 6, 'side_length': 0.1},
 }
 DEFAULT_CENTRE = (0.35, 0.0)
 
 
-def preset_vertices(name: str, centre: Sequence[float] = DEFAULT_CENTRE, rotation: float = 0.0,
-                    scale: float = 1.0) -> np.ndarray:
+def preset_vertices(
+    name: str, centre: Sequence[float] = DEFAULT_CENTRE, rotation: float = 0.0, scale: float = 1.0
+) -> np.ndarray:
     try:
         spec = PRESETS[name]
     except KeyError:
-        raise PathError('geometry', f"unknown preset '{name}' (known: {', '.join(PRESETS)})") from None
-    return regular_polygon(spec['sides'], centre, side_length=spec['side_length'] * scale,
-                           rotation=rotation)
+        raise PathError(
+            'geometry', f"unknown preset '{name}' (known: {', '.join(PRESETS)})"
+        ) from None
+    return regular_polygon(
+        spec['sides'], centre, side_length=spec['side_length'] * scale, rotation=rotation
+    )
 
 
-# ---- timing -----------------------------------------------------------------------------------------
+# ---- timing
+# -----------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class Timing:
@@ -112,8 +135,8 @@ class Timing:
     v_max: float = 0.2
     accel_fraction: float = 1.0 / 6.0
     decel_fraction: float = 1.0 / 6.0
-    dwell: float = 0.0            # at each vertex after a side
-    end_hold: float = 0.5         # after the last side
+    dwell: float = 0.0  # at each vertex after a side
+    end_hold: float = 0.5  # after the last side
     sample_time: float = 0.005
 
     def __post_init__(self) -> None:
@@ -121,7 +144,9 @@ class Timing:
             raise PathError('timing', f'v_max must be > 0, got {self.v_max}')
         fa, fd = self.accel_fraction, self.decel_fraction
         if not (0 < fa < 1 and 0 < fd < 1 and fa + fd <= 1.0 + 1e-12):
-            raise PathError('timing', f'blend fractions must be in (0, 1) with a sum <= 1, got {fa}, {fd}')
+            raise PathError(
+                'timing', f'blend fractions must be in (0, 1) with a sum <= 1, got {fa}, {fd}'
+            )
         for key in ('dwell', 'end_hold'):
             v = getattr(self, key)
             if not (math.isfinite(v) and v >= 0):
@@ -165,28 +190,32 @@ class LspbProfile:
         s_a = self.accel_fraction * d
         s_c = s_a + (1.0 - self.accel_fraction - self.decel_fraction) * d
         t1, t2 = ta, ta + tc
-        s = np.where(t < t1, 0.5 * a_acc * t * t,
-                     np.where(t < t2, s_a + v * (t - t1),
-                              s_c + v * (t - t2) - 0.5 * a_dec * (t - t2) ** 2))
+        s = np.where(
+            t < t1,
+            0.5 * a_acc * t * t,
+            np.where(t < t2, s_a + v * (t - t1), s_c + v * (t - t2) - 0.5 * a_dec * (t - t2) ** 2),
+        )
         sd = np.where(t < t1, a_acc * t, np.where(t < t2, v, v - a_dec * (t - t2)))
         return np.minimum(s, d), np.maximum(sd, 0.0)
 
 
-# ---- references ------------------------------------------------------------------------------------
+# ---- references
+# ------------------------------------------------------------------------------------
+
 
 @dataclass
 class Reference:
     """The planned references, one row per control sample k (t = k T)."""
 
     name: str
-    t: np.ndarray                 # (N,) s
-    theta: np.ndarray             # (N, 2) rad
-    omega: np.ndarray             # (N, 2) rad/s
-    xy: np.ndarray                # (N, 2) m, tool position (FK of theta for joint moves)
-    vxy: np.ndarray               # (N, 2) m/s
-    segment: np.ndarray           # (N,) int: side index (-1 before the path / in the end hold)
+    t: np.ndarray  # (N,) s
+    theta: np.ndarray  # (N, 2) rad
+    omega: np.ndarray  # (N, 2) rad/s
+    xy: np.ndarray  # (N, 2) m, tool position (FK of theta for joint moves)
+    vxy: np.ndarray  # (N, 2) m/s
+    segment: np.ndarray  # (N,) int: side index (-1 before the path / in the end hold)
     vertices: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
-    vertex_times: np.ndarray = field(default_factory=lambda: np.zeros(0))   # arrival times [s]
+    vertex_times: np.ndarray = field(default_factory=lambda: np.zeros(0))  # arrival times [s]
     sample_time: float = 0.005
 
     @property
@@ -203,15 +232,26 @@ def _sample_times(duration: float, T: float) -> np.ndarray:
     return np.arange(n) * T
 
 
-def plan_cartesian(model: ScaraModel, vertices: Sequence[Sequence[float]], timing: Timing, *,
-                   closed: bool = True, elbow: int = 1, repeat: int = 1,
-                   start: Sequence[float] | None = None, name: str = 'path',
-                   singularity_margin: float = 0.01, speed_fraction: float = 1.0) -> Reference:
-    """Plan and validate a Cartesian path through ``vertices`` (m).
+def plan_cartesian(
+    model: ScaraModel,
+    vertices: Sequence[Sequence[float]],
+    timing: Timing,
+    *,
+    closed: bool = True,
+    elbow: int = 1,
+    repeat: int = 1,
+    start: Sequence[float] | None = None,
+    name: str = 'path',
+    singularity_margin: float = 0.01,
+    speed_fraction: float = 1.0,
+) -> Reference:
+    """
+    Plan and validate a Cartesian path through ``vertices`` (m).
 
-    ``closed`` returns to the first vertex; ``repeat`` runs the loop that many times; ``start`` is the
-    tool position the arm is at (a straight LSPB move to the first vertex is prepended when it is
-    elsewhere).  Raises :class:`PathError` unless every sample passes :func:`validate_reference`.
+    ``closed`` returns to the first vertex; ``repeat`` runs the loop that many times; ``start`` is
+    the tool position the arm is at (a straight LSPB move to the first vertex is prepended when it
+    is elsewhere).  Raises :class:`PathError` unless every sample passes
+    :func:`validate_reference`.
     """
     pts = np.asarray(vertices, dtype=float)
     if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
@@ -222,7 +262,7 @@ def plan_cartesian(model: ScaraModel, vertices: Sequence[Sequence[float]], timin
         raise PathError('geometry', f'repeat must be an integer >= 1, got {repeat}')
     loop = list(pts) + ([pts[0]] if closed else [])
     waypoints = []
-    labels = []          # side index of each leg; -1 = approach move
+    labels = []  # side index of each leg; -1 = approach move
     if start is not None and math.hypot(start[0] - pts[0][0], start[1] - pts[0][1]) > 1e-9:
         waypoints.append(np.asarray(start, dtype=float))
         labels.append(-1)
@@ -238,8 +278,12 @@ def plan_cartesian(model: ScaraModel, vertices: Sequence[Sequence[float]], timin
         a, b = waypoints[j], waypoints[j + 1]
         d = float(np.hypot(*(b - a)))
         if d < 1e-9:
-            raise PathError('geometry', f'side {label} has zero length (repeated vertex)',
-                            side=label, vertex=(label + 1) % max(n_sides, 1))
+            raise PathError(
+                'geometry',
+                f'side {label} has zero length (repeated vertex)',
+                side=label,
+                vertex=(label + 1) % max(n_sides, 1),
+            )
         legs.append((a, b, d, label))
 
     # Piecewise timeline.
@@ -261,7 +305,8 @@ def plan_cartesian(model: ScaraModel, vertices: Sequence[Sequence[float]], timin
     segment = np.full(len(ts), -1, dtype=int)
     xy[:] = waypoints[0]
     # Each leg fills the samples from its start to the next leg's start (its dwell holds its end);
-    # every later sample belongs to a later leg.  (Linear in the samples: a 600-lap path plans too.)
+    # every later sample belongs to a later leg.  (Linear in the samples: a 600-lap path plans
+    # too.)
     ends = starts[1:] + [math.inf]
     for (a, b, d, label), t0, t_next, prof in zip(legs, starts, ends, profiles):
         u = (b - a) / d
@@ -271,29 +316,46 @@ def plan_cartesian(model: ScaraModel, vertices: Sequence[Sequence[float]], timin
         xy[window] = a + np.outer(s, u)
         vxy[window] = np.outer(sd, u)
         i_end = np.searchsorted(ts, t0 + prof.duration, 'left')
-        segment[i0:max(i0, i_end)] = label
+        i1 = max(i0, i_end)
+        segment[i0:i1] = label
     theta1, theta2, codes = inverse_kinematics_array(model, xy[:, 0], xy[:, 1], elbow)
     bad = np.nonzero(codes != Unreachable.OK)[0]
     if len(bad):
         k = int(bad[0])
-        raise PathError('reach', f'{_where(segment[k], ts[k])}: point ({xy[k, 0]:.4f}, {xy[k, 1]:.4f}) m '
-                        f'is unreachable: {Unreachable.TEXT[int(codes[k])]}',
-                        side=int(segment[k]), time=float(ts[k]))
+        raise PathError(
+            'reach',
+            f'{_where(segment[k], ts[k])}: point ({xy[k, 0]:.4f}, {xy[k, 1]:.4f}) m '
+            f'is unreachable: {Unreachable.TEXT[int(codes[k])]}',
+            side=int(segment[k]),
+            time=float(ts[k]),
+        )
     theta = np.column_stack([np.unwrap(theta1), np.unwrap(theta2)])
     w1, w2 = joint_velocities(model, theta[:, 0], theta[:, 1], vxy[:, 0], vxy[:, 1])
-    ref = Reference(name, ts, theta, np.column_stack([w1, w2]), xy, vxy, segment,
-                    vertices=pts, vertex_times=np.asarray(vertex_times), sample_time=T)
-    validate_reference(model, ref, singularity_margin=singularity_margin, speed_fraction=speed_fraction)
+    ref = Reference(
+        name,
+        ts,
+        theta,
+        np.column_stack([w1, w2]),
+        xy,
+        vxy,
+        segment,
+        vertices=pts,
+        vertex_times=np.asarray(vertex_times),
+        sample_time=T,
+    )
+    validate_reference(
+        model, ref, singularity_margin=singularity_margin, speed_fraction=speed_fraction
+    )
     return ref
 
 
 def poly7(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """The 7th-order rest-to-rest blend s(tau) on [0, 1] and its first three derivatives in tau."""
+    """Return the 7th-order rest-to-rest blend s(tau) on [0, 1] and its first three derivatives."""
     tau = np.clip(tau, 0.0, 1.0)
-    s = tau ** 4 * (35 - 84 * tau + 70 * tau ** 2 - 20 * tau ** 3)
-    ds = 140 * tau ** 3 * (1 - tau) ** 3
-    dds = 420 * tau ** 2 * (1 - tau) ** 2 * (1 - 2 * tau)
-    ddds = 840 * tau * (1 - tau) * (5 * tau ** 2 - 5 * tau + 1)
+    s = tau**4 * (35 - 84 * tau + 70 * tau**2 - 20 * tau**3)
+    ds = 140 * tau**3 * (1 - tau) ** 3
+    dds = 420 * tau**2 * (1 - tau) ** 2 * (1 - 2 * tau)
+    ddds = 840 * tau * (1 - tau) * (5 * tau**2 - 5 * tau + 1)
     return s, ds, dds, ddds
 
 
@@ -303,19 +365,30 @@ POLY7_PEAK_ACCEL = float(np.max(np.abs(poly7(np.linspace(0.0, 1.0, 200_001))[2])
 
 
 def acceleration_limits(model: ScaraModel) -> tuple[float, float]:
-    """What each motor can reach at its torque limit against the largest inertia it sees without
-    payload (rad/s^2): base tau_1 / (p3 + 2 p1), upper tau_2 / p2.  A move asking more cannot be
-    followed by any controller."""
+    """
+    Return the acceleration each motor reaches at its torque limit [rad/s^2].
+
+    Against the largest inertia it sees without payload: base tau_1 / (p3 + 2 p1), upper
+    tau_2 / p2.  A move asking more cannot be followed by any controller.
+    """
     p1, p2, p3 = model.inertia_terms()
     return (model.joints[0].torque_limit / (p3 + 2.0 * p1), model.joints[1].torque_limit / p2)
 
 
-def plan_joint_moves(model: ScaraModel, start: Sequence[float],
-                     moves: Sequence[tuple[Sequence[float], float, float]], sample_time: float, *,
-                     name: str = 'joint_move', speed_fraction: float = 1.0) -> Reference:
-    """Joint-space moves from ``start``: each (goal [rad], move time [s], hold after it [s]).
+def plan_joint_moves(
+    model: ScaraModel,
+    start: Sequence[float],
+    moves: Sequence[tuple[Sequence[float], float, float]],
+    sample_time: float,
+    *,
+    name: str = 'joint_move',
+    speed_fraction: float = 1.0,
+) -> Reference:
+    """
+    Joint-space moves from ``start``: each (goal [rad], move time [s], hold after it [s]).
 
-    The paper's test is ``[((1.0, 1.0), 1.5, 2.0)]`` from (0, 0): 0 -> 1 rad in 1.5 s, hold to 3.5 s.
+    The paper's test is ``[((1.0, 1.0), 1.5, 2.0)]`` from (0, 0): 0 -> 1 rad in 1.5 s, hold to 3.5
+    s.
     """
     if not moves:
         raise PathError('geometry', 'a joint-space plan needs at least one move')
@@ -330,19 +403,28 @@ def plan_joint_moves(model: ScaraModel, start: Sequence[float],
             raise PathError('geometry', f'move {i}: goal must be two finite angles, got {goal!r}')
         if not (move_time > 0 and hold >= 0):
             raise PathError('timing', f'move {i}: move time must be > 0 and hold >= 0')
-        # The blend's peaks, not the samples: a move shorter than a sample has no sample at its peak.
+        # The blend's peaks, not the samples: a move shorter than a sample has no sample at its
+        # peak.
         for j, spec in enumerate(model.joints):
             dq = abs(float(q1[j] - q0[j]))
-            peak_v, peak_a = POLY7_PEAK_RATE * dq / move_time, POLY7_PEAK_ACCEL * dq / move_time ** 2
+            peak_v, peak_a = POLY7_PEAK_RATE * dq / move_time, POLY7_PEAK_ACCEL * dq / move_time**2
             v_lim, a_lim = spec.speed_limit * speed_fraction, acceleration_limits(model)[j]
             if peak_v > v_lim:
-                raise PathError('speed', f'move {i}: {spec.name} would peak at {peak_v:.4g} rad/s, above its '
-                                f'limit {v_lim:.4g} rad/s: give the move at least '
-                                f'{POLY7_PEAK_RATE * dq / v_lim:.4g} s', time=t)
+                raise PathError(
+                    'speed',
+                    f'move {i}: {spec.name} would peak at {peak_v:.4g} rad/s, above its '
+                    f'limit {v_lim:.4g} rad/s: give the move at least '
+                    f'{POLY7_PEAK_RATE * dq / v_lim:.4g} s',
+                    time=t,
+                )
             if peak_a > a_lim:
-                raise PathError('acceleration', f'move {i}: {spec.name} would peak at {peak_a:.4g} rad/s^2, '
-                                f'above what its motor reaches ({a_lim:.4g} rad/s^2): give the move at least '
-                                f'{math.sqrt(POLY7_PEAK_ACCEL * dq / a_lim):.4g} s', time=t)
+                raise PathError(
+                    'acceleration',
+                    f'move {i}: {spec.name} would peak at {peak_a:.4g} rad/s^2, '
+                    f'above what its motor reaches ({a_lim:.4g} rad/s^2): give the move at least '
+                    f'{math.sqrt(POLY7_PEAK_ACCEL * dq / a_lim):.4g} s',
+                    time=t,
+                )
         pieces.append((t, move_time, q0, q1, i))
         t += move_time + hold
         q0 = q1
@@ -359,9 +441,17 @@ def plan_joint_moves(model: ScaraModel, start: Sequence[float],
         segment[after & (ts < t0 + dur)] = i
     x, y = forward_kinematics(model, theta[:, 0], theta[:, 1])
     vx, vy = cartesian_velocity(model, theta[:, 0], theta[:, 1], omega[:, 0], omega[:, 1])
-    ref = Reference(name, ts, theta, omega, np.column_stack([x, y]), np.column_stack([vx, vy]),
-                    segment, vertex_times=np.array([p[0] + p[1] for p in pieces]),
-                    sample_time=sample_time)
+    ref = Reference(
+        name,
+        ts,
+        theta,
+        omega,
+        np.column_stack([x, y]),
+        np.column_stack([vx, vy]),
+        segment,
+        vertex_times=np.array([p[0] + p[1] for p in pieces]),
+        sample_time=sample_time,
+    )
     validate_reference(model, ref, singularity_margin=None, speed_fraction=speed_fraction)
     return ref
 
@@ -370,38 +460,63 @@ def _where(segment: int, t: float) -> str:
     return f'side {segment} at t = {t:.3f} s' if segment >= 0 else f'at t = {t:.3f} s'
 
 
-def validate_reference(model: ScaraModel, ref: Reference, *, singularity_margin: float | None = 0.01,
-                       speed_fraction: float = 1.0) -> None:
+def validate_reference(
+    model: ScaraModel,
+    ref: Reference,
+    *,
+    singularity_margin: float | None = 0.01,
+    speed_fraction: float = 1.0,
+) -> None:
     """Every sample within the limits, or a :class:`PathError` for the first that is not."""
     if not (0 < speed_fraction <= 1.0):
         raise PathError('timing', f'speed_fraction must be in (0, 1], got {speed_fraction}')
     if not (np.all(np.isfinite(ref.theta)) and np.all(np.isfinite(ref.omega))):
         k = int(np.nonzero(~(np.isfinite(ref.theta).all(1) & np.isfinite(ref.omega).all(1)))[0][0])
-        raise PathError('singularity', f'{_where(ref.segment[k], ref.t[k])}: joint rates are not finite '
-                        '(the path passes through the singularity)', side=int(ref.segment[k]),
-                        time=float(ref.t[k]))
+        raise PathError(
+            'singularity',
+            f'{_where(ref.segment[k], ref.t[k])}: joint rates are not finite '
+            '(the path passes through the singularity)',
+            side=int(ref.segment[k]),
+            time=float(ref.t[k]),
+        )
     if singularity_margin is not None:
         margin = radial_margin(model, ref.xy[:, 0], ref.xy[:, 1])
         bad = np.nonzero(margin < singularity_margin)[0]
         if len(bad):
             k = int(bad[0])
-            raise PathError('singularity', f'{_where(ref.segment[k], ref.t[k])}: point '
-                            f'({ref.xy[k, 0]:.4f}, {ref.xy[k, 1]:.4f}) m is {margin[k] * 1e3:.1f} mm from '
-                            f'the singular workspace boundary (margin {singularity_margin * 1e3:.1f} mm)',
-                            side=int(ref.segment[k]), time=float(ref.t[k]))
+            raise PathError(
+                'singularity',
+                f'{_where(ref.segment[k], ref.t[k])}: point '
+                f'({ref.xy[k, 0]:.4f}, {ref.xy[k, 1]:.4f}) m is {margin[k] * 1e3:.1f} mm from '
+                f'the singular workspace boundary (margin {singularity_margin * 1e3:.1f} mm)',
+                side=int(ref.segment[k]),
+                time=float(ref.t[k]),
+            )
     for j, spec in enumerate(model.joints):
         lo, hi = spec.position_limits
         bad = np.nonzero((ref.theta[:, j] < lo) | (ref.theta[:, j] > hi))[0]
         if len(bad):
             k = int(bad[0])
-            raise PathError('position', f'{_where(ref.segment[k], ref.t[k])}: {spec.name} at '
-                            f'{ref.theta[k, j]:.4f} rad is outside its limits [{lo:.4f}, {hi:.4f}] rad',
-                            side=int(ref.segment[k]), time=float(ref.t[k]))
+            raise PathError(
+                'position',
+                f'{_where(ref.segment[k], ref.t[k])}: {spec.name} at '
+                f'{ref.theta[k, j]:.4f} rad is outside its limits [{lo:.4f}, {hi:.4f}] rad',
+                side=int(ref.segment[k]),
+                time=float(ref.t[k]),
+            )
         limit = spec.speed_limit * speed_fraction
         bad = np.nonzero(np.abs(ref.omega[:, j]) > limit)[0]
         if len(bad):
             k = int(bad[0])
-            raise PathError('speed', f'{_where(ref.segment[k], ref.t[k])}: {spec.name} needs '
-                            f'{abs(ref.omega[k, j]):.2f} rad/s, above its limit {limit:.2f} rad/s'
-                            + (f' ({speed_fraction:.0%} of {spec.speed_limit:.2f})' if speed_fraction < 1 else ''),
-                            side=int(ref.segment[k]), time=float(ref.t[k]))
+            raise PathError(
+                'speed',
+                f'{_where(ref.segment[k], ref.t[k])}: {spec.name} needs '
+                f'{abs(ref.omega[k, j]):.2f} rad/s, above its limit {limit:.2f} rad/s'
+                + (
+                    f' ({speed_fraction:.0%} of {spec.speed_limit:.2f})'
+                    if speed_fraction < 1
+                    else ''
+                ),
+                side=int(ref.segment[k]),
+                time=float(ref.t[k]),
+            )

@@ -1,10 +1,9 @@
 """The planner node: streaming by stamp, hold before and after, services, invalid paths."""
 
+from path_planner.node import PlannerNode
 import pytest
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
-
-from path_planner.node import PlannerNode
 from vsfuzzy_experiments.processes import NodeGroup, NodeSpec
 from vsfuzzy_msgs.msg import PlannerStatus
 from vsfuzzy_ros.node import StartupError
@@ -28,7 +27,7 @@ def planner(**params):
 def test_reference_for_each_tick_carries_its_stamp():
     node, refs, _ = planner(path='square')
     for k in range(5):
-        node._stream(1_000_000_000 + k * NS)        # the ticks of a sim that started at t = 1 s
+        node._stream(1_000_000_000 + k * NS)  # the ticks of a sim that started at t = 1 s
     assert [r.header.stamp.nanosec for r in refs] == [k * NS for k in range(5)]
     assert [r.header.stamp.sec for r in refs] == [1] * 5
     for k, r in enumerate(refs):
@@ -77,8 +76,12 @@ def test_invalid_path_refuses_to_start():
     with pytest.raises(StartupError, match='invalid path: .*beyond the outer reach'):
         PlannerNode(parameter_overrides=[Parameter('centre', value=[0.55, 0.0])])
     with pytest.raises(StartupError, match="'vertices' needs x0, y0"):
-        PlannerNode(parameter_overrides=[Parameter('path', value='vertices'),
-                                         Parameter('vertices', value=[0.3, 0.0, 0.4])])
+        PlannerNode(
+            parameter_overrides=[
+                Parameter('path', value='vertices'),
+                Parameter('vertices', value=[0.3, 0.0, 0.4]),
+            ]
+        )
 
 
 @pytest.mark.e2e
@@ -94,18 +97,22 @@ def test_runtime_path_parameters_replan_from_the_held_pose_or_are_refused():
     node, refs, status = planner(path='square', autostart=False)
     first = node.ref
     assert not node.set_parameters([Parameter('v_max', value=-1.0)])[0].successful
-    assert not node.set_parameters([Parameter('v_max', value=9.0)])[0].successful    # beyond the motors
+    assert not node.set_parameters([Parameter('v_max', value=9.0)])[
+        0
+    ].successful  # beyond the motors
     assert node.ref is first
-    assert node.set_parameters([Parameter('path', value='hexagon'), Parameter('v_max', value=0.4)])[0].successful
+    assert node.set_parameters(
+        [Parameter('path', value='hexagon'), Parameter('v_max', value=0.4)]
+    )[0].successful
     assert node.ref is not first and node.ref.name == 'hexagon'
     # The new path starts where the arm is held (an approach from the square's first vertex).
     assert node.ref.theta[0].tolist() == pytest.approx(first.theta[0].tolist(), abs=1e-9)
     assert status[-1].state == PlannerStatus.STATE_IDLE and 'replanned' in status[-1].message
     node._on_start(Trigger.Request(), Trigger.Response())
     res = node.set_parameters([Parameter('v_max', value=0.1)])[0]
-    assert not res.successful and 'stop' in res.reason                               # running
+    assert not res.successful and 'stop' in res.reason  # running
     assert node.set_parameters([Parameter('exit_when_done', value=True)])[0].successful
-    assert not node.set_parameters([Parameter('autostart', value=True)])[0].successful   # read-only
+    assert not node.set_parameters([Parameter('autostart', value=True)])[0].successful  # read-only
     node.destroy_node()
 
 
@@ -113,30 +120,41 @@ def test_a_joint_move_too_fast_for_the_motors_is_refused_however_short():
     from path_planner.settings import plan_from_parameters
     from path_planner.trajectory import PathError
     from scara_model import load_model
+
     model = load_model()
-    for move_time in (0.001, 0.004, 0.05):              # shorter than a sample, and not
+    for move_time in (0.001, 0.004, 0.05):  # shorter than a sample, and not
         with pytest.raises(PathError) as err:
-            plan_from_parameters({'path': 'joint', 'joint.goal': [1.0, 1.0], 'joint.move_time': move_time}, model)
+            plan_from_parameters(
+                {'path': 'joint', 'joint.goal': [1.0, 1.0], 'joint.move_time': move_time}, model
+            )
         assert err.value.kind in ('speed', 'acceleration') and 'at least' in str(err.value)
-    plan_from_parameters({'path': 'joint', 'joint.goal': [1.0, 1.0], 'joint.move_time': 1.5}, model)
+    plan_from_parameters(
+        {'path': 'joint', 'joint.goal': [1.0, 1.0], 'joint.move_time': 1.5}, model
+    )
 
 
 @pytest.mark.e2e
 def test_the_realtime_planner_ends_on_sigint_without_a_traceback(tmp_path):
     import signal
     import time
+
     for k in range(3):
         spec = NodeSpec('planner', 'path_planner', 'planner', {'timing': 'realtime'})
-        with NodeGroup([spec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / str(k)) as group:
+        with NodeGroup(
+            [spec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / str(k)
+        ) as group:
             deadline = time.monotonic() + 30
             while 'planned square' not in group['planner'].log() and time.monotonic() < deadline:
                 time.sleep(0.05)
-            time.sleep(0.3 * k)                           # mid-stream, at different moments
+            time.sleep(0.3 * k)  # mid-stream, at different moments
             import os
+
             os.killpg(group['planner'].proc.pid, signal.SIGINT)
             assert group['planner'].wait(timeout=20) == 0
             log = group['planner'].log()
-        assert 'Traceback' not in log and 'FATAL' not in log and 'context is invalid' not in log, log
+        assert 'Traceback' not in log and 'FATAL' not in log and 'context is invalid' not in log, (
+            log
+        )
         assert 'streamed' in log
 
 

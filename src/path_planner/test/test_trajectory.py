@@ -3,18 +3,17 @@
 import math
 
 import numpy as np
-import pytest
-
 from path_planner.trajectory import (
     LspbProfile,
     PathError,
-    Timing,
     plan_cartesian,
     plan_joint_moves,
     poly7,
     preset_vertices,
     regular_polygon,
+    Timing,
 )
+import pytest
 from scara_model import forward_kinematics, load_model
 
 T = 0.005
@@ -36,7 +35,7 @@ def test_speed_profile_peaks_is_continuous_and_integrates_to_the_side():
     t = np.linspace(0, prof.duration, 200001)
     s, sd = prof.evaluate(t)
     assert sd.max() == pytest.approx(0.2)
-    assert np.max(np.abs(np.diff(sd))) < 1e-4                  # no jump in speed
+    assert np.max(np.abs(np.diff(sd))) < 1e-4  # no jump in speed
     assert np.trapezoid(sd, t) == pytest.approx(0.2, rel=1e-6)
     assert s[-1] == pytest.approx(0.2) and sd[0] == 0.0 and sd[-1] == pytest.approx(0.0, abs=1e-12)
     # The phases lie where the paper puts them: 1/6 of the length accelerating, 2/3 cruising.
@@ -56,7 +55,9 @@ def test_presets_match_design(model):
     assert np.allclose(np.hypot(*np.diff(np.vstack([hexa, hexa[:1]]), axis=0).T), 0.1)
     with pytest.raises(PathError, match='unknown preset'):
         preset_vertices('circle')
-    assert np.allclose(regular_polygon(4, (0, 0), circumradius=1.0)[0], (-math.sqrt(0.5), -math.sqrt(0.5)))
+    assert np.allclose(
+        regular_polygon(4, (0, 0), circumradius=1.0)[0], (-math.sqrt(0.5), -math.sqrt(0.5))
+    )
 
 
 @pytest.fixture(scope='module')
@@ -82,7 +83,7 @@ def test_ik_references_are_continuous_and_consistent(model, square):
     assert np.max(np.abs(np.diff(square.theta, axis=0))) < 0.01
     x, y = forward_kinematics(model, square.theta[:, 0], square.theta[:, 1])
     assert np.max(np.hypot(x - square.xy[:, 0], y - square.xy[:, 1])) < 1e-12
-    assert np.all(np.sin(square.theta[:, 1]) > 0)             # elbow branch +1 throughout
+    assert np.all(np.sin(square.theta[:, 1]) > 0)  # elbow branch +1 throughout
 
 
 def test_jacobian_rates_agree_with_finite_differences(square):
@@ -113,7 +114,7 @@ def test_approach_move_dwell_and_repeat(model):
 def test_hexagon_at_400_is_valid(model):
     ref = plan_cartesian(model, preset_vertices('hexagon'), Timing(v_max=0.4))
     assert ref.samples > 100
-    for j, spec in enumerate(model.joints):     # the paper: within 20 % of the motors' speeds
+    for j, spec in enumerate(model.joints):  # the paper: within 20 % of the motors' speeds
         assert np.max(np.abs(ref.omega[:, j])) < 0.2 * spec.speed_limit
 
 
@@ -127,11 +128,15 @@ def test_polygon_outside_the_workspace(model):
 def test_polygon_through_the_singularity(model):
     # A side that runs straight through the base (r = 0 < inner reach 0.07 m).
     with pytest.raises(PathError) as err:
-        plan_cartesian(model, [(0.2, 0.0), (-0.2, 0.0), (0.0, 0.3)], Timing(), singularity_margin=0.01)
+        plan_cartesian(
+            model, [(0.2, 0.0), (-0.2, 0.0), (0.0, 0.3)], Timing(), singularity_margin=0.01
+        )
     assert err.value.kind in ('reach', 'singularity') and err.value.side == 0
     # Grazing the outer boundary within the margin.
     with pytest.raises(PathError, match='from the singular workspace boundary') as err:
-        plan_cartesian(model, [(0.3, -0.1), (0.565, 0.0), (0.3, 0.1)], Timing(), singularity_margin=0.01)
+        plan_cartesian(
+            model, [(0.3, -0.1), (0.565, 0.0), (0.3, 0.1)], Timing(), singularity_margin=0.01
+        )
     assert err.value.kind == 'singularity' and err.value.side == 0
 
 
@@ -170,6 +175,6 @@ def test_paper_joint_move(model):
     k15 = int(round(1.5 / T))
     assert np.allclose(ref.theta[k15:], 1.0) and np.allclose(ref.omega[k15:], 0.0)
     assert np.allclose(ref.theta[0], 0.0) and np.allclose(ref.omega[0], 0.0)
-    assert np.max(ref.omega) == pytest.approx(35 / 16 / 1.5, rel=1e-3)   # peak of ds at tau = 1/2
+    assert np.max(ref.omega) == pytest.approx(35 / 16 / 1.5, rel=1e-3)  # peak of ds at tau = 1/2
     with pytest.raises(PathError, match='above its limit'):
         plan_joint_moves(model, (0.0, 0.0), [((3.0, 0.0), 0.1, 0.0)], T)

@@ -1,4 +1,5 @@
-"""Rigid-body dynamics of the SCARA (paper §3), the terms the simulator integrates.
+"""
+Rigid-body dynamics of the SCARA (paper §3), the terms the simulator integrates.
 
     M(theta) omega_dot + v(theta, omega) + f(omega, tau) = tau,   g = 0 (horizontal plane)
 
@@ -6,13 +7,14 @@
     v = [-w2 (2 w1 + w2) p1 sin th2, w1^2 p1 sin th2]
     f_i = b_i w_i + (Coulomb / stiction term; its stick-slip logic lives in scara_sim)
 
-All functions are plain floats in, floats out: the simulator calls them thousands of times a second.
+All functions are plain floats in, floats out: the simulator calls them thousands of times a
+second.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 
 import numpy as np
 
@@ -28,15 +30,16 @@ class DynamicsParams:
     p1: float
     p2: float
     p3: float
-    viscous: tuple[float, float]   # b1, b2 [N m s/rad]
-    coulomb: tuple[float, float]   # T1, T2 [N m]
+    viscous: tuple[float, float]  # b1, b2 [N m s/rad]
+    coulomb: tuple[float, float]  # T1, T2 [N m]
     torque_limits: tuple[float, float]
 
 
 def dynamics_params(model: ScaraModel, payload: Payload = Payload()) -> DynamicsParams:
     p1, p2, p3 = model.inertia_terms(payload)
-    return DynamicsParams(p1, p2, p3, model.viscous_friction, model.coulomb_friction,
-                          model.torque_limits)
+    return DynamicsParams(
+        p1, p2, p3, model.viscous_friction, model.coulomb_friction, model.torque_limits
+    )
 
 
 def mass_matrix(params: DynamicsParams, theta2: float) -> np.ndarray:
@@ -46,7 +49,9 @@ def mass_matrix(params: DynamicsParams, theta2: float) -> np.ndarray:
     return np.array([[params.p3 + 2.0 * params.p1 * c2, m12], [m12, params.p2]])
 
 
-def coriolis(params: DynamicsParams, theta2: float, omega1: float, omega2: float) -> tuple[float, float]:
+def coriolis(
+    params: DynamicsParams, theta2: float, omega1: float, omega2: float
+) -> tuple[float, float]:
     """v(theta, omega) [N m]: Coriolis and centrifugal torques."""
     h = params.p1 * math.sin(theta2)
     return (-omega2 * (2.0 * omega1 + omega2) * h, omega1 * omega1 * h)
@@ -57,4 +62,6 @@ def kinetic_energy(params: DynamicsParams, theta2: float, omega1: float, omega2:
     c2 = math.cos(theta2)
     m11 = params.p3 + 2.0 * params.p1 * c2
     m12 = params.p2 + params.p1 * c2
-    return 0.5 * (m11 * omega1 * omega1 + 2.0 * m12 * omega1 * omega2 + params.p2 * omega2 * omega2)
+    return 0.5 * (
+        m11 * omega1 * omega1 + 2.0 * m12 * omega1 * omega2 + params.p2 * omega2 * omega2
+    )

@@ -1,4 +1,5 @@
-"""Kinematics of the planar SCARA: forward, the paper's closed-form inverse, Jacobian.
+"""
+Kinematics of the planar SCARA: forward, the paper's closed-form inverse, Jacobian.
 
 Angles in rad, lengths in m.  theta2 is the elbow angle relative to the first link, so the arm is
 singular (stretched or folded) where sin(theta2) = 0.  ``elbow=+1`` is the paper's formula
@@ -9,8 +10,8 @@ The functions take scalars or numpy arrays (the planner checks whole paths at on
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 
 import numpy as np
 
@@ -35,8 +36,8 @@ class Unreachable:
 
     OK = 0
     NOT_FINITE = 1
-    BEYOND_REACH = 2      # r > a1 + a2
-    INSIDE_INNER = 3      # r < |a1 - a2|
+    BEYOND_REACH = 2  # r > a1 + a2
+    INSIDE_INNER = 3  # r < |a1 - a2|
     BAD_BRANCH = 4
 
     TEXT = {
@@ -73,7 +74,8 @@ def _ik_core(model: ScaraModel, x, y, elbow):
     a1, a2 = model.a1, model.a2
     r2 = x * x + y * y
     c2 = (r2 - a1 * a1 - a2 * a2) / (2.0 * a1 * a2)
-    # On the boundary |c2| may exceed 1 by rounding only; clip to keep the exact boundary reachable.
+    # On the boundary |c2| may exceed 1 by rounding only; clip to keep the exact boundary
+    # reachable.
     c2c = np.clip(c2, -1.0, 1.0)
     s2 = elbow * np.sqrt(1.0 - c2c * c2c)
     theta2 = np.arctan2(s2, c2c)
@@ -94,9 +96,11 @@ def _reach_codes(model: ScaraModel, x, y, r2, c2, tol: float = 1e-12):
 
 
 def inverse_kinematics(model: ScaraModel, x: float, y: float, elbow: int = 1) -> IKResult:
-    """Closed-form inverse kinematics (paper §4) for one point.
+    """
+    Closed-form inverse kinematics (paper §4) for one point.
 
-    Returns an :class:`IKResult`; an unreachable point gives ``ok=False`` with the reason, never NaN.
+    Returns an :class:`IKResult`; an unreachable point gives ``ok=False`` with the reason, never
+    NaN.
     """
     if elbow not in (1, -1):
         return IKResult(False, reason=Unreachable.TEXT[Unreachable.BAD_BRANCH])
@@ -106,14 +110,19 @@ def inverse_kinematics(model: ScaraModel, x: float, y: float, elbow: int = 1) ->
     code = int(_reach_codes(model, x, y, r2, c2))
     if code != Unreachable.OK:
         r = math.sqrt(r2)
-        return IKResult(False, reason=(
-            f'{Unreachable.TEXT[code]} (r = {r:.6f} m, reach {abs(model.a1 - model.a2):.6f}'
-            f' .. {model.a1 + model.a2:.6f} m)'))
+        return IKResult(
+            False,
+            reason=(
+                f'{Unreachable.TEXT[code]} (r = {r:.6f} m, reach {abs(model.a1 - model.a2):.6f}'
+                f' .. {model.a1 + model.a2:.6f} m)'
+            ),
+        )
     return IKResult(True, float(theta1), float(theta2))
 
 
 def inverse_kinematics_array(model: ScaraModel, x, y, elbow: int = 1):
-    """Vectorised inverse kinematics: (theta1, theta2, codes) with codes from :class:`Unreachable`.
+    """
+    Vectorised inverse kinematics: (theta1, theta2, codes) with codes from :class:`Unreachable`.
 
     Where a code is not ``Unreachable.OK`` the angles are NaN.
     """
@@ -131,16 +140,20 @@ def inverse_kinematics_array(model: ScaraModel, x, y, elbow: int = 1):
 
 
 def jacobian(model: ScaraModel, theta1: float, theta2: float) -> np.ndarray:
-    """The manipulator Jacobian d(x, y)/d(theta1, theta2) [m/rad] (paper §4), shape (2, 2)."""
+    """
+    Return the manipulator Jacobian d(x, y)/d(theta1, theta2) [m/rad].
+
+    (paper §4), shape (2, 2).
+    """
     s1, c1 = math.sin(theta1), math.cos(theta1)
     s12, c12 = math.sin(theta1 + theta2), math.cos(theta1 + theta2)
     a1, a2 = model.a1, model.a2
-    return np.array([[-a1 * s1 - a2 * s12, -a2 * s12],
-                     [a1 * c1 + a2 * c12, a2 * c12]])
+    return np.array([[-a1 * s1 - a2 * s12, -a2 * s12], [a1 * c1 + a2 * c12, a2 * c12]])
 
 
 def joint_velocities(model: ScaraModel, theta1, theta2, xdot, ydot):
-    """theta_dot = J^-1 x_dot [rad/s], vectorised, in closed form.
+    """
+    theta_dot = J^-1 x_dot [rad/s], vectorised, in closed form.
 
     det J = a1 a2 sin(theta2); at the singularity the result is inf/NaN, so callers check
     :func:`singularity_distance` first (the planner does).
@@ -169,7 +182,8 @@ def cartesian_velocity(model: ScaraModel, theta1, theta2, omega1, omega2):
 
 
 def singularity_distance(theta2):
-    """|sin(theta2)|: 0 at the singularity (arm stretched or folded), 1 at a right-angled elbow.
+    """
+    |sin(theta2)|: 0 at the singularity (arm stretched or folded), 1 at a right-angled elbow.
 
     |det J| = a1 a2 |sin(theta2)|, so this is the normalised manipulability.
     """
@@ -177,7 +191,8 @@ def singularity_distance(theta2):
 
 
 def radial_margin(model: ScaraModel, x, y):
-    """Distance [m] of a Cartesian point from the workspace boundary (outer or inner circle).
+    """
+    Distance [m] of a Cartesian point from the workspace boundary (outer or inner circle).
 
     Negative outside the workspace.  Both circles are where the arm is singular.
     """

@@ -1,4 +1,5 @@
-"""The robot's constants: loaded from one YAML file into a typed, validated, immutable object.
+"""
+The robot's constants: loaded from one YAML file into a typed, validated, immutable object.
 
 Every other package reads the robot from here (``load_model()``), so a constant is changed in one
 place.  Units are SI throughout.
@@ -6,9 +7,9 @@ place.  Units are SI throughout.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from importlib import resources
+import math
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -52,7 +53,11 @@ class InertiaTerm:
     payload_inertia: float
 
     def value(self, payload: Payload) -> float:
-        return self.base + self.per_payload_mass * payload.mass + self.payload_inertia * payload.inertia
+        return (
+            self.base
+            + self.per_payload_mass * payload.mass
+            + self.payload_inertia * payload.inertia
+        )
 
 
 @dataclass(frozen=True)
@@ -60,11 +65,11 @@ class JointSpec:
     """One joint's motor, friction and sensor constants."""
 
     name: str
-    torque_limit: float            # N m, symmetric
-    speed_limit: float             # rad/s, symmetric
-    viscous_friction: float        # N m s/rad
-    coulomb_friction: float        # N m (also the stiction level T_i)
-    counts_per_rev: int            # resolver counts per revolution
+    torque_limit: float  # N m, symmetric
+    speed_limit: float  # rad/s, symmetric
+    viscous_friction: float  # N m s/rad
+    coulomb_friction: float  # N m (also the stiction level T_i)
+    counts_per_rev: int  # resolver counts per revolution
     position_limits: tuple[float, float]  # rad
     controller_output_scale: float  # N m per unit of the fuzzy output U
 
@@ -75,7 +80,8 @@ class JointSpec:
 
 @dataclass(frozen=True)
 class ScaraModel:
-    """The planar 2-DOF SCARA: geometry, inertia, friction, drives and sensors.
+    """
+    The planar 2-DOF SCARA: geometry, inertia, friction, drives and sensors.
 
     Kinematics and dynamics are methods of :mod:`scara_model.kinematics` and
     :mod:`scara_model.dynamics`, taking this object; they are re-exported as methods here for
@@ -116,7 +122,7 @@ class ScaraModel:
         return (self.joints[0].viscous_friction, self.joints[1].viscous_friction)
 
     def payload(self, name: str) -> Payload:
-        """A named payload of the model file ('none', 'paper')."""
+        """Return a named payload of the model file ('none', 'paper')."""
         try:
             return self.payloads[name]
         except KeyError:
@@ -130,15 +136,18 @@ class ScaraModel:
 
     # ---- resolver and drive conversions -----------------------------------------------------
     def counts_to_radians(self, joint: int, counts: int | float) -> float:
-        """Resolver counts to joint angle [rad] (no offset, no sign: the bridge adds those)."""
+        """Convert resolver counts to a joint angle [rad] (the bridge adds offset and sign)."""
         return counts * self.joints[joint].radians_per_count
 
     def radians_to_counts(self, joint: int, radians: float) -> int:
-        """Joint angle [rad] to the nearest resolver count."""
+        """Convert a joint angle [rad] to the nearest resolver count."""
         return int(round(radians / self.joints[joint].radians_per_count))
 
     def quantise(self, joint: int, radians: float) -> float:
-        """The angle the resolver reports for a true angle: the count it lies in (floor), in rad.
+        """
+        Return the angle the resolver reports for a true angle.
+
+        The count it lies in (floor), in rad.
 
         A quadrature counter holds the last edge it saw, so the reading is the true angle rounded
         towards -inf to a whole count.
@@ -168,14 +177,17 @@ class ScaraModel:
     # ---- kinematics and dynamics (implemented in their modules) -------------------------------
     def fk(self, theta1, theta2):
         from .kinematics import forward_kinematics
+
         return forward_kinematics(self, theta1, theta2)
 
     def ik(self, x: float, y: float, elbow: int = 1):
         from .kinematics import inverse_kinematics
+
         return inverse_kinematics(self, x, y, elbow)
 
     def jacobian(self, theta1: float, theta2: float):
         from .kinematics import jacobian
+
         return jacobian(self, theta1, theta2)
 
 
@@ -192,8 +204,14 @@ def _get(mapping: Mapping[str, Any], key: str, where: str) -> Any:
     return mapping[key]
 
 
-def _number(mapping: Mapping[str, Any], key: str, where: str, *, positive: bool = True,
-            allow_zero: bool = False) -> float:
+def _number(
+    mapping: Mapping[str, Any],
+    key: str,
+    where: str,
+    *,
+    positive: bool = True,
+    allow_zero: bool = False,
+) -> float:
     raw = _get(mapping, key, where)
     if isinstance(raw, Mapping):
         raw = _get(raw, 'value', f'{where}.{key}')
@@ -232,9 +250,12 @@ def _joint(entry: Mapping[str, Any], index: int) -> JointSpec:
         raise ModelError(f"'{where}.counts_per_rev' must be a whole number, got {counts}")
     limits_raw = _get(entry, 'position_limits', where)
     limits_raw = limits_raw.get('value') if isinstance(limits_raw, Mapping) else limits_raw
-    if (not isinstance(limits_raw, (list, tuple)) or len(limits_raw) != 2
-            or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in limits_raw)
-            or not limits_raw[0] < limits_raw[1]):
+    if (
+        not isinstance(limits_raw, (list, tuple))
+        or len(limits_raw) != 2
+        or not all(isinstance(v, (int, float)) and math.isfinite(v) for v in limits_raw)
+        or not limits_raw[0] < limits_raw[1]
+    ):
         raise ModelError(f"'{where}.position_limits' must be [lower, upper] with lower < upper")
     return JointSpec(
         name=name,
@@ -263,7 +284,8 @@ def model_from_dict(data: Mapping[str, Any]) -> ScaraModel:
     for name, entry in (data.get('payloads') or {}).items():
         payloads[str(name)] = Payload(
             mass=_number(entry, 'mass', f'payloads.{name}', allow_zero=True),
-            inertia=_number(entry, 'inertia', f'payloads.{name}', allow_zero=True))
+            inertia=_number(entry, 'inertia', f'payloads.{name}', allow_zero=True),
+        )
     sources = {key: _source(links, key) for key in ('a1', 'a2')}
     sources['sample_time'] = _source(data, 'sample_time')
     return ScaraModel(

@@ -1,48 +1,54 @@
-"""The arm as a URDF, generated from the model (``scara.yaml``), for every tool that reads one.
+"""
+The arm as a URDF, generated from the model (``scara.yaml``), for every tool that reads one.
 
     ros2 run scara_model urdf [--payload-mass 3.76 --payload-inertia 0.012] [-o FILE]
 
-Links ``base_link`` -> ``link1`` (joint ``base_joint``, about z) -> ``link2`` (``upper_joint``, at a1
-along link 1) -> ``tool`` (fixed, at a2 along link 2); limits (position, speed, effort) from the model.
+Links ``base_link`` -> ``link1`` (joint ``base_joint``, about z) -> ``link2`` (``upper_joint``, at
+a1 along link 1) -> ``tool`` (fixed, at a2 along link 2); limits (position, speed, effort) from the
+model.
 
 Inertial properties.  The paper gives the arm's dynamics only as p1, p2, p3 (§3).  For a planar
 two-link arm with link i of mass m_i, centre of mass at l_ci along it and inertia I_i about it (z):
 
     p1 = m2 a1 lc2,   p2 = I2 + m2 lc2^2,   p3 = I1 + m1 lc1^2 + I2 + m2 (a1^2 + lc2^2)
 
-Only these three combinations are identifiable, so the generator fixes lc2 = a2 / 2, lc1 = a1 / 2 and
-m1 = LINK1_MASS and solves for m2, I2 and I1: the URDF's rigid-body dynamics equal M(theta) and
+Only these three combinations are identifiable, so the generator fixes lc2 = a2 / 2, lc1 = a1 / 2
+and m1 = LINK1_MASS and solves for m2, I2 and I1: the URDF's rigid-body dynamics equal M(theta) and
 v(theta, omega) of :mod:`scara_model.dynamics` exactly (checked against Pinocchio in the tests).  A
-payload is a point mass Mp with inertia Ip at the tip (link ``payload``): it adds Mp a1 a2, Mp a2^2 + Ip
-and Mp (a1^2 + a2^2) + Ip.  The model's payload terms are the paper's rounded ones (p3: 0.165 Mp
-where a1^2 + a2^2 = 0.1649), so the generator puts the remainder, (0.165 - a1^2 - a2^2) Mp, on link 1
-as inertia: the URDF then reproduces the model's p-terms to the last digit, payload included.
+payload is a point mass Mp with inertia Ip at the tip (link ``payload``): it adds Mp a1 a2, Mp a2^2
++ Ip and Mp (a1^2 + a2^2) + Ip.  The model's payload terms are the paper's rounded ones (p3: 0.165
+Mp where a1^2 + a2^2 = 0.1649), so the generator puts the remainder, (0.165 - a1^2 - a2^2) Mp, on
+link 1 as inertia: the URDF then reproduces the model's p-terms to the last digit, payload
+included.
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
+import sys
 
-from .model import Payload, ScaraModel, load_model
+from .model import load_model, Payload, ScaraModel
 
 __all__ = ['LINK1_MASS', 'link_inertials', 'urdf_text', 'main']
 
-LINK1_MASS = 5.0     # kg: not identifiable from the paper's p-terms (only I1 + m1 lc1^2 is)
+LINK1_MASS = 5.0  # kg: not identifiable from the paper's p-terms (only I1 + m1 lc1^2 is)
 
 
-def link_inertials(model: ScaraModel, payload: Payload = Payload()) -> dict[str, tuple[float, float, float]]:
+def link_inertials(
+    model: ScaraModel, payload: Payload = Payload()
+) -> dict[str, tuple[float, float, float]]:
     """{link: (mass [kg], centre of mass along the link [m], izz about the centre [kg m^2])}."""
     a1, a2 = model.a1, model.a2
     p1, p2, p3 = model.p1.base, model.p2.base, model.p3.base
     lc1, lc2 = a1 / 2.0, a2 / 2.0
     m2 = p1 / (a1 * lc2)
-    i2 = p2 - m2 * lc2 ** 2
+    i2 = p2 - m2 * lc2**2
     # The payload terms beyond a point mass at the tip (the paper's rounding), carried by link 1.
-    extra = (model.p3.per_payload_mass - (a1 ** 2 + a2 ** 2)) * payload.mass + \
-        (model.p3.payload_inertia - 1.0) * payload.inertia
-    i1 = p3 - i2 - m2 * (a1 ** 2 + lc2 ** 2) - LINK1_MASS * lc1 ** 2 + extra
+    extra = (model.p3.per_payload_mass - (a1**2 + a2**2)) * payload.mass + (
+        model.p3.payload_inertia - 1.0
+    ) * payload.inertia
+    i1 = p3 - i2 - m2 * (a1**2 + lc2**2) - LINK1_MASS * lc1**2 + extra
     if min(m2, i2, i1) <= 0.0:
         raise ValueError('the p-terms admit no positive link inertias with these choices')
     return {'link1': (LINK1_MASS, lc1, i1), 'link2': (m2, lc2, i2)}
@@ -50,58 +56,89 @@ def link_inertials(model: ScaraModel, payload: Payload = Payload()) -> dict[str,
 
 def _inertial(mass: float, x: float, izz: float) -> str:
     # A thin body about z: ixx = iyy = izz keeps the tensor physical (triangle inequalities).
-    return (f'    <inertial>\n      <origin xyz="{x!r} 0 0" rpy="0 0 0"/>\n      <mass value="{mass!r}"/>\n'
-            f'      <inertia ixx="{izz!r}" ixy="0" ixz="0" iyy="{izz!r}" iyz="0" izz="{izz!r}"/>\n'
-            '    </inertial>\n')
+    return (
+        f'    <inertial>\n      <origin xyz="{x!r} 0 0" rpy="0 0 0"/>\n      <mass '
+        f'value="{mass!r}"/>\n'
+        f'      <inertia ixx="{izz!r}" ixy="0" ixz="0" iyy="{izz!r}" iyz="0" izz="{izz!r}"/>\n'
+        '    </inertial>\n'
+    )
 
 
 def _visual(length: float, radius: float, colour: str) -> str:
-    return (f'    <visual>\n      <origin xyz="{length / 2!r} 0 0" rpy="0 1.5707963267948966 0"/>\n'
-            f'      <geometry><cylinder radius="{radius}" length="{length!r}"/></geometry>\n'
-            f'      <material name="{colour}"/>\n    </visual>\n')
+    return (
+        f'    <visual>\n      <origin xyz="{length / 2!r} 0 0" rpy="0 1.5707963267948966 0"/>\n'
+        f'      <geometry><cylinder radius="{radius}" length="{length!r}"/></geometry>\n'
+        f'      <material name="{colour}"/>\n    </visual>\n'
+    )
 
 
 def urdf_text(model: ScaraModel | None = None, payload: Payload | None = None) -> str:
-    """The URDF of the arm (with a ``payload`` link when a payload is given)."""
+    """Return the URDF of the arm (with a ``payload`` link when a payload is given)."""
     model = model or load_model()
     payload = payload or Payload()
     inertials = link_inertials(model, payload)
     j1, j2 = model.joints
-    colours = ('  <material name="grey"><color rgba="0.6 0.6 0.65 1"/></material>\n'
-               '  <material name="orange"><color rgba="0.95 0.5 0.1 1"/></material>\n')
-    out = ['<?xml version="1.0"?>\n',
-           f'<!-- Generated by scara_model.urdf from scara.yaml ({model.name}): do not edit; '
-           'regenerate with `ros2 run scara_model urdf`. -->\n',
-           f'<robot name="{model.name}">\n', colours,
-           '  <link name="base_link">\n    <visual>\n      <geometry><cylinder radius="0.08" length="0.1"/>'
-           '</geometry>\n      <material name="grey"/>\n    </visual>\n  </link>\n']
-    for joint, link, parent, x, spec in (('base_joint', 'link1', 'base_link', 0.0, j1),
-                                         ('upper_joint', 'link2', 'link1', model.a1, j2)):
+    colours = (
+        '  <material name="grey"><color rgba="0.6 0.6 0.65 1"/></material>\n'
+        '  <material name="orange"><color rgba="0.95 0.5 0.1 1"/></material>\n'
+    )
+    out = [
+        '<?xml version="1.0"?>\n',
+        f'<!-- Generated by scara_model.urdf from scara.yaml ({model.name}): do not edit; '
+        'regenerate with `ros2 run scara_model urdf`. -->\n',
+        f'<robot name="{model.name}">\n',
+        colours,
+        '  <link name="base_link">\n    <visual>\n      <geometry><cylinder radius="0.08" '
+        'length="0.1"/>'
+        '</geometry>\n      <material name="grey"/>\n    </visual>\n  </link>\n',
+    ]
+    for joint, link, parent, x, spec in (
+        ('base_joint', 'link1', 'base_link', 0.0, j1),
+        ('upper_joint', 'link2', 'link1', model.a1, j2),
+    ):
         lo, hi = spec.position_limits
-        out.append(f'  <joint name="{spec.name}" type="revolute">\n    <parent link="{parent}"/>\n'
-                   f'    <child link="{link}"/>\n    <origin xyz="{x!r} 0 0" rpy="0 0 0"/>\n'
-                   '    <axis xyz="0 0 1"/>\n'
-                   f'    <limit lower="{lo!r}" upper="{hi!r}" velocity="{spec.speed_limit!r}" '
-                   f'effort="{spec.torque_limit!r}"/>\n  </joint>\n')
+        out.append(
+            f'  <joint name="{spec.name}" type="revolute">\n    <parent link="{parent}"/>\n'
+            f'    <child link="{link}"/>\n    <origin xyz="{x!r} 0 0" rpy="0 0 0"/>\n'
+            '    <axis xyz="0 0 1"/>\n'
+            f'    <limit lower="{lo!r}" upper="{hi!r}" velocity="{spec.speed_limit!r}" '
+            f'effort="{spec.torque_limit!r}"/>\n  </joint>\n'
+        )
         length = model.a1 if link == 'link1' else model.a2
-        out.append(f'  <link name="{link}">\n' + _inertial(*inertials[link]) +
-                   _visual(length, 0.04 if link == 'link1' else 0.03, 'orange' if link == 'link2' else 'grey')
-                   + '  </link>\n')
-    out.append(f'  <joint name="tool_joint" type="fixed">\n    <parent link="link2"/>\n    <child link="tool"/>\n'
-               f'    <origin xyz="{model.a2!r} 0 0" rpy="0 0 0"/>\n  </joint>\n  <link name="tool"/>\n')
+        out.append(
+            f'  <link name="{link}">\n'
+            + _inertial(*inertials[link])
+            + _visual(
+                length, 0.04 if link == 'link1' else 0.03, 'orange' if link == 'link2' else 'grey'
+            )
+            + '  </link>\n'
+        )
+    out.append(
+        '  <joint name="tool_joint" type="fixed">\n    <parent link="link2"/>\n    <child '
+        'link="tool"/>\n'
+        f'    <origin xyz="{model.a2!r} 0 0" rpy="0 0 0"/>\n  </joint>\n  <link name="tool"/>\n'
+    )
     if payload.mass > 0.0 or payload.inertia > 0.0:
-        out.append('  <joint name="payload_joint" type="fixed">\n    <parent link="tool"/>\n'
-                   '    <child link="payload"/>\n    <origin xyz="0 0 0" rpy="0 0 0"/>\n  </joint>\n'
-                   '  <link name="payload">\n' + _inertial(payload.mass, 0.0, payload.inertia) + '  </link>\n')
+        out.append(
+            '  <joint name="payload_joint" type="fixed">\n    <parent link="tool"/>\n'
+            '    <child link="payload"/>\n    <origin xyz="0 0 0" rpy="0 0 0"/>\n  </joint>\n'
+            '  <link name="payload">\n'
+            + _inertial(payload.mass, 0.0, payload.inertia)
+            + '  </link>\n'
+        )
     out.append('</robot>\n')
     return ''.join(out)
 
 
 def main(args=None) -> int:
-    parser = argparse.ArgumentParser(prog='urdf', description='Print the URDF of the arm (from scara.yaml).')
+    parser = argparse.ArgumentParser(
+        prog='urdf', description='Print the URDF of the arm (from scara.yaml).'
+    )
     parser.add_argument('--payload-mass', type=float, default=0.0, metavar='KG')
     parser.add_argument('--payload-inertia', type=float, default=0.0, metavar='KG_M2')
-    parser.add_argument('-o', '--output', type=Path, help='write to FILE instead of standard output')
+    parser.add_argument(
+        '-o', '--output', type=Path, help='write to FILE instead of standard output'
+    )
     o = parser.parse_args(sys.argv[1:] if args is None else args)
     try:
         text = urdf_text(payload=Payload(o.payload_mass, o.payload_inertia))

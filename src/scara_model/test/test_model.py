@@ -1,17 +1,12 @@
 """Tests of the robot model: constants, kinematics, dynamics, conversions."""
 
 import copy
+from importlib import resources
 import math
 
 import numpy as np
 import pytest
-import yaml
-from importlib import resources
-
 from scara_model import (
-    ModelError,
-    Payload,
-    Unreachable,
     cartesian_velocity,
     dynamics_params,
     forward_kinematics,
@@ -22,9 +17,13 @@ from scara_model import (
     load_model,
     mass_matrix,
     model_from_dict,
+    ModelError,
+    Payload,
     radial_margin,
     singularity_distance,
+    Unreachable,
 )
+import yaml
 
 
 @pytest.fixture(scope='module')
@@ -34,10 +33,13 @@ def model():
 
 @pytest.fixture(scope='module')
 def raw():
-    return yaml.safe_load(resources.files('scara_model').joinpath('data', 'scara.yaml').read_text())
+    return yaml.safe_load(
+        resources.files('scara_model').joinpath('data', 'scara.yaml').read_text()
+    )
 
 
 # ---- constants ----------------------------------------------------------------------------------
+
 
 def test_paper_constants(model):
     assert model.sample_time == 0.005
@@ -66,12 +68,15 @@ def test_inertia_terms_with_payload(model):
     assert p3 == pytest.approx(1.676 + 0.165 * 3.76 + 0.012)
 
 
-@pytest.mark.parametrize('path, key', [
-    (('links', 'a1'), 'links.a1'),
-    (('joints', 0, 'torque_limit'), 'joints[0].torque_limit'),
-    (('inertia', 'p2', 'base'), 'inertia.p2.base'),
-    (('drive',), "'drive'"),
-])
+@pytest.mark.parametrize(
+    'path, key',
+    [
+        (('links', 'a1'), 'links.a1'),
+        (('joints', 0, 'torque_limit'), 'joints[0].torque_limit'),
+        (('inertia', 'p2', 'base'), 'inertia.p2.base'),
+        (('drive',), "'drive'"),
+    ],
+)
 def test_missing_key_is_named(raw, path, key):
     data = copy.deepcopy(raw)
     node = data
@@ -92,7 +97,7 @@ def test_negative_mass_is_rejected(raw):
 def test_negative_link_and_nan_are_rejected(raw):
     data = copy.deepcopy(raw)
     data['links']['a2']['value'] = -0.25
-    with pytest.raises(ModelError, match=r"links\.a2.*> 0"):
+    with pytest.raises(ModelError, match=r'links\.a2.*> 0'):
         model_from_dict(data)
     data = copy.deepcopy(raw)
     data['joints'][1]['coulomb_friction']['value'] = float('nan')
@@ -126,6 +131,7 @@ def test_unknown_payload_lists_known(model):
 
 
 # ---- kinematics ---------------------------------------------------------------------------------
+
 
 def _workspace_points(model, n=4000, seed=1):
     rng = np.random.default_rng(seed)
@@ -171,8 +177,12 @@ def test_unreachable_points_have_reasons(model):
     assert 'finite' in inverse_kinematics(model, math.nan, 0.0).reason
     assert 'elbow' in inverse_kinematics(model, 0.3, 0.0, elbow=0).reason
     _, _, codes = inverse_kinematics_array(model, [0.6, 0.05, 0.3, math.inf], [0.0, 0.0, 0.1, 0.0])
-    assert list(codes) == [Unreachable.BEYOND_REACH, Unreachable.INSIDE_INNER, Unreachable.OK,
-                           Unreachable.NOT_FINITE]
+    assert list(codes) == [
+        Unreachable.BEYOND_REACH,
+        Unreachable.INSIDE_INNER,
+        Unreachable.OK,
+        Unreachable.NOT_FINITE,
+    ]
 
 
 def test_boundary_is_singular(model):
@@ -211,6 +221,7 @@ def test_joint_velocities_invert_the_jacobian(model):
 
 # ---- dynamics -----------------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize('payload', ['none', 'paper'])
 def test_mass_matrix_spd(model, payload):
     params = dynamics_params(model, model.payload(payload))
@@ -221,6 +232,7 @@ def test_mass_matrix_spd(model, payload):
 
 
 # ---- conversions --------------------------------------------------------------------------------
+
 
 def test_counts_and_radians(model):
     assert model.joints[0].radians_per_count == pytest.approx(1.636e-4, rel=1e-3)

@@ -1,34 +1,36 @@
-"""Emulator of the I/O board (DACs + quadrature counters) with the simulated arm behind it.
+"""
+Emulator of the I/O board (DACs + quadrature counters) with the simulated arm behind it.
 
     ros2 run scara_sim device_emulator --udp 127.0.0.1:9750          # or, without ROS:
-    python -m scara_sim.emulator --pty                                 # prints the serial port to open
+    python -m scara_sim.emulator --pty              # prints the serial port to open
 
 At 200 Hz on the wall clock it integrates the plant (the same model and stick-slip code as the
 simulator) with the torque of the last COMMAND (volts -> torque of the drives; 0 V while disabled),
 then sends a STATUS: the quadrature counters (true angle in whole counts, 32-bit, wrapping), the
 velocities, its clock, fault bits, the sequence number of the command applied and the DAC values
-applied.  Like a real board it has its own watchdog: no command for ``--board-watchdog`` samples puts
-the outputs to 0 V and sets the watchdog fault bit until commands return.
+applied.  Like a real board it has its own watchdog: no command for ``--board-watchdog`` samples
+puts the outputs to 0 V and sets the watchdog fault bit until commands return.
 
 The link is protocol v2: it accepts a session only from a bridge that holds the same secret
 (``--key-file``, default: the per-user default key, created owner-only on first use), talks only to
 that session's peer, and hands the session over only to a completed handshake.
 
-Fault injection: ``--drop P`` and ``--corrupt P`` (probability per outgoing frame), ``--delay-ms D``
-(every outgoing frame late by D ms), ``--disconnect-at T --disconnect-for D`` (silent for D seconds).
+Fault injection: ``--drop P`` and ``--corrupt P`` (probability per outgoing frame), ``--delay-ms
+D`` (every outgoing frame late by D ms), ``--disconnect-at T --disconnect-for D`` (silent for D
+seconds).
 """
 
 from __future__ import annotations
 
 import argparse
+from collections import deque
 import math
 import random
 import signal
 import sys
 import time
-from collections import deque
 
-from scara_model import Payload, load_model
+from scara_model import load_model, Payload
 from vsfuzzy_ros.cli_args import host_port, number
 
 from .link.counters import counts_to_u32
@@ -41,17 +43,33 @@ FAULT_WATCHDOG = 0x0001
 
 
 class BoardEmulator:
-    def __init__(self, transport, secret: bytes, *, payload: Payload = Payload(), initial=(0.0, 0.0),
-                 counter_offset=(0, 0), drop: float = 0.0, corrupt: float = 0.0, delay: float = 0.0,
-                 disconnect_at: float | None = None, disconnect_for: float = 0.0,
-                 board_watchdog: int = 20, seed: int = 1, catch_up: bool = False) -> None:
+    def __init__(
+        self,
+        transport,
+        secret: bytes,
+        *,
+        payload: Payload = Payload(),
+        initial=(0.0, 0.0),
+        counter_offset=(0, 0),
+        drop: float = 0.0,
+        corrupt: float = 0.0,
+        delay: float = 0.0,
+        disconnect_at: float | None = None,
+        disconnect_for: float = 0.0,
+        board_watchdog: int = 20,
+        seed: int = 1,
+        catch_up: bool = False,
+    ) -> None:
         self.model = load_model()
         self.transport = transport
-        self.plant = ScaraPlant(self.model, payload, SimConfig(quantise=False, velocity_measurement='true'),
-                                initial)
+        self.plant = ScaraPlant(
+            self.model, payload, SimConfig(quantise=False, velocity_measurement='true'), initial
+        )
         self.rate_hz = int(round(1.0 / self.model.sample_time))
         self.counter_offset = counter_offset
-        self.link = BoardLink(secret, self.rate_hz, tuple(j.counts_per_rev for j in self.model.joints))
+        self.link = BoardLink(
+            secret, self.rate_hz, tuple(j.counts_per_rev for j in self.model.joints)
+        )
         self.peer = None
         self.full_scale = self.model.volts_full_scale
         self.rng = random.Random(seed)
@@ -61,16 +79,18 @@ class BoardEmulator:
         self.dac = (0, 0)
         self.enabled = False
         self.last_seq = 0
-        self.since_command = 10 ** 9
+        self.since_command = 10**9
         self.pending: deque[tuple[float, bytes, object]] = deque()
         self.sent = self.dropped = self.corrupted = 0
         self.catch_up = catch_up
-        self.skipped_ticks = 0       # ticks lost to stalls of this host (not caught up by default)
+        self.skipped_ticks = 0  # ticks lost to stalls of this host (not caught up by default)
         self.t0 = time.monotonic()
 
     def _counts(self, joint: int) -> int:
         step = self.model.joints[joint].radians_per_count
-        return counts_to_u32(math.floor(self.plant.theta[joint] / step) + self.counter_offset[joint])
+        return counts_to_u32(
+            math.floor(self.plant.theta[joint] / step) + self.counter_offset[joint]
+        )
 
     def _silent(self, now: float) -> bool:
         if self.disconnect_at is None:
@@ -99,7 +119,7 @@ class BoardEmulator:
                 self.transport.send(data, to)
                 self.sent += 1
             except LinkError:
-                pass                                   # nobody listening: the PC is away
+                pass  # nobody listening: the PC is away
 
     def _receive(self, now: float) -> None:
         try:
@@ -112,8 +132,11 @@ class BoardEmulator:
                 self._send(reply, now, peer)
             if msg is not None:
                 if peer != self.peer:
-                    print(f'[device_emulator] session {msg.session:#010x} from {peer}'
-                          + (f' took over from {self.peer}' if self.peer is not None else ''), flush=True)
+                    print(
+                        f'[device_emulator] session {msg.session:#010x} from {peer}'
+                        + (f' took over from {self.peer}' if self.peer is not None else ''),
+                        flush=True,
+                    )
                     self.peer = peer
                 self.dac, self.enabled, self.last_seq = msg.dac, msg.enable, msg.seq
                 self.since_command = 0
@@ -126,16 +149,31 @@ class BoardEmulator:
         self.since_command += 1
         watchdog = self.since_command > self.board_watchdog
         applied = self.dac if (self.enabled and not watchdog) else (0, 0)
-        torque = [self.model.volts_to_torque(j, dac_to_volts(applied[j], self.full_scale)) for j in (0, 1)]
+        torque = [
+            self.model.volts_to_torque(j, dac_to_volts(applied[j], self.full_scale))
+            for j in (0, 1)
+        ]
         self.plant.step(torque)
         if silent:
             self.pending.clear()
             return
-        vel = [int(round(self.plant.omega[j] / self.model.joints[j].radians_per_count)) for j in (0, 1)]
+        vel = [
+            int(round(self.plant.omega[j] / self.model.joints[j].radians_per_count))
+            for j in (0, 1)
+        ]
         # The board's clock is its sample counter (a hardware timer): 5000 us a tick.
         board_us = (self.plant.sample * int(round(self.model.sample_time * 1e6))) & 0xFFFFFFFF
-        self._send(self.link.status((self._counts(0), self._counts(1)), (vel[0], vel[1]), board_us,
-                                    FAULT_WATCHDOG if watchdog else 0, self.last_seq, applied), now)
+        self._send(
+            self.link.status(
+                (self._counts(0), self._counts(1)),
+                (vel[0], vel[1]),
+                board_us,
+                FAULT_WATCHDOG if watchdog else 0,
+                self.last_seq,
+                applied,
+            ),
+            now,
+        )
         self._flush(now)
 
     def run(self, duration: float | None = None) -> None:
@@ -168,46 +206,105 @@ def _interrupt(signum, frame):
 def main(args=None) -> int:
     parser = argparse.ArgumentParser(prog='device_emulator', description=__doc__.split('\n\n')[0])
     where = parser.add_mutually_exclusive_group()
-    where.add_argument('--udp', type=host_port, default=('127.0.0.1', 9750), metavar='HOST:PORT',
-                       help='listen on UDP (default 127.0.0.1:9750)')
+    where.add_argument(
+        '--udp',
+        type=host_port,
+        default=('127.0.0.1', 9750),
+        metavar='HOST:PORT',
+        help='listen on UDP (default 127.0.0.1:9750)',
+    )
     where.add_argument('--pty', action='store_true', help='a pseudo-terminal; its path is printed')
-    parser.add_argument('--key-file', metavar='PATH',
-                        help="the arm's link secret (owner-only file); default: the per-user default key "
-                             '($VSFUZZY_BOARD_KEY or ~/.config/vsfuzzy/board.key), created on first use')
-    parser.add_argument('--allow-unauthenticated', action='store_true',
-                        help='accept sessions from a bridge without a key (anybody could drive the arm)')
-    parser.add_argument('--payload-mass', type=number(0.0, 50.0), default=0.0, help='kg, in [0, 50]')
-    parser.add_argument('--payload-inertia', type=number(0.0, 5.0), default=0.0, help='kg m^2, in [0, 5]')
-    parser.add_argument('--initial', type=number(-7.0, 7.0), nargs=2, default=(0.0, 0.0),
-                        metavar=('THETA1', 'THETA2'), help='initial joint angles [rad], in [-7, 7]')
-    parser.add_argument('--counter-offset', type=number(-(2 ** 32), 2 ** 32, integer=True), nargs=2,
-                        default=(0, 0), metavar=('C1', 'C2'),
-                        help='counts added to the counters (e.g. near 2^32 to exercise the wrap)')
-    parser.add_argument('--drop', type=number(0.0, 1.0), default=0.0, help='probability of dropping an outgoing frame')
-    parser.add_argument('--corrupt', type=number(0.0, 1.0), default=0.0, help='probability of flipping a bit in one')
-    parser.add_argument('--delay-ms', type=number(0.0, 10_000.0), default=0.0, help='delay of every outgoing frame [ms]')
+    parser.add_argument(
+        '--key-file',
+        metavar='PATH',
+        help="the arm's link secret (owner-only file); default: the per-user default key "
+        '($VSFUZZY_BOARD_KEY or ~/.config/vsfuzzy/board.key), created on first use',
+    )
+    parser.add_argument(
+        '--allow-unauthenticated',
+        action='store_true',
+        help='accept sessions from a bridge without a key (anybody could drive the arm)',
+    )
+    parser.add_argument(
+        '--payload-mass', type=number(0.0, 50.0), default=0.0, help='kg, in [0, 50]'
+    )
+    parser.add_argument(
+        '--payload-inertia', type=number(0.0, 5.0), default=0.0, help='kg m^2, in [0, 5]'
+    )
+    parser.add_argument(
+        '--initial',
+        type=number(-7.0, 7.0),
+        nargs=2,
+        default=(0.0, 0.0),
+        metavar=('THETA1', 'THETA2'),
+        help='initial joint angles [rad], in [-7, 7]',
+    )
+    parser.add_argument(
+        '--counter-offset',
+        type=number(-(2**32), 2**32, integer=True),
+        nargs=2,
+        default=(0, 0),
+        metavar=('C1', 'C2'),
+        help='counts added to the counters (e.g. near 2^32 to exercise the wrap)',
+    )
+    parser.add_argument(
+        '--drop',
+        type=number(0.0, 1.0),
+        default=0.0,
+        help='probability of dropping an outgoing frame',
+    )
+    parser.add_argument(
+        '--corrupt',
+        type=number(0.0, 1.0),
+        default=0.0,
+        help='probability of flipping a bit in one',
+    )
+    parser.add_argument(
+        '--delay-ms',
+        type=number(0.0, 10_000.0),
+        default=0.0,
+        help='delay of every outgoing frame [ms]',
+    )
     parser.add_argument('--disconnect-at', type=number(0.0, 1e6), default=None, metavar='S')
     parser.add_argument('--disconnect-for', type=number(0.0, 1e6), default=0.0, metavar='S')
-    parser.add_argument('--board-watchdog', type=number(1, 100_000, integer=True), default=20,
-                        help='samples without a command -> 0 V')
-    parser.add_argument('--duration', type=number(0.0, 1e7, lo_exclusive=True), default=None,
-                        help='run this long [s], then exit')
-    parser.add_argument('--seed', type=number(0, 2 ** 63, integer=True), default=1)
-    parser.add_argument('--catch-up', action='store_true',
-                        help='after a stall of this host run the missed ticks at once (as a board would '
-                             'while only the PC stalls); default: the emulated world pauses')
+    parser.add_argument(
+        '--board-watchdog',
+        type=number(1, 100_000, integer=True),
+        default=20,
+        help='samples without a command -> 0 V',
+    )
+    parser.add_argument(
+        '--duration',
+        type=number(0.0, 1e7, lo_exclusive=True),
+        default=None,
+        help='run this long [s], then exit',
+    )
+    parser.add_argument('--seed', type=number(0, 2**63, integer=True), default=1)
+    parser.add_argument(
+        '--catch-up',
+        action='store_true',
+        help='after a stall of this host run the missed ticks at once (as a board would '
+        'while only the PC stalls); default: the emulated world pauses',
+    )
     o = parser.parse_args(sys.argv[1:] if args is None else args)
     try:
         if o.allow_unauthenticated and not o.key_file:
             secret = b''
-            print('[device_emulator] WARNING: unauthenticated: anybody who reaches this port can drive the '
-                  'arm', flush=True)
+            print(
+                '[device_emulator] WARNING: unauthenticated: anybody who reaches this port can '
+                'drive the '
+                'arm',
+                flush=True,
+            )
         elif o.key_file:
             secret = load_key(o.key_file)
         else:
             secret, path, created = load_or_create_default()
             if created:
-                print(f'[device_emulator] created a new default link key {path} (owner-only)', flush=True)
+                print(
+                    f'[device_emulator] created a new default link key {path} (owner-only)',
+                    flush=True,
+                )
     except KeyFileError as exc:
         print(f'[device_emulator] cannot start: {exc}', file=sys.stderr, flush=True)
         return 2
@@ -221,11 +318,21 @@ def main(args=None) -> int:
         except LinkError as exc:
             parser.error(str(exc))
         where_text = f'UDP {host}:{port}'
-    board = BoardEmulator(transport, secret, payload=Payload(o.payload_mass, o.payload_inertia), initial=o.initial,
-                          counter_offset=tuple(o.counter_offset), drop=o.drop, corrupt=o.corrupt,
-                          delay=o.delay_ms * 1e-3, disconnect_at=o.disconnect_at,
-                          disconnect_for=o.disconnect_for, board_watchdog=o.board_watchdog, seed=o.seed,
-                          catch_up=o.catch_up)
+    board = BoardEmulator(
+        transport,
+        secret,
+        payload=Payload(o.payload_mass, o.payload_inertia),
+        initial=o.initial,
+        counter_offset=tuple(o.counter_offset),
+        drop=o.drop,
+        corrupt=o.corrupt,
+        delay=o.delay_ms * 1e-3,
+        disconnect_at=o.disconnect_at,
+        disconnect_for=o.disconnect_for,
+        board_watchdog=o.board_watchdog,
+        seed=o.seed,
+        catch_up=o.catch_up,
+    )
     print(f'[device_emulator] board at {board.rate_hz} Hz on {where_text}', flush=True)
     signal.signal(signal.SIGTERM, _interrupt)
     try:
@@ -234,11 +341,15 @@ def main(args=None) -> int:
         pass
     finally:
         transport.close()
-        print(f'[device_emulator] stopped: {board.plant.sample} samples, frames sent {board.sent}, '
-              f'dropped {board.dropped}, corrupted {board.corrupted}, received good '
-              f'{board.link.good} rejected {dict(board.link.rejected)}, datagrams malformed '
-              f'{getattr(transport, "malformed", 0)}, session takeovers {board.link.takeovers}, ticks '
-              f'skipped in host stalls {board.skipped_ticks}', flush=True)
+        print(
+            f'[device_emulator] stopped: {board.plant.sample} samples, frames sent {board.sent}, '
+            f'dropped {board.dropped}, corrupted {board.corrupted}, received good '
+            f'{board.link.good} rejected {dict(board.link.rejected)}, datagrams malformed '
+            f'{getattr(transport, "malformed", 0)}, session takeovers {board.link.takeovers}, '
+            'ticks '
+            f'skipped in host stalls {board.skipped_ticks}',
+            flush=True,
+        )
     return 0
 
 

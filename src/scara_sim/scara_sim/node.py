@@ -1,4 +1,5 @@
-"""The simulator node: the SCARA of the paper behind joint_states / joint_commands.
+"""
+The simulator node: the SCARA of the paper behind joint_states / joint_commands.
 
     ros2 run scara_sim sim [--ros-args -p timing:=realtime -p payload_mass:=3.76 ...]
 
@@ -9,11 +10,11 @@ torque as effort), ``~/true_joint_states`` (the true state, for analysis), ``too
 ``~/reset`` (vsfuzzy_msgs/srv/ResetSim).
 
 Lock-step: sample k is published, then the plant waits for the command stamped k, integrates 5 ms
-and publishes k+1 — deterministic, as fast as the graph allows.  The first sample goes out only once
-a controller (and, with ``min_clock_subscribers``, a planner) is connected; without a command for
-``command_timeout`` seconds the run ends with exit code 1.
-Real time: a 200 Hz wall-clock timer applies the latest command; one older than ``watchdog_samples``
-samples is replaced by zero torque and reported, as a drive's watchdog would.
+and publishes k+1 — deterministic, as fast as the graph allows.  The first sample goes out only
+once a controller (and, with ``min_clock_subscribers``, a planner) is connected; without a command
+for ``command_timeout`` seconds the run ends with exit code 1. Real time: a 200 Hz wall-clock timer
+applies the latest command; one older than ``watchdog_samples`` samples is replaced by zero torque
+and reported, as a drive's watchdog would.
 """
 
 from __future__ import annotations
@@ -24,25 +25,37 @@ from geometry_msgs.msg import PointStamped
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from scara_model import load_model, Payload
 from sensor_msgs.msg import JointState
-
-from scara_model import Payload, load_model
 from vsfuzzy_msgs.msg import TipDisturbance
 from vsfuzzy_msgs.srv import ResetSim
 from vsfuzzy_ros import qos
-from vsfuzzy_ros.joint_state import JointStateError, make_joint_state, ns_to_stamp, parse_joint_state, stamp_to_ns
-from vsfuzzy_ros.node import StartupError, request_exit, run
-from vsfuzzy_ros.params import ParameterError, declare_parameters, validate
+from vsfuzzy_ros.joint_state import (
+    JointStateError,
+    make_joint_state,
+    ns_to_stamp,
+    parse_joint_state,
+    stamp_to_ns,
+)
+from vsfuzzy_ros.node import request_exit, run, StartupError
+from vsfuzzy_ros.params import declare_parameters, ParameterError, validate
 
 from .plant import TipForce
-from .settings import (DISTURBANCE_FRAMES, RUNTIME_FIXED, SPECS, build_plant, check_disturbance, check_reset,
-                       default_parameters, sim_config)
+from .settings import (
+    build_plant,
+    check_disturbance,
+    check_reset,
+    default_parameters,
+    DISTURBANCE_FRAMES,
+    RUNTIME_FIXED,
+    sim_config,
+    SPECS,
+)
 
 THROTTLE_S = 2.0
 
 
 class SimNode(Node):
-
     def __init__(self, **node_options) -> None:
         super().__init__('sim', **node_options)
         self.model = load_model()
@@ -60,35 +73,44 @@ class SimNode(Node):
         self.pub_states = self.create_publisher(JointState, 'joint_states', qos.CONTROL)
         self.pub_true = self.create_publisher(JointState, '~/true_joint_states', qos.CONTROL)
         self.pub_tool = self.create_publisher(PointStamped, 'tool_position', qos.CONTROL)
-        self.pub_clock = self.create_publisher(Clock, '/clock', qos.CLOCK) if self.lockstep else None
-        self.sub_cmd = self.create_subscription(JointState, 'joint_commands', self._on_command, qos.CONTROL)
+        self.pub_clock = (
+            self.create_publisher(Clock, '/clock', qos.CLOCK) if self.lockstep else None
+        )
+        self.sub_cmd = self.create_subscription(
+            JointState, 'joint_commands', self._on_command, qos.CONTROL
+        )
         self.create_subscription(TipDisturbance, 'disturbance', self._on_disturbance, qos.CONTROL)
         self.create_service(ResetSim, '~/reset', self._on_reset)
 
-        self.rejected = 0          # malformed commands
-        self.rejected_inputs = 0   # refused resets and disturbances
-        self.stale = 0             # commands for a sample other than the one waited for
-        self.watchdog_trips = 0    # realtime: samples run with zero torque for want of a command
+        self.rejected = 0  # malformed commands
+        self.rejected_inputs = 0  # refused resets and disturbances
+        self.stale = 0  # commands for a sample other than the one waited for
+        self.watchdog_trips = 0  # realtime: samples run with zero torque for want of a command
         self.started = False
-        self.waiting_for: int | None = None     # lockstep: stamp [ns] whose command is awaited
-        self.latest_cmd: tuple[tuple[float, float], int] | None = None   # realtime
+        self.waiting_for: int | None = None  # lockstep: stamp [ns] whose command is awaited
+        self.latest_cmd: tuple[tuple[float, float], int] | None = None  # realtime
         self.t_created = time.monotonic()
         self.t_start = 0.0
         self.t_sent = 0.0
         self.t_waiting = 0.0
-        self.republished = 0       # lockstep: samples published again for want of a command
-        self.repeated = 0          # lockstep: answers to those that came after the first answer
+        self.republished = 0  # lockstep: samples published again for want of a command
+        self.repeated = 0  # lockstep: answers to those that came after the first answer
         self._last_applied: int | None = None
         self._watchdog_active = False
         self._t_ready: float | None = None
         self._t_progress = 0.0
-        self.t_end: float | None = None      # wall time the run ended (its duration was reached)
+        self.t_end: float | None = None  # wall time the run ended (its duration was reached)
 
         if self.lockstep:
             self.create_timer(0.05, self._supervise)
-            self.get_logger().info('lock-step: waiting for a controller on joint_commands / joint_states'
-                                   + (f" and {self.values['min_clock_subscribers']} /clock subscriber(s)"
-                                      if self.values['min_clock_subscribers'] else ''))
+            self.get_logger().info(
+                'lock-step: waiting for a controller on joint_commands / joint_states'
+                + (
+                    f' and {self.values["min_clock_subscribers"]} /clock subscriber(s)'
+                    if self.values['min_clock_subscribers']
+                    else ''
+                )
+            )
         else:
             self.t_start = time.monotonic()
             self.started = True
@@ -100,7 +122,9 @@ class SimNode(Node):
     def _check_parameters(self, params) -> SetParametersResult:
         changed = {p.name: p.value for p in params}
         if set(changed) & RUNTIME_FIXED:
-            return SetParametersResult(successful=False, reason="'timing' cannot change while running")
+            return SetParametersResult(
+                successful=False, reason="'timing' cannot change while running"
+            )
         try:
             validate(SPECS, {**self.values, **changed})
         except ParameterError as exc:
@@ -109,19 +133,23 @@ class SimNode(Node):
 
     def _apply_parameters(self, params) -> None:
         self.values = validate(SPECS, {**self.values, **{p.name: p.value for p in params}})
-        # Options and payload act from the next sample, the motion carrying on (friction constants and
-        # inertia terms recomputed); initial_position is the pose of the next ~/reset.
-        self.plant.configure(sim_config(self.values), Payload(self.values['payload_mass'],
-                                                              self.values['payload_inertia']))
+        # Options and payload act from the next sample, the motion carrying on (friction constants
+        # and inertia terms recomputed); initial_position is the pose of the next ~/reset.
+        self.plant.configure(
+            sim_config(self.values),
+            Payload(self.values['payload_mass'], self.values['payload_inertia']),
+        )
         self.get_logger().info('parameters updated: ' + ', '.join(p.name for p in params))
 
     # ---- lock-step ----------------------------------------------------------------------------
     def _supervise(self) -> None:
         now = time.monotonic()
         if not self.started:
-            ready = (self.count_subscribers('joint_states') >= self.values['min_state_subscribers']
-                     and self.count_publishers('joint_commands') >= 1
-                     and self.count_subscribers('/clock') >= self.values['min_clock_subscribers'])
+            ready = (
+                self.count_subscribers('joint_states') >= self.values['min_state_subscribers']
+                and self.count_publishers('joint_commands') >= 1
+                and self.count_subscribers('/clock') >= self.values['min_clock_subscribers']
+            )
             if ready and self._t_ready is None:
                 self._t_ready = now
             if ready and now - self._t_ready >= self.values['start_delay']:
@@ -130,48 +158,65 @@ class SimNode(Node):
                 self.get_logger().info('controller connected: starting at sample 0')
                 self._publish_sample(0)
             elif now - self.t_created > self.values['startup_timeout']:
-                request_exit(self, 1, f"no controller appeared within startup_timeout "
-                               f"({self.values['startup_timeout']} s): joint_states subscribers "
-                               f"{self.count_subscribers('joint_states')}, joint_commands publishers "
-                               f"{self.count_publishers('joint_commands')}, /clock subscribers "
-                               f"{self.count_subscribers('/clock')}")
+                request_exit(
+                    self,
+                    1,
+                    f'no controller appeared within startup_timeout '
+                    f'({self.values["startup_timeout"]} s): joint_states subscribers '
+                    f'{self.count_subscribers("joint_states")}, joint_commands publishers '
+                    f'{self.count_publishers("joint_commands")}, /clock subscribers '
+                    f'{self.count_subscribers("/clock")}',
+                )
             return
         if self.waiting_for is None:
             return
         if now - self.t_waiting > self.values['command_timeout']:
-            request_exit(self, 1, f'no command for sample {self.waiting_for // self.ns_per_sample} '
-                           f"within command_timeout ({self.values['command_timeout']} s): has the "
-                           'controller died?' + self._summary())
+            request_exit(
+                self,
+                1,
+                f'no command for sample {self.waiting_for // self.ns_per_sample} '
+                f'within command_timeout ({self.values["command_timeout"]} s): has the '
+                'controller died?' + self._summary(),
+            )
         elif 0.0 < self.values['republish_timeout'] < now - self.t_sent:
             # Lost on the way (the sample, the reference, or the command): ask again.  Everybody
             # answers a repeated sample exactly as the first time, so the run stays deterministic.
             self.republished += 1
-            self.get_logger().info(f'sample {self.waiting_for // self.ns_per_sample} published again '
-                                   f'({self.republished} so far): no command after '
-                                   f"{self.values['republish_timeout'] * 1e3:.0f} ms",
-                                   throttle_duration_sec=THROTTLE_S)
+            self.get_logger().info(
+                f'sample {self.waiting_for // self.ns_per_sample} published again '
+                f'({self.republished} so far): no command after '
+                f'{self.values["republish_timeout"] * 1e3:.0f} ms',
+                throttle_duration_sec=THROTTLE_S,
+            )
             self._publish_sample(self.waiting_for, again=True)
 
     def _on_command(self, msg: JointState) -> None:
         stamp = stamp_to_ns(msg.header.stamp)
         try:
-            tau = parse_joint_state(msg, self.names, position=False, velocity=False, effort=True)[3]
+            tau = parse_joint_state(msg, self.names, position=False, velocity=False, effort=True)[
+                3
+            ]
         except JointStateError as exc:
             self.rejected += 1
-            self.get_logger().warning(f'rejected joint_commands ({self.rejected} so far): {exc}; '
-                                      'zero torque for that sample', throttle_duration_sec=THROTTLE_S)
+            self.get_logger().warning(
+                f'rejected joint_commands ({self.rejected} so far): {exc}; '
+                'zero torque for that sample',
+                throttle_duration_sec=THROTTLE_S,
+            )
             tau = (0.0, 0.0)
         if not self.lockstep:
             self.latest_cmd = (tau, stamp)
             return
         if stamp == self._last_applied:
-            self.repeated += 1               # the answer to a sample published again: already applied
+            self.repeated += 1  # the answer to a sample published again: already applied
             return
         if stamp != self.waiting_for:
             self.stale += 1
-            self.get_logger().warning(f'ignored a command for stamp {stamp} ns while waiting for '
-                                      f'{self.waiting_for} ns ({self.stale} so far)',
-                                      throttle_duration_sec=THROTTLE_S)
+            self.get_logger().warning(
+                f'ignored a command for stamp {stamp} ns while waiting for '
+                f'{self.waiting_for} ns ({self.stale} so far)',
+                throttle_duration_sec=THROTTLE_S,
+            )
             return
         self.waiting_for = None
         self._last_applied = stamp
@@ -181,7 +226,7 @@ class SimNode(Node):
         self._publish_sample(self.plant.sample * self.ns_per_sample)
 
     def _finished(self) -> bool:
-        """True (and exit requested) once the configured duration has been simulated."""
+        """Return True (and exit requested) once the configured duration has been simulated."""
         interval = self.values['progress_interval']
         if interval > 0.0:
             now = time.monotonic()
@@ -208,8 +253,10 @@ class SimNode(Node):
         if not fresh:
             self.watchdog_trips += 1
             if not self._watchdog_active:
-                self.get_logger().warning('command watchdog: no fresh joint_commands within '
-                                          f"{self.values['watchdog_samples']} samples, zero torque")
+                self.get_logger().warning(
+                    'command watchdog: no fresh joint_commands within '
+                    f'{self.values["watchdog_samples"]} samples, zero torque'
+                )
             self._watchdog_active = True
         elif self._watchdog_active:
             self.get_logger().info('command watchdog: fresh commands again')
@@ -227,7 +274,9 @@ class SimNode(Node):
         pos, vel = self.plant.measure()
         applied = self.plant.applied
         self.pub_states.publish(make_joint_state(self.names, stamp, pos, vel, applied))
-        self.pub_true.publish(make_joint_state(self.names, stamp, self.plant.theta, self.plant.omega, applied))
+        self.pub_true.publish(
+            make_joint_state(self.names, stamp, self.plant.theta, self.plant.omega, applied)
+        )
         x, y = self.plant.tool_position()
         tool = PointStamped()
         tool.header.stamp = stamp
@@ -249,31 +298,47 @@ class SimNode(Node):
         try:
             frame = DISTURBANCE_FRAMES.get(msg.frame)
             if frame is None:
-                raise ValueError(f'unknown frame {msg.frame} (FRAME_BASE {TipDisturbance.FRAME_BASE} or '
-                                 f'FRAME_LINK {TipDisturbance.FRAME_LINK})')
-            force = check_disturbance(TipForce(start, msg.duration, msg.force.x, msg.force.y, frame))
+                raise ValueError(
+                    f'unknown frame {msg.frame} (FRAME_BASE {TipDisturbance.FRAME_BASE} or '
+                    f'FRAME_LINK {TipDisturbance.FRAME_LINK})'
+                )
+            force = check_disturbance(
+                TipForce(start, msg.duration, msg.force.x, msg.force.y, frame)
+            )
         except ValueError as exc:
             self.rejected_inputs += 1
-            self.get_logger().warning(f'rejected disturbance ({self.rejected_inputs} inputs so far): {exc}',
-                                      throttle_duration_sec=THROTTLE_S)
+            self.get_logger().warning(
+                f'rejected disturbance ({self.rejected_inputs} inputs so far): {exc}',
+                throttle_duration_sec=THROTTLE_S,
+            )
             return
         self.plant.add_disturbance(force)
-        self.get_logger().info(f'tip force ({force.fx:.1f}, {force.fy:.1f}) N in the {frame} frame '
-                               f'for {force.duration * 1e3:.0f} ms from t = {force.start:.3f} s')
+        self.get_logger().info(
+            f'tip force ({force.fx:.1f}, {force.fy:.1f}) N in the {frame} frame '
+            f'for {force.duration * 1e3:.0f} ms from t = {force.start:.3f} s'
+        )
 
-    def _on_reset(self, request: ResetSim.Request, response: ResetSim.Response) -> ResetSim.Response:
+    def _on_reset(
+        self, request: ResetSim.Request, response: ResetSim.Response
+    ) -> ResetSim.Response:
         pose = list(request.position) or list(self.values['initial_position'])
         try:
-            pose, payload = check_reset(self.model, pose, request.payload_mass, request.payload_inertia)
+            pose, payload = check_reset(
+                self.model, pose, request.payload_mass, request.payload_inertia
+            )
             self.plant.reset(pose, payload, keep_time=True)
         except ValueError as exc:
             self.rejected_inputs += 1
             response.success, response.message = False, f'refused: {exc}'
-            self.get_logger().warning(f'sim/reset {response.message}', throttle_duration_sec=THROTTLE_S)
+            self.get_logger().warning(
+                f'sim/reset {response.message}', throttle_duration_sec=THROTTLE_S
+            )
             return response
         response.success = True
-        response.message = (f'at rest at ({pose[0]:.4f}, {pose[1]:.4f}) rad, payload '
-                            f'{payload.mass} kg / {payload.inertia} kg m^2, from the next sample')
+        response.message = (
+            f'at rest at ({pose[0]:.4f}, {pose[1]:.4f}) rad, payload '
+            f'{payload.mass} kg / {payload.inertia} kg m^2, from the next sample'
+        )
         self.get_logger().info('reset: ' + response.message)
         return response
 
@@ -282,9 +347,11 @@ class SimNode(Node):
         end = self.t_end if self.t_end is not None else time.monotonic()
         wall = end - self.t_start if self.started else 0.0
         rtf = self.plant.time / wall if wall > 0 else 0.0
-        return (f'; {self.plant.sample} samples, real-time factor {rtf:.2f}, rejected commands '
-                f'{self.rejected}, stale {self.stale}, republished {self.republished}, watchdog trips '
-                f'{self.watchdog_trips}')
+        return (
+            f'; {self.plant.sample} samples, real-time factor {rtf:.2f}, rejected commands '
+            f'{self.rejected}, stale {self.stale}, republished {self.republished}, watchdog trips '
+            f'{self.watchdog_trips}'
+        )
 
     def close(self) -> None:
         self.get_logger().info('sim stopped' + self._summary())

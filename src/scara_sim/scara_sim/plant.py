@@ -1,4 +1,5 @@
-"""The simulated SCARA: rigid-body dynamics with coupled 2-DOF stick-slip friction.
+"""
+The simulated SCARA: rigid-body dynamics with coupled 2-DOF stick-slip friction.
 
     M(theta) omega_dot + v(theta, omega) + B omega + f = tau + J^T F_tip
 
@@ -21,11 +22,11 @@ The class holds state and nothing else: no clock, no I/O.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from typing import Sequence
 
-from scara_model import Payload, ScaraModel, dynamics_params
+from scara_model import dynamics_params, Payload, ScaraModel
 from scara_model.kinematics import forward_kinematics
 
 __all__ = ['FRAMES', 'SimConfig', 'TipForce', 'ScaraPlant', 'VELOCITY_MEASUREMENTS']
@@ -37,14 +38,14 @@ VELOCITY_MEASUREMENTS = ('difference', 'true')
 class SimConfig:
     """Options of the plant model."""
 
-    sub_steps: int = 4                   # RK4 sub-steps per sample
-    quantise: bool = True                # positions reported in whole resolver counts
+    sub_steps: int = 4  # RK4 sub-steps per sample
+    quantise: bool = True  # positions reported in whole resolver counts
     velocity_measurement: str = 'difference'  # 'difference' of reported positions / T, or 'true'
-    coulomb: bool = True                 # Coulomb friction and stiction
-    viscous: bool = True                 # viscous friction
-    saturate: bool = True                # motor torque limits
-    coulomb_scale: float = 1.0           # x the model's Coulomb / stiction levels (robustness studies)
-    viscous_scale: float = 1.0           # x the model's viscous coefficients
+    coulomb: bool = True  # Coulomb friction and stiction
+    viscous: bool = True  # viscous friction
+    saturate: bool = True  # motor torque limits
+    coulomb_scale: float = 1.0  # x the model's Coulomb / stiction levels (robustness studies)
+    viscous_scale: float = 1.0  # x the model's viscous coefficients
 
     def __post_init__(self) -> None:
         for key in ('coulomb_scale', 'viscous_scale'):
@@ -62,7 +63,8 @@ FRAMES = ('base', 'link')
 
 @dataclass(frozen=True)
 class TipForce:
-    """A force [N] at the tip of the upper link during [start, start + duration) [s].
+    """
+    A force [N] at the tip of the upper link during [start, start + duration) [s].
 
     ``frame='base'``: (fx, fy) in the base frame.  ``frame='link'``: fx along the upper link (away
     from the elbow), fy perpendicular to it (counter-clockwise), so the force turns with the arm.
@@ -94,8 +96,13 @@ class _State:
 class ScaraPlant:
     """The arm, advanced one control sample at a time by :meth:`step`."""
 
-    def __init__(self, model: ScaraModel, payload: Payload = Payload(), config: SimConfig = SimConfig(),
-                 initial: Sequence[float] = (0.0, 0.0)) -> None:
+    def __init__(
+        self,
+        model: ScaraModel,
+        payload: Payload = Payload(),
+        config: SimConfig = SimConfig(),
+        initial: Sequence[float] = (0.0, 0.0),
+    ) -> None:
         self.model = model
         self.config = config
         self.sample_time = model.sample_time
@@ -103,10 +110,15 @@ class ScaraPlant:
         self.reset(initial, payload)
 
     # ---- state ---------------------------------------------------------------------------------
-    def reset(self, initial: Sequence[float], payload: Payload | None = None, *,
-              keep_time: bool = False) -> None:
-        """At rest at ``initial`` [rad], disturbances cleared; time and the sample counter go back
-        to zero unless ``keep_time`` (the simulator node's reset service keeps its clock running)."""
+    def reset(
+        self, initial: Sequence[float], payload: Payload | None = None, *, keep_time: bool = False
+    ) -> None:
+        """
+        At rest at ``initial`` [rad], disturbances cleared.
+
+        Time and the sample counter go back to zero unless ``keep_time`` (the simulator node's
+        reset service keeps its clock running).
+        """
         if len(initial) != 2 or not all(math.isfinite(v) for v in initial):
             raise ValueError(f'initial pose must be two finite angles, got {initial!r}')
         if payload is not None:
@@ -120,11 +132,11 @@ class ScaraPlant:
         self.disturbances = []
         self.stuck = [True, True]
         self._prev_meas = self._reported_positions()
-        self._fresh = True      # no previous sample to difference velocities against
-        self.crossings = 0      # velocity zero crossings located (diagnostics)
+        self._fresh = True  # no previous sample to difference velocities against
+        self.crossings = 0  # velocity zero crossings located (diagnostics)
 
     def _derive(self) -> None:
-        """The constants the integrator uses, from the payload and the options."""
+        """Return the constants the integrator uses, from the payload and the options."""
         p = dynamics_params(self.model, self.payload)
         self._p1, self._p2, self._p3 = p.p1, p.p2, p.p3
         c = self.config
@@ -137,8 +149,11 @@ class ScaraPlant:
         self.reset((self.s.theta1, self.s.theta2), self.payload)
 
     def configure(self, config: SimConfig | None = None, payload: Payload | None = None) -> None:
-        """New options and/or payload from the next sample on, the motion carrying on (a runtime
-        parameter change; a payload picked up)."""
+        """
+        Apply new options and/or a new payload from the next sample on; the motion carries on.
+
+        Used for a runtime parameter change or a payload picked up.
+        """
         if config is not None:
             self.config = config
         if payload is not None:
@@ -205,13 +220,19 @@ class ScaraPlant:
         s1, c1 = math.sin(th1), math.cos(th1)
         s12, c12 = math.sin(th1 + th2), math.cos(th1 + th2)
         # tau = J^T F
-        return ((-a1 * s1 - a2 * s12) * fx + (a1 * c1 + a2 * c12) * fy,
-                -a2 * s12 * fx + a2 * c12 * fy)
+        return (
+            (-a1 * s1 - a2 * s12) * fx + (a1 * c1 + a2 * c12) * fy,
+            -a2 * s12 * fx + a2 * c12 * fy,
+        )
 
     # ---- dynamics -------------------------------------------------------------------------------
     def _accel(self, th2, w1, w2, tau1, tau2, mode, d1, d2):
-        """Joint accelerations for a contact mode: 0 both slide, 1 joint 1 stuck, 2 joint 2 stuck,
-        3 both stuck.  d_i is the sliding direction (+1 / -1) of a sliding joint."""
+        """
+        Joint accelerations for a contact mode.
+
+        0 both slide, 1 joint 1 stuck, 2 joint 2 stuck, 3 both stuck.  d_i is the sliding direction
+        (+1 / -1) of a sliding joint.
+        """
         if mode == 3:
             return 0.0, 0.0
         p1, p2 = self._p1, self._p2
@@ -220,11 +241,11 @@ class ScaraPlant:
         m12 = p2 + p1 * c
         b1, b2 = self._b
         T1, T2 = self._T
-        if mode == 1:     # w1 = 0
+        if mode == 1:  # w1 = 0
             r2 = tau2 - w1 * w1 * h - b2 * w2 - T2 * d2
             return 0.0, r2 / p2
         m11 = self._p3 + 2.0 * p1 * c
-        if mode == 2:     # w2 = 0
+        if mode == 2:  # w2 = 0
             r1 = tau1 + w2 * (2.0 * w1 + w2) * h - b1 * w1 - T1 * d1
             return r1 / m11, 0.0
         r1 = tau1 + w2 * (2.0 * w1 + w2) * h - b1 * w1 - T1 * d1
@@ -241,7 +262,7 @@ class ScaraPlant:
         b1, b2 = self._b
         T1, T2 = self._T
         if stuck[0] and stuck[1]:
-            return tau1 + w2 * (2.0 * w1 + w2) * h, tau2 - w1 * w1 * h   # w = 0: v = 0
+            return tau1 + w2 * (2.0 * w1 + w2) * h, tau2 - w1 * w1 * h  # w = 0: v = 0
         if stuck[0]:
             a2 = (tau2 - w1 * w1 * h - b2 * w2 - T2 * d[1]) / p2
             return tau1 + w2 * (2.0 * w1 + w2) * h - m12 * a2, 0.0
@@ -250,8 +271,12 @@ class ScaraPlant:
         return 0.0, tau2 - w1 * w1 * h - m12 * a1
 
     def _decide_contact(self, tau1, tau2, t):
-        """Contact state at the current instant: which resting joints stick, which break away
-        (under the motor torque and any external push at the tip)."""
+        """
+        Contact state at the current instant.
+
+        Which resting joints stick, which break away (under the motor torque and any external push
+        at the tip).
+        """
         s = self.s
         e1, e2 = self._tip_torques(t, s.theta1, s.theta2)
         tau1, tau2 = tau1 + e1, tau2 + e2
@@ -304,14 +329,19 @@ class ScaraPlant:
         e1, e2 = tip(t + h, q1, q2)
         k4 = acc(q2, r1, r2, tau1 + e1, tau2 + e2, mode, d1, d2)
         h6 = h / 6.0
-        return (th1 + h6 * (w1 + 2.0 * b1 + 2.0 * g1 + r1),
-                th2 + h6 * (w2 + 2.0 * b2 + 2.0 * g2 + r2),
-                w1 + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
-                w2 + h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]))
+        return (
+            th1 + h6 * (w1 + 2.0 * b1 + 2.0 * g1 + r1),
+            th2 + h6 * (w2 + 2.0 * b2 + 2.0 * g2 + r2),
+            w1 + h6 * (k1[0] + 2.0 * k2[0] + 2.0 * k3[0] + k4[0]),
+            w2 + h6 * (k1[1] + 2.0 * k2[1] + 2.0 * k3[1] + k4[1]),
+        )
 
     def _crossing_time(self, x, h, tau1, tau2, mode, d1, d2, t, joint):
-        """Step length in (0, h] at which the velocity of ``joint`` reaches zero (secant /
-        regula falsi on the RK4 step length, which is smooth in it)."""
+        """
+        Return the step length in (0, h] at which the velocity of ``joint`` reaches zero.
+
+        Secant / regula falsi on the RK4 step length, which is smooth in it.
+        """
         idx = 2 + joint
         lo, f_lo = 0.0, x[idx]
         hi = h
@@ -348,7 +378,7 @@ class ScaraPlant:
         s = self.s
         for _ in range(self.config.sub_steps):
             remaining = h_sub
-            for _guard in range(8):     # at most a few crossings per sub-step
+            for _guard in range(8):  # at most a few crossings per sub-step
                 mode, d1, d2 = self._decide_contact(tau1, tau2, t)
                 x = (s.theta1, s.theta2, s.omega1, s.omega2)
                 x1 = self._rk4(x, remaining, tau1, tau2, mode, d1, d2, t)
@@ -358,7 +388,10 @@ class ScaraPlant:
                     s.theta1, s.theta2, s.omega1, s.omega2 = x1
                     t += remaining
                     break
-                times = [(self._crossing_time(x, remaining, tau1, tau2, mode, d1, d2, t, i), i) for i in cross]
+                times = [
+                    (self._crossing_time(x, remaining, tau1, tau2, mode, d1, d2, t, i), i)
+                    for i in cross
+                ]
                 tc, joint = min(times)
                 xc = self._rk4(x, tc, tau1, tau2, mode, d1, d2, t)
                 s.theta1, s.theta2, s.omega1, s.omega2 = xc

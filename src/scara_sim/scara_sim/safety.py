@@ -1,4 +1,5 @@
-"""The drive's safety rules as one pure class (no clock, no I/O, no logging): what the outputs may do.
+"""
+The drive's safety rules as one pure class (no clock, no I/O, no logging): what the outputs may do.
 
 The hardware bridge feeds it events (enable requests, e-stop, commands, board samples, link state)
 and asks :attr:`DriveSafety.output_allowed` before it sends any torque; everything it decides is
@@ -18,9 +19,9 @@ count and the first message of each, so a storm of one fault stays one entry.
 
 from __future__ import annotations
 
-import math
 from collections import Counter
 from dataclasses import dataclass
+import math
 from typing import Sequence
 
 __all__ = ['DriveLimits', 'DriveSafety', 'Fault', 'FAULT_KINDS']
@@ -30,9 +31,9 @@ FAULT_KINDS = ('position_limit', 'speed_limit', 'watchdog', 'link_lost', 'board'
 
 @dataclass(frozen=True)
 class DriveLimits:
-    position_lower: tuple[float, float]   # rad
-    position_upper: tuple[float, float]   # rad
-    speed: tuple[float, float]            # rad/s
+    position_lower: tuple[float, float]  # rad
+    position_upper: tuple[float, float]  # rad
+    speed: tuple[float, float]  # rad/s
     watchdog_samples: int
 
     def __post_init__(self) -> None:
@@ -46,22 +47,30 @@ class DriveLimits:
 
     def violations(self, position: Sequence[float], names: Sequence[str]) -> list[str]:
         """Why ``position`` is outside these limits (empty when inside)."""
-        return [f'{names[j]} at {position[j]:.4f} rad is outside [{self.position_lower[j]:.4f}, '
-                f'{self.position_upper[j]:.4f}] rad' for j in range(len(position))
-                if not self.position_lower[j] <= position[j] <= self.position_upper[j]]
+        return [
+            f'{names[j]} at {position[j]:.4f} rad is outside [{self.position_lower[j]:.4f}, '
+            f'{self.position_upper[j]:.4f}] rad'
+            for j in range(len(position))
+            if not self.position_lower[j] <= position[j] <= self.position_upper[j]
+        ]
 
 
 @dataclass
 class Fault:
     kind: str
-    first: str          # the first message of this kind
+    first: str  # the first message of this kind
     count: int = 1
 
 
 class DriveSafety:
-
-    def __init__(self, limits: DriveLimits, names: Sequence[str], *, authenticated: bool = True,
-                 unauthenticated_reason: str = '') -> None:
+    def __init__(
+        self,
+        limits: DriveLimits,
+        names: Sequence[str],
+        *,
+        authenticated: bool = True,
+        unauthenticated_reason: str = '',
+    ) -> None:
         self.limits = limits
         self.names = tuple(names)
         self.authenticated = authenticated
@@ -72,12 +81,12 @@ class DriveSafety:
         self.connected = False
         self.samples_since_command = 0
         self.faults: dict[str, Fault] = {}
-        self.totals: Counter[str] = Counter()     # every latch since start, by kind (not reset)
+        self.totals: Counter[str] = Counter()  # every latch since start, by kind (not reset)
         self.last_position: tuple[float, ...] | None = None
 
     # ---- configuration ----------------------------------------------------------------------
     def check_limits(self, limits: DriveLimits) -> None:
-        """ValueError when new limits would be violated by the arm where it is now."""
+        """Raise ValueError when new limits would be violated by the arm where it is now."""
         if self.last_position is not None:
             bad = limits.violations(self.last_position, self.names)
             if bad:
@@ -113,33 +122,38 @@ class DriveSafety:
         if not on:
             self.enabled = False
             return True, 'outputs disabled (0 V)'
-        blockers = (['emergency stop latched'] if self.estop else []) + \
-            [f'{f.kind} fault ({f.first})' for f in self.faults.values()]
+        blockers = (['emergency stop latched'] if self.estop else []) + [
+            f'{f.kind} fault ({f.first})' for f in self.faults.values()
+        ]
         if not self.connected:
             blockers.append('no link to the board')
         if not self.authenticated:
             blockers.append('the link is not authenticated: ' + self.unauthenticated_reason)
         if blockers:
-            return False, 'cannot enable: ' + '; '.join(blockers) + \
-                (' (call ~/reset first)' if self.estop or self.faults else '')
+            return False, 'cannot enable: ' + '; '.join(blockers) + (
+                ' (call ~/reset first)' if self.estop or self.faults else ''
+            )
         self.enabled = True
         self.armed = False
         self.samples_since_command = 0
         return True, 'outputs enabled (the command watchdog arms with the first command)'
 
     def request_estop(self) -> bool:
-        """True when this latched a new e-stop."""
+        """Return True when this latched a new e-stop."""
         new = not self.estop
         self.estop = True
         self.enabled = False
         return new
 
     def reset(self) -> str:
-        cleared = (['emergency stop'] if self.estop else []) + [f.kind for f in self.faults.values()]
+        cleared = (['emergency stop'] if self.estop else []) + [
+            f.kind for f in self.faults.values()
+        ]
         self.estop = False
         self.faults = {}
-        return ('cleared: ' + '; '.join(cleared) if cleared else 'nothing latched') + \
-            '; outputs stay disabled until ~/enable'
+        return (
+            'cleared: ' + '; '.join(cleared) if cleared else 'nothing latched'
+        ) + '; outputs stay disabled until ~/enable'
 
     def on_command(self) -> None:
         self.samples_since_command = 0
@@ -157,19 +171,30 @@ class DriveSafety:
         return was_enabled and self.latch('link_lost', f'link lost while enabled ({why})')
 
     def on_sample(self, position: Sequence[float], velocity: Sequence[float]) -> list[str]:
-        """A board sample: limits and the watchdog.  Returns the kinds newly latched."""
+        """Return a board sample: limits and the watchdog.  Returns the kinds newly latched."""
         self.last_position = tuple(position)
         new = []
         for j, name in enumerate(self.names):
             if not self.limits.position_lower[j] <= position[j] <= self.limits.position_upper[j]:
-                if self.latch('position_limit', f'{name} at {position[j]:.4f} rad is outside its position limits'):
+                if self.latch(
+                    'position_limit',
+                    f'{name} at {position[j]:.4f} rad is outside its position limits',
+                ):
                     new.append('position_limit')
             if abs(velocity[j]) > self.limits.speed[j]:
-                if self.latch('speed_limit', f'{name} at {velocity[j]:.2f} rad/s is above its speed limit'):
+                if self.latch(
+                    'speed_limit', f'{name} at {velocity[j]:.2f} rad/s is above its speed limit'
+                ):
                     new.append('speed_limit')
         self.samples_since_command += 1
-        if self.enabled and self.armed and self.samples_since_command > self.limits.watchdog_samples:
-            if self.latch('watchdog', f'command watchdog: no joint_commands for '
-                                      f'{self.limits.watchdog_samples} samples'):
+        if (
+            self.enabled
+            and self.armed
+            and self.samples_since_command > self.limits.watchdog_samples
+        ):
+            if self.latch(
+                'watchdog',
+                f'command watchdog: no joint_commands for {self.limits.watchdog_samples} samples',
+            ):
                 new.append('watchdog')
         return new

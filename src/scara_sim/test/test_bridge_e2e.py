@@ -1,4 +1,8 @@
-"""The hardware bridge against the device emulator: real processes, a real UDP or serial (pty) link."""
+"""
+The hardware bridge against the device emulator.
+
+Real processes, a real UDP or serial (pty) link.
+"""
 
 import gc
 import os
@@ -7,18 +11,17 @@ import socket
 import threading
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 import pytest
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.experimental import EventsExecutor
+from scara_model import load_model
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool, Trigger
-
-from scara_model import load_model
 from vsfuzzy_experiments.processes import NodeGroup, NodeSpec
 from vsfuzzy_ros import qos
 from vsfuzzy_ros.joint_state import make_joint_state
-from rclpy.experimental import EventsExecutor
 from vsfuzzy_ros.testing import fresh_domain_ids
 
 pytestmark = pytest.mark.e2e
@@ -59,7 +62,9 @@ class Driver:
         start = len(self.states)
         while len(self.states) < start + n and time.monotonic() < end:
             self.executor.spin_once(timeout_sec=0.05)
-        assert len(self.states) >= start + n, f'only {len(self.states) - start} joint_states in {timeout} s'
+        assert len(self.states) >= start + n, (
+            f'only {len(self.states) - start} joint_states in {timeout} s'
+        )
 
     def call(self, client, request, timeout: float = 10.0):
         assert client.wait_for_service(timeout_sec=timeout), client.srv_name
@@ -70,15 +75,21 @@ class Driver:
         return future.result()
 
     def answer(self, torque, samples: int) -> None:
-        """Act as a controller: answer each joint_states with ``torque`` (garbage collection off
-        meanwhile: in a long test session a collection can pause this process longer than a sample)."""
+        """
+        Act as a controller.
+
+        Answer each joint_states with ``torque`` (garbage collection off meanwhile: in a long test
+        session a collection can pause this process longer than a sample).
+        """
         gc.disable()
         try:
             for _ in range(samples):
                 n = len(self.states)
                 while len(self.states) == n:
                     self.executor.spin_once(timeout_sec=0.1)
-                self.cmd.publish(make_joint_state(NAMES, self.states[-1].header.stamp, effort=torque))
+                self.cmd.publish(
+                    make_joint_state(NAMES, self.states[-1].header.stamp, effort=torque)
+                )
         finally:
             gc.enable()
 
@@ -89,8 +100,16 @@ class Driver:
 
 def bridge_group(tmp_path, port, *, emulator_args=(), bridge=None):
     domain = next(fresh_domain_ids())
-    specs = [NodeSpec('emulator', 'scara_sim', 'device_emulator', {}, ('--udp', f'127.0.0.1:{port}', *emulator_args)),
-             NodeSpec('bridge', 'scara_sim', 'hardware_bridge', {'port': port, **(bridge or {})})]
+    specs = [
+        NodeSpec(
+            'emulator',
+            'scara_sim',
+            'device_emulator',
+            {},
+            ('--udp', f'127.0.0.1:{port}', *emulator_args),
+        ),
+        NodeSpec('bridge', 'scara_sim', 'hardware_bridge', {'port': port, **(bridge or {})}),
+    ]
     return NodeGroup(specs, domain_id=domain, log_dir=tmp_path), domain
 
 
@@ -105,12 +124,12 @@ def test_starts_disabled_then_drives_and_the_watchdog_zeroes_within_two_samples(
         d = Driver(domain)
         try:
             d.wait_states(20)
-            assert all(effort(m) == (0.0, 0.0) for m in d.states)          # starts at 0 V
+            assert all(effort(m) == (0.0, 0.0) for m in d.states)  # starts at 0 V
             d.answer((5.0, 0.5), 20)
-            assert effort(d.states[-1]) == (0.0, 0.0)                      # disabled: commands ignored
-            # With a 5 ms allowance, a stall of this host (20-30 ms every 0.5 s here) trips the watchdog
-            # or delays the measurement now and then: that is the watchdog working, not failing.
-            # So: short attempts (drive 15 samples, stop, measure), up to six of them.
+            assert effort(d.states[-1]) == (0.0, 0.0)  # disabled: commands ignored
+            # With a 5 ms allowance, a stall of this host (20-30 ms every 0.5 s here) trips the
+            # watchdog or delays the measurement now and then: that is the watchdog working, not
+            # failing. So: short attempts (drive 15 samples, stop, measure), up to six of them.
             results = []
             for _ in range(6):
                 assert d.call(d.reset_cli, Trigger.Request()).success
@@ -124,7 +143,8 @@ def test_starts_disabled_then_drives_and_the_watchdog_zeroes_within_two_samples(
                 d.wait_states(10)
                 after = d.states[first:]
                 still = [m for m in after if effort(m) != (0.0, 0.0)]
-                zero_after = all(effort(m) == (0.0, 0.0) for m in after[len(still):])
+                n_still = len(still)
+                zero_after = all(effort(m) == (0.0, 0.0) for m in after[n_still:])
                 results.append((driving, len(still), zero_after))
                 if driving and len(still) <= 2 and zero_after:
                     break
@@ -153,7 +173,7 @@ def test_disable_and_estop_give_zero_output(tmp_path):
             d.answer((-4.0, 0.3), 40)
             assert effort(d.states[-1]) == pytest.approx((-4.0, 0.3), abs=0.01)
             assert d.call(d.enable_cli, SetBool.Request(data=False)).success
-            d.answer((-4.0, 0.3), 10)                                      # commands keep coming
+            d.answer((-4.0, 0.3), 10)  # commands keep coming
             assert effort(d.states[-1]) == (0.0, 0.0)
             assert d.call(d.enable_cli, SetBool.Request(data=True)).success
             d.answer((-4.0, 0.3), 20)
@@ -162,7 +182,7 @@ def test_disable_and_estop_give_zero_output(tmp_path):
             d.answer((-4.0, 0.3), 10)
             assert effort(d.states[-1]) == (0.0, 0.0)
             res = d.call(d.enable_cli, SetBool.Request(data=True))
-            assert not res.success and 'emergency stop' in res.message       # latched
+            assert not res.success and 'emergency stop' in res.message  # latched
             assert 'emergency stop' in d.call(d.reset_cli, Trigger.Request()).message
             assert d.call(d.enable_cli, SetBool.Request(data=True)).success
         finally:
@@ -173,33 +193,42 @@ def test_disable_and_estop_give_zero_output(tmp_path):
 
 def test_counters_wrap_and_the_link_comes_back_after_the_emulator_restarts(tmp_path):
     port = free_udp_port()
-    near_wrap = 2 ** 32 - 200                   # the base counter wraps as soon as the arm moves +
-    group, domain = bridge_group(tmp_path, port, emulator_args=('--counter-offset', str(near_wrap), '0'))
+    near_wrap = 2**32 - 200  # the base counter wraps as soon as the arm moves +
+    group, domain = bridge_group(
+        tmp_path, port, emulator_args=('--counter-offset', str(near_wrap), '0')
+    )
     with group:
         d = Driver(domain)
         try:
             d.wait_states(10)
             start = d.states[-1].position[0]
             assert d.call(d.enable_cli, SetBool.Request(data=True)).success
-            d.answer((10.0, 0.0), 100)                                      # the base turns +
+            d.answer((10.0, 0.0), 100)  # the base turns +
             moved = d.states[-1].position[0] - start
-            assert 0.05 < moved < 1.0                                       # continuous through 2^32
-            group['emulator'].stop()                                        # the board disappears
+            assert 0.05 < moved < 1.0  # continuous through 2^32
+            group['emulator'].stop()  # the board disappears
             d.spin(1.0)
             n_before = len(d.states)
-            spec = NodeSpec('emulator2', 'scara_sim', 'device_emulator', {}, ('--udp', f'127.0.0.1:{port}'))
+            spec = NodeSpec(
+                'emulator2', 'scara_sim', 'device_emulator', {}, ('--udp', f'127.0.0.1:{port}')
+            )
             from vsfuzzy_experiments.processes import NodeProcess
+
             again = NodeProcess(spec, group.env, tmp_path)
             try:
-                d.wait_states(20, timeout=30)                               # it reconnected
+                d.wait_states(20, timeout=30)  # it reconnected
                 assert len(d.states) > n_before
                 d.spin(1.2)
                 values = {kv.key: kv.value for kv in d.diag[-1].status[0].values}
                 assert int(values['timeouts']) >= 1 and int(values['reconnects']) >= 2
-                assert values['connected'] == 'True' and values['enabled'] == 'False'   # re-enable by hand
-                # Latched while enabled: the link loss, or (when stopping the emulator took longer than
-                # the watchdog's 100 ms) the watchdog first.
-                assert 'link lost while enabled' in values['faults'] or 'watchdog' in values['faults']
+                assert (
+                    values['connected'] == 'True' and values['enabled'] == 'False'
+                )  # re-enable by hand
+                # Latched while enabled: the link loss, or (when stopping the emulator took longer
+                # than the watchdog's 100 ms) the watchdog first.
+                assert (
+                    'link lost while enabled' in values['faults'] or 'watchdog' in values['faults']
+                )
             finally:
                 again.stop()
         finally:
@@ -211,13 +240,23 @@ def test_serial_link_over_a_pseudo_terminal(tmp_path):
     emu = NodeSpec('emulator', 'scara_sim', 'device_emulator', {}, ('--pty',))
     with NodeGroup([emu], domain_id=domain, log_dir=tmp_path) as group:
         end = time.monotonic() + 20
-        while not re.search(r'serial port (\S+)', group['emulator'].log()) and time.monotonic() < end:
+        while (
+            not re.search(r'serial port (\S+)', group['emulator'].log()) and time.monotonic() < end
+        ):
             time.sleep(0.05)
         pty = re.search(r'serial port (\S+)', group['emulator'].log()).group(1)
         from vsfuzzy_experiments.processes import NodeProcess
-        bridge = NodeProcess(NodeSpec('bridge', 'scara_sim', 'hardware_bridge',
-                                      {'transport': 'serial', 'serial_port': pty, 'baud': 921600}),
-                             group.env, tmp_path)
+
+        bridge = NodeProcess(
+            NodeSpec(
+                'bridge',
+                'scara_sim',
+                'hardware_bridge',
+                {'transport': 'serial', 'serial_port': pty, 'baud': 921600},
+            ),
+            group.env,
+            tmp_path,
+        )
         d = Driver(domain)
         try:
             d.wait_states(50)
@@ -232,21 +271,35 @@ def test_serial_link_over_a_pseudo_terminal(tmp_path):
             bridge.stop()
 
 
-# ---- attacks on the link (protocol v2): real UDP, real processes ------------------------------------
+# ---- attacks on the link (protocol v2): real UDP, real processes
+# ------------------------------------
+
 
 def forged_frames():
-    """What a stranger without the key can send: v2 frames MAC'd with a wrong key, a v1 COMMAND
-    (the old protocol had no MAC), and garbage."""
+    """
+    Return what a stranger without the key can send.
+
+    V2 frames MAC'd with a wrong key, a v1 COMMAND (the old protocol had no MAC), and garbage.
+    """
     import struct
-    from scara_sim.link.protocol import Command, Hello, cobs_encode, encode
+
+    from scara_sim.link.protocol import cobs_encode, Command, encode, Hello
+
     wrong = b'not the secret of this arm'
     v1 = struct.pack('<BBH', 1, 3, 7) + struct.pack('<hhB', 32767, 32767, 1) + b'\x00\x00'
-    return [encode(Command(k, (32767, 32767), True, s), wrong) for k in range(1, 5) for s in (0, 1)] + \
-        [encode(Hello(1, bytes(16)), wrong), cobs_encode(v1) + b'\x00', b'\x05' * 40 + b'\x00', b'\x05']
+    return [
+        encode(Command(k, (32767, 32767), True, s), wrong) for k in range(1, 5) for s in (0, 1)
+    ] + [
+        encode(Hello(1, bytes(16)), wrong),
+        cobs_encode(v1) + b'\x00',
+        b'\x05' * 40 + b'\x00',
+        b'\x05',
+    ]
 
 
 def emulator_rejections(log: str) -> dict:
     import ast
+
     m = re.search(r'rejected (\{.*?\})', log)
     return ast.literal_eval(m.group(1)) if m else {}
 
@@ -265,22 +318,25 @@ def test_forged_frames_and_a_strangers_hello_first_never_move_a_disabled_arm(tmp
         end = time.monotonic() + 20
         while 'board at' not in group['emulator'].log() and time.monotonic() < end:
             time.sleep(0.05)
-        for frame in forged_frames():                         # a stranger says HELLO first
+        for frame in forged_frames():  # a stranger says HELLO first
             attacker.sendto(frame, ('127.0.0.1', port))
         from vsfuzzy_experiments.processes import NodeProcess
-        bridge = NodeProcess(NodeSpec('bridge', 'scara_sim', 'hardware_bridge', {'port': port}), group.env, tmp_path)
+
+        bridge = NodeProcess(
+            NodeSpec('bridge', 'scara_sim', 'hardware_bridge', {'port': port}), group.env, tmp_path
+        )
         d = Driver(domain)
         try:
-            d.wait_states(20)                                 # the real bridge connected all the same
+            d.wait_states(20)  # the real bridge connected all the same
             start = d.states[-1].position
             frames = forged_frames()
-            t_end = time.monotonic() + 1.0                    # 1 s of forged commands at ~1 kHz
+            t_end = time.monotonic() + 1.0  # 1 s of forged commands at ~1 kHz
             while time.monotonic() < t_end:
                 for frame in frames:
                     attacker.sendto(frame, ('127.0.0.1', port))
                 d.executor.spin_once(timeout_sec=0.001)
             d.wait_states(10)
-            assert all(effort(m) == (0.0, 0.0) for m in d.states)           # never any torque
+            assert all(effort(m) == (0.0, 0.0) for m in d.states)  # never any torque
             assert d.states[-1].position[0] == pytest.approx(start[0], abs=1e-9)
             values = diag_values(d)
             assert values['reconnects'] == '1' and values['timeouts'] == '0'
@@ -289,14 +345,18 @@ def test_forged_frames_and_a_strangers_hello_first_never_move_a_disabled_arm(tmp
             bridge.stop()
         group['emulator'].stop()
         rejected = emulator_rejections(group['emulator'].log())
-    # Forged COMMANDs fail at the session or the MAC check, v1 frames at the version, garbage at the framing.
+    # Forged COMMANDs fail at the session or the MAC check, v1 frames at the version, garbage at
+    # the framing.
     assert sum(rejected.values()) >= 1000 and rejected.get('version', 0) >= 100, rejected
     assert rejected.get('mac', 0) >= 100 and rejected.get('session', 0) >= 100, rejected
 
 
 class Relay(threading.Thread):
-    """A UDP relay between the bridge and the board that records what the bridge sends: the
-    captured frames an attacker on the wire would replay (from the bridge's own address)."""
+    """
+    A UDP relay between the bridge and the board that records what the bridge sends.
+
+    The captured frames an attacker on the wire would replay (from the bridge's own address).
+    """
 
     def __init__(self, board_port: int) -> None:
         super().__init__(daemon=True)
@@ -310,6 +370,7 @@ class Relay(threading.Thread):
 
     def run(self) -> None:
         import select
+
         while self.running:
             if not select.select([self.sock], [], [], 0.05)[0]:
                 continue
@@ -333,27 +394,31 @@ def test_replayed_frames_from_the_bridges_own_address_are_rejected(tmp_path):
     relay = Relay(port)
     relay.start()
     domain = next(fresh_domain_ids())
-    specs = [NodeSpec('emulator', 'scara_sim', 'device_emulator', {}, ('--udp', f'127.0.0.1:{port}')),
-             NodeSpec('bridge', 'scara_sim', 'hardware_bridge', {'port': relay.port})]
+    specs = [
+        NodeSpec('emulator', 'scara_sim', 'device_emulator', {}, ('--udp', f'127.0.0.1:{port}')),
+        NodeSpec('bridge', 'scara_sim', 'hardware_bridge', {'port': relay.port}),
+    ]
     with NodeGroup(specs, domain_id=domain, log_dir=tmp_path) as group:
         d = Driver(domain)
         try:
             d.wait_states(10)
             assert d.call(d.enable_cli, SetBool.Request(data=True)).success
-            d.answer((20.0, 1.0), 30)                         # recorded: enabling commands
+            d.answer((20.0, 1.0), 30)  # recorded: enabling commands
             assert d.call(d.enable_cli, SetBool.Request(data=False)).success
-            end = time.monotonic() + 10.0                     # let it coast to rest
-            while time.monotonic() < end and not (len(d.states) > 20 and all(
-                    m.velocity[0] == 0.0 and m.velocity[1] == 0.0 for m in d.states[-20:])):
+            end = time.monotonic() + 10.0  # let it coast to rest
+            while time.monotonic() < end and not (
+                len(d.states) > 20
+                and all(m.velocity[0] == 0.0 and m.velocity[1] == 0.0 for m in d.states[-20:])
+            ):
                 d.wait_states(5)
             still = d.states[-1].position
             replayed = 0
             for _ in range(5):
-                replayed += relay.replay()                    # every captured frame, again and again
+                replayed += relay.replay()  # every captured frame, again and again
                 d.spin(0.05)
             d.wait_states(10)
             assert all(effort(m) == (0.0, 0.0) for m in d.states[-10:])
-            assert list(d.states[-1].position) == list(still)           # at rest, and it stays there
+            assert list(d.states[-1].position) == list(still)  # at rest, and it stays there
             values = diag_values(d)
             assert values['connected'] == 'True' and values['timeouts'] == '0'
         finally:
@@ -362,7 +427,10 @@ def test_replayed_frames_from_the_bridges_own_address_are_rejected(tmp_path):
         group['emulator'].stop()
         rejected = emulator_rejections(group['emulator'].log())
     # (The board reads what its socket buffer kept of the bursts; every one it read was refused.)
-    assert rejected.get('replay', 0) >= 200 and 'took over' not in group['emulator'].log(), (rejected, replayed)
+    assert rejected.get('replay', 0) >= 200 and 'took over' not in group['emulator'].log(), (
+        rejected,
+        replayed,
+    )
 
 
 def test_garbage_at_1khz_breaks_no_frame_and_a_restarted_bridge_takes_over_within_1s(tmp_path):
@@ -378,31 +446,44 @@ def test_garbage_at_1khz_breaks_no_frame_and_a_restarted_bridge_takes_over_withi
             try:
                 t_end = time.monotonic() + 2.0
                 k = 0
-                while time.monotonic() < t_end:               # one 0x05 byte a millisecond to each port
+                while time.monotonic() < t_end:  # one 0x05 byte a millisecond to each port
                     noise.sendto(b'\x05', ('127.0.0.1', port))
                     noise.sendto(b'\x05', ('127.0.0.1', bridge_port))
                     k += 1
                     n = len(d.states)
                     d.executor.spin_once(timeout_sec=0.001)
                     if len(d.states) > n:
-                        d.cmd.publish(make_joint_state(NAMES, d.states[-1].header.stamp, effort=(0.0, 0.2)))
+                        d.cmd.publish(
+                            make_joint_state(NAMES, d.states[-1].header.stamp, effort=(0.0, 0.2))
+                        )
             finally:
                 gc.enable()
             values = diag_values(d)
             assert k > 1000
-            assert values['timeouts'] == '0' and values['reconnects'] == '1', values   # no link loss
+            assert values['timeouts'] == '0' and values['reconnects'] == '1', (
+                values
+            )  # no link loss
             assert int(values['datagrams_foreign']) >= 1000 and values['frames_bad'] == '0'
-            group['bridge'].stop()                            # the bridge restarts on another port
+            group['bridge'].stop()  # the bridge restarts on another port
             from vsfuzzy_experiments.processes import NodeProcess
-            again = NodeProcess(NodeSpec('bridge2', 'scara_sim', 'hardware_bridge',
-                                         {'port': port, 'local_port': new_port}), group.env, tmp_path)
+
+            again = NodeProcess(
+                NodeSpec(
+                    'bridge2',
+                    'scara_sim',
+                    'hardware_bridge',
+                    {'port': port, 'local_port': new_port},
+                ),
+                group.env,
+                tmp_path,
+            )
             try:
                 end = time.monotonic() + 30
                 while 'board connected' not in again.log() and time.monotonic() < end:
                     time.sleep(0.05)
                 m = re.search(r'board connected \(handshake ([0-9.]+) ms\)', again.log())
                 assert m, again.tail()
-                assert float(m.group(1)) < 1000.0               # took the session over within 1 s
+                assert float(m.group(1)) < 1000.0  # took the session over within 1 s
                 print(f'restarted bridge: handshake {m.group(1)} ms')
             finally:
                 again.stop()
@@ -415,16 +496,25 @@ def test_garbage_at_1khz_breaks_no_frame_and_a_restarted_bridge_takes_over_withi
 
 def test_keys_others_can_read_are_refused_and_bad_addresses_exit_2(tmp_path):
     from scara_sim.link.keys import create_key
+
     key = tmp_path / 'arm.key'
     create_key(key)
     os.chmod(key, 0o644)
     domain = next(fresh_domain_ids())
     port = free_udp_port()
-    specs = [NodeSpec('emulator', 'scara_sim', 'device_emulator', {}, ('--key-file', str(key))),
-             NodeSpec('unresolvable', 'scara_sim', 'hardware_bridge', {'address': 'no-such-board.invalid'}),
-             NodeSpec('noserial', 'scara_sim', 'hardware_bridge', {'transport': 'serial',
-                                                                    'serial_port': str(tmp_path / 'ttyNONE')}),
-             NodeSpec('bridge', 'scara_sim', 'hardware_bridge', {'key_file': str(key), 'port': port})]
+    specs = [
+        NodeSpec('emulator', 'scara_sim', 'device_emulator', {}, ('--key-file', str(key))),
+        NodeSpec(
+            'unresolvable', 'scara_sim', 'hardware_bridge', {'address': 'no-such-board.invalid'}
+        ),
+        NodeSpec(
+            'noserial',
+            'scara_sim',
+            'hardware_bridge',
+            {'transport': 'serial', 'serial_port': str(tmp_path / 'ttyNONE')},
+        ),
+        NodeSpec('bridge', 'scara_sim', 'hardware_bridge', {'key_file': str(key), 'port': port}),
+    ]
     with NodeGroup(specs, domain_id=domain, log_dir=tmp_path) as group:
         for name in ('emulator', 'unresolvable', 'noserial'):
             assert group[name].wait(timeout=30) == 2, group[name].log()
@@ -434,7 +524,11 @@ def test_keys_others_can_read_are_refused_and_bad_addresses_exit_2(tmp_path):
         d = Driver(domain)
         try:
             res = d.call(d.enable_cli, SetBool.Request(data=True))
-            assert not res.success and 'not authenticated' in res.message and 'chmod 600' in res.message
+            assert (
+                not res.success
+                and 'not authenticated' in res.message
+                and 'chmod 600' in res.message
+            )
         finally:
             d.close()
 
@@ -442,6 +536,7 @@ def test_keys_others_can_read_are_refused_and_bad_addresses_exit_2(tmp_path):
 def set_bridge_parameters(d, *params):
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
+
     client = AsyncParameterClient(d.node, 'hardware_bridge')
     assert client.wait_for_services(timeout_sec=10.0)
     future = client.set_parameters([Parameter(n, value=v) for n, v in params])
@@ -466,11 +561,14 @@ def test_runtime_parameters_are_applied_as_a_set_or_refused(tmp_path):
             assert not res[0].successful and 'below the range' in res[0].reason
             res = set_bridge_parameters(d, ('key_file', '/tmp/other.key'))
             assert not res[0].successful
-            # A valid set takes effect: the arm is now beyond the new (inner) speed limit when it moves.
-            res = set_bridge_parameters(d, ('speed_limits', [0.05, 0.05]), ('watchdog_samples', 50))
+            # A valid set takes effect: the arm is now beyond the new (inner) speed limit when it
+            # moves.
+            res = set_bridge_parameters(
+                d, ('speed_limits', [0.05, 0.05]), ('watchdog_samples', 50)
+            )
             assert all(r.successful for r in res)
             assert d.call(d.enable_cli, SetBool.Request(data=True)).success
-            d.answer((0.0, 1.0), 60)                                   # the upper joint speeds up
+            d.answer((0.0, 1.0), 60)  # the upper joint speeds up
             values = diag_values(d)
             assert 'speed_limit' in values['faults'] and values['enabled'] == 'False', values
         finally:
@@ -478,14 +576,26 @@ def test_runtime_parameters_are_applied_as_a_set_or_refused(tmp_path):
 
 
 def test_forged_status_frames_never_become_joint_states(tmp_path):
-    from scara_sim.link.protocol import Status, cobs_encode, encode
     import struct
+
+    from scara_sim.link.protocol import cobs_encode, encode, Status
+
     port, bridge_port = free_udp_port(), free_udp_port()
     group, domain = bridge_group(tmp_path, port, bridge={'local_port': bridge_port})
     attacker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    forged = [encode(Status(k, (12_345_678, 9_999), (0, 0), 5000 * k, 0, 0, (0, 0), s), b'wrong key of the attacker')
-              for k in range(1, 20) for s in range(3)]
-    v1 = struct.pack('<BBH', 1, 4, 1) + struct.pack('<IIiiIHHhh', 12_345_678, 0, 0, 0, 0, 0, 0, 0, 0) + b'\x00\x00'
+    forged = [
+        encode(
+            Status(k, (12_345_678, 9_999), (0, 0), 5000 * k, 0, 0, (0, 0), s),
+            b'wrong key of the attacker',
+        )
+        for k in range(1, 20)
+        for s in range(3)
+    ]
+    v1 = (
+        struct.pack('<BBH', 1, 4, 1)
+        + struct.pack('<IIiiIHHhh', 12_345_678, 0, 0, 0, 0, 0, 0, 0, 0)
+        + b'\x00\x00'
+    )
     forged.append(cobs_encode(v1) + b'\x00')
     with group:
         d = Driver(domain)
@@ -496,8 +606,12 @@ def test_forged_status_frames_never_become_joint_states(tmp_path):
                     attacker.sendto(frame, ('127.0.0.1', bridge_port))
                 d.spin(0.01)
             d.wait_states(20)
-            assert all(abs(p) < 0.01 for m in d.states for p in m.position)   # only the real board's
+            assert all(
+                abs(p) < 0.01 for m in d.states for p in m.position
+            )  # only the real board's
             values = diag_values(d)
-            assert int(values['datagrams_foreign']) >= 20 * len(forged) and values['timeouts'] == '0'
+            assert (
+                int(values['datagrams_foreign']) >= 20 * len(forged) and values['timeouts'] == '0'
+            )
         finally:
             d.close()

@@ -5,25 +5,24 @@ import os
 import struct
 
 import pytest
-
 from scara_sim.link.counters import CounterUnwrapper, counts_to_u32
-from scara_sim.link.keys import KeyFileError, create_key, load_key
+from scara_sim.link.keys import create_key, KeyFileError, load_key
 from scara_sim.link.protocol import (
-    DAC_FULL_SCALE,
     BoardLink,
-    Command,
-    FrameSplitter,
-    Hello,
-    HelloReply,
-    PcLink,
-    ProtocolError,
-    Status,
     cobs_decode,
     cobs_encode,
+    Command,
+    DAC_FULL_SCALE,
     dac_to_volts,
     decode,
     encode,
+    FrameSplitter,
+    Hello,
+    HelloReply,
     parse,
+    PcLink,
+    ProtocolError,
+    Status,
     unframe_datagram,
     volts_to_dac,
 )
@@ -33,15 +32,27 @@ N1, N2 = b'\x11' * 16, b'\x22' * 16
 MESSAGES = [
     Hello(1, N1),
     HelloReply(2, 0xDEADBEEF, 200, (38400, 25600), N1, N2),
-    Command(2 ** 64 - 1, (32767, -32767), True, 7),
+    Command(2**64 - 1, (32767, -32767), True, 7),
     Command(1, (0, 0), False, 7),
-    Status(7, (0xFFFFFFFF, 0), (-123456, 987654), 0xFFFFFFFF, 0x0001, 2 ** 40, (-32767, 100), 7),
+    Status(7, (0xFFFFFFFF, 0), (-123456, 987654), 0xFFFFFFFF, 0x0001, 2**40, (-32767, 100), 7),
     Status(8, (0, 12800), (0, 0), 0, 0, 0, (0, 0), 7),
 ]
 
 
-@pytest.mark.parametrize('data', [b'', b'\x00', b'\x00\x00', b'\x11\x00\x22', bytes(range(256)),
-                                  b'\xff' * 253, b'\xff' * 254, b'\xff' * 255, b'\x01' * 600])
+@pytest.mark.parametrize(
+    'data',
+    [
+        b'',
+        b'\x00',
+        b'\x00\x00',
+        b'\x11\x00\x22',
+        bytes(range(256)),
+        b'\xff' * 253,
+        b'\xff' * 254,
+        b'\xff' * 255,
+        b'\x01' * 600,
+    ],
+)
 def test_cobs_round_trip(data):
     enc = cobs_encode(data)
     assert 0 not in enc
@@ -89,7 +100,7 @@ def test_datagrams_hold_exactly_one_frame_and_streams_resynchronise():
         with pytest.raises(ProtocolError) as err:
             unframe_datagram(bad)
         assert err.value.kind == 'framing'
-    with pytest.raises(ProtocolError):                       # a byte glued to the front
+    with pytest.raises(ProtocolError):  # a byte glued to the front
         decode(unframe_datagram(b'\x05' + one), KEY)
     splitter = FrameSplitter()
     garbage = bytes([0x13, 0x37, 0x42, 0x99, 0x00, 0x05, 0x01, 0x02, 0x00])
@@ -100,7 +111,7 @@ def test_datagrams_hold_exactly_one_frame_and_streams_resynchronise():
             good.append(decode(c, KEY))
         except ProtocolError:
             pass
-    assert good == [MESSAGES[2]]          # the second frame has garbage glued to its front
+    assert good == [MESSAGES[2]]  # the second frame has garbage glued to its front
     splitter = FrameSplitter()
     assert list(splitter.feed(bytes([0x7F]) * 5000)) == [] and splitter.overflows == 1
     assert list(splitter.feed(one)) == [one[:-1]]
@@ -117,7 +128,7 @@ def test_version_1_and_unknown_types_are_errors():
 
 
 def counter(start):
-    n = iter(range(start, 10 ** 6))
+    n = iter(range(start, 10**6))
     return lambda: next(n).to_bytes(16, 'little')
 
 
@@ -140,7 +151,7 @@ def test_a_session_opens_only_with_the_key_and_then_carries_both_directions():
     stranger = PcLink(b'not the key of this arm', nonce=counter(100))
     assert board.receive(stranger.hello()[:-1], 'x') == (None, None)
     assert board.rejected['mac'] == 1 and board.current is None
-    assert board.status((0, 0), (0, 0), 0, 0, 0, (0, 0)) is None       # no session: silent
+    assert board.status((0, 0), (0, 0), 0, 0, 0, (0, 0)) is None  # no session: silent
     pc = PcLink(KEY, nonce=counter(200))
     handshake(board, pc)
     assert board.peer == 'bridge'
@@ -154,16 +165,19 @@ def test_replayed_old_and_foreign_frames_are_rejected_and_counted():
     handshake(board, pc)
     seq, data = pc.command((32767, 32767), True)
     assert board.receive(data[:-1], 'bridge')[0].dac == (32767, 32767)
-    for _ in range(3):                                       # the same frame again: replay
+    for _ in range(3):  # the same frame again: replay
         assert board.receive(data[:-1], 'bridge') == (None, None)
     assert board.rejected['replay'] == 3
     _, newer = pc.command((0, 0), False)
-    _, older = pc.command((1, 1), True)                      # sent later, but arrives...
+    _, older = pc.command((1, 1), True)  # sent later, but arrives...
     assert board.receive(older[:-1], 'bridge')[0] is not None
-    assert board.receive(newer[:-1], 'bridge') == (None, None)      # ...before: old now
+    assert board.receive(newer[:-1], 'bridge') == (None, None)  # ...before: old now
     assert board.rejected['replay'] == 4
-    _, other = pc.command((5, 5), True)                      # a valid frame from another address
-    assert board.receive(other[:-1], 'attacker') == (None, None) and board.rejected['session'] + board.rejected['peer'] == 1
+    _, other = pc.command((5, 5), True)  # a valid frame from another address
+    assert (
+        board.receive(other[:-1], 'attacker') == (None, None)
+        and board.rejected['session'] + board.rejected['peer'] == 1
+    )
     st = status(board)
     assert pc.receive(st) is not None and pc.receive(st) is None and pc.rejected['replay'] == 1
 
@@ -177,7 +191,8 @@ def test_a_replayed_hello_never_takes_the_session_but_a_restarted_bridge_does():
     # cannot use, and the session stays the bridge's.
     _, reply = board.receive(old_hello[:-1], 'attacker')
     assert reply is not None and board.peer == 'bridge'
-    # A recorded HELLO_REPLY does not open a session on the PC either (its nonce is not the newest).
+    # A recorded HELLO_REPLY does not open a session on the PC either (its nonce is not the
+    # newest).
     pc2 = PcLink(KEY, nonce=counter(300))
     pc2.hello()
     assert pc2.receive(reply[:-1]) is None and pc2.rejected['nonce'] == 1 and not pc2.established
@@ -185,7 +200,7 @@ def test_a_replayed_hello_never_takes_the_session_but_a_restarted_bridge_does():
     restarted = PcLink(KEY, nonce=counter(400))
     handshake(board, restarted, peer='bridge:new-port')
     assert board.peer == 'bridge:new-port' and board.takeovers == 1
-    _, stale = pc.command((9, 9), True)                      # the old process, still sending
+    _, stale = pc.command((9, 9), True)  # the old process, still sending
     assert board.receive(stale[:-1], 'bridge') == (None, None)
     assert isinstance(restarted.receive(status(board)), Status)
 
@@ -196,9 +211,9 @@ def test_pending_handshakes_are_per_address_and_bounded():
     _, reply = board.receive(pc.hello()[:-1], 'bridge')
     flood = PcLink(KEY, nonce=counter(5000))
     hello = flood.hello()
-    for _ in range(20):                                      # one stranger, many HELLOs
+    for _ in range(20):  # one stranger, many HELLOs
         board.receive(hello[:-1], 'attacker')
-    for i in range(3):                                       # and a few more strangers
+    for i in range(3):  # and a few more strangers
         board.receive(hello[:-1], f'attacker{i}')
     assert pc.receive(reply[:-1]) is not None
     _, data = pc.command((0, 0), False)
@@ -212,7 +227,7 @@ def test_a_retried_hello_opens_one_session_and_the_late_answer_is_stale_not_bad(
     board = BoardLink(KEY, 200, (38400, 25600), nonce=counter(1))
     pc = PcLink(KEY, nonce=counter(200))
     _, reply1 = board.receive(pc.hello()[:-1], 'bridge')
-    _, reply2 = board.receive(pc.hello()[:-1], 'bridge')     # the PC retried before reply1 came
+    _, reply2 = board.receive(pc.hello()[:-1], 'bridge')  # the PC retried before reply1 came
     assert isinstance(pc.receive(reply1[:-1]), HelloReply)
     assert pc.receive(reply2[:-1]) is None and pc.stale == 1 and pc.bad == 0
     _, data = pc.command((0, 0), False)
@@ -226,7 +241,7 @@ def test_key_files_must_be_owner_only(tmp_path):
     assert len(key) == 32 and load_key(path) == key
     assert (os.stat(path).st_mode & 0o777) == 0o600
     with pytest.raises(FileExistsError):
-        create_key(path)                                     # never overwritten
+        create_key(path)  # never overwritten
     os.chmod(path, 0o644)
     with pytest.raises(KeyFileError, match='chmod 600'):
         load_key(path)
@@ -241,17 +256,23 @@ def test_key_files_must_be_owner_only(tmp_path):
 
 
 def test_dac_scaling():
-    assert volts_to_dac(10.0, 10.0) == DAC_FULL_SCALE and volts_to_dac(-12.0, 10.0) == -DAC_FULL_SCALE
+    assert (
+        volts_to_dac(10.0, 10.0) == DAC_FULL_SCALE and volts_to_dac(-12.0, 10.0) == -DAC_FULL_SCALE
+    )
     assert dac_to_volts(volts_to_dac(3.3, 10.0), 10.0) == pytest.approx(3.3, abs=1e-3)
     assert volts_to_dac(5.0, 5.0) == DAC_FULL_SCALE
 
 
 def test_counter_wrap_around():
     c = CounterUnwrapper(38400)
-    start = 2 ** 32 - 100
+    start = 2**32 - 100
     assert c.update(start) == pytest.approx(-100 * 2 * math.pi / 38400)
-    assert c.update(counts_to_u32(start + 250)) == pytest.approx(150 * 2 * math.pi / 38400)   # wrapped
-    assert c.update(counts_to_u32(start - 50)) == pytest.approx(-150 * 2 * math.pi / 38400)   # and back
+    assert c.update(counts_to_u32(start + 250)) == pytest.approx(
+        150 * 2 * math.pi / 38400
+    )  # wrapped
+    assert c.update(counts_to_u32(start - 50)) == pytest.approx(
+        -150 * 2 * math.pi / 38400
+    )  # and back
     flipped = CounterUnwrapper(25600, sign=-1, offset=0.5)
     assert flipped.update(12800) == pytest.approx(-math.pi + 0.5)
     assert flipped.velocity(25600) == pytest.approx(-2 * math.pi)
@@ -261,15 +282,17 @@ def test_counter_wrap_around():
 
 def test_board_clock_keeps_the_board_intervals():
     from scara_sim.link.counters import BoardClock
+
     clock = BoardClock()
     # Statuses every 5000 us on the board, received with jitter (and one very late).
     arrivals = [(0, 1_000_300), (5000, 1_006_100), (10000, 1_010_400), (15000, 1_019_900)]
     stamps = [clock.stamp_ns(b, t * 1000) for b, t in arrivals]
     assert [b - a for a, b in zip(stamps, stamps[1:])] == [5_000_000] * 3
-    # A status that arrives earlier than the offset allows re-anchors the mapping (never in the future).
+    # A status that arrives earlier than the offset allows re-anchors the mapping (never in the
+    # future).
     s = clock.stamp_ns(20000, 1_020_250 * 1000)
     assert s <= 1_020_250 * 1000
     wrap = BoardClock()
-    a = wrap.stamp_ns(2 ** 32 - 2500, 10 ** 9)
-    b = wrap.stamp_ns(2500, 10 ** 9 + 5_000_000)          # the u32 us counter wrapped
+    a = wrap.stamp_ns(2**32 - 2500, 10**9)
+    b = wrap.stamp_ns(2500, 10**9 + 5_000_000)  # the u32 us counter wrapped
     assert b - a == 5_000_000

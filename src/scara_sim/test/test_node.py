@@ -1,11 +1,14 @@
-"""The simulator node in-process (lock-step stepping, bad commands, watchdog, reset, disturbance)
-and as a process (start-up and command timeouts)."""
+"""
+The simulator node in-process.
+
+(lock-step stepping, bad commands, watchdog, reset, disturbance) and as a process (start-up and
+command timeouts).
+"""
 
 import math
 
 import pytest
 from rclpy.parameter import Parameter
-
 from scara_model import load_model
 from scara_sim.node import SimNode
 from vsfuzzy_experiments.processes import NodeGroup, NodeSpec
@@ -47,19 +50,24 @@ def test_lockstep_steps_once_per_matching_command():
     node, out = started(quantise=False)
     assert len(out.states) == 1 and out.clock[0].clock.nanosec == 0
     node._on_command(command(0, (10.0, 1.0)))
-    node._on_command(command(0, (10.0, 1.0)))          # a duplicate (a repeated answer): ignored
-    node._on_command(command(5, (10.0, 1.0)))          # a future sample: ignored, stale
+    node._on_command(command(0, (10.0, 1.0)))  # a duplicate (a repeated answer): ignored
+    node._on_command(command(5, (10.0, 1.0)))  # a future sample: ignored, stale
     assert node.plant.sample == 1 and node.stale == 1 and node.repeated == 1
     assert [s.header.stamp.nanosec for s in out.states] == [0, NS]
-    assert list(out.states[1].effort) == [10.0, 1.0]   # applied torque reported as effort
+    assert list(out.states[1].effort) == [10.0, 1.0]  # applied torque reported as effort
     assert out.true[1].position[0] > 0.0
     node.destroy_node()
 
 
-@pytest.mark.parametrize('bad', [
-    command(0, (math.nan, 0.0)), command(0, (0.0, math.inf)), command(0, (1.0,)),
-    command(0, (1.0, 1.0), names=('x', 'y')),
-])
+@pytest.mark.parametrize(
+    'bad',
+    [
+        command(0, (math.nan, 0.0)),
+        command(0, (0.0, math.inf)),
+        command(0, (1.0,)),
+        command(0, (1.0, 1.0), names=('x', 'y')),
+    ],
+)
 def test_malformed_command_applies_zero_torque_and_counts(bad):
     node, out = started(quantise=False)
     node._on_command(bad)
@@ -76,14 +84,18 @@ def test_torque_is_saturated():
 
 
 def test_realtime_watchdog_zeroes_stale_commands():
-    node = SimNode(parameter_overrides=[Parameter('timing', value='realtime'),
-                                        Parameter('watchdog_samples', value=2)])
+    node = SimNode(
+        parameter_overrides=[
+            Parameter('timing', value='realtime'),
+            Parameter('watchdog_samples', value=2),
+        ]
+    )
     node.pub_states.publish = lambda m: None
     t0 = node._last_stamp
     node.latest_cmd = ((20.0, 2.0), t0)
     node._realtime_tick()
     assert node.plant.applied == (20.0, 2.0) and node.watchdog_trips == 0
-    node._last_stamp = t0 + 3 * NS                     # the command is now 3 samples old
+    node._last_stamp = t0 + 3 * NS  # the command is now 3 samples old
     node._realtime_tick()
     assert node.plant.applied == (0.0, 0.0) and node.watchdog_trips == 1
     node.destroy_node()
@@ -91,8 +103,10 @@ def test_realtime_watchdog_zeroes_stale_commands():
 
 def test_reset_service_and_disturbance():
     node, out = started(quantise=False)
-    res = node._on_reset(ResetSim.Request(position=[0.5, 1.0], payload_mass=3.76, payload_inertia=0.012),
-                         ResetSim.Response())
+    res = node._on_reset(
+        ResetSim.Request(position=[0.5, 1.0], payload_mass=3.76, payload_inertia=0.012),
+        ResetSim.Response(),
+    )
     assert res.success and node.plant.theta == (0.5, 1.0) and node.plant.payload.mass == 3.76
     bad = node._on_reset(ResetSim.Request(position=[math.nan, 0.0]), ResetSim.Response())
     assert not bad.success and 'finite' in bad.message
@@ -103,7 +117,7 @@ def test_reset_service_and_disturbance():
     node._on_disturbance(msg)
     assert len(node.plant.disturbances) == 1 and node.plant.disturbances[0].frame == 'link'
     node._on_disturbance(TipDisturbance(duration=-1.0))
-    assert len(node.plant.disturbances) == 1           # rejected
+    assert len(node.plant.disturbances) == 1  # rejected
     node.destroy_node()
 
 
@@ -120,20 +134,26 @@ def test_no_controller_ends_with_a_clear_error(tmp_path):
     with NodeGroup([spec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path) as group:
         assert group['sim'].wait(timeout=30) == 1
         log = group['sim'].log()
-    assert 'no controller appeared within startup_timeout' in log and 'joint_commands publishers 0' in log
+    assert (
+        'no controller appeared within startup_timeout' in log
+        and 'joint_commands publishers 0' in log
+    )
 
 
 @pytest.mark.e2e
 def test_a_dead_controller_ends_the_run_after_the_command_timeout(tmp_path):
-    specs = [NodeSpec('controller', 'vsfuzzy_controller', 'controller', {}),
-             NodeSpec('planner', 'path_planner', 'planner', {}),
-             NodeSpec('sim', 'scara_sim', 'sim', {'command_timeout': 1.0})]
+    specs = [
+        NodeSpec('controller', 'vsfuzzy_controller', 'controller', {}),
+        NodeSpec('planner', 'path_planner', 'planner', {}),
+        NodeSpec('sim', 'scara_sim', 'sim', {'command_timeout': 1.0}),
+    ]
     with NodeGroup(specs, domain_id=next(fresh_domain_ids()), log_dir=tmp_path) as group:
         import time
+
         deadline = time.monotonic() + 30
         while 'starting at sample 0' not in group['sim'].log() and time.monotonic() < deadline:
             time.sleep(0.05)
-        group['controller'].stop()                     # the controller dies mid-run
+        group['controller'].stop()  # the controller dies mid-run
         assert group['sim'].wait(timeout=30) == 1
         log = group['sim'].log()
     assert 'within command_timeout' in log and 'has the controller died?' in log
@@ -141,29 +161,41 @@ def test_a_dead_controller_ends_the_run_after_the_command_timeout(tmp_path):
 
 def test_absurd_resets_and_disturbances_are_refused_and_counted():
     node, out = started(quantise=False)
-    for req in (ResetSim.Request(position=[1e300, 0.0]), ResetSim.Request(position=[0.0, 3.0]),
-                ResetSim.Request(payload_mass=1e300), ResetSim.Request(payload_inertia=-1.0)):
+    for req in (
+        ResetSim.Request(position=[1e300, 0.0]),
+        ResetSim.Request(position=[0.0, 3.0]),
+        ResetSim.Request(payload_mass=1e300),
+        ResetSim.Request(payload_inertia=-1.0),
+    ):
         res = node._on_reset(req, ResetSim.Response())
         assert not res.success and res.message.startswith('refused'), res.message
-    for fy, frame in ((1e5, TipDisturbance.FRAME_LINK), (1e8, TipDisturbance.FRAME_BASE), (10.0, 7)):
+    for fy, frame in (
+        (1e5, TipDisturbance.FRAME_LINK),
+        (1e8, TipDisturbance.FRAME_BASE),
+        (10.0, 7),
+    ):
         msg = TipDisturbance(frame=frame, duration=0.02)
         msg.force.y = fy
         node._on_disturbance(msg)
     assert node.plant.disturbances == [] and node.rejected_inputs == 7
-    node._on_command(command(0, (0.0, 0.0)))             # and the sim carries on
+    node._on_command(command(0, (0.0, 0.0)))  # and the sim carries on
     assert len(out.states) == 2
     node.destroy_node()
 
 
 def test_runtime_parameters_take_effect_at_the_next_sample_or_are_refused():
     node, out = started(quantise=False)
-    node._on_command(command(0, (2.0, 0.0)))             # 2 N m < T1 = 3.2 N m: the base sticks
+    node._on_command(command(0, (2.0, 0.0)))  # 2 N m < T1 = 3.2 N m: the base sticks
     assert node.plant.omega[0] == 0.0
     assert node.set_parameters([Parameter('coulomb_friction', value=False)])[0].successful
-    node._on_command(command(1, (2.0, 0.0)))             # no stiction any more: it moves at once
+    node._on_command(command(1, (2.0, 0.0)))  # no stiction any more: it moves at once
     assert node.plant.omega[0] > 0.0
     assert node.set_parameters([Parameter('payload_mass', value=3.76)])[0].successful
     assert node.plant.payload.mass == 3.76
-    for name, value in (('timing', 'realtime'), ('payload_mass', -3.0), ('disturbance.duration', 1.0)):
+    for name, value in (
+        ('timing', 'realtime'),
+        ('payload_mass', -3.0),
+        ('disturbance.duration', 1.0),
+    ):
         assert not node.set_parameters([Parameter(name, value=value)])[0].successful, name
     node.destroy_node()

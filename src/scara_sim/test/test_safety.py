@@ -1,7 +1,6 @@
 """The drive's safety rules, sample by sample (pure: no processes, no clocks)."""
 
 import pytest
-
 from scara_sim.safety import DriveLimits, DriveSafety
 
 LIMITS = DriveLimits((-3.0, -2.5), (3.0, 2.5), (18.0, 28.0), 3)
@@ -34,11 +33,11 @@ def test_watchdog_arms_with_the_first_command_then_trips_after_its_samples():
     s = connected()
     s.request_enable(True)
     for _ in range(10):
-        assert s.on_sample(*REST) == []             # not armed: no command yet
+        assert s.on_sample(*REST) == []  # not armed: no command yet
     s.on_command()
     assert [s.on_sample(*REST) for _ in range(3)] == [[], [], []]
     assert s.on_sample(*REST) == ['watchdog'] and not s.output_allowed
-    assert s.on_sample(*REST) == []                   # latched once
+    assert s.on_sample(*REST) == []  # latched once
     ok, why = s.request_enable(True)
     assert not ok and 'watchdog' in why and 'reset' in why
     assert 'watchdog' in s.reset() and s.request_enable(True)[0]
@@ -52,7 +51,7 @@ def test_limits_latch_by_kind_with_a_count_and_the_first_message():
         assert s.on_sample((3.5 + k, 0.0), (30.0 + k, 0.0)) == (['speed_limit'] if k == 0 else [])
     assert set(s.faults) == {'position_limit', 'speed_limit'}
     assert s.faults['position_limit'].count == 101 and '3.5000' in s.faults['position_limit'].first
-    assert len(s.fault_text()) < 300                  # bounded, whatever the storm
+    assert len(s.fault_text()) < 300  # bounded, whatever the storm
 
 
 def test_estop_latches_until_reset_and_reset_never_enables():

@@ -3,17 +3,16 @@
 import math
 
 import pytest
-
 from scara_model import load_model
-from vsfuzzy_ros.params import ParameterError
 from vsfuzzy_controller.controllers import (
-    MODE_PD,
-    MODE_PID,
     AxisPidParams,
     FuzzyController,
+    MODE_PD,
+    MODE_PID,
     PidController,
 )
 from vsfuzzy_controller.settings import build_controller, default_parameters
+from vsfuzzy_ros.params import ParameterError
 
 T = 0.005
 
@@ -52,12 +51,22 @@ def test_switching_sequence(vsf):
     modes = [s[1][0]['mode'] for s in steps]
     # 1st sample: no e(k-1) -> PD; big changes -> PD; constant e -> PID from the 4th sample on;
     # a change of 1e-4 rad (> threshold 3e-5) -> PD, integral reset; then constant again -> PID.
-    assert modes == [MODE_PD, MODE_PD, MODE_PD, MODE_PID, MODE_PID, MODE_PID, MODE_PD, MODE_PD, MODE_PID]
+    assert modes == [
+        MODE_PD,
+        MODE_PD,
+        MODE_PD,
+        MODE_PID,
+        MODE_PID,
+        MODE_PID,
+        MODE_PD,
+        MODE_PD,
+        MODE_PID,
+    ]
     integrals = [s[1][0]['error_integral'] for s in steps]
-    assert integrals[3] == pytest.approx(e * T)          # starts at the detection sample
+    assert integrals[3] == pytest.approx(e * T)  # starts at the detection sample
     assert integrals[4] == pytest.approx(2 * e * T)
     assert integrals[5] == pytest.approx(3 * e * T)
-    assert integrals[6] == 0.0 and integrals[7] == 0.0   # reset when the flag goes off
+    assert integrals[6] == 0.0 and integrals[7] == 0.0  # reset when the flag goes off
     assert integrals[8] == pytest.approx((0.0021 + 1e-4) * T)
 
 
@@ -76,8 +85,8 @@ def test_integral_action_grows_torque(vsf):
     vsf.reset()
     steps = run(vsf, [0.002] * 40)
     base_torques = [s[0][0] for s in steps]
-    pd_torque = base_torques[0]       # the first sample has no e(k-1): PD
-    assert pd_torque == pytest.approx(145.0 * 0.002 / 0.30, rel=1e-9)   # U = E near the origin
+    pd_torque = base_torques[0]  # the first sample has no e(k-1): PD
+    assert pd_torque == pytest.approx(145.0 * 0.002 / 0.30, rel=1e-9)  # U = E near the origin
     assert steps[1][1][0]['mode'] == MODE_PID and base_torques[1] > pd_torque
     assert all(b > a for a, b in zip(base_torques[1:], base_torques[2:25]))
     # SE reaches 1 after 3e-4 / (0.002 * 0.005) = 30 samples of integration, then stays clipped.
@@ -88,7 +97,7 @@ def test_fuzzy_pd_never_switches_and_matches_transient(model, vsf):
     pd = build_controller({'controller': 'fuzzy_pd'}, model)
     assert pd.name == 'fuzzy_pd' and not pd.switching
     vsf.reset()
-    errors = [0.1, 0.05, 0.03, -0.02, 0.2, 0.15, 0.3, -0.4]   # never steady: transient only
+    errors = [0.1, 0.05, 0.03, -0.02, 0.2, 0.15, 0.3, -0.4]  # never steady: transient only
     a, b = run(vsf, errors), run(pd, errors)
     assert [s[0] for s in a] == [s[0] for s in b]
     assert all(s[1][0]['mode'] == MODE_PD for s in b)
@@ -101,7 +110,7 @@ def test_output_is_bounded_and_saturation_flagged(model):
     ctrl = build_controller({'controller': 'vsfuzzy'}, model)
     tau = ctrl.step((0.0, 0.0), (0.0, 0.0), (10.0, -10.0), (50.0, -50.0))
     assert tau == pytest.approx((145.0, -9.8))
-    assert not ctrl.diagnostics[0].saturated     # 145 < 147 N m: the fuzzy output never saturates
+    assert not ctrl.diagnostics[0].saturated  # 145 < 147 N m: the fuzzy output never saturates
     big = build_controller({'controller': 'fuzzy_pd', 'scaling.output': [300.0, 20.0]}, model)
     tau = big.step((0.0, 0.0), (0.0, 0.0), (10.0, -10.0), (0.0, 0.0))
     assert tau == (147.0, -9.8) and big.diagnostics[0].saturated and big.diagnostics[1].saturated
@@ -183,14 +192,16 @@ def test_actual_interval_is_used_when_a_sample_was_lost(model):
     nominal.step((0.0, 0.0), (0.0, 0.0), (0.005, 0.0), (1.0, 0.0))
     lost.step((0.0, 0.0), (0.0, 0.0), (0.010, 0.0), (1.0, 0.0), dt=2 * T)
     assert nominal.diagnostics[0].error_rate == pytest.approx(1.0)
-    assert lost.diagnostics[0].error_rate == pytest.approx(1.0)      # not 2.0: no derivative kick
+    assert lost.diagnostics[0].error_rate == pytest.approx(1.0)  # not 2.0: no derivative kick
     vs = build_controller({'controller': 'vsfuzzy'}, model)
     for _ in range(3):
         vs.step((0.0, 0.0), (0.0, 0.0), (0.002, 0.0), (0.0, 0.0), dt=2 * T)
     assert vs.diagnostics[0].error_integral == pytest.approx(2 * 0.002 * 2 * T)
 
 
-# ---- soft switching ---------------------------------------------------------------------------------
+# ---- soft switching
+# ---------------------------------------------------------------------------------
+
 
 def test_soft_switching_at_mu_0_is_the_pd_table_and_at_mu_1_the_pid_table(model):
     soft = build_controller({'controller': 'vsfuzzy', 'switching.mode': 'soft'}, model)
@@ -209,7 +220,7 @@ def test_soft_switching_at_mu_0_is_the_pd_table_and_at_mu_1_the_pid_table(model)
         tau = soft.step((-e, -e), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
     d = soft.diagnostics[0]
     assert d.membership == 1.0 and d.mode == MODE_PID
-    assert d.error_integral == pytest.approx(19 * e * T)          # mu = 0 on the first sample only
+    assert d.error_integral == pytest.approx(19 * e * T)  # mu = 0 on the first sample only
     U, _ = tables.pid(d.scaled_error, d.scaled_error_rate, d.scaled_error_integral)
     assert tau[0] == pytest.approx(U * 145.0)
 
@@ -223,28 +234,37 @@ def test_soft_membership_blends_and_the_integral_leaks_instead_of_resetting(mode
     soft.step((-0.00125, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
     d = soft.diagnostics[0]
     assert 0.0 < d.membership < 1.0
-    assert 0.0 < d.error_integral < before + 0.00125 * T           # leaked, not reset
+    assert 0.0 < d.error_integral < before + 0.00125 * T  # leaked, not reset
     tables = soft.surface
-    blend = (1 - d.membership) * tables.pd(d.scaled_error, d.scaled_error_rate) + \
-        d.membership * tables.pid(d.scaled_error, d.scaled_error_rate, d.scaled_error_integral)[0]
+    blend = (1 - d.membership) * tables.pd(
+        d.scaled_error, d.scaled_error_rate
+    ) + d.membership * tables.pid(d.scaled_error, d.scaled_error_rate, d.scaled_error_integral)[0]
     assert d.output == pytest.approx(blend)
 
 
 def test_soft_switching_on_the_square_is_smoother_and_still_ends_within_two_counts(model):
-    """Base axis: the switching spikes (25 N m on a ~5 N m baseline) at least halve.  Upper axis: the
-    largest step falls too, but not to half: the fuzzy PD alone (no switching at all) already has
-    0.30 N m steps there (one resolver count of error), more than half of crisp's 0.43 N m."""
+    """
+    Base axis: the switching spikes (25 N m on a ~5 N m baseline) at least halve.
+
+    Upper axis: the largest step falls too, but not to half: the fuzzy PD alone (no switching at
+    all) already has 0.30 N m steps there (one resolver count of error), more than half of crisp's
+    0.43 N m.
+    """
     import numpy as np
-    from vsfuzzy_experiments.experiment import Scenario, run_in_process
+    from vsfuzzy_experiments.experiment import run_in_process, Scenario
+
     runs = {}
     for mode in ('crisp', 'soft'):
         scenario = Scenario.load('square_200')
-        scenario.controller['switching.mode'] = mode            # the same (Table 1) scales
+        scenario.controller['switching.mode'] = mode  # the same (Table 1) scales
         runs[mode] = run_in_process(scenario, model)
     rate = {m: np.sqrt(np.mean(np.diff(r.torque, axis=0) ** 2, axis=0)) for m, r in runs.items()}
     step = {m: np.max(np.abs(np.diff(r.torque, axis=0)), axis=0) for m, r in runs.items()}
-    print(f'torque-rate RMS crisp {rate["crisp"]} soft {rate["soft"]}; largest step crisp {step["crisp"]} '
-          f'soft {step["soft"]} N m')
+    print(
+        f'torque-rate RMS crisp {rate["crisp"]} soft {rate["soft"]}; largest step crisp '
+        f'{step["crisp"]} '
+        f'soft {step["soft"]} N m'
+    )
     assert np.all(rate['soft'] < rate['crisp'])
     assert step['soft'][0] <= 0.5 * step['crisp'][0] and step['soft'][1] < step['crisp'][1]
     counts = np.array([j.radians_per_count for j in model.joints])
@@ -255,7 +275,7 @@ def test_soft_switching_on_the_square_is_smoother_and_still_ends_within_two_coun
 def test_laws_configure_validates_as_a_whole(model, vsf):
     with pytest.raises(ValueError):
         vsf.configure(error_rate_source='velocity', switching_mode='fuzzy')
-    assert vsf.error_rate_source == 'difference' and not vsf.soft       # nothing changed
+    assert vsf.error_rate_source == 'difference' and not vsf.soft  # nothing changed
     vsf.configure(switching_mode='soft')
     assert vsf.soft
     vsf.configure(switching_mode='crisp')

@@ -1,15 +1,14 @@
 """The fuzzy engine and the look-up tables against the paper and against hand computation."""
 
 import copy
+from importlib import resources
 import itertools
 
 import numpy as np
 import pytest
+from vsfuzzy_controller.fuzzy import FuzzySet, load_rule_base, rule_bases_from_dict, RuleBaseError
+from vsfuzzy_controller.lut import build_tables, Grid
 import yaml
-from importlib import resources
-
-from vsfuzzy_controller.fuzzy import FuzzySet, RuleBaseError, load_rule_base, rule_bases_from_dict
-from vsfuzzy_controller.lut import Grid, build_tables
 
 
 @pytest.fixture(scope='module')
@@ -52,14 +51,19 @@ def test_paper_fig3_worked_example(kb):
     a1 = min(mu('E', 'ZO', E), mu('DE', 'ZO', DE), mu('SE', 'N', SE))
     # R2: E is PS and DE is NS and SE is Z -> U is ZO
     a2 = min(mu('E', 'PS', E), mu('DE', 'NS', DE), mu('SE', 'Z', SE))
-    assert (mu('E', 'ZO', E), mu('DE', 'ZO', DE), mu('SE', 'N', SE)) == pytest.approx((0.4, 0.5, 0.25))
-    assert (mu('E', 'PS', E), mu('DE', 'NS', DE), mu('SE', 'Z', SE)) == pytest.approx((0.6, 0.5, 0.75))
+    assert (mu('E', 'ZO', E), mu('DE', 'ZO', DE), mu('SE', 'N', SE)) == pytest.approx(
+        (0.4, 0.5, 0.25)
+    )
+    assert (mu('E', 'PS', E), mu('DE', 'NS', DE), mu('SE', 'Z', SE)) == pytest.approx(
+        (0.6, 0.5, 0.75)
+    )
     assert (a1, a2) == pytest.approx((0.25, 0.5))
     # Centre average of the two: (0.25 * -0.5 + 0.5 * 0) / 0.75
     two_rules = (a1 * -0.5 + a2 * 0.0) / (a1 + a2)
     assert two_rules == pytest.approx(-1.0 / 6.0)
     # The whole rule base at the same point: every rule whose sets are active, by hand:
-    #   (ZO,NS,Z)->NS 0.4, (ZO,ZO,Z)->ZO 0.4, (PS,NS,Z)->ZO 0.5, (PS,ZO,Z)->PS 0.5, (ZO,ZO,N)->NS 0.25
+    # (ZO,NS,Z)->NS 0.4, (ZO,ZO,Z)->ZO 0.4, (PS,NS,Z)->ZO 0.5, (PS,ZO,Z)->PS 0.5, (ZO,ZO,N)->NS
+    # 0.25
     num = 0.4 * -0.5 + 0.4 * 0 + 0.5 * 0 + 0.5 * 0.5 + 0.25 * -0.5
     den = 0.4 + 0.4 + 0.5 + 0.5 + 0.25
     res = kb.pid(E, DE, SE)
@@ -115,7 +119,7 @@ def test_table_shapes_and_memory(tables):
     mem = tables.memory()
     assert (mem.entries_2d, mem.entries_3d, mem.entries_full) == (441, 2541, 9261)
     assert mem.saving == pytest.approx(1 - 2982 / 9261)
-    assert mem.bytes() == 2982 * 8
+    assert mem.size_bytes() == 2982 * 8
 
 
 def test_tables_equal_direct_inference_at_every_grid_point(kb, tables):
@@ -129,12 +133,15 @@ def test_tables_equal_direct_inference_at_every_grid_point(kb, tables):
 
 def test_trilinear_is_exact_on_a_linear_function(kb):
     from vsfuzzy_controller.lut import Table3D
+
     g = Grid.over(-0.5, 0.5, 0.1)
     gz = Grid.over(-1.0, 1.0, 0.1)
     x, y, z = np.meshgrid(g.points(), g.points(), gz.points(), indexing='ij')
     t = Table3D(g, g, gz, 2 * x - 3 * y + 0.5 * z + 0.1 * x * y * z)
     rng = np.random.default_rng(8)
-    for a, b, c in zip(rng.uniform(-0.5, 0.5, 200), rng.uniform(-0.5, 0.5, 200), rng.uniform(-1, 1, 200)):
+    for a, b, c in zip(
+        rng.uniform(-0.5, 0.5, 200), rng.uniform(-0.5, 0.5, 200), rng.uniform(-1, 1, 200)
+    ):
         assert t(a, b, c) == pytest.approx(2 * a - 3 * b + 0.5 * c + 0.1 * a * b * c, abs=1e-12)
 
 
@@ -153,11 +160,13 @@ def test_finer_tables_are_more_accurate(kb, tables):
     exact = kb.pid_array(pts[:, 0], pts[:, 1], pts[:, 2])
     err = lambda t: np.abs([t.pid(*p)[0] for p in pts] - exact)  # noqa: E731
     coarse, finer = err(tables), err(fine)
-    assert np.sqrt(np.mean(finer ** 2)) < 0.5 * np.sqrt(np.mean(coarse ** 2))
-    assert coarse.max() > 0.05      # the steep bands the paper's 0.1 grid cannot follow
+    assert np.sqrt(np.mean(finer**2)) < 0.5 * np.sqrt(np.mean(coarse**2))
+    assert coarse.max() > 0.05  # the steep bands the paper's 0.1 grid cannot follow
 
 
-# ---- rule file validation -------------------------------------------------------------------------
+# ---- rule file validation
+# -------------------------------------------------------------------------
+
 
 def test_unknown_label(raw):
     raw['table']['rows']['PS'][2] = 'HUGE'
@@ -186,7 +195,9 @@ def test_duplicate_rule(raw):
 
 def test_rule_naming_wrong_variables(raw):
     raw['rules'][0]['if'] = {'E': 'ZO', 'SE': 'P'}
-    with pytest.raises(RuleBaseError, match=r'rules\[0\]: the condition must name exactly E, DE, SE'):
+    with pytest.raises(
+        RuleBaseError, match=r'rules\[0\]: the condition must name exactly E, DE, SE'
+    ):
         rule_bases_from_dict(raw)
 
 
@@ -202,10 +213,13 @@ def test_missing_rule_file(tmp_path):
         load_rule_base(tmp_path / 'none.yaml')
 
 
-# ---- reshaped surfaces (the tuner's --tune-surface) -------------------------------------------------
+# ---- reshaped surfaces (the tuner's --tune-surface)
+# -------------------------------------------------
+
 
 def test_reshaping_to_the_papers_values_is_the_same_knowledge():
     from vsfuzzy_controller.fuzzy import reshape_knowledge
+
     kb = load_rule_base()
     assert reshape_knowledge(kb) is kb
 
@@ -214,18 +228,19 @@ def test_a_reshaped_surface_stays_a_partition_odd_symmetric_and_monotone():
     import numpy as np
     from vsfuzzy_controller.fuzzy import reshape_knowledge
     from vsfuzzy_controller.lut import build_tables
+
     kb = reshape_knowledge(load_rule_base(), output=0.3, error=0.2, error_rate=0.7)
     e_var = kb.two_input.inputs[0]
     xs = np.linspace(-1, 1, 2001)
     total = sum(s.membership_array(xs) for s in e_var.sets)
-    assert np.allclose(total, 1.0)                                    # a partition everywhere
+    assert np.allclose(total, 1.0)  # a partition everywhere
     assert [s.centre for s in kb.two_input.output.sets] == [-1.0, -0.3, 0.0, 0.3, 1.0]
     assert [s.centre for s in e_var.sets] == [-1.0, -0.2, 0.0, 0.2, 1.0]
     for e, de in ((0.1, 0.05), (0.3, -0.6), (0.9, 0.2)):
-        assert kb.pd(-e, -de) == pytest.approx(-kb.pd(e, de), abs=1e-12)      # odd symmetry
+        assert kb.pd(-e, -de) == pytest.approx(-kb.pd(e, de), abs=1e-12)  # odd symmetry
     u = [kb.pd(e, 0.0) for e in np.linspace(-1, 1, 201)]
-    assert all(b >= a - 1e-12 for a, b in zip(u, u[1:]))                      # monotone in E
-    tables = build_tables(kb, 0.1)                                            # rebuilt tables
+    assert all(b >= a - 1e-12 for a, b in zip(u, u[1:]))  # monotone in E
+    tables = build_tables(kb, 0.1)  # rebuilt tables
     for e in np.linspace(-1, 1, 21):
         for de in np.linspace(-1, 1, 21):
             assert tables.pd(e, de) == pytest.approx(kb.pd(e, de), abs=1e-12)
@@ -235,6 +250,7 @@ def test_the_shape_is_a_controller_parameter():
     from scara_model import load_model
     from vsfuzzy_controller.settings import build_controller
     from vsfuzzy_ros.params import ParameterError
+
     model = load_model()
     paper = build_controller({'controller': 'vsfuzzy'}, model)
     shaped = build_controller({'controller': 'vsfuzzy', 'shape.error': 0.2}, model)

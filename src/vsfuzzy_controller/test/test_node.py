@@ -4,7 +4,6 @@ import math
 
 import pytest
 from rclpy.parameter import Parameter
-
 from scara_model import load_model
 from vsfuzzy_controller.node import ControllerNode
 from vsfuzzy_ros.joint_state import make_joint_state
@@ -41,9 +40,9 @@ def ref(k, pos=(0.01, 0.02), vel=(0.0, 0.0), names=NAMES):
 def test_lockstep_pairs_by_stamp_in_any_arrival_order():
     node, out = make_node()
     node._on_reference(ref(0))
-    assert out.commands == []                       # waits for the state of sample 0
+    assert out.commands == []  # waits for the state of sample 0
     node._on_state(state(0))
-    node._on_state(state(1))                        # state first this time
+    node._on_state(state(1))  # state first this time
     assert len(out.commands) == 1
     node._on_reference(ref(1, pos=(0.02, 0.0)))
     assert [c.header.stamp.nanosec for c in out.commands] == [0, NS]
@@ -61,21 +60,26 @@ def test_no_sample_is_answered_twice_or_with_a_wrong_reference():
         node._on_reference(ref(k, pos=(0.001 * k, 0.0)))
     for k in (0, 1, 2, 3, 4):
         node._on_state(state(k))
-    node._on_reference(ref(2))                      # a late duplicate: stamp going back
+    node._on_reference(ref(2))  # a late duplicate: stamp going back
     stamps = [c.header.stamp.nanosec for c in out.commands]
     assert stamps == [0, NS, 2 * NS, 3 * NS, 4 * NS]
-    assert [s.joints[0].reference_position for s in out.states] == pytest.approx([0.001 * k for k in range(5)])
+    assert [s.joints[0].reference_position for s in out.states] == pytest.approx(
+        [0.001 * k for k in range(5)]
+    )
     assert node.rejected == 1
     node.destroy_node()
 
 
-@pytest.mark.parametrize('bad, reason', [
-    (lambda: state(0, pos=(math.nan, 0.0)), 'non-finite'),
-    (lambda: state(0, vel=(0.0, math.inf)), 'non-finite'),
-    (lambda: state(0, names=('a', 'b')), 'do not match'),
-    (lambda: state(0, names=tuple(reversed(NAMES))), 'do not match'),
-    (lambda: make_joint_state(NAMES, 0, (0.0,), (0.0, 0.0)), 'position has 1 values'),
-])
+@pytest.mark.parametrize(
+    'bad, reason',
+    [
+        (lambda: state(0, pos=(math.nan, 0.0)), 'non-finite'),
+        (lambda: state(0, vel=(0.0, math.inf)), 'non-finite'),
+        (lambda: state(0, names=('a', 'b')), 'do not match'),
+        (lambda: state(0, names=tuple(reversed(NAMES))), 'do not match'),
+        (lambda: make_joint_state(NAMES, 0, (0.0,), (0.0, 0.0)), 'position has 1 values'),
+    ],
+)
 def test_malformed_state_gets_zero_torque_and_is_counted(bad, reason, caplog):
     node, out = make_node()
     node._on_reference(ref(0))
@@ -111,12 +115,12 @@ def test_stamps_going_back_are_rejected():
 def test_realtime_uses_the_freshest_reference_and_refuses_old_ones():
     node, out = make_node(timing='realtime', max_reference_age=0.012)
     node._on_state(state(0))
-    assert list(out.commands[-1].effort) == [0.0, 0.0]            # no reference yet
+    assert list(out.commands[-1].effort) == [0.0, 0.0]  # no reference yet
     node._on_reference(ref(1, pos=(0.01, 0.0)))
     node._on_reference(ref(2, pos=(0.02, 0.0)))
     node._on_state(state(3))
-    assert out.states[-1].joints[0].reference_position == 0.02     # freshest
-    node._on_state(state(5))                                       # 15 ms old: refused
+    assert out.states[-1].joints[0].reference_position == 0.02  # freshest
+    node._on_state(state(5))  # 15 ms old: refused
     assert list(out.commands[-1].effort) == [0.0, 0.0]
     assert out.commands[-1].header.stamp.nanosec == 5 * NS
     node.destroy_node()
@@ -137,8 +141,12 @@ def test_parameters_are_validated_at_runtime():
 def test_invalid_parameters_refuse_to_start():
     with pytest.raises(StartupError, match="'controller'.*not one of"):
         ControllerNode(parameter_overrides=[Parameter('controller', value='lqr')])
-    with pytest.raises(StartupError, match="'switching.max_steady_state_error': expected 2 values"):
-        ControllerNode(parameter_overrides=[Parameter('switching.max_steady_state_error', value=[0.1])])
+    with pytest.raises(
+        StartupError, match="'switching.max_steady_state_error': expected 2 values"
+    ):
+        ControllerNode(
+            parameter_overrides=[Parameter('switching.max_steady_state_error', value=[0.1])]
+        )
 
 
 @pytest.mark.parametrize('topic', ['joint_states', 'joint_reference'])
@@ -146,14 +154,17 @@ def test_one_future_stamped_message_does_not_disable_the_lockstep_controller(top
     node, out = make_node()
     node._on_reference(ref(0))
     node._on_state(state(0))
-    bogus = make_joint_state(NAMES, 2_000_000_000 * 1_000_000_000, (0.0, 0.0), (0.0, 0.0))   # sec = 2e9
+    bogus = make_joint_state(
+        NAMES, 2_000_000_000 * 1_000_000_000, (0.0, 0.0), (0.0, 0.0)
+    )  # sec = 2e9
     (node._on_state if topic == 'joint_states' else node._on_reference)(bogus)
     assert node.rejected == 1
-    for k in range(1, 51):                           # every one of the next 50 good samples answered
+    for k in range(1, 51):  # every one of the next 50 good samples answered
         node._on_reference(ref(k))
         node._on_state(state(k))
-    assert [c.header.stamp.nanosec + c.header.stamp.sec * 10 ** 9 for c in out.commands] == \
-        [k * NS for k in range(51)]
+    assert [c.header.stamp.nanosec + c.header.stamp.sec * 10**9 for c in out.commands] == [
+        k * NS for k in range(51)
+    ]
     node.destroy_node()
 
 
@@ -161,12 +172,12 @@ def test_one_future_stamped_message_does_not_disable_the_lockstep_controller(top
 def test_absurd_but_finite_inputs_are_rejected_with_zero_torque_and_later_torques_stay_finite(law):
     node, out = make_node(controller=law, **{'pid.anti_windup': 'back_calculation'})
     node._on_reference(ref(0))
-    node._on_state(state(0, pos=(1.7e308, 0.0)))      # a state no resolver produces
+    node._on_state(state(0, pos=(1.7e308, 0.0)))  # a state no resolver produces
     assert out.commands[-1].effort.tolist() == [0.0, 0.0] and node.rejected == 1
-    node._on_reference(ref(1, pos=(100.0, 0.0)))     # a reference outside the joint limits
+    node._on_reference(ref(1, pos=(100.0, 0.0)))  # a reference outside the joint limits
     node._on_state(state(1))
     assert out.commands[-1].effort.tolist() == [0.0, 0.0] and node.rejected == 2
-    node._on_state(state(2, vel=(1e6, 0.0)))          # faster than any motor
+    node._on_state(state(2, vel=(1e6, 0.0)))  # faster than any motor
     assert node.rejected == 3
     for k in range(3, 20):
         node._on_reference(ref(k))
@@ -181,7 +192,7 @@ def test_a_republished_sample_is_answered_again_with_the_same_command():
     node, out = make_node()
     node._on_reference(ref(0))
     node._on_state(state(0))
-    node._on_state(state(0))                         # the sim re-published sample 0 (a lost command)
+    node._on_state(state(0))  # the sim re-published sample 0 (a lost command)
     assert len(out.commands) == 2 and out.commands[0] is out.commands[1]
     assert node.duplicates == 1 and node.rejected == 0
     node.destroy_node()
@@ -196,11 +207,16 @@ def test_new_runtime_parameters_take_effect_or_are_refused():
     node, out = make_node()
     assert node.set_parameters([Parameter('switching.mode', value='soft')])[0].successful
     assert node.law.soft
-    assert node.set_parameters([Parameter('plausibility.position_margin', value=0.0)])[0].successful
+    assert node.set_parameters([Parameter('plausibility.position_margin', value=0.0)])[
+        0
+    ].successful
     node._on_reference(ref(0))
-    node._on_state(state(0, pos=(3.2, 0.0)))          # beyond the limit, now without a margin
+    node._on_state(state(0, pos=(3.2, 0.0)))  # beyond the limit, now without a margin
     assert node.rejected == 1 and out.commands[-1].effort.tolist() == [0.0, 0.0]
-    for name, value in (('switching.mode', 'fuzzy'), ('shape.error', 0.3),
-                        ('switching.soft.rate_full', [1.0, 1.0])):   # full above zero: refused
+    for name, value in (
+        ('switching.mode', 'fuzzy'),
+        ('shape.error', 0.3),
+        ('switching.soft.rate_full', [1.0, 1.0]),
+    ):  # full above zero: refused
         assert not node.set_parameters([Parameter(name, value=value)])[0].successful, name
     node.destroy_node()

@@ -1,4 +1,5 @@
-"""The control laws: variable-structure fuzzy (the paper's proposal), conventional fuzzy PD, PID.
+"""
+The control laws: variable-structure fuzzy (the paper's proposal), conventional fuzzy PD, PID.
 
 All three share one interface (:class:`Controller`): per sample, measured (theta, theta_dot) and
 reference (theta_d, theta_dot_d) of both joints in, saturated torques out; per-axis diagnostics are
@@ -17,13 +18,13 @@ Variable structure (paper §2.2), per axis, at sample k:
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
+import math
 from typing import Sequence
 
 from .fuzzy import FuzzyKnowledge
-from .lut import FuzzyTables, build_tables
+from .lut import build_tables, FuzzyTables
 
 __all__ = [
     'AxisDiagnostics',
@@ -40,7 +41,7 @@ __all__ = [
     'DirectSurface',
 ]
 
-MODE_PD = 0    # values equal vsfuzzy_msgs/JointControlState MODE_PD / MODE_PID
+MODE_PD = 0  # values equal vsfuzzy_msgs/JointControlState MODE_PD / MODE_PID
 MODE_PID = 1
 ERROR_RATE_SOURCES = ('difference', 'velocity')
 SWITCHING_MODES = ('crisp', 'soft')
@@ -48,14 +49,30 @@ SURFACES = ('paper', 'fine', 'direct')
 
 
 class AxisDiagnostics:
-    """What one axis did at the last sample (mutable, reused every sample to keep the loop cheap)."""
+    """
+    What one axis did at the last sample.
 
-    __slots__ = ('mode', 'membership', 'error', 'error_rate', 'error_integral', 'scaled_error',
-                 'scaled_error_rate', 'scaled_error_integral', 'output', 'torque', 'saturated', 'fallback')
+    (mutable, reused every sample to keep the loop cheap).
+    """
+
+    __slots__ = (
+        'mode',
+        'membership',
+        'error',
+        'error_rate',
+        'error_integral',
+        'scaled_error',
+        'scaled_error_rate',
+        'scaled_error_integral',
+        'output',
+        'torque',
+        'saturated',
+        'fallback',
+    )
 
     def __init__(self) -> None:
         self.mode = MODE_PD
-        self.membership = 0.0     # of "steady state": 0 or 1 when crisp, in [0, 1] when soft
+        self.membership = 0.0  # of "steady state": 0 or 1 when crisp, in [0, 1] when soft
         self.error = self.error_rate = self.error_integral = 0.0
         self.scaled_error = self.scaled_error_rate = self.scaled_error_integral = 0.0
         self.output = self.torque = 0.0
@@ -85,12 +102,20 @@ class Controller(ABC):
         """Forget the past (previous errors, integrals, flags)."""
 
     @abstractmethod
-    def step(self, theta: Sequence[float], omega: Sequence[float],
-             theta_d: Sequence[float], omega_d: Sequence[float], dt: float | None = None) -> tuple[float, float]:
-        """Torques [N m] answering one sample; angles in rad, rates in rad/s.
+    def step(
+        self,
+        theta: Sequence[float],
+        omega: Sequence[float],
+        theta_d: Sequence[float],
+        omega_d: Sequence[float],
+        dt: float | None = None,
+    ) -> tuple[float, float]:
+        """
+        Torques [N m] answering one sample; angles in rad, rates in rad/s.
 
         ``dt``: the time since the previous sample [s] when it is not the nominal sample time (real
-        time, where a sample can be lost); differences and integrals use it."""
+        time, where a sample can be lost); differences and integrals use it.
+        """
 
 
 def _check_choice(name: str, value: str | None, choices: Sequence[str]) -> None:
@@ -126,28 +151,42 @@ def _saturate(u: float, limit: float) -> float:
 class AxisFuzzyParams:
     """Scaling (paper Table 1) and switching thresholds of one axis."""
 
-    error_scale: float            # rad mapped to E = 1
-    error_rate_scale: float       # rad/s mapped to DE = 1
-    error_integral_scale: float   # rad s mapped to SE = 1
-    output_gain: float            # N m for U = 1
-    threshold: float = 3e-5       # rad, |e(k) - e(k-1)| below it may start steady state
-    max_steady_state_error: float = 0.01   # rad, |e| below it may start steady state
-    # Soft switching: mu = min(ramp(|e(k) - e(k-1)|), ramp(|e|)), each ramp 1 up to its "full" value,
-    # falling linearly to 0 at its "zero" value [rad].
+    error_scale: float  # rad mapped to E = 1
+    error_rate_scale: float  # rad/s mapped to DE = 1
+    error_integral_scale: float  # rad s mapped to SE = 1
+    output_gain: float  # N m for U = 1
+    threshold: float = 3e-5  # rad, |e(k) - e(k-1)| below it may start steady state
+    max_steady_state_error: float = 0.01  # rad, |e| below it may start steady state
+    # Soft switching: mu = min(ramp(|e(k) - e(k-1)|), ramp(|e|)), each ramp 1 up to its "full"
+    # value, falling linearly to 0 at its "zero" value [rad].
     soft_rate_full: float = 1.5e-5
     soft_rate_zero: float = 4.8e-4
     soft_error_full: float = 0.005
     soft_error_zero: float = 0.01
 
     def __post_init__(self) -> None:
-        for key in ('error_scale', 'error_rate_scale', 'error_integral_scale', 'output_gain',
-                    'threshold', 'max_steady_state_error', 'soft_rate_full', 'soft_rate_zero',
-                    'soft_error_full', 'soft_error_zero'):
+        for key in (
+            'error_scale',
+            'error_rate_scale',
+            'error_integral_scale',
+            'output_gain',
+            'threshold',
+            'max_steady_state_error',
+            'soft_rate_full',
+            'soft_rate_zero',
+            'soft_error_full',
+            'soft_error_zero',
+        ):
             v = getattr(self, key)
             if not (math.isfinite(v) and v > 0.0):
                 raise ValueError(f'{key} must be finite and > 0, got {v}')
-        if not (self.soft_rate_full < self.soft_rate_zero and self.soft_error_full < self.soft_error_zero):
-            raise ValueError('soft switching: each "full" breakpoint must be below its "zero" breakpoint')
+        if not (
+            self.soft_rate_full < self.soft_rate_zero
+            and self.soft_error_full < self.soft_error_zero
+        ):
+            raise ValueError(
+                'soft switching: each "full" breakpoint must be below its "zero" breakpoint'
+            )
 
 
 class DirectSurface:
@@ -176,7 +215,8 @@ def make_surface(knowledge: FuzzyKnowledge, surface: str = 'paper', fine_step: f
 
 
 class FuzzyController(Controller):
-    """The variable-structure fuzzy controller; with ``switching=False`` the conventional fuzzy PD.
+    """
+    The variable-structure fuzzy controller; with ``switching=False`` the conventional fuzzy PD.
 
     ``switching_mode='crisp'`` is the paper's flag.  ``'soft'`` (beyond the paper, its "future
     work"): a membership mu of steady state from |e(k) - e(k-1)| and |e(k)| (``AxisFuzzyParams``
@@ -186,9 +226,17 @@ class FuzzyController(Controller):
     at a switch.  At mu = 0 the output is the PD table's, at mu = 1 the PID table's.
     """
 
-    def __init__(self, surface: FuzzyTables | DirectSurface, axes: Sequence[AxisFuzzyParams],
-                 sample_time: float, torque_limits: Sequence[float], *, switching: bool = True,
-                 error_rate_source: str = 'difference', switching_mode: str = 'crisp') -> None:
+    def __init__(
+        self,
+        surface: FuzzyTables | DirectSurface,
+        axes: Sequence[AxisFuzzyParams],
+        sample_time: float,
+        torque_limits: Sequence[float],
+        *,
+        switching: bool = True,
+        error_rate_source: str = 'difference',
+        switching_mode: str = 'crisp',
+    ) -> None:
         super().__init__(sample_time, torque_limits)
         if len(axes) != 2:
             raise ValueError('two axes expected')
@@ -209,14 +257,26 @@ class FuzzyController(Controller):
         self.diagnostics = [AxisDiagnostics(), AxisDiagnostics()]
 
     def set_axes(self, axes: Sequence[AxisFuzzyParams]) -> None:
-        """New scaling / thresholds between samples; state carries over (the law is memoryless
-        apart from e(k-1) and the integral, both in physical units)."""
+        """
+        Apply new scaling / thresholds between samples.
+
+        State carries over (the law is memoryless apart from e(k-1) and the integral, both in
+        physical units).
+        """
         self.configure(axes=axes)
 
-    def configure(self, *, axes: Sequence[AxisFuzzyParams] | None = None, error_rate_source: str | None = None,
-                  switching_mode: str | None = None) -> None:
-        """Change settings between samples, validated as a whole (nothing changes on an error); the
-        state carries over, so the change is bumpless."""
+    def configure(
+        self,
+        *,
+        axes: Sequence[AxisFuzzyParams] | None = None,
+        error_rate_source: str | None = None,
+        switching_mode: str | None = None,
+    ) -> None:
+        """
+        Change settings between samples, validated as a whole (nothing changes on an error).
+
+        The state carries over, so the change is bumpless.
+        """
         _check_pair(axes, AxisFuzzyParams)
         _check_choice('error_rate_source', error_rate_source, ERROR_RATE_SOURCES)
         _check_choice('switching_mode', switching_mode, SWITCHING_MODES)
@@ -227,7 +287,9 @@ class FuzzyController(Controller):
         if switching_mode is not None:
             self.soft = self.switching and switching_mode == 'soft'
 
-    def _error(self, i: int, theta, omega, theta_d, omega_d, T: float) -> tuple[float, float | None, float]:
+    def _error(
+        self, i: int, theta, omega, theta_d, omega_d, T: float
+    ) -> tuple[float, float | None, float]:
         """(e(k), e(k-1) or None, e_dot) of axis i."""
         e = theta_d[i] - theta[i]
         prev = self._prev_error[i]
@@ -235,9 +297,20 @@ class FuzzyController(Controller):
             return e, prev, omega_d[i] - omega[i]
         return e, prev, (e - prev) / T
 
-    def _output(self, i: int, e: float, e_dot: float, E: float, DE: float, SE: float, U: float,
-                fallback: bool, mode: int, mu: float) -> float:
-        """The saturated torque of axis i, its diagnostics filled in."""
+    def _output(
+        self,
+        i: int,
+        e: float,
+        e_dot: float,
+        E: float,
+        DE: float,
+        SE: float,
+        U: float,
+        fallback: bool,
+        mode: int,
+        mu: float,
+    ) -> float:
+        """Return the saturated torque of axis i, its diagnostics filled in."""
         u = U * self.axes[i].output_gain
         tau = _saturate(u, self.torque_limits[i])
         d = self.diagnostics[i]
@@ -257,8 +330,12 @@ class FuzzyController(Controller):
             p = self.axes[i]
             e, prev, e_dot = self._error(i, theta, omega, theta_d, omega_d, T)
             # Steady-state detection needs e(k-1): never on the first sample.
-            steady = (self.switching and prev is not None
-                      and abs(e - prev) < p.threshold and abs(e) < p.max_steady_state_error)
+            steady = (
+                self.switching
+                and prev is not None
+                and abs(e - prev) < p.threshold
+                and abs(e) < p.max_steady_state_error
+            )
             if steady:
                 self._integral[i] = self._integral[i] + e * T if self._flag[i] else e * T
                 self._flag[i] = True
@@ -275,8 +352,18 @@ class FuzzyController(Controller):
                 SE = 0.0
                 U = surface.pd(E, DE)
                 fallback = False
-            out[i] = self._output(i, e, e_dot, E, DE, SE, U, fallback, MODE_PID if steady else MODE_PD,
-                                  1.0 if steady else 0.0)
+            out[i] = self._output(
+                i,
+                e,
+                e_dot,
+                E,
+                DE,
+                SE,
+                U,
+                fallback,
+                MODE_PID if steady else MODE_PD,
+                1.0 if steady else 0.0,
+            )
         return out[0], out[1]
 
     def _step_soft(self, theta, omega, theta_d, omega_d, dt=None) -> tuple[float, float]:
@@ -286,8 +373,14 @@ class FuzzyController(Controller):
         for i in (0, 1):
             p = self.axes[i]
             e, prev, e_dot = self._error(i, theta, omega, theta_d, omega_d, T)
-            mu = 0.0 if prev is None else min(_ramp_down(abs(e - prev), p.soft_rate_full, p.soft_rate_zero),
-                                              _ramp_down(abs(e), p.soft_error_full, p.soft_error_zero))
+            mu = (
+                0.0
+                if prev is None
+                else min(
+                    _ramp_down(abs(e - prev), p.soft_rate_full, p.soft_rate_zero),
+                    _ramp_down(abs(e), p.soft_error_full, p.soft_error_zero),
+                )
+            )
             integral = mu * (self._integral[i] + e * T)
             self._integral[i] = integral if math.isfinite(integral) else 0.0
             self._prev_error[i] = e if math.isfinite(e) else None
@@ -299,11 +392,14 @@ class FuzzyController(Controller):
             if mu > 0.0:
                 U_pid, fallback = surface.pid(E, DE, SE)
                 U = (1.0 - mu) * U + mu * U_pid
-            out[i] = self._output(i, e, e_dot, E, DE, SE, U, fallback, MODE_PID if mu >= 0.5 else MODE_PD, mu)
+            out[i] = self._output(
+                i, e, e_dot, E, DE, SE, U, fallback, MODE_PID if mu >= 0.5 else MODE_PD, mu
+            )
         return out[0], out[1]
 
 
-# ---- PID ------------------------------------------------------------------------------------------
+# ---- PID
+# ------------------------------------------------------------------------------------------
 
 DERIVATIVE_MODES = ('error', 'measurement')
 ANTI_WINDUP_MODES = ('conditional', 'back_calculation', 'none')
@@ -316,7 +412,7 @@ class AxisPidParams:
     kp: float
     ki: float
     kd: float
-    tracking_time: float = 0.05   # s, back-calculation time constant
+    tracking_time: float = 0.05  # s, back-calculation time constant
 
     def __post_init__(self) -> None:
         for key in ('kp', 'ki', 'kd'):
@@ -328,22 +424,29 @@ class AxisPidParams:
 
 
 class PidController(Controller):
-    """Discrete PID per axis with output saturation and anti-windup.
+    """
+    Discrete PID per axis with output saturation and anti-windup.
 
     * derivative on ``'error'``: (e(k) - e(k-1)) / T, or on ``'measurement'``: -(theta(k) -
-      theta(k-1)) / T plus the reference velocity theta_dot_d (so tracking keeps its feed-through but a
-      step in the reference gives no derivative kick);
+      theta(k-1)) / T plus the reference velocity theta_dot_d (so tracking keeps its feed-through
+      but a step in the reference gives no derivative kick);
     * the integral is kept in torque units (sum of ki e T), so a change of ki is bumpless;
-    * anti-windup ``'conditional'``: the integral does not grow while the output is saturated in the
-      direction the error pushes; ``'back_calculation'``: the integral is bled by
-      (tau_sat - u) T / tracking_time; ``'none'``.
+    * anti-windup ``'conditional'``: the integral does not grow while the output is saturated in
+      the direction the error pushes; ``'back_calculation'``: the integral is bled by (tau_sat - u)
+      T / tracking_time; ``'none'``.
     """
 
     name = 'pid'
 
-    def __init__(self, gains: Sequence[AxisPidParams], sample_time: float,
-                 torque_limits: Sequence[float], *, derivative: str = 'error',
-                 anti_windup: str = 'conditional') -> None:
+    def __init__(
+        self,
+        gains: Sequence[AxisPidParams],
+        sample_time: float,
+        torque_limits: Sequence[float],
+        *,
+        derivative: str = 'error',
+        anti_windup: str = 'conditional',
+    ) -> None:
         super().__init__(sample_time, torque_limits)
         _check_choice('derivative', derivative, DERIVATIVE_MODES)
         _check_choice('anti_windup', anti_windup, ANTI_WINDUP_MODES)
@@ -363,10 +466,18 @@ class PidController(Controller):
     def set_gains(self, gains: Sequence[AxisPidParams]) -> None:
         self.configure(gains=gains)
 
-    def configure(self, *, gains: Sequence[AxisPidParams] | None = None, derivative: str | None = None,
-                  anti_windup: str | None = None) -> None:
-        """Change settings between samples, validated as a whole (nothing changes on an error); the
-        integral is kept in torque units, so a change of gains is bumpless."""
+    def configure(
+        self,
+        *,
+        gains: Sequence[AxisPidParams] | None = None,
+        derivative: str | None = None,
+        anti_windup: str | None = None,
+    ) -> None:
+        """
+        Change settings between samples, validated as a whole (nothing changes on an error).
+
+        The integral is kept in torque units, so a change of gains is bumpless.
+        """
         _check_pair(gains, AxisPidParams)
         _check_choice('derivative', derivative, DERIVATIVE_MODES)
         _check_choice('anti_windup', anti_windup, ANTI_WINDUP_MODES)
@@ -406,11 +517,11 @@ class PidController(Controller):
                 integral = candidate + (tau - u) * T / g.tracking_time
             else:
                 integral = candidate
-            if math.isfinite(integral):          # an absurd input must not poison later samples
+            if math.isfinite(integral):  # an absurd input must not poison later samples
                 self._integral[i] = integral
             d.mode = MODE_PD
             d.error, d.error_rate = e, rate
-            d.error_integral = integral / g.ki if g.ki > 0.0 else 0.0   # rad s
+            d.error_integral = integral / g.ki if g.ki > 0.0 else 0.0  # rad s
             d.scaled_error = d.scaled_error_rate = d.scaled_error_integral = 0.0
             d.output = u / limit if math.isfinite(u) else tau / limit
             d.torque, d.saturated, d.fallback = tau, saturated, False

@@ -1,20 +1,21 @@
-"""Pre-computed look-up tables of the fuzzy surfaces and their interpolation (paper §3, Fig. 5).
+"""
+Pre-computed look-up tables of the fuzzy surfaces and their interpolation (paper §3, Fig. 5).
 
 The paper's tables:
 
 * 2-D, 21 x 21: SE = 0, E and DE over [-1, 1] in steps of 0.1 (the fuzzy PD surface);
-* 3-D, 11 x 11 x 21: E and DE over [-0.5, 0.5], SE over [-1, 1], steps of 0.1 (the fuzzy PID surface
-  near the origin, where steady state lives).
+* 3-D, 11 x 11 x 21: E and DE over [-0.5, 0.5], SE over [-1, 1], steps of 0.1 (the fuzzy PID
+  surface near the origin, where steady state lives).
 
 Together 441 + 2541 = 2982 entries instead of 9261 for a full 21^3 table (67.8 % saved).
 
 Domain policy: the 2-D table covers the whole (clipped) input square.  The 3-D table is used only
 inside its domain |E| <= 0.5, |DE| <= 0.5; outside it the three-input output comes from direct
-inference (exact, and rare: the steady-state flag needs |e| < e_ss_max, far inside the domain with the
-default parameters).
+inference (exact, and rare: the steady-state flag needs |e| < e_ss_max, far inside the domain with
+the default parameters).
 
-Interpolation is the paper's multilinear formula.  Lookups are pure Python on flat lists: one sample
-for two joints must cost a few microseconds.
+Interpolation is the paper's multilinear formula.  Lookups are pure Python on flat lists: one
+sample for two joints must cost a few microseconds.
 """
 
 from __future__ import annotations
@@ -87,8 +88,9 @@ class Table2D:
         v = self._v
         b = i * self._ny + j
         c = b + self._ny
-        return ((1.0 - tx) * ((1.0 - ty) * v[b] + ty * v[b + 1])
-                + tx * ((1.0 - ty) * v[c] + ty * v[c + 1]))
+        return (1.0 - tx) * ((1.0 - ty) * v[b] + ty * v[b + 1]) + tx * (
+            (1.0 - ty) * v[c] + ty * v[c + 1]
+        )
 
 
 class Table3D:
@@ -100,8 +102,8 @@ class Table3D:
         self.gx, self.gy, self.gz = gx, gy, gz
         self.array = values
         self._v = values.ravel().tolist()
-        self._sy = gz.count              # stride of y in the flat list
-        self._sx = gy.count * gz.count   # stride of x
+        self._sy = gz.count  # stride of y in the flat list
+        self._sx = gy.count * gz.count  # stride of x
         self._x0, self._ix, self._lx = gx.start, 1.0 / gx.step, gx.count - 1
         self._y0, self._iy, self._ly = gy.start, 1.0 / gy.step, gy.count - 1
         self._z0, self._iz, self._lz = gz.start, 1.0 / gz.step, gz.count - 1
@@ -127,8 +129,16 @@ class Table3D:
         u6, u8 = v[bx], v[bx + 1]
         u7, u5 = v[bx + self._sy], v[bx + self._sy + 1]
         gx, gy, gz = 1.0 - fx, 1.0 - fy, 1.0 - fz
-        return (gx * gy * gz * u1 + gx * gy * fz * u2 + gx * fy * fz * u3 + gx * fy * gz * u4
-                + fx * fy * fz * u5 + fx * gy * gz * u6 + fx * fy * gz * u7 + fx * fz * gy * u8)
+        return (
+            gx * gy * gz * u1
+            + gx * gy * fz * u2
+            + gx * fy * fz * u3
+            + gx * fy * gz * u4
+            + fx * fy * fz * u5
+            + fx * gy * gz * u6
+            + fx * fy * gz * u7
+            + fx * fz * gy * u8
+        )
 
 
 @dataclass(frozen=True)
@@ -148,12 +158,12 @@ class TableMemory:
         """Fraction of memory saved against the full table."""
         return 1.0 - self.entries / self.entries_full
 
-    def bytes(self, itemsize: int = 8) -> int:
+    def size_bytes(self, itemsize: int = 8) -> int:
         return self.entries * itemsize
 
 
 class FuzzyTables:
-    """The PD (2-D) and PID (3-D) surfaces as tables, with direct inference outside the 3-D domain."""
+    """The PD (2-D) and PID (3-D) surfaces as tables; direct inference outside the 3-D domain."""
 
     def __init__(self, knowledge: FuzzyKnowledge, pd: Table2D, pid: Table3D) -> None:
         self.knowledge = knowledge
@@ -175,11 +185,12 @@ class FuzzyTables:
     def memory(self) -> TableMemory:
         step = self.pid_table.gz.step
         n_full = int(round(2.0 / step)) + 1
-        return TableMemory(self.pd_table.entries, self.pid_table.entries, n_full ** 3)
+        return TableMemory(self.pd_table.entries, self.pid_table.entries, n_full**3)
 
 
-def build_tables(knowledge: FuzzyKnowledge, step: float = 0.1,
-                 pid_half_range: float = 0.5) -> FuzzyTables:
+def build_tables(
+    knowledge: FuzzyKnowledge, step: float = 0.1, pid_half_range: float = 0.5
+) -> FuzzyTables:
     """Generate the tables from direct inference: the paper's at ``step=0.1``; finer on request."""
     g2 = Grid.over(-1.0, 1.0, step)
     g3 = Grid.over(-pid_half_range, pid_half_range, step)

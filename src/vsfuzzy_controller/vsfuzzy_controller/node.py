@@ -1,15 +1,16 @@
-"""The controller node: joint_states + joint_reference in, joint_commands + controller_state out.
+"""
+The controller node: joint_states + joint_reference in, joint_commands + controller_state out.
 
     ros2 run vsfuzzy_controller controller [--ros-args -p controller:=fuzzy_pd ...]
 
-Lock-step timing pairs a joint_states and a joint_reference carrying the same stamp (the sample) and
-answers with a joint_commands of that stamp; nothing is answered twice or paired with the wrong
+Lock-step timing pairs a joint_states and a joint_reference carrying the same stamp (the sample)
+and answers with a joint_commands of that stamp; nothing is answered twice or paired with the wrong
 sample, so a simulated run is deterministic.  Real-time timing answers each joint_states with the
 freshest reference, refusing one older than ``max_reference_age``.
 
-A malformed message (wrong names or lengths, NaN / inf, a stamp going back) is rejected, counted and
-logged (throttled); the sample it belongs to is answered with zero torque when its stamp is known,
-and the law restarts from scratch when valid data returns.
+A malformed message (wrong names or lengths, NaN / inf, a stamp going back) is rejected, counted
+and logged (throttled); the sample it belongs to is answered with zero torque when its stamp is
+known, and the law restarts from scratch when valid data returns.
 """
 
 from __future__ import annotations
@@ -18,26 +19,37 @@ import time
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
-
 from scara_model import load_model
+from sensor_msgs.msg import JointState
 from vsfuzzy_msgs.msg import ControllerState, JointControlState
 from vsfuzzy_ros import qos
-from vsfuzzy_ros.joint_state import JointStateError, make_joint_state, parse_joint_state, stamp_to_ns
-from vsfuzzy_ros.node import StartupError, run
-from vsfuzzy_ros.params import ParameterError, declare_parameters, validate
+from vsfuzzy_ros.joint_state import (
+    JointStateError,
+    make_joint_state,
+    parse_joint_state,
+    stamp_to_ns,
+)
+from vsfuzzy_ros.node import run, StartupError
+from vsfuzzy_ros.params import declare_parameters, ParameterError, validate
 
 from .controllers import FuzzyController, PidController
 from .pairing import DUPLICATE, InputRejected, LockstepPairing, ReferenceBuffer
-from .settings import (RUNTIME_FIXED, SPECS, build_controller, default_parameters, fuzzy_axes, input_guard,
-                       pid_gains)
+from .settings import (
+    build_controller,
+    default_parameters,
+    fuzzy_axes,
+    input_guard,
+    pid_gains,
+    RUNTIME_FIXED,
+    SPECS,
+)
 
 THROTTLE_S = 2.0
-MAX_DT_SAMPLES = 10     # real time: a longer gap is treated as 10 samples (the law restarts after a rejection anyway)
+# Real time: a longer gap is treated as 10 samples (the law restarts after a rejection anyway).
+MAX_DT_SAMPLES = 10
 
 
 class ControllerNode(Node):
-
     def __init__(self, **node_options) -> None:
         super().__init__('controller', **node_options)
         self.model = load_model()
@@ -69,17 +81,22 @@ class ControllerNode(Node):
         self._last_answered = 0
         self._last_command: JointState | None = None
         self.get_logger().info(
-            f"{self.law.name} controller, {self.values['timing']} timing, "
-            f"surface {self.values['surface']}, T = {self.model.sample_time * 1e3:.1f} ms")
+            f'{self.law.name} controller, {self.values["timing"]} timing, '
+            f'surface {self.values["surface"]}, T = {self.model.sample_time * 1e3:.1f} ms'
+        )
 
     # ---- parameters ---------------------------------------------------------------------------
     def _check_parameters(self, params) -> SetParametersResult:
         changed = {p.name: p.value for p in params}
         fixed = sorted(set(changed) & RUNTIME_FIXED)
         if fixed:
-            return SetParametersResult(successful=False, reason=(
-                f"parameter '{fixed[0]}' cannot change while running (a new law would not be "
-                'bumpless): restart the node with the new value'))
+            return SetParametersResult(
+                successful=False,
+                reason=(
+                    f"parameter '{fixed[0]}' cannot change while running (a new law would not be "
+                    'bumpless): restart the node with the new value'
+                ),
+            )
         try:
             candidate = validate(SPECS, {**self.values, **changed})
             fuzzy_axes(candidate)
@@ -97,18 +114,25 @@ class ControllerNode(Node):
         # Scaling, thresholds and gains act from the next sample; the law keeps its state (errors
         # and integrals are in physical units), so the change is bumpless.
         if isinstance(self.law, FuzzyController):
-            self.law.configure(axes=fuzzy_axes(self.values), error_rate_source=self.values['error_rate_source'],
-                               switching_mode=self.values['switching.mode'])
+            self.law.configure(
+                axes=fuzzy_axes(self.values),
+                error_rate_source=self.values['error_rate_source'],
+                switching_mode=self.values['switching.mode'],
+            )
         elif isinstance(self.law, PidController):
-            self.law.configure(gains=pid_gains(self.values), derivative=self.values['pid.derivative'],
-                               anti_windup=self.values['pid.anti_windup'])
+            self.law.configure(
+                gains=pid_gains(self.values),
+                derivative=self.values['pid.derivative'],
+                anti_windup=self.values['pid.anti_windup'],
+            )
         self.get_logger().info('parameters updated: ' + ', '.join(p.name for p in params))
 
     # ---- input --------------------------------------------------------------------------------
     def _reject(self, what: str, reason: str, stamp_ns: int | None) -> None:
         self.rejected += 1
-        self.get_logger().warning(f'rejected {what} ({self.rejected} so far): {reason}',
-                                  throttle_duration_sec=THROTTLE_S)
+        self.get_logger().warning(
+            f'rejected {what} ({self.rejected} so far): {reason}', throttle_duration_sec=THROTTLE_S
+        )
         self._law_fresh = True
         if what == 'joint_states' and stamp_ns is not None:
             self._publish_zero(stamp_ns)
@@ -118,7 +142,9 @@ class ControllerNode(Node):
         stamp = stamp_to_ns(msg.header.stamp)
         try:
             _, pos, vel, _ = parse_joint_state(msg, self.names)
-            (self.guard.check_state if what == 'joint_states' else self.guard.check_reference)(pos, vel)
+            (self.guard.check_state if what == 'joint_states' else self.guard.check_reference)(
+                pos, vel
+            )
         except (JointStateError, InputRejected) as exc:
             self._reject(what, str(exc), stamp if self._plausible_stamp(stamp) else None)
             return None
@@ -143,23 +169,37 @@ class ControllerNode(Node):
                 self._reject('joint_states', str(exc), None)
                 return
             if pair == DUPLICATE:
-                self.duplicates += 1          # a re-published sample: the same answer again
+                self.duplicates += 1  # a re-published sample: the same answer again
                 if self._last_command is not None:
                     self.pub_cmd.publish(self._last_command)
             elif pair is not None:
                 self._answer(pair.state[2], stamp, pos, vel, pair.reference)
             return
-        if stamp <= self.last_state_stamp or stamp > self.get_clock().now().nanoseconds + self._window_ns:
-            self._reject('joint_states', f'stamp {stamp} ns is not after the last one ({self.last_state_stamp} '
-                         'ns) or ahead of this clock by more than the pairing window', None)
+        if (
+            stamp <= self.last_state_stamp
+            or stamp > self.get_clock().now().nanoseconds + self._window_ns
+        ):
+            self._reject(
+                'joint_states',
+                f'stamp {stamp} ns is not after the last one ({self.last_state_stamp} '
+                'ns) or ahead of this clock by more than the pairing window',
+                None,
+            )
             return
         self.last_state_stamp = stamp
-        ref = self.references.at(stamp, self.values['max_reference_age'], self.values['reference_interpolation'])
+        ref = self.references.at(
+            stamp, self.values['max_reference_age'], self.values['reference_interpolation']
+        )
         if ref is None:
             newest = self.references.newest
-            self._reject('joint_reference', 'no reference yet' if newest is None else
-                         f'the freshest reference is {(stamp - newest[2]) * 1e-6:.1f} ms old '
-                         f"(max_reference_age {self.values['max_reference_age'] * 1e3:.1f} ms)", None)
+            self._reject(
+                'joint_reference',
+                'no reference yet'
+                if newest is None
+                else f'the freshest reference is {(stamp - newest[2]) * 1e-6:.1f} ms old '
+                f'(max_reference_age {self.values["max_reference_age"] * 1e3:.1f} ms)',
+                None,
+            )
             self._publish_zero(stamp)
             return
         self._answer(msg.header.stamp, stamp, pos, vel, ref)
@@ -172,8 +212,10 @@ class ControllerNode(Node):
         try:
             if not self.lockstep:
                 if stamp > self.get_clock().now().nanoseconds + self._window_ns:
-                    raise InputRejected(f'joint_reference stamp {stamp} ns is ahead of this clock by more '
-                                        'than the pairing window')
+                    raise InputRejected(
+                        f'joint_reference stamp {stamp} ns is ahead of this clock by more '
+                        'than the pairing window'
+                    )
                 self.references.add(stamp, pos, vel)
                 return
             pair = self.pairing.add_reference(stamp, (pos, vel, stamp))
@@ -194,8 +236,10 @@ class ControllerNode(Node):
             # The interval since the last answered state when it is not one sample (real time, or a
             # lost sample of a board-synchronous run: 2 T).  One sample exactly uses the nominal T,
             # so a lock-step simulation stays bit-for-bit deterministic.
-            dt = min(max((stamp_ns - self._last_answered) / 1e9, 0.2 * self.model.sample_time),
-                     MAX_DT_SAMPLES * self.model.sample_time)
+            dt = min(
+                max((stamp_ns - self._last_answered) / 1e9, 0.2 * self.model.sample_time),
+                MAX_DT_SAMPLES * self.model.sample_time,
+            )
         self._last_answered = stamp_ns
         t0 = time.perf_counter()
         tau = self.law.step(pos, vel, ref[0], ref[1], dt)
@@ -209,19 +253,32 @@ class ControllerNode(Node):
         self.pub_cmd.publish(make_joint_state(self.names, stamp_ns, effort=(0.0, 0.0)))
 
     def _state_message(self, stamp_msg, pos, vel, ref, compute: float) -> ControllerState:
-        msg = ControllerState(controller=self.law.name, compute_time=compute,
-                              rejected_inputs=self.rejected)
+        msg = ControllerState(
+            controller=self.law.name, compute_time=compute, rejected_inputs=self.rejected
+        )
         msg.header.stamp = stamp_msg
         joints = []
         for i, d in enumerate(self.law.diagnostics):
-            joints.append(JointControlState(
-                name=self.names[i], mode=d.mode, steady_state_membership=d.membership,
-                reference_position=ref[0][i], reference_velocity=ref[1][i],
-                measured_position=pos[i], measured_velocity=vel[i],
-                error=d.error, error_rate=d.error_rate, error_integral=d.error_integral,
-                scaled_error=d.scaled_error, scaled_error_rate=d.scaled_error_rate,
-                scaled_error_integral=d.scaled_error_integral, output=d.output,
-                torque=d.torque, saturated=d.saturated))
+            joints.append(
+                JointControlState(
+                    name=self.names[i],
+                    mode=d.mode,
+                    steady_state_membership=d.membership,
+                    reference_position=ref[0][i],
+                    reference_velocity=ref[1][i],
+                    measured_position=pos[i],
+                    measured_velocity=vel[i],
+                    error=d.error,
+                    error_rate=d.error_rate,
+                    error_integral=d.error_integral,
+                    scaled_error=d.scaled_error,
+                    scaled_error_rate=d.scaled_error_rate,
+                    scaled_error_integral=d.scaled_error_integral,
+                    output=d.output,
+                    torque=d.torque,
+                    saturated=d.saturated,
+                )
+            )
         msg.joints = joints
         return msg
 

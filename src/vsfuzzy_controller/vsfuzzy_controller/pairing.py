@@ -1,4 +1,5 @@
-"""What the controller node decides about its inputs, as pure classes (no rclpy, no clock).
+"""
+What the controller node decides about its inputs, as pure classes (no rclpy, no clock).
 
 * :class:`LockstepPairing`: joint_states and joint_reference of the same sample stamp make a pair.
   A stamp not after the last answered sample, or further ahead of it than the pairing window, is
@@ -13,12 +14,19 @@
 
 from __future__ import annotations
 
-import math
-from collections import OrderedDict, deque
+from collections import deque, OrderedDict
 from dataclasses import dataclass
+import math
 from typing import Any, Sequence
 
-__all__ = ['InputRejected', 'Pair', 'LockstepPairing', 'ReferenceBuffer', 'InputGuard', 'DUPLICATE']
+__all__ = [
+    'InputRejected',
+    'Pair',
+    'LockstepPairing',
+    'ReferenceBuffer',
+    'InputGuard',
+    'DUPLICATE',
+]
 
 
 class InputRejected(ValueError):
@@ -30,13 +38,14 @@ DUPLICATE = 'duplicate'
 
 @dataclass(frozen=True)
 class Pair:
-    stamp: int              # ns, the sample
+    stamp: int  # ns, the sample
     state: Any
     reference: Any
 
 
 class LockstepPairing:
-    """Pairs by exact stamp within ``window`` samples ahead of the last answered sample.
+    """
+    Pairs by exact stamp within ``window`` samples ahead of the last answered sample.
 
     A message outside that window is rejected (the caller counts it) but kept in a small
     quarantine: if its partner arrives too, the pair is real evidence that the anchor itself was
@@ -54,8 +63,11 @@ class LockstepPairing:
         self.last_answered: int | None = None
         self.states: OrderedDict[int, Any] = OrderedDict()
         self.references: OrderedDict[int, Any] = OrderedDict()
-        self._quarantine: dict[str, OrderedDict[int, Any]] = {'states': OrderedDict(), 'references': OrderedDict()}
-        self.dropped = 0        # unpaired entries pushed out of the window
+        self._quarantine: dict[str, OrderedDict[int, Any]] = {
+            'states': OrderedDict(),
+            'references': OrderedDict(),
+        }
+        self.dropped = 0  # unpaired entries pushed out of the window
         self.reanchors = 0
 
     def _outside(self, stamp: int, kind: str) -> str:
@@ -65,20 +77,26 @@ class LockstepPairing:
         if stamp <= last:
             return f'{kind} stamp {stamp} ns is not after the last answered sample ({last} ns)'
         if stamp > last + self.window * self.ns_per_sample:
-            return (f'{kind} stamp {stamp} ns is more than the pairing window ({self.window} samples) '
-                    f'ahead of the last answered sample ({last} ns)')
+            return (
+                f'{kind} stamp {stamp} ns is more than the pairing window ({self.window} samples) '
+                f'ahead of the last answered sample ({last} ns)'
+            )
         return ''
 
     def add_state(self, stamp: int, state: Any) -> Pair | str | None:
-        """A pair to answer, :data:`DUPLICATE` (the last answered sample again), or None (waiting);
-        InputRejected for a stamp outside the window."""
+        """
+        Return a pair to answer, :data:`DUPLICATE` or None (waiting).
+
+        :data:`DUPLICATE`: the last answered sample again.  InputRejected for a stamp outside the
+        window.
+        """
         if stamp == self.last_answered:
             return DUPLICATE
         return self._add(stamp, state, 'states', 'references', 'joint_states')
 
     def add_reference(self, stamp: int, reference: Any) -> Pair | None:
         if stamp == self.last_answered:
-            return None                    # a re-published reference of the answered sample
+            return None  # a re-published reference of the answered sample
         return self._add(stamp, reference, 'references', 'states', 'joint_reference')
 
     def _add(self, stamp: int, item: Any, mine_name: str, other_name: str, kind: str):
@@ -113,7 +131,7 @@ class LockstepPairing:
             inside = [s for s in quarantine if stamp < s <= top]
             for s in [s for s in pending if s <= stamp or s > top]:
                 quarantine[s] = pending.pop(s)
-            for s in inside:                       # and quarantined ones now inside it pair again
+            for s in inside:  # and quarantined ones now inside it pair again
                 pending[s] = quarantine.pop(s)
             quarantine.pop(stamp, None)
             while len(quarantine) > self.QUARANTINE:
@@ -140,9 +158,12 @@ class ReferenceBuffer:
         self.refs.clear()
 
     def at(self, stamp: int, max_age: float, interpolate: bool):
-        """(position, velocity, stamp) at ``stamp``, or None when no reference is fresh enough:
-        interpolated linearly between the two around it; the newest one if the state is later than
-        all of them but within ``max_age`` [s]."""
+        """
+        (position, velocity, stamp) at ``stamp``, or None when no reference is fresh enough.
+
+        Interpolated linearly between the two around it; the newest one if the state is later than
+        all of them but within ``max_age`` [s].
+        """
         refs = self.refs
         if not refs:
             return None
@@ -157,15 +178,24 @@ class ReferenceBuffer:
             hi -= 1
         a, b = refs[hi - 1], refs[hi]
         w = (stamp - a[2]) / (b[2] - a[2])
-        return (tuple(x + w * (y - x) for x, y in zip(a[0], b[0])),
-                tuple(x + w * (y - x) for x, y in zip(a[1], b[1])), stamp)
+        return (
+            tuple(x + w * (y - x) for x, y in zip(a[0], b[0])),
+            tuple(x + w * (y - x) for x, y in zip(a[1], b[1])),
+            stamp,
+        )
 
 
 class InputGuard:
     """Rejects inputs no arm can produce: they are faults of a sensor, a peer or a person."""
 
-    def __init__(self, position_limits: Sequence[tuple[float, float]], speed_limits: Sequence[float], *,
-                 position_margin: float = 0.5, speed_factor: float = 2.0) -> None:
+    def __init__(
+        self,
+        position_limits: Sequence[tuple[float, float]],
+        speed_limits: Sequence[float],
+        *,
+        position_margin: float = 0.5,
+        speed_factor: float = 2.0,
+    ) -> None:
         if not (position_margin >= 0.0 and speed_factor >= 1.0):
             raise ValueError('position_margin must be >= 0 and speed_factor >= 1')
         self.position_limits = tuple(tuple(p) for p in position_limits)
@@ -179,11 +209,15 @@ class InputGuard:
             if not (math.isfinite(p) and math.isfinite(v)):
                 raise InputRejected(f'{what}: joint {j} holds a non-finite value')
             if not lo - margin <= p <= hi + margin:
-                raise InputRejected(f'{what}: joint {j} at {p:.6g} rad is outside its limits '
-                                    f'[{lo:.4g}, {hi:.4g}] rad' + (f' + {margin:g} rad' if margin else ''))
+                raise InputRejected(
+                    f'{what}: joint {j} at {p:.6g} rad is outside its limits '
+                    f'[{lo:.4g}, {hi:.4g}] rad' + (f' + {margin:g} rad' if margin else '')
+                )
             if abs(v) > self.speed_factor * vmax:
-                raise InputRejected(f'{what}: joint {j} at {v:.6g} rad/s is beyond {self.speed_factor:g} x '
-                                    f'its speed limit ({vmax:.4g} rad/s)')
+                raise InputRejected(
+                    f'{what}: joint {j} at {v:.6g} rad/s is beyond {self.speed_factor:g} x '
+                    f'its speed limit ({vmax:.4g} rad/s)'
+                )
 
     def check_state(self, position, velocity) -> None:
         self._check('joint_states', position, velocity, self.position_margin)

@@ -1,158 +1,392 @@
-"""The controller's parameters (one list, with descriptions and ranges) and the factory that turns
-validated values into a control law.  Shared by the node and the in-process experiment runner."""
+"""
+The controller's parameters.
+
+(one list, with descriptions and ranges) and the factory that turns validated values into a control
+law.  Shared by the node and the in-process experiment runner.
+"""
 
 from __future__ import annotations
 
 from typing import Any, Mapping
 
 from scara_model import ScaraModel
-from vsfuzzy_ros.params import ParameterError, ParamSpec, packaged_parameters, validate
+from vsfuzzy_ros.params import packaged_parameters, ParameterError, ParamSpec, validate
 
 from .controllers import (
     ANTI_WINDUP_MODES,
-    DERIVATIVE_MODES,
-    ERROR_RATE_SOURCES,
-    SURFACES,
-    SWITCHING_MODES,
     AxisFuzzyParams,
     AxisPidParams,
     Controller,
+    DERIVATIVE_MODES,
+    ERROR_RATE_SOURCES,
     FuzzyController,
-    PidController,
     make_surface,
+    PidController,
+    SURFACES,
+    SWITCHING_MODES,
 )
-from .fuzzy import RuleBaseError, load_rule_base, reshape_knowledge
+from .fuzzy import load_rule_base, reshape_knowledge, RuleBaseError
 from .pairing import InputGuard
 
-__all__ = ['CONTROLLERS', 'SPECS', 'RUNTIME_FIXED', 'default_parameters', 'build_controller',
-           'input_guard', 'ParameterError']
+__all__ = [
+    'CONTROLLERS',
+    'SPECS',
+    'RUNTIME_FIXED',
+    'default_parameters',
+    'build_controller',
+    'input_guard',
+    'ParameterError',
+]
 
 CONTROLLERS = ('vsfuzzy', 'fuzzy_pd', 'pid')
 
 SPECS = (
-    ParamSpec('controller', 'string', 'Control law: the proposed variable-structure fuzzy, the '
-              'conventional two-input fuzzy PD, or the PID baseline', choices=CONTROLLERS),
-    ParamSpec('timing', 'string', 'lockstep pairs joint_states and joint_reference by stamp; realtime '
-              'answers each joint_states with the freshest reference', choices=('lockstep', 'realtime'),
-              read_only=True),
-    ParamSpec('max_reference_age', 'double', 'Realtime: a reference older than this [s] is refused '
-              'and zero torque commanded', lo=0.0, hi=10.0, lo_exclusive=True),
-    ParamSpec('reference_interpolation', 'bool', 'Realtime: interpolate the reference at the stamp of '
-              'each joint_states (else the latest reference at or before it)'),
-    ParamSpec('pairing_window', 'int', 'Lockstep: samples kept while waiting for the partner message',
-              lo=1, hi=100000),
-    ParamSpec('plausibility.position_margin', 'double', 'joint_states beyond the joint limits by more '
-              'than this [rad] are rejected (zero torque); references must be within the limits',
-              lo=0.0, hi=10.0),
-    ParamSpec('plausibility.speed_factor', 'double', 'joint_states and references faster than this '
-              'multiple of the speed limits are rejected (zero torque)', lo=1.0, hi=100.0),
-    ParamSpec('scaling.error', 'double_array', 'Position error mapped to E = 1, per joint [rad] (Table 1)',
-              lo=0.0, hi=10.0, length=2, lo_exclusive=True),
-    ParamSpec('scaling.error_rate', 'double_array', 'Error rate mapped to DE = 1, per joint [rad/s]',
-              lo=0.0, hi=100.0, length=2, lo_exclusive=True),
-    ParamSpec('scaling.error_integral', 'double_array', 'Error integral mapped to SE = 1, per joint '
-              '[rad s]', lo=0.0, hi=10.0, length=2, lo_exclusive=True),
-    ParamSpec('scaling.output', 'double_array', 'Torque for U = 1, per joint [N m] (paper: 145, 9.8)',
-              lo=0.0, hi=1000.0, length=2, lo_exclusive=True),
-    ParamSpec('switching.threshold', 'double_array', 'Steady state needs |e(k) - e(k-1)| below this, '
-              'per joint [rad]', lo=0.0, hi=1.0, length=2, lo_exclusive=True),
-    ParamSpec('switching.max_steady_state_error', 'double_array', 'Steady state needs |e(k)| below '
-              'this, per joint [rad]', lo=0.0, hi=3.2, length=2, lo_exclusive=True),
-    ParamSpec('switching.mode', 'string', "crisp: the paper's steady-state flag; soft: a membership of "
-              'steady state blends the PD and PID surfaces and weights the integral (no jump at a switch)',
-              choices=SWITCHING_MODES),
-    ParamSpec('switching.soft.rate_full', 'double_array', 'Soft: |e(k) - e(k-1)| up to which the steady-state '
-              'membership is 1, per joint [rad]', lo=0.0, hi=1.0, length=2, lo_exclusive=True),
-    ParamSpec('switching.soft.rate_zero', 'double_array', 'Soft: |e(k) - e(k-1)| from which it is 0, per '
-              'joint [rad]', lo=0.0, hi=1.0, length=2, lo_exclusive=True),
-    ParamSpec('switching.soft.error_full', 'double_array', 'Soft: |e| up to which the membership is 1, per '
-              'joint [rad]', lo=0.0, hi=3.2, length=2, lo_exclusive=True),
-    ParamSpec('switching.soft.error_zero', 'double_array', 'Soft: |e| from which it is 0, per joint [rad]',
-              lo=0.0, hi=3.2, length=2, lo_exclusive=True),
-    ParamSpec('error_rate_source', 'string', 'difference: (e(k) - e(k-1)) / T as the paper; velocity: '
-              'reference minus measured velocity', choices=ERROR_RATE_SOURCES),
-    ParamSpec('surface', 'string', "Fuzzy surface: the paper's look-up tables, finer tables, or direct "
-              'inference', choices=SURFACES, read_only=True),
-    ParamSpec('fine_step', 'double', 'Grid step of the fine tables (must divide 0.5)', lo=0.005, hi=0.1,
-              read_only=True),
+    ParamSpec(
+        'controller',
+        'string',
+        'Control law: the proposed variable-structure fuzzy, the '
+        'conventional two-input fuzzy PD, or the PID baseline',
+        choices=CONTROLLERS,
+    ),
+    ParamSpec(
+        'timing',
+        'string',
+        'lockstep pairs joint_states and joint_reference by stamp; realtime '
+        'answers each joint_states with the freshest reference',
+        choices=('lockstep', 'realtime'),
+        read_only=True,
+    ),
+    ParamSpec(
+        'max_reference_age',
+        'double',
+        'Realtime: a reference older than this [s] is refused and zero torque commanded',
+        lo=0.0,
+        hi=10.0,
+        lo_exclusive=True,
+    ),
+    ParamSpec(
+        'reference_interpolation',
+        'bool',
+        'Realtime: interpolate the reference at the stamp of '
+        'each joint_states (else the latest reference at or before it)',
+    ),
+    ParamSpec(
+        'pairing_window',
+        'int',
+        'Lockstep: samples kept while waiting for the partner message',
+        lo=1,
+        hi=100000,
+    ),
+    ParamSpec(
+        'plausibility.position_margin',
+        'double',
+        'joint_states beyond the joint limits by more '
+        'than this [rad] are rejected (zero torque); references must be within the limits',
+        lo=0.0,
+        hi=10.0,
+    ),
+    ParamSpec(
+        'plausibility.speed_factor',
+        'double',
+        'joint_states and references faster than this '
+        'multiple of the speed limits are rejected (zero torque)',
+        lo=1.0,
+        hi=100.0,
+    ),
+    ParamSpec(
+        'scaling.error',
+        'double_array',
+        'Position error mapped to E = 1, per joint [rad] (Table 1)',
+        lo=0.0,
+        hi=10.0,
+        length=2,
+        lo_exclusive=True,
+    ),
+    ParamSpec(
+        'scaling.error_rate',
+        'double_array',
+        'Error rate mapped to DE = 1, per joint [rad/s]',
+        lo=0.0,
+        hi=100.0,
+        length=2,
+        lo_exclusive=True,
+    ),
+    ParamSpec(
+        'scaling.error_integral',
+        'double_array',
+        'Error integral mapped to SE = 1, per joint [rad s]',
+        lo=0.0,
+        hi=10.0,
+        length=2,
+        lo_exclusive=True,
+    ),
+    ParamSpec(
+        'scaling.output',
+        'double_array',
+        'Torque for U = 1, per joint [N m] (paper: 145, 9.8)',
+        lo=0.0,
+        hi=1000.0,
+        length=2,
+        lo_exclusive=True,
+    ),
+    ParamSpec(
+        'switching.threshold',
+        'double_array',
+        'Steady state needs |e(k) - e(k-1)| below this, per joint [rad]',
+        lo=0.0,
+        hi=1.0,
+        length=2,
+        lo_exclusive=True,
+    ),
+    ParamSpec(
+        'switching.max_steady_state_error',
+        'double_array',
+        'Steady state needs |e(k)| below this, per joint [rad]',
+        lo=0.0,
+        hi=3.2,
+        length=2,
+        lo_exclusive=True,
+    ),
+    ParamSpec(
+        'switching.mode',
+        'string',
+        "crisp: the paper's steady-state flag; soft: a membership of "
+        'steady state blends the PD and PID surfaces and weights the integral (no jump at a '
+        'switch)',
+        choices=SWITCHING_MODES,
+    ),
+    ParamSpec(
+        'switching.soft.rate_full',
+        'double_array',
+        'Soft: |e(k) - e(k-1)| up to which the steady-state membership is 1, per joint [rad]',
+        lo=0.0,
+        hi=1.0,
+        length=2,
+        lo_exclusive=True,
+    ),
+    ParamSpec(
+        'switching.soft.rate_zero',
+        'double_array',
+        'Soft: |e(k) - e(k-1)| from which it is 0, per joint [rad]',
+        lo=0.0,
+        hi=1.0,
+        length=2,
+        lo_exclusive=True,
+    ),
+    ParamSpec(
+        'switching.soft.error_full',
+        'double_array',
+        'Soft: |e| up to which the membership is 1, per joint [rad]',
+        lo=0.0,
+        hi=3.2,
+        length=2,
+        lo_exclusive=True,
+    ),
+    ParamSpec(
+        'switching.soft.error_zero',
+        'double_array',
+        'Soft: |e| from which it is 0, per joint [rad]',
+        lo=0.0,
+        hi=3.2,
+        length=2,
+        lo_exclusive=True,
+    ),
+    ParamSpec(
+        'error_rate_source',
+        'string',
+        'difference: (e(k) - e(k-1)) / T as the paper; velocity: '
+        'reference minus measured velocity',
+        choices=ERROR_RATE_SOURCES,
+    ),
+    ParamSpec(
+        'surface',
+        'string',
+        "Fuzzy surface: the paper's look-up tables, finer tables, or direct inference",
+        choices=SURFACES,
+        read_only=True,
+    ),
+    ParamSpec(
+        'fine_step',
+        'double',
+        'Grid step of the fine tables (must divide 0.5)',
+        lo=0.005,
+        hi=0.1,
+        read_only=True,
+    ),
     ParamSpec('rules_file', 'string', "Rule base YAML; empty for the paper's", read_only=True),
-    ParamSpec('shape.output', 'double', 'Output singletons NS / PS at -+ this (NL -1, ZO 0, PL 1; '
-              "the paper's 0.5); the tuner's --tune-surface", lo=0.0, hi=0.95, lo_exclusive=True, read_only=True),
-    ParamSpec('shape.error', 'double', 'Inner breakpoints of E: NS / PS centred at -+ this, the '
-              "partition reshaped to stay one (the paper's 0.5)", lo=0.0, hi=0.95, lo_exclusive=True,
-              read_only=True),
-    ParamSpec('shape.error_rate', 'double', 'Inner breakpoints of DE, likewise', lo=0.0, hi=0.95,
-              lo_exclusive=True, read_only=True),
-    ParamSpec('pid.kp', 'double_array', 'PID proportional gain per joint [N m/rad]', lo=0.0, hi=1e7,
-              length=2),
-    ParamSpec('pid.ki', 'double_array', 'PID integral gain per joint [N m/(rad s)]', lo=0.0, hi=1e8,
-              length=2),
-    ParamSpec('pid.kd', 'double_array', 'PID derivative gain per joint [N m s/rad]', lo=0.0, hi=1e6,
-              length=2),
-    ParamSpec('pid.derivative', 'string', 'PID derivative on the error or on the measurement',
-              choices=DERIVATIVE_MODES),
+    ParamSpec(
+        'shape.output',
+        'double',
+        'Output singletons NS / PS at -+ this (NL -1, ZO 0, PL 1; '
+        "the paper's 0.5); the tuner's --tune-surface",
+        lo=0.0,
+        hi=0.95,
+        lo_exclusive=True,
+        read_only=True,
+    ),
+    ParamSpec(
+        'shape.error',
+        'double',
+        'Inner breakpoints of E: NS / PS centred at -+ this, the '
+        "partition reshaped to stay one (the paper's 0.5)",
+        lo=0.0,
+        hi=0.95,
+        lo_exclusive=True,
+        read_only=True,
+    ),
+    ParamSpec(
+        'shape.error_rate',
+        'double',
+        'Inner breakpoints of DE, likewise',
+        lo=0.0,
+        hi=0.95,
+        lo_exclusive=True,
+        read_only=True,
+    ),
+    ParamSpec(
+        'pid.kp',
+        'double_array',
+        'PID proportional gain per joint [N m/rad]',
+        lo=0.0,
+        hi=1e7,
+        length=2,
+    ),
+    ParamSpec(
+        'pid.ki',
+        'double_array',
+        'PID integral gain per joint [N m/(rad s)]',
+        lo=0.0,
+        hi=1e8,
+        length=2,
+    ),
+    ParamSpec(
+        'pid.kd',
+        'double_array',
+        'PID derivative gain per joint [N m s/rad]',
+        lo=0.0,
+        hi=1e6,
+        length=2,
+    ),
+    ParamSpec(
+        'pid.derivative',
+        'string',
+        'PID derivative on the error or on the measurement',
+        choices=DERIVATIVE_MODES,
+    ),
     ParamSpec('pid.anti_windup', 'string', 'PID anti-windup scheme', choices=ANTI_WINDUP_MODES),
-    ParamSpec('pid.tracking_time', 'double_array', 'Back-calculation time constant per joint [s]',
-              lo=0.0, hi=100.0, length=2, lo_exclusive=True),
+    ParamSpec(
+        'pid.tracking_time',
+        'double_array',
+        'Back-calculation time constant per joint [s]',
+        lo=0.0,
+        hi=100.0,
+        length=2,
+        lo_exclusive=True,
+    ),
 )
 
 # Changing these at runtime would need a new surface or a jump in the law: refused while running.
-RUNTIME_FIXED = frozenset({'controller', 'timing', 'surface', 'fine_step', 'rules_file', 'shape.output',
-                           'shape.error', 'shape.error_rate'})
+RUNTIME_FIXED = frozenset(
+    {
+        'controller',
+        'timing',
+        'surface',
+        'fine_step',
+        'rules_file',
+        'shape.output',
+        'shape.error',
+        'shape.error_rate',
+    }
+)
 
 
 def default_parameters() -> dict:
-    """The packaged ``controller.yaml`` as a flat dict (the node's defaults)."""
+    """Return the packaged ``controller.yaml`` as a flat dict (the node's defaults)."""
     return packaged_parameters('vsfuzzy_controller', 'controller.yaml')
 
 
 def fuzzy_axes(values: Mapping[str, Any]) -> list[AxisFuzzyParams]:
-    return [AxisFuzzyParams(
-        error_scale=values['scaling.error'][i],
-        error_rate_scale=values['scaling.error_rate'][i],
-        error_integral_scale=values['scaling.error_integral'][i],
-        output_gain=values['scaling.output'][i],
-        threshold=values['switching.threshold'][i],
-        max_steady_state_error=values['switching.max_steady_state_error'][i],
-        soft_rate_full=values['switching.soft.rate_full'][i], soft_rate_zero=values['switching.soft.rate_zero'][i],
-        soft_error_full=values['switching.soft.error_full'][i],
-        soft_error_zero=values['switching.soft.error_zero'][i]) for i in (0, 1)]
+    return [
+        AxisFuzzyParams(
+            error_scale=values['scaling.error'][i],
+            error_rate_scale=values['scaling.error_rate'][i],
+            error_integral_scale=values['scaling.error_integral'][i],
+            output_gain=values['scaling.output'][i],
+            threshold=values['switching.threshold'][i],
+            max_steady_state_error=values['switching.max_steady_state_error'][i],
+            soft_rate_full=values['switching.soft.rate_full'][i],
+            soft_rate_zero=values['switching.soft.rate_zero'][i],
+            soft_error_full=values['switching.soft.error_full'][i],
+            soft_error_zero=values['switching.soft.error_zero'][i],
+        )
+        for i in (0, 1)
+    ]
 
 
 def input_guard(values: Mapping[str, Any], model: ScaraModel) -> InputGuard:
-    return InputGuard([j.position_limits for j in model.joints], model.speed_limits,
-                      position_margin=values['plausibility.position_margin'],
-                      speed_factor=values['plausibility.speed_factor'])
+    return InputGuard(
+        [j.position_limits for j in model.joints],
+        model.speed_limits,
+        position_margin=values['plausibility.position_margin'],
+        speed_factor=values['plausibility.speed_factor'],
+    )
 
 
 def pid_gains(values: Mapping[str, Any]) -> list[AxisPidParams]:
-    return [AxisPidParams(values['pid.kp'][i], values['pid.ki'][i], values['pid.kd'][i],
-                          values['pid.tracking_time'][i]) for i in (0, 1)]
+    return [
+        AxisPidParams(
+            values['pid.kp'][i],
+            values['pid.ki'][i],
+            values['pid.kd'][i],
+            values['pid.tracking_time'][i],
+        )
+        for i in (0, 1)
+    ]
 
 
 def build_controller(values: Mapping[str, Any], model: ScaraModel, *, surface=None) -> Controller:
-    """A control law from parameter values (validated here); ``surface`` reuses prebuilt tables."""
+    """
+    Return a control law from parameter values (validated here).
+
+    ``surface`` reuses prebuilt tables.
+    """
     values = validate(SPECS, {**default_parameters(), **values})
     name = values['controller']
     limits = model.torque_limits
     if name == 'pid':
-        return PidController(pid_gains(values), model.sample_time, limits,
-                             derivative=values['pid.derivative'], anti_windup=values['pid.anti_windup'])
+        return PidController(
+            pid_gains(values),
+            model.sample_time,
+            limits,
+            derivative=values['pid.derivative'],
+            anti_windup=values['pid.anti_windup'],
+        )
     if surface is None:
         try:
             knowledge = load_rule_base(values['rules_file'] or None)
         except RuleBaseError as exc:
             raise ParameterError('rules_file', str(exc)) from exc
         try:
-            knowledge = reshape_knowledge(knowledge, output=values['shape.output'],
-                                          error=values['shape.error'],
-                                          error_rate=values['shape.error_rate'])
-        except ValueError as exc:       # a rules_file whose variables are not the paper's five sets
-            raise ParameterError('rules_file', f'the shape.* parameters need the paper\'s sets: {exc}') from exc
+            knowledge = reshape_knowledge(
+                knowledge,
+                output=values['shape.output'],
+                error=values['shape.error'],
+                error_rate=values['shape.error_rate'],
+            )
+        except ValueError as exc:  # a rules_file whose variables are not the paper's five sets
+            raise ParameterError(
+                'rules_file', f"the shape.* parameters need the paper's sets: {exc}"
+            ) from exc
         try:
             surface = make_surface(knowledge, values['surface'], values['fine_step'])
         except ValueError as exc:
             raise ParameterError('fine_step', str(exc)) from exc
-    return FuzzyController(surface, fuzzy_axes(values), model.sample_time, limits,
-                           switching=(name == 'vsfuzzy'), error_rate_source=values['error_rate_source'],
-                           switching_mode=values['switching.mode'])
+    return FuzzyController(
+        surface,
+        fuzzy_axes(values),
+        model.sample_time,
+        limits,
+        switching=(name == 'vsfuzzy'),
+        error_rate_source=values['error_rate_source'],
+        switching_mode=values['switching.mode'],
+    )

@@ -1,34 +1,35 @@
-"""Ziegler-Nichols starting gains for the PID baseline (the paper tuned its PID this way, §4).
+"""
+Ziegler-Nichols starting gains for the PID baseline (the paper tuned its PID this way, §4).
 
 The classic closed-loop method needs the ultimate gain Ku (the proportional gain at which the loop
 oscillates steadily) and the period Tu of that oscillation.  Here they are computed, not measured:
-each joint is linearised as J theta'' + b theta' = u (J its diagonal inertia at a pose, b its viscous
-friction), discretised exactly under the zero-order hold of the 5 ms sample, and closed with
-u_k = K (theta_d - theta_k) applied over the following sample — the loop the controller node runs.
-Ku is the K at which the closed loop's spectral radius reaches 1 (found by bisection); Tu follows from
-the angle of the critical eigenvalue, Tu = 2 pi T / angle.
+each joint is linearised as J theta'' + b theta' = u (J its diagonal inertia at a pose, b its
+viscous friction), discretised exactly under the zero-order hold of the 5 ms sample, and closed
+with u_k = K (theta_d - theta_k) applied over the following sample — the loop the controller node
+runs. Ku is the K at which the closed loop's spectral radius reaches 1 (found by bisection); Tu
+follows from the angle of the critical eigenvalue, Tu = 2 pi T / angle.
 
-Ziegler-Nichols (classic PID): Kp = 0.6 Ku, Ti = Tu / 2, Td = Tu / 8, i.e. Ki = Kp / Ti, Kd = Kp Td.
-The result is a starting point only: friction, saturation and quantisation are not in the linear model.
+Ziegler-Nichols (classic PID): Kp = 0.6 Ku, Ti = Tu / 2, Td = Tu / 8, i.e. Ki = Kp / Ti, Kd = Kp
+Td. The result is a starting point only: friction, saturation and quantisation are not in the
+linear model.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 
 import numpy as np
+from scara_model import dynamics_params, Payload, ScaraModel
 from scipy.linalg import expm
-
-from scara_model import Payload, ScaraModel, dynamics_params
 
 __all__ = ['UltimateGain', 'ultimate_gain', 'ziegler_nichols', 'joint_inertia']
 
 
 @dataclass(frozen=True)
 class UltimateGain:
-    ku: float      # N m/rad
-    tu: float      # s
+    ku: float  # N m/rad
+    tu: float  # s
 
 
 def _loop_matrix(inertia: float, viscous: float, T: float, gain: float) -> np.ndarray:
@@ -47,7 +48,10 @@ def ultimate_gain(inertia: float, viscous: float, sample_time: float) -> Ultimat
     """Ku and Tu of the sampled P loop on J theta'' + b theta' = u."""
     if not (inertia > 0 and viscous >= 0 and sample_time > 0):
         raise ValueError('need inertia > 0, viscous >= 0, sample_time > 0')
-    radius = lambda k: max(abs(np.linalg.eigvals(_loop_matrix(inertia, viscous, sample_time, k))))  # noqa: E731
+
+    def radius(k):
+        return max(abs(np.linalg.eigvals(_loop_matrix(inertia, viscous, sample_time, k))))
+
     lo, hi = 0.0, 1.0
     while radius(hi) < 1.0:
         lo, hi = hi, hi * 2.0
@@ -73,7 +77,9 @@ def ziegler_nichols(ug: UltimateGain) -> tuple[float, float, float]:
     return kp, kp / ti, kp * td
 
 
-def joint_inertia(model: ScaraModel, theta2: float, payload: Payload = Payload()) -> tuple[float, float]:
+def joint_inertia(
+    model: ScaraModel, theta2: float, payload: Payload = Payload()
+) -> tuple[float, float]:
     """Diagonal inertias (m11, m22) [kg m^2] at an elbow angle: what each motor sees alone."""
     p = dynamics_params(model, payload)
     return p.p3 + 2.0 * p.p1 * math.cos(theta2), p.p2

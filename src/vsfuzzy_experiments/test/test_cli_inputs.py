@@ -1,12 +1,15 @@
-"""Every command-line value is checked before anything starts: one line naming the option or the
-parameter and its valid range, exit code 2, never a traceback (the fault campaign's cases)."""
+"""
+Every command-line value is checked before anything starts.
 
+One line naming the option or the parameter and its valid range, exit code 2, never a traceback
+(the fault campaign's cases).
+"""
+
+from pathlib import Path
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
-
 from vsfuzzy_experiments.processes import executable_path
 
 SAMPLE = Path(__file__).resolve().parents[3] / 'bags' / 'sample' / 'square_200_vsfuzzy'
@@ -23,32 +26,96 @@ def cli(*args):
 
 
 CASES = {
-    'path: circle': (lambda t: cli('experiment', scenario(t, 'name: bad\nplanner: {path: circle}\n')),
-                     "'circle' is not one of"),
-    'payload_mass: -3': (lambda t: cli('experiment', scenario(t, 'name: bad\nsim: {payload_mass: -3}\n')),
-                         "payload_mass"),
-    '--speed 9000': (lambda t: cli('experiment', 'square_200', '--speed', '9000'), 'above its limit'),
-    '--speed 1e6': (lambda t: cli('experiment', 'square_200', '--speed', '1e6'), 'outside the valid range'),
+    'path: circle': (
+        lambda t: cli('experiment', scenario(t, 'name: bad\nplanner: {path: circle}\n')),
+        "'circle' is not one of",
+    ),
+    'payload_mass: -3': (
+        lambda t: cli('experiment', scenario(t, 'name: bad\nsim: {payload_mass: -3}\n')),
+        'payload_mass',
+    ),
+    '--speed 9000': (
+        lambda t: cli('experiment', 'square_200', '--speed', '9000'),
+        'above its limit',
+    ),
+    '--speed 1e6': (
+        lambda t: cli('experiment', 'square_200', '--speed', '1e6'),
+        'outside the valid range',
+    ),
     '--payload nan': (lambda t: cli('experiment', 'square_200', '--payload', 'nan'), '--payload'),
     '--payload -3': (lambda t: cli('experiment', 'square_200', '--payload', '-3'), '--payload'),
-    '--board nonsense': (lambda t: cli('experiment', 'square_200', '--hardware', '--board', 'nonsense'),
-                         'HOST:PORT'),
-    '--board host:99999': (lambda t: cli('experiment', 'square_200', '--hardware', '--board', 'h:99999'),
-                           '[1, 65535]'),
-    'play --start 1e300': (lambda t: [sys.executable, '-m', 'vsfuzzy_experiments.play', str(SAMPLE),
-                                      '--start', '1e300'], 'outside the valid range'),
-    'play --rate nan': (lambda t: [sys.executable, '-m', 'vsfuzzy_experiments.play', str(SAMPLE),
-                                   '--rate', 'nan'], 'outside the valid range'),
-    'analyse -o FILE': (lambda t: [sys.executable, '-m', 'vsfuzzy_experiments.analyse_cli', str(SAMPLE),
-                                   '-o', str(t / 'pytest-file')], 'is not a directory'),
-    'pid.kp:=[1e400,1.0]': (lambda t: [str(executable_path('vsfuzzy_controller', 'controller')),
-                                       '--ros-args', '-p', 'pid.kp:=[1e400,1.0]'], 'invalid ROS arguments'),
-    'unknown -p': (lambda t: [str(executable_path('path_planner', 'planner')), '--ros-args', '-p',
-                              'v_maxx:=0.3'], "did you mean 'v_max'"),
-    'record -p': (lambda t: [str(executable_path('vsfuzzy_experiments', 'record')), '-o', str(t / 'bag'),
-                             '--ros-args', '-p', 'use_sim_tme:=true'], "did you mean 'use_sim_time'"),
-    'sim -p payload_mass:=-3': (lambda t: [str(executable_path('scara_sim', 'sim')), '--ros-args', '-p',
-                                           'payload_mass:=-3.0'], "payload_mass"),
+    '--board nonsense': (
+        lambda t: cli('experiment', 'square_200', '--hardware', '--board', 'nonsense'),
+        'HOST:PORT',
+    ),
+    '--board host:99999': (
+        lambda t: cli('experiment', 'square_200', '--hardware', '--board', 'h:99999'),
+        '[1, 65535]',
+    ),
+    'play --start 1e300': (
+        lambda t: [
+            sys.executable,
+            '-m',
+            'vsfuzzy_experiments.play',
+            str(SAMPLE),
+            '--start',
+            '1e300',
+        ],
+        'outside the valid range',
+    ),
+    'play --rate nan': (
+        lambda t: [sys.executable, '-m', 'vsfuzzy_experiments.play', str(SAMPLE), '--rate', 'nan'],
+        'outside the valid range',
+    ),
+    'analyse -o FILE': (
+        lambda t: [
+            sys.executable,
+            '-m',
+            'vsfuzzy_experiments.analyse_cli',
+            str(SAMPLE),
+            '-o',
+            str(t / 'pytest-file'),
+        ],
+        'is not a directory',
+    ),
+    'pid.kp:=[1e400,1.0]': (
+        lambda t: [
+            str(executable_path('vsfuzzy_controller', 'controller')),
+            '--ros-args',
+            '-p',
+            'pid.kp:=[1e400,1.0]',
+        ],
+        'invalid ROS arguments',
+    ),
+    'unknown -p': (
+        lambda t: [
+            str(executable_path('path_planner', 'planner')),
+            '--ros-args',
+            '-p',
+            'v_maxx:=0.3',
+        ],
+        "did you mean 'v_max'",
+    ),
+    'record -p': (
+        lambda t: [
+            str(executable_path('vsfuzzy_experiments', 'record')),
+            '-o',
+            str(t / 'bag'),
+            '--ros-args',
+            '-p',
+            'use_sim_tme:=true',
+        ],
+        "did you mean 'use_sim_time'",
+    ),
+    'sim -p payload_mass:=-3': (
+        lambda t: [
+            str(executable_path('scara_sim', 'sim')),
+            '--ros-args',
+            '-p',
+            'payload_mass:=-3.0',
+        ],
+        'payload_mass',
+    ),
 }
 
 
@@ -63,16 +130,24 @@ def test_bad_values_are_one_clear_line_and_exit_2(tmp_path, case):
 
 
 EMULATOR = {
-    '--payload-mass nan': ('--payload-mass', 'nan'), '--delay-ms -5': ('--delay-ms', '-5'),
-    '--udp nonsense': ('--udp', 'nonsense'), '--board-watchdog 0': ('--board-watchdog', '0'),
-    '--initial 1e300 0': ('--initial', '1e300', '0'), '--duration nan': ('--duration', 'nan'),
+    '--payload-mass nan': ('--payload-mass', 'nan'),
+    '--delay-ms -5': ('--delay-ms', '-5'),
+    '--udp nonsense': ('--udp', 'nonsense'),
+    '--board-watchdog 0': ('--board-watchdog', '0'),
+    '--initial 1e300 0': ('--initial', '1e300', '0'),
+    '--duration nan': ('--duration', 'nan'),
     '--drop 2': ('--drop', '2'),
 }
 
 
 @pytest.mark.parametrize('case', list(EMULATOR))
 def test_the_emulator_checks_its_options_too(tmp_path, case):
-    res = subprocess.run([sys.executable, '-m', 'scara_sim.emulator', '--duration', '0.1', *EMULATOR[case]],
-                         capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    res = subprocess.run(
+        [sys.executable, '-m', 'scara_sim.emulator', '--duration', '0.1', *EMULATOR[case]],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=tmp_path,
+    )
     out = res.stdout + res.stderr
     assert res.returncode == 2 and 'Traceback' not in out and 'error: argument' in out, out

@@ -1,10 +1,13 @@
-"""End to end: sim, planner, controller and recorder as separate processes over DDS, in lock-step."""
+"""
+End to end: sim, planner, controller and recorder as separate processes over DDS.
+
+In lock-step.
+"""
 
 import numpy as np
 import pytest
-
 from scara_model import load_model
-from vsfuzzy_experiments.experiment import Scenario, run_in_process, run_over_dds
+from vsfuzzy_experiments.experiment import run_in_process, run_over_dds, Scenario
 from vsfuzzy_experiments.metrics import compute_metrics
 from vsfuzzy_ros.testing import fresh_domain_ids
 
@@ -17,8 +20,11 @@ def model():
 
 
 def test_square_over_dds_equals_in_process(model, tmp_path):
-    """No sample dropped, duplicated or paired with the wrong reference: the DDS graph computes
-    exactly what the in-process loop computes."""
+    """
+    No sample dropped, duplicated or paired with the wrong reference.
+
+    The DDS graph computes exactly what the in-process loop computes.
+    """
     scenario = Scenario.load('square_200')
     dds = run_over_dds(scenario, model, tmp_path / 'square', domain_id=next(fresh_domain_ids()))
     local = run_in_process(scenario, model)
@@ -37,17 +43,18 @@ def test_conventional_leaves_a_steady_state_error_the_proposed_removes(model, tm
     """Issue 4's closed-loop check, over DDS: joint move with the paper's 3.76 kg payload."""
     errors = {}
     for controller in ('fuzzy_pd', 'vsfuzzy'):
-        s = Scenario.load('joint_move').with_overrides(controller=controller, payload='paper',
-                                                       name=f'joint_{controller}')
+        s = Scenario.load('joint_move').with_overrides(
+            controller=controller, payload='paper', name=f'joint_{controller}'
+        )
         run = run_over_dds(s, model, tmp_path / s.name, domain_id=next(fresh_domain_ids()))
         errors[controller] = compute_metrics(run, model).steady_state_error
         assert run.mode is not None
         if controller == 'vsfuzzy':
-            assert run.mode[-1].tolist() == [1, 1]        # it ends in PID mode on both axes
+            assert run.mode[-1].tolist() == [1, 1]  # it ends in PID mode on both axes
         else:
             assert not run.mode.any()
     conventional, proposed = errors['fuzzy_pd'], errors['vsfuzzy']
-    assert abs(conventional[0]) > 2e-3                    # stiction holds the base off target
+    assert abs(conventional[0]) > 2e-3  # stiction holds the base off target
     assert abs(proposed[0]) < 0.2 * abs(conventional[0])  # >= 80 % removed
     assert abs(proposed[0]) < 3 * model.joints[0].radians_per_count
     assert abs(proposed[1]) < 3 * model.joints[1].radians_per_count

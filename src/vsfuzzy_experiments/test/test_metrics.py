@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from scara_model import inverse_kinematics, load_model
 from vsfuzzy_experiments.bagio import BagError
 from vsfuzzy_experiments.metrics import (
@@ -14,7 +13,7 @@ from vsfuzzy_experiments.metrics import (
     settling_time,
     switch_count,
 )
-from vsfuzzy_experiments.runs import Run, load_bag
+from vsfuzzy_experiments.runs import load_bag, Run
 
 T = 0.005
 
@@ -69,14 +68,25 @@ def test_compute_metrics_of_a_synthetic_run(model):
     t = np.arange(n) * T
     theta_ref = np.tile([0.5, 1.0], (n, 1))
     theta = theta_ref.copy()
-    theta[:, 0] -= 0.002                               # a constant base error of 2 mrad
+    theta[:, 0] -= 0.002  # a constant base error of 2 mrad
     mode = np.zeros((n, 2), dtype=np.int8)
     mode[100:, 0] = 1
     sat = np.zeros((n, 2), dtype=bool)
     sat[:10, 1] = True
     xr, yr = [float(v) for v in model.fk(0.5, 1.0)]
-    run = Run('synthetic', t, theta_ref, np.zeros((n, 2)), theta, theta, np.zeros((n, 2)), mode, sat,
-              np.tile([xr, yr], (n, 1)), controller='vsfuzzy')
+    run = Run(
+        'synthetic',
+        t,
+        theta_ref,
+        np.zeros((n, 2)),
+        theta,
+        theta,
+        np.zeros((n, 2)),
+        mode,
+        sat,
+        np.tile([xr, yr], (n, 1)),
+        controller='vsfuzzy',
+    )
     m = compute_metrics(run, model)
     assert m.steady_state_error == pytest.approx([0.002, 0.0])
     assert m.rms_joint_error == pytest.approx([0.002, 0.0])
@@ -97,7 +107,8 @@ def test_missing_and_foreign_bags_are_clear_errors(tmp_path):
         load_bag(tmp_path / 'empty')
     # A real bag without the needed topics.
     from rosbags.rosbag2 import StoragePlugin, Writer
-    from rosbags.typesys import Stores, get_typestore
+    from rosbags.typesys import get_typestore, Stores
+
     store = get_typestore(Stores.ROS2_JAZZY)
     String = store.types['std_msgs/msg/String']
     with Writer(tmp_path / 'foreign', version=9, storage_plugin=StoragePlugin.MCAP) as w:
@@ -113,6 +124,7 @@ def test_missing_and_foreign_bags_are_clear_errors(tmp_path):
 
 def test_sequence_gaps_count_losses_per_topic_and_publisher():
     from vsfuzzy_experiments.bagio import SequenceGaps
+
     g = SequenceGaps()
     assert [g.record('/a', s) for s in (1, 2, 3, 7, 8)] == [0, 0, 0, 3, 0]
     # A second publisher on /a counts from 1 as well; interleaved, each stream keeps its own count.
@@ -121,17 +133,28 @@ def test_sequence_gaps_count_losses_per_topic_and_publisher():
         g.record('/a', s_b)
     assert g.lost == {'/a': 3}
     assert g.record('/a', 15) == 3 and g.lost['/a'] == 6 and g.total == 6
-    assert g.record('/b', 5) == 0                 # the first message seen may not be number 1
+    assert g.record('/b', 5) == 0  # the first message seen may not be number 1
 
 
 def test_completeness_names_every_problem():
     from vsfuzzy_experiments.runs import Completeness
     from vsfuzzy_msgs.msg import PlannerStatus
+
     ok = Completeness(planner_state=PlannerStatus.STATE_DONE, planned_samples=100, samples=100)
     assert ok.problems() == []
-    bad = Completeness(closed=False, planner_state=PlannerStatus.STATE_RUNNING, planner_sample=40,
-                       planned_samples=100, samples=50, lost={'/joint_states': 3})
+    bad = Completeness(
+        closed=False,
+        planner_state=PlannerStatus.STATE_RUNNING,
+        planner_sample=40,
+        planned_samples=100,
+        samples=50,
+        lost={'/joint_states': 3},
+    )
     text = ' | '.join(bad.problems())
-    assert 'not closed' in text and 'RUNNING at sample 40 of 100' in text and '50 paired samples' in text
+    assert (
+        'not closed' in text
+        and 'RUNNING at sample 40 of 100' in text
+        and '50 paired samples' in text
+    )
     assert 'lost 3 messages' in text
     assert 'end of the run is unknown' in Completeness().problems()[0]

@@ -1,4 +1,5 @@
-"""The experiments' figures, pinned: every in-process scenario of the README and the paper tables.
+"""
+The experiments' figures, pinned: every in-process scenario of the README and the paper tables.
 
 The tests below recompute them and require every number to be bit-identical to
 ``data/pinned_figures.json`` (floats stored as ``float.hex``; the torque history as a SHA-256).
@@ -20,15 +21,22 @@ PINNED = Path(__file__).with_name('data') / 'pinned_figures.json'
 
 
 def cases():
-    """(name, scenario) for each pinned run: the polygons of the ISE table with the three laws,
-    Table 3's joint moves, soft switching and the shipped tuned configurations."""
+    """
+    (name, scenario) for each pinned run.
+
+    The polygons of the ISE table with the three laws, Table 3's joint moves, soft switching and
+    the shipped tuned configurations.
+    """
     from vsfuzzy_experiments.experiment import Scenario, tuned_params_file
     from vsfuzzy_experiments.paper import joint_move
+
     for shape in ('square', 'triangle', 'hexagon'):
         for speed in (200, 400):
             for law in ('fuzzy_pd', 'vsfuzzy', 'pid'):
-                yield f'{shape}_{speed}_{law}', Scenario.load(f'{shape}_{speed}').with_overrides(
-                    controller=law)
+                yield (
+                    f'{shape}_{speed}_{law}',
+                    Scenario.load(f'{shape}_{speed}').with_overrides(controller=law),
+                )
     for quantise in (True, False):
         for payload in ('none', 'paper'):
             for law in ('fuzzy_pd', 'vsfuzzy'):
@@ -45,18 +53,22 @@ def cases():
 def figures(scenario, model) -> dict:
     from vsfuzzy_experiments.experiment import run_in_process
     from vsfuzzy_experiments.metrics import compute_metrics
+
     run = run_in_process(scenario, model)
     m = compute_metrics(run, model)
     return {
         'ise_mm2s': float(m.ise_mm2s).hex(),
         'steady_state_error': [float(v).hex() for v in m.steady_state_error],
         'torque_sha256': hashlib.sha256(np.ascontiguousarray(run.torque).tobytes()).hexdigest(),
-        'true_position_sha256': hashlib.sha256(np.ascontiguousarray(run.theta_true).tobytes()).hexdigest(),
+        'true_position_sha256': hashlib.sha256(
+            np.ascontiguousarray(run.theta_true).tobytes()
+        ).hexdigest(),
     }
 
 
 def compute() -> dict:
     from scara_model import load_model
+
     model = load_model()
     return {name: figures(s, model) for name, s in cases()}
 
@@ -71,6 +83,7 @@ def test_every_pinned_case_is_computed():
 @pytest.mark.parametrize('name', sorted(EXPECTED))
 def test_figures_are_bit_identical(name):
     from scara_model import load_model
+
     scenario = dict(cases())[name]
     assert figures(scenario, load_model()) == EXPECTED[name]
 

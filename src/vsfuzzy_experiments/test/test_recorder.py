@@ -1,26 +1,29 @@
-"""The recorder over real DDS: nothing lost, QoS matched, clean close on signals, crash safety,
-and bags readable by independent readers (rosbags, mcap + mcap-ros2-support)."""
+"""
+The recorder over real DDS.
+
+Nothing lost, QoS matched, clean close on signals, crash safety, and bags readable by independent
+readers (rosbags, mcap + mcap-ros2-support).
+"""
 
 import os
+from pathlib import Path
 import signal
 import subprocess
 import sys
 import textwrap
 import time
-from pathlib import Path
 
 import pytest
-import yaml
-
 from vsfuzzy_experiments.processes import NodeGroup, NodeSpec
 from vsfuzzy_ros.testing import fresh_domain_ids
+import yaml
 
 pytestmark = pytest.mark.e2e
 
 # A publisher process: N JointState on joint_states (reliable) and N PointStamped on
 # cartesian_reference (best effort) at 400 Hz, plus one latched planned_path; it waits for the
 # recorder's subscriptions first.  The stamps count the messages.
-PUBLISHER = textwrap.dedent('''
+PUBLISHER = textwrap.dedent("""
     import sys, time, rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy, DurabilityPolicy
     from sensor_msgs.msg import JointState
@@ -32,8 +35,8 @@ PUBLISHER = textwrap.dedent('''
     reliable = node.create_publisher(JointState, 'joint_states', QoSProfile(depth=100))
     best = node.create_publisher(PointStamped, 'cartesian_reference',
                                  QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
-    latched = node.create_publisher(Path, 'planned_path',
-                                    QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    latched = node.create_publisher(
+        Path, 'planned_path', QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
     latched.publish(Path())
     deadline = time.monotonic() + 30
     while (reliable.get_subscription_count() == 0 or best.get_subscription_count() == 0) \\
@@ -56,21 +59,31 @@ PUBLISHER = textwrap.dedent('''
     time.sleep(keep_alive)
     node.destroy_node()
     rclpy.shutdown()
-''')
+""")
 
 
 def start_publisher(tmp_path: Path, env, n: int, rate: float, keep_alive: float = 2.0):
     script = tmp_path / 'pub.py'
     script.write_text(PUBLISHER)
-    return subprocess.Popen([sys.executable, str(script), str(n), str(rate), str(keep_alive)], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    return subprocess.Popen(
+        [sys.executable, str(script), str(n), str(rate), str(keep_alive)],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
 
 
 def record(tmp_path, n=2000, rate=400.0, stop=signal.SIGINT, flush=1.0):
     """Record the publisher's topics; returns (bag path, recorder exit code, recorder log)."""
     bag = tmp_path / 'bag'
-    spec = NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {},
-                    ('-o', str(bag), '--flush-interval', str(flush)))
+    spec = NodeSpec(
+        'recorder',
+        'vsfuzzy_experiments',
+        'record',
+        {},
+        ('-o', str(bag), '--flush-interval', str(flush)),
+    )
     with NodeGroup([spec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / 'logs') as group:
         pub = start_publisher(tmp_path, group.env, n, rate)
         try:
@@ -81,7 +94,7 @@ def record(tmp_path, n=2000, rate=400.0, stop=signal.SIGINT, flush=1.0):
         assert f'published {n}' in out, out
         proc = group['recorder']
         if stop is signal.SIGKILL:
-            time.sleep(flush * 2.5)       # a flush after the last message
+            time.sleep(flush * 2.5)  # a flush after the last message
         os.killpg(proc.proc.pid, stop)
         code = proc.wait(timeout=30)
         log = proc.log()
@@ -90,6 +103,7 @@ def record(tmp_path, n=2000, rate=400.0, stop=signal.SIGINT, flush=1.0):
 
 def _stamps_rosbags(bag: Path):
     from rosbags.highlevel import AnyReader
+
     out = {}
     with AnyReader([bag]) as reader:
         for conn, _, raw in reader.messages():
@@ -106,18 +120,22 @@ def test_records_everything_in_order_and_closes_on_signals(tmp_path, stop):
     assert code == 0, log
     meta = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
     assert meta['version'] == 9 and meta['storage_identifier'] == 'mcap'
-    counts = {t['topic_metadata']['name']: t['message_count'] for t in meta['topics_with_message_count']}
+    counts = {
+        t['topic_metadata']['name']: t['message_count'] for t in meta['topics_with_message_count']
+    }
     assert counts['/joint_states'] == n and counts['/cartesian_reference'] == n
-    assert counts['/planned_path'] == 1                      # latched, published before we subscribed
+    assert counts['/planned_path'] == 1  # latched, published before we subscribed
     stamps = _stamps_rosbags(bag)
     expected = [k * 2_500_000 for k in range(n)]
-    assert stamps['/joint_states'] == expected                # all of them, in order
-    assert stamps['/cartesian_reference'] == expected         # best effort publisher recorded
-    qos = {t['topic_metadata']['name']: t['topic_metadata']['offered_qos_profiles'][0]
-           for t in meta['topics_with_message_count']}
+    assert stamps['/joint_states'] == expected  # all of them, in order
+    assert stamps['/cartesian_reference'] == expected  # best effort publisher recorded
+    qos = {
+        t['topic_metadata']['name']: t['topic_metadata']['offered_qos_profiles'][0]
+        for t in meta['topics_with_message_count']
+    }
     assert qos['/cartesian_reference']['reliability'] == 'best_effort'
     assert qos['/planned_path']['durability'] == 'transient_local'
-    assert f'{n:8d}' in log                                   # per-topic counts printed at the end
+    assert f'{n:8d}' in log  # per-topic counts printed at the end
 
 
 def test_bag_is_readable_by_mcap_ros2_support(tmp_path):
@@ -125,6 +143,7 @@ def test_bag_is_readable_by_mcap_ros2_support(tmp_path):
     assert code == 0
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
+
     mcaps = list(bag.glob('*.mcap'))
     assert len(mcaps) == 1
     seen = {}
@@ -142,14 +161,15 @@ def test_bag_is_readable_by_mcap_ros2_support(tmp_path):
 
 def test_sigkill_keeps_what_was_flushed(tmp_path):
     from vsfuzzy_experiments.bagio import read_mcap_stream
-    from vsfuzzy_experiments.runs import Completeness, _iter_messages
+    from vsfuzzy_experiments.runs import _iter_messages, Completeness
+
     n = 600
     bag, code, _ = record(tmp_path, n=n, rate=400.0, stop=signal.SIGKILL, flush=0.5)
     assert code == -signal.SIGKILL
-    assert not (bag / 'metadata.yaml').exists()               # it never closed
+    assert not (bag / 'metadata.yaml').exists()  # it never closed
     mcap = next(bag.glob('*.mcap'))
     joint = [m for m in read_mcap_stream(mcap) if m[0] == '/joint_states']
-    assert len(joint) == n                                    # everything had been flushed
+    assert len(joint) == n  # everything had been flushed
     # The project's loader falls back to the stream as well.
     c = Completeness()
     msgs = [m for m in _iter_messages(bag, c) if m[0] == '/joint_states']
@@ -167,19 +187,37 @@ def test_output_that_exists_is_refused(tmp_path):
 
 
 def test_loss_is_detected_while_recording_counted_exactly_and_stored_with_the_bag(tmp_path):
-    """An overload (the flood publishes about twice what one core records here) loses messages:
-    the recorder warns while recording and counts them.  Received + counted is what was sent, up to
-    the very first messages of a topic when they are overwritten before the recorder's first take
-    (those look like messages published before it subscribed, so they are not counted)."""
+    """
+    An overload loses messages: the recorder warns while recording and counts them.
+
+    The flood publishes about twice what one core records here.  Received + counted is what was
+    sent, up to the very first messages of a topic when they are overwritten before the
+    recorder's first take (those look like messages published before it subscribed, so they are
+    not counted).
+    """
     import json
 
     import yaml
+
     bag = tmp_path / 'bag'
     topics = [f'/flood/t{i}' for i in range(5)]
     spec = NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {}, ('-o', str(bag), *topics))
     with NodeGroup([spec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / 'logs') as group:
-        flood = subprocess.run([sys.executable, '-m', 'vsfuzzy_experiments.flood', '--rate', '200000',
-                                '--seconds', '1.5'], env=group.env, capture_output=True, text=True, timeout=120)
+        flood = subprocess.run(
+            [
+                sys.executable,
+                '-m',
+                'vsfuzzy_experiments.flood',
+                '--rate',
+                '200000',
+                '--seconds',
+                '1.5',
+            ],
+            env=group.env,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         sent = int(flood.stdout.split()[1])
         time.sleep(1.0)
         os.killpg(group['recorder'].proc.pid, signal.SIGINT)

@@ -3,7 +3,6 @@
 from pathlib import Path
 
 import pytest
-
 from scara_model import load_model
 from vsfuzzy_experiments.analyse_cli import analyse
 from vsfuzzy_experiments.metrics import compute_metrics
@@ -22,8 +21,15 @@ def test_sample_bag_is_complete_and_analysable(tmp_path):
     assert all(t.lost == 0 and t.gaps == 0 for t in run.timing)
     assert run.completeness.problems() == []
     assert analyse([SAMPLE], tmp_path / 'report', 'sample') == 0
-    for name in ('report.html', 'report.md', 'metrics.csv', 'metrics.json', 'joint_errors.png', 'xy.png',
-                 'torque.png'):
+    for name in (
+        'report.html',
+        'report.md',
+        'metrics.csv',
+        'metrics.json',
+        'joint_errors.png',
+        'xy.png',
+        'torque.png',
+    ):
         assert (tmp_path / 'report' / name).stat().st_size > 0
     assert 'data:image/png;base64,' in (tmp_path / 'report' / 'report.html').read_text()
 
@@ -31,47 +37,80 @@ def test_sample_bag_is_complete_and_analysable(tmp_path):
 @pytest.mark.parametrize('damage', ['truncated', 'killed'])
 def test_a_truncated_or_killed_run_is_reported_incomplete_never_healthy(tmp_path, damage):
     import shutil
+
     bag = tmp_path / 'bag'
     shutil.copytree(SAMPLE, bag)
     mcap = next(bag.glob('*.mcap'))
     with open(mcap, 'r+b') as f:
-        f.truncate(mcap.stat().st_size // 2)              # half of the file
+        f.truncate(mcap.stat().st_size // 2)  # half of the file
     if damage == 'killed':
-        (bag / 'metadata.yaml').unlink()                  # a recorder that never closed
+        (bag / 'metadata.yaml').unlink()  # a recorder that never closed
     run = load_bag(bag)
     problems = run.completeness.problems()
     assert any('never reported DONE' in p for p in problems), problems
-    assert any(f'{run.samples} paired samples, the planned path has 1168' in p for p in problems), problems
+    assert any(
+        f'{run.samples} paired samples, the planned path has 1168' in p for p in problems
+    ), problems
     assert any('not closed' in p for p in problems), problems
     assert analyse([bag], tmp_path / 'report', damage) == 3
 
 
 def test_sample_bag_reads_with_rosbags():
     from rosbags.highlevel import AnyReader
+
     with AnyReader([SAMPLE]) as reader:
         topics = {c.topic for c in reader.connections}
         assert {'/joint_states', '/controller_state', '/planned_path', '/clock'} <= topics
-        state = next(reader.deserialize(raw, c.msgtype) for c, _, raw in
-                     reader.messages(connections=[c for c in reader.connections if c.topic == '/controller_state']))
+        state = next(
+            reader.deserialize(raw, c.msgtype)
+            for c, _, raw in reader.messages(
+                connections=[c for c in reader.connections if c.topic == '/controller_state']
+            )
+        )
         assert state.joints[0].name == 'base_joint'
 
 
 @pytest.mark.e2e
 def test_replay_of_the_sample_bag_is_recorded_whole(tmp_path):
     import subprocess
-    from vsfuzzy_experiments.processes import NodeGroup, NodeSpec, executable_path
+
+    from vsfuzzy_experiments.processes import executable_path, NodeGroup, NodeSpec
     from vsfuzzy_ros.testing import fresh_domain_ids
+
     bag = tmp_path / 'replayed'
-    rec = NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {}, ('-o', str(bag), 'joint_reference',
-                                                                        'cartesian_reference'))
+    rec = NodeSpec(
+        'recorder',
+        'vsfuzzy_experiments',
+        'record',
+        {},
+        ('-o', str(bag), 'joint_reference', 'cartesian_reference'),
+    )
     with NodeGroup([rec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / 'logs') as group:
-        play = subprocess.run([str(executable_path('vsfuzzy_experiments', 'play')), str(SAMPLE), '--rate', '8',
-                               '--topics', 'joint_reference', 'cartesian_reference', '--start', '1.0',
-                               '--stop', '3.0'], env=group.env, capture_output=True, text=True, timeout=60)
+        play = subprocess.run(
+            [
+                str(executable_path('vsfuzzy_experiments', 'play')),
+                str(SAMPLE),
+                '--rate',
+                '8',
+                '--topics',
+                'joint_reference',
+                'cartesian_reference',
+                '--start',
+                '1.0',
+                '--stop',
+                '3.0',
+            ],
+            env=group.env,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
         assert play.returncode == 0, play.stderr
         assert 'played 802 messages' in play.stderr
     from collections import Counter
+
     from rosbags.highlevel import AnyReader
+
     with AnyReader([bag]) as reader:
         counts = Counter(c.topic for c, _, _ in reader.messages())
     assert counts == {'/joint_reference': 401, '/cartesian_reference': 401}

@@ -5,7 +5,6 @@ import signal
 import time
 
 import pytest
-
 from vsfuzzy_experiments.processes import NodeGroup, NodeSpec
 from vsfuzzy_ros.testing import fresh_domain_ids
 
@@ -20,9 +19,11 @@ NODES = [
 
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_nodes_stop_cleanly(tmp_path, sig):
-    specs = NODES + [NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {}, ('-o', str(tmp_path / 'bag')))]
+    specs = NODES + [
+        NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {}, ('-o', str(tmp_path / 'bag')))
+    ]
     with NodeGroup(specs, domain_id=next(fresh_domain_ids()), log_dir=tmp_path / 'logs') as group:
-        time.sleep(3.0)                                  # up and running (the sim runs lock-step)
+        time.sleep(3.0)  # up and running (the sim runs lock-step)
         for proc in group.procs.values():
             assert proc.returncode is None, proc.tail()
             os.killpg(proc.proc.pid, sig)

@@ -1,27 +1,30 @@
-"""The fair tuner: reproducible studies, the budget as a constraint, resume, shared storage, and the
-shipped tuned configurations."""
+"""
+The fair tuner.
+
+Reproducible studies, the budget as a constraint, resume, shared storage, and the shipped tuned
+configurations.
+"""
 
 from pathlib import Path
 
 import pytest
-
 from scara_model import load_model
 from vsfuzzy_experiments.tuner import (
-    TuneSettings,
     best_feasible,
     controller_values,
     make_study,
     run_workers,
     search_space,
+    TuneSettings,
     worker_main,
 )
 
 MODEL = load_model()
-FAST = (('square_400', None),)          # one short scenario keeps these tests quick
+FAST = (('square_400', None),)  # one short scenario keeps these tests quick
 
 
 def settings(**kw):
-    base = dict(law='vsfuzzy', trials=4, jobs=1, seed=3, robust=False, training=FAST)
+    base = {'law': 'vsfuzzy', 'trials': 4, 'jobs': 1, 'seed': 3, 'robust': False, 'training': FAST}
     return TuneSettings(**{**base, **kw})
 
 
@@ -50,7 +53,7 @@ def test_an_interrupted_study_resumes_with_its_trials(tmp_path):
     path = str(tmp_path / 's.journal')
     worker_main(settings(trials=2), path, 'study', 0)
     first = trials_of(make_study(settings(), path, 'study'))
-    worker_main(settings(trials=4), path, 'study', 0)          # the same command, more trials
+    worker_main(settings(trials=4), path, 'study', 0)  # the same command, more trials
     again = trials_of(make_study(settings(), path, 'study'))
     assert len(first) == 2 and len(again) == 4 and again[:2] == first
 
@@ -60,16 +63,17 @@ def test_two_workers_on_one_storage_share_the_study(tmp_path):
     run_workers(s, str(tmp_path / 's.journal'), 'study')
     numbers = [n for n, _, _ in trials_of(make_study(s, str(tmp_path / 's.journal'), 'study'))]
     assert len(numbers) == len(set(numbers)) and 6 <= len(numbers) <= 7
-    assert sorted(numbers) == list(range(len(numbers)))       # nothing lost, nothing twice
+    assert sorted(numbers) == list(range(len(numbers)))  # nothing lost, nothing twice
 
 
 @pytest.mark.parametrize('law', ['vsfuzzy', 'vsfuzzy_soft', 'fuzzy_pd', 'pid'])
 def test_every_point_of_a_search_space_is_a_valid_controller(law):
     from vsfuzzy_controller.settings import build_controller
+
     dims = search_space(law, MODEL)
     for corner in ('lo', 'hi'):
         values = controller_values(law, dims, {d.name: getattr(d, corner) for d in dims})
-        build_controller(values, MODEL)                       # validated: raises on a bad value
+        build_controller(values, MODEL)  # validated: raises on a bad value
 
 
 TUNED = Path(__file__).resolve().parents[2] / 'vsfuzzy_controller' / 'config' / 'tuned'
@@ -77,8 +81,9 @@ TUNED = Path(__file__).resolve().parents[2] / 'vsfuzzy_controller' / 'config' / 
 
 @pytest.mark.parametrize('law', ['vsfuzzy', 'vsfuzzy_soft', 'fuzzy_pd', 'pid'])
 def test_shipped_tuned_files_say_how_and_load_in_the_controller(law):
-    from vsfuzzy_controller.settings import SPECS, build_controller
+    from vsfuzzy_controller.settings import build_controller, SPECS
     from vsfuzzy_ros.params import load_parameter_file, validate
+
     path = TUNED / f'{law}.yaml'
     text = path.read_text()
     assert text.startswith(f'# Tuned {law} controller: scripts/tune --law {law} --trials 300')
@@ -91,47 +96,75 @@ def test_shipped_tuned_files_say_how_and_load_in_the_controller(law):
 @pytest.mark.e2e
 def test_a_bad_value_in_a_tuned_file_is_a_startup_error_naming_the_key(tmp_path):
     import subprocess
+
     from vsfuzzy_experiments.processes import executable_path
     import yaml
+
     tree = yaml.safe_load((TUNED / 'vsfuzzy.yaml').read_text())
-    tree['/**']['ros__parameters']['scaling']['error_rate'] = [-4.0, 4.0]       # a negative scale
+    tree['/**']['ros__parameters']['scaling']['error_rate'] = [-4.0, 4.0]  # a negative scale
     bad = tmp_path / 'bad.yaml'
     bad.write_text(yaml.safe_dump(tree))
-    res = subprocess.run([str(executable_path('vsfuzzy_controller', 'controller')), '--ros-args', '--params-file',
-                          str(bad)], capture_output=True, text=True, timeout=60)
-    assert res.returncode == 2 and 'scaling.error_rate' in res.stderr + res.stdout, res.stderr + res.stdout
+    res = subprocess.run(
+        [
+            str(executable_path('vsfuzzy_controller', 'controller')),
+            '--ros-args',
+            '--params-file',
+            str(bad),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert res.returncode == 2 and 'scaling.error_rate' in res.stderr + res.stdout, (
+        res.stderr + res.stdout
+    )
 
 
 def test_steady_state_survives_tuning():
-    """Joint move with 3.76 kg: the tuned proposed law ends within 2 resolver counts on both axes.
+    """
+    Joint move with 3.76 kg: the tuned proposed law ends within 2 resolver counts on both axes.
 
     (The issue expected the tuned conventional fuzzy PD not to; it does, within one count: tuned to
-    millimetre-scale error scales its gain near zero is high enough that stiction no longer locks an
-    error of more than a count.  Printed here, reported in the README, not asserted either way.)"""
+    millimetre-scale error scales its gain near zero is high enough that stiction no longer locks
+    an error of more than a count.  Printed here, reported in the README, not asserted either way.)
+    """
     import numpy as np
-    from vsfuzzy_experiments.experiment import Scenario, run_in_process
+    from vsfuzzy_experiments.experiment import run_in_process, Scenario
+
     counts = np.array([j.radians_per_count for j in MODEL.joints])
     final = {}
     for law in ('vsfuzzy', 'fuzzy_pd'):
-        s = Scenario.load('joint_move').with_overrides(payload='paper').with_controller_params(TUNED / f'{law}.yaml')
+        s = (
+            Scenario.load('joint_move')
+            .with_overrides(payload='paper')
+            .with_controller_params(TUNED / f'{law}.yaml')
+        )
         run = run_in_process(s, MODEL)
         final[law] = np.abs(run.theta_ref[-1] - run.theta_true[-1]) / counts
-    print(f'final error [counts]: tuned vsfuzzy {final["vsfuzzy"]}, tuned fuzzy_pd {final["fuzzy_pd"]}')
+    print(
+        f'final error [counts]: tuned vsfuzzy {final["vsfuzzy"]}, tuned fuzzy_pd '
+        f'{final["fuzzy_pd"]}'
+    )
     assert np.all(final['vsfuzzy'] <= 2.0)
 
 
 @pytest.mark.e2e
 def test_tuned_vsfuzzy_over_dds_gives_the_in_process_ise_bit_for_bit(tmp_path):
-    from vsfuzzy_experiments.experiment import Scenario, run_in_process, run_over_dds
+    from vsfuzzy_experiments.experiment import run_in_process, run_over_dds, Scenario
     from vsfuzzy_experiments.metrics import compute_metrics
     from vsfuzzy_ros.testing import fresh_domain_ids
+
     s = Scenario.load('square_200').with_controller_params(TUNED / 'vsfuzzy.yaml')
     dds = run_over_dds(s, MODEL, tmp_path / 'bag', domain_id=next(fresh_domain_ids()))
-    assert compute_metrics(dds, MODEL).ise_mm2s == compute_metrics(run_in_process(s, MODEL), MODEL).ise_mm2s
+    assert (
+        compute_metrics(dds, MODEL).ise_mm2s
+        == compute_metrics(run_in_process(s, MODEL), MODEL).ise_mm2s
+    )
 
 
 def test_tune_surface_tunes_the_shape_and_its_result_is_a_controller(tmp_path):
     from vsfuzzy_controller.settings import build_controller
+
     s = settings(trials=3, tune_surface=True)
     worker_main(s, str(tmp_path / 's.journal'), 'study', 0)
     study = make_study(s, str(tmp_path / 's.journal'), 'study')

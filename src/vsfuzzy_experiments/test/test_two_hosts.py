@@ -1,22 +1,33 @@
-"""Two "hosts" (network namespaces joined by a veth pair): sim + recorder on one, planner +
-controller on the other, over real UDP; then the same with 2 % of the datagrams lost both ways."""
+"""
+Two "hosts" (network namespaces joined by a veth pair).
+
+Sim + recorder on one, planner + controller on the other, over real UDP; then the same with 2 % of
+the datagrams lost both ways.
+"""
 
 import pytest
-
 from scara_model import load_model
-from vsfuzzy_experiments.experiment import Scenario, run_in_process, run_over_dds
+from vsfuzzy_experiments.experiment import run_in_process, run_over_dds, Scenario
 from vsfuzzy_experiments.metrics import compute_metrics
-from vsfuzzy_experiments.netns import TwoHosts, namespaces_available
+from vsfuzzy_experiments.netns import namespaces_available, TwoHosts
 from vsfuzzy_ros.testing import fresh_domain_ids
 
-pytestmark = [pytest.mark.e2e, pytest.mark.skipif(bool(namespaces_available(loss=True)),
-                                                  reason=namespaces_available(loss=True) or 'ok')]
+pytestmark = [
+    pytest.mark.e2e,
+    pytest.mark.skipif(
+        bool(namespaces_available(loss=True)), reason=namespaces_available(loss=True) or 'ok'
+    ),
+]
 MODEL = load_model()
 
 
 def placement(hosts):
-    return {'sim': hosts.a.prefix, 'recorder': hosts.a.prefix,
-            'planner': hosts.b.prefix, 'controller': hosts.b.prefix}
+    return {
+        'sim': hosts.a.prefix,
+        'recorder': hosts.a.prefix,
+        'planner': hosts.b.prefix,
+        'controller': hosts.b.prefix,
+    }
 
 
 @pytest.mark.parametrize('loss', [0.0, 2.0])
@@ -24,12 +35,22 @@ def test_lockstep_square_across_two_hosts_is_bit_identical_even_with_packet_loss
     scenario = Scenario.load('square_200')
     expected = compute_metrics(run_in_process(scenario, MODEL), MODEL).ise_mm2s
     with TwoHosts(loss_percent=loss, tag=f'{int(loss)}t') as hosts:
-        run = run_over_dds(scenario, MODEL, tmp_path / 'bag', domain_id=next(fresh_domain_ids()),
-                           discovery='subnet', prefixes=placement(hosts), timeout=240)
+        run = run_over_dds(
+            scenario,
+            MODEL,
+            tmp_path / 'bag',
+            domain_id=next(fresh_domain_ids()),
+            discovery='subnet',
+            prefixes=placement(hosts),
+            timeout=240,
+        )
         dropped = hosts.a.dropped() + hosts.b.dropped() if loss else 0
     ise = compute_metrics(run, MODEL).ise_mm2s
-    print(f'loss {loss} %: ISE {ise!r} (in-process {expected!r}), real-time factor {run.real_time_factor}, '
-          f'datagrams dropped {dropped}, samples published again {run.republished}')
+    print(
+        f'loss {loss} %: ISE {ise!r} (in-process {expected!r}), real-time factor '
+        f'{run.real_time_factor}, '
+        f'datagrams dropped {dropped}, samples published again {run.republished}'
+    )
     assert ise == expected
     if loss:
-        assert dropped > 50            # the loss really hit the DDS traffic (not shared memory)
+        assert dropped > 50  # the loss really hit the DDS traffic (not shared memory)

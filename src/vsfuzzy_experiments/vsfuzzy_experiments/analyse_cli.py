@@ -1,4 +1,5 @@
-"""Analyse recorded runs: metrics, timing health, plots and a report.
+"""
+Analyse recorded runs: metrics, timing health, plots and a report.
 
     ros2 run vsfuzzy_experiments analyse BAG [BAG ...] [-o OUT_DIR] [--title TEXT]
 
@@ -8,21 +9,21 @@ killed).  Several bags are compared in one table and overlaid in the plots.
 
 Each bag is checked against the run it claims: the recorder closed it, the planner reported DONE,
 it holds as many paired samples as the planned path, the recorder lost nothing, and the sample
-timing has no gaps.  Exit codes: 0 every bag complete and healthy; 3 the report is written but a bag
-is incomplete (a killed or truncated run), lossy or has timing gaps (each reason is printed);
-1 a bag cannot be read; 2 bad options.
+timing has no gaps.  Exit codes: 0 every bag complete and healthy; 3 the report is written but a
+bag is incomplete (a killed or truncated run), lossy or has timing gaps (each reason is printed); 1
+a bag cannot be read; 2 bad options.
 """
 
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
+import sys
 
 from scara_model import load_model
+from vsfuzzy_ros.cli_args import new_path
 
 from .bagio import BagError
-from vsfuzzy_ros.cli_args import new_path
 from .metrics import compute_metrics
 from .report import metrics_table, plot_errors, plot_torque, plot_xy, text_table, write_report
 from .runs import load_bag
@@ -31,8 +32,17 @@ from .runs import load_bag
 def timing_rows(run) -> list[list[str]]:
     rows = [['topic', 'messages', 'period median [ms]', 'min [ms]', 'max [ms]', 'gaps', 'lost']]
     for t in run.timing:
-        rows.append([t.topic, str(t.count), f'{t.period_median * 1e3:.3f}', f'{t.period_min * 1e3:.3f}',
-                     f'{t.period_max * 1e3:.3f}', str(t.gaps), str(t.lost)])
+        rows.append(
+            [
+                t.topic,
+                str(t.count),
+                f'{t.period_median * 1e3:.3f}',
+                f'{t.period_min * 1e3:.3f}',
+                f'{t.period_max * 1e3:.3f}',
+                str(t.gaps),
+                str(t.lost),
+            ]
+        )
     return rows
 
 
@@ -49,33 +59,53 @@ def analyse(bags: list[Path], out_dir: Path, title: str) -> int:
     table = metrics_table(metrics)
     print(text_table(table))
     out_dir.mkdir(parents=True, exist_ok=True)
-    plots = [plot_errors(runs, out_dir / 'joint_errors.png', title),
-             plot_xy(runs, model, out_dir / 'xy.png', title),
-             plot_torque(runs, model, out_dir / 'torque.png', title)]
-    sections = [('Comparison', 'Errors from the true joint positions where the bag has them.', table,
-                 [p for p in plots if p is not None])]
+    plots = [
+        plot_errors(runs, out_dir / 'joint_errors.png', title),
+        plot_xy(runs, model, out_dir / 'xy.png', title),
+        plot_torque(runs, model, out_dir / 'torque.png', title),
+    ]
+    sections = [
+        (
+            'Comparison',
+            'Errors from the true joint positions where the bag has them.',
+            table,
+            [p for p in plots if p is not None],
+        )
+    ]
     unhealthy = 0
     for run in runs:
         rows = timing_rows(run)
         bad = [r for r in rows[1:] if r[5] != '0' or r[6] != '0']
-        problems = (run.completeness.problems() if run.completeness else []) + \
-            ([f'timing gaps or missing samples on {len(bad)} topic(s)'] if bad else [])
+        problems = (run.completeness.problems() if run.completeness else []) + (
+            [f'timing gaps or missing samples on {len(bad)} topic(s)'] if bad else []
+        )
         unhealthy += bool(problems)
-        print(f'\n{run.name}: {run.samples} samples, ' + ('complete, timing healthy (no gaps, nothing lost)'
-                                                         if not problems else 'INCOMPLETE OR UNHEALTHY:'))
+        print(
+            f'\n{run.name}: {run.samples} samples, '
+            + (
+                'complete, timing healthy (no gaps, nothing lost)'
+                if not problems
+                else 'INCOMPLETE OR UNHEALTHY:'
+            )
+        )
         for p in problems:
             print(f'  - {p}')
         text = f'source: {run.source}' + ''.join(f'\n\n**Problem:** {p}' for p in problems)
         sections.append((f'Completeness and timing: {run.name}', text, rows, []))
     paths = write_report(out_dir, title, sections, metrics)
-    print(f"\nreport: {paths['html']}  ({paths['md'].name}, {paths['csv'].name}, {paths['json'].name}, plots)")
+    print(
+        f'\nreport: {paths["html"]}  ({paths["md"].name}, {paths["csv"].name}, '
+        f'{paths["json"].name}, plots)'
+    )
     return 3 if unhealthy else 0
 
 
 def main(args=None) -> int:
     parser = argparse.ArgumentParser(prog='analyse', description=__doc__.split('\n\n')[0])
     parser.add_argument('bags', nargs='+', type=Path, help='bag directories or .mcap files')
-    parser.add_argument('-o', '--output', type=new_path, help='report directory (default: <first bag>.report)')
+    parser.add_argument(
+        '-o', '--output', type=new_path, help='report directory (default: <first bag>.report)'
+    )
     parser.add_argument('--title', default='', help='title of the report and plots')
     options = parser.parse_args(sys.argv[1:] if args is None else args)
     out = options.output or options.bags[0].parent / f'{options.bags[0].name}.report'

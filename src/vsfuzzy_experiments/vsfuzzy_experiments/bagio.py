@@ -1,26 +1,42 @@
-"""rosbag2 bags (metadata.yaml + .mcap) written from serialized messages, read back into arrays.
+"""
+rosbag2 bags (metadata.yaml + .mcap) written from serialized messages, read back into arrays.
 
 Writing uses ``rosbags`` (rosbag2 metadata version 9, MCAP storage, ros2msg schemas with the same
 RIHS01 type hashes the live graph reports).  The project's own message types are added to the Jazzy
 type store from the ``.msg`` files installed with ``vsfuzzy_msgs``.
 
-Crash safety: the writer closes its current MCAP chunk and flushes the file on :meth:`BagWriter.flush`
-(the recorder does it every second), so after a SIGKILL everything before the last flush is on disk;
-:func:`read_mcap_stream` reads such a file without its summary or metadata.yaml.
+Crash safety: the writer closes its current MCAP chunk and flushes the file on
+:meth:`BagWriter.flush` (the recorder does it every second), so after a SIGKILL everything before
+the last flush is on disk; :func:`read_mcap_stream` reads such a file without its summary or
+metadata.yaml.
 """
 
 from __future__ import annotations
 
-import re
 from dataclasses import dataclass
 from pathlib import Path
+import re
 from typing import Iterator
 
-from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
+from rosbags.interfaces import (
+    Qos,
+    QosDurability,
+    QosHistory,
+    QosLiveliness,
+    QosReliability,
+    QosTime,
+)
 from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 
-__all__ = ['SequenceGaps', 'BagWriter', 'BagError', 'project_typestore', 'read_mcap_stream', 'qos_for_bag']
+__all__ = [
+    'SequenceGaps',
+    'BagWriter',
+    'BagError',
+    'project_typestore',
+    'read_mcap_stream',
+    'qos_for_bag',
+]
 
 
 class BagError(RuntimeError):
@@ -31,7 +47,8 @@ _MSG_FIELD_TYPE = re.compile(r'^\s*([A-Za-z_][\w/]*)(?:\[[^\]]*\])?\s+\w+')
 
 
 def _find_msg_file(msgtype: str) -> Path | None:
-    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+    from ament_index_python.packages import get_package_share_directory, PackageNotFoundError
+
     pkg, _, name = msgtype.split('/')
     try:
         path = Path(get_package_share_directory(pkg)) / 'msg' / f'{name}.msg'
@@ -41,10 +58,19 @@ def _find_msg_file(msgtype: str) -> Path | None:
 
 
 def project_typestore(extra_types: tuple[str, ...] = ()):
-    """The Jazzy type store plus vsfuzzy_msgs (and any ``extra_types`` found via the ament index)."""
+    """
+    Return the Jazzy type store plus vsfuzzy_msgs.
+
+    (and any ``extra_types`` found via the ament index).
+    """
     store = get_typestore(Stores.ROS2_JAZZY)
-    wanted = ['vsfuzzy_msgs/msg/JointControlState', 'vsfuzzy_msgs/msg/ControllerState',
-              'vsfuzzy_msgs/msg/TipDisturbance', 'vsfuzzy_msgs/msg/PlannerStatus', *extra_types]
+    wanted = [
+        'vsfuzzy_msgs/msg/JointControlState',
+        'vsfuzzy_msgs/msg/ControllerState',
+        'vsfuzzy_msgs/msg/TipDisturbance',
+        'vsfuzzy_msgs/msg/PlannerStatus',
+        *extra_types,
+    ]
     add_types(store, wanted)
     return store
 
@@ -81,12 +107,19 @@ def add_types(store, msgtypes) -> None:
 
 
 def qos_for_bag(reliable: bool, transient_local: bool, depth: int = 100) -> Qos:
-    """The offered QoS profile as rosbag2 records it in metadata.yaml."""
+    """Return the offered QoS profile as rosbag2 records it in metadata.yaml."""
     zero = QosTime(0, 0)
-    return Qos(QosHistory.KEEP_LAST, depth,
-               QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
-               QosDurability.TRANSIENT_LOCAL if transient_local else QosDurability.VOLATILE,
-               zero, zero, QosLiveliness.AUTOMATIC, zero, False)
+    return Qos(
+        QosHistory.KEEP_LAST,
+        depth,
+        QosReliability.RELIABLE if reliable else QosReliability.BEST_EFFORT,
+        QosDurability.TRANSIENT_LOCAL if transient_local else QosDurability.VOLATILE,
+        zero,
+        zero,
+        QosLiveliness.AUTOMATIC,
+        zero,
+        False,
+    )
 
 
 @dataclass
@@ -97,7 +130,8 @@ class _Topic:
 
 
 class SequenceGaps:
-    """Messages lost on their way to a recorder, per topic, from the publishers' sequence numbers.
+    """
+    Messages lost on their way to a recorder, per topic, from the publishers' sequence numbers.
 
     Each publisher numbers its messages 1, 2, 3, ...; a jump is a loss.  The message info carries
     no publisher id, so a message is credited to the stream whose last number is the largest one
@@ -118,7 +152,7 @@ class SequenceGaps:
             if last < seq and (best < 0 or last > streams[best]):
                 best = i
         if best < 0 or (seq == 1 and streams[best] != 0):
-            streams.append(seq)                  # a new publisher (or the first message)
+            streams.append(seq)  # a new publisher (or the first message)
             if len(streams) > self.MAX_STREAMS:
                 streams.pop(0)
             return 0
@@ -155,14 +189,21 @@ class BagWriter:
             add_types(self.typestore, [msgtype])
 
     def add_topic(self, topic: str, msgtype: str, qos: Qos | list[Qos] | None = None) -> None:
-        """Declare a topic before writing to it; ``msgtype`` like 'sensor_msgs/msg/JointState';
-        ``qos``: the publishers' offered profiles."""
+        """
+        Declare a topic before writing to it.
+
+        ``msgtype`` like 'sensor_msgs/msg/JointState'; ``qos``: the publishers' offered profiles.
+        """
         if topic in self.topics:
             return
         self.typestore_has(msgtype)
         profiles = qos if isinstance(qos, list) else [qos or qos_for_bag(True, False)]
-        conn = self._writer.add_connection(topic, msgtype, typestore=self.typestore,
-                                           offered_qos_profiles=profiles or [qos_for_bag(True, False)])
+        conn = self._writer.add_connection(
+            topic,
+            msgtype,
+            typestore=self.typestore,
+            offered_qos_profiles=profiles or [qos_for_bag(True, False)],
+        )
         self.topics[topic] = _Topic(conn)
 
     def write(self, topic: str, log_time_ns: int, data: bytes) -> None:
@@ -172,14 +213,14 @@ class BagWriter:
 
     def flush(self) -> None:
         """Everything written so far reaches the file (survives a crash of this process)."""
-        storage = self._writer.storage   # rosbags' MCAP storage: chunk in memory, file buffered
+        storage = self._writer.storage  # rosbags' MCAP storage: chunk in memory, file buffered
         if storage is not None and storage.chunk.bio.tell():
             storage.close_chunk()
         if storage is not None:
             storage.bio.flush()
 
     def set_custom_data(self, key: str, value: str) -> None:
-        """A string stored in metadata.yaml's custom_data (written at close)."""
+        """Return a string stored in metadata.yaml's custom_data (written at close)."""
         self._writer.set_custom_data(key, value)
 
     def close(self) -> dict[str, int]:
@@ -190,15 +231,21 @@ class BagWriter:
         return {t: e.count for t, e in self.topics.items()}
 
 
-def read_mcap_stream(path: str | Path, ended: dict | None = None,
-                     schemas: dict | None = None) -> Iterator[tuple[str, str, int, bytes]]:
-    """(topic, schema name, log time, data) of every complete message in an MCAP file, in file
-    order — also for a file whose writer was killed (no summary, truncated last record).
+def read_mcap_stream(
+    path: str | Path, ended: dict | None = None, schemas: dict | None = None
+) -> Iterator[tuple[str, str, int, bytes]]:
+    """
+    (topic, schema name, log time, data) of every complete message in an MCAP file.
+
+    In file order — also for a file whose writer was killed (no summary, truncated last record).
     ``ended['error']`` says why reading stopped early, when it did; ``schemas`` collects each
-    schema's definition text (name -> str) as it appears."""
+    schema's definition text (name -> str) as it appears.
+    """
     import struct
+
     from mcap.exceptions import McapError
     from mcap.reader import NonSeekingReader
+
     path = Path(path)
     with path.open('rb') as f:
         reader = NonSeekingReader(f, validate_crcs=True)

@@ -1,21 +1,28 @@
-"""Benchmarks that print their figures (scripts/bench).  Side by side in one run; medians and p99.
+"""
+Benchmarks that print their figures (scripts/bench).
+
+Side by side in one run; medians and p99.
 
     scripts/bench [--only controller|plant|planner|latency|loop] [--calls 20000]
 
-controller  one control step for both joints: LUT vsfuzzy, direct-inference vsfuzzy, PID, and the same
-            27-rule controller in scikit-fuzzy and simpful (agreement with the project's inference)
+controller  one control step for both joints: LUT vsfuzzy, direct-inference vsfuzzy, PID, and
+            the same 27-rule controller in scikit-fuzzy and simpful (agreement with the
+            project's inference)
 plant       one 5 ms sample of the stick-slip plant (integration alone)
-planner     planning + validating the 400 mm/s hexagon; CPU of the planner node streaming at 200 Hz
+planner     planning + validating the 400 mm/s hexagon; CPU of the planner node streaming at
+            200 Hz
 latency     joint_states -> joint_commands through the controller node, another process
-loop        closed loop sim + controller + planner over DDS in lock-step: real-time factor, per-sample
-            round trip, EventsExecutor vs SingleThreadedExecutor
-recorder    the recorder under a flood of JointState messages on 5 topics: received / lost per rate
-            (target: 25k msg/s without loss)
+loop        closed loop sim + controller + planner over DDS in lock-step: real-time factor,
+            per-sample round trip, EventsExecutor vs SingleThreadedExecutor
+recorder    the recorder under a flood of JointState messages on 5 topics: received / lost
+            per rate (target: 25k msg/s without loss)
 loss        the lock-step square across two network namespaces, loss-free and with 2 % of the
-            datagrams dropped both ways: real-time factors side by side, ISE identity (needs root)
-tuner       trials per minute per core of the fair tuner (one worker, the default robust objective)
-soak        an hour of simulated lock-step (--soak-seconds): RSS growth of each node after warm-up
-            (target <= 5 MB) and the real-time factor at the start and at the end
+            datagrams dropped both ways: real-time factors side by side, ISE identity (needs
+            root)
+tuner       trials per minute per core of the fair tuner (one worker, the default robust
+            objective)
+soak        an hour of simulated lock-step (--soak-seconds): RSS growth of each node after
+            warm-up (target <= 5 MB) and the real-time factor at the start and at the end
 """
 
 from __future__ import annotations
@@ -23,18 +30,36 @@ from __future__ import annotations
 import argparse
 import math
 import os
+from pathlib import Path
 import re
 import sys
 import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
-
 from scara_model import load_model
 
-SECTIONS = ('controller', 'plant', 'planner', 'latency', 'loop', 'recorder', 'loss', 'tuner', 'soak')
-DEFAULT_SECTIONS = ('controller', 'plant', 'planner', 'latency', 'loop', 'recorder', 'loss', 'tuner')
+SECTIONS = (
+    'controller',
+    'plant',
+    'planner',
+    'latency',
+    'loop',
+    'recorder',
+    'loss',
+    'tuner',
+    'soak',
+)
+DEFAULT_SECTIONS = (
+    'controller',
+    'plant',
+    'planner',
+    'latency',
+    'loop',
+    'recorder',
+    'loss',
+    'tuner',
+)
 
 
 def stats(samples_ns) -> str:
@@ -52,7 +77,9 @@ def timed(fn, args_list) -> np.ndarray:
     return out
 
 
-# ---- controller -------------------------------------------------------------------------------------
+# ---- controller
+# -------------------------------------------------------------------------------------
+
 
 def _inputs(n, seed=1):
     """Realistic sample inputs: transient tracking and steady state (so both tables are used)."""
@@ -62,7 +89,7 @@ def _inputs(n, seed=1):
         if k % 2:
             theta = tuple(rng.normal(0.0, 0.01, 2))
         else:
-            theta = (1e-4, -1e-4)               # constant: steady state, PID mode after 2 samples
+            theta = (1e-4, -1e-4)  # constant: steady state, PID mode after 2 samples
         out.append((theta, (0.0, 0.0), (0.0, 0.0), (0.0, 0.0)))
     return out
 
@@ -70,7 +97,9 @@ def _inputs(n, seed=1):
 def _skfuzzy_controller(kb):
     import skfuzzy as fuzz
     from skfuzzy import control as ctrl
+
     universe = np.linspace(-1, 1, 201)
+
     def var(cls, name, v):
         x = cls(universe, name)
         for s in v.sets:
@@ -82,18 +111,24 @@ def _skfuzzy_controller(kb):
             else:
                 x[s.label] = fuzz.trimf(universe, [a, b, c])
         return x
+
     E, DE, SE = (var(ctrl.Antecedent, v.name, v) for v in kb.three_input.inputs)
     U = var(ctrl.Consequent, 'U', kb.three_input.output)
     rules = []
     for r in kb.three_input.rules:
         labels = [v.sets[i].label for v, i in zip(kb.three_input.inputs, r.antecedent)]
-        rules.append(ctrl.Rule(E[labels[0]] & DE[labels[1]] & SE[labels[2]],
-                               U[kb.three_input.output.sets[r.consequent].label]))
+        rules.append(
+            ctrl.Rule(
+                E[labels[0]] & DE[labels[1]] & SE[labels[2]],
+                U[kb.three_input.output.sets[r.consequent].label],
+            )
+        )
     return ctrl.ControlSystemSimulation(ctrl.ControlSystem(rules))
 
 
 def _simpful_controller(kb):
     from simpful import FuzzySet, FuzzySystem, LinguisticVariable, Triangular_MF
+
     fs = FuzzySystem(show_banner=False, verbose=False)
     for v in kb.three_input.inputs:
         sets = []
@@ -111,8 +146,10 @@ def _simpful_controller(kb):
     rules = []
     for r in kb.three_input.rules:
         labels = [v.sets[i].label for v, i in zip(kb.three_input.inputs, r.antecedent)]
-        rules.append(f'IF (E IS {labels[0]}) AND (DE IS {labels[1]}) AND (SE IS {labels[2]}) '
-                     f'THEN (U IS {kb.three_input.output.sets[r.consequent].label})')
+        rules.append(
+            f'IF (E IS {labels[0]}) AND (DE IS {labels[1]}) AND (SE IS {labels[2]}) '
+            f'THEN (U IS {kb.three_input.output.sets[r.consequent].label})'
+        )
     fs.add_rules(rules)
     return fs
 
@@ -120,13 +157,18 @@ def _simpful_controller(kb):
 def bench_controller(calls: int) -> None:
     from vsfuzzy_controller.fuzzy import load_rule_base
     from vsfuzzy_controller.settings import build_controller
+
     model = load_model()
     print('\n== controller: one control step for both joints (Python %s)' % sys.version.split()[0])
     inputs = _inputs(calls)
-    laws = {'vsfuzzy, paper tables (LUT)': build_controller({'controller': 'vsfuzzy'}, model),
-            'vsfuzzy, direct inference': build_controller({'controller': 'vsfuzzy', 'surface': 'direct'}, model),
-            'fuzzy_pd, paper table': build_controller({'controller': 'fuzzy_pd'}, model),
-            'pid': build_controller({'controller': 'pid'}, model)}
+    laws = {
+        'vsfuzzy, paper tables (LUT)': build_controller({'controller': 'vsfuzzy'}, model),
+        'vsfuzzy, direct inference': build_controller(
+            {'controller': 'vsfuzzy', 'surface': 'direct'}, model
+        ),
+        'fuzzy_pd, paper table': build_controller({'controller': 'fuzzy_pd'}, model),
+        'pid': build_controller({'controller': 'pid'}, model),
+    }
     results = {}
     for name, law in laws.items():
         law.step(*inputs[0])
@@ -143,26 +185,31 @@ def bench_controller(calls: int) -> None:
         print('  scikit-fuzzy not installed (scripts/bench installs requirements/bench.txt)')
         sk = None
     if sk is not None:
+
         def sk_step(e):
             out = []
-            for j in (0, 1):            # both joints, as the project's step does
+            for j in (0, 1):  # both joints, as the project's step does
                 sk.input['E'], sk.input['DE'], sk.input['SE'] = e
                 sk.compute()
                 out.append(sk.output['U'])
             return out
+
         n = max(200, calls // 50)
         t = timed(sk_step, [(tuple(p),) for p in pts[np.arange(n) % len(pts)]])
         results['scikit-fuzzy'] = np.median(t)
         diff = np.array([sk_step(tuple(p))[0] for p in pts[:200]]) - exact[:200]
         print(f'  {"scikit-fuzzy 0.5 (Mamdani, centroid)":34s} {stats(t)}')
-        print(f'      agreement with the paper\'s inference: max |dU| {np.abs(diff).max():.3f}, RMS '
-              f'{np.sqrt(np.mean(diff ** 2)):.3f} (it has min implication and centroid only: no '
-              'Larsen product or centre average, so it cannot match)')
+        print(
+            f"      agreement with the paper's inference: max |dU| {np.abs(diff).max():.3f}, RMS "
+            f'{np.sqrt(np.mean(diff**2)):.3f} (it has min implication and centroid only: no '
+            'Larsen product or centre average, so it cannot match)'
+        )
     try:
         sp = _simpful_controller(kb)
     except ImportError:
         sp = None
     if sp is not None:
+
         def sp_step(e):
             out = []
             for j in (0, 1):
@@ -171,41 +218,57 @@ def bench_controller(calls: int) -> None:
                 sp.set_variable('SE', e[2])
                 out.append(sp.Sugeno_inference(['U'])['U'])
             return out
+
         n = max(500, calls // 20)
         t = timed(sp_step, [(tuple(p),) for p in pts[np.arange(n) % len(pts)]])
         results['simpful'] = np.median(t)
         diff = np.array([sp_step(tuple(p))[0] for p in pts]) - exact
         print(f'  {"simpful 2.12 (Sugeno, singletons)":34s} {stats(t)}')
-        print(f'      agreement with the paper\'s inference: max |dU| {np.abs(diff).max():.2e} (zero-order '
-              'Sugeno with min AND = Larsen product + centre average on symmetric sets)')
+        print(
+            f"      agreement with the paper's inference: max |dU| {np.abs(diff).max():.2e} "
+            '(zero-order '
+            'Sugeno with min AND = Larsen product + centre average on symmetric sets)'
+        )
     lut = results['vsfuzzy, paper tables (LUT)']
     for other in ('scikit-fuzzy', 'simpful'):
         if other in results:
             print(f'  LUT vsfuzzy is {results[other] / lut:,.0f}x faster than {other} (medians)')
-    print(f'  target: LUT vsfuzzy <= 10 us median: {"met" if lut / 1e3 <= 10 else "NOT met"} '
-          f'({lut / 1e3:.2f} us)')
+    print(
+        f'  target: LUT vsfuzzy <= 10 us median: {"met" if lut / 1e3 <= 10 else "NOT met"} '
+        f'({lut / 1e3:.2f} us)'
+    )
 
 
-# ---- plant ------------------------------------------------------------------------------------------
+# ---- plant
+# ------------------------------------------------------------------------------------------
+
 
 def bench_plant(calls: int) -> None:
     from scara_sim.plant import ScaraPlant, SimConfig
+
     model = load_model()
     print('\n== plant: one 5 ms sample (RK4 sub-steps, stick-slip)')
     rng = np.random.default_rng(4)
     for sub in (1, 4, 16):
         plant = ScaraPlant(model, model.payload('paper'), SimConfig(sub_steps=sub), (0.3, 1.2))
-        torques = [(float(30 * math.sin(0.01 * k)) + rng.normal(0, 5), float(2 * math.cos(0.013 * k)))
-                   for k in range(calls)]
+        torques = [
+            (float(30 * math.sin(0.01 * k)) + rng.normal(0, 5), float(2 * math.cos(0.013 * k)))
+            for k in range(calls)
+        ]
         t = timed(plant.step, [(tq,) for tq in torques])
-        print(f'  sub_steps {sub:3d} ({"default" if sub == 4 else "       "})  {stats(t)}   '
-              f'{5e6 / np.median(t):6.0f}x real time')
+        print(
+            f'  sub_steps {sub:3d} ({"default" if sub == 4 else "       "})  {stats(t)}   '
+            f'{5e6 / np.median(t):6.0f}x real time'
+        )
 
 
-# ---- planner ----------------------------------------------------------------------------------------
+# ---- planner
+# ----------------------------------------------------------------------------------------
+
 
 def bench_planner(seconds: float = 10.0) -> None:
     from path_planner.settings import plan_from_parameters
+
     model = load_model()
     print('\n== planner')
     t = []
@@ -213,20 +276,29 @@ def bench_planner(seconds: float = 10.0) -> None:
         t0 = time.perf_counter_ns()
         ref = plan_from_parameters({'path': 'hexagon', 'v_max': 0.4}, model)
         t.append(time.perf_counter_ns() - t0)
-    print(f'  plan + validate the hexagon at 400 mm/s ({ref.samples} samples): '
-          f'median {np.median(t) / 1e6:.2f} ms, max {np.max(t) / 1e6:.2f} ms (target <= 50 ms)')
+    print(
+        f'  plan + validate the hexagon at 400 mm/s ({ref.samples} samples): '
+        f'median {np.median(t) / 1e6:.2f} ms, max {np.max(t) / 1e6:.2f} ms (target <= 50 ms)'
+    )
     from .processes import NodeGroup, NodeSpec
-    spec = NodeSpec('planner', 'path_planner', 'planner', {'timing': 'realtime', 'path': 'hexagon',
-                                                           'v_max': 0.4, 'repeat': 50})
+
+    spec = NodeSpec(
+        'planner',
+        'path_planner',
+        'planner',
+        {'timing': 'realtime', 'path': 'hexagon', 'v_max': 0.4, 'repeat': 50},
+    )
     with NodeGroup([spec], domain_id=_domain()) as group:
-        time.sleep(2.0)                                  # started and streaming
+        time.sleep(2.0)  # started and streaming
         pid = group['planner'].proc.pid
         c0, w0 = _cpu_seconds(pid), time.monotonic()
         time.sleep(seconds)
         c1, w1 = _cpu_seconds(pid), time.monotonic()
     share = (c1 - c0) / (w1 - w0)
-    print(f'  planner node streaming at 200 Hz (real time, no subscriber): {share:.1%} of one core '
-          f'over {seconds:.0f} s, whole process incl. DDS threads (target < 5 %)')
+    print(
+        f'  planner node streaming at 200 Hz (real time, no subscriber): {share:.1%} of one core '
+        f'over {seconds:.0f} s, whole process incl. DDS threads (target < 5 %)'
+    )
 
 
 def _cpu_seconds(pid: int) -> float:
@@ -236,41 +308,54 @@ def _cpu_seconds(pid: int) -> float:
 
 def _domain() -> int:
     from vsfuzzy_ros.testing import fresh_domain_ids
+
     os.environ.setdefault('VSFUZZY_TEST_DOMAIN_BASE', str(30 + os.getpid() % 40))
     return next(fresh_domain_ids())
 
 
-# ---- latency ----------------------------------------------------------------------------------------
+# ---- latency
+# ----------------------------------------------------------------------------------------
+
 
 def bench_latency(samples: int) -> None:
     import rclpy
     from sensor_msgs.msg import JointState
-
     from vsfuzzy_ros import qos
     from vsfuzzy_ros.joint_state import make_joint_state
     from vsfuzzy_ros.node import make_executor
 
     from .processes import NodeGroup, NodeSpec
+
     model = load_model()
     names = model.joint_names
-    print(f'\n== latency: joint_states -> joint_commands through the controller node (another process), '
-          f'{samples} samples')
+    print(
+        '\n== latency: joint_states -> joint_commands through the controller node (another '
+        'process), '
+        f'{samples} samples'
+    )
     for executor in ('events', 'single'):
         os.environ['VSFUZZY_EXECUTOR'] = executor
         domain = _domain()
-        with NodeGroup([NodeSpec('controller', 'vsfuzzy_controller', 'controller', {})], domain_id=domain):
+        with NodeGroup(
+            [NodeSpec('controller', 'vsfuzzy_controller', 'controller', {})], domain_id=domain
+        ):
             rclpy.init(domain_id=domain)
             node = rclpy.create_node('latency_driver')
             got = []
-            node.create_subscription(JointState, 'joint_commands', lambda m: got.append(time.perf_counter_ns()),
-                                     qos.CONTROL)
+            node.create_subscription(
+                JointState,
+                'joint_commands',
+                lambda m: got.append(time.perf_counter_ns()),
+                qos.CONTROL,
+            )
             pub_s = node.create_publisher(JointState, 'joint_states', qos.CONTROL)
             pub_r = node.create_publisher(JointState, 'joint_reference', qos.CONTROL)
             ex = make_executor('events')
             ex.add_node(node)
             deadline = time.monotonic() + 30
-            while (pub_s.get_subscription_count() == 0 or node.count_publishers('joint_commands') == 0) \
-                    and time.monotonic() < deadline:
+            while (
+                pub_s.get_subscription_count() == 0 or node.count_publishers('joint_commands') == 0
+            ) and time.monotonic() < deadline:
                 ex.spin_once(timeout_sec=0.05)
             time.sleep(0.5)
             rtt = []
@@ -284,39 +369,61 @@ def bench_latency(samples: int) -> None:
                 pub_s.publish(make_joint_state(names, stamp, pos, (0.0, 0.0)))
                 while len(got) == n0:
                     ex.spin_once(timeout_sec=1.0)
-                if k >= 200:                                  # warm-up excluded
+                if k >= 200:  # warm-up excluded
                     rtt.append(got[-1] - t0)
             node.destroy_node()
             rclpy.shutdown()
         label = 'EventsExecutor' if executor == 'events' else 'SingleThreadedExecutor'
         print(f'  controller on the {label:22s} round trip {stats(rtt)}')
     os.environ.pop('VSFUZZY_EXECUTOR', None)
-    print('  (a round trip is two DDS hops plus the controller: an upper bound on the node\'s own '
-          'latency; target <= 1 ms p99)')
+    print(
+        "  (a round trip is two DDS hops plus the controller: an upper bound on the node's own "
+        'latency; target <= 1 ms p99)'
+    )
 
 
-# ---- closed loop -------------------------------------------------------------------------------------
+# ---- closed loop
+# -------------------------------------------------------------------------------------
+
 
 def bench_loop(seconds: float) -> None:
     from .processes import NodeGroup, NodeSpec
-    print(f'\n== closed loop over DDS in lock-step: sim + controller + planner, {seconds:.0f} s simulated')
+
+    print(
+        f'\n== closed loop over DDS in lock-step: sim + controller + planner, {seconds:.0f} s '
+        'simulated'
+    )
     for executor in ('events', 'single'):
         os.environ['VSFUZZY_EXECUTOR'] = executor
-        specs = [NodeSpec('controller', 'vsfuzzy_controller', 'controller', {}),
-                 NodeSpec('planner', 'path_planner', 'planner', {'path': 'square', 'repeat': 10}),
-                 NodeSpec('sim', 'scara_sim', 'sim', {'duration': seconds})]
-        with tempfile.TemporaryDirectory() as logs, NodeGroup(specs, domain_id=_domain(), log_dir=Path(logs)) as g:
+        specs = [
+            NodeSpec('controller', 'vsfuzzy_controller', 'controller', {}),
+            NodeSpec('planner', 'path_planner', 'planner', {'path': 'square', 'repeat': 10}),
+            NodeSpec('sim', 'scara_sim', 'sim', {'duration': seconds}),
+        ]
+        with (
+            tempfile.TemporaryDirectory() as logs,
+            NodeGroup(specs, domain_id=_domain(), log_dir=Path(logs)) as g,
+        ):
             g.wait_for('sim', 60 + seconds * 2)
             log = g['sim'].log()
-        rtf = float(re.findall(rf'simulated {seconds:.3f} s; \d+ samples, real-time factor ([0-9.]+)', log)[-1])
+        rtf = float(
+            re.findall(
+                rf'simulated {seconds:.3f} s; \d+ samples, real-time factor ([0-9.]+)', log
+            )[-1]
+        )
         label = 'EventsExecutor' if executor == 'events' else 'SingleThreadedExecutor'
-        print(f'  {label:22s} real-time factor {rtf:5.2f}   per-sample round trip {5.0 / rtf:.3f} ms '
-              '(sim publishes sample k -> planner and controller answer -> sim integrates 5 ms)')
+        print(
+            f'  {label:22s} real-time factor {rtf:5.2f}   per-sample round trip {5.0 / rtf:.3f} '
+            'ms '
+            '(sim publishes sample k -> planner and controller answer -> sim integrates 5 ms)'
+        )
     os.environ.pop('VSFUZZY_EXECUTOR', None)
     print('  targets: >= 5x real time, stretch 10x')
 
 
-# ---- recorder throughput ----------------------------------------------------------------------------
+# ---- recorder throughput
+# ----------------------------------------------------------------------------
+
 
 def _flood_once(rate: float, seconds: float) -> tuple[int, int, int]:
     """(sent, received, lost) of one flood into a fresh recorder."""
@@ -327,14 +434,27 @@ def _flood_once(rate: float, seconds: float) -> tuple[int, int, int]:
     import yaml
 
     from .processes import NodeGroup, NodeSpec
+
     topics = [f'/flood/t{i}' for i in range(5)]
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / 'bag'
         spec = NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {}, ('-o', str(bag), *topics))
         with NodeGroup([spec], domain_id=_domain(), log_dir=Path(tmp) / 'logs') as group:
-            out = subprocess.run([sys.executable, '-m', 'vsfuzzy_experiments.flood', '--rate', str(rate),
-                                  '--seconds', str(seconds)], env=group.env, capture_output=True, text=True,
-                                 timeout=300).stdout
+            out = subprocess.run(
+                [
+                    sys.executable,
+                    '-m',
+                    'vsfuzzy_experiments.flood',
+                    '--rate',
+                    str(rate),
+                    '--seconds',
+                    str(seconds),
+                ],
+                env=group.env,
+                capture_output=True,
+                text=True,
+                timeout=300,
+            ).stdout
             time.sleep(1.5)
             os.killpg(group['recorder'].proc.pid, signal.SIGINT)
             group['recorder'].wait(timeout=120)
@@ -345,25 +465,40 @@ def _flood_once(rate: float, seconds: float) -> tuple[int, int, int]:
 
 
 def bench_recorder(trials: int = 3, seconds: float = 4.0) -> None:
-    print(f'\n== recorder: JointState on 5 topics (reliable, depth 100), {seconds:.0f} s per trial, '
-          f'{trials} trials per rate; the publisher runs on the other core')
+    print(
+        f'\n== recorder: JointState on 5 topics (reliable, depth 100), {seconds:.0f} s per trial, '
+        f'{trials} trials per rate; the publisher runs on the other core'
+    )
     for rate in (12_500, 25_000, 35_000, 45_000, 200_000):
         results = [_flood_once(rate, seconds) for _ in range(trials)]
         shares = [lost / sent * 100 for sent, _, lost in results]
         exact = all(received + lost == sent for sent, received, lost in results)
-        print(f'  {rate:7d} msg/s offered: lost ' + ', '.join(f'{x:5.2f} %' for x in shares)
-              + f'  (median {float(np.median(shares)):5.2f} %); received + counted lost == sent: {exact}')
-    print('  target: 25k msg/s over 5 topics without loss (the fault campaign measured loss from 12.5k, '
-          'silently); beyond what one core records, every lost message is counted')
+        print(
+            f'  {rate:7d} msg/s offered: lost '
+            + ', '.join(f'{x:5.2f} %' for x in shares)
+            + f'  (median {float(np.median(shares)):5.2f} %); received + counted lost == sent: '
+            f'{exact}'
+        )
+    print(
+        '  target: 25k msg/s over 5 topics without loss (the fault campaign measured loss from '
+        '12.5k, '
+        'silently); beyond what one core records, every lost message is counted'
+    )
 
 
-# ---- two hosts with packet loss -----------------------------------------------------------------------
+# ---- two hosts with packet loss
+# -----------------------------------------------------------------------
+
 
 def bench_loss(trials: int = 3) -> None:
-    from .experiment import Scenario, run_in_process, run_over_dds
+    from .experiment import run_in_process, run_over_dds, Scenario
     from .metrics import compute_metrics
-    from .netns import TwoHosts, namespaces_available
-    print(f'\n== lock-step square across two network namespaces (veth), {trials} runs each, side by side')
+    from .netns import namespaces_available, TwoHosts
+
+    print(
+        f'\n== lock-step square across two network namespaces (veth), {trials} runs each, side '
+        'by side'
+    )
     why = namespaces_available(loss=True)
     if why:
         print(f'  not run: {why}')
@@ -375,25 +510,55 @@ def bench_loss(trials: int = 3) -> None:
     identical = True
     for _ in range(trials):
         for loss in rtf:
-            with tempfile.TemporaryDirectory() as tmp, TwoHosts(loss_percent=loss, tag=f'b{int(loss)}') as h:
-                pre = {'sim': h.a.prefix, 'recorder': h.a.prefix, 'planner': h.b.prefix, 'controller': h.b.prefix}
-                run = run_over_dds(scenario, model, Path(tmp) / 'bag', domain_id=_domain(), discovery='subnet',
-                                   prefixes=pre, timeout=300)
+            with (
+                tempfile.TemporaryDirectory() as tmp,
+                TwoHosts(loss_percent=loss, tag=f'b{int(loss)}') as h,
+            ):
+                pre = {
+                    'sim': h.a.prefix,
+                    'recorder': h.a.prefix,
+                    'planner': h.b.prefix,
+                    'controller': h.b.prefix,
+                }
+                run = run_over_dds(
+                    scenario,
+                    model,
+                    Path(tmp) / 'bag',
+                    domain_id=_domain(),
+                    discovery='subnet',
+                    prefixes=pre,
+                    timeout=300,
+                )
             rtf[loss].append(run.real_time_factor)
             identical &= compute_metrics(run, model).ise_mm2s == expected
     med = {k: float(np.median(v)) for k, v in rtf.items()}
-    print(f'  loss-free: real-time factor {", ".join(f"{x:.2f}" for x in rtf[0.0])} (median {med[0.0]:.2f})')
-    print(f'  2 % loss : real-time factor {", ".join(f"{x:.2f}" for x in rtf[2.0])} (median {med[2.0]:.2f}), '
-          f'{med[2.0] / med[0.0] * 100:.0f} % of loss-free')
-    print(f'  ISE bit-identical to the in-process run in every run: {identical} ({expected!r} mm^2 s)')
+    print(
+        f'  loss-free: real-time factor {", ".join(f"{x:.2f}" for x in rtf[0.0])} (median '
+        f'{med[0.0]:.2f})'
+    )
+    print(
+        f'  2 % loss : real-time factor {", ".join(f"{x:.2f}" for x in rtf[2.0])} (median '
+        f'{med[2.0]:.2f}), '
+        f'{med[2.0] / med[0.0] * 100:.0f} % of loss-free'
+    )
+    print(
+        f'  ISE bit-identical to the in-process run in every run: {identical} ({expected!r} mm^2 '
+        's)'
+    )
     print('  target: >= 50 % of the loss-free real-time factor, ISE identical')
 
 
-# ---- tuner ------------------------------------------------------------------------------------------
+# ---- tuner
+# ------------------------------------------------------------------------------------------
+
 
 def bench_tuner(trials: int = 20) -> None:
-    from .tuner import LAWS, TuneSettings, make_study, worker_main
-    print(f'\n== tuner: {trials} trials per law, one worker (one core), robust objective (4 scenarios x 3 plants)')
+    from .tuner import LAWS, make_study, TuneSettings, worker_main
+
+    print(
+        f'\n== tuner: {trials} trials per law, one worker (one core), robust objective (4 '
+        'scenarios x 3 plants)'
+    )
     for law in LAWS:
         with tempfile.TemporaryDirectory() as tmp:
             settings = TuneSettings(law=law, trials=trials, jobs=1)
@@ -402,12 +567,16 @@ def bench_tuner(trials: int = 20) -> None:
             wall = time.monotonic() - t0
             n = len(make_study(settings, str(Path(tmp) / 's.journal'), 'bench').trials)
         rate = n / wall * 60.0
-        print(f'  {law:12s} {rate:6.1f} trials/min per core -> 300 trials on 2 cores in about '
-              f'{300 / (2 * rate):4.1f} min')
+        print(
+            f'  {law:12s} {rate:6.1f} trials/min per core -> 300 trials on 2 cores in about '
+            f'{300 / (2 * rate):4.1f} min'
+        )
     print('  target: 300 trials with --jobs 2 in under 15 minutes')
 
 
-# ---- soak -------------------------------------------------------------------------------------------
+# ---- soak
+# -------------------------------------------------------------------------------------------
+
 
 def _rss_mb(pid: int) -> float:
     for line in Path(f'/proc/{pid}/status').read_text().splitlines():
@@ -418,17 +587,37 @@ def _rss_mb(pid: int) -> float:
 
 def bench_soak(seconds: float) -> None:
     from .processes import NodeGroup, NodeSpec
-    print(f'\n== soak: {seconds:.0f} s of simulated lock-step (sim + controller + planner + recorder, the '
-          'square repeated), RSS sampled every 10 s of wall time')
+
+    print(
+        f'\n== soak: {seconds:.0f} s of simulated lock-step (sim + controller + planner + '
+        'recorder, the '
+        'square repeated), RSS sampled every 10 s of wall time'
+    )
     repeat = int(seconds / 5.3) + 2
     with tempfile.TemporaryDirectory() as tmp:
-        specs = [NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {'use_sim_time': True},
-                          ('-o', str(Path(tmp) / 'bag'), '--compress')),
-                 NodeSpec('controller', 'vsfuzzy_controller', 'controller', {}),
-                 NodeSpec('planner', 'path_planner', 'planner', {'path': 'square', 'repeat': repeat}),
-                 NodeSpec('sim', 'scara_sim', 'sim', {'duration': seconds, 'progress_interval': 10.0,
-                                                      'min_state_subscribers': 2, 'min_clock_subscribers': 2,
-                                                      'start_delay': 0.5})]
+        specs = [
+            NodeSpec(
+                'recorder',
+                'vsfuzzy_experiments',
+                'record',
+                {'use_sim_time': True},
+                ('-o', str(Path(tmp) / 'bag'), '--compress'),
+            ),
+            NodeSpec('controller', 'vsfuzzy_controller', 'controller', {}),
+            NodeSpec('planner', 'path_planner', 'planner', {'path': 'square', 'repeat': repeat}),
+            NodeSpec(
+                'sim',
+                'scara_sim',
+                'sim',
+                {
+                    'duration': seconds,
+                    'progress_interval': 10.0,
+                    'min_state_subscribers': 2,
+                    'min_clock_subscribers': 2,
+                    'start_delay': 0.5,
+                },
+            ),
+        ]
         samples: dict[str, list[tuple[float, float]]] = {s.name: [] for s in specs}
         with NodeGroup(specs, domain_id=_domain(), log_dir=Path(tmp) / 'logs') as g:
             t0 = time.monotonic()
@@ -438,20 +627,31 @@ def bench_soak(seconds: float) -> None:
                         samples[name].append((time.monotonic() - t0, _rss_mb(proc.proc.pid)))
                 time.sleep(10.0)
             log = g['sim'].log()
-        progress = [(float(w), float(t)) for w, t in re.findall(r'\[(\d+\.\d+)\] \[sim\]: simulated ([0-9.]+) s;', log)]
+        progress = [
+            (float(w), float(t))
+            for w, t in re.findall(r'\[(\d+\.\d+)\] \[sim\]: simulated ([0-9.]+) s;', log)
+        ]
     for name, series in samples.items():
         if len(series) < 4:
             print(f'  {name:10s} too few samples')
             continue
         warm = series[len(series) // 10 or 1]
-        print(f'  {name:10s} RSS after warm-up {warm[1]:7.1f} MB, at the end {series[-1][1]:7.1f} MB: growth '
-              f'{series[-1][1] - warm[1]:+6.1f} MB over {series[-1][0] - warm[0]:.0f} s wall')
+        print(
+            f'  {name:10s} RSS after warm-up {warm[1]:7.1f} MB, at the end {series[-1][1]:7.1f} '
+            'MB: growth '
+            f'{series[-1][1] - warm[1]:+6.1f} MB over {series[-1][0] - warm[0]:.0f} s wall'
+        )
     if len(progress) >= 3:
-        # (wall, simulated) of the sim's progress lines: the rate of the first and of the last stretch.
+        # (wall, simulated) of the sim's progress lines: the rate of the first and of the last
+        # stretch.
         def rate(a, b):
             return (b[1] - a[1]) / (b[0] - a[0])
-        print(f'  real-time factor: {rate(progress[0], progress[1]):.2f} at the start, '
-              f'{rate(progress[-2], progress[-1]):.2f} at the end ({progress[-1][1]:.0f} s simulated)')
+
+        print(
+            f'  real-time factor: {rate(progress[0], progress[1]):.2f} at the start, '
+            f'{rate(progress[-2], progress[-1]):.2f} at the end ({progress[-1][1]:.0f} s '
+            'simulated)'
+        )
     print('  target: RSS growth <= 5 MB per node after warm-up')
 
 
@@ -459,7 +659,9 @@ def main(args=None) -> int:
     parser = argparse.ArgumentParser(prog='bench', description=__doc__.split('\n\n')[0])
     parser.add_argument('--only', choices=SECTIONS, action='append')
     parser.add_argument('--calls', type=int, default=20000, help='calls per timed step (>= 10000)')
-    parser.add_argument('--soak-seconds', type=float, default=3600.0, help='simulated time of the soak [s]')
+    parser.add_argument(
+        '--soak-seconds', type=float, default=3600.0, help='simulated time of the soak [s]'
+    )
     options = parser.parse_args(sys.argv[1:] if args is None else args)
     sections = options.only or DEFAULT_SECTIONS
     print(f'vsfuzzy benchmarks on {os.cpu_count()} cores, {time.strftime("%Y-%m-%d %H:%M")}')

@@ -1,24 +1,25 @@
-"""The experiment commands behind scripts/experiment, scripts/demo and scripts/reproduce-paper.
+"""
+The experiment commands behind scripts/experiment, scripts/demo and scripts/reproduce-paper.
 
-    python -m vsfuzzy_experiments.cli experiment SCENARIO [--controller C] [--payload P] [--speed MM_S]
-    python -m vsfuzzy_experiments.cli demo
-    python -m vsfuzzy_experiments.cli reproduce [--dds]
+python -m vsfuzzy_experiments.cli experiment SCENARIO [--controller C] [--payload P] [--speed MM_S]
+python -m vsfuzzy_experiments.cli demo
+python -m vsfuzzy_experiments.cli reproduce [--dds]
 """
 
 from __future__ import annotations
 
 import argparse
+from datetime import datetime
 import os
+from pathlib import Path
 import random
 import sys
 import time
-from datetime import datetime
-from pathlib import Path
 
 from scara_model import load_model
-
 from vsfuzzy_ros.cli_args import host_port, number
-from .experiment import Scenario, ScenarioError, run_in_process, run_over_dds, stderr_progress
+
+from .experiment import run_in_process, run_over_dds, Scenario, ScenarioError, stderr_progress
 from .metrics import compute_metrics
 from .processes import DISCOVERY
 from .report import metrics_table, plot_errors, plot_torque, plot_xy, text_table, write_report
@@ -27,7 +28,11 @@ CONTROLLERS = ('vsfuzzy', 'fuzzy_pd', 'pid')
 
 
 def private_domain() -> int:
-    """A ROS_DOMAIN_ID for one experiment: VSFUZZY_DOMAIN, else random, never the user's own."""
+    """
+    Return a ROS_DOMAIN_ID for one experiment.
+
+    VSFUZZY_DOMAIN, else random, never the user's own.
+    """
     if os.environ.get('VSFUZZY_DOMAIN'):
         return int(os.environ['VSFUZZY_DOMAIN'])
     own = os.environ.get('ROS_DOMAIN_ID')
@@ -44,15 +49,28 @@ def stamp() -> str:
     return datetime.now().strftime('%Y%m%d-%H%M%S')
 
 
-def run_one(scenario: Scenario, model, *, dds: bool, bag_dir: Path, domain: int, discovery: str | None = None):
+def run_one(
+    scenario: Scenario,
+    model,
+    *,
+    dds: bool,
+    bag_dir: Path,
+    domain: int,
+    discovery: str | None = None,
+):
     """One run, over DDS into a bag (with progress) or in-process."""
     if not dds:
         return run_in_process(scenario, model)
     bag = bag_dir / scenario.name
     t0 = time.monotonic()
-    run = run_over_dds(scenario, model, bag, domain_id=domain, progress=stderr_progress, discovery=discovery)
-    print(f'\r  {scenario.name}: done in {time.monotonic() - t0:.1f} s, bag {bag}' + ' ' * 20,
-          file=sys.stderr, flush=True)
+    run = run_over_dds(
+        scenario, model, bag, domain_id=domain, progress=stderr_progress, discovery=discovery
+    )
+    print(
+        f'\r  {scenario.name}: done in {time.monotonic() - t0:.1f} s, bag {bag}' + ' ' * 20,
+        file=sys.stderr,
+        flush=True,
+    )
     return run
 
 
@@ -60,23 +78,43 @@ def compare(runs, model, out_dir: Path, title: str, intro: str = '') -> str:
     metrics = [compute_metrics(r, model) for r in runs]
     table = metrics_table(metrics)
     out_dir.mkdir(parents=True, exist_ok=True)
-    plots = [plot_errors(runs, out_dir / 'joint_errors.png', title),
-             plot_xy(runs, model, out_dir / 'xy.png', title),
-             plot_torque(runs, model, out_dir / 'torque.png', title)]
-    paths = write_report(out_dir, title, [('Comparison', 'Errors from the true joint positions.', table,
-                                           [p for p in plots if p is not None])], metrics, intro)
+    plots = [
+        plot_errors(runs, out_dir / 'joint_errors.png', title),
+        plot_xy(runs, model, out_dir / 'xy.png', title),
+        plot_torque(runs, model, out_dir / 'torque.png', title),
+    ]
+    paths = write_report(
+        out_dir,
+        title,
+        [
+            (
+                'Comparison',
+                'Errors from the true joint positions.',
+                table,
+                [p for p in plots if p is not None],
+            )
+        ],
+        metrics,
+        intro,
+    )
     return f'{text_table(table)}\n\nreport: {paths["html"]}'
 
 
-# ---- commands -------------------------------------------------------------------------------------
+# ---- commands
+# -------------------------------------------------------------------------------------
+
 
 def cmd_experiment(options) -> int:
     model = load_model()
     scenario = Scenario.load(options.scenario).with_overrides(
-        controller=options.controller, payload=options.payload, speed_mm_s=options.speed,
-        quantise=False if options.no_quantise else None)
+        controller=options.controller,
+        payload=options.payload,
+        speed_mm_s=options.speed,
+        quantise=False if options.no_quantise else None,
+    )
     if options.tuned is not None:
         from .experiment import tuned_params_file
+
         law = options.tuned or scenario.controller_name
         scenario = scenario.with_controller_params(tuned_params_file(law))
         scenario.name = f'{scenario.name}_tuned'
@@ -88,42 +126,74 @@ def cmd_experiment(options) -> int:
     domain = private_domain()
     if options.hardware:
         from .experiment import run_on_hardware
+
         host, port = options.board
         emulator = () if options.emulate else None
-        print(f'{scenario.name}: real time through the hardware bridge to {host}:{port}'
-              f'{" (device emulator)" if options.emulate else ""}, domain {domain}; output {out}', file=sys.stderr)
-        run, diag = run_on_hardware(scenario, model, out / scenario.name, domain_id=domain,
-                                    board=(host, int(port)), emulator_args=emulator,
-                                    timing='realtime' if options.wall_clock else 'board')
+        print(
+            f'{scenario.name}: real time through the hardware bridge to {host}:{port}'
+            f'{" (device emulator)" if options.emulate else ""}, domain {domain}; output {out}',
+            file=sys.stderr,
+        )
+        run, diag = run_on_hardware(
+            scenario,
+            model,
+            out / scenario.name,
+            domain_id=domain,
+            board=(host, int(port)),
+            emulator_args=emulator,
+            timing='realtime' if options.wall_clock else 'board',
+        )
         run.theta_true = None
-        print(f"link: {diag.get('frames_good')} good / {diag.get('frames_bad')} bad frames, round trip "
-              f"{diag.get('rtt_median_ms')} ms median, watchdog trips {diag.get('watchdog_trips')}")
+        print(
+            f'link: {diag.get("frames_good")} good / {diag.get("frames_bad")} bad frames, round '
+            'trip '
+            f'{diag.get("rtt_median_ms")} ms median, watchdog trips {diag.get("watchdog_trips")}'
+        )
         print(compare([run], model, out / 'report', scenario.name))
         return 0
-    print(f'{scenario.name}: {"in-process" if options.in_process else f"4 processes over DDS, domain {domain}"}'
-          f'; output {out}', file=sys.stderr)
-    run = run_one(scenario, model, dds=not options.in_process, bag_dir=out, domain=domain,
-                  discovery=options.discovery)
+    print(
+        f'{scenario.name}: '
+        f'{"in-process" if options.in_process else f"4 processes over DDS, domain {domain}"}'
+        f'; output {out}',
+        file=sys.stderr,
+    )
+    run = run_one(
+        scenario,
+        model,
+        dds=not options.in_process,
+        bag_dir=out,
+        domain=domain,
+        discovery=options.discovery,
+    )
     print(compare([run], model, out / 'report', scenario.name))
     return 0
 
 
 def cmd_demo(options) -> int:
-    """The README's main job: the 200 mm/s square with the three controllers (paper scaling, the
-    tuned PID baseline), then the tuned proposed law and the tuned PID, over DDS, compared."""
+    """
+    Return the README's main job.
+
+    The 200 mm/s square with the three controllers (paper scaling, the tuned PID baseline), then
+    the tuned proposed law and the tuned PID, over DDS, compared.
+    """
     model = load_model()
     out = (options.out or default_bag_root()) / f'demo-{stamp()}'
     domain = private_domain()
     t0 = time.monotonic()
     base = Scenario.load('square_200')
-    print(f'demo: the 200 mm/s square with {", ".join(CONTROLLERS)}, then tuned vsfuzzy and tuned pid; each run = simulator, planner, '
-          f'controller and recorder as separate processes over DDS (domain {domain}), lock-step.\n'
-          f'bags and report under {out}', file=sys.stderr)
+    print(
+        f'demo: the 200 mm/s square with {", ".join(CONTROLLERS)}, then tuned vsfuzzy and tuned '
+        'pid; each run = simulator, planner, '
+        f'controller and recorder as separate processes over DDS (domain {domain}), lock-step.\n'
+        f'bags and report under {out}',
+        file=sys.stderr,
+    )
     runs = []
     for controller in CONTROLLERS:
         scenario = base.with_overrides(controller=controller, name=f'square_200_{controller}')
         runs.append(run_one(scenario, model, dds=True, bag_dir=out, domain=domain))
     from .experiment import tuned_params_file
+
     for law in ('vsfuzzy', 'pid'):
         try:
             scenario = base.with_controller_params(tuned_params_file(law))
@@ -133,15 +203,23 @@ def cmd_demo(options) -> int:
         scenario.name = f'square_200_{law}_tuned'
         runs.append(run_one(scenario, model, dds=True, bag_dir=out, domain=domain))
     print()
-    print(compare(runs, model, out / 'report', 'Demo: 200 mm/s square, paper-scaled and tuned controllers',
-                  'Each run recorded to an MCAP bag beside this report; analyse again with '
-                  'scripts/analyse BAG...'))
+    print(
+        compare(
+            runs,
+            model,
+            out / 'report',
+            'Demo: 200 mm/s square, paper-scaled and tuned controllers',
+            'Each run recorded to an MCAP bag beside this report; analyse again with '
+            'scripts/analyse BAG...',
+        )
+    )
     print(f'\ndemo finished in {time.monotonic() - t0:.0f} s')
     return 0
 
 
 def cmd_reproduce(options) -> int:
     from .paper import reproduce
+
     out = (options.out or default_bag_root()) / f'paper-{stamp()}'
     return reproduce(out, dds=options.dds, domain=private_domain())
 
@@ -153,25 +231,57 @@ def main(args=None) -> int:
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
     p.add_argument('--controller', choices=CONTROLLERS)
     p.add_argument('--payload', help="'none', 'paper' (3.76 kg, 0.012 kg m^2) or a mass in kg")
-    p.add_argument('--controller-params', metavar='FILE',
-                   help="a controller --params-file merged over the scenario's controller block")
-    p.add_argument('--tuned', nargs='?', const='', default=None, metavar='NAME',
-                   help='the shipped tuned configuration of the controller (or NAME: vsfuzzy, '
-                        'vsfuzzy_soft, fuzzy_pd, pid) from share/vsfuzzy_controller/config/tuned')
-    p.add_argument('--speed', type=number(0.0, 10000.0, lo_exclusive=True), metavar='MM_S',
-                   help='LSPB cruise speed [mm/s], in (0, 10000]; the path must also respect the motors')
-    p.add_argument('--no-quantise', action='store_true', help='report exact positions (no resolver counts)')
+    p.add_argument(
+        '--controller-params',
+        metavar='FILE',
+        help="a controller --params-file merged over the scenario's controller block",
+    )
+    p.add_argument(
+        '--tuned',
+        nargs='?',
+        const='',
+        default=None,
+        metavar='NAME',
+        help='the shipped tuned configuration of the controller (or NAME: vsfuzzy, '
+        'vsfuzzy_soft, fuzzy_pd, pid) from share/vsfuzzy_controller/config/tuned',
+    )
+    p.add_argument(
+        '--speed',
+        type=number(0.0, 10000.0, lo_exclusive=True),
+        metavar='MM_S',
+        help='LSPB cruise speed [mm/s], in (0, 10000]; the path must also respect the motors',
+    )
+    p.add_argument(
+        '--no-quantise', action='store_true', help='report exact positions (no resolver counts)'
+    )
     p.add_argument('--in-process', action='store_true', help='no DDS: the three cores in one loop')
-    p.add_argument('--hardware', action='store_true',
-                   help='real time through the hardware bridge (planner, controller, bridge, recorder)')
-    p.add_argument('--board', type=host_port, default=('127.0.0.1', 9750), metavar='HOST:PORT',
-                   help='the I/O board (UDP), default 127.0.0.1:9750')
-    p.add_argument('--emulate', action='store_true', help='with --hardware: start the device emulator')
-    p.add_argument('--wall-clock', action='store_true',
-                   help='with --hardware: planner and controller on the wall clock instead of following '
-                        "the board's /clock")
-    p.add_argument('--discovery', choices=DISCOVERY, help='DDS discovery range of the nodes (default: '
-                   'your ROS_AUTOMATIC_DISCOVERY_RANGE / ROS_STATIC_PEERS, else localhost)')
+    p.add_argument(
+        '--hardware',
+        action='store_true',
+        help='real time through the hardware bridge (planner, controller, bridge, recorder)',
+    )
+    p.add_argument(
+        '--board',
+        type=host_port,
+        default=('127.0.0.1', 9750),
+        metavar='HOST:PORT',
+        help='the I/O board (UDP), default 127.0.0.1:9750',
+    )
+    p.add_argument(
+        '--emulate', action='store_true', help='with --hardware: start the device emulator'
+    )
+    p.add_argument(
+        '--wall-clock',
+        action='store_true',
+        help='with --hardware: planner and controller on the wall clock instead of following '
+        "the board's /clock",
+    )
+    p.add_argument(
+        '--discovery',
+        choices=DISCOVERY,
+        help='DDS discovery range of the nodes (default: '
+        'your ROS_AUTOMATIC_DISCOVERY_RANGE / ROS_STATIC_PEERS, else localhost)',
+    )
     p.add_argument('--out', type=Path, help='output root (default: ./bags or $VSFUZZY_BAGS)')
     p.set_defaults(func=cmd_experiment)
     p = sub.add_parser('demo', help='the 200 mm/s square with the three controllers')
@@ -179,7 +289,9 @@ def main(args=None) -> int:
     p.set_defaults(func=cmd_demo)
     p = sub.add_parser('reproduce', help="the paper's experiments and a report beside its numbers")
     p.add_argument('--out', type=Path)
-    p.add_argument('--dds', action='store_true', help='run the polygon experiments over DDS (slower)')
+    p.add_argument(
+        '--dds', action='store_true', help='run the polygon experiments over DDS (slower)'
+    )
     p.set_defaults(func=cmd_reproduce)
     options = parser.parse_args(sys.argv[1:] if args is None else args)
     try:

@@ -1,4 +1,5 @@
-"""Scenarios and the two ways to run one.
+"""
+Scenarios and the two ways to run one.
 
 A scenario (YAML in ``config/scenarios``) gives the planner's, the simulator's and the controller's
 parameters.  :func:`run_in_process` runs the three cores in one Python loop (no DDS);
@@ -10,29 +11,37 @@ with the same arrays, so their metrics can be compared exactly.
 from __future__ import annotations
 
 import copy
+from dataclasses import dataclass, field
 import math
 import os
+from pathlib import Path
 import re
 import sys
 import time
-from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Callable, Mapping
 
 import numpy as np
-import yaml
-
 from path_planner.settings import plan_from_parameters
 from path_planner.trajectory import Reference
 from scara_model import ScaraModel
 from scara_sim.settings import build_plant
 from vsfuzzy_controller.settings import build_controller
+import yaml
 
-from .processes import NodeGroup, NodeSpec, apply_network_defaults
-from .runs import Run, load_bag
+from .processes import apply_network_defaults, NodeGroup, NodeSpec
+from .runs import load_bag, Run
 
-__all__ = ['Scenario', 'ScenarioError', 'tuned_params_file', 'scenario_dir', 'list_scenarios', 'run_in_process', 'run_on_hardware',
-           'run_over_dds', 'PAYLOADS']
+__all__ = [
+    'Scenario',
+    'ScenarioError',
+    'tuned_params_file',
+    'scenario_dir',
+    'list_scenarios',
+    'run_in_process',
+    'run_on_hardware',
+    'run_over_dds',
+    'PAYLOADS',
+]
 
 PAYLOADS = {'none': (0.0, 0.0), 'paper': (3.76, 0.012)}
 
@@ -44,6 +53,7 @@ class ScenarioError(ValueError):
 def scenario_dir() -> Path:
     """Installed scenarios (share/vsfuzzy_experiments/config/scenarios)."""
     from ament_index_python.packages import get_package_share_directory
+
     return Path(get_package_share_directory('vsfuzzy_experiments')) / 'config' / 'scenarios'
 
 
@@ -65,7 +75,9 @@ class Scenario:
         if not path.suffix:
             path = scenario_dir() / f'{name_or_path}.yaml'
         if not path.exists():
-            raise ScenarioError(f"scenario '{name_or_path}' not found (known: {', '.join(list_scenarios())})")
+            raise ScenarioError(
+                f"scenario '{name_or_path}' not found (known: {', '.join(list_scenarios())})"
+            )
         try:
             data = yaml.safe_load(path.read_text())
         except yaml.YAMLError as exc:
@@ -74,14 +86,24 @@ class Scenario:
             raise ScenarioError(f'{path}: expected a mapping')
         unknown = set(data) - {'name', 'description', 'planner', 'sim', 'controller'}
         if unknown:
-            raise ScenarioError(f"{path}: unknown key(s) {', '.join(sorted(unknown))}")
-        return cls(name=str(data.get('name', path.stem)), description=str(data.get('description', '')),
-                   planner=dict(data.get('planner') or {}), sim=dict(data.get('sim') or {}),
-                   controller=dict(data.get('controller') or {}))
+            raise ScenarioError(f'{path}: unknown key(s) {", ".join(sorted(unknown))}')
+        return cls(
+            name=str(data.get('name', path.stem)),
+            description=str(data.get('description', '')),
+            planner=dict(data.get('planner') or {}),
+            sim=dict(data.get('sim') or {}),
+            controller=dict(data.get('controller') or {}),
+        )
 
-    def with_overrides(self, *, controller: str | None = None, payload: str | float | None = None,
-                       speed_mm_s: float | None = None, quantise: bool | None = None,
-                       name: str | None = None) -> 'Scenario':
+    def with_overrides(
+        self,
+        *,
+        controller: str | None = None,
+        payload: str | float | None = None,
+        speed_mm_s: float | None = None,
+        quantise: bool | None = None,
+        name: str | None = None,
+    ) -> 'Scenario':
         s = copy.deepcopy(self)
         tags = []
         if controller is not None:
@@ -95,7 +117,10 @@ class Scenario:
                 except ValueError:
                     mass = math.nan
                 if not (math.isfinite(mass) and 0.0 <= mass <= 50.0):
-                    raise ScenarioError(f"--payload must be 'none', 'paper' or a mass in [0, 50] kg, got {payload!r}")
+                    raise ScenarioError(
+                        "--payload must be 'none', 'paper' or a mass in [0, 50] kg, got "
+                        f'{payload!r}'
+                    )
             s.sim['payload_mass'], s.sim['payload_inertia'] = mass, inertia
             tags.append(f'payload{mass:g}')
         if speed_mm_s is not None:
@@ -111,10 +136,15 @@ class Scenario:
         return s
 
     def with_controller_params(self, path: str | Path) -> 'Scenario':
-        """The scenario with a controller params file (``--params-file`` format) merged over its
-        controller block; a ScenarioError naming the file and the key when it is unusable."""
+        """
+        Return the scenario with a controller params file merged over its controller block.
+
+        The file is in ``--params-file`` format; a ScenarioError names the file and the key when it
+        is unusable.
+        """
         from vsfuzzy_controller.settings import SPECS
-        from vsfuzzy_ros.params import ParameterError, load_parameter_file, validate
+        from vsfuzzy_ros.params import load_parameter_file, ParameterError, validate
+
         try:
             values = load_parameter_file(path, 'controller')
             validate(SPECS, values, require_all=False)
@@ -134,15 +164,22 @@ class Scenario:
         return plan_from_parameters(self.planner, model)
 
     def check(self, model: ScaraModel) -> Reference:
-        """Every block validated and the path planned before anything starts: a ScenarioError
-        naming the block and the parameter otherwise.  Returns the plan."""
+        """
+        Every block validated and the path planned before anything starts.
+
+        A ScenarioError naming the block and the parameter otherwise.  Returns the plan.
+        """
         from path_planner.settings import SPECS as PLANNER
         from path_planner.trajectory import PathError
         from scara_sim.settings import SPECS as SIM
         from vsfuzzy_controller.settings import SPECS as CONTROLLER
         from vsfuzzy_ros.params import ParameterError, validate
-        for block, specs, values in (('planner', PLANNER, self.planner), ('sim', SIM, self.sim),
-                                     ('controller', CONTROLLER, self.controller)):
+
+        for block, specs, values in (
+            ('planner', PLANNER, self.planner),
+            ('sim', SIM, self.sim),
+            ('controller', CONTROLLER, self.controller),
+        ):
             try:
                 validate(specs, values, require_all=False)
             except ParameterError as exc:
@@ -155,8 +192,11 @@ class Scenario:
         return ref
 
     def sim_parameters(self, ref: Reference) -> dict[str, Any]:
-        """The simulator's parameters: the scenario's, the arm at rest on the path's first pose, and
-        the run as long as the path."""
+        """
+        Return the simulator's parameters.
+
+        The scenario's, the arm at rest on the path's first pose, and the run as long as the path.
+        """
         params = dict(self.sim)
         params['initial_position'] = [float(v) for v in ref.theta[0]]
         params['duration'] = ref.samples * ref.sample_time
@@ -164,17 +204,33 @@ class Scenario:
 
 
 def tuned_params_file(law: str) -> Path:
-    """The shipped tuned configuration of a law (share/vsfuzzy_controller/config/tuned/LAW.yaml)."""
+    """
+    Return the shipped tuned configuration of a law.
+
+    (share/vsfuzzy_controller/config/tuned/LAW.yaml).
+    """
     from ament_index_python.packages import get_package_share_directory
-    path = Path(get_package_share_directory('vsfuzzy_controller')) / 'config' / 'tuned' / f'{law}.yaml'
+
+    path = (
+        Path(get_package_share_directory('vsfuzzy_controller'))
+        / 'config'
+        / 'tuned'
+        / f'{law}.yaml'
+    )
     if not path.exists():
         known = sorted(p.stem for p in path.parent.glob('*.yaml'))
-        raise ScenarioError(f"no tuned configuration '{law}' (shipped: {', '.join(known) or 'none'})")
+        raise ScenarioError(
+            f"no tuned configuration '{law}' (shipped: {', '.join(known) or 'none'})"
+        )
     return path
 
 
 def run_in_process(scenario: Scenario, model: ScaraModel, *, surface=None) -> Run:
-    """The scenario with the three cores in one loop: what the DDS graph computes, without DDS."""
+    """
+    Return the scenario with the three cores in one loop.
+
+    What the DDS graph computes, without DDS.
+    """
     ref = scenario.plan(model)
     plant = build_plant(scenario.sim_parameters(ref), model)
     law = build_controller(scenario.controller, model, surface=surface)
@@ -194,34 +250,72 @@ def run_in_process(scenario: Scenario, model: ScaraModel, *, surface=None) -> Ru
         mode[k] = (d0.mode, d1.mode)
         sat[k] = (d0.saturated, d1.saturated)
         plant.step(tau)
-    return Run(scenario.name, ref.t.copy(), ref.theta.copy(), ref.omega.copy(), meas, true, torque,
-               mode, sat, ref.xy.copy(), controller=law.name, sample_time=ref.sample_time,
-               source='in-process')
+    return Run(
+        scenario.name,
+        ref.t.copy(),
+        ref.theta.copy(),
+        ref.omega.copy(),
+        meas,
+        true,
+        torque,
+        mode,
+        sat,
+        ref.xy.copy(),
+        controller=law.name,
+        sample_time=ref.sample_time,
+        source='in-process',
+    )
 
 
 _PROGRESS = re.compile(r'simulated ([0-9.]+) s')
 
 
-def run_over_dds(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_id: int,
-                 log_dir: Path | None = None, progress: Callable[[str], None] | None = None,
-                 timeout: float | None = None, compress: bool = False, discovery: str | None = None,
-                 prefixes: Mapping[str, tuple[str, ...]] | None = None) -> Run:
-    """The scenario as four processes over DDS in lock-step, recorded to ``bag`` and loaded back.
+def run_over_dds(
+    scenario: Scenario,
+    model: ScaraModel,
+    bag: Path,
+    *,
+    domain_id: int,
+    log_dir: Path | None = None,
+    progress: Callable[[str], None] | None = None,
+    timeout: float | None = None,
+    compress: bool = False,
+    discovery: str | None = None,
+    prefixes: Mapping[str, tuple[str, ...]] | None = None,
+) -> Run:
+    """
+    Return the scenario as four processes over DDS in lock-step.
+
+    Recorded to ``bag`` and loaded back.
 
     ``discovery``: 'localhost' or 'subnet' (default: the user's ROS_AUTOMATIC_DISCOVERY_RANGE, else
-    localhost).  ``prefixes``: a command per node name to run it under (e.g. ``ip netns exec HOST``,
-    to place the nodes on two "hosts")."""
+    localhost).  ``prefixes``: a command per node name to run it under (e.g. ``ip netns exec
+    HOST``, to place the nodes on two "hosts").
+    """
     ref = scenario.plan(model)
     duration = ref.samples * ref.sample_time
-    across = apply_network_defaults(dict(os.environ), discovery).get('ROS_AUTOMATIC_DISCOVERY_RANGE') != 'LOCALHOST'
+    across = (
+        apply_network_defaults(dict(os.environ), discovery).get('ROS_AUTOMATIC_DISCOVERY_RANGE')
+        != 'LOCALHOST'
+    )
     # Across hosts the recorder may see a remote writer a while after that writer saw it (discovery
     # datagrams lost on the way): give discovery longer to settle before sample 0.
-    sim = {**scenario.sim_parameters(ref), 'min_state_subscribers': 2, 'min_clock_subscribers': 2,
-           'start_delay': 2.0 if across else 0.5, 'progress_interval': 1.0}
+    sim = {
+        **scenario.sim_parameters(ref),
+        'min_state_subscribers': 2,
+        'min_clock_subscribers': 2,
+        'start_delay': 2.0 if across else 0.5,
+        'progress_interval': 1.0,
+    }
     planner = {**scenario.planner, 'exit_when_done': True, 'min_reference_subscribers': 2}
     specs = [
-        NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {'use_sim_time': True},
-                 ('-o', str(bag)) + (('--compress',) if compress else ())),
+        NodeSpec(
+            'recorder',
+            'vsfuzzy_experiments',
+            'record',
+            {'use_sim_time': True},
+            ('-o', str(bag)) + (('--compress',) if compress else ()),
+        ),
         NodeSpec('controller', 'vsfuzzy_controller', 'controller', scenario.controller),
         NodeSpec('planner', 'path_planner', 'planner', planner),
         NodeSpec('sim', 'scara_sim', 'sim', sim),
@@ -246,11 +340,15 @@ def run_over_dds(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_id:
                 break
             for name, proc in group.procs.items():
                 if name != 'sim' and proc.returncode not in (None, 0):
-                    raise RuntimeError(f'{scenario.name}: node {name} failed (exit code '
-                                       f'{proc.returncode}); its log ({proc.log_path}):\n{proc.tail()}')
+                    raise RuntimeError(
+                        f'{scenario.name}: node {name} failed (exit code '
+                        f'{proc.returncode}); its log ({proc.log_path}):\n{proc.tail()}'
+                    )
             if time.monotonic() > deadline:
-                raise TimeoutError(f'{scenario.name}: the simulator did not finish within {timeout:.0f} s; '
-                                   f'its log:\n{group["sim"].tail()}')
+                raise TimeoutError(
+                    f'{scenario.name}: the simulator did not finish within {timeout:.0f} s; '
+                    f'its log:\n{group["sim"].tail()}'
+                )
             if progress is not None:
                 found = _PROGRESS.findall(group['sim'].log()[-400:])
                 if found and found[-1] != last:
@@ -258,8 +356,10 @@ def run_over_dds(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_id:
                     progress(f'{scenario.name}: {float(last):5.2f} / {duration:.2f} s simulated')
             time.sleep(0.2)
         if code != 0:
-            raise RuntimeError(f'{scenario.name}: the simulator failed (exit code {code}); its log:\n'
-                               f'{group["sim"].tail()}')
+            raise RuntimeError(
+                f'{scenario.name}: the simulator failed (exit code {code}); its log:\n'
+                f'{group["sim"].tail()}'
+            )
         sim_log = group['sim'].log()
         # The planner ends by itself once every reliable subscriber — the recorder too — has
         # acknowledged its last reference: wait for that, or a recorder across a lossy link (still
@@ -276,8 +376,10 @@ def run_over_dds(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_id:
     found = re.findall(r'republished ([0-9]+)', sim_log)
     run.republished = int(found[-1]) if found else 0
     if run.samples != ref.samples:
-        raise RuntimeError(f'{scenario.name}: the bag holds {run.samples} paired samples, the path '
-                           f'{ref.samples}: samples were lost or not paired')
+        raise RuntimeError(
+            f'{scenario.name}: the bag holds {run.samples} paired samples, the path '
+            f'{ref.samples}: samples were lost or not paired'
+        )
     return run
 
 
@@ -285,23 +387,36 @@ def stderr_progress(line: str) -> None:
     print(f'\r  {line}', end='', file=sys.stderr, flush=True)
 
 
-def run_on_hardware(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_id: int,
-                    board: tuple[str, int] = ('127.0.0.1', 9750), emulator_args: tuple[str, ...] | None = (),
-                    bridge: Mapping[str, Any] | None = None, log_dir: Path | None = None,
-                    timeout: float | None = None, timing: str = 'board') -> tuple[Run, dict[str, str]]:
-    """The scenario in real time through the hardware bridge: planner, controller, bridge and a
-    recorder as processes (plus the device emulator unless ``emulator_args`` is None — then a real
-    board must answer at ``board``).  The bridge is enabled, the planner started, and the run ends
-    when the path is done.  Returns the run and the bridge's last diagnostics values.
+def run_on_hardware(
+    scenario: Scenario,
+    model: ScaraModel,
+    bag: Path,
+    *,
+    domain_id: int,
+    board: tuple[str, int] = ('127.0.0.1', 9750),
+    emulator_args: tuple[str, ...] | None = (),
+    bridge: Mapping[str, Any] | None = None,
+    log_dir: Path | None = None,
+    timeout: float | None = None,
+    timing: str = 'board',
+) -> tuple[Run, dict[str, str]]:
+    """
+    Return the scenario in real time through the hardware bridge.
 
-    ``timing='board'``: the board is the clock — the bridge publishes /clock from its sample time and
-    the planner and the controller run lock-step on it (references paired by exact stamp).
-    ``timing='realtime'``: planner and controller on the wall clock (reference interpolation)."""
+    Planner, controller, bridge and a recorder as processes (plus the device emulator unless
+    ``emulator_args`` is None — then a real board must answer at ``board``).  The bridge is
+    enabled, the planner started, and the run ends when the path is done.  Returns the run and the
+    bridge's last diagnostics values.
+
+    ``timing='board'``: the board is the clock — the bridge publishes /clock from its sample time
+    and the planner and the controller run lock-step on it (references paired by exact stamp).
+    ``timing='realtime'``: planner and controller on the wall clock (reference interpolation).
+    """
     if timing not in ('board', 'realtime'):
         raise ValueError(f"timing must be 'board' or 'realtime', got '{timing}'")
     node_timing = 'lockstep' if timing == 'board' else 'realtime'
-    import rclpy
     from diagnostic_msgs.msg import DiagnosticArray
+    import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from std_srvs.srv import SetBool, Trigger
 
@@ -309,21 +424,58 @@ def run_on_hardware(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_
     log_dir = Path(log_dir) if log_dir else bag.parent / f'{bag.name}.logs'
     specs = [NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {}, ('-o', str(bag)))]
     if emulator_args is not None:
-        payload = (str(scenario.sim.get('payload_mass', 0.0)), str(scenario.sim.get('payload_inertia', 0.0)))
-        specs.append(NodeSpec('emulator', 'scara_sim', 'device_emulator', {},
-                              ('--udp', f'{board[0]}:{board[1]}', '--initial', *map(str, ref.theta[0]),
-                               '--payload-mass', payload[0], '--payload-inertia', payload[1],
-                               # On the wall clock the board must keep wall time through host stalls
-                               # (a real board's timer does); board-synchronous runs pause with it.
-                               *(('--catch-up',) if timing == 'realtime' else ()), *emulator_args)))
+        payload = (
+            str(scenario.sim.get('payload_mass', 0.0)),
+            str(scenario.sim.get('payload_inertia', 0.0)),
+        )
+        specs.append(
+            NodeSpec(
+                'emulator',
+                'scara_sim',
+                'device_emulator',
+                {},
+                (
+                    '--udp',
+                    f'{board[0]}:{board[1]}',
+                    '--initial',
+                    *map(str, ref.theta[0]),
+                    '--payload-mass',
+                    payload[0],
+                    '--payload-inertia',
+                    payload[1],
+                    # On the wall clock the board must keep wall time through host stalls
+                    # (a real board's timer does); board-synchronous runs pause with it.
+                    *(('--catch-up',) if timing == 'realtime' else ()),
+                    *emulator_args,
+                ),
+            )
+        )
     specs += [
-        NodeSpec('bridge', 'scara_sim', 'hardware_bridge', {'address': board[0], 'port': board[1],
-                                                            'publish_clock': timing == 'board', **(bridge or {})}),
-        NodeSpec('controller', 'vsfuzzy_controller', 'controller', {**scenario.controller, 'timing': node_timing}),
+        NodeSpec(
+            'bridge',
+            'scara_sim',
+            'hardware_bridge',
+            {
+                'address': board[0],
+                'port': board[1],
+                'publish_clock': timing == 'board',
+                **(bridge or {}),
+            },
+        ),
+        NodeSpec(
+            'controller',
+            'vsfuzzy_controller',
+            'controller',
+            {**scenario.controller, 'timing': node_timing},
+        ),
         # The planner keeps holding the last pose after the path (no exit): a lock-step controller
         # without references would stop answering and rightly trip the bridge's watchdog.
-        NodeSpec('planner', 'path_planner', 'planner', {**scenario.planner, 'timing': node_timing,
-                                                        'autostart': False}),
+        NodeSpec(
+            'planner',
+            'path_planner',
+            'planner',
+            {**scenario.planner, 'timing': node_timing, 'autostart': False},
+        ),
     ]
     timeout = timeout or (60.0 + 3.0 * ref.duration)
     context = rclpy.Context()
@@ -336,12 +488,15 @@ def run_on_hardware(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_
     status: list = []
     from vsfuzzy_msgs.msg import PlannerStatus
     from vsfuzzy_ros import qos
+
     node.create_subscription(PlannerStatus, 'planner_status', status.append, qos.LATCHED)
 
     # Every client exists before anything moves: creating endpoints mid-run sets off discovery
     # traffic that stalled the Python nodes for tens of ms here (and tripped the watchdog).
-    clients = {'hardware_bridge/enable': node.create_client(SetBool, 'hardware_bridge/enable'),
-               'planner/start': node.create_client(Trigger, 'planner/start')}
+    clients = {
+        'hardware_bridge/enable': node.create_client(SetBool, 'hardware_bridge/enable'),
+        'planner/start': node.create_client(Trigger, 'planner/start'),
+    }
 
     def call(name, request):
         client = clients[name]
@@ -352,8 +507,10 @@ def run_on_hardware(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_
         while not future.done() and time.monotonic() < end:
             executor.spin_once(timeout_sec=0.05)
         if not future.done() or not future.result().success:
-            raise RuntimeError(f'{scenario.name}: {name} failed: '
-                               f'{future.result().message if future.done() else "no answer"}')
+            raise RuntimeError(
+                f'{scenario.name}: {name} failed: '
+                f'{future.result().message if future.done() else "no answer"}'
+            )
 
     try:
         with NodeGroup(specs, domain_id=domain_id, log_dir=log_dir) as group:
@@ -363,18 +520,22 @@ def run_on_hardware(scenario: Scenario, model: ScaraModel, bag: Path, *, domain_
             for name, client in clients.items():
                 if not client.wait_for_service(timeout_sec=30.0):
                     raise RuntimeError(f'{scenario.name}: service {name} did not appear')
-            time.sleep(1.0)                      # the controller and planner discover the bridge
+            time.sleep(1.0)  # the controller and planner discover the bridge
             call('hardware_bridge/enable', SetBool.Request(data=True))
-            time.sleep(0.5)                      # holding the first pose under control
+            time.sleep(0.5)  # holding the first pose under control
             call('planner/start', Trigger.Request())
             deadline = time.monotonic() + timeout
             while not (status and status[-1].state == PlannerStatus.STATE_DONE):
                 for name, proc in group.procs.items():
                     if proc.returncode is not None:
-                        raise RuntimeError(f'{scenario.name}: node {name} ended (exit code {proc.returncode}):\n'
-                                           f'{proc.tail()}')
+                        raise RuntimeError(
+                            f'{scenario.name}: node {name} ended (exit code {proc.returncode}):\n'
+                            f'{proc.tail()}'
+                        )
                 if time.monotonic() > deadline:
-                    raise TimeoutError(f'{scenario.name}: the path did not complete within {timeout:.0f} s')
+                    raise TimeoutError(
+                        f'{scenario.name}: the path did not complete within {timeout:.0f} s'
+                    )
                 executor.spin_once(timeout_sec=0.1)
             # Outputs off before the graph goes down (stopping the controller first would rightly
             # trip the bridge's watchdog), then a last diagnostics message.

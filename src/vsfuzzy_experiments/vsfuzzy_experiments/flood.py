@@ -1,4 +1,5 @@
-"""A load generator for the recorder benchmark: JointState messages on N topics at a total rate.
+"""
+A load generator for the recorder benchmark: JointState messages on N topics at a total rate.
 
     python -m vsfuzzy_experiments.flood --topics 5 --rate 25000 --seconds 5 [--prefix /flood]
 
@@ -17,22 +18,27 @@ import time
 def main(args=None) -> int:
     parser = argparse.ArgumentParser(prog='flood', description=__doc__.split('\n\n')[0])
     parser.add_argument('--topics', type=int, default=5)
-    parser.add_argument('--rate', type=float, default=25000.0, help='messages per second, all topics')
+    parser.add_argument(
+        '--rate', type=float, default=25000.0, help='messages per second, all topics'
+    )
     parser.add_argument('--seconds', type=float, default=5.0)
     parser.add_argument('--prefix', default='/flood')
-    parser.add_argument('--wait', type=float, default=20.0, help='longest wait for subscribers [s]')
+    parser.add_argument(
+        '--wait', type=float, default=20.0, help='longest wait for subscribers [s]'
+    )
     o = parser.parse_args(sys.argv[1:] if args is None else args)
     import rclpy
     from rclpy.duration import Duration
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState
-
     from vsfuzzy_ros import qos
     from vsfuzzy_ros.joint_state import make_joint_state
 
     rclpy.init()
     node = rclpy.create_node('flood')
-    pubs = [node.create_publisher(JointState, f'{o.prefix}/t{i}', qos.CONTROL) for i in range(o.topics)]
+    pubs = [
+        node.create_publisher(JointState, f'{o.prefix}/t{i}', qos.CONTROL) for i in range(o.topics)
+    ]
     end = time.monotonic() + o.wait
     while time.monotonic() < end and not all(p.get_subscription_count() for p in pubs):
         time.sleep(0.02)
@@ -41,7 +47,10 @@ def main(args=None) -> int:
     total = int(o.rate * o.seconds)
     names = ('base_joint', 'upper_joint')
     # Serialized up front (each with its own stamp), so this process only publishes.
-    data = [serialize_message(make_joint_state(names, k, (0.1, 0.2), (0.3, 0.4), (0.5, 0.6))) for k in range(total)]
+    data = [
+        serialize_message(make_joint_state(names, k, (0.1, 0.2), (0.3, 0.4), (0.5, 0.6)))
+        for k in range(total)
+    ]
     publish = [p.publish for p in pubs]
     n = o.topics
     sent, t0 = 0, time.monotonic()

@@ -1,4 +1,5 @@
-"""Metrics of a run: pure functions on arrays (no bag, no ROS).
+"""
+Metrics of a run: pure functions on arrays (no bag, no ROS).
 
 Definitions (the paper's where it has one):
 
@@ -7,8 +8,8 @@ Definitions (the paper's where it has one):
 * Cartesian error: x_d - FK(theta), m;
 * ISE = sum over samples of ||x_d - x||^2 [mm^2] * T [s], in mm^2 s (paper §4, DESIGN.md §5);
 * IAE = sum |e| T, RMS and maximum of ||x_d - x||;
-* corner error: the largest Cartesian error within +-``window`` of each moment the reference comes to
-  rest at a vertex;
+* corner error: the largest Cartesian error within +-``window`` of each moment the reference comes
+  to rest at a vertex;
 * settling: time from the end of the reference motion until the Cartesian error stays below a band;
 * switches: PD -> PID transitions per joint; time in each mode and in torque saturation.
 """
@@ -18,13 +19,20 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-
-from scara_model import ScaraModel, forward_kinematics
+from scara_model import forward_kinematics, ScaraModel
 
 from .runs import Run
 
-__all__ = ['ise_mm2s', 'cartesian_error', 'corner_indices', 'corner_errors', 'settling_time',
-           'switch_count', 'Metrics', 'compute_metrics']
+__all__ = [
+    'ise_mm2s',
+    'cartesian_error',
+    'corner_indices',
+    'corner_errors',
+    'settling_time',
+    'switch_count',
+    'Metrics',
+    'compute_metrics',
+]
 
 
 def ise_mm2s(error_xy_m: np.ndarray, sample_time: float) -> float:
@@ -40,8 +48,12 @@ def cartesian_error(model: ScaraModel, xy_ref: np.ndarray, theta: np.ndarray) ->
 
 
 def corner_indices(xy_ref: np.ndarray, *, rest_fraction: float = 0.02) -> np.ndarray:
-    """Samples at which the reference stops at a vertex: local minima of its speed below
-    ``rest_fraction`` of the peak speed (the LSPB profile stops at every vertex), one per stop."""
+    """
+    Return the samples at which the reference stops at a vertex.
+
+    Local minima of its speed below ``rest_fraction`` of the peak speed (the LSPB profile stops at
+    every vertex), one per stop.
+    """
     step = np.hypot(*np.diff(xy_ref, axis=0).T)
     if len(step) < 3 or step.max() == 0.0:
         return np.zeros(0, dtype=int)
@@ -55,7 +67,8 @@ def corner_indices(xy_ref: np.ndarray, *, rest_fraction: float = 0.02) -> np.nda
                 j += 1
             # A stop after motion; the sample where the reference is slowest within it.
             if k > 0:
-                corners.append(k + int(np.argmin(step[k:j + 1])) + 1)
+                stop = j + 1
+                corners.append(k + int(np.argmin(step[k:stop])) + 1)
             k = j + 1
         else:
             k += 1
@@ -63,9 +76,10 @@ def corner_indices(xy_ref: np.ndarray, *, rest_fraction: float = 0.02) -> np.nda
 
 
 def corner_errors(error_norm: np.ndarray, corners: np.ndarray, window: int) -> np.ndarray:
-    """The largest error within +-window samples of each corner [same unit as error_norm]."""
+    """Return the largest error within +-window samples of each corner (unit of error_norm)."""
     n = len(error_norm)
-    return np.array([error_norm[max(0, k - window):min(n, k + window + 1)].max() for k in corners])
+    spans = [(max(0, k - window), min(n, k + window + 1)) for k in corners]
+    return np.array([error_norm[a:b].max() for a, b in spans])
 
 
 def settling_time(error_norm: np.ndarray, t: np.ndarray, motion_end: float, band: float) -> float:
@@ -81,7 +95,7 @@ def settling_time(error_norm: np.ndarray, t: np.ndarray, motion_end: float, band
 
 
 def switch_count(mode: np.ndarray) -> int:
-    """Number of PD -> PID transitions in a 0/1 sequence."""
+    """Return number of PD -> PID transitions in a 0/1 sequence."""
     m = np.asarray(mode, dtype=np.int8)
     return int(np.sum((m[1:] == 1) & (m[:-1] == 0)))
 
@@ -94,48 +108,55 @@ class Metrics:
     controller: str
     samples: int
     duration: float
-    steady_state_error: list[float]          # rad per joint, at the last sample
-    max_joint_error: list[float]             # rad per joint
-    rms_joint_error: list[float]             # rad per joint
-    iae_joint: list[float]                   # rad s per joint
+    steady_state_error: list[float]  # rad per joint, at the last sample
+    max_joint_error: list[float]  # rad per joint
+    rms_joint_error: list[float]  # rad per joint
+    iae_joint: list[float]  # rad s per joint
     ise_mm2s: float | None = None
     cart_rms_mm: float | None = None
     cart_max_mm: float | None = None
     iae_cart_mm_s: float | None = None
     corner_errors_mm: list[float] = field(default_factory=list)
     final_cart_error_mm: float | None = None
-    settling_time: float | None = None       # s after the motion ends, band 0.1 mm
+    settling_time: float | None = None  # s after the motion ends, band 0.1 mm
     switches: list[int] = field(default_factory=list)
-    time_in_pid: list[float] = field(default_factory=list)      # s per joint
-    time_saturated: list[float] = field(default_factory=list)   # s per joint
+    time_in_pid: list[float] = field(default_factory=list)  # s per joint
+    time_saturated: list[float] = field(default_factory=list)  # s per joint
     uses_true_position: bool = True
 
     def as_dict(self) -> dict:
         return asdict(self)
 
 
-def compute_metrics(run: Run, model: ScaraModel, *, corner_window: float = 0.05,
-                    settling_band: float = 1e-4) -> Metrics:
+def compute_metrics(
+    run: Run, model: ScaraModel, *, corner_window: float = 0.05, settling_band: float = 1e-4
+) -> Metrics:
     T = run.sample_time
     theta = run.theta_true if run.theta_true is not None else run.theta_meas
     e = run.theta_ref - theta
     m = Metrics(
-        name=run.name, controller=run.controller, samples=run.samples, duration=run.samples * T,
+        name=run.name,
+        controller=run.controller,
+        samples=run.samples,
+        duration=run.samples * T,
         steady_state_error=e[-1].tolist(),
         max_joint_error=np.max(np.abs(e), axis=0).tolist(),
         rms_joint_error=np.sqrt(np.mean(e * e, axis=0)).tolist(),
         iae_joint=(np.sum(np.abs(e), axis=0) * T).tolist(),
-        uses_true_position=run.theta_true is not None)
+        uses_true_position=run.theta_true is not None,
+    )
     if run.xy_ref is not None:
         ec = cartesian_error(model, run.xy_ref, theta)
         norm = np.hypot(ec[:, 0], ec[:, 1])
         m.ise_mm2s = ise_mm2s(ec, T)
-        m.cart_rms_mm = float(np.sqrt(np.mean(norm ** 2)) * 1e3)
+        m.cart_rms_mm = float(np.sqrt(np.mean(norm**2)) * 1e3)
         m.cart_max_mm = float(norm.max() * 1e3)
         m.iae_cart_mm_s = float(norm.sum() * T * 1e3)
         m.final_cart_error_mm = float(norm[-1] * 1e3)
         corners = corner_indices(run.xy_ref)
-        m.corner_errors_mm = (corner_errors(norm, corners, int(round(corner_window / T))) * 1e3).tolist()
+        m.corner_errors_mm = (
+            corner_errors(norm, corners, int(round(corner_window / T))) * 1e3
+        ).tolist()
         motion_end = float(run.t[corners[-1]]) if len(corners) else float(run.t[-1])
         m.settling_time = settling_time(norm, run.t, motion_end, settling_band)
     if run.mode is not None:

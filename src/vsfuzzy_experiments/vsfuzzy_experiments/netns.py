@@ -1,4 +1,5 @@
-"""Two "hosts" on one machine: network namespaces joined by a veth pair, optionally lossy.
+"""
+Two "hosts" on one machine: network namespaces joined by a veth pair, optionally lossy.
 
     with TwoHosts(loss_percent=2.0) as hosts:
         NodeSpec(..., prefix=hosts.a.prefix)      # runs the node inside host A
@@ -12,10 +13,10 @@ CAP_NET_ADMIN), ``ip`` and, for loss, ``nft``.  Everything is removed on exit.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 import os
 import shutil
 import subprocess
-from dataclasses import dataclass
 
 __all__ = ['Host', 'TwoHosts', 'namespaces_available']
 
@@ -23,7 +24,7 @@ __all__ = ['Host', 'TwoHosts', 'namespaces_available']
 def _run(*cmd: str) -> str:
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=20)
     if res.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd)}: {res.stderr.strip() or res.stdout.strip()}")
+        raise RuntimeError(f'{" ".join(cmd)}: {res.stderr.strip() or res.stdout.strip()}')
     return res.stdout
 
 
@@ -49,7 +50,9 @@ class Host:
 
     def dropped(self) -> int:
         """Datagrams the loss rule dropped so far."""
-        out = _run('ip', 'netns', 'exec', self.name, 'nft', 'list', 'table', 'inet', 'vsfuzzy_loss')
+        out = _run(
+            'ip', 'netns', 'exec', self.name, 'nft', 'list', 'table', 'inet', 'vsfuzzy_loss'
+        )
         for line in out.splitlines():
             if 'counter packets' in line:
                 return int(line.split('counter packets')[1].split()[0])
@@ -57,7 +60,6 @@ class Host:
 
 
 class TwoHosts:
-
     def __init__(self, loss_percent: float = 0.0, tag: str | None = None) -> None:
         if not 0.0 <= loss_percent < 100.0:
             raise ValueError('loss_percent must be in [0, 100)')
@@ -83,10 +85,33 @@ class TwoHosts:
                     per_mille = int(round(self.loss_percent * 10))
                     nft = ('ip', 'netns', 'exec', h.name, 'nft')
                     _run(*nft, 'add', 'table', 'inet', 'vsfuzzy_loss')
-                    _run(*nft, 'add', 'chain', 'inet', 'vsfuzzy_loss', 'input',
-                         '{ type filter hook input priority 0; }')
-                    _run(*nft, 'add', 'rule', 'inet', 'vsfuzzy_loss', 'input', 'iifname', h.device,
-                         'numgen', 'random', 'mod', '1000', '<', str(per_mille), 'counter', 'drop')
+                    _run(
+                        *nft,
+                        'add',
+                        'chain',
+                        'inet',
+                        'vsfuzzy_loss',
+                        'input',
+                        '{ type filter hook input priority 0; }',
+                    )
+                    _run(
+                        *nft,
+                        'add',
+                        'rule',
+                        'inet',
+                        'vsfuzzy_loss',
+                        'input',
+                        'iifname',
+                        h.device,
+                        'numgen',
+                        'random',
+                        'mod',
+                        '1000',
+                        '<',
+                        str(per_mille),
+                        'counter',
+                        'drop',
+                    )
         except BaseException:
             self.__exit__()
             raise

@@ -1,4 +1,5 @@
-"""scripts/reproduce-paper: the paper's experiments, reported beside its numbers.
+"""
+scripts/reproduce-paper: the paper's experiments, reported beside its numbers.
 
 1. Table 3 — steady-state errors of the joint-space move (0 -> 1 rad in 1.5 s, hold to 3.5 s), base
    and upper axis, no payload and 3.76 kg, conventional (A) vs proposed (B), B/A; with and without
@@ -7,23 +8,22 @@
 3. Fig. 10(g) — the impact run (100 N for 20 ms at the tip, perpendicular to the upper link).
 4. The look-up tables' memory saving and interpolation error against direct inference.
 
-Checks of the issue's correctness bars are printed and written to the report; where a result differs
-from the paper the report says by how much.
+Checks of the issue's correctness bars are printed and written to the report; where a result
+differs from the paper the report says by how much.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
-
 from scara_model import load_model
 from vsfuzzy_controller.fuzzy import load_rule_base
 from vsfuzzy_controller.lut import build_tables
 
-from .experiment import Scenario, ScenarioError, run_in_process, run_over_dds
+from .experiment import run_in_process, run_over_dds, Scenario, ScenarioError
 from .metrics import compute_metrics
 from .report import plot_errors, plot_xy, text_table, write_report
 
@@ -37,8 +37,8 @@ PAPER_TABLE3 = {
 AMPLITUDES = (0.8, 0.9, 1.0, 1.1, 1.2)
 POLYGONS = ('square', 'triangle', 'hexagon')
 SPEEDS = (200, 400)
-BAR_MIN_ERROR = 1e-3        # rad: where the conventional controller stops farther than this ...
-BAR_REDUCTION = 0.80        # ... the proposed one must remove at least 80 % of the error
+BAR_MIN_ERROR = 1e-3  # rad: where the conventional controller stops farther than this ...
+BAR_REDUCTION = 0.80  # ... the proposed one must remove at least 80 % of the error
 
 
 def _say(text: str) -> None:
@@ -46,7 +46,9 @@ def _say(text: str) -> None:
 
 
 def joint_move(amplitude: float, controller: str, payload: str, quantise: bool) -> Scenario:
-    s = Scenario.load('joint_move').with_overrides(controller=controller, payload=payload, quantise=quantise)
+    s = Scenario.load('joint_move').with_overrides(
+        controller=controller, payload=payload, quantise=quantise
+    )
     s.planner['joint.goal'] = [amplitude, amplitude]
     s.name = f'joint_{amplitude:g}rad_{payload}_{controller}{"" if quantise else "_noquant"}'
     return s
@@ -54,8 +56,18 @@ def joint_move(amplitude: float, controller: str, payload: str, quantise: bool) 
 
 def table3(model) -> tuple[list, list[str], list]:
     """Rows of the Table 3 comparison, the bar-check lines, and runs for the Fig. 7 plot."""
-    rows = [['axis', 'payload', 'quantised', 'A conventional [rad]', 'B proposed [rad]', 'B/A',
-             'paper sim A / B / B/A', 'paper exp A / B / B/A']]
+    rows = [
+        [
+            'axis',
+            'payload',
+            'quantised',
+            'A conventional [rad]',
+            'B proposed [rad]',
+            'B/A',
+            'paper sim A / B / B/A',
+            'paper exp A / B / B/A',
+        ]
+    ]
     checks, fig7 = [], []
     for quantise in (True, False):
         for payload in ('none', 'paper'):
@@ -68,26 +80,45 @@ def table3(model) -> tuple[list, list[str], list]:
             for j, axis in enumerate(('base', 'upper')):
                 a, b = res['fuzzy_pd'][j], res['vsfuzzy'][j]
                 ps, pe = PAPER_TABLE3[(axis, payload)]['sim'], PAPER_TABLE3[(axis, payload)]['exp']
-                rows.append([axis, '3.76 kg' if payload == 'paper' else 'none', 'yes' if quantise else 'no',
-                             f'{a:+.2e}', f'{b:+.2e}', f'{abs(b / a):.0%}' if a else '—',
-                             f'{ps[0]:+.1e} / {ps[1]:+.1e} / {abs(ps[1] / ps[0]):.0%}',
-                             f'{pe[0]:+.1e} / {pe[1]:+.1e} / {abs(pe[1] / pe[0]):.0%}'])
-                checks.append(_bar(f'joint move 1.0 rad, {axis}, payload {payload}, '
-                                   f'{"quantised" if quantise else "exact"}', a, b))
+                rows.append(
+                    [
+                        axis,
+                        '3.76 kg' if payload == 'paper' else 'none',
+                        'yes' if quantise else 'no',
+                        f'{a:+.2e}',
+                        f'{b:+.2e}',
+                        f'{abs(b / a):.0%}' if a else '—',
+                        f'{ps[0]:+.1e} / {ps[1]:+.1e} / {abs(ps[1] / ps[0]):.0%}',
+                        f'{pe[0]:+.1e} / {pe[1]:+.1e} / {abs(pe[1] / pe[0]):.0%}',
+                    ]
+                )
+                checks.append(
+                    _bar(
+                        f'joint move 1.0 rad, {axis}, payload {payload}, '
+                        f'{"quantised" if quantise else "exact"}',
+                        a,
+                        b,
+                    )
+                )
     return rows, checks, fig7
 
 
 def _bar(case: str, a: float, b: float) -> str:
     if abs(a) <= BAR_MIN_ERROR:
-        return (f'n/a   {case}: conventional error {a:+.2e} rad is within {BAR_MIN_ERROR:g} rad '
-                f'(it stopped near the target by chance of where stiction caught it); proposed {b:+.2e}')
+        return (
+            f'n/a   {case}: conventional error {a:+.2e} rad is within {BAR_MIN_ERROR:g} rad '
+            '(it stopped near the target by chance of where stiction caught it); proposed '
+            f'{b:+.2e}'
+        )
     removed = 1.0 - abs(b) / abs(a)
     verdict = 'PASS' if removed >= BAR_REDUCTION else 'FAIL'
     return f'{verdict}  {case}: removes {removed:.1%} of {a:+.2e} rad (left {b:+.2e})'
 
 
 def sweep(model) -> tuple[list, list[str]]:
-    rows = [['payload', 'axis', 'mean |A| [rad]', 'mean |B| [rad]', 'mean |B|/|A|', 'worst |B| [rad]']]
+    rows = [
+        ['payload', 'axis', 'mean |A| [rad]', 'mean |B| [rad]', 'mean |B|/|A|', 'worst |B| [rad]']
+    ]
     checks = []
     for payload in ('none', 'paper'):
         errs = {c: [] for c in ('fuzzy_pd', 'vsfuzzy')}
@@ -97,11 +128,24 @@ def sweep(model) -> tuple[list, list[str]]:
                 errs[c].append(compute_metrics(run, model).steady_state_error)
         a, b = np.abs(errs['fuzzy_pd']), np.abs(errs['vsfuzzy'])
         for j, axis in enumerate(('base', 'upper')):
-            rows.append([payload, axis, f'{a[:, j].mean():.2e}', f'{b[:, j].mean():.2e}',
-                         f'{b[:, j].mean() / a[:, j].mean():.0%}', f'{b[:, j].max():.2e}'])
+            rows.append(
+                [
+                    payload,
+                    axis,
+                    f'{a[:, j].mean():.2e}',
+                    f'{b[:, j].mean():.2e}',
+                    f'{b[:, j].mean() / a[:, j].mean():.0%}',
+                    f'{b[:, j].max():.2e}',
+                ]
+            )
             for k, amp in enumerate(AMPLITUDES):
-                checks.append(_bar(f'sweep {amp:g} rad, {axis}, payload {payload}',
-                                   errs['fuzzy_pd'][k][j], errs['vsfuzzy'][k][j]))
+                checks.append(
+                    _bar(
+                        f'sweep {amp:g} rad, {axis}, payload {payload}',
+                        errs['fuzzy_pd'][k][j],
+                        errs['vsfuzzy'][k][j],
+                    )
+                )
     return rows, checks
 
 
@@ -111,9 +155,14 @@ def ise_table(model, *, dds: bool, domain: int, bag_dir: Path) -> tuple[list, li
     for shape in POLYGONS:
         for v in SPEEDS:
             for c in ('fuzzy_pd', 'vsfuzzy', 'pid'):
-                s = Scenario.load(f'{shape}_{v}').with_overrides(controller=c, name=f'{shape}_{v}_{c}')
-                run = (run_over_dds(s, model, bag_dir / s.name, domain_id=domain) if dds
-                       else run_in_process(s, model))
+                s = Scenario.load(f'{shape}_{v}').with_overrides(
+                    controller=c, name=f'{shape}_{v}_{c}'
+                )
+                run = (
+                    run_over_dds(s, model, bag_dir / s.name, domain_id=domain)
+                    if dds
+                    else run_in_process(s, model)
+                )
                 ise[(shape, v, c)] = compute_metrics(run, model).ise_mm2s
                 runs[(shape, v, c)] = run
                 _say(f'  {s.name}: ISE {ise[(shape, v, c)]:.3f} mm^2 s')
@@ -126,12 +175,16 @@ def ise_table(model, *, dds: bool, domain: int, bag_dir: Path) -> tuple[list, li
     for shape in POLYGONS:
         for c in ('fuzzy_pd', 'vsfuzzy', 'pid'):
             lo, hi = ise[(shape, 200, c)], ise[(shape, 400, c)]
-            checks.append(f"{'PASS' if hi > lo else 'FAIL'}  ISE grows with speed: {shape}, {c}: "
-                          f'{lo:.3f} -> {hi:.3f} mm^2 s')
+            checks.append(
+                f'{"PASS" if hi > lo else "FAIL"}  ISE grows with speed: {shape}, {c}: '
+                f'{lo:.3f} -> {hi:.3f} mm^2 s'
+            )
         for v in SPEEDS:
             a, b = ise[(shape, v, 'fuzzy_pd')], ise[(shape, v, 'vsfuzzy')]
-            checks.append(f"{'PASS' if b <= a else 'FAIL'}  proposed not worse than conventional: "
-                          f'{shape} {v} mm/s: {b:.3f} vs {a:.3f} mm^2 s')
+            checks.append(
+                f'{"PASS" if b <= a else "FAIL"}  proposed not worse than conventional: '
+                f'{shape} {v} mm/s: {b:.3f} vs {a:.3f} mm^2 s'
+            )
     return rows, checks, runs
 
 
@@ -139,8 +192,18 @@ def lut_report() -> tuple[list, str]:
     kb = load_rule_base()
     rng = np.random.default_rng(2026)
     n = 200_000
-    rows = [['table', 'entries', 'bytes (float64)', 'saving vs 21^3', 'worst |ΔU| 2-D', 'RMS ΔU 2-D',
-             'worst |ΔU| 3-D', 'RMS ΔU 3-D']]
+    rows = [
+        [
+            'table',
+            'entries',
+            'bytes (float64)',
+            'saving vs 21^3',
+            'worst |ΔU| 2-D',
+            'RMS ΔU 2-D',
+            'worst |ΔU| 3-D',
+            'RMS ΔU 3-D',
+        ]
+    ]
     e2 = rng.uniform(-1, 1, (n, 2))
     e3 = np.column_stack([rng.uniform(-0.5, 0.5, (n, 2)), rng.uniform(-1, 1, n)])
     exact2, _ = kb.two_input.infer_array(e2[:, 0], e2[:, 1])
@@ -150,14 +213,26 @@ def lut_report() -> tuple[list, str]:
         d2 = np.array([t.pd(a, b) for a, b in e2]) - exact2
         d3 = np.array([t.pid(a, b, c)[0] for a, b, c in e3]) - exact3
         mem = t.memory()
-        rows.append([label, f'{mem.entries_2d} + {mem.entries_3d} = {mem.entries}', str(mem.bytes()),
-                     f'{mem.saving:.1%} of {mem.entries_full}', f'{np.abs(d2).max():.4f}',
-                     f'{np.sqrt(np.mean(d2 ** 2)):.5f}', f'{np.abs(d3).max():.4f}', f'{np.sqrt(np.mean(d3 ** 2)):.5f}'])
-    text = (f'Errors against direct inference over {n:,} uniform random inputs per domain (2-D: E, DE in '
-            '[-1, 1]; 3-D: E, DE in [-0.5, 0.5], SE in [-1, 1]). The paper states "up to 70 %" saved; '
-            'its own sizes give 67.8 %. The 3-D surface has steep bands near |E| = 0.5 at large SE '
-            'that the 0.1 grid cannot follow, hence the worst-case error; the fine table or '
-            '`surface: direct` removes it.')
+        rows.append(
+            [
+                label,
+                f'{mem.entries_2d} + {mem.entries_3d} = {mem.entries}',
+                str(mem.size_bytes()),
+                f'{mem.saving:.1%} of {mem.entries_full}',
+                f'{np.abs(d2).max():.4f}',
+                f'{np.sqrt(np.mean(d2**2)):.5f}',
+                f'{np.abs(d3).max():.4f}',
+                f'{np.sqrt(np.mean(d3**2)):.5f}',
+            ]
+        )
+    text = (
+        f'Errors against direct inference over {n:,} uniform random inputs per domain (2-D: E, '
+        'DE in '
+        '[-1, 1]; 3-D: E, DE in [-0.5, 0.5], SE in [-1, 1]). The paper states "up to 70 %" saved; '
+        'its own sizes give 67.8 %. The 3-D surface has steep bands near |E| = 0.5 at large SE '
+        'that the 0.1 grid cannot follow, hence the worst-case error; the fine table or '
+        '`surface: direct` removes it.'
+    )
     return rows, text
 
 
@@ -165,16 +240,24 @@ TUNED_LAWS = ('vsfuzzy', 'vsfuzzy_soft', 'fuzzy_pd', 'pid')
 
 
 def tuned_table(model, ise_runs) -> list[list[str]]:
-    """ISE of every polygon with the paper-scaled laws and with each shipped tuned configuration."""
+    """ISE of every polygon with the paper-scaled laws and each shipped tuned configuration."""
     from .experiment import tuned_params_file
+
     rows = [['path', 'vsfuzzy paper', 'fuzzy_pd paper', *[f'{law} tuned' for law in TUNED_LAWS]]]
     for shape in POLYGONS:
         for speed in SPEEDS:
-            row = [f'{shape} {speed} mm/s',
-                   *[f"{compute_metrics(ise_runs[(shape, speed, c)], model).ise_mm2s:.3g}" for c in ('vsfuzzy', 'fuzzy_pd')]]
+            row = [
+                f'{shape} {speed} mm/s',
+                *[
+                    f'{compute_metrics(ise_runs[(shape, speed, c)], model).ise_mm2s:.3g}'
+                    for c in ('vsfuzzy', 'fuzzy_pd')
+                ],
+            ]
             for law in TUNED_LAWS:
                 try:
-                    s = Scenario.load(f'{shape}_{speed}').with_controller_params(tuned_params_file(law))
+                    s = Scenario.load(f'{shape}_{speed}').with_controller_params(
+                        tuned_params_file(law)
+                    )
                 except ScenarioError:
                     row.append('—')
                     continue
@@ -192,27 +275,63 @@ def reproduce(out: Path, *, dds: bool, domain: int) -> int:
     _say('1/4 Table 3: joint-space move, steady-state errors')
     t3_rows, t3_checks, fig7 = table3(model)
     sw_rows, sw_checks = sweep(model)
-    fig7_plot = plot_errors(fig7, out / 'fig7_joint_errors_3.76kg.png',
-                            'Joint move with 3.76 kg: conventional vs proposed (cf. paper Fig. 7a)')
+    fig7_plot = plot_errors(
+        fig7,
+        out / 'fig7_joint_errors_3.76kg.png',
+        'Joint move with 3.76 kg: conventional vs proposed (cf. paper Fig. 7a)',
+    )
 
     _say('2/4 Fig. 10: ISE of the polygons')
     ise_rows, ise_checks, ise_runs = ise_table(model, dds=dds, domain=domain, bag_dir=out / 'bags')
-    xy_plots = [plot_xy([ise_runs[(shape, 400, c)] for c in ('fuzzy_pd', 'vsfuzzy', 'pid')], model,
-                        out / f'fig10_{shape}_400.png', f'{shape} at 400 mm/s') for shape in POLYGONS]
+    xy_plots = [
+        plot_xy(
+            [ise_runs[(shape, 400, c)] for c in ('fuzzy_pd', 'vsfuzzy', 'pid')],
+            model,
+            out / f'fig10_{shape}_400.png',
+            f'{shape} at 400 mm/s',
+        )
+        for shape in POLYGONS
+    ]
 
     _say('3/4 impact disturbance')
-    impact_runs = [run_in_process(Scenario.load('impact').with_overrides(controller=c, name=f'impact_{c}'),
-                                  model) for c in ('fuzzy_pd', 'vsfuzzy', 'pid')]
+    impact_runs = [
+        run_in_process(
+            Scenario.load('impact').with_overrides(controller=c, name=f'impact_{c}'), model
+        )
+        for c in ('fuzzy_pd', 'vsfuzzy', 'pid')
+    ]
     impact_metrics = [compute_metrics(r, model) for r in impact_runs]
-    undisturbed = {c: compute_metrics(ise_runs[('square', 200, c)], model) for c in ('fuzzy_pd', 'vsfuzzy', 'pid')}
-    impact_rows = [['controller', 'ISE [mm²·s]', 'undisturbed ISE', 'max error [mm]', 'final error [mm]',
-                    'e_ss base / upper [rad]']]
+    undisturbed = {
+        c: compute_metrics(ise_runs[('square', 200, c)], model)
+        for c in ('fuzzy_pd', 'vsfuzzy', 'pid')
+    }
+    impact_rows = [
+        [
+            'controller',
+            'ISE [mm²·s]',
+            'undisturbed ISE',
+            'max error [mm]',
+            'final error [mm]',
+            'e_ss base / upper [rad]',
+        ]
+    ]
     for m in impact_metrics:
-        impact_rows.append([m.controller, f'{m.ise_mm2s:.2f}', f'{undisturbed[m.controller].ise_mm2s:.2f}',
-                            f'{m.cart_max_mm:.2f}', f'{m.final_cart_error_mm:.3f}',
-                            f'{m.steady_state_error[0]:+.1e} / {m.steady_state_error[1]:+.1e}'])
-    impact_plots = [plot_errors(impact_runs, out / 'impact_joint_errors.png', 'Impact: 100 N for 20 ms at t = 2 s'),
-                    plot_xy(impact_runs, model, out / 'impact_xy.png', 'Impact: tool path')]
+        impact_rows.append(
+            [
+                m.controller,
+                f'{m.ise_mm2s:.2f}',
+                f'{undisturbed[m.controller].ise_mm2s:.2f}',
+                f'{m.cart_max_mm:.2f}',
+                f'{m.final_cart_error_mm:.3f}',
+                f'{m.steady_state_error[0]:+.1e} / {m.steady_state_error[1]:+.1e}',
+            ]
+        )
+    impact_plots = [
+        plot_errors(
+            impact_runs, out / 'impact_joint_errors.png', 'Impact: 100 N for 20 ms at t = 2 s'
+        ),
+        plot_xy(impact_runs, model, out / 'impact_xy.png', 'Impact: tool path'),
+    ]
 
     _say('4/4 look-up tables; the tuned configurations on the polygons')
     lut_rows, lut_text = lut_report()
@@ -221,38 +340,75 @@ def reproduce(out: Path, *, dds: bool, domain: int) -> int:
     checks = t3_checks + sw_checks + ise_checks
     failed = [c for c in checks if c.startswith('FAIL')]
     sections = [
-        ('1. Table 3: steady-state errors (joint move 0 → 1 rad)',
-         'True position error at t = 3.5 s. The paper gives no switching thresholds; these runs use '
-         'DESIGN.md §2 (3e-5 rad, e_ss_max 0.01 / 0.005 rad). A is where stiction caught the arm, so it '
-         'varies with the trajectory; the sweep below averages over amplitudes. With quantised feedback '
-         'the proposed controller stops within about one resolver count (1.6e-4 rad base, 2.5e-4 rad '
-         'upper): a true error inside the count it reads as zero is invisible to it. Where the '
-         'conventional controller happened to stop closer than that (B/A above 100 %), the bar below '
-         'does not apply (its error is under 1 mrad).', t3_rows, [fig7_plot]),
+        (
+            '1. Table 3: steady-state errors (joint move 0 → 1 rad)',
+            'True position error at t = 3.5 s. The paper gives no switching thresholds; these '
+            'runs use '
+            'DESIGN.md §2 (3e-5 rad, e_ss_max 0.01 / 0.005 rad). A is where stiction caught the '
+            'arm, so it '
+            'varies with the trajectory; the sweep below averages over amplitudes. With '
+            'quantised feedback '
+            'the proposed controller stops within about one resolver count (1.6e-4 rad base, '
+            '2.5e-4 rad '
+            'upper): a true error inside the count it reads as zero is invisible to it. Where the '
+            'conventional controller happened to stop closer than that (B/A above 100 %), the '
+            'bar below '
+            'does not apply (its error is under 1 mrad).',
+            t3_rows,
+            [fig7_plot],
+        ),
         ('Table 3, amplitude sweep 0.8 … 1.2 rad (quantised)', '', sw_rows, []),
-        ('2. Fig. 10: ISE of the polygons [mm²·s]',
-         'ISE = Σ ‖x_d − x‖² [mm²] · T, Cartesian, true positions. The paper prints these values only '
-         'in its figure. The PID was tuned on the 200 mm/s square within the proposed controller\'s '
-         'torque-rate budget (vsfuzzy_controller/data/pid_tuning.md); with the paper\'s Table 1 '
-         'scaling the fuzzy laws are much softer than that PID, so the PID tracks far better here — '
-         'unlike the paper\'s Fig. 10(e)/(f), whose PID was only "roughly" tuned.', ise_rows, xy_plots),
-        ('3. Impact disturbance (Fig. 10(g))', 'All three controllers stay stable and return to the path.',
-         impact_rows, impact_plots),
+        (
+            '2. Fig. 10: ISE of the polygons [mm²·s]',
+            'ISE = Σ ‖x_d − x‖² [mm²] · T, Cartesian, true positions. The paper prints these '
+            'values only '
+            'in its figure. The PID was tuned on the 200 mm/s square within the proposed '
+            "controller's "
+            "torque-rate budget (vsfuzzy_controller/data/pid_tuning.md); with the paper's Table 1 "
+            'scaling the fuzzy laws are much softer than that PID, so the PID tracks far better '
+            'here — '
+            'unlike the paper\'s Fig. 10(e)/(f), whose PID was only "roughly" tuned.',
+            ise_rows,
+            xy_plots,
+        ),
+        (
+            '3. Impact disturbance (Fig. 10(g))',
+            'All three controllers stay stable and return to the path.',
+            impact_rows,
+            impact_plots,
+        ),
         ('4. Look-up tables', lut_text, lut_rows, []),
-        ('5. Tuned configurations on the polygons [ISE, mm²·s]',
-         'Each law tuned by scripts/tune with the same objective, budget (torque-rate RMS <= 5 / 1 N m, '
-         'saturation <= 1 %), trials and seed on the square at 200 / 400 mm/s and the joint move '
-         '(share/vsfuzzy_controller/config/tuned/; each file\'s header says how).  The triangles and '
-         'hexagons were never tuned on.  "paper" = Table 1 scaling (the PID baseline is the tuned one).',
-         tuned_rows, []),
-        ('Checks', f'{len(checks) - len(failed)} of {len(checks)} pass; FAIL lines say by how much; '
-         '"n/a" marks cases outside the bar (the conventional error is already below 1 mrad).',
-         [['check']] + [[c] for c in checks], []),
+        (
+            '5. Tuned configurations on the polygons [ISE, mm²·s]',
+            'Each law tuned by scripts/tune with the same objective, budget (torque-rate RMS <= '
+            '5 / 1 N m, '
+            'saturation <= 1 %), trials and seed on the square at 200 / 400 mm/s and the joint '
+            'move '
+            "(share/vsfuzzy_controller/config/tuned/; each file's header says how).  The "
+            'triangles and '
+            'hexagons were never tuned on.  "paper" = Table 1 scaling (the PID baseline is the '
+            'tuned one).',
+            tuned_rows,
+            [],
+        ),
+        (
+            'Checks',
+            f'{len(checks) - len(failed)} of {len(checks)} pass; FAIL lines say by how much; '
+            '"n/a" marks cases outside the bar (the conventional error is already below 1 mrad).',
+            [['check']] + [[c] for c in checks],
+            [],
+        ),
     ]
     all_metrics = [compute_metrics(r, model) for r in list(ise_runs.values()) + impact_runs]
-    paths = write_report(out, 'vsfuzzy: the paper reproduced', sections, all_metrics,
-                         f'Run on {time.strftime("%Y-%m-%d")}; simulated arm, in-process'
-                         + (' and over DDS' if dds else '') + f'; took {time.monotonic() - t0:.0f} s.')
+    paths = write_report(
+        out,
+        'vsfuzzy: the paper reproduced',
+        sections,
+        all_metrics,
+        f'Run on {time.strftime("%Y-%m-%d")}; simulated arm, in-process'
+        + (' and over DDS' if dds else '')
+        + f'; took {time.monotonic() - t0:.0f} s.',
+    )
     print('Table 3 (joint move, steady-state error)\n' + text_table(t3_rows))
     print('\nTable 3 sweep\n' + text_table(sw_rows))
     print('\nISE [mm^2 s]\n' + text_table(ise_rows))

@@ -1,29 +1,31 @@
-"""Replay a bag: its topics republished with their original timing.
+"""
+Replay a bag: its topics republished with their original timing.
 
     ros2 run vsfuzzy_experiments play BAG [--rate 2.0] [--topics joint_reference ...] [--clock]
                                           [--start 1.0] [--stop 4.0] [--delay 1.0]
 
-Messages go out serialized, as recorded, each topic with the QoS it was recorded with (latched topics
-stay latched).  ``--rate`` scales time (2 = twice as fast); ``--start`` / ``--stop`` are seconds from
-the bag's first message; ``--clock`` publishes /clock from the bag's log times (instead of a recorded
-/clock).  Useful to drive the analysis live, or to send a recorded reference to the real arm.
+Messages go out serialized, as recorded, each topic with the QoS it was recorded with (latched
+topics stay latched).  ``--rate`` scales time (2 = twice as fast); ``--start`` / ``--stop`` are
+seconds from the bag's first message; ``--clock`` publishes /clock from the bag's log times
+(instead of a recorded /clock).  Useful to drive the analysis live, or to send a recorded reference
+to the real arm.
 """
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 import sys
 import time
-from pathlib import Path
 
 import rclpy
 from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
+from vsfuzzy_ros.cli_args import number
 
 from .bagio import BagError
-from vsfuzzy_ros.cli_args import number
 from .record import message_class
 
 
@@ -34,14 +36,18 @@ def _qos(conn) -> QoSProfile:
         p = profiles[0]
         reliable = p.reliability.name == 'RELIABLE'
         latched = p.durability.name == 'TRANSIENT_LOCAL'
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000 if not latched else 1,
-                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=1000 if not latched else 1,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+    )
 
 
 def play(options: argparse.Namespace, args) -> int:
     from rosbags.highlevel import AnyReader, AnyReaderError
     from rosbags.rosbag2 import ReaderError
+
     bag = options.bag
     if not bag.exists():
         print(f'error: bag {bag} does not exist', file=sys.stderr)
@@ -58,31 +64,44 @@ def play(options: argparse.Namespace, args) -> int:
         wanted = None
         if options.topics:
             wanted = {t if t.startswith('/') else '/' + t for t in options.topics}
-        conns = [c for c in reader.connections if (wanted is None or c.topic in wanted)
-                 and not (options.clock and c.topic == '/clock')]
+        conns = [
+            c
+            for c in reader.connections
+            if (wanted is None or c.topic in wanted)
+            and not (options.clock and c.topic == '/clock')
+        ]
         missing = sorted((wanted or set()) - {c.topic for c in reader.connections})
         if missing:
-            raise BagError(f"{bag} has no topic {', '.join(missing)}")
+            raise BagError(f'{bag} has no topic {", ".join(missing)}')
         pubs = {}
         for c in conns:
             try:
                 pubs[c.id] = node.create_publisher(message_class(c.msgtype), c.topic, _qos(c))
             except (ImportError, AttributeError) as exc:
-                node.get_logger().warning(f'skipping {c.topic}: type {c.msgtype} unavailable ({exc})')
+                node.get_logger().warning(
+                    f'skipping {c.topic}: type {c.msgtype} unavailable ({exc})'
+                )
         clock_pub = node.create_publisher(Clock, '/clock', 10) if options.clock else None
         start_ns = reader.start_time + int(options.start * 1e9)
-        stop_ns = reader.end_time if options.stop is None else reader.start_time + int(options.stop * 1e9)
+        stop_ns = (
+            reader.end_time
+            if options.stop is None
+            else reader.start_time + int(options.stop * 1e9)
+        )
         node.get_logger().info(f'playing {bag} ({len(pubs)} topics) at rate {options.rate}')
         # Discovery takes a while (0.3 - 2 s here): start once every topic has a subscriber, or
         # after --delay when some never get one (nobody listens to them).
         deadline = time.monotonic() + options.delay
-        while time.monotonic() < deadline and not all(p.get_subscription_count() for p in pubs.values()):
+        while time.monotonic() < deadline and not all(
+            p.get_subscription_count() for p in pubs.values()
+        ):
             time.sleep(0.02)
         time.sleep(0.1)
         t_wall0 = time.monotonic()
         sent = 0
-        for conn, log_time, raw in reader.messages(connections=[c for c in conns if c.id in pubs],
-                                                   start=start_ns, stop=stop_ns + 1):
+        for conn, log_time, raw in reader.messages(
+            connections=[c for c in conns if c.id in pubs], start=start_ns, stop=stop_ns + 1
+        ):
             due = t_wall0 + (log_time - start_ns) * 1e-9 / options.rate
             delay = due - time.monotonic()
             if delay > 0:
@@ -95,7 +114,7 @@ def play(options: argparse.Namespace, args) -> int:
             pubs[conn.id].publish(raw)
             sent += 1
         node.get_logger().info(f'played {sent} messages in {time.monotonic() - t_wall0:.2f} s')
-        time.sleep(0.5)      # let reliable subscribers take the last messages
+        time.sleep(0.5)  # let reliable subscribers take the last messages
         return 0
     except BagError as exc:
         print(f'error: {exc}', file=sys.stderr)
@@ -112,14 +131,27 @@ def main(args=None) -> int:
     argv = remove_ros_args(sys.argv if args is None else args)[1:]
     parser = argparse.ArgumentParser(prog='play', description=__doc__.split('\n\n')[0])
     parser.add_argument('bag', type=Path, help='bag directory (metadata.yaml + .mcap)')
-    parser.add_argument('--rate', type=number(0.0, 1000.0, lo_exclusive=True), default=1.0,
-                        help='time scale, in (0, 1000] (default 1)')
+    parser.add_argument(
+        '--rate',
+        type=number(0.0, 1000.0, lo_exclusive=True),
+        default=1.0,
+        help='time scale, in (0, 1000] (default 1)',
+    )
     parser.add_argument('--topics', nargs='+', help='only these topics')
     parser.add_argument('--clock', action='store_true', help='publish /clock from the log times')
-    parser.add_argument('--start', type=number(0.0, 1e6), default=0.0, metavar='S', help='start offset [s]')
-    parser.add_argument('--stop', type=number(0.0, 1e6), default=None, metavar='S', help='stop offset [s]')
-    parser.add_argument('--delay', type=number(0.0, 600.0), default=3.0, metavar='S',
-                        help='longest wait for subscribers before the first message (default 3 s)')
+    parser.add_argument(
+        '--start', type=number(0.0, 1e6), default=0.0, metavar='S', help='start offset [s]'
+    )
+    parser.add_argument(
+        '--stop', type=number(0.0, 1e6), default=None, metavar='S', help='stop offset [s]'
+    )
+    parser.add_argument(
+        '--delay',
+        type=number(0.0, 600.0),
+        default=3.0,
+        metavar='S',
+        help='longest wait for subscribers before the first message (default 3 s)',
+    )
     options = parser.parse_args(argv)
     if options.start < 0 or (options.stop is not None and options.stop <= options.start):
         parser.error('need 0 <= --start < --stop')

@@ -1,34 +1,47 @@
-"""Start the project's nodes as separate OS processes and stop them cleanly.
+"""
+Start the project's nodes as separate OS processes and stop them cleanly.
 
 Used by the experiment runner, the end-to-end tests and the benchmarks: each node runs exactly as
 ``ros2 run PACKAGE EXECUTABLE --ros-args --params-file FILE`` would run it, on a private
-ROS_DOMAIN_ID, with its output in a log file.  Stopping sends SIGINT (the nodes close cleanly), then
-SIGTERM, then SIGKILL, each after a timeout, so no test leaves a process behind.
+ROS_DOMAIN_ID, with its output in a log file.  Stopping sends SIGINT (the nodes close cleanly),
+then SIGTERM, then SIGKILL, each after a timeout, so no test leaves a process behind.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 import os
+from pathlib import Path
 import signal
 import subprocess
 import tempfile
 import time
-from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 import yaml
 
-__all__ = ['NodeSpec', 'NodeProcess', 'NodeGroup', 'executable_path', 'write_params', 'apply_network_defaults',
-           'DISCOVERY']
+__all__ = [
+    'NodeSpec',
+    'NodeProcess',
+    'NodeGroup',
+    'executable_path',
+    'write_params',
+    'apply_network_defaults',
+    'DISCOVERY',
+]
 
 DISCOVERY = ('localhost', 'subnet')
 
 
 def fastdds_profile() -> str | None:
-    """The project's Fast DDS profile (vsfuzzy_ros/config/fastdds_profiles.xml), if installed."""
+    """
+    Return the project's Fast DDS profile.
+
+    (vsfuzzy_ros/config/fastdds_profiles.xml), if installed.
+    """
     try:
         from ament_index_python.packages import get_package_share_directory
+
         path = Path(get_package_share_directory('vsfuzzy_ros')) / 'config' / 'fastdds_profiles.xml'
     except (ImportError, LookupError, ValueError):
         return None
@@ -36,18 +49,24 @@ def fastdds_profile() -> str | None:
 
 
 def apply_network_defaults(env: dict, discovery: str | None = None) -> dict:
-    """The user's ROS_AUTOMATIC_DISCOVERY_RANGE / ROS_STATIC_PEERS are kept; LOCALHOST only when the
-    user set neither (``discovery`` = 'localhost' | 'subnet' overrides).  A graph that may span
-    hosts gets the project's Fast DDS profile (fast loss repair) unless the user named one; on one
-    host nothing is lost (shared memory) and its heartbeats would only cost time (about 15 % of the
-    lock-step speed here)."""
+    """
+    Set the discovery range and DDS profile of the processes an experiment starts.
+
+    The user's ROS_AUTOMATIC_DISCOVERY_RANGE / ROS_STATIC_PEERS are kept; LOCALHOST only when
+    the user set neither (``discovery`` = 'localhost' | 'subnet' overrides).  A graph that may
+    span hosts gets the project's Fast DDS profile (fast loss repair) unless the user named one;
+    on one host nothing is lost (shared memory) and its heartbeats would only cost time (about
+    15 % of the lock-step speed here).
+    """
     if discovery is not None:
         if discovery not in DISCOVERY:
             raise ValueError(f"discovery must be one of {DISCOVERY}, got '{discovery}'")
         env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = discovery.upper()
     elif not env.get('ROS_AUTOMATIC_DISCOVERY_RANGE') and not env.get('ROS_STATIC_PEERS'):
         env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    across = env.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '').upper() != 'LOCALHOST' or env.get('ROS_STATIC_PEERS')
+    across = env.get('ROS_AUTOMATIC_DISCOVERY_RANGE', '').upper() != 'LOCALHOST' or env.get(
+        'ROS_STATIC_PEERS'
+    )
     profile = fastdds_profile()
     if across and profile and not env.get('FASTRTPS_DEFAULT_PROFILES_FILE'):
         env['FASTRTPS_DEFAULT_PROFILES_FILE'] = profile
@@ -57,6 +76,7 @@ def apply_network_defaults(env: dict, discovery: str | None = None) -> dict:
 def executable_path(package: str, executable: str) -> Path:
     """<prefix>/lib/<package>/<executable> from the ament index, as ``ros2 run`` looks it up."""
     from ament_index_python.packages import get_package_prefix
+
     path = Path(get_package_prefix(package)) / 'lib' / package / executable
     if not os.access(path, os.X_OK):
         raise FileNotFoundError(f"no executable '{executable}' in package '{package}' ({path})")
@@ -64,7 +84,7 @@ def executable_path(package: str, executable: str) -> Path:
 
 
 def write_params(params: Mapping[str, Any], path: Path) -> Path:
-    """A ROS 2 parameter file for any node name (``/**``) with exact YAML types."""
+    """Return a ROS 2 parameter file for any node name (``/**``) with exact YAML types."""
     tree: dict[str, Any] = {}
     for name, value in params.items():
         node = tree
@@ -80,12 +100,14 @@ def write_params(params: Mapping[str, Any], path: Path) -> Path:
 
 @dataclass
 class NodeSpec:
-    name: str                          # label for logs and errors
+    name: str  # label for logs and errors
     package: str
     executable: str
     params: Mapping[str, Any] = field(default_factory=dict)
-    args: tuple[str, ...] = ()         # extra arguments before --ros-args
-    prefix: tuple[str, ...] = ()       # a command to run it under, e.g. ('ip', 'netns', 'exec', 'hostA')
+    args: tuple[str, ...] = ()  # extra arguments before --ros-args
+    prefix: tuple[
+        str, ...
+    ] = ()  # a command to run it under, e.g. ('ip', 'netns', 'exec', 'hostA')
 
 
 class NodeProcess:
@@ -99,8 +121,9 @@ class NodeProcess:
             params_file = write_params(spec.params, log_dir / f'{spec.name}.params.yaml')
             cmd += ['--ros-args', '--params-file', str(params_file)]
         self._log = open(self.log_path, 'wb')
-        self.proc = subprocess.Popen(cmd, stdout=self._log, stderr=subprocess.STDOUT, env=dict(env),
-                                     start_new_session=True)
+        self.proc = subprocess.Popen(
+            cmd, stdout=self._log, stderr=subprocess.STDOUT, env=dict(env), start_new_session=True
+        )
 
     @property
     def returncode(self) -> int | None:
@@ -138,8 +161,15 @@ class NodeProcess:
 class NodeGroup:
     """Several nodes on one private domain; a context manager that always stops them all."""
 
-    def __init__(self, specs: Iterable[NodeSpec], *, domain_id: int, log_dir: Path | None = None,
-                 env: Mapping[str, str] | None = None, discovery: str | None = None) -> None:
+    def __init__(
+        self,
+        specs: Iterable[NodeSpec],
+        *,
+        domain_id: int,
+        log_dir: Path | None = None,
+        env: Mapping[str, str] | None = None,
+        discovery: str | None = None,
+    ) -> None:
         self.specs = list(specs)
         self.domain_id = domain_id
         self._tmp = None
@@ -179,10 +209,13 @@ class NodeGroup:
                 return code
             for other, proc in self.procs.items():
                 if other != name and proc.returncode not in (None, 0):
-                    raise RuntimeError(f'node {other} failed with exit code {proc.returncode}:\n'
-                                       f'{proc.tail()}')
+                    raise RuntimeError(
+                        f'node {other} failed with exit code {proc.returncode}:\n{proc.tail()}'
+                    )
             time.sleep(poll)
-        raise TimeoutError(f'node {name} did not finish within {timeout} s:\n{self.procs[name].tail()}')
+        raise TimeoutError(
+            f'node {name} did not finish within {timeout} s:\n{self.procs[name].tail()}'
+        )
 
     def stop(self) -> dict[str, int]:
         codes = {name: proc.stop() for name, proc in reversed(list(self.procs.items()))}
@@ -190,4 +223,3 @@ class NodeGroup:
             self._tmp.cleanup()
             self._tmp = None
         return codes
-

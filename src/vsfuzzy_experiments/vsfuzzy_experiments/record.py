@@ -1,4 +1,5 @@
-"""Record topics to a rosbag2 bag (metadata.yaml + .mcap), serialized, as they arrive.
+"""
+Record topics to a rosbag2 bag (metadata.yaml + .mcap), serialized, as they arrive.
 
     ros2 run vsfuzzy_experiments record -o bags/run1                 # the experiment's topics
     ros2 run vsfuzzy_experiments record -o bags/run1 --all           # every topic that appears
@@ -14,25 +15,24 @@ node's clock, so with ``-p use_sim_time:=true`` they are sim time.  The bag is f
 from __future__ import annotations
 
 import argparse
+from contextlib import ExitStack
 import importlib
 import json
 import sys
 import threading
 import time
-from contextlib import ExitStack
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
+from vsfuzzy_ros.node import request_exit, run, StartupError
+from vsfuzzy_ros.params import check_overrides, ParameterError
 
-from vsfuzzy_ros.node import StartupError, request_exit, run
-from vsfuzzy_ros.params import ParameterError, check_overrides
+from .bagio import BagError, BagWriter, qos_for_bag, SequenceGaps
 
-from .bagio import BagError, BagWriter, SequenceGaps, qos_for_bag
-
-# Every topic of an experiment (DESIGN.md §3) with its type and whether it is latched; relative names
-# resolve in the recorder's namespace.  These are subscribed at once, before their publishers exist,
-# so the first samples of a lock-step run are not lost to discovery.
+# Every topic of an experiment (DESIGN.md §3) with its type and whether it is latched; relative
+# names resolve in the recorder's namespace.  These are subscribed at once, before their publishers
+# exist, so the first samples of a lock-step run are not lost to discovery.
 EXPERIMENT_TOPICS = {
     'joint_states': ('sensor_msgs/msg/JointState', False),
     'joint_commands': ('sensor_msgs/msg/JointState', False),
@@ -56,7 +56,8 @@ def message_class(type_name: str):
 
 
 class SubscriptionDrain:
-    """Takes the recorder's messages, with their message info, on a thread of its own.
+    """
+    Takes the recorder's messages, with their message info, on a thread of its own.
 
     Why not an executor callback: the EventsExecutor (twice the SingleThreadedExecutor's rate here)
     hands a callback no message info, and the publisher's sequence number in it is how a loss is
@@ -64,12 +65,12 @@ class SubscriptionDrain:
     them in one wait set and drains each ready one (rclpy's take, as the executors do).
     """
 
-    BURST = 32          # messages taken from one subscription before the next one's turn
+    BURST = 32  # messages taken from one subscription before the next one's turn
 
     def __init__(self, node: Node, lock: threading.Lock) -> None:
         self.node = node
         self.lock = lock
-        self.callbacks: dict[object, object] = {}      # subscription -> on_message(data, info)
+        self.callbacks: dict[object, object] = {}  # subscription -> on_message(data, info)
         self._wake = node.create_guard_condition(lambda: None)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='recorder-drain', daemon=True)
@@ -89,6 +90,7 @@ class SubscriptionDrain:
 
     def _run(self) -> None:
         from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
         context = self.node.context
         try:
             while not self._stop.is_set() and context.ok():
@@ -122,7 +124,7 @@ class SubscriptionDrain:
                                 else:
                                     still.append((sub, on_message))
                         pending = still
-        except Exception as exc:  # noqa: BLE001 - reported by the node, which then ends the recording
+        except Exception as exc:  # noqa: BLE001 - the node reports it and ends the recording
             if context.ok() and not self._stop.is_set():
                 self.error = exc
 
@@ -136,7 +138,6 @@ class SubscriptionDrain:
 
 
 class Recorder(Node):
-
     def __init__(self, options: argparse.Namespace) -> None:
         super().__init__('recorder')
         self.options = options
@@ -149,11 +150,11 @@ class Recorder(Node):
         except (BagError, OSError) as exc:
             raise StartupError(str(exc)) from exc
         self.wanted = None if options.all else {self.resolve_topic_name(t) for t in options.topics}
-        self.subs = {}      # topic -> (subscription or None, reliable, latched)
-        self.gaps = SequenceGaps()          # messages lost on the way here, per topic
+        self.subs = {}  # topic -> (subscription or None, reliable, latched)
+        self.gaps = SequenceGaps()  # messages lost on the way here, per topic
         self.t0 = time.monotonic()
         self.lock = threading.Lock()
-        self.sink = Node('recorder_sink', context=self.context)   # subscriptions only; never spun
+        self.sink = Node('recorder_sink', context=self.context)  # subscriptions only; never spun
         self.drain = SubscriptionDrain(self.sink, self.lock)
         known = {self.resolve_topic_name(t): v for t, v in EXPERIMENT_TOPICS.items()}
         for topic, (type_name, latched) in known.items():
@@ -163,12 +164,16 @@ class Recorder(Node):
         self.create_timer(options.flush_interval, self._flush)
         self._discover()
         self.drain.start()
-        self.get_logger().info(f'recording to {options.output}: '
-                               + ('every topic' if self.wanted is None else ', '.join(sorted(self.wanted))))
+        self.get_logger().info(
+            f'recording to {options.output}: '
+            + ('every topic' if self.wanted is None else ', '.join(sorted(self.wanted)))
+        )
 
     def _flush(self) -> None:
         if self.drain.error is not None:
-            request_exit(self, 1, f'recording failed: {type(self.drain.error).__name__}: {self.drain.error}')
+            request_exit(
+                self, 1, f'recording failed: {type(self.drain.error).__name__}: {self.drain.error}'
+            )
         with self.lock:
             self.bag.flush()
 
@@ -177,9 +182,12 @@ class Recorder(Node):
         if old is not None and old[0] is not None:
             self.drain.remove(old[0])
             self.sink.destroy_subscription(old[0])
-        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEPTH,
-                         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+        qos = QoSProfile(
+            history=HistoryPolicy.KEEP_LAST,
+            depth=DEPTH,
+            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+        )
         try:
             cls = message_class(type_name)
             self.bag.typestore_has(type_name)
@@ -200,32 +208,45 @@ class Recorder(Node):
                 continue
             current = self.subs.get(topic)
             if current is not None and current[0] is None:
-                continue          # known to be unrecordable
+                continue  # known to be unrecordable
             infos = self.get_publishers_info_by_topic(topic)
             if not infos:
-                continue          # only subscribers so far: wait for a publisher to learn its QoS
+                continue  # only subscribers so far: wait for a publisher to learn its QoS
             # A best-effort subscription matches every publisher; a reliable one only reliable
             # publishers.  A transient-local subscription only matches transient-local publishers.
             reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
-            latched = all(i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos)
+            latched = all(
+                i.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for i in infos
+            )
             if current is not None:
                 _, sub_reliable, sub_latched = current
                 if (sub_reliable and not reliable) or (sub_latched and not latched):
-                    self.get_logger().info(f're-subscribing {topic}: a publisher offers '
-                                           f"{'best effort' if not reliable else 'volatile'}")
-                    self._subscribe(topic, types[0], reliable and sub_reliable, latched and sub_latched)
+                    self.get_logger().info(
+                        f're-subscribing {topic}: a publisher offers '
+                        f'{"best effort" if not reliable else "volatile"}'
+                    )
+                    self._subscribe(
+                        topic, types[0], reliable and sub_reliable, latched and sub_latched
+                    )
                 continue
             self._subscribe(topic, types[0], reliable, latched)
-            self.get_logger().info(f'recording {topic} [{types[0]}]'
-                                   f"{' best effort' if not reliable else ''}{' latched' if latched else ''}")
+            self.get_logger().info(
+                f'recording {topic} [{types[0]}]'
+                f'{" best effort" if not reliable else ""}{" latched" if latched else ""}'
+            )
 
     def _offered_qos(self, topic: str) -> list:
-        """The publishers' QoS as rosbag2 records it ('offered_qos_profiles')."""
+        """Return the publishers' QoS as rosbag2 records it ('offered_qos_profiles')."""
         out = []
         for info in self.get_publishers_info_by_topic(topic):
             q = info.qos_profile
-            out.append(qos_for_bag(q.reliability == ReliabilityPolicy.RELIABLE,
-                                   q.durability == DurabilityPolicy.TRANSIENT_LOCAL, q.depth))
+            out.append(
+                qos_for_bag(
+                    q.reliability == ReliabilityPolicy.RELIABLE,
+                    q.durability == DurabilityPolicy.TRANSIENT_LOCAL,
+                    q.depth,
+                )
+            )
         return out
 
     def _writer_for(self, topic: str, type_name: str):
@@ -243,33 +264,52 @@ class Recorder(Node):
             # A loss shows as a gap in the publisher's sequence numbers.
             if record_seq(topic, info['publication_sequence_number']):
                 self.get_logger().warning(
-                    f'LOST messages on {topic}: {self.gaps.lost[topic]} so far ({self.gaps.total} on all '
+                    f'LOST messages on {topic}: {self.gaps.lost[topic]} so far '
+                    f'({self.gaps.total} on all '
                     'topics): the recorder cannot keep up, or the network drops them',
-                    throttle_duration_sec=1.0)
+                    throttle_duration_sec=1.0,
+                )
+
         return on_message
 
     def close(self) -> None:
         self.drain.stop()
-        self.bag.set_custom_data('vsfuzzy.lost_messages', json.dumps(self.gaps.lost, sort_keys=True))
+        self.bag.set_custom_data(
+            'vsfuzzy.lost_messages', json.dumps(self.gaps.lost, sort_keys=True)
+        )
         counts = self.bag.close()
         wall = time.monotonic() - self.t0
         lines = [f'  {topic:32s} {n:8d}' for topic, n in sorted(counts.items())]
         total = sum(counts.values())
         lost = self.gaps.total
-        print(f'[recorder] closed {self.options.output}: {total} messages in {wall:.1f} s'
-              + (f', LOST {lost} ({json.dumps(self.gaps.lost)})' if lost else ', none lost') + '\n'
-              + '\n'.join(lines), file=sys.stderr, flush=True)
+        print(
+            f'[recorder] closed {self.options.output}: {total} messages in {wall:.1f} s'
+            + (f', LOST {lost} ({json.dumps(self.gaps.lost)})' if lost else ', none lost')
+            + '\n'
+            + '\n'.join(lines),
+            file=sys.stderr,
+            flush=True,
+        )
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog='record', description=__doc__.split('\n\n')[0])
-    parser.add_argument('topics', nargs='*', default=list(EXPERIMENT_TOPICS),
-                        help='topics to record (default: every topic of an experiment)')
+    parser.add_argument(
+        'topics',
+        nargs='*',
+        default=list(EXPERIMENT_TOPICS),
+        help='topics to record (default: every topic of an experiment)',
+    )
     parser.add_argument('-o', '--output', required=True, help='bag directory to create')
     parser.add_argument('--all', action='store_true', help='record every topic that appears')
     parser.add_argument('--compress', action='store_true', help='zstd-compress the MCAP chunks')
-    parser.add_argument('--flush-interval', type=float, default=1.0, metavar='S',
-                        help='seconds between flushes to disk (default 1)')
+    parser.add_argument(
+        '--flush-interval',
+        type=float,
+        default=1.0,
+        metavar='S',
+        help='seconds between flushes to disk (default 1)',
+    )
     options = parser.parse_args(argv)
     if options.flush_interval <= 0:
         parser.error('--flush-interval must be > 0')

@@ -1,4 +1,5 @@
-"""Plots (PNG), comparison tables, and reports (Markdown, self-contained HTML, CSV, JSON).
+"""
+Plots (PNG), comparison tables, and reports (Markdown, self-contained HTML, CSV, JSON).
 
 Plots compare several runs of one scenario overlaid:
 * joint errors over time in mrad, with the PID mode of the variable-structure runs shaded;
@@ -21,17 +22,19 @@ import matplotlib
 matplotlib.use('Agg')
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from scara_model import forward_kinematics, ScaraModel  # noqa: E402
 
-from scara_model import ScaraModel, forward_kinematics  # noqa: E402
-
-from .metrics import Metrics, cartesian_error, corner_indices  # noqa: E402
+from .metrics import cartesian_error, corner_indices, Metrics  # noqa: E402
 from .runs import Run  # noqa: E402
 
 __all__ = ['plot_errors', 'plot_xy', 'plot_torque', 'metrics_table', 'write_report']
 
 COLOURS = {'vsfuzzy': '#1b7837', 'fuzzy_pd': '#c2185b', 'pid': '#1f5fa8'}
-LABELS = {'vsfuzzy': 'proposed (variable-structure fuzzy)', 'fuzzy_pd': 'conventional fuzzy PD',
-          'pid': 'PID'}
+LABELS = {
+    'vsfuzzy': 'proposed (variable-structure fuzzy)',
+    'fuzzy_pd': 'conventional fuzzy PD',
+    'pid': 'PID',
+}
 
 
 def _colour(run: Run, i: int) -> str:
@@ -54,9 +57,17 @@ def plot_errors(runs: Sequence[Run], path: Path, title: str = '') -> Path:
             ax.plot(run.t, e, color=_colour(run, i), lw=1.0, label=_label(run))
             if run.mode is not None and run.controller == 'vsfuzzy':
                 pid = run.mode[:, j] == 1
-                ax.fill_between(run.t, 0, 1, where=pid, transform=ax.get_xaxis_transform(),
-                                color=_colour(run, i), alpha=0.12, lw=0,
-                                label=f'{run.name}: PID mode (steady state)')
+                ax.fill_between(
+                    run.t,
+                    0,
+                    1,
+                    where=pid,
+                    transform=ax.get_xaxis_transform(),
+                    color=_colour(run, i),
+                    alpha=0.12,
+                    lw=0,
+                    label=f'{run.name}: PID mode (steady state)',
+                )
         ax.axhline(0.0, color='0.5', lw=0.5)
         ax.set_ylabel(f'{"base" if j == 0 else "upper"} joint error [mrad]')
         ax.grid(alpha=0.3)
@@ -88,8 +99,9 @@ def plot_xy(runs: Sequence[Run], model: ScaraModel, path: Path, title: str = '')
         err = np.hypot(*cartesian_error(model, run.xy_ref, th).T)
         corners = corner_indices(run.xy_ref)
         for k in corners:
-            if err[max(0, k - 10):k + 11].max() > worst:
-                worst, worst_k = err[max(0, k - 10):k + 11].max(), k
+            a, b = max(0, k - 10), k + 11
+            if err[a:b].max() > worst:
+                worst, worst_k = err[a:b].max(), k
     cx, cy = ref[worst_k]
     half = max(3.0 * worst * 1e3, 0.5)
     zoom.set_xlim(cx - half, cx + half)
@@ -109,7 +121,9 @@ def plot_xy(runs: Sequence[Run], model: ScaraModel, path: Path, title: str = '')
     return path
 
 
-def plot_torque(runs: Sequence[Run], model: ScaraModel, path: Path, title: str = '') -> Path | None:
+def plot_torque(
+    runs: Sequence[Run], model: ScaraModel, path: Path, title: str = ''
+) -> Path | None:
     runs = [r for r in runs if r.torque is not None]
     if not runs:
         return None
@@ -145,14 +159,37 @@ def _fmt(v, digits=3) -> str:
 
 def metrics_table(metrics: Sequence[Metrics]) -> list[list[str]]:
     """Rows (header first) comparing runs: the figures a person compares first."""
-    rows = [['run', 'controller', 'ISE [mm²·s]', 'RMS [mm]', 'max [mm]', 'worst corner [mm]',
-             'final [mm]', 'e_ss base [rad]', 'e_ss upper [rad]', 'settling [s]', 'PD→PID switches']]
+    rows = [
+        [
+            'run',
+            'controller',
+            'ISE [mm²·s]',
+            'RMS [mm]',
+            'max [mm]',
+            'worst corner [mm]',
+            'final [mm]',
+            'e_ss base [rad]',
+            'e_ss upper [rad]',
+            'settling [s]',
+            'PD→PID switches',
+        ]
+    ]
     for m in metrics:
-        rows.append([
-            m.name, m.controller, _fmt(m.ise_mm2s, 4), _fmt(m.cart_rms_mm), _fmt(m.cart_max_mm),
-            _fmt(max(m.corner_errors_mm) if m.corner_errors_mm else None), _fmt(m.final_cart_error_mm),
-            f'{m.steady_state_error[0]:+.2e}', f'{m.steady_state_error[1]:+.2e}', _fmt(m.settling_time),
-            '/'.join(str(s) for s in m.switches) if m.switches else '—'])
+        rows.append(
+            [
+                m.name,
+                m.controller,
+                _fmt(m.ise_mm2s, 4),
+                _fmt(m.cart_rms_mm),
+                _fmt(m.cart_max_mm),
+                _fmt(max(m.corner_errors_mm) if m.corner_errors_mm else None),
+                _fmt(m.final_cart_error_mm),
+                f'{m.steady_state_error[0]:+.2e}',
+                f'{m.steady_state_error[1]:+.2e}',
+                _fmt(m.settling_time),
+                '/'.join(str(s) for s in m.switches) if m.switches else '—',
+            ]
+        )
     return rows
 
 
@@ -171,13 +208,21 @@ def text_table(rows: list[list[str]]) -> str:
 
 def _html_table(rows: list[list[str]]) -> str:
     head = ''.join(f'<th>{html.escape(c)}</th>' for c in rows[0])
-    body = ''.join('<tr>' + ''.join(f'<td>{html.escape(c)}</td>' for c in r) + '</tr>' for r in rows[1:])
+    body = ''.join(
+        '<tr>' + ''.join(f'<td>{html.escape(c)}</td>' for c in r) + '</tr>' for r in rows[1:]
+    )
     return f'<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>'
 
 
-def write_report(out_dir: Path, title: str, sections: Sequence[tuple[str, str, list[list[str]], Sequence[Path]]],
-                 metrics: Sequence[Metrics], intro: str = '') -> dict[str, Path]:
-    """Write report.md, report.html (plots embedded), metrics.csv and metrics.json into ``out_dir``.
+def write_report(
+    out_dir: Path,
+    title: str,
+    sections: Sequence[tuple[str, str, list[list[str]], Sequence[Path]]],
+    metrics: Sequence[Metrics],
+    intro: str = '',
+) -> dict[str, Path]:
+    """
+    Write report.md, report.html (plots embedded), metrics.csv and metrics.json into ``out_dir``.
 
     ``sections``: (heading, text, table rows, plot paths) each.
     """
@@ -195,22 +240,35 @@ def write_report(out_dir: Path, title: str, sections: Sequence[tuple[str, str, l
                 continue
             md += [f'![{p.stem}]({p.name})', '']
             data = base64.b64encode(Path(p).read_bytes()).decode()
-            body.append(f'<figure><img alt="{html.escape(p.stem)}" src="data:image/png;base64,{data}">'
-                        f'<figcaption>{html.escape(p.stem)}</figcaption></figure>')
-    style = ('body{font-family:system-ui,sans-serif;max-width:1150px;margin:2em auto;color:#222}'
-             'table{border-collapse:collapse;margin:1em 0;font-size:13px}td,th{border:1px solid #ccc;'
-             'padding:3px 8px;text-align:right}th{background:#f3f3f3}td:first-child,th:first-child'
-             '{text-align:left}img{max-width:100%}figcaption{color:#666;font-size:12px}')
-    paths = {'md': out_dir / 'report.md', 'html': out_dir / 'report.html',
-             'csv': out_dir / 'metrics.csv', 'json': out_dir / 'metrics.json'}
+            body.append(
+                f'<figure><img alt="{html.escape(p.stem)}" src="data:image/png;base64,{data}">'
+                f'<figcaption>{html.escape(p.stem)}</figcaption></figure>'
+            )
+    style = (
+        'body{font-family:system-ui,sans-serif;max-width:1150px;margin:2em auto;color:#222}'
+        'table{border-collapse:collapse;margin:1em 0;font-size:13px}td,th{border:1px solid #ccc;'
+        'padding:3px 8px;text-align:right}th{background:#f3f3f3}td:first-child,th:first-child'
+        '{text-align:left}img{max-width:100%}figcaption{color:#666;font-size:12px}'
+    )
+    paths = {
+        'md': out_dir / 'report.md',
+        'html': out_dir / 'report.html',
+        'csv': out_dir / 'metrics.csv',
+        'json': out_dir / 'metrics.json',
+    }
     paths['md'].write_text('\n'.join(md))
-    paths['html'].write_text(f'<!doctype html><html><head><meta charset="utf-8"><title>{html.escape(title)}'
-                             f'</title><style>{style}</style></head><body>{"".join(body)}</body></html>')
+    paths['html'].write_text(
+        f'<!doctype html><html><head><meta charset="utf-8"><title>{html.escape(title)}'
+        f'</title><style>{style}</style></head><body>{"".join(body)}</body></html>'
+    )
     dicts = [m.as_dict() for m in metrics]
     paths['json'].write_text(json.dumps(dicts, indent=2))
     with paths['csv'].open('w', newline='') as f:
         if dicts:
-            flat = [{k: (json.dumps(v) if isinstance(v, list) else v) for k, v in d.items()} for d in dicts]
+            flat = [
+                {k: (json.dumps(v) if isinstance(v, list) else v) for k, v in d.items()}
+                for d in dicts
+            ]
             writer = csv.DictWriter(f, fieldnames=list(flat[0]))
             writer.writeheader()
             writer.writerows(flat)

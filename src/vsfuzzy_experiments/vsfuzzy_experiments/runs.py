@@ -1,4 +1,5 @@
-"""A run as arrays (one row per control sample), from a bag or from an in-process simulation.
+"""
+A run as arrays (one row per control sample), from a bag or from an in-process simulation.
 
 The loader reads a rosbag2 bag — the project's recorder, ``ros2 bag record -s mcap`` with the same
 topics, or an MCAP file whose recorder was killed — and aligns every topic on the sample stamp of
@@ -11,10 +12,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from rosbags.typesys import get_typestore, Stores
 
-from rosbags.typesys import Stores, get_typestore
-
-from .bagio import BagError, add_types, read_mcap_stream
+from .bagio import add_types, BagError, read_mcap_stream
 
 __all__ = ['Completeness', 'Run', 'TopicTiming', 'load_bag', 'REQUIRED_TOPICS']
 
@@ -29,11 +29,11 @@ class TopicTiming:
 
     topic: str
     count: int
-    period_median: float      # s
+    period_median: float  # s
     period_min: float
     period_max: float
-    gaps: int                 # periods above 1.5 T
-    lost: int                 # samples missing between first and last stamp
+    gaps: int  # periods above 1.5 T
+    lost: int  # samples missing between first and last stamp
 
     def as_dict(self) -> dict:
         return self.__dict__.copy()
@@ -43,30 +43,39 @@ class TopicTiming:
 class Completeness:
     """What a bag says about the run it claims to hold (see :meth:`problems`)."""
 
-    closed: bool = True                   # metadata.yaml readable: the recorder closed the bag
-    read_error: str = ''                  # the stream ended early (a truncated or killed file)
-    planner_state: int | None = None      # the last vsfuzzy_msgs/PlannerStatus state, if any
+    closed: bool = True  # metadata.yaml readable: the recorder closed the bag
+    read_error: str = ''  # the stream ended early (a truncated or killed file)
+    planner_state: int | None = None  # the last vsfuzzy_msgs/PlannerStatus state, if any
     planner_sample: int = 0
-    planned_samples: int = 0              # the path's length per the planner
-    lost: dict[str, int] = field(default_factory=dict)   # messages the recorder found lost
-    samples: int = 0                      # paired samples in the bag
+    planned_samples: int = 0  # the path's length per the planner
+    lost: dict[str, int] = field(default_factory=dict)  # messages the recorder found lost
+    samples: int = 0  # paired samples in the bag
 
     def problems(self) -> list[str]:
         """Why the bag is not a complete, loss-free record of its run (empty when it is)."""
         from vsfuzzy_msgs.msg import PlannerStatus as PS
+
         out = []
         if not self.closed:
-            out.append('the bag was not closed (no usable metadata.yaml or MCAP summary: a killed recorder, or a truncated file)')
+            out.append(
+                'the bag was not closed (no usable metadata.yaml or MCAP summary: a killed '
+                'recorder, or a truncated file)'
+            )
         if self.read_error:
             out.append(f'the recording ends early ({self.read_error})')
         if self.planner_state is None:
             out.append('no planner_status recorded: the end of the run is unknown')
         elif self.planner_state != PS.STATE_DONE:
             names = {PS.STATE_IDLE: 'IDLE', PS.STATE_RUNNING: 'RUNNING', PS.STATE_FAILED: 'FAILED'}
-            out.append(f'the planner never reported DONE (last: {names.get(self.planner_state, self.planner_state)} '
-                       f'at sample {self.planner_sample} of {self.planned_samples})')
+            out.append(
+                'the planner never reported DONE (last: '
+                f'{names.get(self.planner_state, self.planner_state)} '
+                f'at sample {self.planner_sample} of {self.planned_samples})'
+            )
         if self.planned_samples and self.samples < self.planned_samples:
-            out.append(f'{self.samples} paired samples, the planned path has {self.planned_samples}')
+            out.append(
+                f'{self.samples} paired samples, the planned path has {self.planned_samples}'
+            )
         if any(self.lost.values()):
             out.append(f'the recorder lost {sum(self.lost.values())} messages ({self.lost})')
         return out
@@ -77,22 +86,24 @@ class Run:
     """Aligned arrays of one run; optional parts are None when the source lacked them."""
 
     name: str
-    t: np.ndarray                         # (N,) s, sample times
-    theta_ref: np.ndarray                 # (N, 2) rad
-    omega_ref: np.ndarray                 # (N, 2) rad/s
-    theta_meas: np.ndarray                # (N, 2) rad (resolver)
+    t: np.ndarray  # (N,) s, sample times
+    theta_ref: np.ndarray  # (N, 2) rad
+    omega_ref: np.ndarray  # (N, 2) rad/s
+    theta_meas: np.ndarray  # (N, 2) rad (resolver)
     theta_true: np.ndarray | None = None  # (N, 2) rad
-    torque: np.ndarray | None = None      # (N, 2) N m, commanded (after the controller's saturation)
-    mode: np.ndarray | None = None        # (N, 2) 0 PD / 1 PID
-    saturated: np.ndarray | None = None   # (N, 2) bool
-    xy_ref: np.ndarray | None = None      # (N, 2) m
+    torque: np.ndarray | None = None  # (N, 2) N m, commanded (after the controller's saturation)
+    mode: np.ndarray | None = None  # (N, 2) 0 PD / 1 PID
+    saturated: np.ndarray | None = None  # (N, 2) bool
+    xy_ref: np.ndarray | None = None  # (N, 2) m
     controller: str = ''
     sample_time: float = 0.005
     timing: list[TopicTiming] = field(default_factory=list)
     source: str = ''
-    real_time_factor: float | None = None  # simulated / wall time of a DDS run (the sim's own figure)
-    republished: int = 0                  # samples the sim published again (lost messages)
-    completeness: Completeness | None = None   # bags only
+    real_time_factor: float | None = (
+        None  # simulated / wall time of a DDS run (the sim's own figure)
+    )
+    republished: int = 0  # samples the sim published again (lost messages)
+    completeness: Completeness | None = None  # bags only
 
     @property
     def samples(self) -> int:
@@ -105,16 +116,18 @@ def _stamp(msg) -> int:
 
 
 def _iter_messages(path: Path, completeness: Completeness):
-    """(topic, msgtype, log_time, message object) of every message of a bag directory or .mcap file."""
+    """Yield (topic, msgtype, log_time, message) of every message of a bag or .mcap file."""
     from rosbags.highlevel import AnyReader, AnyReaderError
     from rosbags.rosbag2 import ReaderError
+
     if not path.exists():
         raise BagError(f'bag {path} does not exist')
     try:
         reader = AnyReader([path])
         reader.open()
     except (AnyReaderError, ReaderError, OSError, ValueError, KeyError) as exc:
-        # No usable metadata (e.g. a recorder killed before it closed the bag): read the MCAP stream.
+        # No usable metadata (e.g. a recorder killed before it closed the bag): read the MCAP
+        # stream.
         completeness.closed = False
         yield from _iter_mcap_stream(path, exc, completeness)
         return
@@ -124,7 +137,7 @@ def _iter_messages(path: Path, completeness: Completeness):
         for conn, log_time, raw in reader.messages():
             seen += 1
             yield conn.topic, conn.msgtype, log_time, reader.deserialize(raw, conn.msgtype)
-    except Exception as exc:  # noqa: BLE001 - a damaged file: keep what was read, say it ended early
+    except Exception as exc:  # noqa: BLE001 - damaged file: keep what was read
         if seen == 0:
             reader.close()
             completeness.closed = False
@@ -139,6 +152,7 @@ def _read_custom_data(path: Path, completeness: Completeness) -> None:
     import json
 
     import yaml
+
     meta = path / 'metadata.yaml' if path.is_dir() else None
     if meta is None or not meta.exists():
         return
@@ -153,7 +167,9 @@ def _read_custom_data(path: Path, completeness: Completeness) -> None:
 def _iter_mcap_stream(path: Path, cause: Exception, completeness: Completeness):
     mcaps = [path] if path.suffix == '.mcap' else sorted(path.glob('*.mcap'))
     if not mcaps:
-        raise BagError(f'{path} is not a readable bag ({cause}) and holds no .mcap file') from cause
+        raise BagError(
+            f'{path} is not a readable bag ({cause}) and holds no .mcap file'
+        ) from cause
     n = 0
     for mcap in mcaps:
         # Decode with the definitions the file carries (a bag of an older message version reads
@@ -174,8 +190,9 @@ def _iter_mcap_stream(path: Path, cause: Exception, completeness: Completeness):
 
 
 def _register(store, msgtype: str, text: str) -> None:
-    """A type from the definition the file carries, else from the installed .msg files."""
+    """Return a type from the definition the file carries, else from the installed .msg files."""
     from rosbags.typesys import get_types_from_msg
+
     if msgtype in store.types:
         return
     try:
@@ -191,13 +208,20 @@ def _register(store, msgtype: str, text: str) -> None:
 
 
 def _timing(topic: str, stamps: list[int], T: float) -> TopicTiming:
-    s = np.unique(np.asarray(stamps, dtype=np.int64))   # a sample published again counts once
+    s = np.unique(np.asarray(stamps, dtype=np.int64))  # a sample published again counts once
     if len(s) < 2:
         return TopicTiming(topic, len(s), 0.0, 0.0, 0.0, 0, 0)
     d = np.diff(s) * 1e-9
     expected = int(round((s[-1] - s[0]) * 1e-9 / T)) + 1
-    return TopicTiming(topic, len(s), float(np.median(d)), float(d.min()), float(d.max()),
-                       int(np.sum(d > 1.5 * T)), max(expected - len(s), 0))
+    return TopicTiming(
+        topic,
+        len(s),
+        float(np.median(d)),
+        float(d.min()),
+        float(d.max()),
+        int(np.sum(d > 1.5 * T)),
+        max(expected - len(s), 0),
+    )
 
 
 def load_bag(path: str | Path, *, name: str | None = None, sample_time: float = 0.005) -> Run:
@@ -230,11 +254,13 @@ def load_bag(path: str | Path, *, name: str | None = None, sample_time: float = 
             xy[stamp] = msg
     missing = [t for t, d in (('/joint_states', states), ('/joint_reference', refs)) if not d]
     if missing:
-        raise BagError(f"{path} lacks the topic(s) {', '.join(missing)} (found: "
-                       f"{', '.join(sorted(stamps)) or 'no stamped messages'})")
+        raise BagError(
+            f'{path} lacks the topic(s) {", ".join(missing)} (found: '
+            f'{", ".join(sorted(stamps)) or "no stamped messages"})'
+        )
     keys = sorted(k for k in states if k in refs)
     if len(keys) >= 0.9 * len(states):
-        ref_of = {k: k for k in keys}                 # lock-step: the same sample stamp
+        ref_of = {k: k for k in keys}  # lock-step: the same sample stamp
     else:
         # Real time: the controller used the freshest reference at or before each state.
         ref_stamps = np.asarray(sorted(refs), dtype=np.int64)
@@ -243,37 +269,63 @@ def load_bag(path: str | Path, *, name: str | None = None, sample_time: float = 
         ref_of = {int(s): int(ref_stamps[i]) for s, i in zip(state_stamps, idx) if i >= 0}
         keys = sorted(ref_of)
     if not keys:
-        raise BagError(f'{path}: no joint_states sample has a joint_reference of the same or an '
-                       'earlier stamp')
+        raise BagError(
+            f'{path}: no joint_states sample has a joint_reference of the same or an earlier stamp'
+        )
 
     t0 = keys[0]
     t = (np.asarray(keys, dtype=np.int64) - t0) * 1e-9
     pair = lambda d, field: np.array([list(getattr(d[k], field)) for k in keys])  # noqa: E731
-    ref_pair = lambda field: np.array([list(getattr(refs[ref_of[k]], field)) for k in keys])  # noqa: E731
-    run = Run(name or path.name, t, ref_pair('position'), ref_pair('velocity'),
-              pair(states, 'position'), sample_time=sample_time, source=str(path))
+
+    def ref_pair(name):
+        return np.array([list(getattr(refs[ref_of[k]], name)) for k in keys])
+
+    run = Run(
+        name or path.name,
+        t,
+        ref_pair('position'),
+        ref_pair('velocity'),
+        pair(states, 'position'),
+        sample_time=sample_time,
+        source=str(path),
+    )
     if all(k in true for k in keys):
         run.theta_true = pair(true, 'position')
     answered = [k for k in keys if k in ctrl]
     if answered and len(answered) >= 0.5 * len(keys):
-        # Real time: a sample the controller refused (no reference yet, or a stale one after the path
-        # ended) has a zero-torque command but no controller_state; it counts as torque 0, PD mode.
+        # Real time: a sample the controller refused (no reference yet, or a stale one after the
+        # path ended) has a zero-torque command but no controller_state; it counts as torque 0, PD
+        # mode.
         def column(field, missing):
-            return [[getattr(j, field) for j in ctrl[k].joints] if k in ctrl else [missing, missing]
-                    for k in keys]
+            return [
+                [getattr(j, field) for j in ctrl[k].joints] if k in ctrl else [missing, missing]
+                for k in keys
+            ]
+
         run.torque = np.array(column('torque', 0.0))
         run.mode = np.array(column('mode', 0), dtype=np.int8)
         run.saturated = np.array(column('saturated', False))
         run.controller = ctrl[answered[0]].controller
     if xy:
         # A reference whose cartesian_reference is missing (a recorder that discovered that
-        # publisher a moment late) gets FK(theta_d): the planner's own IK round trip is exact to 1e-12 m.
+        # publisher a moment late) gets FK(theta_d): the planner's own IK round trip is exact to
+        # 1e-12 m.
         from scara_model import forward_kinematics, load_model
+
         fx, fy = forward_kinematics(load_model(), run.theta_ref[:, 0], run.theta_ref[:, 1])
-        run.xy_ref = np.array([[xy[ref_of[k]].point.x, xy[ref_of[k]].point.y] if ref_of[k] in xy
-                               else [fx[i], fy[i]] for i, k in enumerate(keys)])
-    run.timing = [_timing(topic, s, sample_time) for topic, s in sorted(stamps.items())
-                  if topic not in EVENT_TOPICS]
+        run.xy_ref = np.array(
+            [
+                [xy[ref_of[k]].point.x, xy[ref_of[k]].point.y]
+                if ref_of[k] in xy
+                else [fx[i], fy[i]]
+                for i, k in enumerate(keys)
+            ]
+        )
+    run.timing = [
+        _timing(topic, s, sample_time)
+        for topic, s in sorted(stamps.items())
+        if topic not in EVENT_TOPICS
+    ]
     if status is not None:
         completeness.planner_state = int(status.state)
         completeness.planner_sample = int(status.sample)

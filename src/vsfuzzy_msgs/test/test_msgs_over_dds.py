@@ -9,11 +9,10 @@ import time
 import pytest
 import rclpy
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-
 from vsfuzzy_msgs.msg import ControllerState, JointControlState, PlannerStatus, TipDisturbance
 from vsfuzzy_msgs.srv import ResetSim
 
-PUBLISHER = textwrap.dedent('''
+PUBLISHER = textwrap.dedent("""
     import sys, time, rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from vsfuzzy_msgs.msg import ControllerState, JointControlState
@@ -36,16 +35,28 @@ PUBLISHER = textwrap.dedent('''
     time.sleep(1.0)
     node.destroy_node()
     rclpy.shutdown()
-''')
+""")
 
 
 def test_constants_and_fields():
     assert (JointControlState.MODE_PD, JointControlState.MODE_PID) == (0, 1)
     assert PlannerStatus.STATE_DONE == 2
     j = JointControlState()
-    for field in ('reference_position', 'reference_velocity', 'measured_position',
-                  'measured_velocity', 'error', 'error_rate', 'error_integral', 'scaled_error',
-                  'scaled_error_rate', 'scaled_error_integral', 'output', 'torque', 'saturated'):
+    for field in (
+        'reference_position',
+        'reference_velocity',
+        'measured_position',
+        'measured_velocity',
+        'error',
+        'error_rate',
+        'error_integral',
+        'scaled_error',
+        'scaled_error_rate',
+        'scaled_error_integral',
+        'output',
+        'torque',
+        'saturated',
+    ):
         assert hasattr(j, field)
     assert hasattr(TipDisturbance(), 'duration')
     assert hasattr(ResetSim.Request(), 'payload_mass')
@@ -56,8 +67,12 @@ def test_controller_state_crosses_processes():
     rclpy.init()
     try:
         node = rclpy.create_node('msgs_subscriber')
-        node.create_subscription(ControllerState, 'controller_state', received.append,
-                                 QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        node.create_subscription(
+            ControllerState,
+            'controller_state',
+            received.append,
+            QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE),
+        )
         proc = subprocess.Popen([sys.executable, '-c', PUBLISHER], env=os.environ.copy())
         try:
             deadline = time.monotonic() + 30

@@ -1,4 +1,5 @@
-"""sensor_msgs/JointState in and out: validation with a reason, and construction.
+"""
+sensor_msgs/JointState in and out: validation with a reason, and construction.
 
 The project's joint topics (joint_states, joint_commands, joint_reference) are JointState messages
 whose names must equal the robot's joint names in order.
@@ -12,7 +13,13 @@ from typing import Sequence
 from builtin_interfaces.msg import Time
 from sensor_msgs.msg import JointState
 
-__all__ = ['JointStateError', 'parse_joint_state', 'make_joint_state', 'stamp_to_ns', 'ns_to_stamp']
+__all__ = [
+    'JointStateError',
+    'parse_joint_state',
+    'make_joint_state',
+    'stamp_to_ns',
+    'ns_to_stamp',
+]
 
 
 class JointStateError(ValueError):
@@ -35,9 +42,16 @@ def _finite(values: Sequence[float], field: str) -> tuple[float, ...]:
     return tuple(values)
 
 
-def parse_joint_state(msg: JointState, names: Sequence[str], *, position: bool = True,
-                      velocity: bool = True, effort: bool = False):
-    """(stamp_ns, position, velocity, effort) of a valid message; JointStateError otherwise.
+def parse_joint_state(
+    msg: JointState,
+    names: Sequence[str],
+    *,
+    position: bool = True,
+    velocity: bool = True,
+    effort: bool = False,
+):
+    """
+    (stamp_ns, position, velocity, effort) of a valid message; JointStateError otherwise.
 
     Fields not asked for come back as None.  Names must match ``names`` exactly, in order.
     """
@@ -45,8 +59,9 @@ def parse_joint_state(msg: JointState, names: Sequence[str], *, position: bool =
     if list(msg.name) != list(names):
         raise JointStateError(f'joint names {list(msg.name)} do not match {list(names)}')
     out = [stamp_to_ns(msg.header.stamp), None, None, None]
-    for k, (wanted, field) in enumerate(((position, 'position'), (velocity, 'velocity'),
-                                         (effort, 'effort')), start=1):
+    for k, (wanted, field) in enumerate(
+        ((position, 'position'), (velocity, 'velocity'), (effort, 'effort')), start=1
+    ):
         if not wanted:
             continue
         values = getattr(msg, field)
@@ -56,8 +71,13 @@ def parse_joint_state(msg: JointState, names: Sequence[str], *, position: bool =
     return tuple(out)
 
 
-def make_joint_state(names: Sequence[str], stamp: Time | int, position: Sequence[float] = (),
-                     velocity: Sequence[float] = (), effort: Sequence[float] = ()) -> JointState:
+def make_joint_state(
+    names: Sequence[str],
+    stamp: Time | int,
+    position: Sequence[float] = (),
+    velocity: Sequence[float] = (),
+    effort: Sequence[float] = (),
+) -> JointState:
     msg = JointState()
     msg.header.stamp = ns_to_stamp(stamp) if isinstance(stamp, int) else stamp
     msg.name = list(names)

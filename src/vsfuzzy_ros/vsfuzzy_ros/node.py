@@ -1,10 +1,11 @@
-"""The main loop every node of the project uses.
+"""
+The main loop every node of the project uses.
 
 ``run(factory)`` initialises rclpy, builds the node, spins it on the chosen executor and shuts down
 cleanly on Ctrl-C (SIGINT) and SIGTERM.  A node ends itself with an exit code by calling
-:func:`request_exit` from a callback (the planner when its path is done, the simulator on a timeout);
-the loop finishes the current callback, logs the message and returns the code.
-A :class:`StartupError` (bad parameters, invalid path, ...) prints one clear line and exits with 2.
+:func:`request_exit` from a callback (the planner when its path is done, the simulator on a
+timeout); the loop finishes the current callback, logs the message and returns the code. A
+:class:`StartupError` (bad parameters, invalid path, ...) prints one clear line and exits with 2.
 """
 
 from __future__ import annotations
@@ -23,21 +24,24 @@ __all__ = ['StartupError', 'request_exit', 'run', 'make_executor', 'wait_for_ack
 
 EXECUTOR_ENV = 'VSFUZZY_EXECUTOR'
 ACK_TIMEOUT_S = 5.0
-SPIN_TIMEOUT_S = 0.1     # the longest an idle node takes to notice SIGINT / SIGTERM
+SPIN_TIMEOUT_S = 0.1  # the longest an idle node takes to notice SIGINT / SIGTERM
 
 
 def wait_for_acks(node: Node, timeout: float) -> bool:
     """Wait until every reliable subscriber acknowledged everything ``node`` published."""
     from rclpy.duration import Duration
+
     deadline = Duration(seconds=timeout)
     return all(pub.wait_for_all_acked(deadline) for pub in node.publishers)
 
 
 def request_exit(node: Node, code: int = 0, message: str = '') -> None:
-    """Ask :func:`run` to end ``node`` with ``code`` once the current callback returns.
+    """
+    Ask :func:`run` to end ``node`` with ``code`` once the current callback returns.
 
     (Not an exception: executors log an exception escaping a callback as FATAL with a traceback,
-    which is wrong for a planned end.)"""
+    which is wrong for a planned end.)
+    """
     if getattr(node, '_vsfuzzy_exit', None) is None:
         node._vsfuzzy_exit = (code, message)
 
@@ -47,11 +51,16 @@ class StartupError(Exception):
 
 
 def make_executor(kind: str | None = None):
-    """'events' (default): rclpy's EventsExecutor, about half the per-message latency of the
-    SingleThreadedExecutor on a lock-step exchange (DESIGN.md §6); 'single': the classic one."""
+    """
+    Return the executor of a node's main loop.
+
+    'events' (default): rclpy's EventsExecutor, about half the per-message latency of the
+    SingleThreadedExecutor on a lock-step exchange (DESIGN.md §6); 'single': the classic one.
+    """
     kind = kind or os.environ.get(EXECUTOR_ENV, 'events')
     if kind == 'events':
         from rclpy.experimental import EventsExecutor
+
         return EventsExecutor()
     if kind == 'single':
         return SingleThreadedExecutor()
@@ -68,10 +77,14 @@ def run(factory: Callable[[], Node], args: list[str] | None = None, name: str = 
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # noqa: BLE001 - rclpy raises its RCLError for unusable --ros-args
         reason = str(exc).split(', at /')[0]
-        print(f'[{name}] cannot start: invalid ROS arguments: {reason}', file=sys.stderr, flush=True)
+        print(
+            f'[{name}] cannot start: invalid ROS arguments: {reason}', file=sys.stderr, flush=True
+        )
         return 2
-    previous = {sig: signal.signal(sig, lambda signum, _frame: signalled.append(signum))
-                for sig in (signal.SIGINT, signal.SIGTERM)}
+    previous = {
+        sig: signal.signal(sig, lambda signum, _frame: signalled.append(signum))
+        for sig in (signal.SIGINT, signal.SIGTERM)
+    }
     node = None
     code = 0
     try:

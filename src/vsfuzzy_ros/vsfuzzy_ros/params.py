@@ -1,24 +1,32 @@
-"""Parameter specifications shared by the project's nodes: name, type, description, range, choices.
+"""
+Parameter specifications shared by the project's nodes: name, type, description, range, choices.
 
-Each node lists its parameters once as :class:`ParamSpec` objects; the defaults come from the node's
-YAML file in ``config/`` (ROS 2 parameter-file format), so a value lives in one place.  Validation is
-pure Python (used at start-up, on every runtime change, and by the in-process experiment runner).
-:func:`declare_parameters` turns the specs into ROS parameter declarations with descriptors; it only
-needs a node object and imports ``rcl_interfaces`` when called, so this module stays importable
-without ROS.
+Each node lists its parameters once as :class:`ParamSpec` objects; the defaults come from the
+node's YAML file in ``config/`` (ROS 2 parameter-file format), so a value lives in one place.
+Validation is pure Python (used at start-up, on every runtime change, and by the in-process
+experiment runner). :func:`declare_parameters` turns the specs into ROS parameter declarations with
+descriptors; it only needs a node object and imports ``rcl_interfaces`` when called, so this module
+stays importable without ROS.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
+import math
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
 import yaml
 
-__all__ = ['ParamSpec', 'ParameterError', 'load_parameter_file', 'packaged_parameters', 'validate',
-           'declare_parameters', 'read_parameters']
+__all__ = [
+    'ParamSpec',
+    'ParameterError',
+    'load_parameter_file',
+    'packaged_parameters',
+    'validate',
+    'declare_parameters',
+    'read_parameters',
+]
 
 KINDS = ('double', 'int', 'bool', 'string', 'double_array', 'string_array')
 
@@ -36,19 +44,19 @@ class ParamSpec:
     name: str
     kind: str
     description: str
-    lo: float | None = None          # inclusive range for numbers (each element for arrays)
+    lo: float | None = None  # inclusive range for numbers (each element for arrays)
     hi: float | None = None
     choices: tuple[str, ...] = ()
-    length: int | None = None        # required length of an array
-    read_only: bool = False          # cannot change after start-up
-    lo_exclusive: bool = False       # lo itself not allowed (e.g. a time step > 0)
+    length: int | None = None  # required length of an array
+    read_only: bool = False  # cannot change after start-up
+    lo_exclusive: bool = False  # lo itself not allowed (e.g. a time step > 0)
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
             raise ValueError(f'{self.name}: unknown kind {self.kind}')
 
     def check(self, value: Any) -> Any:
-        """The value normalised to the spec's type, or ParameterError."""
+        """Return the value normalised to the spec's type, or ParameterError."""
         kind = self.kind
         if kind in ('double', 'int'):
             value = self._number(value, kind == 'int')
@@ -59,7 +67,9 @@ class ParamSpec:
             if not isinstance(value, str):
                 raise ParameterError(self.name, f'expected a string, got {value!r}')
             if self.choices and value not in self.choices:
-                raise ParameterError(self.name, f"'{value}' is not one of {', '.join(self.choices)}")
+                raise ParameterError(
+                    self.name, f"'{value}' is not one of {', '.join(self.choices)}"
+                )
         else:
             if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
                 try:
@@ -85,18 +95,24 @@ class ParamSpec:
         if not math.isfinite(value):
             raise ParameterError(self.name, f'must be finite, got {value}')
         if self.lo is not None and (value < self.lo or (self.lo_exclusive and value == self.lo)):
-            raise ParameterError(self.name, f"{value} is below the range {self.range_text()}")
+            raise ParameterError(self.name, f'{value} is below the range {self.range_text()}')
         if self.hi is not None and value > self.hi:
-            raise ParameterError(self.name, f"{value} is above the range {self.range_text()}")
+            raise ParameterError(self.name, f'{value} is above the range {self.range_text()}')
         return value
 
     def range_text(self) -> str:
         left = '(' if self.lo_exclusive else '['
-        return f"{left}{self.lo if self.lo is not None else '-inf'}, {self.hi if self.hi is not None else 'inf'}]"
+        lo = '-inf' if self.lo is None else self.lo
+        hi = 'inf' if self.hi is None else self.hi
+        return f'{left}{lo}, {hi}]'
 
 
 def load_parameter_file(path: str | Path, node_name: str | None = None) -> dict[str, Any]:
-    """Flat {dotted.name: value} from a ROS 2 parameter file (``/**`` or ``node_name`` sections)."""
+    """
+    Read a ROS 2 parameter file as a flat {dotted.name: value}.
+
+    Only the ``/**`` and ``node_name`` sections are read.
+    """
     try:
         data = yaml.safe_load(Path(path).read_text())
     except OSError as exc:
@@ -111,14 +127,21 @@ def load_parameter_file(path: str | Path, node_name: str | None = None) -> dict[
             continue
         params = body.get('ros__parameters')
         if not isinstance(params, Mapping):
-            raise ParameterError('params-file', f"{path}: section '{section}' has no ros__parameters")
+            raise ParameterError(
+                'params-file', f"{path}: section '{section}' has no ros__parameters"
+            )
         _flatten(params, '', flat)
     return flat
 
 
 def packaged_parameters(package: str, filename: str) -> dict[str, Any]:
-    """A node's defaults: ``<package>/data/<filename>`` (installed with the Python package)."""
+    """
+    Return a node's defaults.
+
+    ``<package>/data/<filename>`` (installed with the Python package).
+    """
     from importlib import resources
+
     with resources.as_file(resources.files(package).joinpath('data', filename)) as path:
         return load_parameter_file(path)
 
@@ -132,13 +155,18 @@ def _flatten(tree: Mapping[str, Any], prefix: str, out: dict[str, Any]) -> None:
             out[name] = value
 
 
-def validate(specs: Iterable[ParamSpec], values: Mapping[str, Any], *,
-             require_all: bool = True) -> dict[str, Any]:
-    """Check every value against its spec; unknown names and (optionally) missing ones are errors."""
+def validate(
+    specs: Iterable[ParamSpec], values: Mapping[str, Any], *, require_all: bool = True
+) -> dict[str, Any]:
+    """
+    Check every value against its spec.
+
+    Unknown names and (optionally) missing ones are errors.
+    """
     specs = {s.name: s for s in specs}
     unknown = sorted(set(values) - set(specs))
     if unknown:
-        raise ParameterError(unknown[0], f"unknown parameter (known: {', '.join(sorted(specs))})")
+        raise ParameterError(unknown[0], f'unknown parameter (known: {", ".join(sorted(specs))})')
     out = {}
     for name, spec in specs.items():
         if name not in values:
@@ -149,8 +177,11 @@ def validate(specs: Iterable[ParamSpec], values: Mapping[str, Any], *,
     return out
 
 
-def declare_parameters(node, specs: Iterable[ParamSpec], defaults: Mapping[str, Any]) -> dict[str, Any]:
-    """Declare every spec on an rclpy node with a descriptor; returns the validated values.
+def declare_parameters(
+    node, specs: Iterable[ParamSpec], defaults: Mapping[str, Any]
+) -> dict[str, Any]:
+    """
+    Declare every spec on an rclpy node with a descriptor; returns the validated values.
 
     Overrides given on the command line or in a --params-file win over ``defaults``.
     """
@@ -158,28 +189,44 @@ def declare_parameters(node, specs: Iterable[ParamSpec], defaults: Mapping[str, 
     from rcl_interfaces.msg import ParameterType as T
     from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 
-    types = {'double': T.PARAMETER_DOUBLE, 'int': T.PARAMETER_INTEGER, 'bool': T.PARAMETER_BOOL,
-             'string': T.PARAMETER_STRING, 'double_array': T.PARAMETER_DOUBLE_ARRAY,
-             'string_array': T.PARAMETER_STRING_ARRAY}
+    types = {
+        'double': T.PARAMETER_DOUBLE,
+        'int': T.PARAMETER_INTEGER,
+        'bool': T.PARAMETER_BOOL,
+        'string': T.PARAMETER_STRING,
+        'double_array': T.PARAMETER_DOUBLE_ARRAY,
+        'string_array': T.PARAMETER_STRING_ARRAY,
+    }
     values = {}
     for spec in specs:
         extra = []
         if spec.choices:
-            extra.append(f"one of: {', '.join(spec.choices)}")
+            extra.append(f'one of: {", ".join(spec.choices)}')
         if spec.length:
             extra.append(f'{spec.length} values')
         if spec.lo is not None or spec.hi is not None:
             extra.append(f'range {spec.range_text()}')
         desc = ParameterDescriptor(
-            name=spec.name, type=types[spec.kind], read_only=spec.read_only,
-            description=spec.description + (f" ({'; '.join(extra)})" if extra else ''),
-            additional_constraints='; '.join(extra))
+            name=spec.name,
+            type=types[spec.kind],
+            read_only=spec.read_only,
+            description=spec.description + (f' ({"; ".join(extra)})' if extra else ''),
+            additional_constraints='; '.join(extra),
+        )
         # Ranges in the descriptor only for scalars with both ends (rclpy enforces them itself).
-        if spec.kind == 'double' and spec.lo is not None and spec.hi is not None and not spec.lo_exclusive:
-            desc.floating_point_range = [FloatingPointRange(from_value=float(spec.lo),
-                                                            to_value=float(spec.hi), step=0.0)]
+        if (
+            spec.kind == 'double'
+            and spec.lo is not None
+            and spec.hi is not None
+            and not spec.lo_exclusive
+        ):
+            desc.floating_point_range = [
+                FloatingPointRange(from_value=float(spec.lo), to_value=float(spec.hi), step=0.0)
+            ]
         if spec.kind == 'int' and spec.lo is not None and spec.hi is not None:
-            desc.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(spec.hi), step=1)]
+            desc.integer_range = [
+                IntegerRange(from_value=int(spec.lo), to_value=int(spec.hi), step=1)
+            ]
         if spec.name not in defaults:
             raise ParameterError(spec.name, 'no default in the configuration file')
         default = defaults[spec.name]
@@ -202,18 +249,26 @@ STANDARD_PARAMETERS = ('use_sim_time', 'start_type_description_service')
 
 
 def check_overrides(overrides, known: Sequence[str]) -> None:
-    """An override (``-p`` or a --params-file entry) that names no parameter of the node is a
-    ParameterError naming the nearest valid name, not a value silently ignored."""
+    """
+    Refuse overrides that name no parameter of the node.
+
+    An override (``-p`` or a --params-file entry) with an unknown name is a ParameterError naming
+    the nearest valid name, not a value silently ignored.
+    """
     import difflib
+
     valid = list(known) + list(STANDARD_PARAMETERS)
     for name in sorted(overrides):
         if name in valid or name.startswith('qos_overrides.'):
             continue
         near = difflib.get_close_matches(name, valid, n=1, cutoff=0.5)
-        raise ParameterError(name, 'unknown parameter' + (f"; did you mean '{near[0]}'?" if near else
-                                                          f" (known: {', '.join(known)})"))
+        raise ParameterError(
+            name,
+            'unknown parameter'
+            + (f"; did you mean '{near[0]}'?" if near else f' (known: {", ".join(known)})'),
+        )
 
 
 def read_parameters(node, specs: Iterable[ParamSpec]) -> dict[str, Any]:
-    """Current values of declared parameters, validated."""
+    """Return current values of declared parameters, validated."""
     return {s.name: s.check(node.get_parameter(s.name).value) for s in specs}

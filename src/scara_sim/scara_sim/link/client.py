@@ -1,13 +1,16 @@
-"""The PC's side of the board link as a small worker: a thread that blocks on the transport, opens
-the session (HELLO with back-off), verifies every frame, hands STATUS messages to a callback and
-notices a silent board.  No ROS: the bridge node supplies callbacks and sends commands through it.
+"""
+The PC's side of the board link as a small worker.
+
+A thread that blocks on the transport, opens the session (HELLO with back-off), verifies every
+frame, hands STATUS messages to a callback and notices a silent board.  No ROS: the bridge node
+supplies callbacks and sends commands through it.
 """
 
 from __future__ import annotations
 
+from collections import deque
 import threading
 import time
-from collections import deque
 from typing import Callable
 
 from .protocol import HelloReply, PcLink, ProtocolError, Status
@@ -19,24 +22,43 @@ FIRST_BACKOFF = 0.05
 
 
 class LinkClient:
-    """``on_status(status, now)``, ``on_reply(reply)``, ``on_lost(why)`` and ``on_error(text)`` are
-    called on the link thread with :attr:`lock` held; every other caller takes the lock too."""
+    """
+    The link thread and its callbacks.
 
-    def __init__(self, open_transport: Callable[[], object], secret: bytes, *, link_timeout: float,
-                 max_backoff: float, on_status, on_reply, on_lost, on_error) -> None:
+    ``on_status(status, now)``, ``on_reply(reply)``, ``on_lost(why)`` and ``on_error(text)`` are
+    called on the link thread with :attr:`lock` held; every other caller takes the lock too.
+    """
+
+    def __init__(
+        self,
+        open_transport: Callable[[], object],
+        secret: bytes,
+        *,
+        link_timeout: float,
+        max_backoff: float,
+        on_status,
+        on_reply,
+        on_lost,
+        on_error,
+    ) -> None:
         self._open = open_transport
         self.link = PcLink(secret)
         self.link_timeout = link_timeout
         self.max_backoff = max_backoff
-        self._on_status, self._on_reply, self._on_lost, self._on_error = on_status, on_reply, on_lost, on_error
+        self._on_status, self._on_reply, self._on_lost, self._on_error = (
+            on_status,
+            on_reply,
+            on_lost,
+            on_error,
+        )
         self.transport = None
         self.connected = False
         self.backoff = FIRST_BACKOFF
         self.next_attempt = 0.0
         self.last_status = 0.0
-        self.counts = dict(status=0, timeouts=0, reconnects=0, handshakes=0)
+        self.counts = {'status': 0, 'timeouts': 0, 'reconnects': 0, 'handshakes': 0}
         self.handshake_started = 0.0
-        self.handshake_time = float('nan')    # s from the first HELLO to the first STATUS, last time
+        self.handshake_time = float('nan')  # s from the first HELLO to the first STATUS, last time
         self.sent_at: dict[int, float] = {}
         self.rtt: deque[float] = deque(maxlen=500)
         self.lock = threading.RLock()
@@ -48,7 +70,7 @@ class LinkClient:
 
     # ---- sending -----------------------------------------------------------------------------
     def send_command(self, dac: tuple[int, int], enable: bool) -> None:
-        """A COMMAND in the current session (nothing without one)."""
+        """Return a COMMAND in the current session (nothing without one)."""
         if self.transport is None or not self.link.established:
             return
         seq, data = self.link.command(dac, enable)
@@ -106,7 +128,7 @@ class LinkClient:
                 self._stop.wait(0.01)
                 continue
             try:
-                frames = transport.frames(0.01)      # blocks until a frame arrives or 10 ms pass
+                frames = transport.frames(0.01)  # blocks until a frame arrives or 10 ms pass
             except (LinkError, ValueError, OSError) as exc:
                 with self.lock:
                     if transport is self.transport:
@@ -119,7 +141,9 @@ class LinkClient:
                 except Exception as exc:  # noqa: BLE001 - a driver thread must not die silently
                     if self._stop.is_set():
                         break
-                    self._on_error(f'internal error in the link thread: {type(exc).__name__}: {exc}')
+                    self._on_error(
+                        f'internal error in the link thread: {type(exc).__name__}: {exc}'
+                    )
 
     def _handle(self, frames) -> None:
         now = time.monotonic()
@@ -128,7 +152,7 @@ class LinkClient:
             if isinstance(msg, HelloReply):
                 self.counts['handshakes'] += 1
                 self._on_reply(msg)
-                try:                                 # completes the handshake: 0 V, disabled
+                try:  # completes the handshake: 0 V, disabled
                     self.send_command((0, 0), False)
                 except ProtocolError:
                     pass
@@ -136,7 +160,9 @@ class LinkClient:
                 if not self.connected:
                     self.connected = True
                     self.counts['reconnects'] += 1
-                    self.handshake_time = now - self.handshake_started if self.handshake_started else float('nan')
+                    self.handshake_time = (
+                        now - self.handshake_started if self.handshake_started else float('nan')
+                    )
                     self.handshake_started = 0.0
                 self.last_status = now
                 self.counts['status'] += 1
@@ -163,12 +189,17 @@ class LinkClient:
         p99 = rtt[min(len(rtt) - 1, int(0.99 * len(rtt)))] * 1e3 if rtt else float('nan')
         t = self.transport
         rejected = dict(self.link.rejected)
-        return {'frames_good': self.link.good, 'frames_bad': self.link.bad,
-                **{f'rejected_{k}': v for k, v in sorted(rejected.items())},
-                'datagrams_foreign': getattr(t, 'foreign', 0) if t else 0,
-                'datagrams_malformed': getattr(t, 'malformed', 0) if t else 0,
-                'last_frame_error': self.link.last_error, 'rtt_median_ms': f'{med:.3f}',
-                'rtt_p99_ms': f'{p99:.3f}', 'handshake_ms': f'{self.handshake_time * 1e3:.1f}',
-                'stale_replies': self.link.stale,
-                'session': f'{self.link.session:#010x}' if self.link.session is not None else 'none',
-                **self.counts}
+        return {
+            'frames_good': self.link.good,
+            'frames_bad': self.link.bad,
+            **{f'rejected_{k}': v for k, v in sorted(rejected.items())},
+            'datagrams_foreign': getattr(t, 'foreign', 0) if t else 0,
+            'datagrams_malformed': getattr(t, 'malformed', 0) if t else 0,
+            'last_frame_error': self.link.last_error,
+            'rtt_median_ms': f'{med:.3f}',
+            'rtt_p99_ms': f'{p99:.3f}',
+            'handshake_ms': f'{self.handshake_time * 1e3:.1f}',
+            'stale_replies': self.link.stale,
+            'session': f'{self.link.session:#010x}' if self.link.session is not None else 'none',
+            **self.counts,
+        }

@@ -11,12 +11,13 @@ _HALF = 1 << 31
 
 
 def counts_to_u32(counts: int) -> int:
-    """What a 32-bit hardware counter holds for a signed count."""
+    """Return what a 32-bit hardware counter holds for a signed count."""
     return counts % _WRAP
 
 
 class CounterUnwrapper:
-    """Turns successive raw u32 counter readings into a continuous angle.
+    """
+    Turns successive raw u32 counter readings into a continuous angle.
 
     Between two readings the counter may move less than half its range (2^31 counts: thousands of
     revolutions at 5 ms), so the shortest signed difference is the motion.
@@ -29,7 +30,7 @@ class CounterUnwrapper:
         self.sign = sign
         self.offset = offset
         self._last: int | None = None
-        self.total = 0              # accumulated signed counts since the first reading
+        self.total = 0  # accumulated signed counts since the first reading
 
     def reset(self) -> None:
         """Forget the history (after a reconnect the board's counter may have restarted)."""
@@ -37,7 +38,7 @@ class CounterUnwrapper:
         self.total = 0
 
     def update(self, raw: int) -> float:
-        """The angle [rad] for a raw counter reading."""
+        """Return the angle [rad] for a raw counter reading."""
         raw &= _WRAP - 1
         if self._last is None:
             self.total = raw - _WRAP if raw >= _HALF else raw
@@ -51,7 +52,8 @@ class CounterUnwrapper:
 
 
 class BoardClock:
-    """The board's u32 microsecond clock mapped onto the PC's clock [ns].
+    """
+    The board's u32 microsecond clock mapped onto the PC's clock [ns].
 
     The first status after a (re)connection fixes the offset; a status that would then seem to
     arrive before it was sent (the first one was delayed) moves the offset back.  Stamping
@@ -60,7 +62,7 @@ class BoardClock:
     """
 
     def __init__(self) -> None:
-        self._unwrap = CounterUnwrapper(1)           # reused for the 32-bit wrap only
+        self._unwrap = CounterUnwrapper(1)  # reused for the 32-bit wrap only
         self.offset_ns: int | None = None
 
     def reset(self) -> None:

@@ -1,21 +1,23 @@
-"""The arm's link secret: a key file readable by its owner only.
+"""
+The arm's link secret: a key file readable by its owner only.
 
 The file holds the secret as hexadecimal (at least 16 bytes; lines starting with '#' are comments).
 Both ends of the link refuse a file that anybody but its owner can read, or that belongs to another
 user: the secret is what keeps a stranger on the network from driving the arm.
 
 The default key (``default_key_path()``: ``$VSFUZZY_BOARD_KEY``, else
-``$XDG_CONFIG_HOME/vsfuzzy/board.key``, else ``~/.config/vsfuzzy/board.key``) is created, owner-only,
-the first time the bridge or the emulator needs it, so the two pair up with no options on one
-machine.  A real arm's key is copied to the PC and named with the bridge's ``key_file`` parameter.
+``$XDG_CONFIG_HOME/vsfuzzy/board.key``, else ``~/.config/vsfuzzy/board.key``) is created,
+owner-only, the first time the bridge or the emulator needs it, so the two pair up with no options
+on one machine.  A real arm's key is copied to the PC and named with the bridge's ``key_file``
+parameter.
 """
 
 from __future__ import annotations
 
 import os
+from pathlib import Path
 import secrets
 import stat
-from pathlib import Path
 
 __all__ = ['KeyFileError', 'default_key_path', 'load_key', 'create_key', 'load_or_create_default']
 
@@ -24,7 +26,6 @@ MIN_BYTES = 16
 
 class KeyFileError(Exception):
     """A key file that cannot be used; the message says why and what to do."""
-
 
 
 def default_key_path() -> Path:
@@ -48,29 +49,39 @@ def load_key(path: str | Path) -> bytes:
         if not stat.S_ISREG(st.st_mode):
             raise KeyFileError(f'key file {path} is not a regular file')
         if st.st_uid != os.getuid():
-            raise KeyFileError(f'key file {path} belongs to uid {st.st_uid}, not to this user ({os.getuid()})')
+            raise KeyFileError(
+                f'key file {path} belongs to uid {st.st_uid}, not to this user ({os.getuid()})'
+            )
         if st.st_mode & 0o077:
-            raise KeyFileError(f'key file {path} can be read or written by others (mode '
-                               f'{stat.S_IMODE(st.st_mode):04o}): run chmod 600 {path}')
+            raise KeyFileError(
+                f'key file {path} can be read or written by others (mode '
+                f'{stat.S_IMODE(st.st_mode):04o}): run chmod 600 {path}'
+            )
         text = f.read(4096)
-    lines = [ln.strip() for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith('#')]
+    lines = [
+        ln.strip() for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith('#')
+    ]
     try:
         key = bytes.fromhex(''.join(lines))
     except ValueError:
         raise KeyFileError(f'key file {path} does not hold a hexadecimal secret') from None
     if len(key) < MIN_BYTES:
-        raise KeyFileError(f'key file {path} holds {len(key)} bytes; at least {MIN_BYTES} are needed')
+        raise KeyFileError(
+            f'key file {path} holds {len(key)} bytes; at least {MIN_BYTES} are needed'
+        )
     return key
 
 
 def create_key(path: str | Path) -> bytes:
-    """A new random 32-byte secret in a new owner-only file (never overwrites one)."""
+    """Return a new random 32-byte secret in a new owner-only file (never overwrites one)."""
     path = Path(path).expanduser()
     path.parent.mkdir(parents=True, exist_ok=True, mode=0o700)
     key = secrets.token_bytes(32)
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
     with os.fdopen(fd, 'w') as f:
-        f.write('# vsfuzzy board link secret (protocol v2); keep it owner-only\n' + key.hex() + '\n')
+        f.write(
+            '# vsfuzzy board link secret (protocol v2); keep it owner-only\n' + key.hex() + '\n'
+        )
     return key
 
 
@@ -84,5 +95,5 @@ def load_or_create_default() -> tuple[bytes, Path, bool]:
             raise
     try:
         return create_key(path), path, True
-    except FileExistsError:                 # the other end created it a moment ago
+    except FileExistsError:  # the other end created it a moment ago
         return load_key(path), path, False

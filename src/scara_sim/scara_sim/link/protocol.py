@@ -1,12 +1,13 @@
-"""The PC <-> I/O-board link protocol, version 2 (pure encode / decode and session logic, no I/O).
+"""
+The PC <-> I/O-board link protocol, version 2 (pure encode / decode and session logic, no I/O).
 
 Why version 2: version 1 trusted anyone who could reach the board's port (forged COMMANDs moved a
 disabled arm, replayed frames were applied again, one stream of garbage broke every frame of every
 sender).  Version 2 keeps v1's framing and adds an authenticated session.
 
 Framing
-    Each frame is COBS-encoded and ends with one 0x00 byte.  Over UDP a datagram carries exactly one
-    frame and is decoded on its own (nobody else's bytes can break it); over a serial line the
+    Each frame is COBS-encoded and ends with one 0x00 byte.  Over UDP a datagram carries exactly
+    one frame and is decoded on its own (nobody else's bytes can break it); over a serial line the
     receiver resynchronises at the next 0x00 after any garbage.  Decoded, a frame is
 
         version u8 (= 2) | type u8 | session u32 | seq u64 | body ... | mac 16 bytes
@@ -15,14 +16,15 @@ Framing
 
         direction u8 | version | type | session | seq | body
 
-    with ``direction`` 1 for PC -> board and 2 for board -> PC (a frame reflected back to its sender
-    fails), keyed with the arm's secret (HELLO, HELLO_REPLY) or with the session key (COMMAND,
-    STATUS).  The MAC replaces v1's CRC: it also catches every transmission error.
+    with ``direction`` 1 for PC -> board and 2 for board -> PC (a frame reflected back to its
+    sender fails), keyed with the arm's secret (HELLO, HELLO_REPLY) or with the session key
+    (COMMAND, STATUS).  The MAC replaces v1's CRC: it also catches every transmission error.
 
 Session (opened by an authenticated handshake, nonces from both sides)
     PC -> board  HELLO        session 0; body: major u8, minor u8, nonce_pc 16 bytes
     board -> PC  HELLO_REPLY  session = a new random id; body: major u8, minor u8, rate_hz u16,
-                              counts_per_rev 2 x u32, nonce_pc 16 bytes (echoed), nonce_board 16 bytes
+                              counts_per_rev 2 x u32, nonce_pc 16 bytes (echoed),
+                              nonce_board 16 bytes
     session key = HMAC-SHA256(secret, "vsfuzzy-link-v2" | nonce_pc | nonce_board | session u32)
 
     The PC accepts only a reply that echoes its newest nonce (a recorded reply is useless).  The
@@ -55,30 +57,48 @@ transmission errors).  The bridge uses it only when ``allow_unauthenticated`` is
 
 from __future__ import annotations
 
+from collections import Counter, OrderedDict
+from dataclasses import dataclass
 import hashlib
 import hmac
 import os
 import struct
-from collections import Counter, OrderedDict
-from dataclasses import dataclass
 from typing import Callable, Hashable, Iterator
 
 __all__ = [
-    'PROTOCOL_VERSION', 'DAC_FULL_SCALE', 'MAC_SIZE', 'NONCE_SIZE', 'Hello', 'HelloReply', 'Command',
-    'Status', 'ProtocolError', 'FrameSplitter', 'encode', 'decode', 'unframe_datagram', 'cobs_encode',
-    'cobs_decode', 'FAULT_BITS', 'volts_to_dac', 'dac_to_volts', 'session_key', 'PcLink', 'BoardLink',
+    'PROTOCOL_VERSION',
+    'DAC_FULL_SCALE',
+    'MAC_SIZE',
+    'NONCE_SIZE',
+    'Hello',
+    'HelloReply',
+    'Command',
+    'Status',
+    'ProtocolError',
+    'FrameSplitter',
+    'encode',
+    'decode',
+    'unframe_datagram',
+    'cobs_encode',
+    'cobs_decode',
+    'FAULT_BITS',
+    'volts_to_dac',
+    'dac_to_volts',
+    'session_key',
+    'PcLink',
+    'BoardLink',
 ]
 
 PROTOCOL_VERSION = (2, 0)
-DAC_FULL_SCALE = 32767          # counts for the full-scale voltage
-MAX_FRAME = 256                 # bytes of a decoded frame; longer ones are rejected
+DAC_FULL_SCALE = 32767  # counts for the full-scale voltage
+MAX_FRAME = 256  # bytes of a decoded frame; longer ones are rejected
 MAC_SIZE = 16
 NONCE_SIZE = 16
-TO_BOARD, TO_PC = 1, 2          # directions, in the MAC
+TO_BOARD, TO_PC = 1, 2  # directions, in the MAC
 
 # Board fault bits (STATUS.faults).
 FAULT_BITS = {
-    0x0001: 'watchdog',          # the board's own: no command for too long (outputs to 0 V)
+    0x0001: 'watchdog',  # the board's own: no command for too long (outputs to 0 V)
     0x0002: 'drive_fault',
     0x0004: 'encoder_fault',
     0x0008: 'overcurrent',
@@ -97,8 +117,12 @@ _U64 = (1 << 64) - 1
 
 
 class ProtocolError(ValueError):
-    """A frame that cannot be used.  ``kind`` names the reason for counting: framing, version,
-    type, length, mac, replay, session, nonce, peer."""
+    """
+    A frame that cannot be used.
+
+    ``kind`` names the reason for counting: framing, version, type, length, mac, replay, session,
+    nonce, peer.
+    """
 
     def __init__(self, kind: str, message: str) -> None:
         super().__init__(message)
@@ -137,8 +161,8 @@ class Command:
 @dataclass(frozen=True)
 class Status:
     seq: int
-    counter: tuple[int, int]        # raw u32 quadrature counts
-    velocity: tuple[int, int]       # counts/s
+    counter: tuple[int, int]  # raw u32 quadrature counts
+    velocity: tuple[int, int]  # counts/s
     board_time_us: int
     faults: int
     last_command_seq: int
@@ -149,7 +173,9 @@ class Status:
 Message = Hello | HelloReply | Command | Status
 
 
-# ---- primitives -----------------------------------------------------------------------------------
+# ---- primitives
+# -----------------------------------------------------------------------------------
+
 
 def cobs_encode(data: bytes) -> bytes:
     out = bytearray()
@@ -187,7 +213,7 @@ def cobs_decode(data: bytes) -> bytes:
         out += block
         i = end
         if code != 255 and i < n:
-            out.append(0)      # every block but the last (and but full 254-byte ones) ends in a zero
+            out.append(0)  # every block but the last (and but full 254-byte ones) ends in a zero
     return bytes(out)
 
 
@@ -202,33 +228,57 @@ def dac_to_volts(dac: int, full_scale: float) -> float:
 
 
 def session_key(secret: bytes, nonce_pc: bytes, nonce_board: bytes, session: int) -> bytes:
-    return hmac.new(secret, b'vsfuzzy-link-v2' + nonce_pc + nonce_board + struct.pack('<I', session),
-                    hashlib.sha256).digest()
+    return hmac.new(
+        secret,
+        b'vsfuzzy-link-v2' + nonce_pc + nonce_board + struct.pack('<I', session),
+        hashlib.sha256,
+    ).digest()
 
 
 def _mac(key: bytes, frame: bytes, direction: int) -> bytes:
     return hmac.new(key, bytes((direction,)) + frame, hashlib.sha256).digest()[:MAC_SIZE]
 
 
-# ---- messages -----------------------------------------------------------------------------------------
+# ---- messages
+# -----------------------------------------------------------------------------------------
+
 
 def _pack(msg: Message) -> tuple[int, int, bytes]:
     if isinstance(msg, Hello):
         return _T_HELLO, 0, _BODIES[_T_HELLO].pack(msg.major, msg.minor, msg.nonce)
     if isinstance(msg, HelloReply):
-        return _T_HELLO_REPLY, msg.session, _BODIES[_T_HELLO_REPLY].pack(
-            msg.major, msg.minor, msg.rate_hz, *msg.counts_per_rev, msg.nonce_pc, msg.nonce_board)
+        return (
+            _T_HELLO_REPLY,
+            msg.session,
+            _BODIES[_T_HELLO_REPLY].pack(
+                msg.major,
+                msg.minor,
+                msg.rate_hz,
+                *msg.counts_per_rev,
+                msg.nonce_pc,
+                msg.nonce_board,
+            ),
+        )
     if isinstance(msg, Command):
         return _T_COMMAND, msg.session, _BODIES[_T_COMMAND].pack(*msg.dac, 1 if msg.enable else 0)
     if isinstance(msg, Status):
-        return _T_STATUS, msg.session, _BODIES[_T_STATUS].pack(
-            *msg.counter, *msg.velocity, msg.board_time_us, msg.faults, msg.last_command_seq,
-            *msg.applied_dac)
+        return (
+            _T_STATUS,
+            msg.session,
+            _BODIES[_T_STATUS].pack(
+                *msg.counter,
+                *msg.velocity,
+                msg.board_time_us,
+                msg.faults,
+                msg.last_command_seq,
+                *msg.applied_dac,
+            ),
+        )
     raise TypeError(f'cannot encode {type(msg).__name__}')
 
 
 def encode(msg: Message, key: bytes) -> bytes:
-    """The wire bytes of a message, MAC'd with ``key``: COBS(frame) + 0x00."""
+    """Return the wire bytes of a message, MAC'd with ``key``: COBS(frame) + 0x00."""
     mtype, session, body = _pack(msg)
     frame = _HEADER.pack(PROTOCOL_VERSION[0], mtype, session, msg.seq & _U64) + body
     return cobs_encode(frame + _mac(key, frame, _DIRECTION[mtype])) + b'\x00'
@@ -247,7 +297,9 @@ class RawFrame:
 
     def verify(self, key: bytes) -> None:
         if not hmac.compare_digest(_mac(key, self.signed, _DIRECTION[self.mtype]), self.mac):
-            raise ProtocolError('mac', 'MAC mismatch (not from the peer that holds the key, or corrupted)')
+            raise ProtocolError(
+                'mac', 'MAC mismatch (not from the peer that holds the key, or corrupted)'
+            )
 
     def message(self) -> Message:
         f, seq, session = self.fields, self.seq, self.session
@@ -261,12 +313,14 @@ class RawFrame:
 
 
 def parse(encoded: bytes) -> RawFrame:
-    """The layout of the bytes between two 0x00 delimiters (ProtocolError when unusable)."""
+    """Return the layout of the bytes between two 0x00 delimiters (ProtocolError when unusable)."""
     if len(encoded) > 2 * MAX_FRAME:
         raise ProtocolError('length', f'frame too long ({len(encoded)} bytes)')
     frame = cobs_decode(encoded)
     if frame and frame[0] != PROTOCOL_VERSION[0]:
-        raise ProtocolError('version', f'protocol version {frame[0]}, this side speaks {PROTOCOL_VERSION[0]}')
+        raise ProtocolError(
+            'version', f'protocol version {frame[0]}, this side speaks {PROTOCOL_VERSION[0]}'
+        )
     if len(frame) < _HEADER.size + MAC_SIZE:
         raise ProtocolError('length', f'frame too short ({len(frame)} bytes)')
     if len(frame) > MAX_FRAME:
@@ -276,29 +330,37 @@ def parse(encoded: bytes) -> RawFrame:
     if body_struct is None:
         raise ProtocolError('type', f'unknown message type {mtype}')
     signed, mac = frame[:-MAC_SIZE], frame[-MAC_SIZE:]
-    body = signed[_HEADER.size:]
+    header_size = _HEADER.size
+    body = signed[header_size:]
     if len(body) != body_struct.size:
-        raise ProtocolError('length', f'message type {mtype}: body of {len(body)} bytes, expected {body_struct.size}')
+        raise ProtocolError(
+            'length',
+            f'message type {mtype}: body of {len(body)} bytes, expected {body_struct.size}',
+        )
     return RawFrame(mtype, session, seq, body_struct.unpack(body), signed, mac)
 
 
 def decode(encoded: bytes, key: bytes) -> Message:
-    """Parse and verify with one key (tests and tools; the sessions below pick the key per type)."""
+    """Parse and verify with one key (tests and tools; the sessions pick the key per type)."""
     raw = parse(encoded)
     raw.verify(key)
     return raw.message()
 
 
 def unframe_datagram(data: bytes) -> bytes:
-    """The encoded frame a UDP datagram carries: exactly one frame, ending with its 0x00."""
+    """Return the encoded frame a UDP datagram carries: exactly one frame, ending with its 0x00."""
     if len(data) < 2 or not data.endswith(b'\x00') or data.count(0) != 1:
         raise ProtocolError('framing', 'a datagram must hold exactly one frame ending in 0x00')
     return data[:-1]
 
 
 class FrameSplitter:
-    """Serial lines: bytes as they arrive -> the encoded frames between 0x00 delimiters.  Garbage
-    ends at the next 0x00; a run without any delimiter is dropped once it is too long for a frame."""
+    """
+    Serial lines: bytes as they arrive -> the encoded frames between 0x00 delimiters.
+
+    Garbage ends at the next 0x00; a run without any delimiter is dropped once it is too long for a
+    frame.
+    """
 
     def __init__(self) -> None:
         self._buf = bytearray()
@@ -314,12 +376,14 @@ class FrameSplitter:
                     self.overflows += 1
                 return
             chunk = bytes(self._buf[:end])
-            del self._buf[:end + 1]
+            del self._buf[: end + 1]
             if chunk:
                 yield chunk
 
 
-# ---- sessions (pure state machines; the transports and the clocks are the caller's) ---------------
+# ---- sessions (pure state machines; the transports and the clocks are the caller's)
+# ---------------
+
 
 def _random_nonce() -> bytes:
     return os.urandom(NONCE_SIZE)
@@ -349,8 +413,8 @@ class PcLink(_Counted):
         super().__init__()
         self.secret = secret
         self._nonce_source = nonce
-        self._nonces: list[bytes] = []       # of the HELLOs of this attempt, not yet answered
-        self._spent: list[bytes] = []        # of earlier HELLOs of ours: a late answer is stale
+        self._nonces: list[bytes] = []  # of the HELLOs of this attempt, not yet answered
+        self._spent: list[bytes] = []  # of earlier HELLOs of ours: a late answer is stale
         self.stale = 0
         self._hello_seq = 0
         self.session: int | None = None
@@ -364,10 +428,15 @@ class PcLink(_Counted):
         return self.session is not None
 
     def hello(self) -> bytes:
-        """A HELLO with a fresh nonce.  A reply to any of the last few HELLOs of this attempt opens
-        the session (a retry must not make the answer to the first one an error)."""
+        """
+        Return a HELLO with a fresh nonce.
+
+        A reply to any of the last few HELLOs of this attempt opens the session (a retry must not
+        make the answer to the first one an error).
+        """
         nonce = self._nonce_source()
-        self._nonces = (self._nonces + [nonce])[-self.MAX_OUTSTANDING:]
+        keep = self.MAX_OUTSTANDING
+        self._nonces = (self._nonces + [nonce])[-keep:]
         self._hello_seq += 1
         return encode(Hello(self._hello_seq, nonce), self.secret)
 
@@ -376,7 +445,8 @@ class PcLink(_Counted):
         self._spend()
 
     def _spend(self) -> None:
-        self._spent = (self._spent + self._nonces)[-2 * self.MAX_OUTSTANDING:]
+        keep = 2 * self.MAX_OUTSTANDING
+        self._spent = (self._spent + self._nonces)[-keep:]
         self._nonces = []
 
     def command(self, dac: tuple[int, int], enable: bool) -> tuple[int, bytes]:
@@ -387,7 +457,7 @@ class PcLink(_Counted):
         return self._tx_seq, encode(Command(self._tx_seq, dac, enable, self.session), self._key)
 
     def receive(self, encoded: bytes) -> HelloReply | Status | None:
-        """The message a frame from the board carries, or None (rejected and counted)."""
+        """Return the message a frame from the board carries, or None (rejected and counted)."""
         try:
             msg = self._accept(parse(encoded))
         except ProtocolError as exc:
@@ -404,23 +474,28 @@ class PcLink(_Counted):
             nonce = next((n for n in self._nonces if hmac.compare_digest(reply.nonce_pc, n)), None)
             if nonce is None:
                 if any(hmac.compare_digest(reply.nonce_pc, n) for n in self._spent):
-                    self.stale += 1                # the board answering a retry we no longer need
+                    self.stale += 1  # the board answering a retry we no longer need
                     return None
                 raise ProtocolError('nonce', 'HELLO_REPLY to no HELLO of ours (replayed?)')
             self.session = reply.session
             self._key = session_key(self.secret, nonce, reply.nonce_board, reply.session)
-            self._spend()                          # one session per attempt: later replies are stale
+            self._spend()  # one session per attempt: later replies are stale
             self._tx_seq = self._rx_seq = 0
             self.board = reply
             return reply
         if raw.mtype != _T_STATUS:
             raise ProtocolError('type', f'message type {raw.mtype} is not for the PC')
         if self.session is None or raw.session != self.session:
-            raise ProtocolError('session', f'STATUS of session {raw.session:#010x}, ours is '
-                                f"{'none' if self.session is None else f'{self.session:#010x}'}")
+            raise ProtocolError(
+                'session',
+                f'STATUS of session {raw.session:#010x}, ours is '
+                f'{"none" if self.session is None else f"{self.session:#010x}"}',
+            )
         raw.verify(self._key)
         if raw.seq <= self._rx_seq:
-            raise ProtocolError('replay', f'STATUS seq {raw.seq} is not above {self._rx_seq} (old or repeated)')
+            raise ProtocolError(
+                'replay', f'STATUS seq {raw.seq} is not above {self._rx_seq} (old or repeated)'
+            )
         self._rx_seq = raw.seq
         return raw.message()
 
@@ -435,25 +510,32 @@ class _BoardSession:
 
 
 class BoardLink(_Counted):
-    """The board's end: one session at a time, taken over only by a completed handshake.
+    """
+    The board's end: one session at a time, taken over only by a completed handshake.
 
     ``receive(encoded, peer)`` returns ``(message, reply)``: the COMMAND to apply (or None) and the
     bytes to send back to ``peer`` (a HELLO_REPLY, or None).  ``status(...)`` encodes a STATUS for
     the current peer.
     """
 
-    MAX_PENDING = 8          # handshakes in progress, in all
+    MAX_PENDING = 8  # handshakes in progress, in all
     MAX_PENDING_PER_PEER = 2
 
-    def __init__(self, secret: bytes, rate_hz: int, counts_per_rev: tuple[int, int], *,
-                 nonce: Callable[[], bytes] = _random_nonce) -> None:
+    def __init__(
+        self,
+        secret: bytes,
+        rate_hz: int,
+        counts_per_rev: tuple[int, int],
+        *,
+        nonce: Callable[[], bytes] = _random_nonce,
+    ) -> None:
         super().__init__()
         self.secret = secret
         self.rate_hz = rate_hz
         self.counts_per_rev = counts_per_rev
         self._nonce_source = nonce
         self.current: _BoardSession | None = None
-        self._pending: OrderedDict[int, _BoardSession] = OrderedDict()     # by session id
+        self._pending: OrderedDict[int, _BoardSession] = OrderedDict()  # by session id
         self.takeovers = 0
 
     @property
@@ -477,30 +559,45 @@ class BoardLink(_Counted):
                 raise ProtocolError('version', f'HELLO for protocol {hello.major}')
             nonce_board = self._nonce_source()
             session = int.from_bytes(self._nonce_source()[:4], 'little') or 1
-            pending = _BoardSession(session, session_key(self.secret, hello.nonce, nonce_board, session), peer)
+            pending = _BoardSession(
+                session, session_key(self.secret, hello.nonce, nonce_board, session), peer
+            )
             mine = [sid for sid, p in self._pending.items() if p.peer == peer]
-            for sid in mine[:max(0, len(mine) - self.MAX_PENDING_PER_PEER + 1)]:
-                del self._pending[sid]             # a peer's oldest handshakes make room for its newest
+            for sid in mine[: max(0, len(mine) - self.MAX_PENDING_PER_PEER + 1)]:
+                del self._pending[sid]  # a peer's oldest handshakes make room for its newest
             self._pending[session] = pending
             while len(self._pending) > self.MAX_PENDING:
                 self._pending.popitem(last=False)
             pending.tx_seq += 1
-            reply = HelloReply(pending.tx_seq, session, self.rate_hz, self.counts_per_rev, hello.nonce, nonce_board)
+            reply = HelloReply(
+                pending.tx_seq,
+                session,
+                self.rate_hz,
+                self.counts_per_rev,
+                hello.nonce,
+                nonce_board,
+            )
             return None, encode(reply, self.secret)
         if raw.mtype != _T_COMMAND:
             raise ProtocolError('type', f'message type {raw.mtype} is not for the board')
         cur = self.current
         if cur is not None and raw.session == cur.session:
             if peer != cur.peer:
-                raise ProtocolError('peer', f'COMMAND of the current session from {peer}, not its peer {cur.peer}')
+                raise ProtocolError(
+                    'peer', f'COMMAND of the current session from {peer}, not its peer {cur.peer}'
+                )
             raw.verify(cur.key)
             if raw.seq <= cur.rx_seq:
-                raise ProtocolError('replay', f'COMMAND seq {raw.seq} is not above {cur.rx_seq} (old or repeated)')
+                raise ProtocolError(
+                    'replay', f'COMMAND seq {raw.seq} is not above {cur.rx_seq} (old or repeated)'
+                )
             cur.rx_seq = raw.seq
             return raw.message(), None
         pending = self._pending.get(raw.session)
         if pending is None or pending.peer != peer:
-            raise ProtocolError('session', f'COMMAND of unknown session {raw.session:#010x} from {peer}')
+            raise ProtocolError(
+                'session', f'COMMAND of unknown session {raw.session:#010x} from {peer}'
+            )
         raw.verify(pending.key)
         # The new session proved itself: it takes over (a restarted bridge, or the first one); the
         # peer's other handshakes are void.
@@ -512,11 +609,29 @@ class BoardLink(_Counted):
         self.current = pending
         return raw.message(), None
 
-    def status(self, counter, velocity, board_time_us: int, faults: int, last_command_seq: int,
-               applied_dac) -> bytes | None:
+    def status(
+        self,
+        counter,
+        velocity,
+        board_time_us: int,
+        faults: int,
+        last_command_seq: int,
+        applied_dac,
+    ) -> bytes | None:
         cur = self.current
         if cur is None:
             return None
         cur.tx_seq += 1
-        return encode(Status(cur.tx_seq, tuple(counter), tuple(velocity), board_time_us, faults,
-                             last_command_seq, tuple(applied_dac), cur.session), cur.key)
+        return encode(
+            Status(
+                cur.tx_seq,
+                tuple(counter),
+                tuple(velocity),
+                board_time_us,
+                faults,
+                last_command_seq,
+                tuple(applied_dac),
+                cur.session,
+            ),
+            cur.key,
+        )

@@ -1,10 +1,11 @@
-"""Byte transports for the board link: UDP and a serial port (pyserial; a pseudo-terminal in tests).
+"""
+Byte transports for the board link: UDP and a serial port (pyserial; a pseudo-terminal in tests).
 
-All of them: ``send(bytes)``, ``frames(timeout) -> list[(encoded frame, peer)]`` (empty when nothing
-arrived), ``close()``.  UDP hands over one frame per datagram (a datagram is decoded on its own, so
-nobody else's bytes can break a frame); the PC side keeps only datagrams from the board's address
-and port and counts the others as ``foreign``.  A serial line is point to point: its bytes are split
-at the 0x00 delimiters.
+All of them: ``send(bytes)``, ``frames(timeout) -> list[(encoded frame, peer)]`` (empty when
+nothing arrived), ``close()``.  UDP hands over one frame per datagram (a datagram is decoded on its
+own, so nobody else's bytes can break a frame); the PC side keeps only datagrams from the board's
+address and port and counts the others as ``foreign``.  A serial line is point to point: its bytes
+are split at the 0x00 delimiters.
 """
 
 from __future__ import annotations
@@ -17,7 +18,14 @@ import tty
 
 from .protocol import FrameSplitter, ProtocolError, unframe_datagram
 
-__all__ = ['LinkError', 'UdpTransport', 'SerialTransport', 'PtyTransport', 'open_transport', 'resolve_udp']
+__all__ = [
+    'LinkError',
+    'UdpTransport',
+    'SerialTransport',
+    'PtyTransport',
+    'open_transport',
+    'resolve_udp',
+]
 
 SERIAL_PEER = 'serial'
 
@@ -36,10 +44,16 @@ def resolve_udp(host: str, port: int) -> tuple[str, int]:
 
 
 class UdpTransport:
-    """Datagrams to ``remote`` (the PC side: only the remote's datagrams are accepted); with
-    ``remote=None`` every sender is handed over with its address (the board side decides)."""
+    """
+    Datagrams, one frame each, to and from ``remote``.
 
-    def __init__(self, local: tuple[str, int] = ('127.0.0.1', 0), remote: tuple[str, int] | None = None) -> None:
+    The PC side: only the remote's datagrams are accepted.  With ``remote=None`` every sender is
+    handed over with its address (the board side decides).
+    """
+
+    def __init__(
+        self, local: tuple[str, int] = ('127.0.0.1', 0), remote: tuple[str, int] | None = None
+    ) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self.sock.bind(local)
@@ -48,8 +62,8 @@ class UdpTransport:
             raise LinkError(f'cannot bind UDP {local[0]}:{local[1]}: {exc.strerror}') from exc
         self.sock.setblocking(False)
         self.remote = remote
-        self.foreign = 0             # datagrams from anybody but the remote (PC side)
-        self.malformed = 0           # datagrams that are not exactly one frame
+        self.foreign = 0  # datagrams from anybody but the remote (PC side)
+        self.malformed = 0  # datagrams that are not exactly one frame
         self.last_error = ''
 
     @property
@@ -62,10 +76,12 @@ class UdpTransport:
             return
         try:
             self.sock.sendto(data, to)
-        except OSError as exc:        # e.g. ECONNREFUSED reported for an earlier datagram
+        except OSError as exc:  # e.g. ECONNREFUSED reported for an earlier datagram
             raise LinkError(f'UDP send to {to}: {exc.strerror}') from exc
 
-    def frames(self, timeout: float = 0.0, limit: int = 256) -> list[tuple[bytes, tuple[str, int]]]:
+    def frames(
+        self, timeout: float = 0.0, limit: int = 256
+    ) -> list[tuple[bytes, tuple[str, int]]]:
         if timeout > 0 and not select.select([self.sock], [], [], timeout)[0]:
             return []
         out = []
@@ -75,7 +91,7 @@ class UdpTransport:
             except BlockingIOError:
                 break
             except ConnectionRefusedError:
-                continue              # ICMP for an earlier datagram: the peer is not there (yet)
+                continue  # ICMP for an earlier datagram: the peer is not there (yet)
             if self.remote is not None and addr != self.remote:
                 self.foreign += 1
                 continue
@@ -106,6 +122,7 @@ class SerialTransport(_StreamFrames):
 
     def __init__(self, port: str, baud: int = 921600) -> None:
         import serial
+
         self.splitter = FrameSplitter()
         self.foreign = 0
         try:
@@ -115,6 +132,7 @@ class SerialTransport(_StreamFrames):
 
     def send(self, data: bytes) -> None:
         import serial
+
         try:
             self.port.write(data)
         except (serial.SerialException, OSError) as exc:
@@ -122,6 +140,7 @@ class SerialTransport(_StreamFrames):
 
     def frames(self, timeout: float = 0.0) -> list[tuple[bytes, str]]:
         import serial
+
         try:
             if timeout > 0 and not select.select([self.port.fileno()], [], [], timeout)[0]:
                 return []
@@ -140,19 +159,19 @@ class PtyTransport(_StreamFrames):
     def __init__(self) -> None:
         self.splitter = FrameSplitter()
         self.master, slave = os.openpty()
-        tty.setraw(slave)                        # no line discipline: bytes pass untouched
+        tty.setraw(slave)  # no line discipline: bytes pass untouched
         attrs = termios.tcgetattr(slave)
         attrs[3] &= ~termios.ECHO
         termios.tcsetattr(slave, termios.TCSANOW, attrs)
         self.slave_name = os.ttyname(slave)
-        self._slave = slave                      # kept open so the pty survives PC reconnects
+        self._slave = slave  # kept open so the pty survives PC reconnects
         os.set_blocking(self.master, False)
 
     def send(self, data: bytes, to=None) -> None:
         try:
             os.write(self.master, data)
         except BlockingIOError:
-            pass                                 # PC side not reading: drop, as a full UART would
+            pass  # PC side not reading: drop, as a full UART would
         except OSError as exc:
             raise LinkError(f'pty write: {exc.strerror}') from exc
 
@@ -172,9 +191,19 @@ class PtyTransport(_StreamFrames):
         os.close(self._slave)
 
 
-def open_transport(kind: str, *, address: tuple[str, int] = ('127.0.0.1', 9750), local_port: int = 0,
-                   serial_port: str = '', baud: int = 921600):
-    """The PC side of the link: 'udp' to a resolved (address, port), or 'serial' on serial_port."""
+def open_transport(
+    kind: str,
+    *,
+    address: tuple[str, int] = ('127.0.0.1', 9750),
+    local_port: int = 0,
+    serial_port: str = '',
+    baud: int = 921600,
+):
+    """
+    Return the PC side of the link.
+
+    'udp' to a resolved (address, port), or 'serial' on serial_port.
+    """
     if kind == 'udp':
         local = '127.0.0.1' if address[0].startswith('127.') else '0.0.0.0'
         return UdpTransport((local, local_port), address)

@@ -10,7 +10,6 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', ['scara_model/data/scara.yaml']),
         ('share/' + package_name + '/urdf', ['urdf/scara.urdf']),
     ],
     install_requires=['setuptools', 'numpy', 'PyYAML'],

@@ -8,7 +8,6 @@ setup(
     name=package_name,
     version='0.1.0',
     packages=find_packages(exclude=['test']),
-    package_data={package_name: ['data/*']},
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
@@ -27,6 +26,10 @@ setup(
             'play = vsfuzzy_experiments.play:main',
             'analyse = vsfuzzy_experiments.analyse_cli:main',
             'tune = vsfuzzy_experiments.tuner:main',
+            'experiment = vsfuzzy_experiments.cli:experiment_main',
+            'demo = vsfuzzy_experiments.cli:demo_main',
+            'reproduce_paper = vsfuzzy_experiments.cli:reproduce_main',
+            'bench = vsfuzzy_experiments.bench:main',
         ],
     },
 )

@@ -27,6 +27,7 @@ from scara_model import forward_kinematics, load_model
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from vsfuzzy_msgs.msg import PlannerStatus
+from vsfuzzy_params import ParameterError, validate
 from vsfuzzy_ros import qos
 from vsfuzzy_ros.joint_state import (
     JointStateError,
@@ -36,7 +37,7 @@ from vsfuzzy_ros.joint_state import (
     stamp_to_ns,
 )
 from vsfuzzy_ros.node import request_exit, run, StartupError
-from vsfuzzy_ros.params import declare_parameters, ParameterError, validate
+from vsfuzzy_ros.params import declare_parameters
 
 from .settings import default_parameters, plan_from_parameters, SPECS
 from .trajectory import PathError, Reference

@@ -6,7 +6,7 @@ from typing import Any, Mapping
 
 import numpy as np
 from scara_model import ScaraModel
-from vsfuzzy_ros.params import packaged_parameters, ParamSpec, validate
+from vsfuzzy_params import packaged_parameters, ParamSpec, validate
 
 from .trajectory import (
     PathError,

@@ -4,9 +4,9 @@ from path_planner.node import PlannerNode
 import pytest
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
-from vsfuzzy_experiments.processes import NodeGroup, NodeSpec
 from vsfuzzy_msgs.msg import PlannerStatus
 from vsfuzzy_ros.node import StartupError
+from vsfuzzy_ros.processes import NodeGroup, NodeSpec
 from vsfuzzy_ros.testing import fresh_domain_ids, parameters, rclpy_on_fresh_domain
 
 NS = 5_000_000

@@ -12,10 +12,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .model import ScaraModel
+if TYPE_CHECKING:  # the model's methods call into this module, not the other way round
+    from .model import ScaraModel
 
 __all__ = [
     'IKResult',

@@ -174,22 +174,6 @@ class ScaraModel:
         limit = self.joints[joint].torque_limit
         return max(-limit, min(limit, torque))
 
-    # ---- kinematics and dynamics (implemented in their modules) -------------------------------
-    def fk(self, theta1, theta2):
-        from .kinematics import forward_kinematics
-
-        return forward_kinematics(self, theta1, theta2)
-
-    def ik(self, x: float, y: float, elbow: int = 1):
-        from .kinematics import inverse_kinematics
-
-        return inverse_kinematics(self, x, y, elbow)
-
-    def jacobian(self, theta1: float, theta2: float):
-        from .kinematics import jacobian
-
-        return jacobian(self, theta1, theta2)
-
 
 # ---- loading ----------------------------------------------------------------------------------
 

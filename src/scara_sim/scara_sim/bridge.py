@@ -31,6 +31,7 @@ from scara_model import load_model
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool, Trigger
+from vsfuzzy_params import packaged_parameters, ParameterError, ParamSpec, validate
 from vsfuzzy_ros import qos
 from vsfuzzy_ros.joint_state import (
     JointStateError,
@@ -39,13 +40,7 @@ from vsfuzzy_ros.joint_state import (
     parse_joint_state,
 )
 from vsfuzzy_ros.node import run, StartupError
-from vsfuzzy_ros.params import (
-    declare_parameters,
-    packaged_parameters,
-    ParameterError,
-    ParamSpec,
-    validate,
-)
+from vsfuzzy_ros.params import declare_parameters
 
 from .link.client import LinkClient
 from .link.counters import BoardClock, CounterUnwrapper
@@ -303,7 +298,7 @@ class HardwareBridge(Node):
     def _apply_parameters(self, params) -> None:
         with self.lock:
             self.p = validate(SPECS, {**self.p, **{p.name: p.value for p in params}})
-            self.safety.limits = drive_limits(self.p)
+            self.safety.configure(drive_limits(self.p))
             self.client.link_timeout = self.p['link_timeout']
             self.client.max_backoff = self.p['reconnect_max_backoff']
         if any(p.name == 'diagnostics_period' for p in params):

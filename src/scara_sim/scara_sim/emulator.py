@@ -31,7 +31,7 @@ import sys
 import time
 
 from scara_model import load_model, Payload
-from vsfuzzy_ros.cli_args import host_port, number
+from vsfuzzy_params.cli import host_port, number
 
 from .link.counters import counts_to_u32
 from .link.keys import KeyFileError, load_key, load_or_create_default

@@ -29,6 +29,7 @@ from scara_model import load_model, Payload
 from sensor_msgs.msg import JointState
 from vsfuzzy_msgs.msg import TipDisturbance
 from vsfuzzy_msgs.srv import ResetSim
+from vsfuzzy_params import ParameterError, validate
 from vsfuzzy_ros import qos
 from vsfuzzy_ros.joint_state import (
     JointStateError,
@@ -38,8 +39,9 @@ from vsfuzzy_ros.joint_state import (
     stamp_to_ns,
 )
 from vsfuzzy_ros.node import request_exit, run, StartupError
-from vsfuzzy_ros.params import declare_parameters, ParameterError, validate
+from vsfuzzy_ros.params import declare_parameters
 
+from .lockstep import APPLY, Lockstep, REPUBLISH, STALE, TIMED_OUT
 from .plant import TipForce
 from .settings import (
     build_plant,
@@ -51,6 +53,7 @@ from .settings import (
     sim_config,
     SPECS,
 )
+from .watchdog import CommandWatchdog
 
 THROTTLE_S = 2.0
 
@@ -84,19 +87,14 @@ class SimNode(Node):
 
         self.rejected = 0  # malformed commands
         self.rejected_inputs = 0  # refused resets and disturbances
-        self.stale = 0  # commands for a sample other than the one waited for
-        self.watchdog_trips = 0  # realtime: samples run with zero torque for want of a command
         self.started = False
-        self.waiting_for: int | None = None  # lockstep: stamp [ns] whose command is awaited
-        self.latest_cmd: tuple[tuple[float, float], int] | None = None  # realtime
+        # Lock-step: the awaited sample, stale / repeated commands, republishing (pure).
+        self.steps = Lockstep(self.values['command_timeout'], self.values['republish_timeout'])
+        # Real time: the latest command and the drives' watchdog (the bridge's type).
+        self.latest_tau = (0.0, 0.0)
+        self.watchdog = CommandWatchdog(self.values['watchdog_samples'])
         self.t_created = time.monotonic()
         self.t_start = 0.0
-        self.t_sent = 0.0
-        self.t_waiting = 0.0
-        self.republished = 0  # lockstep: samples published again for want of a command
-        self.repeated = 0  # lockstep: answers to those that came after the first answer
-        self._last_applied: int | None = None
-        self._watchdog_active = False
         self._t_ready: float | None = None
         self._t_progress = 0.0
         self.t_end: float | None = None  # wall time the run ended (its duration was reached)
@@ -139,6 +137,9 @@ class SimNode(Node):
             sim_config(self.values),
             Payload(self.values['payload_mass'], self.values['payload_inertia']),
         )
+        self.steps.command_timeout = self.values['command_timeout']
+        self.steps.republish_timeout = self.values['republish_timeout']
+        self.watchdog.configure(self.values['watchdog_samples'])
         self.get_logger().info('parameters updated: ' + ', '.join(p.name for p in params))
 
     # ---- lock-step ----------------------------------------------------------------------------
@@ -168,27 +169,25 @@ class SimNode(Node):
                     f'{self.count_subscribers("/clock")}',
                 )
             return
-        if self.waiting_for is None:
-            return
-        if now - self.t_waiting > self.values['command_timeout']:
+        action = self.steps.supervise(now)
+        if action == TIMED_OUT:
             request_exit(
                 self,
                 1,
-                f'no command for sample {self.waiting_for // self.ns_per_sample} '
+                f'no command for sample {self.steps.waiting_for // self.ns_per_sample} '
                 f'within command_timeout ({self.values["command_timeout"]} s): has the '
                 'controller died?' + self._summary(),
             )
-        elif 0.0 < self.values['republish_timeout'] < now - self.t_sent:
+        elif action == REPUBLISH:
             # Lost on the way (the sample, the reference, or the command): ask again.  Everybody
             # answers a repeated sample exactly as the first time, so the run stays deterministic.
-            self.republished += 1
             self.get_logger().info(
-                f'sample {self.waiting_for // self.ns_per_sample} published again '
-                f'({self.republished} so far): no command after '
+                f'sample {self.steps.waiting_for // self.ns_per_sample} published again '
+                f'({self.steps.republished} so far): no command after '
                 f'{self.values["republish_timeout"] * 1e3:.0f} ms',
                 throttle_duration_sec=THROTTLE_S,
             )
-            self._publish_sample(self.waiting_for, again=True)
+            self._publish_sample(self.steps.waiting_for, again=True)
 
     def _on_command(self, msg: JointState) -> None:
         stamp = stamp_to_ns(msg.header.stamp)
@@ -205,21 +204,18 @@ class SimNode(Node):
             )
             tau = (0.0, 0.0)
         if not self.lockstep:
-            self.latest_cmd = (tau, stamp)
+            self.latest_tau = tau
+            self.watchdog.command(stamp / self.ns_per_sample)
             return
-        if stamp == self._last_applied:
-            self.repeated += 1  # the answer to a sample published again: already applied
-            return
-        if stamp != self.waiting_for:
-            self.stale += 1
+        verdict = self.steps.on_command(stamp)
+        if verdict == STALE:
             self.get_logger().warning(
                 f'ignored a command for stamp {stamp} ns while waiting for '
-                f'{self.waiting_for} ns ({self.stale} so far)',
+                f'{self.steps.waiting_for} ns ({self.steps.stale} so far)',
                 throttle_duration_sec=THROTTLE_S,
             )
+        if verdict != APPLY:
             return
-        self.waiting_for = None
-        self._last_applied = stamp
         self.plant.step(tau)
         if self._finished():
             return
@@ -242,26 +238,15 @@ class SimNode(Node):
 
     # ---- real time ----------------------------------------------------------------------------
     def _realtime_tick(self) -> None:
-        last_published = self._last_stamp
-        tau = (0.0, 0.0)
-        fresh = False
-        if self.latest_cmd is not None:
-            age = (last_published - self.latest_cmd[1]) / self.ns_per_sample
-            fresh = age <= self.values['watchdog_samples']
-            if fresh:
-                tau = self.latest_cmd[0]
-        if not fresh:
-            self.watchdog_trips += 1
-            if not self._watchdog_active:
-                self.get_logger().warning(
-                    'command watchdog: no fresh joint_commands within '
-                    f'{self.values["watchdog_samples"]} samples, zero torque'
-                )
-            self._watchdog_active = True
-        elif self._watchdog_active:
+        change = self.watchdog.check(self._last_stamp / self.ns_per_sample)
+        if change == 'expired':
+            self.get_logger().warning(
+                'command watchdog: no fresh joint_commands within '
+                f'{self.values["watchdog_samples"]} samples, zero torque'
+            )
+        elif change == 'recovered':
             self.get_logger().info('command watchdog: fresh commands again')
-            self._watchdog_active = False
-        self.plant.step(tau)
+        self.plant.step((0.0, 0.0) if self.watchdog.expired else self.latest_tau)
         if self._finished():
             return
         self._publish_sample(self.get_clock().now().nanoseconds)
@@ -285,10 +270,7 @@ class SimNode(Node):
         self.pub_tool.publish(tool)
         self._last_stamp = stamp_ns
         if self.lockstep:
-            self.waiting_for = stamp_ns
-            self.t_sent = time.monotonic()
-            if not again:
-                self.t_waiting = self.t_sent
+            self.steps.published(stamp_ns, time.monotonic(), again=again)
 
     # ---- inputs besides commands ----------------------------------------------------------------
     def _on_disturbance(self, msg: TipDisturbance) -> None:
@@ -349,8 +331,8 @@ class SimNode(Node):
         rtf = self.plant.time / wall if wall > 0 else 0.0
         return (
             f'; {self.plant.sample} samples, real-time factor {rtf:.2f}, rejected commands '
-            f'{self.rejected}, stale {self.stale}, republished {self.republished}, watchdog trips '
-            f'{self.watchdog_trips}'
+            f'{self.rejected}, stale {self.steps.stale}, republished {self.steps.republished}, '
+            f'watchdog trips {self.watchdog.trips}'
         )
 
     def close(self) -> None:

@@ -24,6 +24,8 @@ from dataclasses import dataclass
 import math
 from typing import Sequence
 
+from .watchdog import CommandWatchdog
+
 __all__ = ['DriveLimits', 'DriveSafety', 'Fault', 'FAULT_KINDS']
 
 FAULT_KINDS = ('position_limit', 'speed_limit', 'watchdog', 'link_lost', 'board', 'internal')
@@ -77,9 +79,10 @@ class DriveSafety:
         self.unauthenticated_reason = unauthenticated_reason
         self.enabled = False
         self.estop = False
-        self.armed = False
+        self.armed = False  # a command arrived while enabled: the watchdog applies
         self.connected = False
-        self.samples_since_command = 0
+        self.samples = 0  # board samples seen
+        self.watchdog = CommandWatchdog(limits.watchdog_samples)
         self.faults: dict[str, Fault] = {}
         self.totals: Counter[str] = Counter()  # every latch since start, by kind (not reset)
         self.last_position: tuple[float, ...] | None = None
@@ -95,6 +98,7 @@ class DriveSafety:
     def configure(self, limits: DriveLimits) -> None:
         self.check_limits(limits)
         self.limits = limits
+        self.watchdog.configure(limits.watchdog_samples)
 
     # ---- state ------------------------------------------------------------------------------
     @property
@@ -135,7 +139,7 @@ class DriveSafety:
             )
         self.enabled = True
         self.armed = False
-        self.samples_since_command = 0
+        self.watchdog.disarm()
         return True, 'outputs enabled (the command watchdog arms with the first command)'
 
     def request_estop(self) -> bool:
@@ -156,7 +160,7 @@ class DriveSafety:
         ) + '; outputs stay disabled until ~/enable'
 
     def on_command(self) -> None:
-        self.samples_since_command = 0
+        self.watchdog.command(self.samples)
         if self.enabled:
             self.armed = True
 
@@ -186,12 +190,8 @@ class DriveSafety:
                     'speed_limit', f'{name} at {velocity[j]:.2f} rad/s is above its speed limit'
                 ):
                     new.append('speed_limit')
-        self.samples_since_command += 1
-        if (
-            self.enabled
-            and self.armed
-            and self.samples_since_command > self.limits.watchdog_samples
-        ):
+        self.samples += 1
+        if self.enabled and self.armed and not self.watchdog.fresh(self.samples):
             if self.latch(
                 'watchdog',
                 f'command watchdog: no joint_commands for {self.limits.watchdog_samples} samples',

@@ -6,7 +6,7 @@ import math
 from typing import Any, Mapping
 
 from scara_model import Payload, ScaraModel
-from vsfuzzy_ros.params import packaged_parameters, ParamSpec, validate
+from vsfuzzy_params import packaged_parameters, ParamSpec, validate
 
 from .plant import FRAMES, ScaraPlant, SimConfig, TipForce, VELOCITY_MEASUREMENTS
 

@@ -19,9 +19,9 @@ from scara_model import load_model
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool, Trigger
-from vsfuzzy_experiments.processes import NodeGroup, NodeSpec
 from vsfuzzy_ros import qos
 from vsfuzzy_ros.joint_state import make_joint_state
+from vsfuzzy_ros.processes import NodeGroup, NodeSpec
 from vsfuzzy_ros.testing import fresh_domain_ids
 
 pytestmark = pytest.mark.e2e
@@ -212,7 +212,7 @@ def test_counters_wrap_and_the_link_comes_back_after_the_emulator_restarts(tmp_p
             spec = NodeSpec(
                 'emulator2', 'scara_sim', 'device_emulator', {}, ('--udp', f'127.0.0.1:{port}')
             )
-            from vsfuzzy_experiments.processes import NodeProcess
+            from vsfuzzy_ros.processes import NodeProcess
 
             again = NodeProcess(spec, group.env, tmp_path)
             try:
@@ -245,7 +245,7 @@ def test_serial_link_over_a_pseudo_terminal(tmp_path):
         ):
             time.sleep(0.05)
         pty = re.search(r'serial port (\S+)', group['emulator'].log()).group(1)
-        from vsfuzzy_experiments.processes import NodeProcess
+        from vsfuzzy_ros.processes import NodeProcess
 
         bridge = NodeProcess(
             NodeSpec(
@@ -320,7 +320,7 @@ def test_forged_frames_and_a_strangers_hello_first_never_move_a_disabled_arm(tmp
             time.sleep(0.05)
         for frame in forged_frames():  # a stranger says HELLO first
             attacker.sendto(frame, ('127.0.0.1', port))
-        from vsfuzzy_experiments.processes import NodeProcess
+        from vsfuzzy_ros.processes import NodeProcess
 
         bridge = NodeProcess(
             NodeSpec('bridge', 'scara_sim', 'hardware_bridge', {'port': port}), group.env, tmp_path
@@ -465,7 +465,7 @@ def test_garbage_at_1khz_breaks_no_frame_and_a_restarted_bridge_takes_over_withi
             )  # no link loss
             assert int(values['datagrams_foreign']) >= 1000 and values['frames_bad'] == '0'
             group['bridge'].stop()  # the bridge restarts on another port
-            from vsfuzzy_experiments.processes import NodeProcess
+            from vsfuzzy_ros.processes import NodeProcess
 
             again = NodeProcess(
                 NodeSpec(

@@ -11,11 +11,11 @@ import pytest
 from rclpy.parameter import Parameter
 from scara_model import load_model
 from scara_sim.node import SimNode
-from vsfuzzy_experiments.processes import NodeGroup, NodeSpec
 from vsfuzzy_msgs.msg import TipDisturbance
 from vsfuzzy_msgs.srv import ResetSim
 from vsfuzzy_ros.joint_state import make_joint_state
 from vsfuzzy_ros.node import StartupError
+from vsfuzzy_ros.processes import NodeGroup, NodeSpec
 from vsfuzzy_ros.testing import fresh_domain_ids, parameters, rclpy_on_fresh_domain
 
 MODEL = load_model()
@@ -52,7 +52,7 @@ def test_lockstep_steps_once_per_matching_command():
     node._on_command(command(0, (10.0, 1.0)))
     node._on_command(command(0, (10.0, 1.0)))  # a duplicate (a repeated answer): ignored
     node._on_command(command(5, (10.0, 1.0)))  # a future sample: ignored, stale
-    assert node.plant.sample == 1 and node.stale == 1 and node.repeated == 1
+    assert node.plant.sample == 1 and node.steps.stale == 1 and node.steps.repeated == 1
     assert [s.header.stamp.nanosec for s in out.states] == [0, NS]
     assert list(out.states[1].effort) == [10.0, 1.0]  # applied torque reported as effort
     assert out.true[1].position[0] > 0.0
@@ -92,12 +92,13 @@ def test_realtime_watchdog_zeroes_stale_commands():
     )
     node.pub_states.publish = lambda m: None
     t0 = node._last_stamp
-    node.latest_cmd = ((20.0, 2.0), t0)
+    node.latest_tau = (20.0, 2.0)
+    node.watchdog.command(t0 / NS)
     node._realtime_tick()
-    assert node.plant.applied == (20.0, 2.0) and node.watchdog_trips == 0
+    assert node.plant.applied == (20.0, 2.0) and node.watchdog.trips == 0
     node._last_stamp = t0 + 3 * NS  # the command is now 3 samples old
     node._realtime_tick()
-    assert node.plant.applied == (0.0, 0.0) and node.watchdog_trips == 1
+    assert node.plant.applied == (0.0, 0.0) and node.watchdog.trips == 1
     node.destroy_node()
 
 

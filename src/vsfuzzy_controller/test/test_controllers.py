@@ -12,7 +12,7 @@ from vsfuzzy_controller.controllers import (
     PidController,
 )
 from vsfuzzy_controller.settings import build_controller, default_parameters
-from vsfuzzy_ros.params import ParameterError
+from vsfuzzy_params import ParameterError
 
 T = 0.005
 
@@ -240,36 +240,6 @@ def test_soft_membership_blends_and_the_integral_leaks_instead_of_resetting(mode
         d.scaled_error, d.scaled_error_rate
     ) + d.membership * tables.pid(d.scaled_error, d.scaled_error_rate, d.scaled_error_integral)[0]
     assert d.output == pytest.approx(blend)
-
-
-def test_soft_switching_on_the_square_is_smoother_and_still_ends_within_two_counts(model):
-    """
-    Base axis: the switching spikes (25 N m on a ~5 N m baseline) at least halve.
-
-    Upper axis: the largest step falls too, but not to half: the fuzzy PD alone (no switching at
-    all) already has 0.30 N m steps there (one resolver count of error), more than half of crisp's
-    0.43 N m.
-    """
-    import numpy as np
-    from vsfuzzy_experiments.experiment import run_in_process, Scenario
-
-    runs = {}
-    for mode in ('crisp', 'soft'):
-        scenario = Scenario.load('square_200')
-        scenario.controller['switching.mode'] = mode  # the same (Table 1) scales
-        runs[mode] = run_in_process(scenario, model)
-    rate = {m: np.sqrt(np.mean(np.diff(r.torque, axis=0) ** 2, axis=0)) for m, r in runs.items()}
-    step = {m: np.max(np.abs(np.diff(r.torque, axis=0)), axis=0) for m, r in runs.items()}
-    print(
-        f'torque-rate RMS crisp {rate["crisp"]} soft {rate["soft"]}; largest step crisp '
-        f'{step["crisp"]} '
-        f'soft {step["soft"]} N m'
-    )
-    assert np.all(rate['soft'] < rate['crisp'])
-    assert step['soft'][0] <= 0.5 * step['crisp'][0] and step['soft'][1] < step['crisp'][1]
-    counts = np.array([j.radians_per_count for j in model.joints])
-    final = np.abs(runs['soft'].theta_ref[-1] - runs['soft'].theta_true[-1]) / counts
-    assert np.all(final <= 2.0), final
 
 
 def test_laws_configure_validates_as_a_whole(model, vsf):

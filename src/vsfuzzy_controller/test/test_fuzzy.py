@@ -249,7 +249,7 @@ def test_a_reshaped_surface_stays_a_partition_odd_symmetric_and_monotone():
 def test_the_shape_is_a_controller_parameter():
     from scara_model import load_model
     from vsfuzzy_controller.settings import build_controller
-    from vsfuzzy_ros.params import ParameterError
+    from vsfuzzy_params import ParameterError
 
     model = load_model()
     paper = build_controller({'controller': 'vsfuzzy'}, model)

@@ -22,6 +22,7 @@ from rclpy.node import Node
 from scara_model import load_model
 from sensor_msgs.msg import JointState
 from vsfuzzy_msgs.msg import ControllerState, JointControlState
+from vsfuzzy_params import ParameterError, validate
 from vsfuzzy_ros import qos
 from vsfuzzy_ros.joint_state import (
     JointStateError,
@@ -30,7 +31,7 @@ from vsfuzzy_ros.joint_state import (
     stamp_to_ns,
 )
 from vsfuzzy_ros.node import run, StartupError
-from vsfuzzy_ros.params import declare_parameters, ParameterError, validate
+from vsfuzzy_ros.params import declare_parameters
 
 from .controllers import FuzzyController, PidController
 from .pairing import DUPLICATE, InputRejected, LockstepPairing, ReferenceBuffer

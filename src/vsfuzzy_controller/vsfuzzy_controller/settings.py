@@ -10,7 +10,7 @@ from __future__ import annotations
 from typing import Any, Mapping
 
 from scara_model import ScaraModel
-from vsfuzzy_ros.params import packaged_parameters, ParameterError, ParamSpec, validate
+from vsfuzzy_params import packaged_parameters, ParameterError, ParamSpec, validate
 
 from .controllers import (
     ANTI_WINDUP_MODES,

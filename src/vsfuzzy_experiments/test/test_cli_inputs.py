@@ -10,7 +10,7 @@ import subprocess
 import sys
 
 import pytest
-from vsfuzzy_experiments.processes import executable_path
+from vsfuzzy_ros.processes import executable_path
 
 SAMPLE = Path(__file__).resolve().parents[3] / 'bags' / 'sample' / 'square_200_vsfuzzy'
 
@@ -21,8 +21,9 @@ def scenario(tmp_path, text):
     return str(path)
 
 
-def cli(*args):
-    return [sys.executable, '-m', 'vsfuzzy_experiments.cli', *args]
+def cli(command, *args):
+    """Return the installed console entry point, as ``ros2 run vsfuzzy_experiments`` runs it."""
+    return [str(executable_path('vsfuzzy_experiments', command)), *args]
 
 
 CASES = {

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from scara_model import inverse_kinematics, load_model
+from scara_model import forward_kinematics, inverse_kinematics, load_model
 from vsfuzzy_experiments.bagio import BagError
 from vsfuzzy_experiments.metrics import (
     cartesian_error,
@@ -73,7 +73,7 @@ def test_compute_metrics_of_a_synthetic_run(model):
     mode[100:, 0] = 1
     sat = np.zeros((n, 2), dtype=bool)
     sat[:10, 1] = True
-    xr, yr = [float(v) for v in model.fk(0.5, 1.0)]
+    xr, yr = [float(v) for v in forward_kinematics(model, 0.5, 1.0)]
     run = Run(
         'synthetic',
         t,

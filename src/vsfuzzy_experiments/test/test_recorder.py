@@ -14,7 +14,7 @@ import textwrap
 import time
 
 import pytest
-from vsfuzzy_experiments.processes import NodeGroup, NodeSpec
+from vsfuzzy_ros.processes import NodeGroup, NodeSpec
 from vsfuzzy_ros.testing import fresh_domain_ids
 import yaml
 

@@ -74,7 +74,7 @@ def test_sample_bag_reads_with_rosbags():
 def test_replay_of_the_sample_bag_is_recorded_whole(tmp_path):
     import subprocess
 
-    from vsfuzzy_experiments.processes import executable_path, NodeGroup, NodeSpec
+    from vsfuzzy_ros.processes import executable_path, NodeGroup, NodeSpec
     from vsfuzzy_ros.testing import fresh_domain_ids
 
     bag = tmp_path / 'replayed'

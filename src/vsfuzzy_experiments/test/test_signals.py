@@ -5,7 +5,7 @@ import signal
 import time
 
 import pytest
-from vsfuzzy_experiments.processes import NodeGroup, NodeSpec
+from vsfuzzy_ros.processes import NodeGroup, NodeSpec
 from vsfuzzy_ros.testing import fresh_domain_ids
 
 pytestmark = pytest.mark.e2e

@@ -82,7 +82,7 @@ TUNED = Path(__file__).resolve().parents[2] / 'vsfuzzy_controller' / 'config' / 
 @pytest.mark.parametrize('law', ['vsfuzzy', 'vsfuzzy_soft', 'fuzzy_pd', 'pid'])
 def test_shipped_tuned_files_say_how_and_load_in_the_controller(law):
     from vsfuzzy_controller.settings import build_controller, SPECS
-    from vsfuzzy_ros.params import load_parameter_file, validate
+    from vsfuzzy_params import load_parameter_file, validate
 
     path = TUNED / f'{law}.yaml'
     text = path.read_text()
@@ -97,7 +97,7 @@ def test_shipped_tuned_files_say_how_and_load_in_the_controller(law):
 def test_a_bad_value_in_a_tuned_file_is_a_startup_error_naming_the_key(tmp_path):
     import subprocess
 
-    from vsfuzzy_experiments.processes import executable_path
+    from vsfuzzy_ros.processes import executable_path
     import yaml
 
     tree = yaml.safe_load((TUNED / 'vsfuzzy.yaml').read_text())

@@ -21,7 +21,7 @@ from pathlib import Path
 import sys
 
 from scara_model import load_model
-from vsfuzzy_ros.cli_args import new_path
+from vsfuzzy_params.cli import new_path
 
 from .bagio import BagError
 from .metrics import compute_metrics

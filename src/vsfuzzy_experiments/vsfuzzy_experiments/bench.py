@@ -280,7 +280,7 @@ def bench_planner(seconds: float = 10.0) -> None:
         f'  plan + validate the hexagon at 400 mm/s ({ref.samples} samples): '
         f'median {np.median(t) / 1e6:.2f} ms, max {np.max(t) / 1e6:.2f} ms (target <= 50 ms)'
     )
-    from .processes import NodeGroup, NodeSpec
+    from vsfuzzy_ros.processes import NodeGroup, NodeSpec
 
     spec = NodeSpec(
         'planner',
@@ -323,8 +323,7 @@ def bench_latency(samples: int) -> None:
     from vsfuzzy_ros import qos
     from vsfuzzy_ros.joint_state import make_joint_state
     from vsfuzzy_ros.node import make_executor
-
-    from .processes import NodeGroup, NodeSpec
+    from vsfuzzy_ros.processes import NodeGroup, NodeSpec
 
     model = load_model()
     names = model.joint_names
@@ -387,7 +386,7 @@ def bench_latency(samples: int) -> None:
 
 
 def bench_loop(seconds: float) -> None:
-    from .processes import NodeGroup, NodeSpec
+    from vsfuzzy_ros.processes import NodeGroup, NodeSpec
 
     print(
         f'\n== closed loop over DDS in lock-step: sim + controller + planner, {seconds:.0f} s '
@@ -431,9 +430,8 @@ def _flood_once(rate: float, seconds: float) -> tuple[int, int, int]:
     import signal
     import subprocess
 
+    from vsfuzzy_ros.processes import NodeGroup, NodeSpec
     import yaml
-
-    from .processes import NodeGroup, NodeSpec
 
     topics = [f'/flood/t{i}' for i in range(5)]
     with tempfile.TemporaryDirectory() as tmp:
@@ -586,7 +584,7 @@ def _rss_mb(pid: int) -> float:
 
 
 def bench_soak(seconds: float) -> None:
-    from .processes import NodeGroup, NodeSpec
+    from vsfuzzy_ros.processes import NodeGroup, NodeSpec
 
     print(
         f'\n== soak: {seconds:.0f} s of simulated lock-step (sim + controller + planner + '

@@ -17,11 +17,11 @@ import sys
 import time
 
 from scara_model import load_model
-from vsfuzzy_ros.cli_args import host_port, number
+from vsfuzzy_params.cli import host_port, number
+from vsfuzzy_ros.processes import DISCOVERY
 
 from .experiment import run_in_process, run_over_dds, Scenario, ScenarioError, stderr_progress
 from .metrics import compute_metrics
-from .processes import DISCOVERY
 from .report import metrics_table, plot_errors, plot_torque, plot_xy, text_table, write_report
 
 CONTROLLERS = ('vsfuzzy', 'fuzzy_pd', 'pid')
@@ -224,8 +224,8 @@ def cmd_reproduce(options) -> int:
     return reproduce(out, dds=options.dds, domain=private_domain())
 
 
-def main(args=None) -> int:
-    parser = argparse.ArgumentParser(prog='vsfuzzy-experiments')
+def main(args=None, prog: str = 'python -m vsfuzzy_experiments.cli') -> int:
+    parser = argparse.ArgumentParser(prog=prog)
     sub = parser.add_subparsers(dest='command', required=True)
     p = sub.add_parser('experiment', help='run one scenario')
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
@@ -305,6 +305,25 @@ def main(args=None) -> int:
     except (RuntimeError, TimeoutError) as exc:
         print(f'\nerror: {exc}', file=sys.stderr)
         return 1
+
+
+def _entry_point(command: str) -> int:
+    return main([command, *sys.argv[1:]], prog='ros2 run vsfuzzy_experiments')
+
+
+def experiment_main() -> int:
+    """Run ``ros2 run vsfuzzy_experiments experiment SCENARIO ...`` (scripts/experiment)."""
+    return _entry_point('experiment')
+
+
+def demo_main() -> int:
+    """Run ``ros2 run vsfuzzy_experiments demo`` (scripts/demo)."""
+    return _entry_point('demo')
+
+
+def reproduce_main() -> int:
+    """Run ``ros2 run vsfuzzy_experiments reproduce_paper`` (scripts/reproduce-paper)."""
+    return _entry_point('reproduce')
 
 
 if __name__ == '__main__':

@@ -26,9 +26,9 @@ from path_planner.trajectory import Reference
 from scara_model import ScaraModel
 from scara_sim.settings import build_plant
 from vsfuzzy_controller.settings import build_controller
+from vsfuzzy_ros.processes import apply_network_defaults, NodeGroup, NodeSpec
 import yaml
 
-from .processes import apply_network_defaults, NodeGroup, NodeSpec
 from .runs import load_bag, Run
 
 __all__ = [
@@ -143,7 +143,7 @@ class Scenario:
         is unusable.
         """
         from vsfuzzy_controller.settings import SPECS
-        from vsfuzzy_ros.params import load_parameter_file, ParameterError, validate
+        from vsfuzzy_params import load_parameter_file, ParameterError, validate
 
         try:
             values = load_parameter_file(path, 'controller')
@@ -173,7 +173,7 @@ class Scenario:
         from path_planner.trajectory import PathError
         from scara_sim.settings import SPECS as SIM
         from vsfuzzy_controller.settings import SPECS as CONTROLLER
-        from vsfuzzy_ros.params import ParameterError, validate
+        from vsfuzzy_params import ParameterError, validate
 
         for block, specs, values in (
             ('planner', PLANNER, self.planner),

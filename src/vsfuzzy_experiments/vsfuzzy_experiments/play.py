@@ -23,7 +23,7 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
-from vsfuzzy_ros.cli_args import number
+from vsfuzzy_params.cli import number
 
 from .bagio import BagError
 from .record import message_class

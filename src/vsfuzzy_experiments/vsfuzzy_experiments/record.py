@@ -25,8 +25,8 @@ import time
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
+from vsfuzzy_params import check_overrides, ParameterError
 from vsfuzzy_ros.node import request_exit, run, StartupError
-from vsfuzzy_ros.params import check_overrides, ParameterError
 
 from .bagio import BagError, BagWriter, qos_for_bag, SequenceGaps
 

@@ -451,7 +451,7 @@ class Progress:
 
 
 def main(args=None) -> int:
-    from vsfuzzy_ros.cli_args import number
+    from vsfuzzy_params.cli import number
 
     parser = argparse.ArgumentParser(
         prog='tune',

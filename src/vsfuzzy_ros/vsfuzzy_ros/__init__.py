@@ -1,6 +1,7 @@
 """
-The thin ROS layer shared by the vsfuzzy nodes.
+The thin ROS layer shared by the vsfuzzy nodes (rclpy).
 
-``vsfuzzy_ros.params`` is pure Python (the cores use it to validate settings); the other modules
-import rclpy.
+Parameter declaration on a node, QoS profiles, JointState conversion, the node main loop, and
+starting the nodes as processes.  The parameter specifications themselves are pure:
+``vsfuzzy_params``.
 """

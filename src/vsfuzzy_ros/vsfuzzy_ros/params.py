@@ -1,180 +1,17 @@
 """
-Parameter specifications shared by the project's nodes: name, type, description, range, choices.
+Parameters on a ROS node: declaration with descriptors, and reading them back validated.
 
-Each node lists its parameters once as :class:`ParamSpec` objects; the defaults come from the
-node's YAML file in ``config/`` (ROS 2 parameter-file format), so a value lives in one place.
-Validation is pure Python (used at start-up, on every runtime change, and by the in-process
-experiment runner). :func:`declare_parameters` turns the specs into ROS parameter declarations with
-descriptors; it only needs a node object and imports ``rcl_interfaces`` when called, so this module
-stays importable without ROS.
+The specifications, defaults and validation are pure (``vsfuzzy_params``); this module only
+turns them into declarations on an rclpy node.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-import math
-from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Iterable, Mapping
 
-import yaml
+from vsfuzzy_params import check_overrides, ParameterError, ParamSpec
 
-__all__ = [
-    'ParamSpec',
-    'ParameterError',
-    'load_parameter_file',
-    'packaged_parameters',
-    'validate',
-    'declare_parameters',
-    'read_parameters',
-]
-
-KINDS = ('double', 'int', 'bool', 'string', 'double_array', 'string_array')
-
-
-class ParameterError(ValueError):
-    """A parameter value is out of range, of the wrong type, or unknown; the message names it."""
-
-    def __init__(self, name: str, message: str) -> None:
-        super().__init__(f"parameter '{name}': {message}")
-        self.name = name
-
-
-@dataclass(frozen=True)
-class ParamSpec:
-    name: str
-    kind: str
-    description: str
-    lo: float | None = None  # inclusive range for numbers (each element for arrays)
-    hi: float | None = None
-    choices: tuple[str, ...] = ()
-    length: int | None = None  # required length of an array
-    read_only: bool = False  # cannot change after start-up
-    lo_exclusive: bool = False  # lo itself not allowed (e.g. a time step > 0)
-
-    def __post_init__(self) -> None:
-        if self.kind not in KINDS:
-            raise ValueError(f'{self.name}: unknown kind {self.kind}')
-
-    def check(self, value: Any) -> Any:
-        """Return the value normalised to the spec's type, or ParameterError."""
-        kind = self.kind
-        if kind in ('double', 'int'):
-            value = self._number(value, kind == 'int')
-        elif kind == 'bool':
-            if not isinstance(value, bool):
-                raise ParameterError(self.name, f'expected true or false, got {value!r}')
-        elif kind == 'string':
-            if not isinstance(value, str):
-                raise ParameterError(self.name, f'expected a string, got {value!r}')
-            if self.choices and value not in self.choices:
-                raise ParameterError(
-                    self.name, f"'{value}' is not one of {', '.join(self.choices)}"
-                )
-        else:
-            if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
-                try:
-                    value = list(value)
-                except TypeError:
-                    raise ParameterError(self.name, f'expected a list, got {value!r}') from None
-            if self.length is not None and len(value) != self.length:
-                raise ParameterError(self.name, f'expected {self.length} values, got {len(value)}')
-            if kind == 'double_array':
-                value = [self._number(v, False) for v in value]
-            else:
-                if not all(isinstance(v, str) for v in value):
-                    raise ParameterError(self.name, f'expected a list of strings, got {value!r}')
-                value = list(value)
-        return value
-
-    def _number(self, value: Any, integer: bool) -> float | int:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ParameterError(self.name, f'expected a number, got {value!r}')
-        if integer and float(value) != int(value):
-            raise ParameterError(self.name, f'expected a whole number, got {value!r}')
-        value = int(value) if integer else float(value)
-        if not math.isfinite(value):
-            raise ParameterError(self.name, f'must be finite, got {value}')
-        if self.lo is not None and (value < self.lo or (self.lo_exclusive and value == self.lo)):
-            raise ParameterError(self.name, f'{value} is below the range {self.range_text()}')
-        if self.hi is not None and value > self.hi:
-            raise ParameterError(self.name, f'{value} is above the range {self.range_text()}')
-        return value
-
-    def range_text(self) -> str:
-        left = '(' if self.lo_exclusive else '['
-        lo = '-inf' if self.lo is None else self.lo
-        hi = 'inf' if self.hi is None else self.hi
-        return f'{left}{lo}, {hi}]'
-
-
-def load_parameter_file(path: str | Path, node_name: str | None = None) -> dict[str, Any]:
-    """
-    Read a ROS 2 parameter file as a flat {dotted.name: value}.
-
-    Only the ``/**`` and ``node_name`` sections are read.
-    """
-    try:
-        data = yaml.safe_load(Path(path).read_text())
-    except OSError as exc:
-        raise ParameterError('params-file', f'cannot read {path}: {exc.strerror}') from exc
-    except yaml.YAMLError as exc:
-        raise ParameterError('params-file', f'{path} is not valid YAML: {exc}') from exc
-    if not isinstance(data, Mapping):
-        raise ParameterError('params-file', f'{path}: expected a mapping of node names')
-    flat: dict[str, Any] = {}
-    for section, body in data.items():
-        if section not in ('/**', node_name, f'/{node_name}') or not isinstance(body, Mapping):
-            continue
-        params = body.get('ros__parameters')
-        if not isinstance(params, Mapping):
-            raise ParameterError(
-                'params-file', f"{path}: section '{section}' has no ros__parameters"
-            )
-        _flatten(params, '', flat)
-    return flat
-
-
-def packaged_parameters(package: str, filename: str) -> dict[str, Any]:
-    """
-    Return a node's defaults.
-
-    ``<package>/data/<filename>`` (installed with the Python package).
-    """
-    from importlib import resources
-
-    with resources.as_file(resources.files(package).joinpath('data', filename)) as path:
-        return load_parameter_file(path)
-
-
-def _flatten(tree: Mapping[str, Any], prefix: str, out: dict[str, Any]) -> None:
-    for key, value in tree.items():
-        name = f'{prefix}{key}'
-        if isinstance(value, Mapping):
-            _flatten(value, name + '.', out)
-        else:
-            out[name] = value
-
-
-def validate(
-    specs: Iterable[ParamSpec], values: Mapping[str, Any], *, require_all: bool = True
-) -> dict[str, Any]:
-    """
-    Check every value against its spec.
-
-    Unknown names and (optionally) missing ones are errors.
-    """
-    specs = {s.name: s for s in specs}
-    unknown = sorted(set(values) - set(specs))
-    if unknown:
-        raise ParameterError(unknown[0], f'unknown parameter (known: {", ".join(sorted(specs))})')
-    out = {}
-    for name, spec in specs.items():
-        if name not in values:
-            if require_all:
-                raise ParameterError(name, 'missing (no value and no default)')
-            continue
-        out[name] = spec.check(values[name])
-    return out
+__all__ = ['declare_parameters', 'read_parameters']
 
 
 def declare_parameters(
@@ -242,31 +79,6 @@ def declare_parameters(
         values[spec.name] = spec.check(param.value)
     check_overrides(getattr(node, '_parameter_overrides', {}), [s.name for s in specs])
     return values
-
-
-# Parameters every rclpy node has, or that ROS tools set on any node.
-STANDARD_PARAMETERS = ('use_sim_time', 'start_type_description_service')
-
-
-def check_overrides(overrides, known: Sequence[str]) -> None:
-    """
-    Refuse overrides that name no parameter of the node.
-
-    An override (``-p`` or a --params-file entry) with an unknown name is a ParameterError naming
-    the nearest valid name, not a value silently ignored.
-    """
-    import difflib
-
-    valid = list(known) + list(STANDARD_PARAMETERS)
-    for name in sorted(overrides):
-        if name in valid or name.startswith('qos_overrides.'):
-            continue
-        near = difflib.get_close_matches(name, valid, n=1, cutoff=0.5)
-        raise ParameterError(
-            name,
-            'unknown parameter'
-            + (f"; did you mean '{near[0]}'?" if near else f' (known: {", ".join(known)})'),
-        )
 
 
 def read_parameters(node, specs: Iterable[ParamSpec]) -> dict[str, Any]:

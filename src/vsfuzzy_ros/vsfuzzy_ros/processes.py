@@ -34,11 +34,7 @@ DISCOVERY = ('localhost', 'subnet')
 
 
 def fastdds_profile() -> str | None:
-    """
-    Return the project's Fast DDS profile.
-
-    (vsfuzzy_ros/config/fastdds_profiles.xml), if installed.
-    """
+    """Return the installed Fast DDS profile (vsfuzzy_ros/config/fastdds_profiles.xml) or None."""
     try:
         from ament_index_python.packages import get_package_share_directory
 

@@ -1,0 +1,62 @@
+"""
+The command watchdog of the drives, real or simulated (pure: no clock, no I/O).
+
+Time is counted in samples.  A command is fresh while the sample being run is at most ``limit``
+samples after the sample the command was for; without a fresh command the outputs go to zero.
+The hardware bridge counts board samples (:class:`~scara_sim.safety.DriveSafety` latches a fault
+when it expires); the real-time simulator counts its own samples from the stamps (it runs the
+sample with zero torque).  Both use this one type.
+"""
+
+from __future__ import annotations
+
+__all__ = ['CommandWatchdog']
+
+
+class CommandWatchdog:
+    """Freshness of the latest command, with the transitions a node reports once each."""
+
+    def __init__(self, limit: float) -> None:
+        self.limit = self._checked(limit)
+        self.last_command: float | None = None  # the sample the latest command was for
+        self.expired = False  # the state at the last check
+        self.trips = 0  # checks that found no fresh command
+
+    @staticmethod
+    def _checked(limit: float) -> float:
+        if not limit >= 1:
+            raise ValueError(f'watchdog_samples must be >= 1, got {limit}')
+        return limit
+
+    def configure(self, limit: float) -> None:
+        self.limit = self._checked(limit)
+
+    @property
+    def armed(self) -> bool:
+        return self.last_command is not None
+
+    def command(self, sample: float) -> None:
+        """Record a command for ``sample`` (arms the watchdog)."""
+        self.last_command = sample
+
+    def disarm(self) -> None:
+        self.last_command = None
+        self.expired = False
+
+    def fresh(self, sample: float) -> bool:
+        return self.last_command is not None and sample - self.last_command <= self.limit
+
+    def check(self, sample: float) -> str | None:
+        """
+        Check before running ``sample``: 'expired' or 'recovered' on a change, else None.
+
+        An unarmed watchdog expires too (no command at all is no fresh command).
+        """
+        fresh = self.fresh(sample)
+        if not fresh:
+            self.trips += 1
+        change = None
+        if fresh == self.expired:
+            change = 'recovered' if fresh else 'expired'
+        self.expired = not fresh
+        return change

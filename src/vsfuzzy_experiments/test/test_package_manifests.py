@@ -1,0 +1,156 @@
+"""
+Every package.xml declares what its package imports, and nothing it does not.
+
+The imports of each package of the workspace (its modules; its tests separately) are read with
+``ast`` (with interface types named as 'pkg/msg/Type', which are imported at run time) and mapped
+to rosdep keys; they must equal the package's ``exec_depend`` / ``depend``
+(modules) and ``test_depend`` (what only the tests import).  The same walk checks the layering:
+no package imports a package above it, tests included, and the pure cores import no rclpy.
+"""
+
+import ast
+from pathlib import Path
+import re
+import sys
+import xml.etree.ElementTree as ET
+
+import pytest
+
+WORKSPACE = Path(__file__).resolve().parents[2]
+
+# Import name -> rosdep key.  ROS packages (and the workspace's own) are their own key.  Keys of
+# packages that are on PyPI only follow rosdistro's ``python3-<name>-pip`` naming.
+KEYS = {
+    'numpy': 'python3-numpy',
+    'yaml': 'python3-yaml',
+    'scipy': 'python3-scipy',
+    'matplotlib': 'python3-matplotlib',
+    'serial': 'python3-serial',
+    'pytest': 'python3-pytest',
+    'hypothesis': 'python3-hypothesis',
+    'optuna': 'python3-optuna',
+    'mcap': 'python3-mcap-pip',
+    'mcap_ros2': 'python3-mcap-ros2-support-pip',
+    'rosbags': 'python3-rosbags-pip',
+    'pinocchio': 'pinocchio',
+}
+ROS = {
+    'rclpy',
+    'rcl_interfaces',
+    'builtin_interfaces',
+    'std_msgs',
+    'std_srvs',
+    'sensor_msgs',
+    'geometry_msgs',
+    'nav_msgs',
+    'diagnostic_msgs',
+    'rosgraph_msgs',
+    'ament_index_python',
+    'ament_flake8',
+    'ament_pep257',
+}
+# Imported only by scripts/bench for its cross-check, installed by it from requirements/bench.txt.
+OPTIONAL = {'skfuzzy', 'simpful'}
+# The order of the layers: a package may import only packages of a lower layer.
+LAYERS = {
+    'scara_model': 0,
+    'vsfuzzy_params': 0,
+    'vsfuzzy_msgs': 1,
+    'vsfuzzy_ros': 1,
+    'path_planner': 2,
+    'scara_sim': 2,
+    'vsfuzzy_controller': 2,
+    'vsfuzzy_experiments': 3,
+}
+# Modules that decide, compute or validate: no rclpy, no package that needs it.
+PURE = [
+    'scara_model/scara_model',
+    'vsfuzzy_params/vsfuzzy_params',
+    'path_planner/path_planner/trajectory.py',
+    'path_planner/path_planner/settings.py',
+    'scara_sim/scara_sim/plant.py',
+    'scara_sim/scara_sim/settings.py',
+    'scara_sim/scara_sim/safety.py',
+    'scara_sim/scara_sim/lockstep.py',
+    'scara_sim/scara_sim/link',
+    'vsfuzzy_controller/vsfuzzy_controller/controllers.py',
+    'vsfuzzy_controller/vsfuzzy_controller/fuzzy.py',
+    'vsfuzzy_controller/vsfuzzy_controller/lut.py',
+    'vsfuzzy_controller/vsfuzzy_controller/pairing.py',
+    'vsfuzzy_controller/vsfuzzy_controller/settings.py',
+    'vsfuzzy_controller/vsfuzzy_controller/tuning.py',
+]
+NEEDS_RCLPY = {'rclpy', 'vsfuzzy_ros', 'vsfuzzy_msgs', 'rcl_interfaces'}
+
+INTERFACE = re.compile(r'^([a-z_]+)/(msg|srv)/[A-Z]\w*$')
+PACKAGES = sorted(p.parent.name for p in WORKSPACE.glob('*/package.xml'))
+
+
+def imports(files) -> set[str]:
+    names = set()
+    for f in files:
+        for node in ast.walk(ast.parse(f.read_text(), str(f))):
+            if isinstance(node, ast.Import):
+                names |= {a.name.split('.')[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                names.add(node.module.split('.')[0])
+            elif isinstance(node, ast.Constant) and isinstance(node.value, str):
+                # A type named as 'pkg/msg/Type' is imported at run time (the recorder does).
+                match = INTERFACE.match(node.value)
+                if match:
+                    names.add(match.group(1))
+    return {n for n in names if n not in sys.stdlib_module_names}
+
+
+def python_files(package: str, tests: bool) -> list[Path]:
+    root = WORKSPACE / package
+    return [
+        f
+        for f in root.rglob('*.py')
+        if f.name != 'setup.py' and ('test' in f.relative_to(root).parts) == tests
+    ]
+
+
+def keys(names: set[str], package: str) -> set[str]:
+    out = set()
+    for name in names - OPTIONAL - {package}:
+        if name in ROS or name in LAYERS:
+            out.add(name)
+        else:
+            assert name in KEYS, f'{package} imports {name}: add its rosdep key to KEYS'
+            out.add(KEYS[name])
+    return out
+
+
+def declared(package: str, *tags: str) -> set[str]:
+    root = ET.parse(WORKSPACE / package / 'package.xml').getroot()
+    return {e.text.strip() for tag in tags for e in root.findall(tag)}
+
+
+def test_every_package_is_layered():
+    assert sorted(LAYERS) == PACKAGES
+
+
+@pytest.mark.parametrize('package', PACKAGES)
+def test_package_xml_declares_what_the_package_imports(package):
+    code = keys(imports(python_files(package, tests=False)), package)
+    tests = keys(imports(python_files(package, tests=True)), package)
+    build_type = ET.parse(WORKSPACE / package / 'package.xml').getroot().find('export/build_type')
+    if build_type.text == 'ament_python':
+        assert declared(package, 'exec_depend', 'depend') == code
+    assert declared(package, 'test_depend') == tests - code - declared(package, 'depend')
+
+
+@pytest.mark.parametrize('package', PACKAGES)
+def test_no_package_imports_one_above_it(package):
+    used = imports(python_files(package, False) + python_files(package, True)) & set(LAYERS)
+    above = {p for p in used - {package} if LAYERS[p] >= LAYERS[package]}
+    assert not above, f'{package} imports {sorted(above)}'
+
+
+@pytest.mark.parametrize('module', PURE)
+def test_pure_cores_import_no_ros(module):
+    path = WORKSPACE / module
+    files = sorted(path.rglob('*.py')) if path.is_dir() else [path]
+    assert files
+    assert not imports(files) & NEEDS_RCLPY

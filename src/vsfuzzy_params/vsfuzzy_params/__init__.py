@@ -1,0 +1,26 @@
+"""
+Parameter specifications, defaults, validation and command-line value types (pure Python).
+
+No rclpy: the pure cores (planner, controller laws, plant) validate their settings with it and
+install and test without ROS.  ``vsfuzzy_ros.params`` declares the specs on a node.
+"""
+
+from .spec import (
+    check_overrides,
+    load_parameter_file,
+    packaged_parameters,
+    ParameterError,
+    ParamSpec,
+    STANDARD_PARAMETERS,
+    validate,
+)
+
+__all__ = [
+    'ParamSpec',
+    'ParameterError',
+    'STANDARD_PARAMETERS',
+    'check_overrides',
+    'load_parameter_file',
+    'packaged_parameters',
+    'validate',
+]

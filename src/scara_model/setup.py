@@ -14,6 +14,7 @@ setup(
     ],
     install_requires=['setuptools', 'numpy', 'PyYAML'],
     zip_safe=True,
+    extras_require={'test': ['pytest']},
     maintainer='vsfuzzy developers',
     maintainer_email='dev@vsfuzzy.invalid',
     description='The SCARA robot model: constants, kinematics, dynamics, conversions (pure '

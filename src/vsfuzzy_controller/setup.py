@@ -17,6 +17,7 @@ setup(
     ],
     install_requires=['setuptools'],
     zip_safe=True,
+    extras_require={'test': ['pytest']},
     maintainer='vsfuzzy developers',
     maintainer_email='dev@vsfuzzy.invalid',
     description='The variable-structure fuzzy controller (fuzzy PD switching to a three-input '

@@ -17,6 +17,15 @@ rosidl_generate_interfaces(${PROJECT_NAME}
 )
 
 ament_export_dependencies(rosidl_default_runtime)
+
+if(BUILD_TESTING)
+  # The Python tests (messages over real DDS, the ROS linters) through ctest, so that
+  # `colcon test --packages-select vsfuzzy_msgs` runs them.
+  find_package(ament_cmake_pytest REQUIRED)
+  ament_add_pytest_test(test_msgs_over_dds test/test_msgs_over_dds.py TIMEOUT 120)
+  ament_add_pytest_test(test_flake8 test/test_flake8.py)
+  ament_add_pytest_test(test_pep257 test/test_pep257.py)
+endif()
 ament_package()
 
 # ROS 2 wheels from PyPI export imported targets whose include directories point at the wheel

@@ -12,6 +12,7 @@ setup(
     ],
     install_requires=['setuptools', 'PyYAML'],
     zip_safe=True,
+    extras_require={'test': ['pytest']},
     maintainer='vsfuzzy developers',
     maintainer_email='dev@vsfuzzy.invalid',
     description='Parameter specifications, defaults and validation of the vsfuzzy nodes (pure).',

@@ -13,6 +13,7 @@ setup(
     ],
     install_requires=['setuptools', 'PyYAML'],
     zip_safe=True,
+    extras_require={'test': ['pytest']},
     maintainer='vsfuzzy developers',
     maintainer_email='dev@vsfuzzy.invalid',
     description='The ROS layer shared by the vsfuzzy nodes: parameters, QoS, JointState, node '

@@ -71,7 +71,6 @@ class JointSpec:
     coulomb_friction: float  # N m (also the stiction level T_i)
     counts_per_rev: int  # resolver counts per revolution
     position_limits: tuple[float, float]  # rad
-    controller_output_scale: float  # N m per unit of the fuzzy output U
 
     @property
     def radians_per_count(self) -> float:
@@ -249,7 +248,6 @@ def _joint(entry: Mapping[str, Any], index: int) -> JointSpec:
         coulomb_friction=_number(entry, 'coulomb_friction', where, allow_zero=True),
         counts_per_rev=int(counts),
         position_limits=(float(limits_raw[0]), float(limits_raw[1])),
-        controller_output_scale=_number(entry, 'controller_output_scale', where),
     )
 
 

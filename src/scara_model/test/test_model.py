@@ -49,7 +49,6 @@ def test_paper_constants(model):
     assert [j.counts_per_rev for j in model.joints] == [38400, 25600]
     assert model.joints[0].speed_limit == pytest.approx(3 * 2 * math.pi)
     assert model.joints[1].speed_limit == pytest.approx(4.5 * 2 * math.pi)
-    assert [j.controller_output_scale for j in model.joints] == [145.0, 9.8]
     assert model.payload('paper') == Payload(3.76, 0.012)
 
 

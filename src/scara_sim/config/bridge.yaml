@@ -11,13 +11,11 @@
     key_file: ''              # the arm's link secret (owner-only); '' = the default key, created on first use
     allow_unauthenticated: false   # true: the outputs may be enabled over a link without a key
 
-    counts_per_rev: [38400, 25600]   # resolver counts per revolution (paper §3)
-    volts_per_newton_metre: [0.06802721088435375, 1.0204081632653061]   # drive gain: 10 V / (147, 9.8) N m
     offsets: [0.0, 0.0]       # rad added after counts -> rad (the arm's zero)
     signs: [1, 1]             # +1 / -1: counter direction relative to the joint's
-    position_lower: [-3.141592653589793, -2.6]   # rad: beyond -> fault, outputs to 0 V
-    position_upper: [3.141592653589793, 2.6]
-    speed_limits: [18.84955592153876, 28.274333882308138]   # rad/s (3, 4.5 rev/s): beyond -> fault
+    # Derived from scara_model's scara.yaml unless set here (a real arm's factory values are
+    # overrides, e.g. -p counts_per_rev:=[38400,25600]): counts_per_rev, volts_per_newton_metre
+    # (the drives' full-scale volts / torque limit), position_lower, position_upper, speed_limits.
 
     watchdog_samples: 20      # board samples (100 ms, as EtherCAT's default sync-manager watchdog) without a
                               # fresh joint_commands while enabled -> 0 V, latched fault.  A PC that is not

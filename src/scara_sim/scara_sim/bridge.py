@@ -170,8 +170,22 @@ SPECS = (
 )
 
 
+def model_parameters(model) -> dict:
+    """Return the arm's drive parameters as the model gives them (a real arm overrides them)."""
+    return {
+        'counts_per_rev': [int(j.counts_per_rev) for j in model.joints],
+        'volts_per_newton_metre': [model.volts_per_newton_metre(j) for j in range(2)],
+        'position_lower': [j.position_limits[0] for j in model.joints],
+        'position_upper': [j.position_limits[1] for j in model.joints],
+        'speed_limits': list(model.speed_limits),
+    }
+
+
 def default_parameters() -> dict:
-    return packaged_parameters('scara_sim', 'bridge.yaml')
+    """Return the bridge's defaults: the drive values derived from the model, then bridge.yaml."""
+    from scara_model import load_model
+
+    return {**model_parameters(load_model()), **packaged_parameters('scara_sim', 'bridge.yaml')}
 
 
 def drive_limits(p) -> DriveLimits:

@@ -19,7 +19,7 @@
       error: [0.30, 0.10]              # rad
       error_rate: [4.0, 4.0]           # rad/s
       error_integral: [3.0e-4, 8.0e-4] # rad s
-      output: [145.0, 9.8]             # N m (paper §3)
+      output: [145.0, 9.8]             # N m per unit of U (paper §3 / Table 1: u1 = 145 U, u2 = 9.8 U)
 
     # Steady-state detection (paper §2.2; values are the project's, DESIGN.md §2).
     switching:

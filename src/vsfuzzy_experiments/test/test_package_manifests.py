@@ -138,7 +138,9 @@ def test_package_xml_declares_what_the_package_imports(package):
     build_type = ET.parse(WORKSPACE / package / 'package.xml').getroot().find('export/build_type')
     if build_type.text == 'ament_python':
         assert declared(package, 'exec_depend', 'depend') == code
-    assert declared(package, 'test_depend') == tests - code - declared(package, 'depend')
+    runner = {'ament_cmake_pytest'} if build_type.text == 'ament_cmake' else set()
+    expected = tests - code - declared(package, 'depend')
+    assert declared(package, 'test_depend') == expected | runner
 
 
 @pytest.mark.parametrize('package', PACKAGES)

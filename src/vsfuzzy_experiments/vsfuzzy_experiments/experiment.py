@@ -23,7 +23,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 from path_planner.settings import plan_from_parameters
 from path_planner.trajectory import Reference
-from scara_model import ScaraModel
+from scara_model import load_model, ScaraModel
 from scara_sim.settings import build_plant
 from vsfuzzy_controller.settings import build_controller
 from vsfuzzy_ros.processes import apply_network_defaults, NodeGroup, NodeSpec
@@ -40,10 +40,7 @@ __all__ = [
     'run_in_process',
     'run_on_hardware',
     'run_over_dds',
-    'PAYLOADS',
 ]
-
-PAYLOADS = {'none': (0.0, 0.0), 'paper': (3.76, 0.012)}
 
 
 class ScenarioError(ValueError):
@@ -109,8 +106,9 @@ class Scenario:
         if controller is not None:
             s.controller['controller'] = controller
         if payload is not None:
-            if isinstance(payload, str) and payload in PAYLOADS:
-                mass, inertia = PAYLOADS[payload]
+            named = load_model().payloads  # the model's named payloads ('none', 'paper')
+            if isinstance(payload, str) and payload in named:
+                mass, inertia = named[payload].mass, named[payload].inertia
             else:
                 try:
                     mass, inertia = float(payload), 0.0

@@ -30,7 +30,6 @@ joints:
     coulomb_friction: {value: 3.2, source: "paper §3: T1 = 3.2 N m"}
     counts_per_rev: {value: 38400, source: "paper §3: resolver resolution"}
     position_limits: {value: [-3.141592653589793, 3.141592653589793], source: "project: one turn either way (paper gives none)"}
-    controller_output_scale: {value: 145.0, source: "paper §3 / Table 1: u1 = 145 U"}
   - name: upper_joint
     torque_limit: {value: 9.8, source: "paper §3: maximum torque of the upper motor"}
     speed_limit: {value: 28.274333882308138, source: "paper §3: 4.5 rev/s"}
@@ -38,4 +37,3 @@ joints:
     coulomb_friction: {value: 0.17, source: "paper §3: T2 = 0.17 N m"}
     counts_per_rev: {value: 25600, source: "paper §3: resolver resolution"}
     position_limits: {value: [-2.6, 2.6], source: "project: keeps the links from folding onto each other (paper gives none)"}
-    controller_output_scale: {value: 9.8, source: "paper §3 / Table 1: u2 = 9.8 U"}

@@ -183,8 +183,6 @@ def model_parameters(model) -> dict:
 
 def default_parameters() -> dict:
     """Return the bridge's defaults: the drive values derived from the model, then bridge.yaml."""
-    from scara_model import load_model
-
     return {**model_parameters(load_model()), **packaged_parameters('scara_sim', 'bridge.yaml')}
 
 

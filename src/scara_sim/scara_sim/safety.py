@@ -79,7 +79,6 @@ class DriveSafety:
         self.unauthenticated_reason = unauthenticated_reason
         self.enabled = False
         self.estop = False
-        self.armed = False  # a command arrived while enabled: the watchdog applies
         self.connected = False
         self.samples = 0  # board samples seen
         self.watchdog = CommandWatchdog(limits.watchdog_samples)
@@ -138,8 +137,7 @@ class DriveSafety:
                 ' (call ~/reset first)' if self.estop or self.faults else ''
             )
         self.enabled = True
-        self.armed = False
-        self.watchdog.disarm()
+        self.watchdog.disarm()  # it arms with the first command from now on
         return True, 'outputs enabled (the command watchdog arms with the first command)'
 
     def request_estop(self) -> bool:
@@ -161,8 +159,6 @@ class DriveSafety:
 
     def on_command(self) -> None:
         self.watchdog.command(self.samples)
-        if self.enabled:
-            self.armed = True
 
     def link_up(self) -> None:
         self.connected = True
@@ -191,7 +187,7 @@ class DriveSafety:
                 ):
                     new.append('speed_limit')
         self.samples += 1
-        if self.enabled and self.armed and not self.watchdog.fresh(self.samples):
+        if self.enabled and self.watchdog.armed and not self.watchdog.fresh(self.samples):
             if self.latch(
                 'watchdog',
                 f'command watchdog: no joint_commands for {self.limits.watchdog_samples} samples',

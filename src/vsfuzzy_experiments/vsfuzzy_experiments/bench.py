@@ -50,16 +50,7 @@ SECTIONS = (
     'tuner',
     'soak',
 )
-DEFAULT_SECTIONS = (
-    'controller',
-    'plant',
-    'planner',
-    'latency',
-    'loop',
-    'recorder',
-    'loss',
-    'tuner',
-)
+DEFAULT_SECTIONS = tuple(s for s in SECTIONS if s != 'soak')  # an hour: only on request
 
 
 def stats(samples_ns) -> str:
@@ -430,13 +421,15 @@ def _flood_once(rate: float, seconds: float) -> tuple[int, int, int]:
     import signal
     import subprocess
 
-    from vsfuzzy_ros.processes import NodeGroup, NodeSpec
+    from vsfuzzy_ros.processes import NodeGroup
     import yaml
+
+    from .experiment import recorder_spec
 
     topics = [f'/flood/t{i}' for i in range(5)]
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / 'bag'
-        spec = NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {}, ('-o', str(bag), *topics))
+        spec = recorder_spec(bag, topics=tuple(topics))
         with NodeGroup([spec], domain_id=_domain(), log_dir=Path(tmp) / 'logs') as group:
             out = subprocess.run(
                 [
@@ -586,6 +579,8 @@ def _rss_mb(pid: int) -> float:
 def bench_soak(seconds: float) -> None:
     from vsfuzzy_ros.processes import NodeGroup, NodeSpec
 
+    from .experiment import recorder_spec
+
     print(
         f'\n== soak: {seconds:.0f} s of simulated lock-step (sim + controller + planner + '
         'recorder, the '
@@ -594,13 +589,7 @@ def bench_soak(seconds: float) -> None:
     repeat = int(seconds / 5.3) + 2
     with tempfile.TemporaryDirectory() as tmp:
         specs = [
-            NodeSpec(
-                'recorder',
-                'vsfuzzy_experiments',
-                'record',
-                {'use_sim_time': True},
-                ('-o', str(Path(tmp) / 'bag'), '--compress'),
-            ),
+            recorder_spec(Path(tmp) / 'bag', sim_time=True, compress=True),
             NodeSpec('controller', 'vsfuzzy_controller', 'controller', {}),
             NodeSpec('planner', 'path_planner', 'planner', {'path': 'square', 'repeat': repeat}),
             NodeSpec(

@@ -223,6 +223,15 @@ def tuned_params_file(law: str) -> Path:
     return path
 
 
+def recorder_spec(
+    bag: Path, *, sim_time: bool = False, compress: bool = False, topics: tuple = ()
+) -> NodeSpec:
+    """Return the recorder as a process: every experiment topic (or ``topics``) to ``bag``."""
+    params = {'use_sim_time': True} if sim_time else {}
+    options = ('-o', str(bag), *(('--compress',) if compress else ()), *topics)
+    return NodeSpec('recorder', 'vsfuzzy_experiments', 'record', params, options)
+
+
 def run_in_process(scenario: Scenario, model: ScaraModel, *, surface=None) -> Run:
     """
     Return the scenario with the three cores in one loop.
@@ -307,13 +316,7 @@ def run_over_dds(
     }
     planner = {**scenario.planner, 'exit_when_done': True, 'min_reference_subscribers': 2}
     specs = [
-        NodeSpec(
-            'recorder',
-            'vsfuzzy_experiments',
-            'record',
-            {'use_sim_time': True},
-            ('-o', str(bag)) + (('--compress',) if compress else ()),
-        ),
+        recorder_spec(bag, sim_time=True, compress=compress),
         NodeSpec('controller', 'vsfuzzy_controller', 'controller', scenario.controller),
         NodeSpec('planner', 'path_planner', 'planner', planner),
         NodeSpec('sim', 'scara_sim', 'sim', sim),
@@ -420,7 +423,7 @@ def run_on_hardware(
 
     ref = scenario.plan(model)
     log_dir = Path(log_dir) if log_dir else bag.parent / f'{bag.name}.logs'
-    specs = [NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {}, ('-o', str(bag)))]
+    specs = [recorder_spec(bag)]
     if emulator_args is not None:
         payload = (
             str(scenario.sim.get('payload_mass', 0.0)),

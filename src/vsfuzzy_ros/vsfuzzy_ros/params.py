@@ -9,6 +9,9 @@ from __future__ import annotations
 
 from typing import Any, Iterable, Mapping
 
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import ParameterType as T
+from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 from vsfuzzy_params import check_overrides, ParameterError, ParamSpec
 
 __all__ = ['declare_parameters', 'read_parameters']
@@ -22,10 +25,6 @@ def declare_parameters(
 
     Overrides given on the command line or in a --params-file win over ``defaults``.
     """
-    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-    from rcl_interfaces.msg import ParameterType as T
-    from rclpy.exceptions import InvalidParameterTypeException, ParameterException
-
     types = {
         'double': T.PARAMETER_DOUBLE,
         'int': T.PARAMETER_INTEGER,

@@ -4,7 +4,14 @@ The SCARA robot model of the vsfuzzy project: constants, kinematics, dynamics, c
 Pure Python (numpy, PyYAML); no ROS import, so every package and every test can use it.
 """
 
-from .dynamics import coriolis, dynamics_params, DynamicsParams, kinetic_energy, mass_matrix
+from .dynamics import (
+    coriolis,
+    dynamics_params,
+    DynamicsParams,
+    kinetic_energy,
+    mass_matrix,
+    rigid_body_terms,
+)
 from .kinematics import (
     cartesian_velocity,
     forward_kinematics,
@@ -12,6 +19,7 @@ from .kinematics import (
     inverse_kinematics,
     inverse_kinematics_array,
     jacobian,
+    jacobian_entries,
     joint_velocities,
     radial_margin,
     singularity_distance,
@@ -24,6 +32,7 @@ from .model import (
     model_from_dict,
     ModelError,
     Payload,
+    saturate,
     ScaraModel,
 )
 
@@ -43,11 +52,14 @@ __all__ = [
     'inverse_kinematics',
     'inverse_kinematics_array',
     'jacobian',
+    'jacobian_entries',
     'joint_velocities',
     'kinetic_energy',
     'load_model',
     'mass_matrix',
     'model_from_dict',
     'radial_margin',
+    'rigid_body_terms',
+    'saturate',
     'singularity_distance',
 ]

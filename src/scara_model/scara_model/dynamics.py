@@ -20,7 +20,14 @@ import numpy as np
 
 from .model import Payload, ScaraModel
 
-__all__ = ['DynamicsParams', 'dynamics_params', 'mass_matrix', 'coriolis', 'kinetic_energy']
+__all__ = [
+    'DynamicsParams',
+    'dynamics_params',
+    'rigid_body_terms',
+    'mass_matrix',
+    'coriolis',
+    'kinetic_energy',
+]
 
 
 @dataclass(frozen=True)
@@ -42,26 +49,40 @@ def dynamics_params(model: ScaraModel, payload: Payload = Payload()) -> Dynamics
     )
 
 
+def rigid_body_terms(
+    p1: float, p2: float, p3: float, theta2: float, omega1: float, omega2: float
+) -> tuple[float, float, float, float, float]:
+    """
+    Return (m11, m12, m22, v1, v2): M(theta) [kg m^2] and v(theta, omega) [N m].
+
+    The one dynamics kernel: the simulator calls it several times per RK4 step, and
+    :func:`mass_matrix`, :func:`coriolis` and :func:`kinetic_energy` are built on it.
+    """
+    c = math.cos(theta2)
+    h = p1 * math.sin(theta2)
+    return (
+        p3 + 2.0 * p1 * c,
+        p2 + p1 * c,
+        p2,
+        -omega2 * (2.0 * omega1 + omega2) * h,
+        omega1 * omega1 * h,
+    )
+
+
 def mass_matrix(params: DynamicsParams, theta2: float) -> np.ndarray:
     """M(theta) [kg m^2], symmetric positive definite, shape (2, 2)."""
-    c2 = math.cos(theta2)
-    m12 = params.p2 + params.p1 * c2
-    return np.array([[params.p3 + 2.0 * params.p1 * c2, m12], [m12, params.p2]])
+    m11, m12, m22, _, _ = rigid_body_terms(params.p1, params.p2, params.p3, theta2, 0.0, 0.0)
+    return np.array([[m11, m12], [m12, m22]])
 
 
 def coriolis(
     params: DynamicsParams, theta2: float, omega1: float, omega2: float
 ) -> tuple[float, float]:
     """v(theta, omega) [N m]: Coriolis and centrifugal torques."""
-    h = params.p1 * math.sin(theta2)
-    return (-omega2 * (2.0 * omega1 + omega2) * h, omega1 * omega1 * h)
+    return rigid_body_terms(params.p1, params.p2, params.p3, theta2, omega1, omega2)[3:]
 
 
 def kinetic_energy(params: DynamicsParams, theta2: float, omega1: float, omega2: float) -> float:
     """0.5 omega^T M(theta) omega [J]."""
-    c2 = math.cos(theta2)
-    m11 = params.p3 + 2.0 * params.p1 * c2
-    m12 = params.p2 + params.p1 * c2
-    return 0.5 * (
-        m11 * omega1 * omega1 + 2.0 * m12 * omega1 * omega2 + params.p2 * omega2 * omega2
-    )
+    m11, m12, m22, _, _ = rigid_body_terms(params.p1, params.p2, params.p3, theta2, 0.0, 0.0)
+    return 0.5 * (m11 * omega1 * omega1 + 2.0 * m12 * omega1 * omega2 + m22 * omega2 * omega2)

@@ -141,32 +141,34 @@ def inverse_kinematics_array(model: ScaraModel, x, y, elbow: int = 1):
     return theta1, theta2, codes
 
 
-def jacobian(model: ScaraModel, theta1: float, theta2: float) -> np.ndarray:
+def jacobian_entries(a1: float, a2: float, theta1, theta2, sin=math.sin, cos=math.cos):
     """
-    Return the manipulator Jacobian d(x, y)/d(theta1, theta2) [m/rad].
+    Return (j11, j12, j21, j22) of d(x, y)/d(theta1, theta2) [m/rad] (paper §4).
 
-    (paper §4), shape (2, 2).
+    The one place the Jacobian is written: floats with the default ``math`` functions, arrays
+    with ``np.sin`` / ``np.cos``.
     """
-    s1, c1 = math.sin(theta1), math.cos(theta1)
-    s12, c12 = math.sin(theta1 + theta2), math.cos(theta1 + theta2)
-    a1, a2 = model.a1, model.a2
-    return np.array([[-a1 * s1 - a2 * s12, -a2 * s12], [a1 * c1 + a2 * c12, a2 * c12]])
+    s1, c1 = sin(theta1), cos(theta1)
+    s12, c12 = sin(theta1 + theta2), cos(theta1 + theta2)
+    return -a1 * s1 - a2 * s12, -a2 * s12, a1 * c1 + a2 * c12, a2 * c12
+
+
+def jacobian(model: ScaraModel, theta1: float, theta2: float) -> np.ndarray:
+    """Return the manipulator Jacobian d(x, y)/d(theta1, theta2) [m/rad], shape (2, 2)."""
+    j11, j12, j21, j22 = jacobian_entries(model.a1, model.a2, theta1, theta2)
+    return np.array([[j11, j12], [j21, j22]])
 
 
 def joint_velocities(model: ScaraModel, theta1, theta2, xdot, ydot):
     """
-    theta_dot = J^-1 x_dot [rad/s], vectorised, in closed form.
+    Return theta_dot = J^-1 x_dot [rad/s], vectorised, in closed form.
 
     det J = a1 a2 sin(theta2); at the singularity the result is inf/NaN, so callers check
     :func:`singularity_distance` first (the planner does).
     """
-    a1, a2 = model.a1, model.a2
-    s1, c1 = np.sin(theta1), np.cos(theta1)
-    s12, c12 = np.sin(theta1 + theta2), np.cos(theta1 + theta2)
-    det = a1 * a2 * np.sin(theta2)
+    j11, j12, j21, j22 = jacobian_entries(model.a1, model.a2, theta1, theta2, np.sin, np.cos)
+    det = model.a1 * model.a2 * np.sin(theta2)
     # inverse of [[j11, j12], [j21, j22]] = [[j22, -j12], [-j21, j11]] / det
-    j11, j12 = -a1 * s1 - a2 * s12, -a2 * s12
-    j21, j22 = a1 * c1 + a2 * c12, a2 * c12
     with np.errstate(divide='ignore', invalid='ignore'):
         w1 = (j22 * xdot - j12 * ydot) / det
         w2 = (-j21 * xdot + j11 * ydot) / det
@@ -174,13 +176,9 @@ def joint_velocities(model: ScaraModel, theta1, theta2, xdot, ydot):
 
 
 def cartesian_velocity(model: ScaraModel, theta1, theta2, omega1, omega2):
-    """x_dot = J theta_dot [m/s], vectorised."""
-    a1, a2 = model.a1, model.a2
-    s1, c1 = np.sin(theta1), np.cos(theta1)
-    s12, c12 = np.sin(theta1 + theta2), np.cos(theta1 + theta2)
-    xdot = (-a1 * s1 - a2 * s12) * omega1 - a2 * s12 * omega2
-    ydot = (a1 * c1 + a2 * c12) * omega1 + a2 * c12 * omega2
-    return xdot, ydot
+    """Return x_dot = J theta_dot [m/s], vectorised."""
+    j11, j12, j21, j22 = jacobian_entries(model.a1, model.a2, theta1, theta2, np.sin, np.cos)
+    return j11 * omega1 + j12 * omega2, j21 * omega1 + j22 * omega2
 
 
 def singularity_distance(theta2):

@@ -26,6 +26,20 @@ __all__ = [
 ]
 
 
+def saturate(value: float, limit: float) -> float:
+    """
+    Clip ``value`` to [-limit, limit]; NaN gives 0.
+
+    The one saturation of the project (controller outputs, drive volts, DAC values, the plant's
+    motor torques): no input whatever makes a non-finite or out-of-range output.
+    """
+    if value > limit:
+        return limit
+    if value < -limit:
+        return -limit
+    return value if value == value else 0.0
+
+
 class ModelError(ValueError):
     """The model file is missing a key or holds a value that makes no physical sense."""
 
@@ -160,18 +174,15 @@ class ScaraModel:
 
     def torque_to_volts(self, joint: int, torque: float) -> float:
         """Torque command [N m] to drive input [V], clamped to the +-full-scale range."""
-        volts = torque * self.volts_per_newton_metre(joint)
-        return max(-self.volts_full_scale, min(self.volts_full_scale, volts))
+        return saturate(torque * self.volts_per_newton_metre(joint), self.volts_full_scale)
 
     def volts_to_torque(self, joint: int, volts: float) -> float:
         """Drive input [V] to the torque the motor produces [N m]."""
-        volts = max(-self.volts_full_scale, min(self.volts_full_scale, volts))
-        return volts / self.volts_per_newton_metre(joint)
+        return saturate(volts, self.volts_full_scale) / self.volts_per_newton_metre(joint)
 
     def saturate_torque(self, joint: int, torque: float) -> float:
-        """Clamp a torque [N m] to the motor's limit."""
-        limit = self.joints[joint].torque_limit
-        return max(-limit, min(limit, torque))
+        """Clamp a torque [N m] to the motor's limit (NaN gives 0)."""
+        return saturate(torque, self.joints[joint].torque_limit)
 
 
 # ---- loading ----------------------------------------------------------------------------------

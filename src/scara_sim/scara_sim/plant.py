@@ -26,8 +26,9 @@ from dataclasses import dataclass
 import math
 from typing import Sequence
 
-from scara_model import dynamics_params, Payload, ScaraModel
-from scara_model.kinematics import forward_kinematics
+from scara_model import dynamics_params, Payload, saturate, ScaraModel
+from scara_model.dynamics import kinetic_energy, rigid_body_terms
+from scara_model.kinematics import forward_kinematics, jacobian_entries
 
 __all__ = ['FRAMES', 'SimConfig', 'TipForce', 'ScaraPlant', 'VELOCITY_MEASUREMENTS']
 
@@ -137,7 +138,7 @@ class ScaraPlant:
 
     def _derive(self) -> None:
         """Return the constants the integrator uses, from the payload and the options."""
-        p = dynamics_params(self.model, self.payload)
+        p = self._params = dynamics_params(self.model, self.payload)
         self._p1, self._p2, self._p3 = p.p1, p.p2, p.p3
         c = self.config
         self._b = tuple(b * c.viscous_scale for b in p.viscous) if c.viscous else (0.0, 0.0)
@@ -173,11 +174,7 @@ class ScaraPlant:
         return float(x), float(y)
 
     def kinetic_energy(self) -> float:
-        c2 = math.cos(self.s.theta2)
-        m11 = self._p3 + 2.0 * self._p1 * c2
-        m12 = self._p2 + self._p1 * c2
-        w1, w2 = self.s.omega1, self.s.omega2
-        return 0.5 * (m11 * w1 * w1 + 2.0 * m12 * w1 * w2 + self._p2 * w2 * w2)
+        return kinetic_energy(self._params, self.s.theta2, self.s.omega1, self.s.omega2)
 
     # ---- measurement ---------------------------------------------------------------------------
     def _reported_positions(self) -> tuple[float, float]:
@@ -216,14 +213,8 @@ class ScaraPlant:
                     fy += d.fy
         if fx == 0.0 and fy == 0.0:
             return 0.0, 0.0
-        a1, a2 = self.model.a1, self.model.a2
-        s1, c1 = math.sin(th1), math.cos(th1)
-        s12, c12 = math.sin(th1 + th2), math.cos(th1 + th2)
-        # tau = J^T F
-        return (
-            (-a1 * s1 - a2 * s12) * fx + (a1 * c1 + a2 * c12) * fy,
-            -a2 * s12 * fx + a2 * c12 * fy,
-        )
+        j11, j12, j21, j22 = jacobian_entries(self.model.a1, self.model.a2, th1, th2)
+        return j11 * fx + j21 * fy, j12 * fx + j22 * fy  # tau = J^T F
 
     # ---- dynamics -------------------------------------------------------------------------------
     def _accel(self, th2, w1, w2, tau1, tau2, mode, d1, d2):
@@ -235,40 +226,30 @@ class ScaraPlant:
         """
         if mode == 3:
             return 0.0, 0.0
-        p1, p2 = self._p1, self._p2
-        c = math.cos(th2)
-        h = p1 * math.sin(th2)
-        m12 = p2 + p1 * c
+        m11, m12, m22, v1, v2 = rigid_body_terms(self._p1, self._p2, self._p3, th2, w1, w2)
         b1, b2 = self._b
         T1, T2 = self._T
+        r2 = tau2 - v2 - b2 * w2 - T2 * d2
         if mode == 1:  # w1 = 0
-            r2 = tau2 - w1 * w1 * h - b2 * w2 - T2 * d2
-            return 0.0, r2 / p2
-        m11 = self._p3 + 2.0 * p1 * c
+            return 0.0, r2 / m22
+        r1 = tau1 - v1 - b1 * w1 - T1 * d1
         if mode == 2:  # w2 = 0
-            r1 = tau1 + w2 * (2.0 * w1 + w2) * h - b1 * w1 - T1 * d1
             return r1 / m11, 0.0
-        r1 = tau1 + w2 * (2.0 * w1 + w2) * h - b1 * w1 - T1 * d1
-        r2 = tau2 - w1 * w1 * h - b2 * w2 - T2 * d2
-        det = m11 * p2 - m12 * m12
-        return (p2 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
+        det = m11 * m22 - m12 * m12
+        return (m22 * r1 - m12 * r2) / det, (m11 * r2 - m12 * r1) / det
 
     def _holding(self, th2, w1, w2, tau1, tau2, stuck, d):
         """Friction needed to keep the stuck joints at rest, given the others slide with d."""
-        p1, p2 = self._p1, self._p2
-        c = math.cos(th2)
-        h = p1 * math.sin(th2)
-        m12 = p2 + p1 * c
+        m11, m12, m22, v1, v2 = rigid_body_terms(self._p1, self._p2, self._p3, th2, w1, w2)
         b1, b2 = self._b
         T1, T2 = self._T
         if stuck[0] and stuck[1]:
-            return tau1 + w2 * (2.0 * w1 + w2) * h, tau2 - w1 * w1 * h  # w = 0: v = 0
+            return tau1 - v1, tau2 - v2  # w = 0: v = 0
         if stuck[0]:
-            a2 = (tau2 - w1 * w1 * h - b2 * w2 - T2 * d[1]) / p2
-            return tau1 + w2 * (2.0 * w1 + w2) * h - m12 * a2, 0.0
-        m11 = self._p3 + 2.0 * p1 * c
-        a1 = (tau1 + w2 * (2.0 * w1 + w2) * h - b1 * w1 - T1 * d[0]) / m11
-        return 0.0, tau2 - w1 * w1 * h - m12 * a1
+            a2 = (tau2 - v2 - b2 * w2 - T2 * d[1]) / m22
+            return tau1 - v1 - m12 * a2, 0.0
+        a1 = (tau1 - v1 - b1 * w1 - T1 * d[0]) / m11
+        return 0.0, tau2 - v2 - m12 * a1
 
     def _decide_contact(self, tau1, tau2, t):
         """
@@ -368,8 +349,7 @@ class ScaraPlant:
             raise ValueError(f'torque must be finite, got {tuple(tau)}')
         if self.config.saturate:
             l1, l2 = self._limits
-            tau1 = max(-l1, min(l1, tau1))
-            tau2 = max(-l2, min(l2, tau2))
+            tau1, tau2 = saturate(tau1, l1), saturate(tau2, l2)
         self.applied = (tau1, tau2)
         self._prev_meas = self._reported_positions()
         self._fresh = False

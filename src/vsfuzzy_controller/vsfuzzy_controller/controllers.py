@@ -23,6 +23,8 @@ from dataclasses import dataclass
 import math
 from typing import Sequence
 
+from scara_model import saturate
+
 from .fuzzy import FuzzyKnowledge
 from .lut import build_tables, FuzzyTables
 
@@ -140,11 +142,6 @@ def _ramp_down(x: float, full: float, zero: float) -> float:
     if x < zero:
         return (zero - x) / (zero - full)
     return 0.0
-
-
-def _saturate(u: float, limit: float) -> float:
-    """Clip to [-limit, limit]; NaN gives 0 (so no input whatever makes a non-finite torque)."""
-    return limit if u > limit else (-limit if u < -limit else (u if u == u else 0.0))
 
 
 @dataclass(frozen=True)
@@ -312,7 +309,7 @@ class FuzzyController(Controller):
     ) -> float:
         """Return the saturated torque of axis i, its diagnostics filled in."""
         u = U * self.axes[i].output_gain
-        tau = _saturate(u, self.torque_limits[i])
+        tau = saturate(u, self.torque_limits[i])
         d = self.diagnostics[i]
         d.mode, d.membership = mode, mu
         d.error, d.error_rate, d.error_integral = e, e_dot, self._integral[i]
@@ -508,7 +505,7 @@ class PidController(Controller):
             candidate = integral + g.ki * e * T
             u = g.kp * e + candidate + g.kd * rate
             limit = self.torque_limits[i]
-            tau = _saturate(u, limit)
+            tau = saturate(u, limit)
             saturated = tau != u
             if self.anti_windup == 'conditional':
                 if not (saturated and e * u > 0.0):

@@ -65,6 +65,8 @@ import os
 import struct
 from typing import Callable, Hashable, Iterator
 
+from scara_model import saturate
+
 __all__ = [
     'PROTOCOL_VERSION',
     'DAC_FULL_SCALE',
@@ -219,7 +221,7 @@ def cobs_decode(data: bytes) -> bytes:
 
 def volts_to_dac(volts: float, full_scale: float) -> int:
     """Volts to the signed DAC value, clamped to +-``full_scale`` (the drives' input range)."""
-    v = max(-full_scale, min(full_scale, volts))
+    v = saturate(volts, full_scale)  # NaN gives 0 V, never full scale
     return int(round(v / full_scale * DAC_FULL_SCALE))
 
 

@@ -250,3 +250,14 @@ def test_torque_and_volts(model):
     assert model.volts_to_torque(0, 5.0) == pytest.approx(73.5)
     assert model.volts_to_torque(1, 12.0) == pytest.approx(9.8)
     assert model.saturate_torque(0, 200.0) == 147.0
+
+
+def test_saturate_clips_and_maps_nan_to_zero():
+    from scara_model import saturate
+
+    assert saturate(5.0, 2.0) == 2.0 and saturate(-5.0, 2.0) == -2.0 and saturate(1.5, 2.0) == 1.5
+    assert saturate(math.nan, 2.0) == 0.0
+    assert saturate(math.inf, 2.0) == 2.0 and saturate(-math.inf, 2.0) == -2.0
+    model = load_model()
+    assert model.saturate_torque(0, math.nan) == 0.0
+    assert model.torque_to_volts(0, 1e300) == model.volts_full_scale

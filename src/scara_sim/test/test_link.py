@@ -296,3 +296,9 @@ def test_board_clock_keeps_the_board_intervals():
     a = wrap.stamp_ns(2**32 - 2500, 10**9)
     b = wrap.stamp_ns(2500, 10**9 + 5_000_000)  # the u32 us counter wrapped
     assert b - a == 5_000_000
+
+
+def test_a_nan_voltage_gives_zero_on_the_dac_not_full_scale():
+    assert volts_to_dac(math.nan, 10.0) == 0
+    assert volts_to_dac(1e300, 10.0) == DAC_FULL_SCALE
+    assert volts_to_dac(-math.inf, 10.0) == -DAC_FULL_SCALE

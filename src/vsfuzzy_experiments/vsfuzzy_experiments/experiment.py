@@ -15,7 +15,6 @@ from dataclasses import dataclass, field
 import math
 import os
 from pathlib import Path
-import re
 import sys
 import time
 from typing import Any, Callable, Mapping
@@ -30,6 +29,7 @@ from vsfuzzy_ros.processes import apply_network_defaults, NodeGroup, NodeSpec
 import yaml
 
 from .runs import load_bag, Run
+from .watch import GraphWatch
 
 __all__ = [
     'Scenario',
@@ -274,7 +274,8 @@ def run_in_process(scenario: Scenario, model: ScaraModel, *, surface=None) -> Ru
     )
 
 
-_PROGRESS = re.compile(r'simulated ([0-9.]+) s')
+# s the sim may take to exit after the planner reported DONE (its last sample is 5 ms later).
+SIM_EXIT_GRACE = 10.0
 
 
 def run_over_dds(
@@ -326,18 +327,17 @@ def run_over_dds(
     log_dir = Path(log_dir) if log_dir else bag.parent / f'{bag.name}.logs'
     timeout = timeout or (60.0 + 2.0 * duration)
     t0 = time.monotonic()
-    with NodeGroup(specs, domain_id=domain_id, log_dir=log_dir, discovery=discovery) as group:
+    with (
+        NodeGroup(specs, domain_id=domain_id, log_dir=log_dir, discovery=discovery) as group,
+        GraphWatch(domain_id, discovery=discovery) as watch,
+    ):
         deadline = t0 + timeout
-        last = ''
+        shown = -1
+        done_at = None
         while True:
+            watch.spin(0.2)
             code = group['sim'].returncode
             if code is not None:
-                break
-            if 'sim stopped' in group['sim'].log()[-600:]:
-                # Its run is over and its publishers acknowledged; a teardown of rclpy / Fast DDS
-                # that hangs (seen here once, for a minute) must not hold the experiment up: the
-                # group's stop() below escalates to SIGTERM / SIGKILL.
-                code = 0 if re.search(rf'simulated {duration:.3f} s', group['sim'].log()) else 1
                 break
             for name, proc in group.procs.items():
                 if name != 'sim' and proc.returncode not in (None, 0):
@@ -345,23 +345,30 @@ def run_over_dds(
                         f'{scenario.name}: node {name} failed (exit code '
                         f'{proc.returncode}); its log ({proc.log_path}):\n{proc.tail()}'
                     )
-            if time.monotonic() > deadline:
+            now = time.monotonic()
+            if watch.planner_done():
+                # The whole path is streamed and the sim ends at its last sample.  A teardown of
+                # rclpy / Fast DDS that hangs (seen here once, for a minute) must not hold the
+                # experiment up: after a grace period the group is stopped (SIGINT, SIGTERM,
+                # SIGKILL) and the bag, checked below, decides whether the run is complete.
+                done_at = done_at or now
+                if now - done_at > SIM_EXIT_GRACE:
+                    break
+            if now > deadline:
                 raise TimeoutError(
                     f'{scenario.name}: the simulator did not finish within {timeout:.0f} s; '
                     f'its log:\n{group["sim"].tail()}'
                 )
-            if progress is not None:
-                found = _PROGRESS.findall(group['sim'].log()[-400:])
-                if found and found[-1] != last:
-                    last = found[-1]
-                    progress(f'{scenario.name}: {float(last):5.2f} / {duration:.2f} s simulated')
-            time.sleep(0.2)
-        if code != 0:
+            if progress is not None and watch.status is not None and watch.status.sample != shown:
+                shown = watch.status.sample
+                progress(
+                    f'{scenario.name}: {shown * ref.sample_time:5.2f} / {duration:.2f} s planned'
+                )
+        if code not in (None, 0):
             raise RuntimeError(
                 f'{scenario.name}: the simulator failed (exit code {code}); its log:\n'
                 f'{group["sim"].tail()}'
             )
-        sim_log = group['sim'].log()
         # The planner ends by itself once every reliable subscriber — the recorder too — has
         # acknowledged its last reference: wait for that, or a recorder across a lossy link (still
         # repairing the last datagrams) would be stopped short of the end.
@@ -372,10 +379,6 @@ def run_over_dds(
     if codes.get('recorder') not in (0, None):
         raise RuntimeError(f'{scenario.name}: the recorder failed (exit code {codes["recorder"]})')
     run = load_bag(bag, name=scenario.name, sample_time=model.sample_time)
-    found = re.findall(r'real-time factor ([0-9.]+)', sim_log)
-    run.real_time_factor = float(found[-1]) if found else None
-    found = re.findall(r'republished ([0-9]+)', sim_log)
-    run.republished = int(found[-1]) if found else 0
     if run.samples != ref.samples:
         raise RuntimeError(
             f'{scenario.name}: the bag holds {run.samples} paired samples, the path '
@@ -416,9 +419,6 @@ def run_on_hardware(
     if timing not in ('board', 'realtime'):
         raise ValueError(f"timing must be 'board' or 'realtime', got '{timing}'")
     node_timing = 'lockstep' if timing == 'board' else 'realtime'
-    from diagnostic_msgs.msg import DiagnosticArray
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from std_srvs.srv import SetBool, Trigger
 
     ref = scenario.plan(model)
@@ -479,24 +479,12 @@ def run_on_hardware(
         ),
     ]
     timeout = timeout or (60.0 + 3.0 * ref.duration)
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain_id)
-    node = rclpy.create_node('experiment_runner', context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    diag: list[DiagnosticArray] = []
-    node.create_subscription(DiagnosticArray, '/diagnostics', diag.append, 10)
-    status: list = []
-    from vsfuzzy_msgs.msg import PlannerStatus
-    from vsfuzzy_ros import qos
-
-    node.create_subscription(PlannerStatus, 'planner_status', status.append, qos.LATCHED)
-
+    watch = GraphWatch(domain_id, diagnostics=True)
     # Every client exists before anything moves: creating endpoints mid-run sets off discovery
     # traffic that stalled the Python nodes for tens of ms here (and tripped the watchdog).
     clients = {
-        'hardware_bridge/enable': node.create_client(SetBool, 'hardware_bridge/enable'),
-        'planner/start': node.create_client(Trigger, 'planner/start'),
+        'hardware_bridge/enable': watch.node.create_client(SetBool, 'hardware_bridge/enable'),
+        'planner/start': watch.node.create_client(Trigger, 'planner/start'),
     }
 
     def call(name, request):
@@ -504,29 +492,43 @@ def run_on_hardware(
         if not client.wait_for_service(timeout_sec=30.0):
             raise RuntimeError(f'{scenario.name}: service {name} did not appear')
         future = client.call_async(request)
-        end = time.monotonic() + 10.0
-        while not future.done() and time.monotonic() < end:
-            executor.spin_once(timeout_sec=0.05)
-        if not future.done() or not future.result().success:
+        if not watch.wait_for(future.done, 10.0) or not future.result().success:
             raise RuntimeError(
                 f'{scenario.name}: {name} failed: '
                 f'{future.result().message if future.done() else "no answer"}'
             )
 
+    # Discovered, from the graph: the bridge's joint_states and the references reach the
+    # controller and the recorder, the controller's commands reach the bridge, and (board timing)
+    # the board's /clock reaches the planner and the controller.
+    def discovered() -> bool:
+        def at_least(topic, publishers, subscribers):
+            pubs, subs = watch.endpoints(topic)
+            return pubs >= publishers and subs >= subscribers
+
+        return (
+            at_least('joint_states', 1, 2)
+            and at_least('joint_reference', 1, 2)
+            and at_least('joint_commands', 1, 1)
+            and (timing != 'board' or at_least('/clock', 1, 2))
+        )
+
     try:
         with NodeGroup(specs, domain_id=domain_id, log_dir=log_dir) as group:
-            end = time.monotonic() + 30.0
-            while 'board connected' not in group['bridge'].log() and time.monotonic() < end:
-                executor.spin_once(timeout_sec=0.05)
-            for name, client in clients.items():
-                if not client.wait_for_service(timeout_sec=30.0):
-                    raise RuntimeError(f'{scenario.name}: service {name} did not appear')
-            time.sleep(1.0)  # the controller and planner discover the bridge
+            if not watch.wait_for(
+                lambda: watch.diagnostic_values().get('connected') == 'True', 30
+            ):
+                raise RuntimeError(
+                    f'{scenario.name}: the bridge reported no board link within 30 s:\n'
+                    f'{group["bridge"].tail()}'
+                )
+            if not watch.wait_for(discovered, 30.0):
+                raise RuntimeError(f'{scenario.name}: the nodes did not discover each other')
             call('hardware_bridge/enable', SetBool.Request(data=True))
-            time.sleep(0.5)  # holding the first pose under control
+            watch.spin(0.5)  # holding the first pose under control
             call('planner/start', Trigger.Request())
             deadline = time.monotonic() + timeout
-            while not (status and status[-1].state == PlannerStatus.STATE_DONE):
+            while not watch.planner_done():
                 for name, proc in group.procs.items():
                     if proc.returncode is not None:
                         raise RuntimeError(
@@ -537,17 +539,14 @@ def run_on_hardware(
                     raise TimeoutError(
                         f'{scenario.name}: the path did not complete within {timeout:.0f} s'
                     )
-                executor.spin_once(timeout_sec=0.1)
+                watch.spin(0.1)
             # Outputs off before the graph goes down (stopping the controller first would rightly
             # trip the bridge's watchdog), then a last diagnostics message.
             call('hardware_bridge/enable', SetBool.Request(data=False))
-            diag.clear()
-            end = time.monotonic() + 5.0
-            while not diag and time.monotonic() < end:
-                executor.spin_once(timeout_sec=0.05)
+            watch.diagnostics.clear()
+            watch.wait_for(lambda: bool(watch.diagnostics), 5.0)
             group.stop()
+            values = watch.diagnostic_values()
     finally:
-        node.destroy_node()
-        rclpy.shutdown(context=context)
-    values = {kv.key: kv.value for kv in diag[-1].status[0].values} if diag else {}
+        watch.close()
     return load_bag(bag, name=scenario.name, sample_time=model.sample_time), values

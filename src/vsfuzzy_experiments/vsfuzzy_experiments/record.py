@@ -152,6 +152,7 @@ class Recorder(Node):
         self.wanted = None if options.all else {self.resolve_topic_name(t) for t in options.topics}
         self.subs = {}  # topic -> (subscription or None, reliable, latched)
         self.gaps = SequenceGaps()  # messages lost on the way here, per topic
+        self.reception_spans: dict[str, list[int]] = {}  # topic: [first, last] reception [ns]
         self.t0 = time.monotonic()
         self.lock = threading.Lock()
         self.sink = Node('recorder_sink', context=self.context)  # subscriptions only; never spun
@@ -255,12 +256,19 @@ class Recorder(Node):
 
         record_seq = self.gaps.record
         now = clock.now
+        spans = self.reception_spans
 
         def on_message(data: bytes, info) -> None:
             if topic not in bag.topics:
                 # The first message: its publishers are known now, so record their QoS.
                 bag.add_topic(topic, type_name, self._offered_qos(topic))
             bag.write(topic, now().nanoseconds, data)
+            received = info['received_timestamp']  # ns, system clock (also under sim time)
+            span = spans.get(topic)
+            if span is None:
+                spans[topic] = [received, received]
+            else:
+                span[1] = received
             # A loss shows as a gap in the publisher's sequence numbers.
             if record_seq(topic, info['publication_sequence_number']):
                 self.get_logger().warning(
@@ -276,6 +284,11 @@ class Recorder(Node):
         self.drain.stop()
         self.bag.set_custom_data(
             'vsfuzzy.lost_messages', json.dumps(self.gaps.lost, sort_keys=True)
+        )
+        # First and last wall-clock reception per topic: with the stamps, the run's real-time
+        # factor (log times follow the node's clock, sim time in lock-step).
+        self.bag.set_custom_data(
+            'vsfuzzy.reception_span_ns', json.dumps(self.reception_spans, sort_keys=True)
         )
         counts = self.bag.close()
         wall = time.monotonic() - self.t0

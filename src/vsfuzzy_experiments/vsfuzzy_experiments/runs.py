@@ -50,6 +50,8 @@ class Completeness:
     planned_samples: int = 0  # the path's length per the planner
     lost: dict[str, int] = field(default_factory=dict)  # messages the recorder found lost
     samples: int = 0  # paired samples in the bag
+    # topic: (first, last) wall-clock reception [ns] per the recorder (bags it wrote)
+    reception_spans: dict[str, tuple[int, int]] = field(default_factory=dict)
 
     def problems(self) -> list[str]:
         """Why the bag is not a complete, loss-free record of its run (empty when it is)."""
@@ -99,10 +101,9 @@ class Run:
     sample_time: float = 0.005
     timing: list[TopicTiming] = field(default_factory=list)
     source: str = ''
-    real_time_factor: float | None = (
-        None  # simulated / wall time of a DDS run (the sim's own figure)
-    )
-    republished: int = 0  # samples the sim published again (lost messages)
+    # Bags: the stamps' span of joint_states over its wall-clock reception span (the recorder's).
+    real_time_factor: float | None = None
+    republished: int = 0  # bags: joint_states published again for the same sample (losses)
     completeness: Completeness | None = None  # bags only
 
     @property
@@ -158,8 +159,13 @@ def _read_custom_data(path: Path, completeness: Completeness) -> None:
         return
     try:
         info = yaml.safe_load(meta.read_text())['rosbag2_bagfile_information']
-        lost = (info.get('custom_data') or {}).get('vsfuzzy.lost_messages')
+        custom = info.get('custom_data') or {}
+        lost = custom.get('vsfuzzy.lost_messages')
         completeness.lost = {str(k): int(v) for k, v in json.loads(lost).items()} if lost else {}
+        spans = custom.get('vsfuzzy.reception_span_ns')
+        completeness.reception_spans = {
+            str(k): (int(v[0]), int(v[1])) for k, v in (json.loads(spans) if spans else {}).items()
+        }
     except (yaml.YAMLError, KeyError, TypeError, ValueError):
         pass
 
@@ -289,6 +295,10 @@ def load_bag(path: str | Path, *, name: str | None = None, sample_time: float = 
         sample_time=sample_time,
         source=str(path),
     )
+    run.republished = len(stamps['/joint_states']) - len(states)
+    span = completeness.reception_spans.get('/joint_states')
+    if span and span[1] > span[0]:
+        run.real_time_factor = (max(states) - min(states)) / (span[1] - span[0])
     if all(k in true for k in keys):
         run.theta_true = pair(true, 'position')
     answered = [k for k in keys if k in ctrl]

@@ -1,0 +1,106 @@
+"""
+The experiment runner's view of a running graph: a small rclpy node of its own.
+
+The runner learns where a run is from the graph, never from the text of a node's log: the
+planner's ``planner_status`` (state, sample, total), the bridge's ``/diagnostics`` values, and
+the graph's endpoint counts for discovery.  It runs in its own context on the experiment's domain,
+subscribes with small queues and only spins when the runner asks, so it is never on the
+lock-step's critical path (the sim does not wait for it).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+__all__ = ['GraphWatch']
+
+
+class GraphWatch:
+    def __init__(
+        self, domain_id: int, *, discovery: str | None = None, diagnostics: bool = False
+    ) -> None:
+        import os
+
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+        from vsfuzzy_msgs.msg import PlannerStatus
+        from vsfuzzy_ros import qos
+        from vsfuzzy_ros.processes import apply_network_defaults
+
+        # The same discovery settings as the nodes the runner starts (rclpy reads them at init).
+        saved = dict(os.environ)
+        os.environ.update(apply_network_defaults(dict(os.environ), discovery))
+        try:
+            self.context = rclpy.Context()
+            rclpy.init(context=self.context, domain_id=domain_id)
+        finally:
+            os.environ.clear()
+            os.environ.update(saved)
+        self.node = rclpy.create_node('experiment_runner', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.status: PlannerStatus | None = None
+        self.node.create_subscription(
+            PlannerStatus, 'planner_status', self._on_status, qos.LATCHED
+        )
+        self.diagnostics: list = []
+        if diagnostics:
+            from diagnostic_msgs.msg import DiagnosticArray
+
+            self.node.create_subscription(
+                DiagnosticArray, '/diagnostics', self.diagnostics.append, 10
+            )
+
+    def _on_status(self, msg) -> None:
+        self.status = msg
+
+    # ---- what the graph says ------------------------------------------------------------------
+    @property
+    def planner_state(self) -> int | None:
+        return None if self.status is None else self.status.state
+
+    def planner_done(self) -> bool:
+        from vsfuzzy_msgs.msg import PlannerStatus
+
+        return self.planner_state == PlannerStatus.STATE_DONE
+
+    def diagnostic_values(self) -> dict[str, str]:
+        """Return the key/values of the last /diagnostics message ({} before the first)."""
+        if not self.diagnostics or not self.diagnostics[-1].status:
+            return {}
+        return {kv.key: kv.value for kv in self.diagnostics[-1].status[0].values}
+
+    def endpoints(self, topic: str) -> tuple[int, int]:
+        """Return (publishers, subscribers) of ``topic`` that this node has discovered."""
+        return self.node.count_publishers(topic), self.node.count_subscribers(topic)
+
+    # ---- waiting ------------------------------------------------------------------------------
+    def spin(self, seconds: float) -> None:
+        """Handle what arrived, for about ``seconds``."""
+        end = time.monotonic() + seconds
+        while True:
+            self.executor.spin_once(timeout_sec=max(0.0, min(0.05, end - time.monotonic())))
+            if time.monotonic() >= end:
+                return
+
+    def wait_for(self, condition: Callable[[], bool], timeout: float) -> bool:
+        """Spin until ``condition()`` holds (True) or ``timeout`` seconds passed (False)."""
+        end = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > end:
+                return False
+            self.executor.spin_once(timeout_sec=0.05)
+        return True
+
+    def close(self) -> None:
+        import rclpy
+
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+    def __enter__(self) -> 'GraphWatch':
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

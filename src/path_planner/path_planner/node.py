@@ -20,14 +20,13 @@ import time
 
 from geometry_msgs.msg import PointStamped, PoseStamped
 from nav_msgs.msg import Path
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from scara_model import forward_kinematics, load_model
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 from vsfuzzy_msgs.msg import PlannerStatus
-from vsfuzzy_params import ParameterError, validate
+from vsfuzzy_params import ParameterError
 from vsfuzzy_ros import qos
 from vsfuzzy_ros.joint_state import (
     JointStateError,
@@ -37,7 +36,7 @@ from vsfuzzy_ros.joint_state import (
     stamp_to_ns,
 )
 from vsfuzzy_ros.node import request_exit, run, StartupError
-from vsfuzzy_ros.params import declare_parameters
+from vsfuzzy_ros.params import declare_parameters, LiveParameters
 
 from .settings import default_parameters, plan_from_parameters, SPECS
 from .trajectory import PathError, Reference
@@ -59,8 +58,9 @@ class PlannerNode(Node):
             raise StartupError(str(exc)) from exc
         self.lockstep = self.values['timing'] == 'lockstep'
         self._replanned: Reference | None = None
-        self.add_on_set_parameters_callback(self._check_parameters)
-        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.live = LiveParameters(
+            self, SPECS, self.values, check=self._check_parameters, apply=self._apply_parameters
+        )
         self.pub_ref = self.create_publisher(JointState, 'joint_reference', qos.CONTROL)
         self.pub_xy = self.create_publisher(PointStamped, 'cartesian_reference', qos.CONTROL)
         self.pub_path = self.create_publisher(Path, 'planned_path', qos.LATCHED)
@@ -113,36 +113,21 @@ class PlannerNode(Node):
 
     # ---- runtime parameters: a new path is planned (from the pose held now) or the change refused
     # --
-    def _check_parameters(self, params) -> SetParametersResult:
-        changed = {p.name: p.value for p in params}
+    def _check_parameters(self, candidate, changed) -> None:
         if set(changed) <= {'exit_when_done'}:
-            try:
-                validate(SPECS, {**self.values, **changed})
-            except ParameterError as exc:
-                return SetParametersResult(successful=False, reason=str(exc))
-            return SetParametersResult(successful=True)
+            return
         if self.running:
-            return SetParametersResult(
-                successful=False,
-                reason='the path is running: call ~/stop first, then change the path parameters',
+            raise ValueError(
+                'the path is running: call ~/stop first, then change the path parameters'
             )
         if self.ref is None:
-            return SetParametersResult(
-                successful=False, reason='no path planned yet (waiting for joint_states)'
-            )
-        try:
-            candidate = validate(SPECS, {**self.values, **changed})
-            held = tuple(float(v) for v in self.ref.theta[self.hold_index])
-            x, y = forward_kinematics(self.model, held[0], held[1])
-            self._replanned = plan_from_parameters(
-                candidate, self.model, (float(x), float(y)), held
-            )
-        except (ParameterError, PathError) as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        return SetParametersResult(successful=True)
+            raise ValueError('no path planned yet (waiting for joint_states)')
+        held = tuple(float(v) for v in self.ref.theta[self.hold_index])
+        x, y = forward_kinematics(self.model, held[0], held[1])
+        self._replanned = plan_from_parameters(candidate, self.model, (float(x), float(y)), held)
 
-    def _apply_parameters(self, params) -> None:
-        self.values = validate(SPECS, {**self.values, **{p.name: p.value for p in params}})
+    def _apply_parameters(self, values, changed) -> None:
+        self.values = values
         if self._replanned is not None:
             self.ref, self._replanned = self._replanned, None
             self.hold_index = 0  # the new path starts where the arm is held
@@ -152,7 +137,6 @@ class PlannerNode(Node):
                 PlannerStatus.STATE_IDLE,
                 f'replanned {self.ref.name}: {self.ref.samples} samples; waiting for ~/start',
             )
-        self.get_logger().info('parameters updated: ' + ', '.join(p.name for p in params))
 
     def _on_first_state(self, msg: JointState) -> None:
         if self.ref is not None:

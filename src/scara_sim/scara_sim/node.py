@@ -22,24 +22,22 @@ from __future__ import annotations
 import time
 
 from geometry_msgs.msg import PointStamped
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from scara_model import load_model, Payload
 from sensor_msgs.msg import JointState
 from vsfuzzy_msgs.msg import TipDisturbance
 from vsfuzzy_msgs.srv import ResetSim
-from vsfuzzy_params import ParameterError, validate
+from vsfuzzy_params import ParameterError
 from vsfuzzy_ros import qos
 from vsfuzzy_ros.joint_state import (
-    JointStateError,
+    CommandInput,
     make_joint_state,
     ns_to_stamp,
-    parse_joint_state,
     stamp_to_ns,
 )
 from vsfuzzy_ros.node import request_exit, run, StartupError
-from vsfuzzy_ros.params import declare_parameters
+from vsfuzzy_ros.params import declare_parameters, LiveParameters
 
 from .lockstep import APPLY, Lockstep, REPUBLISH, STALE, TIMED_OUT
 from .plant import TipForce
@@ -68,8 +66,13 @@ class SimNode(Node):
             self.plant = build_plant(self.values, self.model)
         except (ParameterError, ValueError) as exc:
             raise StartupError(str(exc)) from exc
-        self.add_on_set_parameters_callback(self._check_parameters)
-        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.live = LiveParameters(
+            self,
+            SPECS,
+            self.values,
+            apply=self._apply_parameters,
+            fixed={name: f"'{name}' cannot change while running" for name in RUNTIME_FIXED},
+        )
         self.lockstep = self.values['timing'] == 'lockstep'
         self.ns_per_sample = int(round(self.model.sample_time * 1e9))
 
@@ -85,7 +88,7 @@ class SimNode(Node):
         self.create_subscription(TipDisturbance, 'disturbance', self._on_disturbance, qos.CONTROL)
         self.create_service(ResetSim, '~/reset', self._on_reset)
 
-        self.rejected = 0  # malformed commands
+        self.commands = CommandInput(self, self.names, fallback=(0.0, 0.0))  # malformed: 0 N m
         self.rejected_inputs = 0  # refused resets and disturbances
         self.started = False
         # Lock-step: the awaited sample, stale / repeated commands, republishing (pure).
@@ -117,20 +120,8 @@ class SimNode(Node):
             self.get_logger().info('real time: 200 Hz on the wall clock')
 
     # ---- parameters ---------------------------------------------------------------------------
-    def _check_parameters(self, params) -> SetParametersResult:
-        changed = {p.name: p.value for p in params}
-        if set(changed) & RUNTIME_FIXED:
-            return SetParametersResult(
-                successful=False, reason="'timing' cannot change while running"
-            )
-        try:
-            validate(SPECS, {**self.values, **changed})
-        except ParameterError as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        return SetParametersResult(successful=True)
-
-    def _apply_parameters(self, params) -> None:
-        self.values = validate(SPECS, {**self.values, **{p.name: p.value for p in params}})
+    def _apply_parameters(self, values, changed) -> None:
+        self.values = values
         # Options and payload act from the next sample, the motion carrying on (friction constants
         # and inertia terms recomputed); initial_position is the pose of the next ~/reset.
         self.plant.configure(
@@ -140,7 +131,6 @@ class SimNode(Node):
         self.steps.command_timeout = self.values['command_timeout']
         self.steps.republish_timeout = self.values['republish_timeout']
         self.watchdog.configure(self.values['watchdog_samples'])
-        self.get_logger().info('parameters updated: ' + ', '.join(p.name for p in params))
 
     # ---- lock-step ----------------------------------------------------------------------------
     def _supervise(self) -> None:
@@ -191,18 +181,7 @@ class SimNode(Node):
 
     def _on_command(self, msg: JointState) -> None:
         stamp = stamp_to_ns(msg.header.stamp)
-        try:
-            tau = parse_joint_state(msg, self.names, position=False, velocity=False, effort=True)[
-                3
-            ]
-        except JointStateError as exc:
-            self.rejected += 1
-            self.get_logger().warning(
-                f'rejected joint_commands ({self.rejected} so far): {exc}; '
-                'zero torque for that sample',
-                throttle_duration_sec=THROTTLE_S,
-            )
-            tau = (0.0, 0.0)
+        tau = self.commands.torques(msg)
         if not self.lockstep:
             self.latest_tau = tau
             self.watchdog.command(stamp / self.ns_per_sample)
@@ -331,8 +310,8 @@ class SimNode(Node):
         rtf = self.plant.time / wall if wall > 0 else 0.0
         return (
             f'; {self.plant.sample} samples, real-time factor {rtf:.2f}, rejected commands '
-            f'{self.rejected}, stale {self.steps.stale}, republished {self.steps.republished}, '
-            f'watchdog trips {self.watchdog.trips}'
+            f'{self.commands.rejected}, stale {self.steps.stale}, republished '
+            f'{self.steps.republished}, watchdog trips {self.watchdog.trips}'
         )
 
     def close(self) -> None:

@@ -117,6 +117,28 @@ class DriveSafety:
         fault.count += 1
         return False
 
+    def figures(self) -> dict:
+        """Return the state and the counts the bridge's diagnostics report."""
+        return {
+            'connected': self.connected,
+            'enabled': self.enabled,
+            'estop': self.estop,
+            'authenticated': self.authenticated,
+            'faults': self.fault_text(),
+            **{f'trips_{k}': v for k, v in sorted(self.totals.items())},
+            'watchdog_trips': self.totals['watchdog'],
+        }
+
+    def summary(self) -> tuple[str, str]:
+        """Return (level, message) of the drives' state: level 'error', 'warn' or 'ok'."""
+        if self.faults or self.estop:
+            return 'error', 'fault'
+        if not self.authenticated:
+            return 'error', 'not authenticated'
+        if not self.connected:
+            return 'warn', 'link lost'
+        return 'ok', 'enabled' if self.enabled else 'disabled'
+
     def fault_text(self) -> str:
         return '; '.join(f'{f.kind} x{f.count}: {f.first}' for f in self.faults.values())
 

@@ -567,6 +567,12 @@ def test_runtime_parameters_are_applied_as_a_set_or_refused(tmp_path):
                 d, ('speed_limits', [0.05, 0.05]), ('watchdog_samples', 50)
             )
             assert all(r.successful for r in res)
+            # The diagnostics period changes on the running timer (1 s -> 0.1 s).
+            assert set_bridge_parameters(d, ('diagnostics_period', 0.1))[0].successful
+            d.spin(0.3)
+            before = len(d.diag)
+            d.spin(1.0)
+            assert len(d.diag) - before >= 6, len(d.diag) - before
             assert d.call(d.enable_cli, SetBool.Request(data=True)).success
             d.answer((0.0, 1.0), 60)  # the upper joint speeds up
             values = diag_values(d)

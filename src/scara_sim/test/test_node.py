@@ -71,7 +71,7 @@ def test_lockstep_steps_once_per_matching_command():
 def test_malformed_command_applies_zero_torque_and_counts(bad):
     node, out = started(quantise=False)
     node._on_command(bad)
-    assert node.rejected == 1 and node.plant.sample == 1
+    assert node.commands.rejected == 1 and node.plant.sample == 1
     assert node.plant.applied == (0.0, 0.0) and node.plant.theta == (0.0, 0.0)
     node.destroy_node()
 

@@ -17,12 +17,11 @@ from __future__ import annotations
 
 import time
 
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from scara_model import load_model
 from sensor_msgs.msg import JointState
 from vsfuzzy_msgs.msg import ControllerState, JointControlState
-from vsfuzzy_params import ParameterError, validate
+from vsfuzzy_params import ParameterError
 from vsfuzzy_ros import qos
 from vsfuzzy_ros.joint_state import (
     JointStateError,
@@ -31,7 +30,7 @@ from vsfuzzy_ros.joint_state import (
     stamp_to_ns,
 )
 from vsfuzzy_ros.node import run, StartupError
-from vsfuzzy_ros.params import declare_parameters
+from vsfuzzy_ros.params import declare_parameters, LiveParameters
 
 from .controllers import FuzzyController, PidController
 from .pairing import DUPLICATE, InputRejected, LockstepPairing, ReferenceBuffer
@@ -61,8 +60,18 @@ class ControllerNode(Node):
         except ParameterError as exc:
             raise StartupError(str(exc)) from exc
         self.lockstep = self.values['timing'] == 'lockstep'
-        self.add_on_set_parameters_callback(self._check_parameters)
-        self.add_post_set_parameters_callback(self._apply_parameters)
+        self.live = LiveParameters(
+            self,
+            SPECS,
+            self.values,
+            check=self._check_parameters,
+            apply=self._apply_parameters,
+            fixed={
+                name: f"parameter '{name}' cannot change while running (a new law would not be "
+                'bumpless): restart the node with the new value'
+                for name in RUNTIME_FIXED
+            },
+        )
 
         self.pub_cmd = self.create_publisher(JointState, 'joint_commands', qos.CONTROL)
         self.pub_state = self.create_publisher(ControllerState, 'controller_state', qos.CONTROL)
@@ -87,28 +96,13 @@ class ControllerNode(Node):
         )
 
     # ---- parameters ---------------------------------------------------------------------------
-    def _check_parameters(self, params) -> SetParametersResult:
-        changed = {p.name: p.value for p in params}
-        fixed = sorted(set(changed) & RUNTIME_FIXED)
-        if fixed:
-            return SetParametersResult(
-                successful=False,
-                reason=(
-                    f"parameter '{fixed[0]}' cannot change while running (a new law would not be "
-                    'bumpless): restart the node with the new value'
-                ),
-            )
-        try:
-            candidate = validate(SPECS, {**self.values, **changed})
-            fuzzy_axes(candidate)
-            pid_gains(candidate)
-            input_guard(candidate, self.model)
-        except (ParameterError, ValueError) as exc:
-            return SetParametersResult(successful=False, reason=str(exc))
-        return SetParametersResult(successful=True)
+    def _check_parameters(self, candidate, changed) -> None:
+        fuzzy_axes(candidate)
+        pid_gains(candidate)
+        input_guard(candidate, self.model)
 
-    def _apply_parameters(self, params) -> None:
-        self.values = validate(SPECS, {**self.values, **{p.name: p.value for p in params}})
+    def _apply_parameters(self, values, changed) -> None:
+        self.values = values
         self.pairing.window = self.values['pairing_window']
         self._window_ns = self.values['pairing_window'] * self.ns_per_sample
         self.guard = input_guard(self.values, self.model)
@@ -126,7 +120,6 @@ class ControllerNode(Node):
                 derivative=self.values['pid.derivative'],
                 anti_windup=self.values['pid.anti_windup'],
             )
-        self.get_logger().info('parameters updated: ' + ', '.join(p.name for p in params))
 
     # ---- input --------------------------------------------------------------------------------
     def _reject(self, what: str, reason: str, stamp_ns: int | None) -> None:

@@ -14,6 +14,7 @@ from builtin_interfaces.msg import Time
 from sensor_msgs.msg import JointState
 
 __all__ = [
+    'CommandInput',
     'JointStateError',
     'parse_joint_state',
     'make_joint_state',
@@ -85,3 +86,32 @@ def make_joint_state(
     msg.velocity = [float(v) for v in velocity]
     msg.effort = [float(v) for v in effort]
     return msg
+
+
+class CommandInput:
+    """
+    Torques from ``joint_commands``; a malformed message is counted and reported (throttled).
+
+    ``fallback`` is what a malformed command stands for: None (ignored) or a torque pair the
+    caller applies instead (the simulator runs that sample with zero torque).
+    """
+
+    def __init__(
+        self, node, names: Sequence[str], *, fallback: tuple[float, float] | None = None
+    ) -> None:
+        self.node, self.names, self.fallback = node, tuple(names), fallback
+        self.rejected = 0
+
+    def torques(self, msg: JointState) -> tuple[float, ...] | None:
+        try:
+            return parse_joint_state(msg, self.names, position=False, velocity=False, effort=True)[
+                3
+            ]
+        except JointStateError as exc:
+            self.rejected += 1
+            then = '; ignored' if self.fallback is None else f'; {self.fallback} N m instead'
+            self.node.get_logger().warning(
+                f'rejected joint_commands ({self.rejected} so far): {exc}{then}',
+                throttle_duration_sec=2.0,
+            )
+            return self.fallback

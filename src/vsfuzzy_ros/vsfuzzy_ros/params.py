@@ -1,5 +1,5 @@
 """
-Parameters on a ROS node: declaration with descriptors, and reading them back validated.
+Parameters on a ROS node: declaration with descriptors, runtime changes, reading them back.
 
 The specifications, defaults and validation are pure (``vsfuzzy_params``); this module only
 turns them into declarations on an rclpy node.
@@ -7,14 +7,19 @@ turns them into declarations on an rclpy node.
 
 from __future__ import annotations
 
-from typing import Any, Iterable, Mapping
+from typing import Any, Callable, Iterable, Mapping
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rcl_interfaces.msg import ParameterType as T
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
-from vsfuzzy_params import check_overrides, ParameterError, ParamSpec
+from vsfuzzy_params import check_overrides, ParameterError, ParamSpec, validate
 
-__all__ = ['declare_parameters', 'read_parameters']
+__all__ = ['LiveParameters', 'declare_parameters', 'read_parameters']
 
 
 def declare_parameters(
@@ -83,3 +88,50 @@ def declare_parameters(
 def read_parameters(node, specs: Iterable[ParamSpec]) -> dict[str, Any]:
     """Return current values of declared parameters, validated."""
     return {s.name: s.check(node.get_parameter(s.name).value) for s in specs}
+
+
+class LiveParameters:
+    """
+    Runtime changes of a node's parameters as a validated set: refused with the reason, or applied.
+
+    ``check(candidate, changed)`` may raise ParameterError / ValueError: the change is refused
+    with its message and nothing changes.  ``apply(values, changed)`` gets the new validated set
+    once rclpy has stored it.  ``fixed`` maps the names that cannot change while the node runs to
+    the reason given.  Read-only parameters are refused by rclpy itself (their descriptors).
+    """
+
+    def __init__(
+        self,
+        node,
+        specs: Iterable[ParamSpec],
+        values: Mapping[str, Any],
+        *,
+        apply: Callable[[dict[str, Any], set[str]], None],
+        check: Callable[[dict[str, Any], dict[str, Any]], None] | None = None,
+        fixed: Mapping[str, str] | None = None,
+    ) -> None:
+        self.node = node
+        self.specs = tuple(specs)
+        self.values = dict(values)
+        self._apply, self._check, self.fixed = apply, check, dict(fixed or {})
+        node.add_on_set_parameters_callback(self._on_set)
+        node.add_post_set_parameters_callback(self._on_post_set)
+
+    def _on_set(self, params) -> SetParametersResult:
+        changed = {p.name: p.value for p in params}
+        fixed = sorted(set(changed) & set(self.fixed))
+        if fixed:
+            return SetParametersResult(successful=False, reason=self.fixed[fixed[0]])
+        try:
+            candidate = validate(self.specs, {**self.values, **changed})
+            if self._check is not None:
+                self._check(candidate, changed)
+        except (ParameterError, ValueError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _on_post_set(self, params) -> None:
+        changed = {p.name: p.value for p in params}
+        self.values = validate(self.specs, {**self.values, **changed})
+        self._apply(self.values, set(changed))
+        self.node.get_logger().info('parameters updated: ' + ', '.join(changed))

@@ -19,7 +19,14 @@ from pathlib import Path
 import secrets
 import stat
 
-__all__ = ['KeyFileError', 'default_key_path', 'load_key', 'create_key', 'load_or_create_default']
+__all__ = [
+    'KeyFileError',
+    'default_key_path',
+    'load_key',
+    'create_key',
+    'load_or_create_default',
+    'resolve_secret',
+]
 
 MIN_BYTES = 16
 
@@ -97,3 +104,32 @@ def load_or_create_default() -> tuple[bytes, Path, bool]:
         return create_key(path), path, True
     except FileExistsError:  # the other end created it a moment ago
         return load_key(path), path, False
+
+
+def resolve_secret(key_file: str, allow_unauthenticated: bool) -> tuple[bytes, str, str]:
+    """
+    Return (secret, problem, note): the bridge's key decision.
+
+    ``key_file`` or the default key (created when missing).  ``problem`` is '' or why the link is
+    not authenticated (then the outputs cannot be enabled); an unusable key with
+    ``allow_unauthenticated`` gives an empty secret and no problem.  ``note`` is what to tell the
+    user ('' for nothing).
+    """
+    try:
+        if key_file:
+            return load_key(key_file), '', ''
+        key, path, created = load_or_create_default()
+        note = (
+            f'created a new default link key {path} (owner-only); the device emulator uses the '
+            'same one'
+        )
+        return key, '', note if created else ''
+    except KeyFileError as exc:
+        if allow_unauthenticated:
+            return b'', '', f'{exc}: running UNAUTHENTICATED (allow_unauthenticated is set)'
+        return (
+            b'',
+            f'{exc}; set key_file, or allow_unauthenticated:=true',
+            f'{exc}: the outputs cannot be enabled (fix the key, or set '
+            'allow_unauthenticated:=true to run without one)',
+        )

@@ -15,10 +15,12 @@ import select
 import socket
 import termios
 import tty
+from typing import Any, Callable, Mapping
 
 from .protocol import FrameSplitter, ProtocolError, unframe_datagram
 
 __all__ = [
+    'transport_factory',
     'LinkError',
     'UdpTransport',
     'SerialTransport',
@@ -210,3 +212,22 @@ def open_transport(
     if kind == 'serial':
         return SerialTransport(serial_port, baud)
     raise LinkError(f"transport must be 'udp' or 'serial', got '{kind}'")
+
+
+def transport_factory(p: Mapping[str, Any]) -> tuple[Callable[[], object], str]:
+    """
+    Return (a function that opens the PC side of the link, where the link goes).
+
+    ``p``: the bridge's ``transport``, ``address``, ``port``, ``local_port``, ``serial_port`` and
+    ``baud``.  LinkError at once when it cannot work: an address that does not resolve, a missing
+    serial port (the node refuses to start rather than retrying forever).
+    """
+    address, port, local_port = p['address'], p['port'], p['local_port']
+    serial_port, baud = p['serial_port'], p['baud']
+    if p['transport'] == 'udp':
+        remote = resolve_udp(address, port)
+        where = f'{remote[0]}:{remote[1]}'
+        return lambda: open_transport('udp', address=remote, local_port=local_port), where
+    if not os.path.exists(serial_port):
+        raise LinkError(f'serial port {serial_port} does not exist (parameter serial_port)')
+    return lambda: open_transport('serial', serial_port=serial_port, baud=baud), serial_port

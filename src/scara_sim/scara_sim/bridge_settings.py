@@ -1,0 +1,165 @@
+"""
+The hardware bridge's parameters (one list, with descriptions and ranges) and what they describe.
+
+Pure (no rclpy): the bridge node declares them; the drive values (counts per revolution, gain,
+position and speed limits) default to what ``scara_model`` says, a real arm's factory values
+override them.
+"""
+
+from __future__ import annotations
+
+from scara_model import load_model
+from vsfuzzy_params import packaged_parameters, ParamSpec
+
+from .safety import DriveLimits
+
+__all__ = ['SPECS', 'default_parameters', 'drive_limits', 'model_parameters']
+
+SPECS = (
+    ParamSpec(
+        'transport', 'string', 'Link to the board', choices=('udp', 'serial'), read_only=True
+    ),
+    ParamSpec('address', 'string', "UDP: the board's address (name or IPv4)", read_only=True),
+    ParamSpec('port', 'int', "UDP: the board's port", lo=1, hi=65535, read_only=True),
+    ParamSpec('local_port', 'int', 'UDP: our port (0 = any)', lo=0, hi=65535, read_only=True),
+    ParamSpec('serial_port', 'string', 'Serial: the device', read_only=True),
+    ParamSpec('baud', 'int', 'Serial: baud rate', lo=1200, hi=12_000_000, read_only=True),
+    ParamSpec(
+        'key_file',
+        'string',
+        "The arm's link secret (owner-only file); empty: the default key "
+        '($VSFUZZY_BOARD_KEY or ~/.config/vsfuzzy/board.key, created on first use)',
+        read_only=True,
+    ),
+    ParamSpec(
+        'allow_unauthenticated',
+        'bool',
+        'Allow enabling the outputs over a link without a key '
+        '(anybody who reaches the board could then drive the arm)',
+        read_only=True,
+    ),
+    ParamSpec(
+        'counts_per_rev',
+        'double_array',
+        'Resolver counts per revolution, per joint',
+        lo=1.0,
+        hi=1e9,
+        length=2,
+        read_only=True,
+    ),
+    ParamSpec(
+        'volts_per_newton_metre',
+        'double_array',
+        'Drive gain per joint [V/(N m)]',
+        lo=0.0,
+        hi=100.0,
+        length=2,
+        lo_exclusive=True,
+        read_only=True,
+    ),
+    ParamSpec(
+        'offsets',
+        'double_array',
+        'Angle added after the count conversion, per joint [rad]',
+        lo=-10.0,
+        hi=10.0,
+        length=2,
+        read_only=True,
+    ),
+    ParamSpec(
+        'signs',
+        'double_array',
+        'Counter direction per joint (+1 / -1)',
+        lo=-1.0,
+        hi=1.0,
+        length=2,
+        read_only=True,
+    ),
+    ParamSpec(
+        'position_lower',
+        'double_array',
+        'Lower position limits [rad]',
+        lo=-20.0,
+        hi=20.0,
+        length=2,
+    ),
+    ParamSpec(
+        'position_upper',
+        'double_array',
+        'Upper position limits [rad]',
+        lo=-20.0,
+        hi=20.0,
+        length=2,
+    ),
+    ParamSpec(
+        'speed_limits',
+        'double_array',
+        'Speed limits [rad/s]',
+        lo=0.0,
+        hi=100.0,
+        length=2,
+        lo_exclusive=True,
+    ),
+    ParamSpec(
+        'watchdog_samples',
+        'int',
+        'Board samples without a fresh command (while enabled) before '
+        'the outputs go to 0 V with a latched fault',
+        lo=1,
+        hi=1000,
+    ),
+    ParamSpec(
+        'link_timeout',
+        'double',
+        'Time without a status frame before the link counts as lost [s]',
+        lo=0.0,
+        hi=60.0,
+        lo_exclusive=True,
+    ),
+    ParamSpec(
+        'reconnect_max_backoff',
+        'double',
+        'Longest wait between reconnection attempts [s]',
+        lo=0.05,
+        hi=600.0,
+    ),
+    ParamSpec(
+        'publish_clock',
+        'bool',
+        "Publish /clock from the board's sample time, so the planner and "
+        'the controller can run lock-step with the board (board-synchronous)',
+        read_only=True,
+    ),
+    ParamSpec('diagnostics_period', 'double', 'Period of /diagnostics [s]', lo=0.05, hi=60.0),
+)
+
+
+def model_parameters(model) -> dict:
+    """Return the arm's drive parameters as the model gives them (a real arm overrides them)."""
+    return {
+        'counts_per_rev': [int(j.counts_per_rev) for j in model.joints],
+        'volts_per_newton_metre': [model.volts_per_newton_metre(j) for j in range(2)],
+        'position_lower': [j.position_limits[0] for j in model.joints],
+        'position_upper': [j.position_limits[1] for j in model.joints],
+        'speed_limits': list(model.speed_limits),
+    }
+
+
+def default_parameters() -> dict:
+    """Return the bridge's defaults: the drive values derived from the model, then bridge.yaml."""
+    return {**model_parameters(load_model()), **packaged_parameters('scara_sim', 'bridge.yaml')}
+
+
+def drive_limits(p) -> DriveLimits:
+    """Return the safety limits a parameter set describes (ValueError naming the problem)."""
+    if any(s not in (-1.0, 1.0) for s in p['signs']):
+        raise ValueError("parameter 'signs': each sign must be +1 or -1")
+    try:
+        return DriveLimits(
+            tuple(p['position_lower']),
+            tuple(p['position_upper']),
+            tuple(p['speed_limits']),
+            p['watchdog_samples'],
+        )
+    except ValueError as exc:
+        raise ValueError(f"parameters 'position_lower' / 'position_upper': {exc}") from None

@@ -12,6 +12,7 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>nav_msgs</exec_depend>
   <exec_depend>path_planner</exec_depend>
+  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
@@ -23,6 +24,7 @@
   <exec_depend>scara_model</exec_depend>
   <exec_depend>scara_sim</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>vsfuzzy_controller</exec_depend>
   <exec_depend>vsfuzzy_msgs</exec_depend>
@@ -33,7 +35,6 @@
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-mcap-ros2-support-pip</test_depend>
   <test_depend>python3-pytest</test_depend>
-  <test_depend>std_msgs</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

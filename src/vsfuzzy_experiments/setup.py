@@ -12,6 +12,7 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config/scenarios', glob('config/scenarios/*.yaml')),
+        ('share/' + package_name + '/config', ['config/foxglove_layout.json']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -31,6 +32,7 @@ setup(
             'demo = vsfuzzy_experiments.cli:demo_main',
             'reproduce_paper = vsfuzzy_experiments.cli:reproduce_main',
             'bench = vsfuzzy_experiments.bench:main',
+            'live_view = vsfuzzy_experiments.live_view:main',
         ],
     },
 )

@@ -198,6 +198,11 @@ class SimNode(Node):
         self.plant.step(tau)
         if self._finished():
             return
+        rate = self.values['max_rate']
+        if rate > 0.0:  # paced for a person watching: the results are the same at any rate
+            wait = self.t_start + self.plant.time / rate - time.monotonic()
+            if wait > 0.0:
+                time.sleep(wait)
         self._publish_sample(self.plant.sample * self.ns_per_sample)
 
     def _finished(self) -> bool:

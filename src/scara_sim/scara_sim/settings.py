@@ -117,6 +117,14 @@ SPECS = (
         hi=60.0,
     ),
     ParamSpec(
+        'max_rate',
+        'double',
+        'Lockstep: at most this many times real time (0 = as fast as the graph answers; 1 lets '
+        'a person watch the live view); the results are the same at any rate',
+        lo=0.0,
+        hi=1000.0,
+    ),
+    ParamSpec(
         'watchdog_samples',
         'int',
         'Realtime: a command older than this many samples is replaced by zero torque',

@@ -33,6 +33,7 @@ KEYS = {
     'mcap_ros2': 'python3-mcap-ros2-support-pip',
     'rosbags': 'python3-rosbags-pip',
     'pinocchio': 'pinocchio',
+    'foxglove': 'python3-foxglove-sdk-pip',
 }
 ROS = {
     'rclpy',

@@ -57,6 +57,8 @@ def run_one(
     bag_dir: Path,
     domain: int,
     discovery: str | None = None,
+    live: tuple[str, int] | None = None,
+    live_rate: float = 0.0,
 ):
     """One run, over DDS into a bag (with progress) or in-process."""
     if not dds:
@@ -64,7 +66,14 @@ def run_one(
     bag = bag_dir / scenario.name
     t0 = time.monotonic()
     run = run_over_dds(
-        scenario, model, bag, domain_id=domain, progress=stderr_progress, discovery=discovery
+        scenario,
+        model,
+        bag,
+        domain_id=domain,
+        progress=stderr_progress,
+        discovery=discovery,
+        live=live,
+        live_rate=live_rate,
     )
     print(
         f'\r  {scenario.name}: done in {time.monotonic() - t0:.1f} s, bag {bag}' + ' ' * 20,
@@ -104,6 +113,38 @@ def compare(runs, model, out_dir: Path, title: str, intro: str = '') -> str:
 # -------------------------------------------------------------------------------------
 
 
+def live_option(options) -> tuple[str, int] | None:
+    """Return (host, port) of the live view the options ask for, and say how to open it."""
+    if not options.live:
+        return None
+    host, port = options.live_host, options.live_port
+    print(
+        f'live view: ws://{host}:{port} (Foxglove: open connection; layout '
+        'share/vsfuzzy_experiments/config/foxglove_layout.json)',
+        file=sys.stderr,
+    )
+    return host, port
+
+
+def add_live_options(parser) -> None:
+    parser.add_argument(
+        '--live',
+        action='store_true',
+        help='serve the run to Foxglove while it runs (ros2 run vsfuzzy_experiments live_view)',
+    )
+    parser.add_argument('--live-host', default='127.0.0.1', help='live view address')
+    parser.add_argument(
+        '--live-port', type=number(1, 65535, integer=True), default=8765, help='live view port'
+    )
+    parser.add_argument(
+        '--live-rate',
+        type=number(0.0, 1000.0),
+        default=0.0,
+        metavar='R',
+        help='lock-step runs at most R times real time (1: watch it live; 0: full speed)',
+    )
+
+
 def cmd_experiment(options) -> int:
     model = load_model()
     scenario = Scenario.load(options.scenario).with_overrides(
@@ -122,6 +163,9 @@ def cmd_experiment(options) -> int:
         scenario = scenario.with_controller_params(options.controller_params)
     scenario.name = f'{scenario.name}_{scenario.controller_name}'
     scenario.check(model)
+    if options.live and options.in_process:
+        raise ScenarioError('--live shows a run over DDS: drop --in-process')
+    live = live_option(options)
     out = (options.out or default_bag_root()) / f'{scenario.name}-{stamp()}'
     domain = private_domain()
     if options.hardware:
@@ -142,6 +186,7 @@ def cmd_experiment(options) -> int:
             board=(host, int(port)),
             emulator_args=emulator,
             timing='realtime' if options.wall_clock else 'board',
+            live=live,
         )
         run.theta_true = None
         print(
@@ -164,6 +209,8 @@ def cmd_experiment(options) -> int:
         bag_dir=out,
         domain=domain,
         discovery=options.discovery,
+        live=live,
+        live_rate=options.live_rate,
     )
     print(compare([run], model, out / 'report', scenario.name))
     return 0
@@ -179,6 +226,7 @@ def cmd_demo(options) -> int:
     model = load_model()
     out = (options.out or default_bag_root()) / f'demo-{stamp()}'
     domain = private_domain()
+    live = live_option(options)
     t0 = time.monotonic()
     base = Scenario.load('square_200')
     print(
@@ -191,7 +239,17 @@ def cmd_demo(options) -> int:
     runs = []
     for controller in CONTROLLERS:
         scenario = base.with_overrides(controller=controller, name=f'square_200_{controller}')
-        runs.append(run_one(scenario, model, dds=True, bag_dir=out, domain=domain))
+        runs.append(
+            run_one(
+                scenario,
+                model,
+                dds=True,
+                bag_dir=out,
+                domain=domain,
+                live=live,
+                live_rate=options.live_rate,
+            )
+        )
     from .experiment import tuned_params_file
 
     for law in ('vsfuzzy', 'pid'):
@@ -201,7 +259,17 @@ def cmd_demo(options) -> int:
             print(f'  (no tuned {law}: {exc})', file=sys.stderr)
             continue
         scenario.name = f'square_200_{law}_tuned'
-        runs.append(run_one(scenario, model, dds=True, bag_dir=out, domain=domain))
+        runs.append(
+            run_one(
+                scenario,
+                model,
+                dds=True,
+                bag_dir=out,
+                domain=domain,
+                live=live,
+                live_rate=options.live_rate,
+            )
+        )
     print()
     print(
         compare(
@@ -283,9 +351,11 @@ def main(args=None, prog: str = 'python -m vsfuzzy_experiments.cli') -> int:
         'your ROS_AUTOMATIC_DISCOVERY_RANGE / ROS_STATIC_PEERS, else localhost)',
     )
     p.add_argument('--out', type=Path, help='output root (default: ./bags or $VSFUZZY_BAGS)')
+    add_live_options(p)
     p.set_defaults(func=cmd_experiment)
     p = sub.add_parser('demo', help='the 200 mm/s square with the three controllers')
     p.add_argument('--out', type=Path)
+    add_live_options(p)
     p.set_defaults(func=cmd_demo)
     p = sub.add_parser('reproduce', help="the paper's experiments and a report beside its numbers")
     p.add_argument('--out', type=Path)

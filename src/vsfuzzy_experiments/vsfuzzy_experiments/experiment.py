@@ -223,6 +223,13 @@ def tuned_params_file(law: str) -> Path:
     return path
 
 
+def live_view_spec(host: str = '127.0.0.1', port: int = 8765) -> NodeSpec:
+    """Return the live view (Foxglove WebSocket server) as a process."""
+    return NodeSpec(
+        'live_view', 'vsfuzzy_experiments', 'live_view', {}, ('--host', host, '--port', str(port))
+    )
+
+
 def recorder_spec(
     bag: Path, *, sim_time: bool = False, compress: bool = False, topics: tuple = ()
 ) -> NodeSpec:
@@ -290,6 +297,8 @@ def run_over_dds(
     compress: bool = False,
     discovery: str | None = None,
     prefixes: Mapping[str, tuple[str, ...]] | None = None,
+    live: tuple[str, int] | None = None,
+    live_rate: float = 0.0,
 ) -> Run:
     """
     Return the scenario as four processes over DDS in lock-step.
@@ -298,7 +307,9 @@ def run_over_dds(
 
     ``discovery``: 'localhost' or 'subnet' (default: the user's ROS_AUTOMATIC_DISCOVERY_RANGE, else
     localhost).  ``prefixes``: a command per node name to run it under (e.g. ``ip netns exec
-    HOST``, to place the nodes on two "hosts").
+    HOST``, to place the nodes on two "hosts").  ``live``: (host, port) of a live view started
+    beside the run (``ros2 run vsfuzzy_experiments live_view``); ``live_rate``: the run at most
+    this many times real time (0: as fast as it goes), so a person can watch.
     """
     ref = scenario.plan(model)
     duration = ref.samples * ref.sample_time
@@ -308,24 +319,33 @@ def run_over_dds(
     )
     # Across hosts the recorder may see a remote writer a while after that writer saw it (discovery
     # datagrams lost on the way): give discovery longer to settle before sample 0.
+    # Sample 0 waits for the controller and the recorder (and a live view: it subscribes too).
+    listeners = 3 if live else 2
     sim = {
         **scenario.sim_parameters(ref),
-        'min_state_subscribers': 2,
+        'min_state_subscribers': listeners,
         'min_clock_subscribers': 2,
         'start_delay': 2.0 if across else 0.5,
         'progress_interval': 1.0,
+        'max_rate': float(live_rate),
     }
-    planner = {**scenario.planner, 'exit_when_done': True, 'min_reference_subscribers': 2}
+    planner = {
+        **scenario.planner,
+        'exit_when_done': True,
+        'min_reference_subscribers': listeners,
+    }
     specs = [
         recorder_spec(bag, sim_time=True, compress=compress),
         NodeSpec('controller', 'vsfuzzy_controller', 'controller', scenario.controller),
         NodeSpec('planner', 'path_planner', 'planner', planner),
         NodeSpec('sim', 'scara_sim', 'sim', sim),
     ]
+    if live:
+        specs.insert(0, live_view_spec(*live))
     for spec in specs:
         spec.prefix = tuple((prefixes or {}).get(spec.name, ()))
     log_dir = Path(log_dir) if log_dir else bag.parent / f'{bag.name}.logs'
-    timeout = timeout or (60.0 + 2.0 * duration)
+    timeout = timeout or (60.0 + 2.0 * duration * (1.0 + (1.0 / live_rate if live_rate else 0.0)))
     t0 = time.monotonic()
     with (
         NodeGroup(specs, domain_id=domain_id, log_dir=log_dir, discovery=discovery) as group,
@@ -403,6 +423,7 @@ def run_on_hardware(
     log_dir: Path | None = None,
     timeout: float | None = None,
     timing: str = 'board',
+    live: tuple[str, int] | None = None,
 ) -> tuple[Run, dict[str, str]]:
     """
     Return the scenario in real time through the hardware bridge.
@@ -423,7 +444,7 @@ def run_on_hardware(
 
     ref = scenario.plan(model)
     log_dir = Path(log_dir) if log_dir else bag.parent / f'{bag.name}.logs'
-    specs = [recorder_spec(bag)]
+    specs = [recorder_spec(bag)] + ([live_view_spec(*live)] if live else [])
     if emulator_args is not None:
         payload = (
             str(scenario.sim.get('payload_mass', 0.0)),
@@ -506,9 +527,10 @@ def run_on_hardware(
             pubs, subs = watch.endpoints(topic)
             return pubs >= publishers and subs >= subscribers
 
+        listeners = 3 if live else 2  # the controller, the recorder (and a live view)
         return (
-            at_least('joint_states', 1, 2)
-            and at_least('joint_reference', 1, 2)
+            at_least('joint_states', 1, listeners)
+            and at_least('joint_reference', 1, listeners)
             and at_least('joint_commands', 1, 1)
             and (timing != 'board' or at_least('/clock', 1, 2))
         )

@@ -3,12 +3,14 @@ Replay a bag: its topics republished with their original timing.
 
     ros2 run vsfuzzy_experiments play BAG [--rate 2.0] [--topics joint_reference ...] [--clock]
                                           [--start 1.0] [--stop 4.0] [--delay 1.0]
+                                          [--live [--live-host H] [--live-port P]]
 
 Messages go out serialized, as recorded, each topic with the QoS it was recorded with (latched
 topics stay latched).  ``--rate`` scales time (2 = twice as fast); ``--start`` / ``--stop`` are
 seconds from the bag's first message; ``--clock`` publishes /clock from the bag's log times
 (instead of a recorded /clock).  Useful to drive the analysis live, or to send a recorded reference
-to the real arm.
+to the real arm.  ``--live`` starts the live view beside it (``live_view``, Foxglove WebSocket) and
+replays into it.
 """
 
 from __future__ import annotations
@@ -152,10 +154,34 @@ def main(args=None) -> int:
         metavar='S',
         help='longest wait for subscribers before the first message (default 3 s)',
     )
+    parser.add_argument('--live', action='store_true', help='replay into a live view (Foxglove)')
+    parser.add_argument('--live-host', default='127.0.0.1', help='live view address')
+    parser.add_argument(
+        '--live-port', type=number(1, 65535, integer=True), default=8765, help='live view port'
+    )
     options = parser.parse_args(argv)
     if options.start < 0 or (options.stop is not None and options.stop <= options.start):
         parser.error('need 0 <= --start < --stop')
-    return play(options, args)
+    if not options.live:
+        return play(options, args)
+    import signal
+    import subprocess
+
+    from vsfuzzy_ros.processes import executable_path
+
+    command = [str(executable_path('vsfuzzy_experiments', 'live_view'))]
+    command += ['--host', options.live_host, '--port', str(options.live_port)]
+    print(f'live view: ws://{options.live_host}:{options.live_port}', file=sys.stderr)
+    viewer = subprocess.Popen(command)
+    try:
+        return play(options, args)
+    finally:
+        viewer.send_signal(signal.SIGINT)
+        try:
+            viewer.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            viewer.kill()
+            viewer.wait()
 
 
 if __name__ == '__main__':

@@ -1,0 +1,189 @@
+"""
+The live view over Foxglove's WebSocket protocol, checked with Foxglove's own client library.
+
+A lock-step square runs with the live view beside it while a Node.js client built on
+``@foxglove/ws-protocol`` (pinned in ``js/package-lock.json``) connects, subscribes and decodes:
+``joint_states`` from CDR with ``@foxglove/rosmsg2-serialization`` and the advertised ros2msg
+schema, ``/tf`` from protobuf with the advertised descriptors.  The tool frame it receives must be
+the model's forward kinematics of the joint angles it receives, and the run must be the run
+without a live view: the same ISE, at least 80 % of its real-time factor.
+"""
+
+import json
+import math
+from pathlib import Path
+import shutil
+import socket
+import subprocess
+import time
+
+import numpy as np
+import pytest
+from scara_model import forward_kinematics, load_model
+from vsfuzzy_experiments.experiment import run_over_dds, Scenario
+from vsfuzzy_experiments.metrics import compute_metrics
+from vsfuzzy_ros.testing import fresh_domain_ids
+
+JS = Path(__file__).resolve().parent / 'js'
+MODEL = load_model()
+TOPICS = {
+    '/joint_states': 'sensor_msgs/msg/JointState',
+    '/joint_reference': 'sensor_msgs/msg/JointState',
+    '/joint_commands': 'sensor_msgs/msg/JointState',
+    '/controller_state': 'vsfuzzy_msgs/msg/ControllerState',
+    '/cartesian_reference': 'geometry_msgs/msg/PointStamped',
+    '/tool_position': 'geometry_msgs/msg/PointStamped',
+    '/planned_path': 'nav_msgs/msg/Path',
+    '/tf': 'foxglove.FrameTransforms',
+    '/paths': 'foxglove.SceneUpdate',
+    '/robot_description': 'std_msgs/msg/String',
+}
+
+
+def node_client() -> list[str]:
+    node = shutil.which('node')
+    assert node, 'Node.js is needed for the Foxglove client (scripts/setup names how to get it)'
+    assert (JS / 'node_modules' / '@foxglove' / 'ws-protocol').exists(), (
+        f'run scripts/setup: it installs {JS}/package-lock.json with npm ci'
+    )
+    return [node, str(JS / 'live_client.mjs')]
+
+
+def free_tcp_port() -> int:
+    with socket.socket() as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
+
+
+def angle(q: dict) -> float:
+    """Return the rotation about z of a quaternion that only has z and w."""
+    assert abs(q['x']) < 1e-15 and abs(q['y']) < 1e-15
+    return 2.0 * math.atan2(q['z'], q['w'])
+
+
+def tool_from_frames(transforms: list[dict]) -> tuple[float, float]:
+    """Compose base_link -> link1 -> link2 -> tool as the 3-D panel does (planar here)."""
+    by_child = {t['childFrameId']: t for t in transforms}
+    x = y = heading = 0.0
+    for child in ('link1', 'link2', 'tool'):
+        t = by_child[child]
+        tx, ty = t['translation']['x'], t['translation']['y']
+        x += math.cos(heading) * tx - math.sin(heading) * ty
+        y += math.sin(heading) * tx + math.cos(heading) * ty
+        heading += angle(t['rotation'])
+    return x, y
+
+
+def test_live_view_serves_the_run_to_foxglove_without_changing_or_slowing_it(tmp_path):
+    client_cmd = node_client()
+    scenario = Scenario.load('square_200')
+    domains = fresh_domain_ids()
+    base, live, seen = [], [], None
+    for k in range(3):  # interleaved, medians compared: the machine is shared and noisy
+        base.append(run_over_dds(scenario, MODEL, tmp_path / f'base{k}', domain_id=next(domains)))
+        port = free_tcp_port()
+        client = subprocess.Popen(
+            [*client_cmd, f'ws://127.0.0.1:{port}', '120'],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        try:
+            live.append(
+                run_over_dds(
+                    scenario,
+                    MODEL,
+                    tmp_path / f'live{k}',
+                    domain_id=next(domains),
+                    live=('127.0.0.1', port),
+                )
+            )
+            out, err = client.communicate(timeout=60)
+        finally:
+            if client.poll() is None:
+                client.kill()
+                client.wait()
+        assert client.returncode == 0, err
+        seen = json.loads(out)
+        assert not seen['errors'], seen['errors']
+
+    # The run is the run without a live view, at (nearly) its speed.
+    ise = {compute_metrics(r, MODEL).ise_mm2s for r in base + live}
+    assert len(ise) == 1, ise
+    rtf_base = float(np.median([r.real_time_factor for r in base]))
+    rtf_live = float(np.median([r.real_time_factor for r in live]))
+    print(f'real-time factor: without the live view {rtf_base:.2f}, with it {rtf_live:.2f}')
+    assert rtf_live >= 0.8 * rtf_base, (rtf_live, rtf_base)
+
+    # Every channel advertised with its schema; the URDF served whole.
+    advertised = {c['topic']: c for c in seen['channels']}
+    for topic, schema in TOPICS.items():
+        assert advertised[topic]['schemaName'] == schema, advertised.get(topic)
+    assert advertised['/joint_states']['encoding'] == 'cdr'
+    assert advertised['/joint_states']['schemaEncoding'] == 'ros2msg'
+    assert advertised['/tf']['encoding'] == 'protobuf'
+    urdf = (
+        Path(__file__).resolve().parents[2] / 'scara_model' / 'urdf' / 'scara.urdf'
+    ).read_text()
+    assert seen['robot_description'] == len(urdf)
+
+    # The tool frame received is the forward kinematics of the joint angles received (same stamp).
+    states = {(s['sec'], s['nsec']): s['position'] for s in seen['joint_states']}
+    assert len(states) > 50, len(states)
+    worst, matched = 0.0, 0
+    for transforms in seen['frames']:
+        stamps = {(t['timestamp']['seconds'], t['timestamp']['nanos']) for t in transforms}
+        assert len(stamps) == 1
+        stamp = stamps.pop()
+        if stamp not in states:
+            continue
+        theta1, theta2 = states[stamp]
+        fx, fy = (float(v) for v in forward_kinematics(MODEL, theta1, theta2))
+        tx, ty = tool_from_frames(transforms)
+        worst = max(worst, math.hypot(tx - fx, ty - fy))
+        matched += 1
+    print(f'{matched} frames matched to joint_states; worst |tool - FK| {worst:.2e} m')
+    assert matched > 50 and worst <= 1e-9, (matched, worst)
+
+
+def test_live_view_refuses_a_busy_port_and_unknown_parameters():
+    from vsfuzzy_ros.processes import executable_path
+
+    exe = str(executable_path('vsfuzzy_experiments', 'live_view'))
+    with socket.socket() as busy:
+        busy.bind(('127.0.0.1', 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        out = subprocess.run(
+            [exe, '--port', str(port)], capture_output=True, text=True, timeout=60
+        )
+    assert out.returncode == 2 and 'cannot serve' in out.stderr, out.stderr
+    out = subprocess.run(
+        [exe, '--port', '0', '--ros-args', '-p', 'prot:=1'],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert out.returncode == 2 and 'unknown parameter' in out.stderr + out.stdout
+    out = subprocess.run([exe, '--port', '70000'], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 2 and '--port' in out.stderr
+
+
+@pytest.mark.parametrize('rate', [2.0])
+def test_live_rate_paces_a_lockstep_run_and_changes_no_result(tmp_path, rate):
+    scenario = Scenario.load('joint_move')
+    fast = run_over_dds(scenario, MODEL, tmp_path / 'fast', domain_id=next(fresh_domain_ids()))
+    t0 = time.monotonic()
+    paced = run_over_dds(
+        scenario,
+        MODEL,
+        tmp_path / 'paced',
+        domain_id=next(fresh_domain_ids()),
+        live=('127.0.0.1', free_tcp_port()),
+        live_rate=rate,
+    )
+    wall = time.monotonic() - t0
+    duration = paced.samples * MODEL.sample_time
+    assert wall >= duration / rate, (wall, duration)
+    assert paced.real_time_factor <= rate * 1.05, paced.real_time_factor
+    assert np.array_equal(paced.torque, fast.torque)

@@ -43,6 +43,7 @@ vsfuzzy_activate() {
     export FASTRTPS_DEFAULT_PROFILES_FILE="$profile"
   fi
   export ROS_LOG_DIR="${ROS_LOG_DIR:-$VSFUZZY_ROOT/log/ros}"
+  export VSFUZZY_ROOT
   export PYTHONUNBUFFERED=1
 }
 

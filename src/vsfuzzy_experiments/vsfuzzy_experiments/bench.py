@@ -48,6 +48,7 @@ SECTIONS = (
     'recorder',
     'loss',
     'tuner',
+    'live',
     'soak',
 )
 DEFAULT_SECTIONS = tuple(s for s in SECTIONS if s != 'soak')  # an hour: only on request
@@ -576,6 +577,58 @@ def _rss_mb(pid: int) -> float:
     return math.nan
 
 
+def bench_live(trials: int = 3) -> None:
+    """Measure the live view's cost on the lock-step square, with a Foxglove client."""
+    import shutil
+    import socket
+    import subprocess
+
+    from .experiment import run_over_dds, Scenario
+    from .metrics import compute_metrics
+
+    print(
+        '\n== live: the lock-step square without / with the live view and a Foxglove client '
+        f'(@foxglove/ws-protocol), {trials} interleaved runs each'
+    )
+    root = Path(os.environ.get('VSFUZZY_ROOT', '.'))  # set by scripts/bench
+    js = root / 'src/vsfuzzy_experiments/test/js/live_client.mjs'
+    node = shutil.which('node')
+    model, scenario = load_model(), Scenario.load('square_200')
+    rtf: dict[str, list[float]] = {'without': [], 'with': []}
+    ise = set()
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(trials):
+            run = run_over_dds(scenario, model, Path(tmp) / f'b{k}', domain_id=_domain())
+            rtf['without'].append(run.real_time_factor)
+            ise.add(compute_metrics(run, model).ise_mm2s)
+            with socket.socket() as s:
+                s.bind(('127.0.0.1', 0))
+                port = s.getsockname()[1]
+            client = None
+            if node and js.exists():
+                command = [node, str(js), f'ws://127.0.0.1:{port}', '120']
+                client = subprocess.Popen(command, stdout=subprocess.DEVNULL)
+            try:
+                run = run_over_dds(
+                    scenario,
+                    model,
+                    Path(tmp) / f'l{k}',
+                    domain_id=_domain(),
+                    live=('127.0.0.1', port),
+                )
+            finally:
+                if client is not None:
+                    client.wait(timeout=60)
+            rtf['with'].append(run.real_time_factor)
+            ise.add(compute_metrics(run, model).ise_mm2s)
+    a, b = float(np.median(rtf['without'])), float(np.median(rtf['with']))
+    print(f'  real-time factor without the live view: median {a:.2f} {rtf["without"]}')
+    print(f'  real-time factor with it and a client:  median {b:.2f} {rtf["with"]}')
+    print(f'  ratio {b / a:.0%} (target >= 80 %); ISE identical in every run: {len(ise) == 1}')
+    if not node:
+        print('  (no Node.js: the live view ran without a client)')
+
+
 def bench_soak(seconds: float) -> None:
     from vsfuzzy_ros.processes import NodeGroup, NodeSpec
 
@@ -668,6 +721,8 @@ def main(args=None) -> int:
         bench_loss()
     if 'tuner' in sections:
         bench_tuner()
+    if 'live' in sections:
+        bench_live()
     if 'soak' in sections:
         bench_soak(options.soak_seconds)
     return 0

@@ -65,6 +65,9 @@ from .record import EXPERIMENT_TOPICS, message_class
 
 __all__ = ['LiveView', 'main']
 
+RELIABLE, BEST_EFFORT = ReliabilityPolicy.RELIABLE, ReliabilityPolicy.BEST_EFFORT
+TRANSIENT_LOCAL, VOLATILE = DurabilityPolicy.TRANSIENT_LOCAL, DurabilityPolicy.VOLATILE
+
 # The topics the view shows, forwarded as they are (no /clock: a /clock subscriber would
 # count for the sim's start condition).
 LIVE_TOPICS = (
@@ -144,36 +147,17 @@ class LiveView(Node):
             raise StartupError(str(exc)) from exc
         self.model = load_model()
         typestore = project_typestore()
-        self.forward: dict[str, foxglove.Channel] = {}
-        # The subscriptions live on a node that is never spun: nothing reaches Python per message.
-        # Their history is one message deep, so the middleware keeps the newest, and a timer takes
-        # it at ``max_rate``: 800 samples a second of a lock-step run cost 50 takes.
-        self.sink = Node('live_view_sink', context=self.context)
-        self.subs = []
-        for name in LIVE_TOPICS:
-            type_name, latched = EXPERIMENT_TOPICS[name]
-            topic = f'/{name}'
-            self.forward[topic] = foxglove.Channel(
-                topic,
+        # Every channel first: the subscriptions below are what a lock-step run waits for, and
+        # nothing else of this node's start-up may overlap the run.
+        self.forward = {
+            f'/{name}': foxglove.Channel(
+                f'/{name}',
                 message_encoding='cdr',
-                schema=ros2_schema(typestore, type_name),
+                schema=ros2_schema(typestore, EXPERIMENT_TOPICS[name][0]),
                 context=context,
             )
-            qos = QoSProfile(
-                depth=1,
-                # Latched topics (one message, published before the run) are taken reliably; the
-                # streams best-effort, so that no publisher ever waits for this node.
-                reliability=ReliabilityPolicy.RELIABLE
-                if latched
-                else ReliabilityPolicy.BEST_EFFORT,
-                durability=DurabilityPolicy.TRANSIENT_LOCAL
-                if latched
-                else DurabilityPolicy.VOLATILE,
-            )
-            sub = self.sink.create_subscription(
-                message_class(type_name), topic, lambda _msg: None, qos, raw=True
-            )
-            self.subs.append((topic, sub))
+            for name in LIVE_TOPICS
+        }
         self.frames = FrameTransformsChannel('/tf', context=context)
         self.scene = SceneUpdateChannel('/paths', context=context)
         self.description = foxglove.Channel(
@@ -190,6 +174,24 @@ class LiveView(Node):
         self.create_timer(SCENE_PERIOD, self._publish_scene)
         self.create_timer(DESCRIPTION_PERIOD, self.publish_description)
         self.publish_description()
+        # The subscriptions live on a node that is never spun: nothing reaches Python per message.
+        # Their history is one message deep, so the middleware keeps the newest, and the timer
+        # takes it at ``max_rate``: 800 samples a second of a lock-step run cost 50 takes.
+        self.sink = Node('live_view_sink', context=self.context)
+        self.subs = []
+        for name in LIVE_TOPICS:
+            type_name, latched = EXPERIMENT_TOPICS[name]
+            # Latched topics (one message, published before the run) are taken reliably; the
+            # streams best-effort, so that no publisher ever waits for this node.
+            qos = QoSProfile(
+                depth=1,
+                reliability=RELIABLE if latched else BEST_EFFORT,
+                durability=TRANSIENT_LOCAL if latched else VOLATILE,
+            )
+            sub = self.sink.create_subscription(
+                message_class(type_name), f'/{name}', lambda _msg: None, qos, raw=True
+            )
+            self.subs.append((f'/{name}', sub))
 
     # ---- topics -------------------------------------------------------------------------------
     def _take(self) -> None:

@@ -11,6 +11,7 @@ without a live view: the same ISE, at least 80 % of its real-time factor.
 
 import json
 import math
+import os
 from pathlib import Path
 import shutil
 import socket
@@ -187,3 +188,36 @@ def test_live_rate_paces_a_lockstep_run_and_changes_no_result(tmp_path, rate):
     assert wall >= duration / rate, (wall, duration)
     assert paced.real_time_factor <= rate * 1.05, paced.real_time_factor
     assert np.array_equal(paced.torque, fast.torque)
+
+
+def test_play_live_replays_a_bag_into_the_live_view(tmp_path):
+    from vsfuzzy_ros.processes import executable_path
+
+    bag = Path(__file__).resolve().parents[3] / 'bags' / 'sample' / 'square_200_vsfuzzy'
+    port = free_tcp_port()
+    client = subprocess.Popen(
+        [*node_client(), f'ws://127.0.0.1:{port}', '60'],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(next(fresh_domain_ids()))}
+    play = subprocess.run(
+        [
+            str(executable_path('vsfuzzy_experiments', 'play')),
+            str(bag),
+            '--live',
+            '--live-port',
+            str(port),
+            '--rate',
+            '4',
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
+    out, err = client.communicate(timeout=60)
+    assert play.returncode == 0, play.stderr[-2000:]
+    seen = json.loads(out)
+    assert not seen['errors'] and len(seen['joint_states']) > 20 and len(seen['frames']) > 20

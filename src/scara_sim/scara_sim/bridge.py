@@ -102,6 +102,7 @@ class HardwareBridge(Node):
             self.client.link_timeout = values['link_timeout']
             self.client.max_backoff = values['reconnect_max_backoff']
         self._diag_timer.timer_period_ns = int(values['diagnostics_period'] * 1e9)
+        self._diag_timer.reset()  # the new period from now, not after the old one ran out
 
     # ---- link callbacks (link thread, lock held) ----------------------------------------------
     def _log_error(self, text: str) -> None:

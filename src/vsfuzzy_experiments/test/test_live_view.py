@@ -79,9 +79,9 @@ def test_live_view_serves_the_run_to_foxglove_without_changing_or_slowing_it(tmp
     client_cmd = node_client()
     scenario = Scenario.load('square_200')
     domains = fresh_domain_ids()
-    base, live, seen = [], [], None
-    for k in range(3):  # interleaved, medians compared: the machine is shared and noisy
-        base.append(run_over_dds(scenario, MODEL, tmp_path / f'base{k}', domain_id=next(domains)))
+    base, live = [], []
+
+    def with_live_view(k: int) -> dict:
         port = free_tcp_port()
         client = subprocess.Popen(
             [*client_cmd, f'ws://127.0.0.1:{port}', '120'],
@@ -105,16 +105,27 @@ def test_live_view_serves_the_run_to_foxglove_without_changing_or_slowing_it(tmp
                 client.kill()
                 client.wait()
         assert client.returncode == 0, err
-        seen = json.loads(out)
+        return json.loads(out)
+
+    # Pairs back to back, in alternating order (the machine is shared and noisy).
+    for k in range(4):
+        if k % 2:
+            seen = with_live_view(k)
+        base.append(run_over_dds(scenario, MODEL, tmp_path / f'base{k}', domain_id=next(domains)))
+        if not k % 2:
+            seen = with_live_view(k)
         assert not seen['errors'], seen['errors']
 
     # The run is the run without a live view, at (nearly) its speed.
     ise = {compute_metrics(r, MODEL).ise_mm2s for r in base + live}
     assert len(ise) == 1, ise
-    rtf_base = float(np.median([r.real_time_factor for r in base]))
-    rtf_live = float(np.median([r.real_time_factor for r in live]))
-    print(f'real-time factor: without the live view {rtf_base:.2f}, with it {rtf_live:.2f}')
-    assert rtf_live >= 0.8 * rtf_base, (rtf_live, rtf_base)
+    ratios = [b.real_time_factor / a.real_time_factor for a, b in zip(base, live)]
+    ratio = float(np.median(ratios))
+    print(
+        f'real-time factor without the live view {[round(r.real_time_factor, 2) for r in base]}, '
+        f'with it {[round(r.real_time_factor, 2) for r in live]}: median ratio {ratio:.0%}'
+    )
+    assert ratio >= 0.8, ratios
 
     # Every channel advertised with its schema; the URDF served whole.
     advertised = {c['topic']: c for c in seen['channels']}

@@ -577,7 +577,7 @@ def _rss_mb(pid: int) -> float:
     return math.nan
 
 
-def bench_live(trials: int = 3) -> None:
+def bench_live(trials: int = 5) -> None:
     """Measure the live view's cost on the lock-step square, with a Foxglove client."""
     import shutil
     import socket
@@ -588,7 +588,7 @@ def bench_live(trials: int = 3) -> None:
 
     print(
         '\n== live: the lock-step square without / with the live view and a Foxglove client '
-        f'(@foxglove/ws-protocol), {trials} interleaved runs each'
+        f'(@foxglove/ws-protocol), {trials} back-to-back pairs'
     )
     root = Path(os.environ.get('VSFUZZY_ROOT', '.'))  # set by scripts/bench
     js = root / 'src/vsfuzzy_experiments/test/js/live_client.mjs'
@@ -597,34 +597,43 @@ def bench_live(trials: int = 3) -> None:
     rtf: dict[str, list[float]] = {'without': [], 'with': []}
     ise = set()
     with tempfile.TemporaryDirectory() as tmp:
-        for k in range(trials):
-            run = run_over_dds(scenario, model, Path(tmp) / f'b{k}', domain_id=_domain())
-            rtf['without'].append(run.real_time_factor)
-            ise.add(compute_metrics(run, model).ise_mm2s)
-            with socket.socket() as s:
-                s.bind(('127.0.0.1', 0))
-                port = s.getsockname()[1]
-            client = None
-            if node and js.exists():
-                command = [node, str(js), f'ws://127.0.0.1:{port}', '120']
-                client = subprocess.Popen(command, stdout=subprocess.DEVNULL)
+
+        def one(k: int, live: bool) -> None:
+            port, client = None, None
+            if live:
+                with socket.socket() as s:
+                    s.bind(('127.0.0.1', 0))
+                    port = s.getsockname()[1]
+                if node and js.exists():
+                    command = [node, str(js), f'ws://127.0.0.1:{port}', '120']
+                    client = subprocess.Popen(command, stdout=subprocess.DEVNULL)
             try:
                 run = run_over_dds(
                     scenario,
                     model,
-                    Path(tmp) / f'l{k}',
+                    Path(tmp) / f'{"l" if live else "b"}{k}',
                     domain_id=_domain(),
-                    live=('127.0.0.1', port),
+                    live=('127.0.0.1', port) if live else None,
                 )
             finally:
                 if client is not None:
                     client.wait(timeout=60)
-            rtf['with'].append(run.real_time_factor)
+            rtf['with' if live else 'without'].append(run.real_time_factor)
             ise.add(compute_metrics(run, model).ise_mm2s)
+
+        for k in range(trials):  # pairs back to back, in alternating order
+            for live in (k % 2 == 1, k % 2 == 0):
+                one(k, live)
     a, b = float(np.median(rtf['without'])), float(np.median(rtf['with']))
-    print(f'  real-time factor without the live view: median {a:.2f} {rtf["without"]}')
-    print(f'  real-time factor with it and a client:  median {b:.2f} {rtf["with"]}')
-    print(f'  ratio {b / a:.0%} (target >= 80 %); ISE identical in every run: {len(ise) == 1}')
+    pairs = float(np.median([w / o for o, w in zip(rtf['without'], rtf['with'])]))
+    print(
+        f'  real-time factor without the live view: median {a:.2f} {np.round(rtf["without"], 2)}'
+    )
+    print(f'  real-time factor with it and a client:  median {b:.2f} {np.round(rtf["with"], 2)}')
+    print(
+        f'  ratio of the medians {b / a:.0%}, median of the back-to-back pairs {pairs:.0%} '
+        f'(target >= 80 %); ISE identical in every run: {len(ise) == 1}'
+    )
     if not node:
         print('  (no Node.js: the live view ran without a client)')
 

@@ -319,11 +319,9 @@ def run_over_dds(
     )
     # Across hosts the recorder may see a remote writer a while after that writer saw it (discovery
     # datagrams lost on the way): give discovery longer to settle before sample 0.
-    # Sample 0 waits for the controller and the recorder (and a live view: it subscribes too).
-    listeners = 3 if live else 2
     sim = {
         **scenario.sim_parameters(ref),
-        'min_state_subscribers': listeners,
+        'min_state_subscribers': 2,  # the controller and the recorder (never a live view)
         'min_clock_subscribers': 2,
         'start_delay': 2.0 if across else 0.5,
         'progress_interval': 1.0,
@@ -332,7 +330,7 @@ def run_over_dds(
     planner = {
         **scenario.planner,
         'exit_when_done': True,
-        'min_reference_subscribers': listeners,
+        'min_reference_subscribers': 2,
     }
     specs = [
         recorder_spec(bag, sim_time=True, compress=compress),
@@ -527,10 +525,9 @@ def run_on_hardware(
             pubs, subs = watch.endpoints(topic)
             return pubs >= publishers and subs >= subscribers
 
-        listeners = 3 if live else 2  # the controller, the recorder (and a live view)
         return (
-            at_least('joint_states', 1, listeners)
-            and at_least('joint_reference', 1, listeners)
+            at_least('joint_states', 1, 2)
+            and at_least('joint_reference', 1, 2)
             and at_least('joint_commands', 1, 1)
             and (timing != 'board' or at_least('/clock', 1, 2))
         )

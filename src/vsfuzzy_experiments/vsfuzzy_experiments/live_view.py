@@ -15,21 +15,22 @@ Serves, with Foxglove's own SDK (``foxglove-sdk``):
   line primitives (``foxglove.SceneUpdate``);
 * ``/robot_description``: the arm's URDF (std_msgs/String), so the 3-D panel draws the arm.
 
-It is never on the run's critical path: it subscribes best-effort with a queue of one (the
-publishers never wait for it), takes the newest message of each topic ``--max-rate`` times a
-second (a lock-step run makes 800 samples a second, a person sees 50; the others never leave the
-middleware), forwards raw bytes without decoding them, builds frames (for the samples it
-forwards) only while a client listens, and the SDK drops the oldest messages of a slow client.
-In lock-step the sim and the planner count it among their subscribers: the experiment runner
-raises their ``min_state_subscribers`` / ``min_reference_subscribers`` by one when it starts a
-live view (``--live``).  Open it in Foxglove: open connection, ``ws://localhost:8765``, then
-import the layout ``share/vsfuzzy_experiments/config/foxglove_layout.json``.
+It is never on the run's critical path, and a run never waits for it: it subscribes to a topic
+only while a client listens to what the topic feeds (nobody watching costs the graph nothing),
+best-effort with a queue of one on a node that is never spun (the publishers never wait for it);
+it takes the newest message of each topic ``--max-rate`` times a second (a lock-step run makes 800
+samples a second, a person sees 50; the others never leave the middleware), forwards raw bytes
+without decoding them, builds frames only for the samples it forwards, lets the SDK drop the
+oldest messages of a slow client, and runs at a lower CPU priority (nice +10) than the graph.
+Open it in Foxglove: open connection, ``ws://localhost:8765``, then import the layout
+``share/vsfuzzy_experiments/config/foxglove_layout.json``.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
 from pathlib import Path
 import sys
 import time
@@ -84,6 +85,8 @@ FRAMES = ('base_link', 'link1', 'link2', 'tool')
 PATH_POINTS = 20000  # at most this many points of the actual path (thinned by distance)
 PATH_STEP = 1e-4  # m: a new point of the actual path when the tool moved this far
 DEFAULT_MAX_RATE = 50.0  # Hz per topic
+NICENESS = 10  # the live view runs this much below the run's nodes
+UNSUBSCRIBE_AFTER = 5.0  # s without a client for a topic before its subscription goes
 SCENE_PERIOD = 0.2  # s (wall) between path updates
 DESCRIPTION_PERIOD = 2.0  # s (wall) between repeats of /robot_description
 
@@ -147,8 +150,6 @@ class LiveView(Node):
             raise StartupError(str(exc)) from exc
         self.model = load_model()
         typestore = project_typestore()
-        # Every channel first: the subscriptions below are what a lock-step run waits for, and
-        # nothing else of this node's start-up may overlap the run.
         self.forward = {
             f'/{name}': foxglove.Channel(
                 f'/{name}',
@@ -176,26 +177,51 @@ class LiveView(Node):
         self.publish_description()
         # The subscriptions live on a node that is never spun: nothing reaches Python per message.
         # Their history is one message deep, so the middleware keeps the newest, and the timer
-        # takes it at ``max_rate``: 800 samples a second of a lock-step run cost 50 takes.
+        # takes it at ``max_rate``: 800 samples a second of a lock-step run cost 50 takes.  A topic
+        # is subscribed only while a client listens to what it feeds (as foxglove_bridge does):
+        # with nobody watching, the graph has no extra reader at all.
         self.sink = Node('live_view_sink', context=self.context)
-        self.subs = []
-        for name in LIVE_TOPICS:
-            type_name, latched = EXPERIMENT_TOPICS[name]
-            # Latched topics (one message, published before the run) are taken reliably; the
-            # streams best-effort, so that no publisher ever waits for this node.
-            qos = QoSProfile(
-                depth=1,
-                reliability=RELIABLE if latched else BEST_EFFORT,
-                durability=TRANSIENT_LOCAL if latched else VOLATILE,
-            )
-            sub = self.sink.create_subscription(
-                message_class(type_name), f'/{name}', lambda _msg: None, qos, raw=True
-            )
-            self.subs.append((f'/{name}', sub))
+        self.subs: dict[str, object] = {}
+        self.unwanted_since: dict[str, float] = {}
 
     # ---- topics -------------------------------------------------------------------------------
+    def _wanted(self, topic: str) -> bool:
+        if self.forward[topic].has_sinks():
+            return True
+        if topic == '/joint_states':
+            return self.frames.has_sinks() or self.scene.has_sinks()
+        return topic == '/planned_path' and self.scene.has_sinks()
+
+    def _subscribe(self, topic: str) -> None:
+        type_name, latched = EXPERIMENT_TOPICS[topic[1:]]
+        # Latched topics (one message, published before the run) are taken reliably; the streams
+        # best-effort, so that no publisher ever waits for this node.
+        qos = QoSProfile(
+            depth=1,
+            reliability=RELIABLE if latched else BEST_EFFORT,
+            durability=TRANSIENT_LOCAL if latched else VOLATILE,
+        )
+        self.subs[topic] = self.sink.create_subscription(
+            message_class(type_name), topic, lambda _msg: None, qos, raw=True
+        )
+
     def _take(self) -> None:
-        for topic, sub in self.subs:
+        now = time.monotonic()
+        for topic in self.forward:
+            sub = self.subs.get(topic)
+            if self._wanted(topic):
+                self.unwanted_since.pop(topic, None)
+                if sub is None:
+                    self._subscribe(topic)
+                    continue
+            elif sub is not None:
+                # Unsubscribed a while after the last client left (a client that reconnects,
+                # or switches layouts, does not make the graph discover endpoints again).
+                if now - self.unwanted_since.setdefault(topic, now) > UNSUBSCRIBE_AFTER:
+                    self.sink.destroy_subscription(self.subs.pop(topic))
+                    continue
+            if sub is None:
+                continue
             with sub.handle:
                 taken = sub.handle.take_message(sub.msg_type, True)
             if taken is not None:
@@ -287,6 +313,8 @@ def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
 def main(args=None) -> int:
     argv = sys.argv[1:] if args is None else list(args)
     options, rest = parse_args(argv)
+    # Below the run's nodes: on a busy machine the lock-step graph gets the CPU first.
+    os.nice(NICENESS)
     context = foxglove.Context()
     listener = _Listener()
     try:

@@ -21,6 +21,7 @@ from vsfuzzy_params.cli import host_port, number
 from vsfuzzy_ros.processes import DISCOVERY
 
 from .experiment import run_in_process, run_over_dds, Scenario, ScenarioError, stderr_progress
+from .live_view import add_live_options
 from .metrics import compute_metrics
 from .report import metrics_table, plot_errors, plot_torque, plot_xy, text_table, write_report
 
@@ -126,25 +127,6 @@ def live_option(options) -> tuple[str, int] | None:
     return host, port
 
 
-def add_live_options(parser) -> None:
-    parser.add_argument(
-        '--live',
-        action='store_true',
-        help='serve the run to Foxglove while it runs (ros2 run vsfuzzy_experiments live_view)',
-    )
-    parser.add_argument('--live-host', default='127.0.0.1', help='live view address')
-    parser.add_argument(
-        '--live-port', type=number(1, 65535, integer=True), default=8765, help='live view port'
-    )
-    parser.add_argument(
-        '--live-rate',
-        type=number(0.0, 1000.0),
-        default=0.0,
-        metavar='R',
-        help='lock-step runs at most R times real time (1: watch it live; 0: full speed)',
-    )
-
-
 def cmd_experiment(options) -> int:
     model = load_model()
     scenario = Scenario.load(options.scenario).with_overrides(
@@ -236,20 +218,7 @@ def cmd_demo(options) -> int:
         f'bags and report under {out}',
         file=sys.stderr,
     )
-    runs = []
-    for controller in CONTROLLERS:
-        scenario = base.with_overrides(controller=controller, name=f'square_200_{controller}')
-        runs.append(
-            run_one(
-                scenario,
-                model,
-                dds=True,
-                bag_dir=out,
-                domain=domain,
-                live=live,
-                live_rate=options.live_rate,
-            )
-        )
+    scenarios = [base.with_overrides(controller=c, name=f'square_200_{c}') for c in CONTROLLERS]
     from .experiment import tuned_params_file
 
     for law in ('vsfuzzy', 'pid'):
@@ -259,17 +228,19 @@ def cmd_demo(options) -> int:
             print(f'  (no tuned {law}: {exc})', file=sys.stderr)
             continue
         scenario.name = f'square_200_{law}_tuned'
-        runs.append(
-            run_one(
-                scenario,
-                model,
-                dds=True,
-                bag_dir=out,
-                domain=domain,
-                live=live,
-                live_rate=options.live_rate,
-            )
+        scenarios.append(scenario)
+    runs = [
+        run_one(
+            scenario,
+            model,
+            dds=True,
+            bag_dir=out,
+            domain=domain,
+            live=live,
+            live_rate=options.live_rate,
         )
+        for scenario in scenarios
+    ]
     print()
     print(
         compare(
@@ -351,11 +322,11 @@ def main(args=None, prog: str = 'python -m vsfuzzy_experiments.cli') -> int:
         'your ROS_AUTOMATIC_DISCOVERY_RANGE / ROS_STATIC_PEERS, else localhost)',
     )
     p.add_argument('--out', type=Path, help='output root (default: ./bags or $VSFUZZY_BAGS)')
-    add_live_options(p)
+    add_live_options(p, rate=True)
     p.set_defaults(func=cmd_experiment)
     p = sub.add_parser('demo', help='the 200 mm/s square with the three controllers')
     p.add_argument('--out', type=Path)
-    add_live_options(p)
+    add_live_options(p, rate=True)
     p.set_defaults(func=cmd_demo)
     p = sub.add_parser('reproduce', help="the paper's experiments and a report beside its numbers")
     p.add_argument('--out', type=Path)

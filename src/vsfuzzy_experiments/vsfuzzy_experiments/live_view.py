@@ -286,6 +286,27 @@ class _Listener(foxglove.ServerListener):
             self.node.publish_description()
 
 
+def add_live_options(parser, *, rate: bool) -> None:
+    """Add --live, --live-host, --live-port (and --live-rate) to a tool that can start one."""
+    parser.add_argument(
+        '--live',
+        action='store_true',
+        help='serve the run to Foxglove while it runs (ros2 run vsfuzzy_experiments live_view)',
+    )
+    parser.add_argument('--live-host', default='127.0.0.1', help='live view address')
+    parser.add_argument(
+        '--live-port', type=number(1, 65535, integer=True), default=8765, help='live view port'
+    )
+    if rate:
+        parser.add_argument(
+            '--live-rate',
+            type=number(0.0, 1000.0),
+            default=0.0,
+            metavar='R',
+            help='lock-step runs at most R times real time (1: watch it live; 0: full speed)',
+        )
+
+
 def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
     parser = argparse.ArgumentParser(prog='live_view', description=__doc__.split('\n\n')[0])
     parser.add_argument(

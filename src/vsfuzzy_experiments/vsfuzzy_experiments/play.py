@@ -28,6 +28,7 @@ from rosgraph_msgs.msg import Clock
 from vsfuzzy_params.cli import number
 
 from .bagio import BagError
+from .live_view import add_live_options
 from .record import message_class
 
 
@@ -154,11 +155,7 @@ def main(args=None) -> int:
         metavar='S',
         help='longest wait for subscribers before the first message (default 3 s)',
     )
-    parser.add_argument('--live', action='store_true', help='replay into a live view (Foxglove)')
-    parser.add_argument('--live-host', default='127.0.0.1', help='live view address')
-    parser.add_argument(
-        '--live-port', type=number(1, 65535, integer=True), default=8765, help='live view port'
-    )
+    add_live_options(parser, rate=False)
     options = parser.parse_args(argv)
     if options.start < 0 or (options.stop is not None and options.stop <= options.start):
         parser.error('need 0 <= --start < --stop')

@@ -6,6 +6,7 @@ command timeouts).
 """
 
 import math
+import time
 
 import pytest
 from rclpy.parameter import Parameter
@@ -193,10 +194,18 @@ def test_runtime_parameters_take_effect_at_the_next_sample_or_are_refused():
     assert node.plant.omega[0] > 0.0
     assert node.set_parameters([Parameter('payload_mass', value=3.76)])[0].successful
     assert node.plant.payload.mass == 3.76
+    # Pacing for a person watching: real time from the next sample on (the sample after 15 ms of
+    # sim time goes out no earlier than 15 ms after the start).
+    assert node.set_parameters([Parameter('max_rate', value=1.0)])[0].successful
+    node.t_start = t0 = time.monotonic()  # as if the run had started now
+    node._on_command(command(2, (0.0, 0.0)))
+    assert time.monotonic() - t0 >= node.plant.time - 1e-4 >= 0.0149
     for name, value in (
         ('timing', 'realtime'),
         ('payload_mass', -3.0),
         ('disturbance.duration', 1.0),
+        ('max_rate', -1.0),
+        ('max_rate', 1e300),
     ):
         assert not node.set_parameters([Parameter(name, value=value)])[0].successful, name
     node.destroy_node()

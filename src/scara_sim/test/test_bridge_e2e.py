@@ -235,6 +235,40 @@ def test_counters_wrap_and_the_link_comes_back_after_the_emulator_restarts(tmp_p
             d.close()
 
 
+def test_a_stalled_board_host_costs_one_reconnect_and_no_bad_frame(tmp_path):
+    """
+    The emulator's process is stopped for 0.5 s (a stall of its host, as CI machines have).
+
+    The bridge's link times out (0.25 s) and re-opens; the board, resuming, still sends a STATUS of
+    the old session before it reads the new handshakes and answers the HELLOs retried meanwhile:
+    all of that is genuine and late, counted stale, not bad, and one handshake takes over.
+    """
+    import signal
+
+    port = free_udp_port()
+    group, domain = bridge_group(tmp_path, port)
+    with group:
+        d = Driver(domain)
+        try:
+            d.wait_states(20)
+            emulator = group['emulator'].proc
+            os.kill(emulator.pid, signal.SIGSTOP)
+            try:
+                time.sleep(0.5)
+            finally:
+                os.kill(emulator.pid, signal.SIGCONT)
+            d.wait_states(20, timeout=10)
+            d.spin(1.2)  # the next diagnostics
+            values = {kv.key: kv.value for kv in d.diag[-1].status[0].values}
+        finally:
+            d.close()
+        group['emulator'].stop()
+        log = group['emulator'].log()
+    assert (values['timeouts'], values['reconnects'], values['connected']) == ('1', '2', 'True')
+    assert values['frames_bad'] == '0' and int(values['frames_stale']) >= 1, values
+    assert 'rejected {}' in log and 'session takeovers 1,' in log, log[-1000:]
+
+
 def test_serial_link_over_a_pseudo_terminal(tmp_path):
     domain = next(fresh_domain_ids())
     emu = NodeSpec('emulator', 'scara_sim', 'device_emulator', {}, ('--pty',))

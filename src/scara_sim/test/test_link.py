@@ -235,6 +235,69 @@ def test_a_retried_hello_opens_one_session_and_the_late_answer_is_stale_not_bad(
     assert isinstance(pc.receive(status(board)), Status)
 
 
+@pytest.mark.parametrize('queued', [1, 3, PcLink.MAX_OUTSTANDING, 7, 12])
+def test_a_board_slow_to_start_answers_queued_hellos_and_one_session_opens_without_errors(queued):
+    """
+    A board that was bound but busy (starting up) finds the PC's retried HELLOs queued.
+
+    It answers each in turn; the first answer the PC still waits for opens a session the board
+    still holds, and the answers to HELLOs the PC has given up on are stale, not bad frames.
+    """
+    board = BoardLink(KEY, 200, (38400, 25600), nonce=counter(1))
+    pc = PcLink(KEY, nonce=counter(200))
+    hellos = [pc.hello() for _ in range(queued)]
+    replies = [board.receive(h[:-1], 'bridge')[1] for h in hellos]
+    opened = [pc.receive(r[:-1]) for r in replies]
+    assert sum(isinstance(m, HelloReply) for m in opened) == 1
+    assert pc.bad == 0 and pc.stale == queued - 1 and board.bad == 0
+    _, data = pc.command((0, 0), False)
+    assert isinstance(board.receive(data[:-1], 'bridge')[0], Command)
+    assert isinstance(pc.receive(status(board)), Status)
+
+
+def test_status_of_the_previous_session_after_a_reconnect_is_stale_but_its_replay_is_not():
+    """
+    The PC gave up on a session (link timeout: the board's host stalled) and opened a new one.
+
+    The board, not yet aware, sends one more STATUS in the old session: late, genuine, counted
+    stale.  A copy of an old STATUS is a replay, and a forged one fails the MAC.
+    """
+    board = BoardLink(KEY, 200, (38400, 25600), nonce=counter(1))
+    pc = PcLink(KEY, nonce=counter(200))
+    handshake(board, pc)
+    old = status(board)
+    assert isinstance(pc.receive(old), Status)
+    pc.close()  # timed out
+    _, reply = board.receive(pc.hello()[:-1], 'bridge')
+    late = status(board)  # the old session is still the board's current one
+    assert isinstance(pc.receive(reply[:-1]), HelloReply)
+    assert pc.receive(late) is None and pc.stale == 1 and pc.bad == 0
+    assert pc.receive(old) is None and pc.rejected['replay'] == 1
+    forged = bytearray(cobs_decode(status(board)))
+    forged[-1] ^= 1
+    assert pc.receive(cobs_encode(bytes(forged))) is None and pc.rejected['mac'] == 1
+    _, data = pc.command((0, 0), False)
+    assert isinstance(board.receive(data[:-1], 'bridge')[0], Command) and board.takeovers == 1
+    assert isinstance(pc.receive(status(board)), Status) and (pc.stale, pc.bad) == (1, 2)
+
+
+def test_a_second_answer_replacing_the_session_before_its_first_status_costs_no_bad_frame():
+    """The first STATUS was slower than the back-off: a retried HELLO opened another session."""
+    board = BoardLink(KEY, 200, (38400, 25600), nonce=counter(1))
+    pc = PcLink(KEY, nonce=counter(200))
+    _, reply1 = board.receive(pc.hello()[:-1], 'bridge')
+    assert isinstance(pc.receive(reply1[:-1]), HelloReply)
+    _, first = pc.command((0, 0), False)
+    assert isinstance(board.receive(first[:-1], 'bridge')[0], Command)
+    in_flight = status(board)
+    _, reply2 = board.receive(pc.hello()[:-1], 'bridge')  # the retry, before that STATUS came
+    assert isinstance(pc.receive(reply2[:-1]), HelloReply)
+    assert pc.receive(in_flight) is None and pc.bad == 0 and pc.stale == 1
+    _, data = pc.command((0, 0), False)
+    assert isinstance(board.receive(data[:-1], 'bridge')[0], Command)
+    assert isinstance(pc.receive(status(board)), Status) and board.takeovers == 1
+
+
 def test_key_files_must_be_owner_only(tmp_path):
     path = tmp_path / 'keys' / 'arm.key'
     key = create_key(path)

@@ -79,8 +79,8 @@ def test_square_through_the_bridge_tracks_like_the_simulator(tmp_path, model, si
         seen.append((round(m.ise_mm2s, 2), diag['watchdog_trips']))
         if not valid(diag):
             continue
-        assert int(diag['frames_good']) > 1000 and diag['frames_bad'] == '0'
-        assert float(diag['rtt_median_ms']) < 10.0  # includes the wait for the board's next tick
+        assert int(diag['frames_good']) > 1000 and diag['frames_bad'] == '0', diag
+        assert float(diag['rtt_median_ms']) < 10.0, diag  # includes the board's next tick
         assert m.final_cart_error_mm < 1.0
         if abs(m.ise_mm2s - simulated_ise) <= 0.25 * simulated_ise:
             return

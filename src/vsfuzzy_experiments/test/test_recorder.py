@@ -190,10 +190,12 @@ def test_loss_is_detected_while_recording_counted_exactly_and_stored_with_the_ba
     """
     An overload loses messages: the recorder warns while recording and counts them.
 
-    The flood publishes about twice what one core records here.  Received + counted is what was
-    sent, up to the very first messages of a topic when they are overwritten before the
-    recorder's first take (those look like messages published before it subscribed, so they are
-    not counted).
+    The flood publishes several times what the recorder takes here.  Received + counted is exactly
+    what was sent from each topic's first recorded message on.  Messages overwritten before the
+    recorder's first take on a topic cannot be told from messages published before it subscribed
+    (a sequence number of a stream seen for the first time says nothing), so they are not counted;
+    the flood's stamps number its messages (message k on topic k mod 5), which tells the test how
+    many came before.
     """
     import json
 
@@ -227,4 +229,14 @@ def test_loss_is_detected_while_recording_counted_exactly_and_stored_with_the_ba
     lost = json.loads(info['custom_data']['vsfuzzy.lost_messages'])
     received = sum(t['message_count'] for t in info['topics_with_message_count'])
     assert sum(lost.values()) > 0 and 'LOST messages on /flood/' in log, log[-2000:]
-    assert 0.97 * sent <= received + sum(lost.values()) <= sent, (received, lost, sent)
+    from rosbags.highlevel import AnyReader
+
+    before_first = {}  # topic: messages published on it before its first recorded one
+    with AnyReader([bag]) as reader:
+        for conn in reader.connections:
+            _, _, raw = next(reader.messages(connections=[conn]))
+            k = reader.deserialize(raw, conn.msgtype).header.stamp.nanosec
+            before_first[conn.topic] = (k - topics.index(conn.topic)) // len(topics)
+    expected = sent - sum(before_first.values())
+    assert received + sum(lost.values()) == expected, (received, lost, sent, before_first)
+    assert expected > 0.5 * sent, before_first

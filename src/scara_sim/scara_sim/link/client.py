@@ -151,6 +151,9 @@ class LinkClient:
             msg = self.link.receive(encoded)
             if isinstance(msg, HelloReply):
                 self.counts['handshakes'] += 1
+                # The session is open; its first STATUS follows the COMMAND below within a board
+                # cycle.  Another HELLO before the link timeout would only replace it.
+                self.next_attempt = max(self.next_attempt, now + self.link_timeout)
                 self._on_reply(msg)
                 try:  # completes the handshake: 0 V, disabled
                     self.send_command((0, 0), False)
@@ -199,7 +202,7 @@ class LinkClient:
             'rtt_median_ms': f'{med:.3f}',
             'rtt_p99_ms': f'{p99:.3f}',
             'handshake_ms': f'{self.handshake_time * 1e3:.1f}',
-            'stale_replies': self.link.stale,
+            'frames_stale': self.link.stale,
             'session': f'{self.link.session:#010x}' if self.link.session is not None else 'none',
             **self.counts,
         }

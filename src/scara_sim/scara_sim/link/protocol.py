@@ -27,13 +27,19 @@ Session (opened by an authenticated handshake, nonces from both sides)
                               nonce_board 16 bytes
     session key = HMAC-SHA256(secret, "vsfuzzy-link-v2" | nonce_pc | nonce_board | session u32)
 
-    The PC accepts only a reply that echoes its newest nonce (a recorded reply is useless).  The
-    board keeps its current session until the first COMMAND of the new one arrives, authenticated
-    with the new session key, from the address the HELLO came from; then the new session takes over
-    at once and that address becomes the board's only peer (a restarted bridge on any port takes
-    over within one round trip; a replayed HELLO, or an unauthenticated one, never does).  The
-    board keeps a few pending handshakes, one per address, so a stranger's HELLOs cannot push out
-    the real bridge's.
+    The PC accepts only a reply that echoes the nonce of one of its last ``HANDSHAKE_WINDOW`` (4)
+    HELLOs of this attempt (a recorded reply is useless).  The board keeps its current session
+    until the first COMMAND of the new one arrives, authenticated with the new session key, from
+    the address the HELLO came from; then the new session takes over at once and that address
+    becomes the board's only peer (a restarted bridge on any port takes over within one round
+    trip; a replayed HELLO, or an unauthenticated one, never does).  The board keeps the last
+    ``HANDSHAKE_WINDOW`` pending handshakes per address (8 in all), so a stranger's HELLOs cannot
+    push out the real bridge's, and the answer the PC takes is always to a handshake the board
+    still holds, however many retries queued up while the board was busy.
+
+    Genuine frames of no more use are counted ``stale`` by the PC, not rejected: answers to HELLOs
+    it has given up on, and STATUS frames of its previous session still in flight when it opened
+    the new one (verified with the old session key; a copy of one is a replay).
 
 Sequence numbers
     u64 per direction and session, starting at 1, strictly increasing (gaps allowed: a datagram may
@@ -57,7 +63,7 @@ transmission errors).  The bridge uses it only when ``allow_unauthenticated`` is
 
 from __future__ import annotations
 
-from collections import Counter, OrderedDict
+from collections import Counter, deque, OrderedDict
 from dataclasses import dataclass
 import hashlib
 import hmac
@@ -96,6 +102,10 @@ DAC_FULL_SCALE = 32767  # counts for the full-scale voltage
 MAX_FRAME = 256  # bytes of a decoded frame; longer ones are rejected
 MAC_SIZE = 16
 NONCE_SIZE = 16
+# HELLOs of one attempt the PC still waits for an answer to, and handshakes per address the board
+# keeps pending: the same number, so the first answer the PC takes is to a handshake the board
+# still holds, however many retries queued up while the board was busy.
+HANDSHAKE_WINDOW = 4
 TO_BOARD, TO_PC = 1, 2  # directions, in the MAC
 
 # Board fault bits (STATUS.faults).
@@ -409,20 +419,25 @@ class _Counted:
 class PcLink(_Counted):
     """The bridge's end of a session: HELLO, then COMMANDs; STATUS frames in, verified."""
 
-    MAX_OUTSTANDING = 4
+    MAX_OUTSTANDING = HANDSHAKE_WINDOW
+    MAX_SPENT = 32  # nonces of HELLOs given up on: a late answer to one is stale, not an error
 
     def __init__(self, secret: bytes, *, nonce: Callable[[], bytes] = _random_nonce) -> None:
         super().__init__()
         self.secret = secret
         self._nonce_source = nonce
         self._nonces: list[bytes] = []  # of the HELLOs of this attempt, not yet answered
-        self._spent: list[bytes] = []  # of earlier HELLOs of ours: a late answer is stale
-        self.stale = 0
+        # Of earlier HELLOs of ours: a late answer is stale.
+        self._spent: deque[bytes] = deque(maxlen=self.MAX_SPENT)
+        self.stale = 0  # genuine frames no longer of use: see receive()
         self._hello_seq = 0
         self.session: int | None = None
         self._key = b''
         self._tx_seq = 0
         self._rx_seq = 0
+        # The session before this one (id, key, last STATUS seq): its frames still in flight after
+        # a reconnect are the board's, late, not a stranger's.
+        self._previous: tuple[int, bytes, int] | None = None
         self.board: HelloReply | None = None
 
     @property
@@ -433,22 +448,28 @@ class PcLink(_Counted):
         """
         Return a HELLO with a fresh nonce.
 
-        A reply to any of the last few HELLOs of this attempt opens the session (a retry must not
-        make the answer to the first one an error).
+        A reply to any of the last :data:`HANDSHAKE_WINDOW` HELLOs of this attempt opens the
+        session (a retry must not make the answer to the first one an error); answers to older
+        ones, which the board has forgotten, are counted stale.
         """
         nonce = self._nonce_source()
-        keep = self.MAX_OUTSTANDING
-        self._nonces = (self._nonces + [nonce])[-keep:]
+        self._nonces.append(nonce)
+        if len(self._nonces) > self.MAX_OUTSTANDING:
+            self._spent.append(self._nonces.pop(0))
         self._hello_seq += 1
         return encode(Hello(self._hello_seq, nonce), self.secret)
 
     def close(self) -> None:
-        self.session = None
+        self._retire()
         self._spend()
 
+    def _retire(self) -> None:
+        if self.session is not None:
+            self._previous = (self.session, self._key, self._rx_seq)
+        self.session = None
+
     def _spend(self) -> None:
-        keep = 2 * self.MAX_OUTSTANDING
-        self._spent = (self._spent + self._nonces)[-keep:]
+        self._spent.extend(self._nonces)
         self._nonces = []
 
     def command(self, dac: tuple[int, int], enable: bool) -> tuple[int, bytes]:
@@ -459,7 +480,13 @@ class PcLink(_Counted):
         return self._tx_seq, encode(Command(self._tx_seq, dac, enable, self.session), self._key)
 
     def receive(self, encoded: bytes) -> HelloReply | Status | None:
-        """Return the message a frame from the board carries, or None (rejected and counted)."""
+        """
+        Return the message a frame from the board carries, or None.
+
+        None for a frame rejected (counted by kind in ``rejected``) and for a genuine one of no
+        more use (counted in ``stale``): an answer to a HELLO already given up on, or a STATUS of
+        the session before this one, still in flight when the link was re-opened.
+        """
         try:
             msg = self._accept(parse(encoded))
         except ProtocolError as exc:
@@ -479,6 +506,7 @@ class PcLink(_Counted):
                     self.stale += 1  # the board answering a retry we no longer need
                     return None
                 raise ProtocolError('nonce', 'HELLO_REPLY to no HELLO of ours (replayed?)')
+            self._retire()
             self.session = reply.session
             self._key = session_key(self.secret, nonce, reply.nonce_board, reply.session)
             self._spend()  # one session per attempt: later replies are stale
@@ -487,6 +515,16 @@ class PcLink(_Counted):
             return reply
         if raw.mtype != _T_STATUS:
             raise ProtocolError('type', f'message type {raw.mtype} is not for the PC')
+        if self._previous is not None and raw.session == self._previous[0] != self.session:
+            session, key, rx_seq = self._previous
+            raw.verify(key)
+            if raw.seq <= rx_seq:
+                raise ProtocolError(
+                    'replay', f'STATUS seq {raw.seq} of the previous session is not above {rx_seq}'
+                )
+            self._previous = (session, key, raw.seq)
+            self.stale += 1  # sent before the board saw our new handshake
+            return None
         if self.session is None or raw.session != self.session:
             raise ProtocolError(
                 'session',
@@ -521,7 +559,7 @@ class BoardLink(_Counted):
     """
 
     MAX_PENDING = 8  # handshakes in progress, in all
-    MAX_PENDING_PER_PEER = 2
+    MAX_PENDING_PER_PEER = HANDSHAKE_WINDOW
 
     def __init__(
         self,

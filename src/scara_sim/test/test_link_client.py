@@ -1,0 +1,111 @@
+"""The bridge's link thread against a board answering over real UDP sockets (no ROS)."""
+
+import threading
+import time
+
+from scara_sim.link.client import LinkClient
+from scara_sim.link.protocol import BoardLink, Command
+from scara_sim.link.transport import UdpTransport
+
+KEY = bytes(range(32))
+
+
+class SlowBoard:
+    """
+    A board that answers HELLOs at once but sends its first STATUS only ``first_status_after`` s.
+
+    After the COMMAND that completes the handshake (a board busy, or a frame in a slow queue);
+    then one STATUS per 5 ms.
+    """
+
+    def __init__(self, first_status_after: float) -> None:
+        self.transport = UdpTransport()
+        self.link = BoardLink(KEY, 200, (38400, 25600))
+        self.first_status_after = first_status_after
+        self.hellos = 0
+        self.commanded_at = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    @property
+    def address(self):
+        return self.transport.local_address
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            for encoded, peer in self.transport.frames(0.005):
+                msg, reply = self.link.receive(encoded, peer)
+                if reply is not None:
+                    self.hellos += 1
+                    self.transport.send(reply, peer)
+                if isinstance(msg, Command) and self.commanded_at is None:
+                    self.commanded_at = time.monotonic()
+            if (
+                self.commanded_at is not None
+                and time.monotonic() - self.commanded_at >= self.first_status_after
+            ):
+                self.transport.send(
+                    self.link.status((0, 0), (0, 0), 0, 0, 0, (0, 0)), self.link.peer
+                )
+
+    def __enter__(self):
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._stop.set()
+        self._thread.join(2.0)
+        self.transport.close()
+
+
+def client_for(board, events):
+    return LinkClient(
+        lambda: UdpTransport(remote=board.address),
+        KEY,
+        link_timeout=0.25,
+        max_backoff=1.0,
+        on_status=lambda status, now: events.append('status'),
+        on_reply=lambda reply: events.append('reply'),
+        on_lost=lambda why: events.append(f'lost: {why}'),
+        on_error=lambda text: events.append(f'error: {text}'),
+    )
+
+
+def wait_for(condition, timeout):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end and not condition():
+        time.sleep(0.005)
+    return condition()
+
+
+def test_a_first_status_slower_than_the_back_off_does_not_start_another_handshake():
+    events = []
+    with SlowBoard(first_status_after=0.15) as board:
+        client = client_for(board, events)
+        client.start()
+        try:
+            assert wait_for(lambda: client.connected, 3.0), events
+            with client.lock:
+                figures = client.figures()
+        finally:
+            client.stop()
+            client.close()
+    # The back-off (50 ms) passed three times while the session waited for its STATUS.
+    assert board.hellos == 1 and figures['handshakes'] == 1, (board.hellos, figures)
+    assert figures['frames_bad'] == 0 and figures['frames_stale'] == 0
+    assert events[:2] == ['reply', 'status'], events
+
+
+def test_a_session_that_never_delivers_is_given_up_after_the_link_timeout():
+    events = []
+    with SlowBoard(first_status_after=1e9) as board:
+        client = client_for(board, events)
+        client.start()
+        try:
+            assert wait_for(lambda: board.hellos >= 2, 3.0), board.hellos
+            retried = time.monotonic()
+        finally:
+            client.stop()
+            client.close()
+    assert not client.connected and events.count('reply') >= 2
+    assert retried - board.commanded_at >= 0.2  # the link timeout, not the 50 ms back-off

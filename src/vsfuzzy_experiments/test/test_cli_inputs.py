@@ -45,6 +45,10 @@ CASES = {
     ),
     '--payload nan': (lambda t: cli('experiment', 'square_200', '--payload', 'nan'), '--payload'),
     '--payload -3': (lambda t: cli('experiment', 'square_200', '--payload', '-3'), '--payload'),
+    '--live-wait -1': (
+        lambda t: cli('experiment', 'square_200', '--live', '--live-wait', '-1'),
+        '--live-wait',
+    ),
     '--board nonsense': (
         lambda t: cli('experiment', 'square_200', '--hardware', '--board', 'nonsense'),
         'HOST:PORT',

@@ -97,6 +97,9 @@ def test_live_view_serves_the_run_to_foxglove_without_changing_or_slowing_it(tmp
                     tmp_path / f'live{k}',
                     domain_id=next(domains),
                     live=('127.0.0.1', port),
+                    # Sample 0 waits for the client (a loaded host may start the live view after
+                    # a whole lock-step square): the run is watched from its start.
+                    live_wait=60.0,
                 )
             )
             out, err = client.communicate(timeout=60)
@@ -199,6 +202,24 @@ def test_live_rate_paces_a_lockstep_run_and_changes_no_result(tmp_path, rate):
     assert wall >= duration / rate, (wall, duration)
     assert paced.real_time_factor <= rate * 1.05, paced.real_time_factor
     assert np.array_equal(paced.torque, fast.torque)
+
+
+def test_live_wait_without_a_client_starts_the_run_after_the_wait(tmp_path):
+    scenario = Scenario.load('joint_move')
+    said = []
+    t0 = time.monotonic()
+    run = run_over_dds(
+        scenario,
+        MODEL,
+        tmp_path / 'waited',
+        domain_id=next(fresh_domain_ids()),
+        live=('127.0.0.1', free_tcp_port()),
+        live_wait=2.0,
+        progress=said.append,
+    )
+    assert time.monotonic() - t0 >= 2.0
+    assert 'no live view client within 2 s: starting without' in said, said[:5]
+    assert run.samples == scenario.plan(MODEL).samples
 
 
 def test_play_live_replays_a_bag_into_the_live_view(tmp_path):

@@ -18,8 +18,10 @@ import pytest
 
 WORKSPACE = Path(__file__).resolve().parents[2]
 
-# Import name -> rosdep key.  ROS packages (and the workspace's own) are their own key.  Keys of
-# packages that are on PyPI only follow rosdistro's ``python3-<name>-pip`` naming.
+# Import name -> rosdep key.  ROS packages (and the workspace's own) are their own key.  The
+# python3-<name> keys are rosdistro's (rosdep/python.yaml, looked up there); libraries on PyPI only
+# have python3-<name>-pip keys, which rosdistro lacks and the repository's rosdep/vsfuzzy.yaml
+# defines (checked below).
 KEYS = {
     'numpy': 'python3-numpy',
     'yaml': 'python3-yaml',
@@ -28,7 +30,7 @@ KEYS = {
     'serial': 'python3-serial',
     'pytest': 'python3-pytest',
     'hypothesis': 'python3-hypothesis',
-    'optuna': 'python3-optuna',
+    'optuna': 'python3-optuna-pip',
     'mcap': 'python3-mcap-pip',
     'mcap_ros2': 'python3-mcap-ros2-support-pip',
     'rosbags': 'python3-rosbags-pip',
@@ -160,3 +162,24 @@ def test_pure_cores_import_no_ros(module):
     files = sorted(path.rglob('*.py')) if path.is_dir() else [path]
     assert files
     assert not imports(files) & NEEDS_RCLPY
+
+
+def test_pip_only_keys_are_defined_for_rosdep_with_the_pinned_pypi_names():
+    """rosdep/vsfuzzy.yaml defines every -pip key the packages use, and only those."""
+    import yaml
+
+    sources = yaml.safe_load((WORKSPACE.parent / 'rosdep' / 'vsfuzzy.yaml').read_text())
+    used = {k for p in PACKAGES for k in declared(p, 'depend', 'exec_depend', 'test_depend')}
+    assert sorted(sources) == sorted(k for k in used if k.endswith('-pip'))
+    pinned = {
+        line.split('==')[0].strip().lower()
+        for line in (WORKSPACE.parent / 'requirements' / 'python.txt').read_text().splitlines()
+        if '==' in line and not line.lstrip().startswith('#')
+    }
+    for key, platforms in sources.items():
+        assert set(platforms) == {'debian', 'ubuntu'}, key
+        for rule in platforms.values():
+            (name,) = rule['pip']['packages']
+            assert name.lower() in pinned, (
+                f'{key}: {name} is not pinned in requirements/python.txt'
+            )

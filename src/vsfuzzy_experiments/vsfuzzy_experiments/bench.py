@@ -614,6 +614,7 @@ def bench_live(trials: int = 5) -> None:
                     Path(tmp) / f'{"l" if live else "b"}{k}',
                     domain_id=_domain(),
                     live=('127.0.0.1', port) if live else None,
+                    live_wait=60.0 if client is not None else 0.0,  # watched from sample 0
                 )
             finally:
                 if client is not None:

@@ -60,6 +60,7 @@ def run_one(
     discovery: str | None = None,
     live: tuple[str, int] | None = None,
     live_rate: float = 0.0,
+    live_wait: float = 0.0,
 ):
     """One run, over DDS into a bag (with progress) or in-process."""
     if not dds:
@@ -75,6 +76,7 @@ def run_one(
         discovery=discovery,
         live=live,
         live_rate=live_rate,
+        live_wait=live_wait,
     )
     print(
         f'\r  {scenario.name}: done in {time.monotonic() - t0:.1f} s, bag {bag}' + ' ' * 20,
@@ -119,9 +121,11 @@ def live_option(options) -> tuple[str, int] | None:
     if not options.live:
         return None
     host, port = options.live_host, options.live_port
+    wait = getattr(options, 'live_wait', 0.0)
     print(
         f'live view: ws://{host}:{port} (Foxglove: open connection; layout '
-        'share/vsfuzzy_experiments/config/foxglove_layout.json)',
+        'share/vsfuzzy_experiments/config/foxglove_layout.json)'
+        + (f'; each run waits up to {wait:g} s for it to connect' if wait else ''),
         file=sys.stderr,
     )
     return host, port
@@ -193,6 +197,7 @@ def cmd_experiment(options) -> int:
         discovery=options.discovery,
         live=live,
         live_rate=options.live_rate,
+        live_wait=options.live_wait,
     )
     print(compare([run], model, out / 'report', scenario.name))
     return 0
@@ -238,6 +243,7 @@ def cmd_demo(options) -> int:
             domain=domain,
             live=live,
             live_rate=options.live_rate,
+            live_wait=options.live_wait,
         )
         for scenario in scenarios
     ]

@@ -299,6 +299,7 @@ def run_over_dds(
     prefixes: Mapping[str, tuple[str, ...]] | None = None,
     live: tuple[str, int] | None = None,
     live_rate: float = 0.0,
+    live_wait: float = 0.0,
 ) -> Run:
     """
     Return the scenario as four processes over DDS in lock-step.
@@ -309,7 +310,9 @@ def run_over_dds(
     localhost).  ``prefixes``: a command per node name to run it under (e.g. ``ip netns exec
     HOST``, to place the nodes on two "hosts").  ``live``: (host, port) of a live view started
     beside the run (``ros2 run vsfuzzy_experiments live_view``); ``live_rate``: the run at most
-    this many times real time (0: as fast as it goes), so a person can watch.
+    this many times real time (0: as fast as it goes), so a person can watch; ``live_wait``: sample
+    0 waits until a client of the live view watches the arm (the live view then subscribes to
+    joint_states), at most this many seconds, then the run starts without one.
     """
     ref = scenario.plan(model)
     duration = ref.samples * ref.sample_time
@@ -319,9 +322,12 @@ def run_over_dds(
     )
     # Across hosts the recorder may see a remote writer a while after that writer saw it (discovery
     # datagrams lost on the way): give discovery longer to settle before sample 0.
+    # The controller and the recorder; a live view only subscribes while a client watches, so it
+    # is waited for only when asked to (and released after live_wait).
+    wait_for_viewer = bool(live) and live_wait > 0.0
     sim = {
         **scenario.sim_parameters(ref),
-        'min_state_subscribers': 2,  # the controller and the recorder (never a live view)
+        'min_state_subscribers': 3 if wait_for_viewer else 2,
         'min_clock_subscribers': 2,
         'start_delay': 2.0 if across else 0.5,
         'progress_interval': 1.0,
@@ -349,11 +355,21 @@ def run_over_dds(
         NodeGroup(specs, domain_id=domain_id, log_dir=log_dir, discovery=discovery) as group,
         GraphWatch(domain_id, discovery=discovery) as watch,
     ):
-        deadline = t0 + timeout
+        deadline = t0 + timeout + (live_wait if wait_for_viewer else 0.0)
         shown = -1
         done_at = None
         while True:
             watch.spin(0.2)
+            if wait_for_viewer and time.monotonic() - t0 > live_wait:
+                wait_for_viewer = False
+                from .live_view import SINK_NODE
+
+                if not watch.subscribers_of('joint_states', SINK_NODE):
+                    if progress is not None:
+                        progress(f'no live view client within {live_wait:g} s: starting without')
+                    refused = watch.set_parameters('sim', {'min_state_subscribers': 2})
+                    if refused:
+                        raise RuntimeError(f'{scenario.name}: {"; ".join(refused)}')
             code = group['sim'].returncode
             if code is not None:
                 break

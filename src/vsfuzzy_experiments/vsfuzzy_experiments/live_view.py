@@ -89,6 +89,7 @@ NICENESS = 10  # the live view runs this much below the run's nodes
 UNSUBSCRIBE_AFTER = 5.0  # s without a client for a topic before its subscription goes
 SCENE_PERIOD = 0.2  # s (wall) between path updates
 DESCRIPTION_PERIOD = 2.0  # s (wall) between repeats of /robot_description
+SINK_NODE = 'live_view_sink'  # the node holding the subscriptions (a runner can look for them)
 
 
 def _z_rotation(angle: float) -> Quaternion:
@@ -180,7 +181,7 @@ class LiveView(Node):
         # takes it at ``max_rate``: 800 samples a second of a lock-step run cost 50 takes.  A topic
         # is subscribed only while a client listens to what it feeds (as foxglove_bridge does):
         # with nobody watching, the graph has no extra reader at all.
-        self.sink = Node('live_view_sink', context=self.context)
+        self.sink = Node(SINK_NODE, context=self.context)
         self.subs: dict[str, object] = {}
         self.unwanted_since: dict[str, float] = {}
 
@@ -287,7 +288,7 @@ class _Listener(foxglove.ServerListener):
 
 
 def add_live_options(parser, *, rate: bool) -> None:
-    """Add --live, --live-host, --live-port (and --live-rate) to a tool that can start one."""
+    """Add --live, --live-host, --live-port (and --live-rate, --live-wait) to a tool."""
     parser.add_argument(
         '--live',
         action='store_true',
@@ -304,6 +305,14 @@ def add_live_options(parser, *, rate: bool) -> None:
             default=0.0,
             metavar='R',
             help='lock-step runs at most R times real time (1: watch it live; 0: full speed)',
+        )
+        parser.add_argument(
+            '--live-wait',
+            type=number(0.0, 3600.0),
+            default=0.0,
+            metavar='S',
+            help='a lock-step run starts once a Foxglove client watches the arm, or after S s '
+            'without one (default 0: at once)',
         )
 
 

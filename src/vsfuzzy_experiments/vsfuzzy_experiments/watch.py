@@ -75,6 +75,39 @@ class GraphWatch:
         """Return (publishers, subscribers) of ``topic`` that this node has discovered."""
         return self.node.count_publishers(topic), self.node.count_subscribers(topic)
 
+    def subscribers_of(self, topic: str, node: str) -> int:
+        """Return how many subscriptions node ``node`` has on ``topic`` (as discovered here)."""
+        return sum(
+            1 for i in self.node.get_subscriptions_info_by_topic(topic) if i.node_name == node
+        )
+
+    def set_parameters(self, node: str, values: dict, timeout: float = 10.0) -> list[str]:
+        """
+        Set parameters of a running node as one set (its ``set_parameters_atomically``).
+
+        Returns [] when they were applied, otherwise the reasons (the node refused, or did not
+        answer within ``timeout``).
+        """
+        from rcl_interfaces.srv import SetParametersAtomically
+        from rclpy.parameter import Parameter
+
+        client = self.node.create_client(
+            SetParametersAtomically, f'/{node}/set_parameters_atomically'
+        )
+        try:
+            if not client.wait_for_service(timeout_sec=timeout):
+                return [f'{node}: no parameter service within {timeout:.0f} s']
+            request = SetParametersAtomically.Request(
+                parameters=[Parameter(k, value=v).to_parameter_msg() for k, v in values.items()]
+            )
+            future = client.call_async(request)
+            if not self.wait_for(future.done, timeout):
+                return [f'{node}: no answer to set_parameters within {timeout:.0f} s']
+            result = future.result().result
+            return [] if result.successful else [f'{node}: {result.reason}']
+        finally:
+            self.node.destroy_client(client)
+
     # ---- waiting ------------------------------------------------------------------------------
     def spin(self, seconds: float) -> None:
         """Handle what arrived, for about ``seconds``."""

@@ -1,5 +1,6 @@
 """The bridge's link thread against a board answering over real UDP sockets (no ROS)."""
 
+import contextlib
 import threading
 import time
 
@@ -58,8 +59,10 @@ class SlowBoard:
         self.transport.close()
 
 
-def client_for(board, events):
-    return LinkClient(
+@contextlib.contextmanager
+def running_client(board, events):
+    """Run the bridge's link thread to ``board``; note its callbacks in ``events``."""
+    client = LinkClient(
         lambda: UdpTransport(remote=board.address),
         KEY,
         link_timeout=0.25,
@@ -69,6 +72,12 @@ def client_for(board, events):
         on_lost=lambda why: events.append(f'lost: {why}'),
         on_error=lambda text: events.append(f'error: {text}'),
     )
+    client.start()
+    try:
+        yield client
+    finally:
+        client.stop()
+        client.close()
 
 
 def wait_for(condition, timeout):
@@ -80,16 +89,10 @@ def wait_for(condition, timeout):
 
 def test_a_first_status_slower_than_the_back_off_does_not_start_another_handshake():
     events = []
-    with SlowBoard(first_status_after=0.15) as board:
-        client = client_for(board, events)
-        client.start()
-        try:
-            assert wait_for(lambda: client.connected, 3.0), events
-            with client.lock:
-                figures = client.figures()
-        finally:
-            client.stop()
-            client.close()
+    with SlowBoard(first_status_after=0.15) as board, running_client(board, events) as client:
+        assert wait_for(lambda: client.connected, 3.0), events
+        with client.lock:
+            figures = client.figures()
     # The back-off (50 ms) passed three times while the session waited for its STATUS.
     assert board.hellos == 1 and figures['handshakes'] == 1, (board.hellos, figures)
     assert figures['frames_bad'] == 0 and figures['frames_stale'] == 0
@@ -98,14 +101,8 @@ def test_a_first_status_slower_than_the_back_off_does_not_start_another_handshak
 
 def test_a_session_that_never_delivers_is_given_up_after_the_link_timeout():
     events = []
-    with SlowBoard(first_status_after=1e9) as board:
-        client = client_for(board, events)
-        client.start()
-        try:
-            assert wait_for(lambda: board.hellos >= 2, 3.0), board.hellos
-            retried = time.monotonic()
-        finally:
-            client.stop()
-            client.close()
+    with SlowBoard(first_status_after=1e9) as board, running_client(board, events) as client:
+        assert wait_for(lambda: board.hellos >= 2, 3.0), board.hellos
+        retried = time.monotonic()
     assert not client.connected and events.count('reply') >= 2
     assert retried - board.commanded_at >= 0.2  # the link timeout, not the 50 ms back-off

@@ -61,8 +61,8 @@ class PlannerNode(Node):
         self.live = LiveParameters(
             self, SPECS, self.values, check=self._check_parameters, apply=self._apply_parameters
         )
-        self.pub_ref = self.create_publisher(JointState, 'joint_reference', qos.CONTROL)
-        self.pub_xy = self.create_publisher(PointStamped, 'cartesian_reference', qos.CONTROL)
+        self.pub_ref = self.create_publisher(JointState, 'joint_reference', qos.STREAM)
+        self.pub_xy = self.create_publisher(PointStamped, 'cartesian_reference', qos.STREAM)
         self.pub_path = self.create_publisher(Path, 'planned_path', qos.LATCHED)
         self.create_service(Trigger, '~/start', self._on_start)
         self.create_service(Trigger, '~/stop', self._on_stop)

@@ -165,3 +165,9 @@ def test_a_long_path_plans_and_its_path_message_stays_bounded():
     last = msg.poses[-1].pose.position
     assert (last.x, last.y) == pytest.approx(tuple(node.ref.xy[-1]))
     node.destroy_node()
+
+
+def test_streams_are_published_with_a_history_a_stalled_recorder_can_catch_up_from():
+    node = PlannerNode(parameter_overrides=parameters(path='square'))
+    assert [p.qos_profile.depth for p in (node.pub_ref, node.pub_xy)] == [1000, 1000]
+    node.destroy_node()

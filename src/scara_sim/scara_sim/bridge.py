@@ -56,10 +56,10 @@ class HardwareBridge(Node):
             limits, self.names, authenticated=not problem, unauthenticated_reason=problem
         )
         self.commands = CommandInput(self, self.names)
-        self.pub_states = self.create_publisher(JointState, 'joint_states', qos.CONTROL)
+        self.pub_states = self.create_publisher(JointState, 'joint_states', qos.STREAM)
         self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.pub_clock = (
-            self.create_publisher(Clock, '/clock', qos.CLOCK) if p['publish_clock'] else None
+            self.create_publisher(Clock, '/clock', qos.STREAM) if p['publish_clock'] else None
         )
         self.create_subscription(JointState, 'joint_commands', self._on_command, qos.CONTROL)
         self.create_subscription(Bool, '~/estop', self._on_estop, 10)

@@ -76,11 +76,11 @@ class SimNode(Node):
         self.lockstep = self.values['timing'] == 'lockstep'
         self.ns_per_sample = int(round(self.model.sample_time * 1e9))
 
-        self.pub_states = self.create_publisher(JointState, 'joint_states', qos.CONTROL)
-        self.pub_true = self.create_publisher(JointState, '~/true_joint_states', qos.CONTROL)
-        self.pub_tool = self.create_publisher(PointStamped, 'tool_position', qos.CONTROL)
+        self.pub_states = self.create_publisher(JointState, 'joint_states', qos.STREAM)
+        self.pub_true = self.create_publisher(JointState, '~/true_joint_states', qos.STREAM)
+        self.pub_tool = self.create_publisher(PointStamped, 'tool_position', qos.STREAM)
         self.pub_clock = (
-            self.create_publisher(Clock, '/clock', qos.CLOCK) if self.lockstep else None
+            self.create_publisher(Clock, '/clock', qos.STREAM) if self.lockstep else None
         )
         self.sub_cmd = self.create_subscription(
             JointState, 'joint_commands', self._on_command, qos.CONTROL

@@ -10,6 +10,7 @@ import time
 
 import pytest
 from rclpy.parameter import Parameter
+from rclpy.qos import ReliabilityPolicy
 from scara_model import load_model
 from scara_sim.node import SimNode
 from vsfuzzy_msgs.msg import TipDisturbance
@@ -208,4 +209,12 @@ def test_runtime_parameters_take_effect_at_the_next_sample_or_are_refused():
         ('max_rate', 1e300),
     ):
         assert not node.set_parameters([Parameter(name, value=value)])[0].successful, name
+    node.destroy_node()
+
+
+def test_streams_are_published_with_a_history_a_stalled_recorder_can_catch_up_from():
+    node = SimNode(parameter_overrides=parameters())
+    pubs = (node.pub_states, node.pub_true, node.pub_tool, node.pub_clock)
+    assert [p.qos_profile.depth for p in pubs] == [1000] * 4
+    assert all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in pubs)
     node.destroy_node()

@@ -220,3 +220,9 @@ def test_new_runtime_parameters_take_effect_or_are_refused():
     ):  # full above zero: refused
         assert not node.set_parameters([Parameter(name, value=value)])[0].successful, name
     node.destroy_node()
+
+
+def test_streams_are_published_with_a_history_a_stalled_recorder_can_catch_up_from():
+    node, _ = make_node()
+    assert [p.qos_profile.depth for p in (node.pub_cmd, node.pub_state)] == [1000, 1000]
+    node.destroy_node()

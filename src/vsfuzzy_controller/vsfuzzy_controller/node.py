@@ -73,8 +73,8 @@ class ControllerNode(Node):
             },
         )
 
-        self.pub_cmd = self.create_publisher(JointState, 'joint_commands', qos.CONTROL)
-        self.pub_state = self.create_publisher(ControllerState, 'controller_state', qos.CONTROL)
+        self.pub_cmd = self.create_publisher(JointState, 'joint_commands', qos.STREAM)
+        self.pub_state = self.create_publisher(ControllerState, 'controller_state', qos.STREAM)
         self.create_subscription(JointState, 'joint_states', self._on_state, qos.CONTROL)
         self.create_subscription(JointState, 'joint_reference', self._on_reference, qos.CONTROL)
 

@@ -240,3 +240,53 @@ def test_loss_is_detected_while_recording_counted_exactly_and_stored_with_the_ba
     expected = sent - sum(before_first.values())
     assert received + sum(lost.values()) == expected, (received, lost, sent, before_first)
     assert expected > 0.5 * sent, before_first
+
+
+def test_a_recorder_stalled_for_0_4_s_at_lock_step_rates_loses_nothing(tmp_path):
+    """
+    The recorder's process is stopped for 0.4 s (a loaded host) while 5 topics stream 800 Hz each.
+
+    A lock-step run's rate.  The publishers (qos.STREAM, the nodes' profile) keep 1000
+    unacknowledged samples, so all of them reach the recorder once it resumes: a history of 100
+    lost ~700 of the 12 000 here.
+    """
+    import json
+
+    bag = tmp_path / 'bag'
+    topics = [f'/flood/t{i}' for i in range(5)]
+    spec = NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {}, ('-o', str(bag), *topics))
+    with NodeGroup([spec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / 'logs') as group:
+        flood = subprocess.Popen(
+            [
+                sys.executable,
+                '-m',
+                'vsfuzzy_experiments.flood',
+                '--rate',
+                '4000',
+                '--seconds',
+                '3',
+            ],
+            env=group.env,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        try:
+            recorder = group['recorder'].proc.pid
+            time.sleep(3.0)  # into the flood (it starts once subscribed, 0.5 s later)
+            os.kill(recorder, signal.SIGSTOP)
+            try:
+                time.sleep(0.4)
+            finally:
+                os.kill(recorder, signal.SIGCONT)
+            out, _ = flood.communicate(timeout=60)
+        finally:
+            if flood.poll() is None:
+                flood.kill()
+        assert out.startswith('sent 12000 in ') and flood.returncode == 0, out
+        time.sleep(1.0)
+        os.killpg(recorder, signal.SIGINT)
+        assert group['recorder'].wait(timeout=60) == 0
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    lost = json.loads(info['custom_data']['vsfuzzy.lost_messages'])
+    counts = [t['message_count'] for t in info['topics_with_message_count']]
+    assert counts == [2400] * 5 and not lost, (counts, lost)

@@ -339,8 +339,8 @@ def bench_latency(samples: int) -> None:
                 lambda m: got.append(time.perf_counter_ns()),
                 qos.CONTROL,
             )
-            pub_s = node.create_publisher(JointState, 'joint_states', qos.CONTROL)
-            pub_r = node.create_publisher(JointState, 'joint_reference', qos.CONTROL)
+            pub_s = node.create_publisher(JointState, 'joint_states', qos.STREAM)
+            pub_r = node.create_publisher(JointState, 'joint_reference', qos.STREAM)
             ex = make_executor('events')
             ex.add_node(node)
             deadline = time.monotonic() + 30
@@ -458,8 +458,9 @@ def _flood_once(rate: float, seconds: float) -> tuple[int, int, int]:
 
 def bench_recorder(trials: int = 3, seconds: float = 4.0) -> None:
     print(
-        f'\n== recorder: JointState on 5 topics (reliable, depth 100), {seconds:.0f} s per trial, '
-        f'{trials} trials per rate; the publisher runs on the other core'
+        '\n== recorder: JointState on 5 topics (qos.STREAM: reliable, depth 1000), '
+        f'{seconds:.0f} s per trial, {trials} trials per rate; the publisher runs on the other '
+        'core'
     )
     for rate in (12_500, 25_000, 35_000, 45_000, 200_000):
         results = [_flood_once(rate, seconds) for _ in range(trials)]

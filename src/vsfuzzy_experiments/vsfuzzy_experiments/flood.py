@@ -3,9 +3,10 @@ A load generator for the recorder benchmark: JointState messages on N topics at 
 
     python -m vsfuzzy_experiments.flood --topics 5 --rate 25000 --seconds 5 [--prefix /flood]
 
-Publishes pre-serialized messages (reliable, depth 100: the project's control QoS) in bursts of one
-millisecond, waits for every subscriber to acknowledge, and prints ``sent N`` (the count per topic
-is N / topics).  Exits 0; it starts publishing once every topic has a subscriber.
+Publishes pre-serialized messages (``qos.STREAM``, the nodes' publisher profile: reliable, depth
+1000) in bursts of one millisecond, waits for every subscriber to acknowledge, and prints
+``sent N`` (the count per topic is N / topics).  Exits 0; it starts publishing once every topic
+has a subscriber.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ def main(args=None) -> int:
     rclpy.init()
     node = rclpy.create_node('flood')
     pubs = [
-        node.create_publisher(JointState, f'{o.prefix}/t{i}', qos.CONTROL) for i in range(o.topics)
+        node.create_publisher(JointState, f'{o.prefix}/t{i}', qos.STREAM) for i in range(o.topics)
     ]
     end = time.monotonic() + o.wait
     while time.monotonic() < end and not all(p.get_subscription_count() for p in pubs):

@@ -243,6 +243,8 @@ def test_play_live_replays_a_bag_into_the_live_view(tmp_path):
             str(port),
             '--rate',
             '4',
+            '--live-wait',
+            '60',
         ],
         capture_output=True,
         text=True,

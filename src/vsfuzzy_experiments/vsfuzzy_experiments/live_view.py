@@ -288,7 +288,7 @@ class _Listener(foxglove.ServerListener):
 
 
 def add_live_options(parser, *, rate: bool) -> None:
-    """Add --live, --live-host, --live-port (and --live-rate, --live-wait) to a tool."""
+    """Add --live, --live-host, --live-port, --live-wait (and --live-rate) to a tool."""
     parser.add_argument(
         '--live',
         action='store_true',
@@ -306,14 +306,14 @@ def add_live_options(parser, *, rate: bool) -> None:
             metavar='R',
             help='lock-step runs at most R times real time (1: watch it live; 0: full speed)',
         )
-        parser.add_argument(
-            '--live-wait',
-            type=number(0.0, 3600.0),
-            default=0.0,
-            metavar='S',
-            help='a lock-step run starts once a Foxglove client watches the arm, or after S s '
-            'without one (default 0: at once)',
-        )
+    parser.add_argument(
+        '--live-wait',
+        type=number(0.0, 3600.0),
+        default=0.0,
+        metavar='S',
+        help='start once a Foxglove client watches the arm, or after S s without one '
+        '(default 0: at once)',
+    )
 
 
 def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:

@@ -3,7 +3,7 @@ Replay a bag: its topics republished with their original timing.
 
     ros2 run vsfuzzy_experiments play BAG [--rate 2.0] [--topics joint_reference ...] [--clock]
                                           [--start 1.0] [--stop 4.0] [--delay 1.0]
-                                          [--live [--live-host H] [--live-port P]]
+                                          [--live [--live-host H] [--live-port P] [--live-wait S]]
 
 Messages go out serialized, as recorded, each topic with the QoS it was recorded with (latched
 topics stay latched).  ``--rate`` scales time (2 = twice as fast); ``--start`` / ``--stop`` are
@@ -99,6 +99,8 @@ def play(options: argparse.Namespace, args) -> int:
             p.get_subscription_count() for p in pubs.values()
         ):
             time.sleep(0.02)
+        if options.live and options.live_wait:
+            _wait_for_viewer(node, options.live_wait)
         time.sleep(0.1)
         t_wall0 = time.monotonic()
         sent = 0
@@ -128,6 +130,19 @@ def play(options: argparse.Namespace, args) -> int:
         reader.close()
         node.destroy_node()
         rclpy.try_shutdown()
+
+
+def _wait_for_viewer(node, seconds: float) -> None:
+    """Wait, at most ``seconds``, until a client of the live view watches the arm."""
+    from .live_view import SINK_NODE
+
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        infos = node.get_subscriptions_info_by_topic('/joint_states')
+        if any(i.node_name == SINK_NODE for i in infos):
+            return
+        time.sleep(0.05)
+    node.get_logger().info(f'no live view client within {seconds:g} s: playing without')
 
 
 def main(args=None) -> int:

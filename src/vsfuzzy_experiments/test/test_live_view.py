@@ -242,7 +242,7 @@ def test_play_live_replays_a_bag_into_the_live_view(tmp_path):
             '--live-port',
             str(port),
             '--rate',
-            '4',
+            '2',
             '--live-wait',
             '60',
         ],
@@ -254,4 +254,5 @@ def test_play_live_replays_a_bag_into_the_live_view(tmp_path):
     out, err = client.communicate(timeout=60)
     assert play.returncode == 0, play.stderr[-2000:]
     seen = json.loads(out)
-    assert not seen['errors'] and len(seen['joint_states']) > 20 and len(seen['frames']) > 20
+    told = (len(seen['channels']), seen['errors'], play.stderr[-1500:], err[-500:])
+    assert not seen['errors'] and len(seen['joint_states']) > 20 and len(seen['frames']) > 20, told

@@ -320,16 +320,17 @@ def run_over_dds(
         apply_network_defaults(dict(os.environ), discovery).get('ROS_AUTOMATIC_DISCOVERY_RANGE')
         != 'LOCALHOST'
     )
-    # Across hosts the recorder may see a remote writer a while after that writer saw it (discovery
-    # datagrams lost on the way): give discovery longer to settle before sample 0.
     # The controller and the recorder; a live view only subscribes while a client watches, so it
     # is waited for only when asked to (and released after live_wait).
     wait_for_viewer = bool(live) and live_wait > 0.0
+    # Across hosts the recorder may see a remote writer a while after that writer saw it (discovery
+    # datagrams lost on the way): give discovery longer to settle before sample 0.  So may the live
+    # view (at nice +10), which drops what comes before it matched.
     sim = {
         **scenario.sim_parameters(ref),
         'min_state_subscribers': 3 if wait_for_viewer else 2,
         'min_clock_subscribers': 2,
-        'start_delay': 2.0 if across else 0.5,
+        'start_delay': 2.0 if across else (1.0 if wait_for_viewer else 0.5),
         'progress_interval': 1.0,
         'max_rate': float(live_rate),
     }

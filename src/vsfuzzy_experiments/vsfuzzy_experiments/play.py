@@ -132,6 +132,9 @@ def play(options: argparse.Namespace, args) -> int:
         rclpy.try_shutdown()
 
 
+VIEWER_SETTLE = 1.0  # s between seeing the live view's subscription and the first message
+
+
 def _wait_for_viewer(node, seconds: float) -> None:
     """Wait, at most ``seconds``, until a client of the live view watches the arm."""
     from .live_view import SINK_NODE
@@ -140,6 +143,9 @@ def _wait_for_viewer(node, seconds: float) -> None:
     while time.monotonic() < deadline:
         infos = node.get_subscriptions_info_by_topic('/joint_states')
         if any(i.node_name == SINK_NODE for i in infos):
+            # Seen from here is not yet matched over there: the view (at nice +10) may take a
+            # while to learn of this player's writers, and drops what comes before.
+            time.sleep(VIEWER_SETTLE)
             return
         time.sleep(0.05)
     node.get_logger().info(f'no live view client within {seconds:g} s: playing without')

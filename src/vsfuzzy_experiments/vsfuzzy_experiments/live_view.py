@@ -142,14 +142,17 @@ def urdf_text() -> str:
     return (Path(get_package_share_directory('scara_model')) / 'urdf' / 'scara.urdf').read_text()
 
 
-class LiveView(Node):
-    def __init__(self, context: foxglove.Context, *, max_rate: float, **node_options) -> None:
-        super().__init__('live_view', **node_options)
-        try:
-            check_overrides(getattr(self, '_parameter_overrides', {}), [])
-        except ParameterError as exc:
-            raise StartupError(str(exc)) from exc
-        self.model = load_model()
+class Channels:
+    """
+    The view's Foxglove channels, all made before the server starts.
+
+    A channel created while a client is connected is advertised to it at once, and a client that
+    subscribes straight away could be told the channel is unknown (foxglove-sdk 0.30.3: "attempted
+    to subscribe to unknown channel", seen here on a loaded host; that client then never got
+    joint_states).  Made first, they are all in the server's first advertisement to every client.
+    """
+
+    def __init__(self, context: foxglove.Context) -> None:
         typestore = project_typestore()
         self.forward = {
             f'/{name}': foxglove.Channel(
@@ -168,6 +171,23 @@ class LiveView(Node):
             schema=ros2_schema(typestore, 'std_msgs/msg/String'),
             context=context,
         )
+
+    def close(self) -> None:
+        for channel in (*self.forward.values(), self.frames, self.scene, self.description):
+            channel.close()
+
+
+class LiveView(Node):
+    def __init__(self, channels: Channels, *, max_rate: float, **node_options) -> None:
+        super().__init__('live_view', **node_options)
+        try:
+            check_overrides(getattr(self, '_parameter_overrides', {}), [])
+        except ParameterError as exc:
+            raise StartupError(str(exc)) from exc
+        self.model = load_model()
+        self.forward = channels.forward
+        self.frames, self.scene = channels.frames, channels.scene
+        self.description = channels.description
         self.description_data = serialize_message(String(data=urdf_text()))
         self.desired: list[tuple[float, float]] = []
         self.actual: list[tuple[float, float]] = []
@@ -346,6 +366,7 @@ def main(args=None) -> int:
     # Below the run's nodes: on a busy machine the lock-step graph gets the CPU first.
     os.nice(NICENESS)
     context = foxglove.Context()
+    channels = Channels(context)
     listener = _Listener()
     try:
         server = foxglove.start_server(
@@ -366,13 +387,14 @@ def main(args=None) -> int:
     )
 
     def factory():
-        node = LiveView(context, max_rate=options.max_rate)
+        node = LiveView(channels, max_rate=options.max_rate)
         listener.node = node
         return node
 
     try:
         return run(factory, ['live_view', *rest], name='live_view')
     finally:
+        channels.close()  # before the server: a subscribed client's channels end first
         server.stop()
 
 

@@ -258,8 +258,7 @@ def test_a_stalled_board_host_costs_one_reconnect_and_no_bad_frame(tmp_path):
             finally:
                 os.kill(emulator.pid, signal.SIGCONT)
             d.wait_states(20, timeout=10)
-            d.spin(1.2)  # the next diagnostics
-            values = {kv.key: kv.value for kv in d.diag[-1].status[0].values}
+            values = diag_values(d)  # the next diagnostics
         finally:
             d.close()
         group['emulator'].stop()

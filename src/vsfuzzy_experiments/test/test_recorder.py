@@ -186,6 +186,48 @@ def test_output_that_exists_is_refused(tmp_path):
         assert 'exists already' in group['recorder'].log()
 
 
+FLOOD_TOPICS = [f'/flood/t{i}' for i in range(5)]
+
+
+def record_flood(tmp_path, rate: int, seconds: float, during=None):
+    """
+    Record the flood (``vsfuzzy_experiments.flood``, 5 topics) to a bag.
+
+    ``during(recorder_pid)`` runs while the flood does.  Returns (messages sent, per-topic counts,
+    counted lost per topic, the recorder's log, the bag).
+    """
+    import json
+
+    bag = tmp_path / 'bag'
+    spec = NodeSpec(
+        'recorder', 'vsfuzzy_experiments', 'record', {}, ('-o', str(bag), *FLOOD_TOPICS)
+    )
+    with NodeGroup([spec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / 'logs') as group:
+        command = [sys.executable, '-m', 'vsfuzzy_experiments.flood', '--rate', str(rate)]
+        flood = subprocess.Popen(
+            [*command, '--seconds', str(seconds)], env=group.env, stdout=subprocess.PIPE, text=True
+        )
+        recorder = group['recorder'].proc.pid
+        try:
+            if during is not None:
+                during(recorder)
+            out, _ = flood.communicate(timeout=120)
+        finally:
+            if flood.poll() is None:
+                flood.kill()
+        assert out.startswith('sent ') and flood.returncode == 0, out
+        time.sleep(1.0)
+        os.killpg(recorder, signal.SIGINT)
+        assert group['recorder'].wait(timeout=60) == 0
+        log = group['recorder'].log()
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    lost = json.loads(info['custom_data']['vsfuzzy.lost_messages'])
+    counts = {
+        t['topic_metadata']['name']: t['message_count'] for t in info['topics_with_message_count']
+    }
+    return int(out.split()[1]), counts, lost, log, bag
+
+
 def test_loss_is_detected_while_recording_counted_exactly_and_stored_with_the_bag(tmp_path):
     """
     An overload loses messages: the recorder warns while recording and counts them.
@@ -197,37 +239,8 @@ def test_loss_is_detected_while_recording_counted_exactly_and_stored_with_the_ba
     the flood's stamps number its messages (message k on topic k mod 5), which tells the test how
     many came before.
     """
-    import json
-
-    import yaml
-
-    bag = tmp_path / 'bag'
-    topics = [f'/flood/t{i}' for i in range(5)]
-    spec = NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {}, ('-o', str(bag), *topics))
-    with NodeGroup([spec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / 'logs') as group:
-        flood = subprocess.run(
-            [
-                sys.executable,
-                '-m',
-                'vsfuzzy_experiments.flood',
-                '--rate',
-                '200000',
-                '--seconds',
-                '1.5',
-            ],
-            env=group.env,
-            capture_output=True,
-            text=True,
-            timeout=120,
-        )
-        sent = int(flood.stdout.split()[1])
-        time.sleep(1.0)
-        os.killpg(group['recorder'].proc.pid, signal.SIGINT)
-        assert group['recorder'].wait(timeout=60) == 0
-        log = group['recorder'].log()
-    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-    lost = json.loads(info['custom_data']['vsfuzzy.lost_messages'])
-    received = sum(t['message_count'] for t in info['topics_with_message_count'])
+    sent, counts, lost, log, bag = record_flood(tmp_path, 200000, 1.5)
+    received = sum(counts.values())
     assert sum(lost.values()) > 0 and 'LOST messages on /flood/' in log, log[-2000:]
     from rosbags.highlevel import AnyReader
 
@@ -236,7 +249,7 @@ def test_loss_is_detected_while_recording_counted_exactly_and_stored_with_the_ba
         for conn in reader.connections:
             _, _, raw = next(reader.messages(connections=[conn]))
             k = reader.deserialize(raw, conn.msgtype).header.stamp.nanosec
-            before_first[conn.topic] = (k - topics.index(conn.topic)) // len(topics)
+            before_first[conn.topic] = (k - FLOOD_TOPICS.index(conn.topic)) // len(FLOOD_TOPICS)
     expected = sent - sum(before_first.values())
     assert received + sum(lost.values()) == expected, (received, lost, sent, before_first)
     assert expected > 0.5 * sent, before_first
@@ -250,43 +263,14 @@ def test_a_recorder_stalled_for_0_4_s_at_lock_step_rates_loses_nothing(tmp_path)
     unacknowledged samples, so all of them reach the recorder once it resumes: a history of 100
     lost ~700 of the 12 000 here.
     """
-    import json
 
-    bag = tmp_path / 'bag'
-    topics = [f'/flood/t{i}' for i in range(5)]
-    spec = NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {}, ('-o', str(bag), *topics))
-    with NodeGroup([spec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / 'logs') as group:
-        flood = subprocess.Popen(
-            [
-                sys.executable,
-                '-m',
-                'vsfuzzy_experiments.flood',
-                '--rate',
-                '4000',
-                '--seconds',
-                '3',
-            ],
-            env=group.env,
-            stdout=subprocess.PIPE,
-            text=True,
-        )
+    def stall(recorder: int) -> None:
+        time.sleep(3.0)  # into the flood (it starts once subscribed, 0.5 s later)
+        os.kill(recorder, signal.SIGSTOP)
         try:
-            recorder = group['recorder'].proc.pid
-            time.sleep(3.0)  # into the flood (it starts once subscribed, 0.5 s later)
-            os.kill(recorder, signal.SIGSTOP)
-            try:
-                time.sleep(0.4)
-            finally:
-                os.kill(recorder, signal.SIGCONT)
-            out, _ = flood.communicate(timeout=60)
+            time.sleep(0.4)
         finally:
-            if flood.poll() is None:
-                flood.kill()
-        assert out.startswith('sent 12000 in ') and flood.returncode == 0, out
-        time.sleep(1.0)
-        os.killpg(recorder, signal.SIGINT)
-        assert group['recorder'].wait(timeout=60) == 0
-    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
-    lost = json.loads(info['custom_data']['vsfuzzy.lost_messages'])
-    counts = [t['message_count'] for t in info['topics_with_message_count']]
-    assert counts == [2400] * 5 and not lost, (counts, lost)
+            os.kill(recorder, signal.SIGCONT)
+
+    sent, counts, lost, _, _ = record_flood(tmp_path, 4000, 3, during=stall)
+    assert sent == 12000 and list(counts.values()) == [2400] * 5 and not lost, (counts, lost)

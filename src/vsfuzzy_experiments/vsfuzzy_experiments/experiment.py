@@ -285,6 +285,19 @@ def run_in_process(scenario: Scenario, model: ScaraModel, *, surface=None) -> Ru
 SIM_EXIT_GRACE = 10.0
 
 
+def _start_without_viewer(watch: GraphWatch, name: str, waited: float, progress) -> None:
+    """Let a sim that waits for a live view client start without one (unless one came)."""
+    from .live_view import watched
+
+    if watched(watch.node):
+        return
+    if progress is not None:
+        progress(f'no live view client within {waited:g} s: starting without')
+    refused = watch.set_parameters('sim', {'min_state_subscribers': 2})
+    if refused:
+        raise RuntimeError(f'{name}: {"; ".join(refused)}')
+
+
 def run_over_dds(
     scenario: Scenario,
     model: ScaraModel,
@@ -363,14 +376,7 @@ def run_over_dds(
             watch.spin(0.2)
             if wait_for_viewer and time.monotonic() - t0 > live_wait:
                 wait_for_viewer = False
-                from .live_view import SINK_NODE
-
-                if not watch.subscribers_of('joint_states', SINK_NODE):
-                    if progress is not None:
-                        progress(f'no live view client within {live_wait:g} s: starting without')
-                    refused = watch.set_parameters('sim', {'min_state_subscribers': 2})
-                    if refused:
-                        raise RuntimeError(f'{scenario.name}: {"; ".join(refused)}')
+                _start_without_viewer(watch, scenario.name, live_wait, progress)
             code = group['sim'].returncode
             if code is not None:
                 break

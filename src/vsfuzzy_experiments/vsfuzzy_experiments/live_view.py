@@ -89,7 +89,17 @@ NICENESS = 10  # the live view runs this much below the run's nodes
 UNSUBSCRIBE_AFTER = 5.0  # s without a client for a topic before its subscription goes
 SCENE_PERIOD = 0.2  # s (wall) between path updates
 DESCRIPTION_PERIOD = 2.0  # s (wall) between repeats of /robot_description
-SINK_NODE = 'live_view_sink'  # the node holding the subscriptions (a runner can look for them)
+SINK_NODE = 'live_view_sink'  # the node holding the subscriptions
+
+
+def watched(node) -> bool:
+    """
+    Tell whether, as far as ``node`` has discovered, a live view client watches the arm.
+
+    The view then subscribes to joint_states (the topic its frames come from).
+    """
+    infos = node.get_subscriptions_info_by_topic('/joint_states')
+    return any(i.node_name == SINK_NODE for i in infos)
 
 
 def _z_rotation(angle: float) -> Quaternion:

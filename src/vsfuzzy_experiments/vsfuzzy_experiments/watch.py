@@ -75,12 +75,6 @@ class GraphWatch:
         """Return (publishers, subscribers) of ``topic`` that this node has discovered."""
         return self.node.count_publishers(topic), self.node.count_subscribers(topic)
 
-    def subscribers_of(self, topic: str, node: str) -> int:
-        """Return how many subscriptions node ``node`` has on ``topic`` (as discovered here)."""
-        return sum(
-            1 for i in self.node.get_subscriptions_info_by_topic(topic) if i.node_name == node
-        )
-
     def set_parameters(self, node: str, values: dict, timeout: float = 10.0) -> list[str]:
         """
         Set parameters of a running node as one set (its ``set_parameters_atomically``).

@@ -95,12 +95,16 @@ def play(options: argparse.Namespace, args) -> int:
         # Discovery takes a while (0.3 - 2 s here): start once every topic has a subscriber, or
         # after --delay when some never get one (nobody listens to them).
         deadline = time.monotonic() + options.delay
-        while time.monotonic() < deadline and not all(
-            p.get_subscription_count() for p in pubs.values()
+        while (
+            time.monotonic() < deadline
+            and rclpy.ok()
+            and not all(p.get_subscription_count() for p in pubs.values())
         ):
             time.sleep(0.02)
         if options.live and options.live_wait:
             _wait_for_viewer(node, options.live_wait)
+        if not rclpy.ok():
+            return 0  # interrupted (rclpy's handler shut the context down) before the first
         time.sleep(0.1)
         t_wall0 = time.monotonic()
         sent = 0
@@ -111,6 +115,8 @@ def play(options: argparse.Namespace, args) -> int:
             delay = due - time.monotonic()
             if delay > 0:
                 time.sleep(delay)
+            if not rclpy.ok():
+                return 0  # interrupted mid-replay
             if clock_pub is not None:
                 sec, nsec = divmod(log_time, 1_000_000_000)
                 msg = Clock()
@@ -137,18 +143,18 @@ VIEWER_SETTLE = 1.0  # s between seeing the live view's subscription and the fir
 
 def _wait_for_viewer(node, seconds: float) -> None:
     """Wait, at most ``seconds``, until a client of the live view watches the arm."""
-    from .live_view import SINK_NODE
+    from .live_view import watched
 
     deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
-        infos = node.get_subscriptions_info_by_topic('/joint_states')
-        if any(i.node_name == SINK_NODE for i in infos):
+    while time.monotonic() < deadline and rclpy.ok():
+        if watched(node):
             # Seen from here is not yet matched over there: the view (at nice +10) may take a
             # while to learn of this player's writers, and drops what comes before.
             time.sleep(VIEWER_SETTLE)
             return
         time.sleep(0.05)
-    node.get_logger().info(f'no live view client within {seconds:g} s: playing without')
+    if rclpy.ok():
+        node.get_logger().info(f'no live view client within {seconds:g} s: playing without')
 
 
 def main(args=None) -> int:

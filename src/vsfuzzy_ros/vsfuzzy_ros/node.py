@@ -72,20 +72,24 @@ def run(factory: Callable[[], Node], args: list[str] | None = None, name: str = 
     # SIGINT / SIGTERM end the loop through a flag, not by shutting the context down under a
     # running callback (rclpy's own handlers): so no callback dies mid-publish with a traceback,
     # and close() still runs with a valid context (it may publish, and log to /rosout).
+    # The flag is set from before rclpy.init: a Ctrl-C during start-up raised KeyboardInterrupt
+    # inside rclpy's C++ (a callback of node creation), which aborts the process.
     signalled: list[int] = []
+    previous = {
+        sig: signal.signal(sig, lambda signum, _frame: signalled.append(signum))
+        for sig in (signal.SIGINT, signal.SIGTERM)
+    }
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # noqa: BLE001 - rclpy raises its RCLError for unusable --ros-args
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         reason = str(exc).split(', at /')[0]
         print(
             f'[{name}] cannot start: invalid ROS arguments: {reason}', file=sys.stderr, flush=True
         )
         return 2
-    previous = {
-        sig: signal.signal(sig, lambda signum, _frame: signalled.append(signum))
-        for sig in (signal.SIGINT, signal.SIGTERM)
-    }
-    node = None
+    node = executor = None
     code = 0
     try:
         node = factory()
@@ -114,6 +118,9 @@ def run(factory: Callable[[], Node], args: list[str] | None = None, name: str = 
                 closer()
             node.destroy_node()
         rclpy.try_shutdown()
+        # Freed while the flag still catches signals: a second Ctrl-C must not raise inside the
+        # C++ destructors of the node's entities (that aborts the process).
+        node = executor = None
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return code

@@ -256,3 +256,38 @@ def test_play_live_replays_a_bag_into_the_live_view(tmp_path):
     seen = json.loads(out)
     told = (len(seen['channels']), seen['errors'], play.stderr[-1500:], err[-500:])
     assert not seen['errors'] and len(seen['joint_states']) > 20 and len(seen['frames']) > 20, told
+
+
+def test_ctrl_c_while_play_waits_for_a_viewer_stops_player_and_view_at_once(tmp_path):
+    """
+    Ctrl-C (SIGINT to the process group) during --live-wait: both exit within seconds, cleanly.
+
+    Before, the player kept waiting out the whole wait, and the view, sent a second SIGINT by the
+    player, could abort inside rclpy's C++ (``terminate called after throwing``).
+    """
+    import signal
+
+    from vsfuzzy_ros.processes import executable_path
+
+    bag = Path(__file__).resolve().parents[3] / 'bags' / 'sample' / 'square_200_vsfuzzy'
+    env = {**os.environ, 'ROS_DOMAIN_ID': str(next(fresh_domain_ids()))}
+    command = [str(executable_path('vsfuzzy_experiments', 'play')), str(bag), '--live']
+    play = subprocess.Popen(
+        [*command, '--live-port', str(free_tcp_port()), '--live-wait', '60'],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+        start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # as from a terminal
+    )
+    try:
+        time.sleep(6.0)  # past --delay (3 s): waiting for a viewer
+        os.killpg(play.pid, signal.SIGINT)
+        out, _ = play.communicate(timeout=15)
+    finally:
+        if play.poll() is None:
+            os.killpg(play.pid, signal.SIGKILL)
+            play.wait()
+    assert play.returncode == 0, out[-2000:]
+    assert 'terminate called' not in out and 'Fatal Python error' not in out, out[-2000:]

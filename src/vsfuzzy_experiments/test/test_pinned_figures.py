@@ -1,16 +1,27 @@
 """
 The experiments' figures, pinned: every in-process scenario of the README and the paper tables.
 
-The tests below recompute them and require every number to be bit-identical to
-``data/pinned_figures.json`` (floats stored as ``float.hex``; the torque history as a SHA-256).
-A refactoring that changes no figure leaves the file alone; a change meant to move a figure
-regenerates it deliberately, and says so::
+The tests below recompute them and require every number to match ``data/pinned_figures.json``
+within the tolerances of :data:`TOLERANCE`.  A refactoring that changes no figure leaves the file
+alone; a change meant to move a figure regenerates it deliberately, and says so::
 
     scripts/env python src/vsfuzzy_experiments/test/test_pinned_figures.py --write
+
+Why tolerances and not bits: numpy dispatches other SIMD kernels (sin, cos, exp, reductions) on
+other CPUs, so the last bits of a figure belong to one CPU.  Measured (2026-12-18, 31 cases): the
+pins written on an AVX-512 machine against an AVX2 one differ by at most 3.2e-10 relative in ISE;
+a 1e-15 (1 ulp) perturbation of the initial state moves ISE by at most 8.8e-12 relative, the torque
+history by 1.6e-11 N m and the position history by 7.8e-15 rad; ``NPY_DISABLE_CPU_FEATURES`` (AVX,
+AVX2, FMA3, F16C, SSE4) changed nothing on the AVX2 machine.  No case amplified a last-bit
+difference (stick-slip can: an arm that starts exactly on a resolver count boundary moves one
+count for -3e-15 rad, 2e-3 relative in ISE — the pinned starts are not perturbed across machines).
+The tolerances sit about 1000x above the largest measured spread and far below the smallest
+physical change (one resolver count, 1.6e-4 rad, moves ISE by ~1e-3 relative): a change that
+moves a figure fails, a change of CPU does not.  Exact equality stays where it is true: inside one
+run on one machine (DDS against in-process, a replay against its bag).
 """
 
 import argparse
-import hashlib
 import json
 from pathlib import Path
 
@@ -18,6 +29,14 @@ import numpy as np
 import pytest
 
 PINNED = Path(__file__).with_name('data') / 'pinned_figures.json'
+# Relative for ISE; absolute for the rest (rad, N m).  See the module docstring.
+TOLERANCE = {
+    'ise_mm2s': 1e-7,
+    'steady_state_error': 1e-10,
+    'torque': 1e-7,
+    'true_position': 1e-11,
+}
+HISTORY_POINTS = 64  # samples of each history kept in the file (evenly spaced, ends included)
 
 
 def cases():
@@ -56,13 +75,14 @@ def figures(scenario, model) -> dict:
 
     run = run_in_process(scenario, model)
     m = compute_metrics(run, model)
+    rows = np.unique(np.linspace(0, run.samples - 1, HISTORY_POINTS).round().astype(int))
     return {
-        'ise_mm2s': float(m.ise_mm2s).hex(),
-        'steady_state_error': [float(v).hex() for v in m.steady_state_error],
-        'torque_sha256': hashlib.sha256(np.ascontiguousarray(run.torque).tobytes()).hexdigest(),
-        'true_position_sha256': hashlib.sha256(
-            np.ascontiguousarray(run.theta_true).tobytes()
-        ).hexdigest(),
+        'ise_mm2s': float(m.ise_mm2s),
+        'steady_state_error': [float(v) for v in m.steady_state_error],
+        'samples': int(run.samples),
+        'history_rows': rows.tolist(),
+        'torque': run.torque[rows].tolist(),
+        'true_position': run.theta_true[rows].tolist(),
     }
 
 
@@ -73,6 +93,23 @@ def compute() -> dict:
     return {name: figures(s, model) for name, s in cases()}
 
 
+def differences(got: dict, want: dict) -> list[str]:
+    """Return what in ``got`` is outside the tolerances of ``want`` (empty when it matches)."""
+    out = []
+    if got['samples'] != want['samples'] or got['history_rows'] != want['history_rows']:
+        return [f"{got['samples']} samples, pinned {want['samples']}"]
+    ise, pinned = got['ise_mm2s'], want['ise_mm2s']
+    if abs(ise - pinned) > TOLERANCE['ise_mm2s'] * abs(pinned):
+        out.append(f'ISE {ise!r} mm2 s, pinned {pinned!r} (relative {abs(ise / pinned - 1):.2e})')
+    for key in ('steady_state_error', 'torque', 'true_position'):
+        a, b = np.asarray(got[key]), np.asarray(want[key])
+        worst = float(np.max(np.abs(a - b)))
+        if worst > TOLERANCE[key]:
+            where = np.unravel_index(int(np.argmax(np.abs(a - b))), a.shape)
+            out.append(f'{key} differs by {worst:.3e} at {where} (tolerance {TOLERANCE[key]:g})')
+    return out
+
+
 EXPECTED = json.loads(PINNED.read_text())
 
 
@@ -81,11 +118,22 @@ def test_every_pinned_case_is_computed():
 
 
 @pytest.mark.parametrize('name', sorted(EXPECTED))
-def test_figures_are_bit_identical(name):
+def test_figures_match_within_the_measured_tolerance(name):
     from scara_model import load_model
 
     scenario = dict(cases())[name]
-    assert figures(scenario, load_model()) == EXPECTED[name]
+    assert differences(figures(scenario, load_model()), EXPECTED[name]) == []
+
+
+def test_the_tolerances_catch_a_one_count_change():
+    """The check is not too loose: one resolver count on one sample of a history fails it."""
+    want = EXPECTED['square_200_vsfuzzy']
+    got = json.loads(json.dumps(want))
+    got['true_position'][10][0] += 1.636e-4
+    assert differences(got, want) and not differences(want, want)
+    got = json.loads(json.dumps(want))
+    got['ise_mm2s'] *= 1.0 + 1e-5
+    assert differences(got, want)
 
 
 def main() -> int:

@@ -274,3 +274,123 @@ def test_a_recorder_stalled_for_0_4_s_at_lock_step_rates_loses_nothing(tmp_path)
 
     sent, counts, lost, _, _ = record_flood(tmp_path, 4000, 3, during=stall)
     assert sent == 12000 and list(counts.values()) == [2400] * 5 and not lost, (counts, lost)
+
+
+# Strangers on two experiment topics, started before the recorder: a best-effort std_msgs/String on
+# controller_state (it crashed the recorder) and a reliable one on planner_status (it was recorded
+# in place of the real PlannerStatus).  The same script, as 'planner', publishes the real, latched
+# PlannerStatus (another process: one process is one DDS participant, and a participant refuses
+# two types on one topic).
+STRANGERS = textwrap.dedent("""
+    import sys, time, rclpy
+    from rclpy.qos import QoSProfile, ReliabilityPolicy, DurabilityPolicy
+    from std_msgs.msg import String
+    from vsfuzzy_msgs.msg import PlannerStatus
+    role, seconds = sys.argv[1], float(sys.argv[2])
+    rclpy.init()
+    node = rclpy.create_node(role)
+    if role == 'stranger':
+        best = node.create_publisher(String, 'controller_state',
+                                     QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+        reliable = node.create_publisher(String, 'planner_status', QoSProfile(depth=10))
+    else:
+        real = node.create_publisher(PlannerStatus, 'planner_status', QoSProfile(
+            depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    end = time.monotonic() + seconds
+    k = 0
+    while time.monotonic() < end:
+        if role == 'stranger':
+            best.publish(String(data='x' * 64))
+            reliable.publish(String(data='not a status'))
+        elif k % 20 == 0:
+            status = PlannerStatus(state=PlannerStatus.STATE_DONE, sample=k, total_samples=k)
+            status.header.stamp.sec = k
+            real.publish(status)
+        k += 1
+        time.sleep(0.005)
+    print(role, 'done', k, flush=True)
+""")
+
+
+def test_a_publisher_of_another_type_is_refused_counted_and_named(tmp_path):
+    """Never a crash, never recorded in place of the real topic, named in the bag and by analyse."""
+    from vsfuzzy_experiments.runs import _iter_messages, Completeness
+
+    script = tmp_path / 'strangers.py'
+    script.write_text(STRANGERS)
+    bag = tmp_path / 'bag'
+    spec = NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {}, ('-o', str(bag)))
+    with NodeGroup([spec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / 'logs') as group:
+        procs = [
+            subprocess.Popen(
+                [sys.executable, str(script), role, '4'],
+                env=group.env,
+                stdout=subprocess.PIPE,
+                text=True,
+            )
+            for role in ('stranger', 'planner')
+        ]
+        for p in procs:
+            out, _ = p.communicate(timeout=60)
+            assert ' done ' in out
+        proc = group['recorder']
+        assert proc.returncode is None, proc.log()  # still recording
+        os.killpg(proc.proc.pid, signal.SIGINT)
+        code = proc.wait(timeout=30)
+        log = proc.log()
+    assert code == 0, log
+    assert 'refusing a publisher of std_msgs/msg/String on /controller_state' in log
+    assert 'refusing a publisher of std_msgs/msg/String on /planner_status' in log
+    completeness = Completeness()
+    types = {}
+    for topic, msgtype, _, _ in _iter_messages(bag, completeness):
+        types.setdefault(topic, set()).add(msgtype)
+    assert types['/planner_status'] == {'vsfuzzy_msgs/msg/PlannerStatus'}
+    assert '/controller_state' not in types  # nothing of the stranger's recorded
+    assert completeness.foreign == {
+        '/controller_state': ['/stranger (std_msgs/msg/String)'],
+        '/planner_status': ['/stranger (std_msgs/msg/String)'],
+    }
+    problems = completeness.problems()
+    assert any('strangers published another type on /planner_status' in p for p in problems)
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 192 KiB tmpfs (a full disk), unmounted afterwards; needs root, as CI and this project's
+    machines have."""
+    if os.geteuid() != 0:
+        pytest.skip('mounting a tmpfs needs root')
+    where = tmp_path / 'small'
+    where.mkdir()
+    subprocess.run(['mount', '-t', 'tmpfs', '-o', 'size=192k', 'tmpfs', str(where)], check=True)
+    try:
+        yield where
+    finally:
+        subprocess.run(['umount', '-l', str(where)], check=False)
+
+
+def test_a_full_disk_ends_the_recording_with_one_line_and_keeps_what_was_written(
+    tmp_path, small_disk
+):
+    from vsfuzzy_experiments.runs import _iter_messages, Completeness
+
+    bag = small_disk / 'bag'
+    spec = NodeSpec(
+        'recorder', 'vsfuzzy_experiments', 'record', {}, ('-o', str(bag), '--flush-interval', '0.2')
+    )
+    with NodeGroup([spec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / 'logs') as group:
+        pub = start_publisher(tmp_path, group.env, 20000, 2000.0, keep_alive=0.0)
+        proc = group['recorder']
+        code = proc.wait(timeout=60)  # it ends by itself
+        pub.kill()
+        pub.wait()
+        log = proc.log()
+    assert code == 1, log
+    assert 'No space left on device' in log and str(bag) in log, log
+    assert 'Traceback' not in log, log
+    completeness = Completeness()
+    read = [m for m in _iter_messages(bag, completeness) if m[0] == '/joint_states']
+    assert read, 'nothing of what was flushed is readable'
+    assert [int(m[3].position[0]) for m in read] == list(range(len(read)))  # in order, no hole
+    assert not completeness.closed or completeness.read_error

@@ -10,6 +10,13 @@ effort when any publisher is best effort, transient local when all of them are (
 like planned_path are recorded).  Topics that appear later are picked up.  Log times follow the
 node's clock, so with ``-p use_sim_time:=true`` they are sim time.  The bag is flushed every
 ``--flush-interval`` seconds; SIGINT / SIGTERM close it cleanly and print per-topic counts.
+
+A topic has one type: an experiment topic the one of :data:`EXPERIMENT_TOPICS`, any other the first
+one seen.  A publisher of another type on it (a stranger) is refused with a warning, never
+recorded in place of the real one, and named in the bag's ``metadata.yaml`` (custom data
+``vsfuzzy.foreign_publishers``), so ``analyse`` and ``experiment`` report the bag as not clean.
+A full disk ends the recording with one line naming the path and exit code 1; what was written
+stays readable.
 """
 
 from __future__ import annotations
@@ -151,6 +158,9 @@ class Recorder(Node):
             raise StartupError(str(exc)) from exc
         self.wanted = None if options.all else {self.resolve_topic_name(t) for t in options.topics}
         self.subs = {}  # topic -> (subscription or None, reliable, latched)
+        self.types: dict[str, str] = {}  # topic -> the one type recorded on it
+        # topic -> {'node (type)', ...}: publishers of another type, refused
+        self.foreign: dict[str, set[str]] = {}
         self.gaps = SequenceGaps()  # messages lost on the way here, per topic
         self.reception_spans: dict[str, list[int]] = {}  # topic: [first, last] reception [ns]
         self.t0 = time.monotonic()
@@ -160,6 +170,7 @@ class Recorder(Node):
         known = {self.resolve_topic_name(t): v for t, v in EXPERIMENT_TOPICS.items()}
         for topic, (type_name, latched) in known.items():
             if self.wanted is None or topic in self.wanted:
+                self.types[topic] = type_name
                 self._subscribe(topic, type_name, True, latched)
         self.create_timer(0.1, self._discover)
         self.create_timer(options.flush_interval, self._flush)
@@ -171,12 +182,15 @@ class Recorder(Node):
         )
 
     def _flush(self) -> None:
-        if self.drain.error is not None:
-            request_exit(
-                self, 1, f'recording failed: {type(self.drain.error).__name__}: {self.drain.error}'
-            )
-        with self.lock:
-            self.bag.flush()
+        error = self.drain.error
+        if error is None:
+            try:
+                with self.lock:
+                    self.bag.flush()
+            except OSError as exc:
+                error = self.drain.error = exc
+        if error is not None:
+            request_exit(self, 1, f'recording failed: {describe_error(error)}')
 
     def _subscribe(self, topic: str, type_name: str, reliable: bool, latched: bool) -> None:
         old = self.subs.get(topic)
@@ -202,7 +216,7 @@ class Recorder(Node):
 
     def _discover(self) -> None:
         """Subscribe to new topics; re-subscribe where a publisher needs another QoS to match."""
-        for topic, types in self.get_topic_names_and_types():
+        for topic, _types in self.get_topic_names_and_types():
             if self.wanted is not None and topic not in self.wanted:
                 continue
             if self.wanted is None and topic in ('/rosout', '/parameter_events'):
@@ -213,6 +227,11 @@ class Recorder(Node):
             infos = self.get_publishers_info_by_topic(topic)
             if not infos:
                 continue  # only subscribers so far: wait for a publisher to learn its QoS
+            type_name = self.types.setdefault(topic, infos[0].topic_type)
+            self._note_strangers(topic, type_name, infos)
+            infos = [i for i in infos if i.topic_type == type_name]
+            if not infos:
+                continue  # strangers only: wait for a publisher of the topic's own type
             # A best-effort subscription matches every publisher; a reliable one only reliable
             # publishers.  A transient-local subscription only matches transient-local publishers.
             reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
@@ -227,19 +246,37 @@ class Recorder(Node):
                         f'{"best effort" if not reliable else "volatile"}'
                     )
                     self._subscribe(
-                        topic, types[0], reliable and sub_reliable, latched and sub_latched
+                        topic, type_name, reliable and sub_reliable, latched and sub_latched
                     )
                 continue
-            self._subscribe(topic, types[0], reliable, latched)
+            self._subscribe(topic, type_name, reliable, latched)
             self.get_logger().info(
-                f'recording {topic} [{types[0]}]'
+                f'recording {topic} [{type_name}]'
                 f'{" best effort" if not reliable else ""}{" latched" if latched else ""}'
             )
+
+    def _note_strangers(self, topic: str, type_name: str, infos) -> None:
+        """Refuse, count and name the publishers of another type than the topic's."""
+        for info in infos:
+            if info.topic_type == type_name:
+                continue
+            node = f'{info.node_namespace.rstrip("/")}/{info.node_name}'
+            who = f'{node} ({info.topic_type})'
+            seen = self.foreign.setdefault(topic, set())
+            if who not in seen:
+                seen.add(who)
+                self.get_logger().warning(
+                    f'refusing a publisher of {info.topic_type} on {topic} (node {node}): this '
+                    f'topic records {type_name}; the bag will name it'
+                )
 
     def _offered_qos(self, topic: str) -> list:
         """Return the publishers' QoS as rosbag2 records it ('offered_qos_profiles')."""
         out = []
+        type_name = self.types.get(topic)
         for info in self.get_publishers_info_by_topic(topic):
+            if type_name is not None and info.topic_type != type_name:
+                continue
             q = info.qos_profile
             out.append(
                 qos_for_bag(
@@ -280,7 +317,8 @@ class Recorder(Node):
 
         return on_message
 
-    def close(self) -> None:
+    def close(self) -> int:
+        """Close the bag; returns 1 when the recording failed (a full disk, ...), else 0."""
         self.drain.stop()
         self.bag.set_custom_data(
             'vsfuzzy.lost_messages', json.dumps(self.gaps.lost, sort_keys=True)
@@ -290,7 +328,21 @@ class Recorder(Node):
         self.bag.set_custom_data(
             'vsfuzzy.reception_span_ns', json.dumps(self.reception_spans, sort_keys=True)
         )
-        counts = self.bag.close()
+        self.bag.set_custom_data(
+            'vsfuzzy.foreign_publishers',
+            json.dumps({t: sorted(v) for t, v in self.foreign.items()}, sort_keys=True),
+        )
+        try:
+            counts = self.bag.close()
+        except OSError as exc:
+            print(
+                f'[recorder] error: cannot close {self.options.output}: {describe_error(exc)}; '
+                'the messages flushed before stay readable (analyse reads the MCAP stream and '
+                'reports the bag as not closed)',
+                file=sys.stderr,
+                flush=True,
+            )
+            return 1
         wall = time.monotonic() - self.t0
         lines = [f'  {topic:32s} {n:8d}' for topic, n in sorted(counts.items())]
         total = sum(counts.values())
@@ -298,11 +350,28 @@ class Recorder(Node):
         print(
             f'[recorder] closed {self.options.output}: {total} messages in {wall:.1f} s'
             + (f', LOST {lost} ({json.dumps(self.gaps.lost)})' if lost else ', none lost')
+            + (
+                f', REFUSED publishers of another type: {self._foreign_text()}'
+                if self.foreign
+                else ''
+            )
             + '\n'
             + '\n'.join(lines),
             file=sys.stderr,
             flush=True,
         )
+
+
+    def _foreign_text(self) -> str:
+        return '; '.join(f'{t}: {", ".join(sorted(v))}' for t, v in sorted(self.foreign.items()))
+
+
+def describe_error(exc: BaseException) -> str:
+    """One line for an error: an OSError names its path and reason, not its Python type."""
+    if isinstance(exc, OSError) and exc.strerror:
+        where = f' ({exc.filename})' if exc.filename else ''
+        return f'{exc.strerror}{where}'
+    return f'{type(exc).__name__}: {exc}'
 
 
 def parse_args(argv: list[str]) -> argparse.Namespace:

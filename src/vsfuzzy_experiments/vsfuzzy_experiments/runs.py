@@ -49,6 +49,8 @@ class Completeness:
     planner_sample: int = 0
     planned_samples: int = 0  # the path's length per the planner
     lost: dict[str, int] = field(default_factory=dict)  # messages the recorder found lost
+    # topic: ['node (type)', ...] publishers of another type the recorder refused
+    foreign: dict[str, list[str]] = field(default_factory=dict)
     samples: int = 0  # paired samples in the bag
     # topic: (first, last) wall-clock reception [ns] per the recorder (bags it wrote)
     reception_spans: dict[str, tuple[int, int]] = field(default_factory=dict)
@@ -80,6 +82,11 @@ class Completeness:
             )
         if any(self.lost.values()):
             out.append(f'the recorder lost {sum(self.lost.values())} messages ({self.lost})')
+        for topic, who in sorted(self.foreign.items()):
+            out.append(
+                f'strangers published another type on {topic}: {", ".join(who)} (refused, '
+                'not recorded)'
+            )
         return out
 
 
@@ -162,6 +169,12 @@ def _read_custom_data(path: Path, completeness: Completeness) -> None:
         custom = info.get('custom_data') or {}
         lost = custom.get('vsfuzzy.lost_messages')
         completeness.lost = {str(k): int(v) for k, v in json.loads(lost).items()} if lost else {}
+        foreign = custom.get('vsfuzzy.foreign_publishers')
+        completeness.foreign = (
+            {str(k): [str(x) for x in v] for k, v in json.loads(foreign).items()}
+            if foreign
+            else {}
+        )
         spans = custom.get('vsfuzzy.reception_span_ns')
         completeness.reception_spans = {
             str(k): (int(v[0]), int(v[1])) for k, v in (json.loads(spans) if spans else {}).items()

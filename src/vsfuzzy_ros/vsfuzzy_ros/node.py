@@ -115,7 +115,9 @@ def run(factory: Callable[[], Node], args: list[str] | None = None, name: str = 
         if node is not None:
             closer = getattr(node, 'close', None)
             if closer is not None:
-                closer()
+                closed = closer()  # a node may fail on the way out (e.g. a full disk): its code
+                if isinstance(closed, int) and closed and not code:
+                    code = closed
             node.destroy_node()
         rclpy.try_shutdown()
         # Freed while the flag still catches signals: a second Ctrl-C must not raise inside the

@@ -114,3 +114,68 @@ def test_replay_of_the_sample_bag_is_recorded_whole(tmp_path):
     with AnyReader([bag]) as reader:
         counts = Counter(c.topic for c, _, _ in reader.messages())
     assert counts == {'/joint_reference': 401, '/cartesian_reference': 401}
+
+
+def _compressed_copy(dst: Path) -> Path:
+    """The sample bag rewritten with zstd-compressed chunks."""
+    from rosbags.highlevel import AnyReader
+    from vsfuzzy_experiments.bagio import BagWriter
+
+    writer = BagWriter(dst, compress=True)
+    with AnyReader([SAMPLE]) as reader:
+        for c in reader.connections:
+            writer.add_topic(c.topic, c.msgtype)
+        for c, t, raw in reader.messages():
+            writer.write(c.topic, t, raw)
+    writer.close()
+    return dst
+
+
+def _damage_a_chunk(bag: Path, nbytes: int, index: int = 1) -> None:
+    """Flip ``nbytes`` bytes (one bit if 0) in the middle of the ``index``-th chunk's data."""
+    from mcap.reader import make_reader
+
+    mcap = next(bag.glob('*.mcap'))
+    with mcap.open('rb') as f:
+        chunks = make_reader(f).get_summary().chunk_indexes
+    chunk = chunks[index]
+    middle = chunk.chunk_start_offset + chunk.chunk_length // 2
+    with mcap.open('r+b') as f:
+        f.seek(middle)
+        data = bytearray(f.read(max(nbytes, 1)))
+        if nbytes:
+            data = bytearray(b ^ 0xFF for b in data)
+        else:
+            data[0] ^= 0x10
+        f.seek(middle)
+        f.write(data)
+
+
+@pytest.mark.parametrize('damage', ['64 bytes in a zstd chunk', 'one bit in a chunk'])
+def test_play_of_a_damaged_bag_names_what_it_could_not_read_and_exits_3(tmp_path, damage):
+    import shutil
+    import subprocess
+
+    from vsfuzzy_ros.processes import executable_path, NodeGroup
+    from vsfuzzy_ros.testing import fresh_domain_ids
+
+    if damage.startswith('64'):
+        bag = _compressed_copy(tmp_path / 'bag')
+        _damage_a_chunk(bag, 64)
+    else:
+        bag = tmp_path / 'bag'
+        shutil.copytree(SAMPLE, bag)
+        _damage_a_chunk(bag, 0)
+    with NodeGroup([], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / 'logs') as group:
+        play = subprocess.run(
+            [str(executable_path('vsfuzzy_experiments', 'play')), str(bag), '--rate', '50',
+             '--delay', '0'],
+            env=group.env,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+    assert play.returncode == 3, play.stderr
+    assert 'Traceback' not in play.stderr, play.stderr
+    assert 'a damaged chunk' in play.stderr, play.stderr
+    assert 'messages could not be read (/' in play.stderr, play.stderr

@@ -13,7 +13,7 @@ metadata.yaml.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 import re
 from typing import Iterator
@@ -35,6 +35,8 @@ __all__ = [
     'BagError',
     'project_typestore',
     'read_mcap_stream',
+    'iter_intact_messages',
+    'StreamCheck',
     'qos_for_bag',
 ]
 
@@ -261,3 +263,110 @@ def read_mcap_stream(
             if ended is not None:
                 ended['error'] = f'{type(exc).__name__}: {exc}'
             return
+
+
+@dataclass
+class StreamCheck:
+    """What reading an MCAP file chunk by chunk found: messages read, expected, damaged chunks."""
+
+    read: dict[str, int] = field(default_factory=dict)  # topic -> messages read intact
+    expected: dict[str, int] = field(default_factory=dict)  # topic -> per the file's statistics
+    damaged: list[str] = field(default_factory=list)  # one line per damaged chunk or tail
+
+    def missing(self) -> dict[str, int]:
+        """Messages the file's statistics count that could not be read, per topic."""
+        return {
+            t: n - self.read.get(t, 0) for t, n in self.expected.items() if n > self.read.get(t, 0)
+        }
+
+    def problems(self) -> list[str]:
+        out = list(self.damaged)
+        missing = self.missing()
+        if missing:
+            names = ', '.join(f'{t} {n}' for t, n in sorted(missing.items()))
+            out.append(f'{sum(missing.values())} messages could not be read ({names})')
+        if not self.expected and self.read:
+            out.append('the file has no statistics (not closed): what is missing is unknown')
+        return out
+
+
+def _check_chunk(chunk, records, channels: dict[int, str]) -> None:
+    """
+    Refuse a chunk whose records do not fit its header (a writer may leave the CRC at 0).
+
+    Every message of a known channel (before it or inside it) and within the chunk's time range.
+    """
+    from mcap.records import Channel, Message
+
+    known = set(channels) | {r.id for r in records if isinstance(r, Channel)}
+    for r in records:
+        if isinstance(r, Message):
+            if r.channel_id not in known:
+                raise ValueError(f'a message of unknown channel {r.channel_id}')
+            if not chunk.message_start_time <= r.log_time <= chunk.message_end_time:
+                raise ValueError(f'a message at {r.log_time} ns, outside the chunk')
+
+
+def iter_intact_messages(
+    path: str | Path, check: StreamCheck
+) -> Iterator[tuple[str, int, bytes]]:
+    """
+    (topic, log time, data) of every message of an MCAP file whose chunk is intact, in file order.
+
+    Each chunk's CRC is checked before any of its messages is yielded: a damaged chunk (a flipped
+    bit, a broken zstd stream) is skipped whole and named in ``check.damaged``, and reading goes
+    on with the next one; the file's statistics (``check.expected``) tell how many messages that
+    cost.  A file cut short (a killed writer) ends at its last complete record.
+    """
+    import struct
+
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Chunk, Message, Statistics
+    from mcap.stream_reader import breakup_chunk, StreamReader
+
+    channels: dict[int, str] = {}
+
+    def handle(record):
+        if isinstance(record, Channel):
+            channels[record.id] = record.topic
+        elif isinstance(record, Message):
+            topic = channels.get(record.channel_id)
+            if topic is None:
+                check.damaged.append(f'a message of unknown channel {record.channel_id}')
+                return None
+            check.read[topic] = check.read.get(topic, 0) + 1
+            return topic, record.log_time, record.data
+        elif isinstance(record, Statistics):
+            for cid, n in record.channel_message_counts.items():
+                topic = channels.get(cid, f'channel {cid}')
+                check.expected[topic] = check.expected.get(topic, 0) + n
+        return None
+
+    with Path(path).open('rb') as f:
+        reader = StreamReader(f, emit_chunks=True)
+        try:
+            for record in reader.records:
+                if isinstance(record, Chunk):
+                    try:
+                        inner = breakup_chunk(record, validate_crc=True)
+                        _check_chunk(record, inner, channels)
+                    except Exception as exc:  # noqa: BLE001 - CRC, zstd, lz4 or layout errors
+                        check.damaged.append(
+                            f'{Path(path).name}: a damaged chunk (log times '
+                            f'{record.message_start_time * 1e-9:.3f}-'
+                            f'{record.message_end_time * 1e-9:.3f} s) skipped: '
+                            f'{type(exc).__name__}: {exc}'
+                        )
+                        continue
+                    for r in inner:
+                        out = handle(r)
+                        if out is not None:
+                            yield out
+                else:
+                    out = handle(record)
+                    if out is not None:
+                        yield out
+        except (McapError, EOFError, struct.error, ValueError) as exc:
+            check.damaged.append(
+                f'{Path(path).name} ends early: {type(exc).__name__}: {exc}'
+            )

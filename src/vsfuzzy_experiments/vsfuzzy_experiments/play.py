@@ -11,6 +11,12 @@ seconds from the bag's first message; ``--clock`` publishes /clock from the bag'
 (instead of a recorded /clock).  Useful to drive the analysis live, or to send a recorded reference
 to the real arm.  ``--live`` starts the live view beside it (``live_view``, Foxglove WebSocket) and
 replays into it.
+
+Every chunk is checked (CRC) before any of its messages goes out: a damaged chunk is skipped whole,
+never sent, and the messages it cost are counted per topic from the file's statistics.  Exit codes,
+as ``analyse``: 0 every message of the bag played; 3 some could not be read (each reason printed in
+one line: damaged chunks, a file cut short, messages missing per topic); 1 the bag cannot be opened;
+2 bad options.
 """
 
 from __future__ import annotations
@@ -27,7 +33,7 @@ from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 from vsfuzzy_params.cli import number
 
-from .bagio import BagError
+from .bagio import BagError, iter_intact_messages, StreamCheck
 from .live_view import add_live_options
 from .record import message_class
 
@@ -108,9 +114,12 @@ def play(options: argparse.Namespace, args) -> int:
         time.sleep(0.1)
         t_wall0 = time.monotonic()
         sent = 0
-        for conn, log_time, raw in reader.messages(
-            connections=[c for c in conns if c.id in pubs], start=start_ns, stop=stop_ns + 1
-        ):
+        check = StreamCheck()
+        by_topic = {c.topic: c for c in conns if c.id in pubs}
+        for topic, log_time, raw in _intact(bag, check):
+            conn = by_topic.get(topic)
+            if conn is None or not start_ns <= log_time <= stop_ns:
+                continue
             due = t_wall0 + (log_time - start_ns) * 1e-9 / options.rate
             delay = due - time.monotonic()
             if delay > 0:
@@ -126,6 +135,15 @@ def play(options: argparse.Namespace, args) -> int:
             sent += 1
         node.get_logger().info(f'played {sent} messages in {time.monotonic() - t_wall0:.2f} s')
         time.sleep(0.5)  # let reliable subscribers take the last messages
+        problems = check.problems()
+        if problems:
+            for line in problems:
+                print(f'error: {bag}: {line}', file=sys.stderr)
+            print(
+                f'error: {bag}: played {sent} messages; the bag is damaged (exit 3)',
+                file=sys.stderr,
+            )
+            return 3
         return 0
     except BagError as exc:
         print(f'error: {exc}', file=sys.stderr)
@@ -136,6 +154,15 @@ def play(options: argparse.Namespace, args) -> int:
         reader.close()
         node.destroy_node()
         rclpy.try_shutdown()
+
+
+def _intact(bag: Path, check: StreamCheck):
+    """Every intact message of a bag (its .mcap files in name order), see iter_intact_messages."""
+    files = [bag] if bag.suffix == '.mcap' else sorted(bag.glob('*.mcap'))
+    if not files:
+        raise BagError(f'{bag} holds no .mcap file')
+    for path in files:
+        yield from iter_intact_messages(path, check)
 
 
 VIEWER_SETTLE = 1.0  # s between seeing the live view's subscription and the first message

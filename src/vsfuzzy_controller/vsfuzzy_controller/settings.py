@@ -30,7 +30,9 @@ from .pairing import InputGuard
 
 __all__ = [
     'CONTROLLERS',
+    'LAW_PARAMETERS',
     'SPECS',
+    'unused_by_law',
     'RUNTIME_FIXED',
     'default_parameters',
     'build_controller',
@@ -298,6 +300,36 @@ RUNTIME_FIXED = frozenset(
         'shape.error_rate',
     }
 )
+
+
+# Parameters only some laws read (every other one is common to all): a file that sets one for a law
+# that ignores it is refused, naming it (a PID gain in a file for vsfuzzy was ignored silently).
+_FUZZY = (
+    'scaling.error',
+    'scaling.error_rate',
+    'scaling.output',
+    'shape.',
+    'surface',
+    'fine_step',
+    'rules_file',
+    'error_rate_source',
+)
+LAW_PARAMETERS = {
+    'pid': ('pid.',),
+    'fuzzy_pd': _FUZZY,
+    'vsfuzzy': (*_FUZZY, 'scaling.error_integral', 'switching.'),
+}
+
+
+def _matches(name: str, patterns) -> bool:
+    return any(name == p or (p.endswith('.') and name.startswith(p)) for p in patterns)
+
+
+def unused_by_law(law: str, names) -> list[str]:
+    """Return the parameters of ``names`` that the law ``law`` never reads (sorted)."""
+    specific = [p for patterns in LAW_PARAMETERS.values() for p in patterns]
+    own = LAW_PARAMETERS.get(law, ())
+    return sorted(n for n in names if _matches(n, specific) and not _matches(n, own))
 
 
 def default_parameters() -> dict:

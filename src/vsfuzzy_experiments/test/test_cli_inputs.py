@@ -15,6 +15,19 @@ from vsfuzzy_ros.processes import executable_path
 SAMPLE = Path(__file__).resolve().parents[3] / 'bags' / 'sample' / 'square_200_vsfuzzy'
 
 
+def params_file(tmp_path, content: bytes, name='params.yaml'):
+    path = tmp_path / name
+    path.write_bytes(content)
+    return str(path)
+
+
+def big_params(tmp_path, megabytes: int):
+    """Return a parameter file of ``megabytes`` MB (a long list of gains)."""
+    line = b'      - 1.0\n'
+    head = b'/**:\n  ros__parameters:\n    pid:\n      kp:\n'
+    return params_file(tmp_path, head + line * (megabytes * 1_000_000 // len(line)), 'big.yaml')
+
+
 def scenario(tmp_path, text):
     path = tmp_path / 'bad.yaml'
     path.write_text(text)
@@ -56,6 +69,45 @@ CASES = {
     '--board host:99999': (
         lambda t: cli('experiment', 'square_200', '--hardware', '--board', 'h:99999'),
         '[1, 65535]',
+    ),
+    '--controller-params 50 MB': (
+        lambda t: cli('experiment', 'square_200', '--controller-params', big_params(t, 50)),
+        'larger than 1024 KiB',
+    ),
+    '--controller-params 5 MB': (
+        lambda t: cli('experiment', 'square_200', '--controller-params', big_params(t, 5)),
+        'larger than 1024 KiB',
+    ),
+    '--controller-params not UTF-8': (
+        lambda t: cli(
+            'experiment',
+            'square_200',
+            '--controller-params',
+            params_file(t, b'/**:\n  ros__parameters:\n    controller: vsfuzzy\xff\n'),
+        ),
+        'is not UTF-8 text (byte 47: 0xff)',
+    ),
+    '--controller-params nested 100 deep': (
+        lambda t: cli(
+            'experiment',
+            'square_200',
+            '--controller-params',
+            params_file(t, b'/**:\n  ros__parameters:\n    ' + b'{a: ' * 100 + b'1' + b'}' * 100),
+        ),
+        'nested',
+    ),
+    '--controller-params PID gains for vsfuzzy': (
+        lambda t: cli(
+            'experiment',
+            'square_200',
+            '--controller-params',
+            params_file(
+                t,
+                b'/**:\n  ros__parameters:\n    controller: vsfuzzy\n'
+                b'    pid: {kp: [1.0, 2.0], ki: [0.5, 0.5]}\n',
+            ),
+        ),
+        'pid.ki, pid.kp not used by the vsfuzzy law',
     ),
     'play --start 1e300': (
         lambda t: [

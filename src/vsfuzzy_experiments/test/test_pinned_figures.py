@@ -97,7 +97,7 @@ def differences(got: dict, want: dict) -> list[str]:
     """Return what in ``got`` is outside the tolerances of ``want`` (empty when it matches)."""
     out = []
     if got['samples'] != want['samples'] or got['history_rows'] != want['history_rows']:
-        return [f"{got['samples']} samples, pinned {want['samples']}"]
+        return [f'{got["samples"]} samples, pinned {want["samples"]}']
     ise, pinned = got['ise_mm2s'], want['ise_mm2s']
     if abs(ise - pinned) > TOLERANCE['ise_mm2s'] * abs(pinned):
         out.append(f'ISE {ise!r} mm2 s, pinned {pinned!r} (relative {abs(ise / pinned - 1):.2e})')

@@ -290,8 +290,8 @@ STRANGERS = textwrap.dedent("""
     rclpy.init()
     node = rclpy.create_node(role)
     if role == 'stranger':
-        best = node.create_publisher(String, 'controller_state',
-                                     QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT))
+        best_effort = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+        best = node.create_publisher(String, 'controller_state', best_effort)
         reliable = node.create_publisher(String, 'planner_status', QoSProfile(depth=10))
     else:
         real = node.create_publisher(PlannerStatus, 'planner_status', QoSProfile(
@@ -313,7 +313,7 @@ STRANGERS = textwrap.dedent("""
 
 
 def test_a_publisher_of_another_type_is_refused_counted_and_named(tmp_path):
-    """Never a crash, never recorded in place of the real topic, named in the bag and by analyse."""
+    """Never a crash, never recorded in place of the real topic; the bag names it."""
     from vsfuzzy_experiments.runs import _iter_messages, Completeness
 
     script = tmp_path / 'strangers.py'
@@ -357,8 +357,7 @@ def test_a_publisher_of_another_type_is_refused_counted_and_named(tmp_path):
 
 @pytest.fixture
 def small_disk(tmp_path):
-    """A 192 KiB tmpfs (a full disk), unmounted afterwards; needs root, as CI and this project's
-    machines have."""
+    """Return a 192 KiB tmpfs (a full disk), unmounted afterwards; needs root (CI has it)."""
     if os.geteuid() != 0:
         pytest.skip('mounting a tmpfs needs root')
     where = tmp_path / 'small'
@@ -377,7 +376,11 @@ def test_a_full_disk_ends_the_recording_with_one_line_and_keeps_what_was_written
 
     bag = small_disk / 'bag'
     spec = NodeSpec(
-        'recorder', 'vsfuzzy_experiments', 'record', {}, ('-o', str(bag), '--flush-interval', '0.2')
+        'recorder',
+        'vsfuzzy_experiments',
+        'record',
+        {},
+        ('-o', str(bag), '--flush-interval', '0.2'),
     )
     with NodeGroup([spec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / 'logs') as group:
         pub = start_publisher(tmp_path, group.env, 20000, 2000.0, keep_alive=0.0)

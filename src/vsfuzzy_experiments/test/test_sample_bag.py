@@ -117,7 +117,7 @@ def test_replay_of_the_sample_bag_is_recorded_whole(tmp_path):
 
 
 def _compressed_copy(dst: Path) -> Path:
-    """The sample bag rewritten with zstd-compressed chunks."""
+    """Return the sample bag rewritten with zstd-compressed chunks."""
     from rosbags.highlevel import AnyReader
     from vsfuzzy_experiments.bagio import BagWriter
 
@@ -168,8 +168,14 @@ def test_play_of_a_damaged_bag_names_what_it_could_not_read_and_exits_3(tmp_path
         _damage_a_chunk(bag, 0)
     with NodeGroup([], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / 'logs') as group:
         play = subprocess.run(
-            [str(executable_path('vsfuzzy_experiments', 'play')), str(bag), '--rate', '50',
-             '--delay', '0'],
+            [
+                str(executable_path('vsfuzzy_experiments', 'play')),
+                str(bag),
+                '--rate',
+                '50',
+                '--delay',
+                '0',
+            ],
             env=group.env,
             capture_output=True,
             text=True,

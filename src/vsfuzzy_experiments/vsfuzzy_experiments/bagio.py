@@ -307,9 +307,7 @@ def _check_chunk(chunk, records, channels: dict[int, str]) -> None:
                 raise ValueError(f'a message at {r.log_time} ns, outside the chunk')
 
 
-def iter_intact_messages(
-    path: str | Path, check: StreamCheck
-) -> Iterator[tuple[str, int, bytes]]:
+def iter_intact_messages(path: str | Path, check: StreamCheck) -> Iterator[tuple[str, int, bytes]]:
     """
     (topic, log time, data) of every message of an MCAP file whose chunk is intact, in file order.
 
@@ -367,6 +365,4 @@ def iter_intact_messages(
                     if out is not None:
                         yield out
         except (McapError, EOFError, struct.error, ValueError) as exc:
-            check.damaged.append(
-                f'{Path(path).name} ends early: {type(exc).__name__}: {exc}'
-            )
+            check.damaged.append(f'{Path(path).name} ends early: {type(exc).__name__}: {exc}')

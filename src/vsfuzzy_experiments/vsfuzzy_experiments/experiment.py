@@ -140,7 +140,7 @@ class Scenario:
         The file is in ``--params-file`` format; a ScenarioError names the file and the key when it
         is unusable.
         """
-        from vsfuzzy_controller.settings import SPECS
+        from vsfuzzy_controller.settings import SPECS, unused_by_law
         from vsfuzzy_params import load_parameter_file, ParameterError, validate
 
         try:
@@ -152,6 +152,12 @@ class Scenario:
             raise ScenarioError(f'{path}: no controller parameters (a /** or /controller section)')
         s = copy.deepcopy(self)
         s.controller.update(values)
+        unused = unused_by_law(s.controller_name, values)
+        if unused:
+            raise ScenarioError(
+                f'{path}: {", ".join(unused)} not used by the {s.controller_name} law (set '
+                "'controller' in the file, or drop them)"
+            )
         return s
 
     @property

@@ -13,10 +13,10 @@ to the real arm.  ``--live`` starts the live view beside it (``live_view``, Foxg
 replays into it.
 
 Every chunk is checked (CRC) before any of its messages goes out: a damaged chunk is skipped whole,
-never sent, and the messages it cost are counted per topic from the file's statistics.  Exit codes,
-as ``analyse``: 0 every message of the bag played; 3 some could not be read (each reason printed in
-one line: damaged chunks, a file cut short, messages missing per topic); 1 the bag cannot be opened;
-2 bad options.
+never sent, and the messages it cost are counted per topic from the file's statistics.  Exit
+codes, as ``analyse``: 0 every message of the bag played; 3 some could not be read (each reason
+printed in one line: damaged chunks, a file cut short, messages missing per topic); 1 the bag
+cannot be opened; 2 bad options.
 """
 
 from __future__ import annotations

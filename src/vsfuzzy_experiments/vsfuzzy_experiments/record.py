@@ -361,7 +361,6 @@ class Recorder(Node):
             flush=True,
         )
 
-
     def _foreign_text(self) -> str:
         return '; '.join(f'{t}: {", ".join(sorted(v))}' for t, v in sorted(self.foreign.items()))
 

@@ -25,7 +25,15 @@ __all__ = [
     'validate',
     'check_overrides',
     'STANDARD_PARAMETERS',
+    'MAX_PARAMETER_FILE_BYTES',
 ]
+
+# A parameter file larger than this is refused before it is parsed: the project's own are under
+# 10 KiB, and a YAML parser's time and memory grow with the input (a 50 MB file took minutes and
+# gigabytes).  With libyaml a file at the limit parses in milliseconds.
+MAX_PARAMETER_FILE_BYTES = 1 << 20
+MAX_PARAMETERS = 10_000  # names in one file (also bounds a tree of YAML aliases)
+MAX_DEPTH = 16  # levels of nesting
 
 KINDS = ('double', 'int', 'bool', 'string', 'double_array', 'string_array')
 
@@ -112,12 +120,7 @@ def load_parameter_file(path: str | Path, node_name: str | None = None) -> dict[
 
     Only the ``/**`` and ``node_name`` sections are read.
     """
-    try:
-        data = yaml.safe_load(Path(path).read_text())
-    except OSError as exc:
-        raise ParameterError('params-file', f'cannot read {path}: {exc.strerror}') from exc
-    except yaml.YAMLError as exc:
-        raise ParameterError('params-file', f'{path} is not valid YAML: {exc}') from exc
+    data = _parse_bounded(Path(path))
     if not isinstance(data, Mapping):
         raise ParameterError('params-file', f'{path}: expected a mapping of node names')
     flat: dict[str, Any] = {}
@@ -131,6 +134,33 @@ def load_parameter_file(path: str | Path, node_name: str | None = None) -> dict[
             )
         _flatten(params, '', flat)
     return flat
+
+
+def _parse_bounded(path: Path):
+    """Return the YAML of a file; ParameterError (one line) when too large or not UTF-8."""
+    try:
+        with path.open('rb') as f:
+            raw = f.read(MAX_PARAMETER_FILE_BYTES + 1)
+    except OSError as exc:
+        raise ParameterError('params-file', f'cannot read {path}: {exc.strerror}') from exc
+    if len(raw) > MAX_PARAMETER_FILE_BYTES:
+        raise ParameterError(
+            'params-file',
+            f'{path} is larger than {MAX_PARAMETER_FILE_BYTES // 1024} KiB: not a parameter file',
+        )
+    try:
+        text = raw.decode('utf-8')
+    except UnicodeDecodeError as exc:
+        raise ParameterError(
+            'params-file', f'{path} is not UTF-8 text (byte {exc.start}: {raw[exc.start]:#04x})'
+        ) from None
+    loader = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
+    try:
+        return yaml.load(text, Loader=loader)  # noqa: S506 - a safe loader
+    except yaml.YAMLError as exc:
+        raise ParameterError('params-file', f'{path} is not valid YAML: {exc}') from exc
+    except RecursionError:
+        raise ParameterError('params-file', f'{path}: nested too deeply') from None
 
 
 def packaged_parameters(package: str, filename: str) -> dict[str, Any]:
@@ -150,12 +180,16 @@ def packaged_parameters(package: str, filename: str) -> dict[str, Any]:
     return load_parameter_file(share / 'config' / filename)
 
 
-def _flatten(tree: Mapping[str, Any], prefix: str, out: dict[str, Any]) -> None:
+def _flatten(tree: Mapping[str, Any], prefix: str, out: dict[str, Any], depth: int = 0) -> None:
+    if depth > MAX_DEPTH:
+        raise ParameterError(prefix.rstrip('.'), f'nested deeper than {MAX_DEPTH} levels')
     for key, value in tree.items():
         name = f'{prefix}{key}'
         if isinstance(value, Mapping):
-            _flatten(value, name + '.', out)
+            _flatten(value, name + '.', out, depth + 1)
         else:
+            if len(out) >= MAX_PARAMETERS:
+                raise ParameterError('params-file', f'more than {MAX_PARAMETERS} parameters')
             out[name] = value
 
 

@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 from collections import deque
 import math
+from pathlib import Path
 import random
 import signal
 import sys
@@ -286,6 +287,12 @@ def main(args=None) -> int:
         help='after a stall of this host run the missed ticks at once (as a board would '
         'while only the PC stalls); default: the emulated world pauses',
     )
+    parser.add_argument(
+        '--ready-file',
+        metavar='PATH',
+        help='written (with where the board listens) once the port is bound: a runner starts '
+        'the bridge only then, and never against another board that holds the port',
+    )
     o = parser.parse_args(sys.argv[1:] if args is None else args)
     try:
         if o.allow_unauthenticated and not o.key_file:
@@ -334,6 +341,8 @@ def main(args=None) -> int:
         catch_up=o.catch_up,
     )
     print(f'[device_emulator] board at {board.rate_hz} Hz on {where_text}', flush=True)
+    if o.ready_file:
+        Path(o.ready_file).write_text(where_text + '\n')
     signal.signal(signal.SIGTERM, _interrupt)
     try:
         board.run(o.duration)

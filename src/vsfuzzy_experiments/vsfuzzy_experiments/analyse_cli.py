@@ -26,7 +26,7 @@ from vsfuzzy_params.cli import new_path
 from .bagio import BagError
 from .metrics import compute_metrics
 from .report import metrics_table, plot_errors, plot_torque, plot_xy, text_table, write_report
-from .runs import load_bag
+from .runs import bag_problems, load_bag
 
 
 def timing_rows(run) -> list[list[str]]:
@@ -75,10 +75,7 @@ def analyse(bags: list[Path], out_dir: Path, title: str) -> int:
     unhealthy = 0
     for run in runs:
         rows = timing_rows(run)
-        bad = [r for r in rows[1:] if r[5] != '0' or r[6] != '0']
-        problems = (run.completeness.problems() if run.completeness else []) + (
-            [f'timing gaps or missing samples on {len(bad)} topic(s)'] if bad else []
-        )
+        problems = bag_problems(run)
         unhealthy += bool(problems)
         print(
             f'\n{run.name}: {run.samples} samples, '

@@ -12,12 +12,12 @@ import argparse
 from datetime import datetime
 import os
 from pathlib import Path
-import random
 import sys
 import time
 
 from scara_model import load_model
 from vsfuzzy_params.cli import host_port, number
+from vsfuzzy_ros.domains import DomainBusy, DomainLease, lease_domain
 from vsfuzzy_ros.processes import DISCOVERY
 
 from .experiment import run_in_process, run_over_dds, Scenario, ScenarioError, stderr_progress
@@ -28,17 +28,45 @@ from .report import metrics_table, plot_errors, plot_torque, plot_xy, text_table
 CONTROLLERS = ('vsfuzzy', 'fuzzy_pd', 'pid')
 
 
-def private_domain() -> int:
+def private_domain() -> DomainLease:
     """
-    Return a ROS_DOMAIN_ID for one experiment.
+    Lease a ROS domain for one command's runs, for as long as it lives.
 
-    VSFUZZY_DOMAIN, else random, never the user's own.
+    VSFUZZY_DOMAIN (refused when another run holds it), else a free one at random, never the
+    user's own ROS_DOMAIN_ID.  Two runs on one machine never share a domain.
     """
-    if os.environ.get('VSFUZZY_DOMAIN'):
-        return int(os.environ['VSFUZZY_DOMAIN'])
-    own = os.environ.get('ROS_DOMAIN_ID')
-    choices = [d for d in range(1, 102) if str(d) != own]
-    return random.Random(os.getpid() ^ int(time.time())).choice(choices)
+    wanted = os.environ.get('VSFUZZY_DOMAIN')
+    own = os.environ.get('ROS_DOMAIN_ID', '')
+    try:
+        return lease_domain(
+            int(wanted) if wanted else None,
+            avoid=[int(own)] if own.isdigit() else [],
+            seed=os.getpid() ^ time.time_ns(),
+        )
+    except ValueError as exc:
+        raise ScenarioError(f'VSFUZZY_DOMAIN={wanted!r}: {exc}') from None
+    except DomainBusy as exc:
+        raise RuntimeError(
+            f'{exc}: choose another VSFUZZY_DOMAIN, or unset it to get a free one'
+        ) from None
+
+
+def new_run_dir(root: Path, name: str) -> Path:
+    """
+    Create and return a new output folder ``root/name-<time>`` (``-2``, ``-3``... if taken).
+
+    Never an existing one: two runs started in the same second get two folders.
+    """
+    root.mkdir(parents=True, exist_ok=True)
+    base = f'{name}-{stamp()}'
+    for n in range(1, 1000):
+        path = root / (base if n == 1 else f'{base}-{n}')
+        try:
+            path.mkdir()
+            return path
+        except FileExistsError:
+            continue
+    raise RuntimeError(f'cannot create a new output folder under {root}')
 
 
 def default_bag_root() -> Path:
@@ -152,8 +180,9 @@ def cmd_experiment(options) -> int:
     if options.live and options.in_process:
         raise ScenarioError('--live shows a run over DDS: drop --in-process')
     live = live_option(options)
-    out = (options.out or default_bag_root()) / f'{scenario.name}-{stamp()}'
-    domain = private_domain()
+    lease = private_domain()
+    domain = lease.id
+    out = new_run_dir(options.out or default_bag_root(), scenario.name)
     if options.hardware:
         from .experiment import run_on_hardware
 
@@ -181,7 +210,7 @@ def cmd_experiment(options) -> int:
             f'{diag.get("rtt_median_ms")} ms median, watchdog trips {diag.get("watchdog_trips")}'
         )
         print(compare([run], model, out / 'report', scenario.name))
-        return 0
+        return verdict([run])
     print(
         f'{scenario.name}: '
         f'{"in-process" if options.in_process else f"4 processes over DDS, domain {domain}"}'
@@ -200,7 +229,28 @@ def cmd_experiment(options) -> int:
         live_wait=options.live_wait,
     )
     print(compare([run], model, out / 'report', scenario.name))
-    return 0
+    return verdict([run])
+
+
+def verdict(runs) -> int:
+    """
+    Check each run's bag as ``analyse`` does: 0 when all are complete and clean, else 3.
+
+    The reasons are printed (incomplete, lossy, timing gaps, strangers' messages).
+    """
+    from .runs import bag_problems
+
+    bad = 0
+    for run in runs:
+        problems = bag_problems(run)
+        if problems:
+            bad += 1
+            print(
+                f'\n{run.name}: the bag is not a complete, clean record (exit 3):', file=sys.stderr
+            )
+            for p in problems:
+                print(f'  - {p}', file=sys.stderr)
+    return 3 if bad else 0
 
 
 def cmd_demo(options) -> int:
@@ -211,8 +261,9 @@ def cmd_demo(options) -> int:
     the tuned proposed law and the tuned PID, over DDS, compared.
     """
     model = load_model()
-    out = (options.out or default_bag_root()) / f'demo-{stamp()}'
-    domain = private_domain()
+    lease = private_domain()
+    domain = lease.id
+    out = new_run_dir(options.out or default_bag_root(), 'demo')
     live = live_option(options)
     t0 = time.monotonic()
     base = Scenario.load('square_200')
@@ -259,14 +310,15 @@ def cmd_demo(options) -> int:
         )
     )
     print(f'\ndemo finished in {time.monotonic() - t0:.0f} s')
-    return 0
+    return verdict(runs)
 
 
 def cmd_reproduce(options) -> int:
     from .paper import reproduce
 
-    out = (options.out or default_bag_root()) / f'paper-{stamp()}'
-    return reproduce(out, dds=options.dds, domain=private_domain())
+    lease = private_domain()
+    out = new_run_dir(options.out or default_bag_root(), 'paper')
+    return reproduce(out, dds=options.dds, domain=lease.id)
 
 
 def main(args=None, prog: str = 'python -m vsfuzzy_experiments.cli') -> int:
@@ -351,6 +403,10 @@ def main(args=None, prog: str = 'python -m vsfuzzy_experiments.cli') -> int:
         return 130
     except (RuntimeError, TimeoutError) as exc:
         print(f'\nerror: {exc}', file=sys.stderr)
+        return 1
+    except OSError as exc:  # a full disk, a folder that cannot be written
+        where = f' ({exc.filename})' if exc.filename else ''
+        print(f'\nerror: {exc.strerror or exc}{where}', file=sys.stderr)
         return 1
 
 

@@ -10,6 +10,8 @@ with the same arrays, so their metrics can be compared exactly.
 
 from __future__ import annotations
 
+from collections import Counter
+import contextlib
 import copy
 from dataclasses import dataclass, field
 import math
@@ -371,15 +373,19 @@ def run_over_dds(
     log_dir = Path(log_dir) if log_dir else bag.parent / f'{bag.name}.logs'
     timeout = timeout or (60.0 + 2.0 * duration * (1.0 + (1.0 / live_rate if live_rate else 0.0)))
     t0 = time.monotonic()
+    expected = expected_nodes(specs)
+    # The watch first: a stranger already on the domain is discovered while the nodes start, before
+    # sample 0.
     with (
-        NodeGroup(specs, domain_id=domain_id, log_dir=log_dir, discovery=discovery) as group,
         GraphWatch(domain_id, discovery=discovery) as watch,
+        NodeGroup(specs, domain_id=domain_id, log_dir=log_dir, discovery=discovery) as group,
     ):
         deadline = t0 + timeout + (live_wait if wait_for_viewer else 0.0)
         shown = -1
         done_at = None
         while True:
             watch.spin(0.2)
+            check_no_strangers(watch, expected, scenario.name, domain_id)
             if wait_for_viewer and time.monotonic() - t0 > live_wait:
                 wait_for_viewer = False
                 _start_without_viewer(watch, scenario.name, live_wait, progress)
@@ -434,8 +440,62 @@ def run_over_dds(
     return run
 
 
+# Nodes each process of a run creates (a process's extra nodes: the recorder's and the live view's
+# never-spun subscription holders).
+PROCESS_NODES = {
+    'recorder': ('/recorder', '/recorder_sink'),
+    'live_view': ('/live_view', '/live_view_sink'),
+    'controller': ('/controller',),
+    'planner': ('/planner',),
+    'sim': ('/sim',),
+    'bridge': ('/hardware_bridge',),
+    'emulator': (),  # no ROS: the board's side of the link
+}
+
+
+def expected_nodes(specs) -> Counter:
+    return Counter(name for spec in specs for name in PROCESS_NODES[spec.name])
+
+
+def check_no_strangers(watch: GraphWatch, expected, name: str, domain_id: int) -> None:
+    """Stop the run (RuntimeError) when a node it did not start is on its domain."""
+    extra = watch.strangers(expected)
+    if extra:
+        raise RuntimeError(
+            f'{name}: stopped: node(s) {", ".join(extra)} on ROS domain {domain_id} were not '
+            'started by this run (another run, or a node of yours, on the same domain): its '
+            'samples would mix with theirs'
+        )
+
+
 def stderr_progress(line: str) -> None:
     print(f'\r  {line}', end='', file=sys.stderr, flush=True)
+
+
+@contextlib.contextmanager
+def _board_ready(group: NodeGroup, name: str, board: tuple[str, int], timeout: float = 15.0):
+    """Wait until the emulator (if the group has one) holds its port; RuntimeError if it died."""
+    proc = group.procs.get('emulator')
+    if proc is not None:
+        ready = Path(next(a for a in _after(proc.spec.args, '--ready-file')))
+        deadline = time.monotonic() + timeout
+        while not ready.exists():
+            if proc.returncode is not None:
+                raise RuntimeError(
+                    f'{name}: the device emulator did not start (exit code {proc.returncode}), '
+                    f'so no bridge was started:\n{proc.tail()}'
+                )
+            if time.monotonic() > deadline:
+                raise RuntimeError(f'{name}: the device emulator was not ready within {timeout} s')
+            time.sleep(0.02)
+    yield
+
+
+def _after(args, option):
+    it = iter(args)
+    for a in it:
+        if a == option:
+            yield next(it)
 
 
 def run_on_hardware(
@@ -471,13 +531,29 @@ def run_on_hardware(
 
     ref = scenario.plan(model)
     log_dir = Path(log_dir) if log_dir else bag.parent / f'{bag.name}.logs'
+    log_dir.mkdir(parents=True, exist_ok=True)
     specs = [recorder_spec(bag)] + ([live_view_spec(*live)] if live else [])
+    bridge = dict(bridge or {})
+    board_specs = []
     if emulator_args is not None:
+        # A key of this run's own: this run's bridge can only pair with this run's emulator, never
+        # with another run's board on the same address.
+        from scara_sim.link.keys import create_key
+
+        if not bridge.get('key_file') and not bridge.get('allow_unauthenticated'):
+            key = log_dir / 'board.key'
+            key.unlink(missing_ok=True)
+            create_key(key)
+            bridge['key_file'] = str(key)
+            emulator_args = ('--key-file', str(key), *emulator_args)
+        ready = log_dir / 'emulator.ready'
+        ready.unlink(missing_ok=True)
+        emulator_args = ('--ready-file', str(ready), *emulator_args)
         payload = (
             str(scenario.sim.get('payload_mass', 0.0)),
             str(scenario.sim.get('payload_inertia', 0.0)),
         )
-        specs.append(
+        board_specs.append(
             NodeSpec(
                 'emulator',
                 'scara_sim',
@@ -508,7 +584,7 @@ def run_on_hardware(
                 'address': board[0],
                 'port': board[1],
                 'publish_clock': timing == 'board',
-                **(bridge or {}),
+                **bridge,
             },
         ),
         NodeSpec(
@@ -561,8 +637,13 @@ def run_on_hardware(
             and (timing != 'board' or at_least('/clock', 1, 2))
         )
 
+    expected = expected_nodes(specs)
     try:
-        with NodeGroup(specs, domain_id=domain_id, log_dir=log_dir) as group:
+        with (
+            NodeGroup(board_specs, domain_id=domain_id, log_dir=log_dir) as board_group,
+            _board_ready(board_group, scenario.name, board),
+            NodeGroup(specs, domain_id=domain_id, log_dir=log_dir) as group,
+        ):
             if not watch.wait_for(
                 lambda: watch.diagnostic_values().get('connected') == 'True', 30
             ):
@@ -577,6 +658,7 @@ def run_on_hardware(
             call('planner/start', Trigger.Request())
             deadline = time.monotonic() + timeout
             while not watch.planner_done():
+                check_no_strangers(watch, expected, scenario.name, domain_id)
                 for name, proc in group.procs.items():
                     if proc.returncode is not None:
                         raise RuntimeError(

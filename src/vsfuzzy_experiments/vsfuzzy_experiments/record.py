@@ -211,7 +211,7 @@ class Recorder(Node):
             self.subs[topic] = (None, reliable, latched)
             return
         sub = self.sink.create_subscription(cls, topic, lambda _msg: None, qos, raw=True)
-        self.drain.add(sub, self._writer_for(topic, type_name))
+        self.drain.add(sub, self._writer_for(topic, type_name, latched))
         self.subs[topic] = (sub, reliable, latched)
 
     def _discover(self) -> None:
@@ -287,7 +287,7 @@ class Recorder(Node):
             )
         return out
 
-    def _writer_for(self, topic: str, type_name: str):
+    def _writer_for(self, topic: str, type_name: str, latched: bool = False):
         bag = self.bag
         clock = self.get_clock()
 
@@ -306,8 +306,10 @@ class Recorder(Node):
                 spans[topic] = [received, received]
             else:
                 span[1] = received
-            # A loss shows as a gap in the publisher's sequence numbers.
-            if record_seq(topic, info['publication_sequence_number']):
+            # A loss shows as a gap in the publisher's sequence numbers.  Not on a latched topic:
+            # its writers keep the last value only (a state, like planner_status), so a value
+            # superseded before it reached us is replaced, not lost.
+            if not latched and record_seq(topic, info['publication_sequence_number']):
                 self.get_logger().warning(
                     f'LOST messages on {topic}: {self.gaps.lost[topic]} so far '
                     f'({self.gaps.total} on all '

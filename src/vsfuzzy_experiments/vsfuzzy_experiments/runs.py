@@ -16,7 +16,7 @@ from rosbags.typesys import get_typestore, Stores
 
 from .bagio import add_types, BagError, read_mcap_stream
 
-__all__ = ['Completeness', 'Run', 'TopicTiming', 'load_bag', 'REQUIRED_TOPICS']
+__all__ = ['Completeness', 'Run', 'TopicTiming', 'bag_problems', 'load_bag', 'REQUIRED_TOPICS']
 
 REQUIRED_TOPICS = ('/joint_states', '/joint_reference')
 # Topics published when something happens, not every sample: no period statistics for them.
@@ -356,3 +356,17 @@ def load_bag(path: str | Path, *, name: str | None = None, sample_time: float = 
     completeness.samples = run.samples
     run.completeness = completeness
     return run
+
+
+def bag_problems(run: Run) -> list[str]:
+    """
+    Why a run's bag is not a complete, clean record (empty when it is, or for in-process runs).
+
+    The completeness problems (not closed, cut short, planner not DONE, samples missing, messages
+    lost, strangers' publishers) and timing gaps; ``analyse`` and ``experiment`` exit 3 on any.
+    """
+    problems = run.completeness.problems() if run.completeness else []
+    bad = [t.topic for t in run.timing if t.gaps or t.lost]
+    if bad:
+        problems.append(f'timing gaps or missing samples on {len(bad)} topic(s): {", ".join(bad)}')
+    return problems

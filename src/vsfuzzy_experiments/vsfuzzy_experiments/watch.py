@@ -71,6 +71,22 @@ class GraphWatch:
             return {}
         return {kv.key: kv.value for kv in self.diagnostics[-1].status[0].values}
 
+    def strangers(self, expected) -> list[str]:
+        """
+        Return the nodes on this domain beyond ``expected`` (a Counter of '/namespace/name').
+
+        Another run or a user's node on the run's domain would hear, and be heard by, the run's
+        nodes: its results could not be trusted.  Names appear once per node (twice for two nodes
+        of one name), so a second run's ``/sim`` is seen beside ours.
+        """
+        from collections import Counter
+
+        seen = Counter(
+            f'{ns.rstrip("/")}/{name}' for name, ns in self.node.get_node_names_and_namespaces()
+        )
+        seen[f'/{self.node.get_name()}'] -= 1  # the runner itself
+        return sorted((seen - Counter(expected)).elements())
+
     def endpoints(self, topic: str) -> tuple[int, int]:
         """Return (publishers, subscribers) of ``topic`` that this node has discovered."""
         return self.node.count_publishers(topic), self.node.count_subscribers(topic)

@@ -9,6 +9,7 @@ from typing import Iterator
 __all__ = ['fresh_domain_ids', 'parameters', 'rclpy_on_fresh_domain']
 
 _domains: Iterator[int] | None = None
+_leases: list = []  # held until this test process ends
 
 
 def fresh_domain_ids() -> Iterator[int]:
@@ -17,13 +18,33 @@ def fresh_domain_ids() -> Iterator[int]:
 
     VSFUZZY_TEST_DOMAIN_BASE (set per run by scripts/test) upwards, wrapping inside 1..101 (the ids
     Fast DDS accepts on Linux), so tests that start nodes never hear a leftover of another test or
-    run.
+    run.  Each id is leased (``vsfuzzy_ros.domains``) for the rest of the test process; ids that
+    another run holds — a second test run, a user's experiment — are skipped.
     """
     global _domains
     if _domains is None:
-        base = int(os.environ.get('VSFUZZY_TEST_DOMAIN_BASE', '60'))
-        _domains = (1 + (base - 1 + i) % 101 for i in itertools.count())
+        _domains = _leased(int(os.environ.get('VSFUZZY_TEST_DOMAIN_BASE', '60')))
     return _domains
+
+
+def _leased(base: int) -> Iterator[int]:
+    from .domains import DomainBusy, DomainLease
+
+    busy = 0
+    for i in itertools.count():
+        domain_id = 1 + (base - 1 + i) % 101
+        if any(lease.id == domain_id for lease in _leases):
+            yield domain_id  # ours already (wrapped around)
+            continue
+        try:
+            _leases.append(DomainLease(domain_id))
+        except DomainBusy:
+            busy += 1
+            if busy > 101:
+                raise
+            continue
+        busy = 0
+        yield domain_id
 
 
 def parameters(**values):

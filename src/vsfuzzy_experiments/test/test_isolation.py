@@ -1,0 +1,110 @@
+"""
+Runs that cannot collide: their own output folder, their own domain, strangers stop them.
+
+Each case is one of the ways two runs, or a stranger, corrupted a run without a word.
+"""
+
+import os
+from pathlib import Path
+import subprocess
+import sys
+import textwrap
+
+import pytest
+from scara_model import load_model
+from vsfuzzy_experiments.cli import new_run_dir, verdict
+from vsfuzzy_experiments.experiment import run_over_dds, Scenario
+from vsfuzzy_experiments.runs import load_bag
+from vsfuzzy_ros.domains import DomainLease, lease_domain
+from vsfuzzy_ros.processes import executable_path
+from vsfuzzy_ros.testing import fresh_domain_ids
+
+SAMPLE = Path(__file__).resolve().parents[3] / 'bags' / 'sample' / 'square_200_vsfuzzy'
+
+
+def test_two_runs_in_the_same_second_get_two_folders(tmp_path):
+    a, b = new_run_dir(tmp_path, 'square_200'), new_run_dir(tmp_path, 'square_200')
+    assert a != b and a.is_dir() and b.is_dir()
+    assert b.name.startswith(a.name)  # ...-2 when the second is taken
+
+
+def test_experiment_on_a_domain_another_run_holds_stops_before_anything_starts(tmp_path):
+    domain = next(fresh_domain_ids())  # leased by this test process: "another run"
+    env = {**os.environ, 'VSFUZZY_DOMAIN': str(domain), 'VSFUZZY_BAGS': str(tmp_path)}
+    res = subprocess.run(
+        [str(executable_path('vsfuzzy_experiments', 'experiment')), 'square_200'],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert res.returncode == 1, res.stderr
+    assert f'ROS domain {domain} is in use by another run (pid {os.getpid()})' in res.stderr
+    assert 'Traceback' not in res.stderr
+    assert not list(tmp_path.iterdir())  # no output folder, no process started
+
+
+# A node that is not part of the run, on the run's domain (a second run's sim, a user's node).
+STRANGER = textwrap.dedent("""
+    import time, rclpy
+    rclpy.init()
+    node = rclpy.create_node('sim')
+    print('up', flush=True)
+    time.sleep(60)
+""")
+
+
+def test_a_node_the_run_did_not_start_stops_it_with_an_error(tmp_path):
+    domain = next(fresh_domain_ids())
+    stranger = subprocess.Popen(
+        [sys.executable, '-c', STRANGER],
+        env={
+            **os.environ,
+            'ROS_DOMAIN_ID': str(domain),
+            'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
+        },
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert stranger.stdout.readline().strip() == 'up'
+        with pytest.raises(
+            RuntimeError,
+            match=rf'node\(s\) /sim on ROS domain {domain} were not started by this run',
+        ):
+            run_over_dds(
+                Scenario.load('square_200'), load_model(), tmp_path / 'bag', domain_id=domain
+            )
+    finally:
+        stranger.kill()
+        stranger.wait()
+
+
+def test_experiment_exits_3_when_its_bag_is_not_clean(tmp_path):
+    import shutil
+
+    assert verdict([load_bag(SAMPLE)]) == 0
+    bag = tmp_path / 'bag'
+    shutil.copytree(SAMPLE, bag)
+    mcap = next(bag.glob('*.mcap'))
+    with open(mcap, 'r+b') as f:
+        f.truncate(mcap.stat().st_size // 2)
+    assert verdict([load_bag(bag)]) == 3
+
+
+def test_domain_leases_are_released_when_the_experiment_ends(tmp_path):
+    """The lease lives as long as the command: afterwards the domain is free again."""
+    env = {**os.environ, 'VSFUZZY_BAGS': str(tmp_path)}
+    probe = lease_domain()  # a free domain, given away again
+    wanted = probe.id
+    probe.release()
+    env['VSFUZZY_DOMAIN'] = str(wanted)
+    res = subprocess.run(
+        [str(executable_path('vsfuzzy_experiments', 'experiment')), 'joint_move', '--in-process'],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert res.returncode == 0, res.stderr
+    DomainLease(wanted).release()

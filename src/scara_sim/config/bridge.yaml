@@ -10,6 +10,7 @@
     baud: 921600              # serial
     key_file: ''              # the arm's link secret (owner-only); '' = the default key, created on first use
     allow_unauthenticated: false   # true: the outputs may be enabled over a link without a key
+    takeover: false                # true: take the arm from another PC whose session is alive
 
     offsets: [0.0, 0.0]       # rad added after counts -> rad (the arm's zero)
     signs: [1, 1]             # +1 / -1: counter direction relative to the joint's

@@ -7,7 +7,7 @@ Publishes ``joint_states`` at the board's rate and ``/diagnostics``; subscribes
 ``joint_commands`` and ``~/estop`` (std_msgs/Bool, true latches); services ``~/enable``
 (std_srvs/SetBool) and ``~/reset`` (std_srvs/Trigger).  Only I/O, parameters, services and
 diagnostics live here; every decision is pure: :class:`~scara_sim.safety.DriveSafety` and
-:class:`~scara_sim.drive.Drive` (safety rules, conversions), ``link/`` (protocol v2, its thread,
+:class:`~scara_sim.drive.Drive` (safety rules, conversions), ``link/`` (protocol v3, its thread,
 the key), ``bridge_settings.py`` (parameters: limits, watchdog, timeouts and the diagnostics
 period live, validated as a set; the rest read-only).
 """
@@ -81,6 +81,7 @@ class HardwareBridge(Node):
             on_reply=self._on_hello,
             on_lost=self._on_lost,
             on_error=self._log_error,
+            takeover=p['takeover'],
         )
         self.lock = self.client.lock
         io = DriveIO.from_parameters(p, self.model)

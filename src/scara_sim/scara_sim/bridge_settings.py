@@ -39,6 +39,13 @@ SPECS = (
         read_only=True,
     ),
     ParamSpec(
+        'takeover',
+        'bool',
+        'Take the arm from another PC whose session is alive (the board refuses a second PC '
+        'otherwise, and tells the first one it lost the arm)',
+        read_only=True,
+    ),
+    ParamSpec(
         'counts_per_rev',
         'double_array',
         'Resolver counts per revolution, per joint',

@@ -11,9 +11,10 @@ velocities, its clock, fault bits, the sequence number of the command applied an
 applied.  Like a real board it has its own watchdog: no command for ``--board-watchdog`` samples
 puts the outputs to 0 V and sets the watchdog fault bit until commands return.
 
-The link is protocol v2: it accepts a session only from a bridge that holds the same secret
-(``--key-file``, default: the per-user default key, created owner-only on first use), talks only to
-that session's peer, and hands the session over only to a completed handshake.
+The link is protocol v3: it accepts a session only from a bridge that holds the same secret
+(``--key-file``, default: the per-user default key, created owner-only on first use) and has proven
+its address (a cookie), talks only to that session's peer, and hands a live session to another
+bridge only when that bridge asks to take it over.
 
 Fault injection: ``--drop P`` and ``--corrupt P`` (probability per outgoing frame), ``--delay-ms
 D`` (every outgoing frame late by D ms), ``--disconnect-at T --disconnect-for D`` (silent for D
@@ -128,9 +129,11 @@ class BoardEmulator:
         except LinkError:
             return
         for encoded, peer in frames:
-            msg, reply = self.link.receive(encoded, peer)
+            msg, reply = self.link.receive(encoded, peer, now)
             if reply is not None:
                 self._send(reply, now, peer)
+            for data, to in self.link.take_outbox():  # CLOSED to a PC whose arm was taken over
+                self._send(data, now, to)
             if msg is not None:
                 if peer != self.peer:
                     print(
@@ -355,6 +358,8 @@ def main(args=None) -> int:
             f'dropped {board.dropped}, corrupted {board.corrupted}, received good '
             f'{board.link.good} rejected {dict(board.link.rejected)}, datagrams malformed '
             f'{getattr(transport, "malformed", 0)}, session takeovers {board.link.takeovers}, '
+            f'cookies {board.link.cookies}, throttled {board.link.throttled}, busy refusals '
+            f'{board.link.busy}, '
             'ticks '
             f'skipped in host stalls {board.skipped_ticks}',
             flush=True,

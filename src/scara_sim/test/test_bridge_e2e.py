@@ -655,3 +655,134 @@ def test_forged_status_frames_never_become_joint_states(tmp_path):
             )
         finally:
             d.close()
+
+
+# ---- protocol v3: cookies, no reflection, one owner per arm ------------------------------------
+
+
+def _wait_for(condition, timeout: float, step: float = 0.02) -> bool:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if condition():
+            return True
+        time.sleep(step)
+    return condition()
+
+
+def test_a_captured_hello_replayed_from_many_ports_neither_blocks_the_bridge_nor_is_reflected(
+    tmp_path,
+):
+    """
+    One genuine HELLO (anyone on the link sees one) flooded from 4 source ports as fast as Python.
+
+    The real bridge still connects within 1 s, the board answers far fewer bytes than it received
+    (small COOKIEs, rate-limited) and opens no session for the replays.
+    """
+    from scara_sim.link.keys import create_key, load_key
+    from scara_sim.link.protocol import PcLink
+
+    key = tmp_path / 'arm.key'
+    create_key(key)
+    port = free_udp_port()
+    captured = PcLink(load_key(key)).hello()  # what a listener on the link captured
+    group, domain = bridge_group(
+        tmp_path, port, emulator_args=('--key-file', str(key)), bridge={'key_file': str(key)}
+    )
+    # The bridge is started below, once the flood runs.
+    group.specs = [s for s in group.specs if s.name == 'emulator']
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(4)]
+    sent = [0]
+    stop = threading.Event()
+
+    def flood():
+        end = time.monotonic() + 15.0  # bounded, whatever happens
+        while not stop.is_set() and time.monotonic() < end:
+            for s in socks:
+                s.sendto(captured, ('127.0.0.1', port))
+                sent[0] += 1
+
+    from vsfuzzy_ros.processes import NodeProcess
+
+    with group:
+        assert _wait_for(lambda: 'board at' in group['emulator'].log(), 20)
+        flooder = threading.Thread(target=flood, daemon=True)
+        flooder.start()
+        time.sleep(0.5)
+        bridge = NodeProcess(
+            NodeSpec(
+                'bridge', 'scara_sim', 'hardware_bridge', {'port': port, 'key_file': str(key)}
+            ),
+            group.env,
+            tmp_path,
+        )
+        try:
+            assert _wait_for(lambda: 'board connected' in bridge.log(), 30), bridge.tail()
+            m = re.search(r'board connected \(handshake ([0-9.]+) ms\)', bridge.log())
+            stop.set()
+            flooder.join()
+            assert float(m.group(1)) < 1000.0, m.group(0)
+            print(f'handshake under the flood: {m.group(1)} ms, {sent[0]} HELLOs replayed')
+        finally:
+            stop.set()
+            bridge.stop()
+        group['emulator'].stop()
+        log = group['emulator'].log()
+    cookies = int(re.search(r'cookies (\d+)', log).group(1))
+    throttled = int(re.search(r'throttled (\d+)', log).group(1))
+    answered_bytes = cookies * 64  # a COOKIE is 64 bytes on the wire, the HELLO 80
+    assert sent[0] > 10_000 and throttled > 1000, (sent, throttled)
+    assert answered_bytes < sent[0] * len(captured) / 100, (cookies, sent)
+    assert 'session takeovers 0' in log  # no replay opened a session
+
+
+def test_a_second_pc_is_refused_while_the_first_drives_the_arm_and_takes_it_only_when_asked(
+    tmp_path,
+):
+    """
+    Two bridges with the arm's key on one board: the second is answered BUSY and never connects.
+
+    With ``takeover`` it takes the arm, and the first says it was taken over (diagnostics and a
+    dropped link), never carrying on as if nothing happened.
+    """
+    from vsfuzzy_ros.processes import NodeProcess
+
+    port = free_udp_port()
+    group, domain = bridge_group(tmp_path, port)
+    with group:
+        d = Driver(domain)
+        try:
+            d.wait_states(20)
+            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            d.answer((0.0, 0.2), 20)  # the first PC drives the arm
+            second = NodeProcess(
+                NodeSpec('second', 'scara_sim', 'hardware_bridge', {'port': port}),
+                group.env,
+                tmp_path,
+            )
+            try:
+                d.answer((0.0, 0.2), 300)  # 1.5 s of control while the second one tries
+                assert 'driving the arm for another PC' in second.log(), second.tail()
+                assert 'board connected' not in second.log()
+            finally:
+                second.stop()
+            values = diag_values(d)
+            assert values['taken_over'] == '0' and values['timeouts'] == '0', values
+            taker = NodeProcess(
+                NodeSpec(
+                    'taker', 'scara_sim', 'hardware_bridge', {'port': port, 'takeover': True}
+                ),
+                group.env,
+                tmp_path,
+            )
+            try:
+                assert _wait_for(lambda: 'board connected' in taker.log(), 30), taker.tail()
+                d.spin(0.5)
+                values = diag_values(d)
+                assert values['taken_over'] == '1' and values['connected'] == 'False', values
+            finally:
+                taker.stop()
+        finally:
+            d.close()
+        group['emulator'].stop()
+        log = group['emulator'].log()
+    assert 'busy refusals 0' not in log and 'session takeovers 1' in log, log

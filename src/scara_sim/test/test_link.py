@@ -1,4 +1,4 @@
-"""The link protocol v2 (pure): framing, MAC, sessions, replay, takeover, keys, counters."""
+"""The link protocol v3 (pure): framing, MAC, cookies, sessions, replay, ownership, keys."""
 
 import math
 import os
@@ -9,9 +9,13 @@ from scara_sim.link.counters import CounterUnwrapper, counts_to_u32
 from scara_sim.link.keys import create_key, KeyFileError, load_key
 from scara_sim.link.protocol import (
     BoardLink,
+    Busy,
+    Closed,
     cobs_decode,
     cobs_encode,
     Command,
+    Cookie,
+    COOKIE_PERIOD,
     DAC_FULL_SCALE,
     dac_to_volts,
     decode,
@@ -22,6 +26,8 @@ from scara_sim.link.protocol import (
     parse,
     PcLink,
     ProtocolError,
+    REPEAT_BURST,
+    SESSION_ALIVE,
     Status,
     unframe_datagram,
     volts_to_dac,
@@ -31,6 +37,10 @@ KEY = bytes(range(32))
 N1, N2 = b'\x11' * 16, b'\x22' * 16
 MESSAGES = [
     Hello(1, N1),
+    Hello(3, N1, takeover=True, instance=b'\x07' * 8, cookie=N2),
+    Cookie(0, N1, N2),
+    Busy(0, N1, 999),
+    Closed(9, 7),
     HelloReply(2, 0xDEADBEEF, 200, (38400, 25600), N1, N2),
     Command(2**64 - 1, (32767, -32767), True, 7),
     Command(1, (0, 0), False, 7),
@@ -88,7 +98,7 @@ def test_another_key_or_direction_is_rejected(msg):
     assert err.value.kind == 'mac'
     # The same bytes with the type of the other direction (a frame reflected to its sender) fail.
     frame = bytearray(cobs_decode(wire))
-    frame[1] = {1: 2, 2: 1, 3: 4, 4: 3}[frame[1]]
+    frame[1] = {1: 2, 2: 1, 3: 4, 4: 3, 5: 1, 6: 1, 7: 3}[frame[1]]
     with pytest.raises(ProtocolError):
         decode(cobs_encode(bytes(frame)), KEY)
 
@@ -122,7 +132,7 @@ def test_version_1_and_unknown_types_are_errors():
     with pytest.raises(ProtocolError, match='protocol version 1') as err:
         parse(cobs_encode(v1 + bytes(16)))
     assert err.value.kind == 'version'
-    frame = struct.pack('<BBIQ', 2, 42, 0, 1) + bytes(16)
+    frame = struct.pack('<BBIQ', 3, 42, 0, 1) + bytes(16)
     with pytest.raises(ProtocolError, match='unknown message type 42'):
         parse(cobs_encode(frame))
 
@@ -132,12 +142,22 @@ def counter(start):
     return lambda: next(n).to_bytes(16, 'little')
 
 
-def handshake(board, pc, peer='bridge'):
-    cmd, reply = board.receive(pc.hello()[:-1], peer)
-    assert cmd is None and reply is not None
+def answer(board, pc, hello, peer='bridge', now=None):
+    """Return the board's answer to a HELLO after the cookie round trip (None: the PC drops it)."""
+    cmd, cookie = board.receive(hello[:-1], peer, now)
+    assert cmd is None and cookie is not None and len(cookie) < len(hello)
+    msg = pc.receive(cookie[:-1])
+    if msg is None:
+        return None  # a cookie for a HELLO the PC has given up on: stale
+    assert isinstance(msg, Cookie)
+    return board.receive(pc.hello_with_cookie(msg)[:-1], peer, now)[1]
+
+
+def handshake(board, pc, peer='bridge', now=None):
+    reply = answer(board, pc, pc.hello(), peer, now)
     assert isinstance(pc.receive(reply[:-1]), HelloReply) and pc.established
     seq, data = pc.command((0, 0), False)
-    cmd, reply = board.receive(data[:-1], peer)
+    cmd, reply = board.receive(data[:-1], peer, now)
     assert isinstance(cmd, Command) and reply is None
     return cmd
 
@@ -149,7 +169,7 @@ def status(board):
 def test_a_session_opens_only_with_the_key_and_then_carries_both_directions():
     board = BoardLink(KEY, 200, (38400, 25600), nonce=counter(1))
     stranger = PcLink(b'not the key of this arm', nonce=counter(100))
-    assert board.receive(stranger.hello()[:-1], 'x') == (None, None)
+    assert board.receive(stranger.hello()[:-1], 'x') == (None, None)  # not even a cookie
     assert board.rejected['mac'] == 1 and board.current is None
     assert board.status((0, 0), (0, 0), 0, 0, 0, (0, 0)) is None  # no session: silent
     pc = PcLink(KEY, nonce=counter(200))
@@ -182,52 +202,123 @@ def test_replayed_old_and_foreign_frames_are_rejected_and_counted():
     assert pc.receive(st) is not None and pc.receive(st) is None and pc.rejected['replay'] == 1
 
 
-def test_a_replayed_hello_never_takes_the_session_but_a_restarted_bridge_does():
+def test_a_replayed_hello_never_takes_the_session_and_gets_no_reply():
     board = BoardLink(KEY, 200, (38400, 25600), nonce=counter(1))
     pc = PcLink(KEY, nonce=counter(200))
-    old_hello = pc.hello()
-    handshake(board, pc)
-    # An attacker replays the recorded HELLO (valid MAC) from its own address: it gets a reply it
-    # cannot use, and the session stays the bridge's.
-    _, reply = board.receive(old_hello[:-1], 'attacker')
-    assert reply is not None and board.peer == 'bridge'
-    # A recorded HELLO_REPLY does not open a session on the PC either (its nonce is not the
-    # newest).
+    first = pc.hello()
+    _, cookie = board.receive(first[:-1], 'bridge')
+    with_cookie = pc.hello_with_cookie(pc.receive(cookie[:-1]))
+    _, reply = board.receive(with_cookie[:-1], 'bridge')
+    assert isinstance(pc.receive(reply[:-1]), HelloReply)
+    _, data = pc.command((0, 0), False)
+    assert board.receive(data[:-1], 'bridge')[0] is not None
+    # An attacker replays both recorded HELLOs from its own address: a cookie for its address at
+    # most, never a HELLO_REPLY, and the session stays the bridge's.
+    _, answer1 = board.receive(first[:-1], 'attacker')
+    _, answer2 = board.receive(with_cookie[:-1], 'attacker')  # the cookie is not its address's
+    assert isinstance(decode(answer1[:-1], KEY), Cookie) and isinstance(
+        decode(answer2[:-1], KEY), Cookie
+    )
+    assert board.peer == 'bridge' and len(board._pending) == 0
+    # ...and from the bridge's own address (spoofed): the session was opened, so a replay.
+    assert board.receive(with_cookie[:-1], 'bridge') == (None, None)
+    assert board.rejected['replay'] == 1
+    # A recorded HELLO_REPLY does not open a session on another PC either.
     pc2 = PcLink(KEY, nonce=counter(300))
     pc2.hello()
     assert pc2.receive(reply[:-1]) is None and pc2.rejected['nonce'] == 1 and not pc2.established
-    # The bridge restarts on a new port: a full handshake takes over at once.
-    restarted = PcLink(KEY, nonce=counter(400))
-    handshake(board, restarted, peer='bridge:new-port')
-    assert board.peer == 'bridge:new-port' and board.takeovers == 1
-    _, stale = pc.command((9, 9), True)  # the old process, still sending
-    assert board.receive(stale[:-1], 'bridge') == (None, None)
-    assert isinstance(restarted.receive(status(board)), Status)
+
+
+def test_a_bridge_of_another_process_is_refused_while_the_session_lives_unless_it_takes_over():
+    board = BoardLink(KEY, 200, (38400, 25600), nonce=counter(1))
+    first = PcLink(KEY, nonce=counter(200))
+    handshake(board, first, now=10.0)
+    second = PcLink(KEY, nonce=counter(400))
+    busy = answer(board, second, second.hello(), 'second', now=10.2)
+    msg = second.receive(busy[:-1])
+    assert isinstance(msg, Busy) and 0 < msg.retry_after_ms <= SESSION_ALIVE * 1000
+    assert board.busy == 1 and board.peer == 'bridge' and not second.established
+    # The same process re-opening its own session (a link timeout) is not refused.
+    first.close()
+    handshake(board, first, now=10.3)
+    assert board.take_outbox() == [] and board.takeovers == 1
+    # With the take-over flag, the second one takes the arm at once, and the first is told.
+    taker = PcLink(KEY, nonce=counter(600), takeover=True)
+    handshake(board, taker, 'taker', now=10.4)
+    assert board.peer == 'taker' and board.takeovers == 2
+    [(closed, to)] = board.take_outbox()
+    assert to == 'bridge'
+    assert isinstance(first.receive(closed[:-1]), Closed) and not first.established
+    # A session that stopped commanding for SESSION_ALIVE is free for anybody.
+    late = PcLink(KEY, nonce=counter(800))
+    handshake(board, late, 'late', now=10.4 + SESSION_ALIVE + 0.01)
+    assert board.peer == 'late'
+
+
+def test_a_cookie_expires_and_is_bound_to_the_address():
+    board = BoardLink(KEY, 200, (38400, 25600), nonce=counter(1))
+    pc = PcLink(KEY, nonce=counter(200))
+    _, cookie = board.receive(pc.hello()[:-1], 'bridge', 100.0)
+    hello = pc.hello_with_cookie(pc.receive(cookie[:-1]))
+    _, elsewhere = board.receive(hello[:-1], 'bridge:other-port', 100.0)
+    assert isinstance(decode(elsewhere[:-1], KEY), Cookie)
+    _, late = board.receive(hello[:-1], 'bridge', 100.0 + 2 * COOKIE_PERIOD + 0.01)
+    assert isinstance(decode(late[:-1], KEY), Cookie)  # expired: a new cookie, no session
+    _, reply = board.receive(hello[:-1], 'bridge', 100.0 + COOKIE_PERIOD)  # still valid
+    assert isinstance(pc.receive(reply[:-1]), HelloReply)
+
+
+def test_a_flood_of_replayed_hellos_from_many_addresses_neither_blocks_nor_is_reflected():
+    """
+    One captured HELLO from 2, then 500 source addresses at "58 k datagrams/s".
+
+    The board answers a few small COOKIEs (never more bytes than it received), keeps no state for
+    them, and the real bridge, whose HELLOs have fresh nonces, connects in the middle of the flood.
+    """
+    board = BoardLink(KEY, 200, (38400, 25600), nonce=counter(1))
+    captured = PcLink(KEY, nonce=counter(5000)).hello()
+    received = sent = answered = 0
+    t = 50.0
+    for k in range(20_000):
+        t += 1 / 58_000
+        _, out = board.receive(captured[:-1], f'spoofed:{k % (2 if k < 10_000 else 500)}', t)
+        received += len(captured)
+        if out is not None:
+            answered += 1
+            sent += len(out)
+            assert len(out) < len(captured)
+        if k == 15_000:  # the real bridge, mid-flood
+            pc = PcLink(KEY, nonce=counter(200))
+            handshake(board, pc, 'bridge', now=t)
+            assert board.peer == 'bridge'
+    assert answered <= REPEAT_BURST + 20 * (t - 50.0) + 2 and len(board._pending) == 0
+    assert sent < received / 1000 and board.throttled >= 19_000
 
 
 def test_pending_handshakes_are_per_address_and_bounded():
     board = BoardLink(KEY, 200, (38400, 25600), nonce=counter(1))
     pc = PcLink(KEY, nonce=counter(200))
-    _, reply = board.receive(pc.hello()[:-1], 'bridge')
-    flood = PcLink(KEY, nonce=counter(5000))
-    hello = flood.hello()
-    for _ in range(20):  # one stranger, many HELLOs
-        board.receive(hello[:-1], 'attacker')
-    for i in range(3):  # and a few more strangers
-        board.receive(hello[:-1], f'attacker{i}')
+    reply = answer(board, pc, pc.hello())
+    others = [PcLink(KEY, nonce=counter(5000 + 100 * i)) for i in range(12)]
+    for i, other in enumerate(others):  # other proven peers with the key, a few HELLOs each
+        for _ in range(3):
+            answer(board, other, other.hello(), f'peer{i}')
+    assert len(board._pending) == BoardLink.MAX_PENDING
+    assert len([p for p in board._pending.values() if p.peer == 'peer11']) <= 4
+    # The bridge's own handshake was pushed out by 12 proven peers: it retries and connects.
     assert pc.receive(reply[:-1]) is not None
     _, data = pc.command((0, 0), False)
-    assert board.receive(data[:-1], 'bridge')[0] is not None and board.peer == 'bridge'
-    for i in range(50):
-        board.receive(hello[:-1], f'attacker{i}')
-    assert len(board._pending) == BoardLink.MAX_PENDING
+    if board.receive(data[:-1], 'bridge')[0] is None:
+        pc.close()
+        handshake(board, pc)
+    assert board.peer == 'bridge'
 
 
 def test_a_retried_hello_opens_one_session_and_the_late_answer_is_stale_not_bad():
     board = BoardLink(KEY, 200, (38400, 25600), nonce=counter(1))
     pc = PcLink(KEY, nonce=counter(200))
-    _, reply1 = board.receive(pc.hello()[:-1], 'bridge')
-    _, reply2 = board.receive(pc.hello()[:-1], 'bridge')  # the PC retried before reply1 came
+    reply1 = answer(board, pc, pc.hello())
+    reply2 = answer(board, pc, pc.hello())  # the PC retried before reply1 came
     assert isinstance(pc.receive(reply1[:-1]), HelloReply)
     assert pc.receive(reply2[:-1]) is None and pc.stale == 1 and pc.bad == 0
     _, data = pc.command((0, 0), False)
@@ -246,7 +337,11 @@ def test_a_board_slow_to_start_answers_queued_hellos_and_one_session_opens_witho
     board = BoardLink(KEY, 200, (38400, 25600), nonce=counter(1))
     pc = PcLink(KEY, nonce=counter(200))
     hellos = [pc.hello() for _ in range(queued)]
-    replies = [board.receive(h[:-1], 'bridge')[1] for h in hellos]
+    cookies = [board.receive(h[:-1], 'bridge')[1] for h in hellos]
+    answered = [pc.receive(c[:-1]) for c in cookies]  # stale for HELLOs given up on
+    replies = [
+        board.receive(pc.hello_with_cookie(c)[:-1], 'bridge')[1] for c in answered if c is not None
+    ]
     opened = [pc.receive(r[:-1]) for r in replies]
     assert sum(isinstance(m, HelloReply) for m in opened) == 1
     assert pc.bad == 0 and pc.stale == queued - 1 and board.bad == 0
@@ -268,7 +363,7 @@ def test_status_of_the_previous_session_after_a_reconnect_is_stale_but_its_repla
     old = status(board)
     assert isinstance(pc.receive(old), Status)
     pc.close()  # timed out
-    _, reply = board.receive(pc.hello()[:-1], 'bridge')
+    reply = answer(board, pc, pc.hello())
     late = status(board)  # the old session is still the board's current one
     assert isinstance(pc.receive(reply[:-1]), HelloReply)
     assert pc.receive(late) is None and pc.stale == 1 and pc.bad == 0
@@ -285,12 +380,12 @@ def test_a_second_answer_replacing_the_session_before_its_first_status_costs_no_
     """The first STATUS was slower than the back-off: a retried HELLO opened another session."""
     board = BoardLink(KEY, 200, (38400, 25600), nonce=counter(1))
     pc = PcLink(KEY, nonce=counter(200))
-    _, reply1 = board.receive(pc.hello()[:-1], 'bridge')
+    reply1 = answer(board, pc, pc.hello())
     assert isinstance(pc.receive(reply1[:-1]), HelloReply)
     _, first = pc.command((0, 0), False)
     assert isinstance(board.receive(first[:-1], 'bridge')[0], Command)
     in_flight = status(board)
-    _, reply2 = board.receive(pc.hello()[:-1], 'bridge')  # the retry, before that STATUS came
+    reply2 = answer(board, pc, pc.hello())  # the retry, before that STATUS came
     assert isinstance(pc.receive(reply2[:-1]), HelloReply)
     assert pc.receive(in_flight) is None and pc.bad == 0 and pc.stale == 1
     _, data = pc.command((0, 0), False)

@@ -5,7 +5,7 @@ import threading
 import time
 
 from scara_sim.link.client import LinkClient
-from scara_sim.link.protocol import BoardLink, Command
+from scara_sim.link.protocol import BoardLink, Command, HelloReply, parse
 from scara_sim.link.transport import UdpTransport
 
 KEY = bytes(range(32))
@@ -37,7 +37,8 @@ class SlowBoard:
             for encoded, peer in self.transport.frames(0.005):
                 msg, reply = self.link.receive(encoded, peer)
                 if reply is not None:
-                    self.hellos += 1
+                    if isinstance(parse(reply[:-1]).message(), HelloReply):
+                        self.hellos += 1  # handshakes answered (the cookies before them aside)
                     self.transport.send(reply, peer)
                 if isinstance(msg, Command) and self.commanded_at is None:
                     self.commanded_at = time.monotonic()

@@ -129,3 +129,33 @@ def test_wall_clock_real_time_through_the_bridge(tmp_path, model, simulated_ise)
         f'wall-clock real time through the bridge (ISE, trips, final mm) {seen}, '
         f'simulator {simulated_ise:.2f}'
     )
+
+
+def test_a_run_whose_emulator_cannot_start_stops_before_any_bridge_starts(tmp_path, model):
+    """
+    A board address another run's emulator holds: the new emulator cannot bind.
+
+    The run stops with that reason; its bridge was never started, so it could not pair with the
+    other run's board (and would not: each emulated run has a key of its own).
+    """
+    import time
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as other_board:
+        other_board.bind(('127.0.0.1', 0))
+        port = other_board.getsockname()[1]
+        t0 = time.monotonic()
+        with pytest.raises(RuntimeError, match='the device emulator did not start') as err:
+            run_on_hardware(
+                Scenario.load('square_200'),
+                model,
+                tmp_path / 'bag',
+                domain_id=next(fresh_domain_ids()),
+                board=('127.0.0.1', port),
+            )
+        assert 'Address already in use' in str(err.value)
+        assert time.monotonic() - t0 < 30
+        other_board.settimeout(0.5)
+        with pytest.raises(socket.timeout):
+            other_board.recvfrom(2048)  # no bridge ever said HELLO to the other board
+    logs = tmp_path / 'bag.logs'
+    assert not (logs / 'bridge.log').exists()

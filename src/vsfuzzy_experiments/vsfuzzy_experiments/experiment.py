@@ -472,6 +472,25 @@ def stderr_progress(line: str) -> None:
     print(f'\r  {line}', end='', file=sys.stderr, flush=True)
 
 
+def _board_refused(watch: GraphWatch, name: str, board) -> bool:
+    """Raise when the board answered BUSY: it drives the arm for another PC."""
+    if watch.diagnostic_values().get('board_busy', '0') != '0':
+        raise RuntimeError(
+            f'{name}: the board at {board[0]}:{board[1]} is driving the arm for another PC (its '
+            'session is alive): not started.  Wait for that run to end, or give the bridge '
+            '-p takeover:=true to take the arm over'
+        )
+    return False
+
+
+def _check_not_taken_over(watch: GraphWatch, name: str) -> None:
+    if watch.diagnostic_values().get('taken_over', '0') != '0':
+        raise RuntimeError(
+            f"{name}: another PC took the board over during the run: the arm left this run's "
+            "control, its results are not this controller's"
+        )
+
+
 @contextlib.contextmanager
 def _board_ready(group: NodeGroup, name: str, board: tuple[str, int], timeout: float = 15.0):
     """Wait until the emulator (if the group has one) holds its port; RuntimeError if it died."""
@@ -645,7 +664,11 @@ def run_on_hardware(
             NodeGroup(specs, domain_id=domain_id, log_dir=log_dir) as group,
         ):
             if not watch.wait_for(
-                lambda: watch.diagnostic_values().get('connected') == 'True', 30
+                lambda: (
+                    watch.diagnostic_values().get('connected') == 'True'
+                    or _board_refused(watch, scenario.name, board)
+                ),
+                30,
             ):
                 raise RuntimeError(
                     f'{scenario.name}: the bridge reported no board link within 30 s:\n'
@@ -659,6 +682,7 @@ def run_on_hardware(
             deadline = time.monotonic() + timeout
             while not watch.planner_done():
                 check_no_strangers(watch, expected, scenario.name, domain_id)
+                _check_not_taken_over(watch, scenario.name)
                 for name, proc in group.procs.items():
                     if proc.returncode is not None:
                         raise RuntimeError(
@@ -677,6 +701,7 @@ def run_on_hardware(
             watch.wait_for(lambda: bool(watch.diagnostics), 5.0)
             group.stop()
             values = watch.diagnostic_values()
+            _check_not_taken_over(watch, scenario.name)
     finally:
         watch.close()
     return load_bag(bag, name=scenario.name, sample_time=model.sample_time), values

@@ -13,7 +13,7 @@ import threading
 import time
 from typing import Callable
 
-from .protocol import HelloReply, PcLink, ProtocolError, Status
+from .protocol import Busy, Closed, Cookie, HelloReply, PcLink, ProtocolError, Status
 from .transport import LinkError
 
 __all__ = ['LinkClient']
@@ -40,9 +40,10 @@ class LinkClient:
         on_reply,
         on_lost,
         on_error,
+        takeover: bool = False,
     ) -> None:
         self._open = open_transport
-        self.link = PcLink(secret)
+        self.link = PcLink(secret, takeover=takeover)
         self.link_timeout = link_timeout
         self.max_backoff = max_backoff
         self._on_status, self._on_reply, self._on_lost, self._on_error = (
@@ -56,7 +57,14 @@ class LinkClient:
         self.backoff = FIRST_BACKOFF
         self.next_attempt = 0.0
         self.last_status = 0.0
-        self.counts = {'status': 0, 'timeouts': 0, 'reconnects': 0, 'handshakes': 0}
+        self.counts = {
+            'status': 0,
+            'timeouts': 0,
+            'reconnects': 0,
+            'handshakes': 0,
+            'board_busy': 0,  # the board refused us: another PC's session drives the arm
+            'taken_over': 0,  # the board gave our session to another PC
+        }
         self.handshake_started = 0.0
         self.handshake_time = float('nan')  # s from the first HELLO to the first STATUS, last time
         self.sent_at: dict[int, float] = {}
@@ -149,7 +157,23 @@ class LinkClient:
         now = time.monotonic()
         for encoded, _peer in frames:
             msg = self.link.receive(encoded)
-            if isinstance(msg, HelloReply):
+            if isinstance(msg, Cookie):  # the board checks our address first
+                try:
+                    self.transport.send(self.link.hello_with_cookie(msg))
+                except LinkError as exc:
+                    self._on_error(f'board not reachable: {exc}')
+            elif isinstance(msg, Busy):
+                self.counts['board_busy'] += 1
+                self.next_attempt = max(self.next_attempt, now + msg.retry_after_ms * 1e-3)
+                self._on_error(
+                    'the board is driving the arm for another PC (its session is alive): not '
+                    'connecting; the takeover parameter takes it over'
+                )
+            elif isinstance(msg, Closed):
+                self.counts['taken_over'] += 1
+                self._on_error('the board gave this session to another PC (taken over)')
+                self._lost('taken over by another PC')
+            elif isinstance(msg, HelloReply):
                 self.counts['handshakes'] += 1
                 # The session is open; its first STATUS follows the COMMAND below within a board
                 # cycle.  Another HELLO before the link timeout would only replace it.

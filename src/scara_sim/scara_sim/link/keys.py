@@ -86,9 +86,7 @@ def create_key(path: str | Path) -> bytes:
     key = secrets.token_bytes(32)
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
     with os.fdopen(fd, 'w') as f:
-        f.write(
-            '# vsfuzzy board link secret (protocol v2); keep it owner-only\n' + key.hex() + '\n'
-        )
+        f.write('# vsfuzzy board link secret; keep it owner-only\n' + key.hex() + '\n')
     return key
 
 

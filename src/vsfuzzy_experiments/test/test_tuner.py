@@ -61,9 +61,10 @@ def test_an_interrupted_study_resumes_with_its_trials(tmp_path):
 def test_two_workers_on_one_storage_share_the_study(tmp_path):
     s = settings(trials=6, jobs=2)
     run_workers(s, str(tmp_path / 's.journal'), 'study')
-    numbers = [n for n, _, _ in trials_of(make_study(s, str(tmp_path / 's.journal'), 'study'))]
-    assert len(numbers) == len(set(numbers)) and 6 <= len(numbers) <= 7
-    assert sorted(numbers) == list(range(len(numbers)))  # nothing lost, nothing twice
+    study = make_study(s, str(tmp_path / 's.journal'), 'study')
+    numbers = [n for n, _, _ in trials_of(study)]
+    assert len(numbers) == len(set(numbers)) == 6  # exactly --trials, nothing twice
+    assert not [t for t in study.trials if t.state.name == 'RUNNING']
 
 
 @pytest.mark.parametrize('law', ['vsfuzzy', 'vsfuzzy_soft', 'fuzzy_pd', 'pid'])
@@ -176,3 +177,120 @@ def test_tune_surface_tunes_the_shape_and_its_result_is_a_controller(tmp_path):
     build_controller(values, MODEL)
     with pytest.raises(ValueError):
         search_space('pid', MODEL, tune_surface=True)
+
+
+@pytest.mark.parametrize(
+    'url, expected',
+    [
+        ('garbage://nowhere', "unknown database scheme 'garbage'"),
+        ('sqlite:////nonexistent/x.db', 'cannot connect'),
+        # No driver installed: says which; with one, nothing listens on port 1: cannot connect.
+        ('postgresql://tuner@127.0.0.1:1/study', ('driver is not installed', 'cannot connect')),
+        ('/nonexistent/folder/study.journal', 'does not exist or is read-only'),
+    ],
+)
+def test_an_unusable_storage_is_one_line_and_exit_2(tmp_path, capsys, url, expected):
+    from vsfuzzy_experiments.tuner import main
+
+    code = main(
+        [
+            '--law',
+            'pid',
+            '--trials',
+            '1',
+            '--jobs',
+            '1',
+            '--out',
+            str(tmp_path),
+            '--storage',
+            url,
+            '--no-report',
+        ]
+    )
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert any(e in err for e in ([expected] if isinstance(expected, str) else expected)), err
+    assert 'Traceback' not in err, err
+    assert len([line for line in err.splitlines() if line.startswith('error:')]) == 1
+
+
+def test_a_study_resumed_with_another_law_is_refused_naming_both(tmp_path, capsys):
+    from vsfuzzy_experiments.tuner import main, StudyMismatch
+
+    path = str(tmp_path / 's.journal')
+    worker_main(settings(law='pid', trials=1), path, 'study', 0)
+    with pytest.raises(StudyMismatch, match='law=pid; this command asks for law=vsfuzzy'):
+        make_study(settings(law='vsfuzzy'), path, 'study')
+    code = main(
+        [
+            '--law',
+            'vsfuzzy',
+            '--trials',
+            '1',
+            '--jobs',
+            '1',
+            '--out',
+            str(tmp_path),
+            '--storage',
+            path,
+            '--study-name',
+            'study',
+            '--no-report',
+        ]
+    )
+    assert code == 2 and 'law=pid' in capsys.readouterr().err
+    make_study(settings(law='pid'), path, 'study')  # its own settings resume it
+
+
+@pytest.mark.e2e
+def test_sigint_to_a_two_worker_study_leaves_no_running_trial_and_the_resume_is_exact(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import time
+
+    from vsfuzzy_ros.processes import executable_path
+
+    journal = tmp_path / 'study.journal'
+    command = [
+        str(executable_path('vsfuzzy_experiments', 'tune')),
+        '--law',
+        'pid',
+        '--jobs',
+        '2',
+        '--no-robust',
+        '--no-report',
+        '--out',
+        str(tmp_path),
+        '--storage',
+        str(journal),
+    ]
+    tune = subprocess.Popen([*command, '--trials', '200'], stderr=subprocess.PIPE, text=True)
+    pid_settings = TuneSettings(law='pid', trials=200, jobs=2, robust=False)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            time.sleep(1.0)
+            if journal.exists():
+                study = make_study(pid_settings, str(journal), 'pid')
+                if sum(t.state.name == 'COMPLETE' for t in study.trials) >= 2:
+                    break
+        os.kill(tune.pid, signal.SIGINT)  # to the command only, as `kill -INT` does
+        _, err = tune.communicate(timeout=60)
+    finally:
+        if tune.poll() is None:
+            tune.kill()
+    assert tune.returncode == 130, err
+    study = make_study(pid_settings, str(journal), 'pid')
+    states = [t.state.name for t in study.trials]
+    assert 'RUNNING' not in states, states
+    complete = states.count('COMPLETE')
+    t0 = time.monotonic()
+    again = subprocess.run(
+        [*command, '--trials', str(complete + 2)], capture_output=True, text=True, timeout=300
+    )
+    assert again.returncode == 0, again.stderr
+    study = make_study(pid_settings, str(journal), 'pid')
+    assert [t.state.name for t in study.trials].count('COMPLETE') == complete + 2
+    assert 'left running' not in again.stderr  # nothing was abandoned
+    print(f'resume: {time.monotonic() - t0:.1f} s for 2 trials')

@@ -26,8 +26,16 @@ rebuilt per trial (about 2 ms) and the shape becomes the controller's ``shape.*`
 
 Optuna, TPE by default (CMA-ES selectable); seeded, so a study with a seed and one worker is
 reproducible (worker i samples with seed + i).  The study lives in an Optuna storage
-(``--storage``, default a journal file in the output folder): Ctrl-C keeps every finished trial,
-the same command resumes, and several machines can share one study through one storage URL.
+(``--storage``, default a journal file in the output folder): Ctrl-C keeps every finished trial
+(the trials under way are marked failed on the way out: none is left running), the same command
+resumes, and several machines can share one study through one storage URL.  ``--trials N`` is
+exactly N complete trials in the study, with any number of workers.  A study remembers what it
+tunes — the law, the budget, the objective and the training set — and a resume that asks for
+anything else is refused, naming both.
+
+Exit codes: 0 tuned (the best feasible trial written); 1 no trial met the budget; 2 bad options,
+an unusable storage (unknown scheme, a missing driver, an unreachable server) or a study made for
+other settings; 130 interrupted (the finished trials kept).
 """
 
 from __future__ import annotations
@@ -55,6 +63,9 @@ __all__ = [
     'search_space',
     'Evaluator',
     'make_study',
+    'check_storage',
+    'StorageError',
+    'StudyMismatch',
     'run_workers',
     'best_feasible',
     'params_file_text',
@@ -296,17 +307,101 @@ def storage_for(url: str):
     return optuna.storages.JournalStorage(JournalFileBackend(str(url)))
 
 
+class StorageError(ValueError):
+    """A storage that cannot be used; the message is one line a user can act on."""
+
+
+def check_storage(url: str) -> None:
+    """
+    Raise StorageError (one line) unless ``url`` is a usable storage.
+
+    A journal file path whose folder can be written, or a database URL with a known scheme, an
+    installed driver and a server that answers (checked with one connection).
+    """
+    if '://' not in url:
+        folder = Path(url).expanduser().resolve().parent
+        if not folder.is_dir() or not os.access(folder, os.W_OK):
+            raise StorageError(
+                f'storage {url}: the folder {folder} does not exist or is read-only'
+            )
+        return
+    import sqlalchemy
+    from sqlalchemy.exc import ArgumentError, NoSuchModuleError, SQLAlchemyError
+
+    try:
+        engine = sqlalchemy.create_engine(url)
+    except NoSuchModuleError:
+        raise StorageError(
+            f"storage {url}: unknown database scheme '{url.split('://')[0]}' (a journal file "
+            'path, sqlite:///FILE or postgresql://USER@HOST:PORT/DB)'
+        ) from None
+    except ArgumentError as exc:
+        raise StorageError(f'storage {url}: not a database URL ({exc})') from None
+    except ImportError as exc:
+        raise StorageError(
+            f'storage {url}: its database driver is not installed ({exc.name or exc}; for '
+            'PostgreSQL: psycopg2-binary)'
+        ) from None
+    try:
+        with engine.connect():
+            pass
+    except SQLAlchemyError as exc:
+        reason = str(getattr(exc, 'orig', None) or exc).strip().splitlines()[0]
+        raise StorageError(f'storage {url}: cannot connect: {reason}') from None
+    finally:
+        engine.dispose()
+
+
+IDENTITY_KEY = 'vsfuzzy.settings'
+
+
+def study_identity(settings: TuneSettings) -> dict:
+    """Return what a study is about (law, budget, objective, training set, search space)."""
+    return {
+        'law': settings.law,
+        'torque_rate_budget': list(settings.torque_rate_budget),
+        'saturation_budget': settings.saturation_budget,
+        'steady_weight': settings.steady_weight,
+        'robust': settings.robust,
+        'training': [list(t) for t in settings.training],
+        'tune_surface': settings.tune_surface,
+    }
+
+
+class StudyMismatch(ValueError):
+    """Resuming a study with other settings than it was made with."""
+
+
 def make_study(settings: TuneSettings, storage: str, name: str, worker: int = 0):
+    """
+    Create or load the study, which must be about what ``settings`` tune (StudyMismatch).
+
+    A new study records its identity (:func:`study_identity`); a resumed one is checked against it.
+    """
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    return optuna.create_study(
+    study = optuna.create_study(
         study_name=name,
         storage=storage_for(storage),
         direction='minimize',
         sampler=_sampler(settings, worker),
         load_if_exists=True,
     )
+    wanted = study_identity(settings)
+    have = study.user_attrs.get(IDENTITY_KEY)
+    if have is None:
+        study.set_user_attr(IDENTITY_KEY, wanted)
+    elif have != wanted:
+        diff = sorted(k for k in set(have) | set(wanted) if have.get(k) != wanted.get(k))
+        raise StudyMismatch(
+            f"study '{name}' in {storage} tunes "
+            + ', '.join(f'{k}={have.get(k)}' for k in diff)
+            + '; this command asks for '
+            + ', '.join(f'{k}={wanted.get(k)}' for k in diff)
+            + ': resume it with its own settings, or use another --study-name or --storage'
+        )
+    return study
 
 
 def _objective(settings: TuneSettings, evaluator: Evaluator, dims: list[Dimension]):
@@ -337,26 +432,84 @@ def _finished(study) -> int:
     )
 
 
+def _counts(study) -> tuple[int, list[int]]:
+    """Return (complete trials, numbers of the running ones)."""
+    import optuna
+
+    states = optuna.trial.TrialState
+    trials = study.get_trials(deepcopy=False, states=(states.COMPLETE, states.RUNNING))
+    complete = sum(1 for t in trials if t.state == states.COMPLETE)
+    return complete, [t.number for t in trials if t.state == states.RUNNING]
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def worker_main(settings: TuneSettings, storage: str, name: str, worker: int) -> None:
-    """One worker process: trials until the study holds ``settings.trials`` finished ones."""
+    """
+    One worker process: trials until the study holds exactly ``settings.trials`` complete ones.
+
+    A trial is asked for first (the storage numbers it atomically), then counted: one beyond the
+    N slots (another worker took the last) is marked failed without being run.  SIGINT or SIGTERM
+    mark the trial under way failed before the worker ends: none is left running.
+    """
+    import signal
+
     import optuna
 
     os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
+    if mp.parent_process() is not None:  # a spawned worker: SIGTERM ends it as SIGINT does
+        signal.signal(signal.SIGTERM, _interrupt)
     study = make_study(settings, storage, name, worker)
     dims = search_space(settings.law, load_model(), tune_surface=settings.tune_surface)
     evaluator = Evaluator(settings)
-    stop = optuna.study.MaxTrialsCallback(
-        settings.trials, states=(optuna.trial.TrialState.COMPLETE,)
-    )
+    objective = _objective(settings, evaluator, dims)
+    fail = optuna.trial.TrialState.FAIL
     try:
-        while _finished(study) < settings.trials:
-            study.optimize(_objective(settings, evaluator, dims), n_trials=1, callbacks=[stop])
+        while True:
+            complete, running = _counts(study)
+            if complete >= settings.trials:
+                return
+            if complete + len(running) >= settings.trials:
+                time.sleep(0.2)  # the last slots are under way in other workers
+                continue
+            trial = study.ask()
+            complete, running = _counts(study)
+            if complete + sum(1 for n in running if n < trial.number) >= settings.trials:
+                trial.set_user_attr('not_run', 'the study had its trials')
+                study.tell(trial, state=fail)
+                continue
+            try:
+                value = objective(trial)
+            except BaseException:
+                study.tell(trial, state=fail)
+                raise
+            study.tell(trial, value)
     except KeyboardInterrupt:
-        pass
+        if mp.parent_process() is None:
+            raise  # the command's own process: it says it was interrupted
+
+
+def fail_abandoned(study) -> list[int]:
+    """
+    Mark trials left RUNNING by a process that died (kill -9, a power cut) failed.
+
+    Only for a study no other process works on (a journal file of this machine): a RUNNING
+    trial of a live worker elsewhere would be cut short.
+    """
+    import optuna
+
+    numbers = _counts(study)[1]
+    for n in numbers:
+        study.tell(n, state=optuna.trial.TrialState.FAIL)
+    return numbers
 
 
 def run_workers(settings: TuneSettings, storage: str, name: str, progress=None) -> None:
     """``settings.jobs`` worker processes on one study; ``progress(study)`` every second."""
+    import signal
+
     study = make_study(settings, storage, name)
     if settings.jobs == 1:
         worker_main(settings, storage, name, 0)
@@ -374,8 +527,15 @@ def run_workers(settings: TuneSettings, storage: str, name: str, progress=None) 
                 progress(study)
             time.sleep(1.0)
     except KeyboardInterrupt:
+        # Each worker finishes its trial as failed and releases the storage's lock; only one
+        # that does not end in time is killed.
         for p in procs:
-            p.terminate()
+            if p.is_alive():
+                os.kill(p.pid, signal.SIGINT)
+        for p in procs:
+            p.join(timeout=30)
+            if p.is_alive():
+                p.terminate()
         raise
     finally:
         for p in procs:
@@ -530,9 +690,26 @@ def main(args=None) -> int:
             '--tune-surface tunes a fuzzy surface: use it with vsfuzzy, vsfuzzy_soft or fuzzy_pd'
         )
     out = o.out or Path(os.environ.get('VSFUZZY_BAGS', 'bags')) / f'tune-{o.law}'
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f'error: cannot create {out}: {exc.strerror}', file=sys.stderr)
+        return 2
     storage = o.storage or str(out / 'study.journal')
     name = o.study_name or o.law
+    try:
+        check_storage(storage)
+        study = make_study(settings, storage, name)
+    except (StorageError, StudyMismatch) as exc:
+        print(f'error: {exc}', file=sys.stderr)
+        return 2
+    if '://' not in storage:
+        left = fail_abandoned(study)
+        if left:
+            print(
+                f'trial(s) {left} were left running by a process that died: marked failed',
+                file=sys.stderr,
+            )
     command = 'scripts/tune ' + ' '.join(sys.argv[1:] if args is None else args)
     print(
         f'tune {o.law}: {o.trials} trials, {o.jobs} worker(s), seed {o.seed}, {o.sampler}; study '

@@ -291,3 +291,79 @@ def test_ctrl_c_while_play_waits_for_a_viewer_stops_player_and_view_at_once(tmp_
             play.wait()
     assert play.returncode == 0, out[-2000:]
     assert 'terminate called' not in out and 'Fatal Python error' not in out, out[-2000:]
+
+
+def _websocket(port: int) -> socket.socket:
+    """Open a WebSocket to the live view by hand (a client that then sends nonsense)."""
+    import base64
+
+    s = socket.create_connection(('127.0.0.1', port), timeout=10)
+    key = base64.b64encode(os.urandom(16)).decode()
+    s.sendall(
+        (
+            f'GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n'
+            f'Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\nSec-WebSocket-Version: 13\r\n'
+            'Sec-WebSocket-Protocol: foxglove.sdk.v1\r\n\r\n'
+        ).encode()
+    )
+    assert s.recv(4096).startswith(b'HTTP/1.1 101')
+    return s
+
+
+def _frame(payload: bytes, opcode: int) -> bytes:
+    import struct
+
+    mask = os.urandom(4)
+    data = bytes(b ^ mask[i % 4] for i, b in enumerate(payload))
+    size = len(payload)
+    head = bytes([0x80 | opcode]) + (
+        bytes([0x80 | size]) if size < 126 else bytes([0x80 | 126]) + struct.pack('>H', size)
+    )
+    return head + mask + data
+
+
+def test_malformed_client_messages_are_counted_and_their_log_throttled():
+    from vsfuzzy_experiments.live_view import MalformedMessages
+    from vsfuzzy_ros.processes import executable_path
+
+    port = free_tcp_port()
+    view = subprocess.Popen(
+        [str(executable_path('vsfuzzy_experiments', 'live_view')), '--port', str(port)],
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, 'ROS_DOMAIN_ID': str(next(fresh_domain_ids()))},
+    )
+    try:
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline:
+            try:
+                clients = [_websocket(port), _websocket(port)]
+                break
+            except OSError:
+                time.sleep(0.2)
+        for _ in range(150):
+            for c in clients:
+                c.sendall(_frame(b'not json at all', 1) + _frame(b'\x07\x01\x02', 2))
+        time.sleep(1.0)
+        for c in clients:
+            c.close()
+        view.send_signal(2)
+        _, err = view.communicate(timeout=30)
+    finally:
+        if view.poll() is None:
+            view.kill()
+    lines = [line for line in err.splitlines() if 'Invalid message from' in line]
+    assert 1 <= len(lines) <= 4, err  # at most one a client per 2 s (this took about 1 s)
+    summary = [line for line in err.splitlines() if 'malformed client messages from 2' in line]
+    assert summary and int(summary[0].split()[1]) > len(lines), err
+    # The filter itself, on a clock of its own: one line per client per period, the rest counted.
+    clock = [0.0]
+    f = MalformedMessages(period=2.0, clock=lambda: clock[0])
+    passed = []
+    for k in range(100):
+        clock[0] = k * 0.1
+        record = __import__('logging').makeLogRecord({'msg': 'Invalid message from a:1: bad'})
+        if f.filter(record):
+            passed.append(record.getMessage())
+    assert len(passed) == 5 and f.count['a:1'] == 100
+    assert 'and 19 more malformed messages' in passed[1]

@@ -29,6 +29,8 @@ Open it in Foxglove: open connection, ``ws://localhost:8765``, then import the l
 from __future__ import annotations
 
 import argparse
+from collections import Counter
+import logging
 import math
 import os
 from pathlib import Path
@@ -86,6 +88,63 @@ PATH_POINTS = 20000  # at most this many points of the actual path (thinned by d
 PATH_STEP = 1e-4  # m: a new point of the actual path when the tool moved this far
 DEFAULT_MAX_RATE = 50.0  # Hz per topic
 NICENESS = 10  # the live view runs this much below the run's nodes
+MALFORMED_LOG_PERIOD = 2.0  # s: at most one line per client per period about its bad messages
+_INVALID = 'Invalid message from '  # how the SDK reports a client message it cannot use
+
+
+class MalformedMessages(logging.Filter):
+    """
+    Count the SDK's reports of malformed client messages; one log line per client per period.
+
+    The SDK logs every message a client gets wrong (612 lines in 10 s from one client): the count
+    is kept per client, the line that does go out says how many were held back, and the total is
+    printed when the view stops.
+    """
+
+    def __init__(self, period: float = MALFORMED_LOG_PERIOD, clock=time.monotonic) -> None:
+        super().__init__()
+        self.period, self.clock = period, clock
+        self.count: Counter[str] = Counter()  # client address -> malformed messages
+        self._shown: dict[str, tuple[float, int]] = {}  # client -> (time, count) of its last line
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        text = record.getMessage()
+        if not text.startswith(_INVALID):
+            return True
+        client = text[len(_INVALID) :].split(': ', 1)[0]
+        self.count[client] += 1
+        now, shown = self.clock(), self._shown.get(client)
+        if shown is not None and now - shown[0] < self.period:
+            return False
+        held = self.count[client] - (shown[1] if shown else 0) - 1
+        self._shown[client] = (now, self.count[client])
+        if held:
+            record.msg = (
+                f'{text} (and {held} more malformed messages from this client since its last '
+                f'line; {self.count[client]} in all)'
+            )
+            record.args = ()
+        return True
+
+    def summary(self) -> str:
+        total = sum(self.count.values())
+        return f'{total} malformed client messages from {len(self.count)} client(s)'
+
+
+def sdk_logging() -> MalformedMessages:
+    """Route the SDK's log through Python logging (stderr), its client-message errors throttled."""
+    throttle = MalformedMessages()
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter('[live_view] %(levelname)s %(message)s'))
+    handler.addFilter(throttle)
+    sdk = logging.getLogger('foxglove')
+    sdk.addHandler(handler)
+    sdk.setLevel(logging.INFO)
+    sdk.propagate = False
+    foxglove.set_log_level('INFO')
+    return throttle
+
+
 UNSUBSCRIBE_AFTER = 5.0  # s without a client for a topic before its subscription goes
 SCENE_PERIOD = 0.2  # s (wall) between path updates
 DESCRIPTION_PERIOD = 2.0  # s (wall) between repeats of /robot_description
@@ -375,6 +434,7 @@ def main(args=None) -> int:
     options, rest = parse_args(argv)
     # Below the run's nodes: on a busy machine the lock-step graph gets the CPU first.
     os.nice(NICENESS)
+    malformed = sdk_logging()
     context = foxglove.Context()
     channels = Channels(context)
     listener = _Listener()
@@ -406,6 +466,8 @@ def main(args=None) -> int:
     finally:
         channels.close()  # before the server: a subscribed client's channels end first
         server.stop()
+        if malformed.count:
+            print(f'[live_view] {malformed.summary()}', file=sys.stderr, flush=True)
 
 
 if __name__ == '__main__':

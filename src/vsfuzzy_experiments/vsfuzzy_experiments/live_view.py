@@ -107,11 +107,11 @@ class MalformedMessages(logging.Filter):
         self.count: Counter[str] = Counter()  # client address -> malformed messages
         self._shown: dict[str, tuple[float, int]] = {}  # client -> (time, count) of its last line
 
-    def filter(self, record: logging.LogRecord) -> bool:
+    def filter(self, record: logging.LogRecord) -> bool:  # noqa: A003 - logging.Filter's API
         text = record.getMessage()
         if not text.startswith(_INVALID):
             return True
-        client = text[len(_INVALID) :].split(': ', 1)[0]
+        client = text.removeprefix(_INVALID).split(': ', 1)[0]
         self.count[client] += 1
         now, shown = self.clock(), self._shown.get(client)
         if shown is not None and now - shown[0] < self.period:

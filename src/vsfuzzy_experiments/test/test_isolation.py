@@ -108,3 +108,39 @@ def test_domain_leases_are_released_when_the_experiment_ends(tmp_path):
     )
     assert res.returncode == 0, res.stderr
     DomainLease(wanted).release()
+
+
+@pytest.mark.parametrize('size', ['1m', '2m'])
+def test_a_full_disk_under_out_is_one_line_naming_the_path_and_exit_1(tmp_path, size):
+    """
+    1 MB: the recorder runs out of room; 2 MB: the report does.
+
+    Either way one line says where, no Traceback, and no cut report is left looking whole.
+    """
+    if os.geteuid() != 0:
+        pytest.skip('mounting a tmpfs needs root')
+    disk = tmp_path / 'disk'
+    disk.mkdir()
+    subprocess.run(['mount', '-t', 'tmpfs', '-o', f'size={size}', 'tmpfs', str(disk)], check=True)
+    try:
+        res = subprocess.run(
+            [
+                str(executable_path('vsfuzzy_experiments', 'experiment')),
+                'square_200',
+                '--out',
+                str(disk),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=180,
+        )
+        out = res.stdout + res.stderr
+        assert res.returncode == 1, out
+        assert 'Traceback' not in out, out
+        errors = [line for line in res.stderr.splitlines() if line.startswith('error:')]
+        assert len(errors) == 1 and 'No space left on device' in out, out
+        assert str(disk) in errors[0], errors
+        for html in disk.glob('*/report/report.html'):
+            assert html.read_text().endswith('</html>')  # whole, or not there at all
+    finally:
+        subprocess.run(['umount', '-l', str(disk)], check=False)

@@ -430,7 +430,15 @@ def run_over_dds(
             time.sleep(0.05)
         codes = group.stop()
     if codes.get('recorder') not in (0, None):
-        raise RuntimeError(f'{scenario.name}: the recorder failed (exit code {codes["recorder"]})')
+        try:
+            why = group['recorder'].tail(3)
+        except OSError:  # its log is on the disk that failed
+            why = ''
+        raise RuntimeError(
+            f'{scenario.name}: the recorder failed (exit code {codes["recorder"]}); what it '
+            f'flushed stays readable in {bag} (scripts/analyse reports it incomplete)'
+            + (f':\n{why}' if why else '')
+        )
     run = load_bag(bag, name=scenario.name, sample_time=model.sample_time)
     if run.samples != ref.samples:
         raise RuntimeError(

@@ -12,8 +12,10 @@ from __future__ import annotations
 import base64
 import csv
 import html
+import io
 import json
 import math
+import os
 from pathlib import Path
 from typing import Sequence
 
@@ -77,7 +79,7 @@ def plot_errors(runs: Sequence[Run], path: Path, title: str = '') -> Path:
     axes[-1].set_xlabel('time [s]')
     fig.suptitle(title or 'Joint position errors (true position)')
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path)
     plt.close(fig)
     return path
 
@@ -116,7 +118,7 @@ def plot_xy(runs: Sequence[Run], model: ScaraModel, path: Path, title: str = '')
     ax.legend(fontsize=7, loc='lower left')
     fig.suptitle(title or 'Desired and actual tool path')
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path)
     plt.close(fig)
     return path
 
@@ -142,7 +144,7 @@ def plot_torque(
     axes[-1].set_xlabel('time [s]')
     fig.suptitle(title or 'Commanded torque')
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path)
     plt.close(fig)
     return path
 
@@ -256,20 +258,46 @@ def write_report(
         'csv': out_dir / 'metrics.csv',
         'json': out_dir / 'metrics.json',
     }
-    paths['md'].write_text('\n'.join(md))
-    paths['html'].write_text(
+    write_atomic(paths['md'], '\n'.join(md))
+    write_atomic(
+        paths['html'],
         f'<!doctype html><html><head><meta charset="utf-8"><title>{html.escape(title)}'
-        f'</title><style>{style}</style></head><body>{"".join(body)}</body></html>'
+        f'</title><style>{style}</style></head><body>{"".join(body)}</body></html>',
     )
     dicts = [m.as_dict() for m in metrics]
-    paths['json'].write_text(json.dumps(dicts, indent=2))
-    with paths['csv'].open('w', newline='') as f:
-        if dicts:
-            flat = [
-                {k: (json.dumps(v) if isinstance(v, list) else v) for k, v in d.items()}
-                for d in dicts
-            ]
-            writer = csv.DictWriter(f, fieldnames=list(flat[0]))
-            writer.writeheader()
-            writer.writerows(flat)
+    write_atomic(paths['json'], json.dumps(dicts, indent=2))
+    table = io.StringIO(newline='')
+    if dicts:
+        flat = [
+            {k: (json.dumps(v) if isinstance(v, list) else v) for k, v in d.items()} for d in dicts
+        ]
+        writer = csv.DictWriter(table, fieldnames=list(flat[0]))
+        writer.writeheader()
+        writer.writerows(flat)
+    write_atomic(paths['csv'], table.getvalue())
     return paths
+
+
+def write_atomic(path: Path, data: str | bytes) -> None:
+    """
+    Write a file whole or not at all (a full disk leaves no cut report behind).
+
+    An OSError names ``path``.
+    """
+    tmp = path.with_name(f'.{path.name}.partial')
+    try:
+        if isinstance(data, str):
+            tmp.write_text(data)
+        else:
+            tmp.write_bytes(data)
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise OSError(exc.errno, exc.strerror, str(path)) from None
+
+
+def save_figure(fig, path: Path) -> None:
+    """``fig.savefig`` through :func:`write_atomic`."""
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format='png', dpi=110)
+    write_atomic(path, buffer.getvalue())

@@ -185,3 +185,15 @@ def test_play_of_a_damaged_bag_names_what_it_could_not_read_and_exits_3(tmp_path
     assert 'Traceback' not in play.stderr, play.stderr
     assert 'a damaged chunk' in play.stderr, play.stderr
     assert 'messages could not be read (/' in play.stderr, play.stderr
+
+
+def test_analyse_of_a_bag_with_one_flipped_bit_reports_the_damage_and_exits_3(tmp_path):
+    import shutil
+
+    bag = tmp_path / 'bag'
+    shutil.copytree(SAMPLE, bag)
+    _damage_a_chunk(bag, 0)
+    run = load_bag(bag)
+    problems = run.completeness.problems()
+    assert any('damaged chunk' in p and 'could not be read' in p for p in problems), problems
+    assert analyse([bag], tmp_path / 'report', 'damaged') == 3

@@ -270,6 +270,7 @@ class StreamCheck:
     """What reading an MCAP file chunk by chunk found: messages read, expected, damaged chunks."""
 
     read: dict[str, int] = field(default_factory=dict)  # topic -> messages read intact
+    schemas: dict[str, str] = field(default_factory=dict)  # schema name -> its definition
     expected: dict[str, int] = field(default_factory=dict)  # topic -> per the file's statistics
     damaged: list[str] = field(default_factory=list)  # one line per damaged chunk or tail
 
@@ -307,9 +308,13 @@ def _check_chunk(chunk, records, channels: dict[int, str]) -> None:
                 raise ValueError(f'a message at {r.log_time} ns, outside the chunk')
 
 
-def iter_intact_messages(path: str | Path, check: StreamCheck) -> Iterator[tuple[str, int, bytes]]:
+def iter_intact_messages(
+    path: str | Path, check: StreamCheck
+) -> Iterator[tuple[str, str, int, bytes]]:
     """
-    (topic, log time, data) of every message of an MCAP file whose chunk is intact, in file order.
+    (topic, schema name, log time, data) of every message of an MCAP file whose chunk is intact.
+
+    In file order.
 
     Each chunk's CRC is checked before any of its messages is yielded: a damaged chunk (a flipped
     bit, a broken zstd stream) is skipped whole and named in ``check.damaged``, and reading goes
@@ -319,24 +324,28 @@ def iter_intact_messages(path: str | Path, check: StreamCheck) -> Iterator[tuple
     import struct
 
     from mcap.exceptions import McapError
-    from mcap.records import Channel, Chunk, Message, Statistics
+    from mcap.records import Channel, Chunk, Message, Schema, Statistics
     from mcap.stream_reader import breakup_chunk, StreamReader
 
-    channels: dict[int, str] = {}
+    channels: dict[int, tuple[str, str]] = {}  # id -> (topic, schema name)
+    schema_names: dict[int, str] = {}
 
     def handle(record):
-        if isinstance(record, Channel):
-            channels[record.id] = record.topic
+        if isinstance(record, Schema):
+            schema_names[record.id] = record.name
+            check.schemas.setdefault(record.name, record.data.decode(errors='replace'))
+        elif isinstance(record, Channel):
+            channels[record.id] = (record.topic, schema_names.get(record.schema_id, ''))
         elif isinstance(record, Message):
-            topic = channels.get(record.channel_id)
+            topic, schema = channels.get(record.channel_id, (None, ''))
             if topic is None:
                 check.damaged.append(f'a message of unknown channel {record.channel_id}')
                 return None
             check.read[topic] = check.read.get(topic, 0) + 1
-            return topic, record.log_time, record.data
+            return topic, schema, record.log_time, record.data
         elif isinstance(record, Statistics):
             for cid, n in record.channel_message_counts.items():
-                topic = channels.get(cid, f'channel {cid}')
+                topic = channels.get(cid, (f'channel {cid}', ''))[0]
                 check.expected[topic] = check.expected.get(topic, 0) + n
         return None
 

@@ -116,7 +116,7 @@ def play(options: argparse.Namespace, args) -> int:
         sent = 0
         check = StreamCheck()
         by_topic = {c.topic: c for c in conns if c.id in pubs}
-        for topic, log_time, raw in _intact(bag, check):
+        for topic, _schema, log_time, raw in _intact(bag, check):
             conn = by_topic.get(topic)
             if conn is None or not start_ns <= log_time <= stop_ns:
                 continue

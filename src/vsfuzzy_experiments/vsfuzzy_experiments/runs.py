@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from rosbags.typesys import get_typestore, Stores
 
-from .bagio import add_types, BagError, read_mcap_stream
+from .bagio import add_types, BagError
 
 __all__ = ['Completeness', 'Run', 'TopicTiming', 'bag_problems', 'load_bag', 'REQUIRED_TOPICS']
 
@@ -124,36 +124,31 @@ def _stamp(msg) -> int:
 
 
 def _iter_messages(path: Path, completeness: Completeness):
-    """Yield (topic, msgtype, log_time, message) of every message of a bag or .mcap file."""
+    """
+    Yield (topic, msgtype, log_time, message) of every intact message of a bag or .mcap file.
+
+    Read chunk by chunk, each checked before any of its messages is used
+    (:func:`~vsfuzzy_experiments.bagio.iter_intact_messages`): damaged chunks and messages the
+    file's statistics count but that could not be read make ``completeness.read_error``.  A bag
+    without usable metadata (a recorder killed before it closed it) is read the same way and
+    marked not closed.
+    """
     from rosbags.highlevel import AnyReader, AnyReaderError
     from rosbags.rosbag2 import ReaderError
 
     if not path.exists():
         raise BagError(f'bag {path} does not exist')
+    cause = None
     try:
         reader = AnyReader([path])
         reader.open()
-    except (AnyReaderError, ReaderError, OSError, ValueError, KeyError) as exc:
-        # No usable metadata (e.g. a recorder killed before it closed the bag): read the MCAP
-        # stream.
-        completeness.closed = False
-        yield from _iter_mcap_stream(path, exc, completeness)
-        return
-    _read_custom_data(path, completeness)
-    seen = 0
-    try:
-        for conn, log_time, raw in reader.messages():
-            seen += 1
-            yield conn.topic, conn.msgtype, log_time, reader.deserialize(raw, conn.msgtype)
-    except Exception as exc:  # noqa: BLE001 - damaged file: keep what was read
-        if seen == 0:
-            reader.close()
-            completeness.closed = False
-            yield from _iter_mcap_stream(path, exc, completeness)
-            return
-        completeness.read_error = f'{type(exc).__name__}: {exc}'
-    finally:
         reader.close()
+    except (AnyReaderError, ReaderError, OSError, ValueError, KeyError) as exc:
+        completeness.closed = False
+        cause = exc
+    else:
+        _read_custom_data(path, completeness)
+    yield from _iter_mcap_stream(path, cause, completeness)
 
 
 def _read_custom_data(path: Path, completeness: Completeness) -> None:
@@ -183,29 +178,32 @@ def _read_custom_data(path: Path, completeness: Completeness) -> None:
         pass
 
 
-def _iter_mcap_stream(path: Path, cause: Exception, completeness: Completeness):
+def _iter_mcap_stream(path: Path, cause: Exception | None, completeness: Completeness):
+    from .bagio import iter_intact_messages, StreamCheck
+
     mcaps = [path] if path.suffix == '.mcap' else sorted(path.glob('*.mcap'))
     if not mcaps:
-        raise BagError(
-            f'{path} is not a readable bag ({cause}) and holds no .mcap file'
-        ) from cause
+        raise BagError(f'{path} is not a readable bag ({cause}) and holds no .mcap file')
     n = 0
+    problems = []
     for mcap in mcaps:
         # Decode with the definitions the file carries (a bag of an older message version reads
         # right); the installed ones only where the file has none.
-        store, ended, schemas, registered = get_typestore(Stores.ROS2_JAZZY), {}, {}, set()
-        for topic, msgtype, log_time, data in read_mcap_stream(mcap, ended, schemas):
+        store, registered = get_typestore(Stores.ROS2_JAZZY), set()
+        check = StreamCheck()
+        for topic, msgtype, log_time, data in iter_intact_messages(mcap, check):
             if msgtype not in registered:
                 registered.add(msgtype)
-                _register(store, msgtype, schemas.get(msgtype, ''))
+                _register(store, msgtype, check.schemas.get(msgtype, ''))
             if msgtype not in store.types:
                 continue
             n += 1
             yield topic, msgtype, log_time, store.deserialize_cdr(data, msgtype)
-        if ended.get('error'):
-            completeness.read_error = ended['error']
+        problems += [p for p in check.problems() if 'no statistics' not in p]
+    if problems:
+        completeness.read_error = '; '.join(problems)
     if n == 0:
-        raise BagError(f'{path}: no readable message ({cause})')
+        raise BagError(f'{path}: no readable message' + (f' ({cause})' if cause else ''))
 
 
 def _register(store, msgtype: str, text: str) -> None:

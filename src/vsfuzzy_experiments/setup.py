@@ -31,6 +31,7 @@ setup(
             'experiment = vsfuzzy_experiments.cli:experiment_main',
             'demo = vsfuzzy_experiments.cli:demo_main',
             'reproduce_paper = vsfuzzy_experiments.cli:reproduce_main',
+            'figure = vsfuzzy_experiments.cli:figure_main',
             'bench = vsfuzzy_experiments.bench:main',
             'live_view = vsfuzzy_experiments.live_view:main',
         ],

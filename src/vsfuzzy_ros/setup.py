@@ -13,6 +13,7 @@ setup(
     ],
     install_requires=['setuptools', 'PyYAML'],
     zip_safe=True,
+    entry_points={'console_scripts': ['ros2cli = vsfuzzy_ros.ros2cli:main']},
     extras_require={'test': ['pytest']},
     maintainer='vsfuzzy developers',
     maintainer_email='dev@vsfuzzy.invalid',

@@ -275,7 +275,14 @@ class PlannerNode(Node):
 
 
 def main(args=None) -> int:
-    return run(PlannerNode, args, name='planner')
+    return run(
+        PlannerNode,
+        args,
+        name='planner',
+        specs=SPECS,
+        defaults=default_parameters,
+        command='ros2 run path_planner planner',
+    )
 
 
 if __name__ == '__main__':

@@ -191,7 +191,14 @@ class HardwareBridge(Node):
 
 
 def main(args=None) -> int:
-    return run(HardwareBridge, args, name='hardware_bridge')
+    return run(
+        HardwareBridge,
+        args,
+        name='hardware_bridge',
+        specs=SPECS,
+        defaults=default_parameters,
+        command='ros2 run scara_sim hardware_bridge',
+    )
 
 
 if __name__ == '__main__':

@@ -324,7 +324,14 @@ class SimNode(Node):
 
 
 def main(args=None) -> int:
-    return run(SimNode, args, name='sim')
+    return run(
+        SimNode,
+        args,
+        name='sim',
+        specs=SPECS,
+        defaults=default_parameters,
+        command='ros2 run scara_sim sim',
+    )
 
 
 if __name__ == '__main__':

@@ -593,7 +593,7 @@ def test_runtime_parameters_are_applied_as_a_set_or_refused(tmp_path):
             assert not res[0].successful and 'outside the new limits' in res[0].reason
             res = set_bridge_parameters(d, ('speed_limits', [-1.0, 1.0]))
             assert not res[0].successful and 'below the range' in res[0].reason
-            res = set_bridge_parameters(d, ('key_file', '/tmp/other.key'))
+            res = set_bridge_parameters(d, ('key_file', str(tmp_path / 'other.key')))
             assert not res[0].successful
             # A valid set takes effect: the arm is now beyond the new (inner) speed limit when it
             # moves.

@@ -278,7 +278,14 @@ class ControllerNode(Node):
 
 
 def main(args=None) -> int:
-    return run(ControllerNode, args, name='controller')
+    return run(
+        ControllerNode,
+        args,
+        name='controller',
+        specs=SPECS,
+        defaults=default_parameters,
+        command='ros2 run vsfuzzy_controller controller',
+    )
 
 
 if __name__ == '__main__':

@@ -36,6 +36,7 @@ KEYS = {
     'rosbags': 'python3-rosbags-pip',
     'pinocchio': 'pinocchio',
     'foxglove': 'python3-foxglove-sdk-pip',
+    'sqlalchemy': 'python3-sqlalchemy',
 }
 ROS = {
     'rclpy',

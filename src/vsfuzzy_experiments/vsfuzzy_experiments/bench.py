@@ -4,6 +4,7 @@ Benchmarks that print their figures (scripts/bench).
 Side by side in one run; medians and p99.
 
     scripts/bench [--only controller|plant|planner|latency|loop] [--calls 20000]
+    scripts/bench --markdown docs/figures.md     # also the figures as a table, with the machine
 
 controller  one control step for both joints: LUT vsfuzzy, direct-inference vsfuzzy, PID, and
             the same 27-rule controller in scikit-fuzzy and simpful (agreement with the
@@ -52,6 +53,52 @@ SECTIONS = (
     'soak',
 )
 DEFAULT_SECTIONS = tuple(s for s in SECTIONS if s != 'soak')  # an hour: only on request
+
+
+# (what, figure, target) of every section that ran, for --markdown.
+ROWS: list[tuple[str, str, str]] = []
+
+
+def row(what: str, figure: str, target: str = '') -> None:
+    ROWS.append((what, figure, target))
+
+
+def machine() -> str:
+    """Return one line naming the machine the figures were measured on."""
+    import platform
+
+    cpu = 'unknown CPU'
+    try:
+        for line in Path('/proc/cpuinfo').read_text().splitlines():
+            if line.startswith('model name'):
+                cpu = line.split(':', 1)[1].strip()
+                break
+    except OSError:
+        pass
+    try:
+        kb = int(Path('/proc/meminfo').read_text().split()[1])
+        memory = f'{kb / 2**20:.0f} GiB'
+    except (OSError, ValueError, IndexError):
+        memory = '? GiB'
+    return (
+        f'{cpu}, {os.cpu_count()} cores, {memory}; Linux {platform.release()}; Python '
+        f'{platform.python_version()}, numpy {np.__version__}'
+    )
+
+
+def markdown(sections) -> str:
+    lines = [
+        '# Measured figures',
+        '',
+        f'Written by `scripts/bench --markdown` on {time.strftime("%Y-%m-%d")}, on '
+        f'{machine()}; sections: {", ".join(sections)}.  Medians unless said otherwise; the '
+        'machine is shared and noisy, so compare figures measured side by side in one run.',
+        '',
+        '| what | figure | target |',
+        '|---|---|---|',
+    ]
+    lines += [f'| {w} | {f} | {t} |' for w, f, t in ROWS]
+    return '\n'.join(lines) + '\n'
 
 
 def stats(samples_ns) -> str:
@@ -222,9 +269,19 @@ def bench_controller(calls: int) -> None:
             'Sugeno with min AND = Larsen product + centre average on symmetric sets)'
         )
     lut = results['vsfuzzy, paper tables (LUT)']
+    row('control step, both joints, LUT `vsfuzzy`', f'{lut / 1e3:.1f} µs', '≤ 10 µs')
+    row(
+        'direct-inference `vsfuzzy` / `pid`',
+        f'{results["vsfuzzy, direct inference"] / 1e3:.1f} µs / {results["pid"] / 1e3:.1f} µs',
+    )
     for other in ('scikit-fuzzy', 'simpful'):
         if other in results:
             print(f'  LUT vsfuzzy is {results[other] / lut:,.0f}x faster than {other} (medians)')
+            row(
+                f'the same rules in {other}',
+                f'{results[other] / 1e6:.2f} ms: LUT {results[other] / lut:,.0f}× faster',
+                '≥ 1000×' if other == 'scikit-fuzzy' else '≥ 100×',
+            )
     print(
         f'  target: LUT vsfuzzy <= 10 us median: {"met" if lut / 1e3 <= 10 else "NOT met"} '
         f'({lut / 1e3:.2f} us)'
@@ -248,6 +305,12 @@ def bench_plant(calls: int) -> None:
             for k in range(calls)
         ]
         t = timed(plant.step, [(tq,) for tq in torques])
+        if sub == 4:
+            row(
+                'plant, one 5 ms sample (4 RK4 sub-steps)',
+                f'{np.median(t) / 1e3:.1f} µs ({5e6 / np.median(t):.0f}× real time)',
+                '≤ 100 µs',
+            )
         print(
             f'  sub_steps {sub:3d} ({"default" if sub == 4 else "       "})  {stats(t)}   '
             f'{5e6 / np.median(t):6.0f}x real time'
@@ -268,6 +331,7 @@ def bench_planner(seconds: float = 10.0) -> None:
         t0 = time.perf_counter_ns()
         ref = plan_from_parameters({'path': 'hexagon', 'v_max': 0.4}, model)
         t.append(time.perf_counter_ns() - t0)
+    row('plan + validate the 400 mm/s hexagon', f'{np.median(t) / 1e6:.1f} ms', '≤ 50 ms')
     print(
         f'  plan + validate the hexagon at 400 mm/s ({ref.samples} samples): '
         f'median {np.median(t) / 1e6:.2f} ms, max {np.max(t) / 1e6:.2f} ms (target <= 50 ms)'
@@ -287,6 +351,7 @@ def bench_planner(seconds: float = 10.0) -> None:
         time.sleep(seconds)
         c1, w1 = _cpu_seconds(pid), time.monotonic()
     share = (c1 - c0) / (w1 - w0)
+    row('planner node streaming at 200 Hz', f'{share:.0%} of a core', '< 5 %')
     print(
         f'  planner node streaming at 200 Hz (real time, no subscriber): {share:.1%} of one core '
         f'over {seconds:.0f} s, whole process incl. DDS threads (target < 5 %)'
@@ -366,6 +431,13 @@ def bench_latency(samples: int) -> None:
             rclpy.shutdown()
         label = 'EventsExecutor' if executor == 'events' else 'SingleThreadedExecutor'
         print(f'  controller on the {label:22s} round trip {stats(rtt)}')
+        if executor == 'events':
+            a = np.asarray(rtt, dtype=float) / 1e6
+            row(
+                'joint_states → joint_commands round trip through the controller node',
+                f'{np.median(a):.2f} ms (p99 {np.percentile(a, 99):.2f} ms)',
+                '≤ 1 ms p99',
+            )
     os.environ.pop('VSFUZZY_EXECUTOR', None)
     print(
         "  (a round trip is two DDS hops plus the controller: an upper bound on the node's own "
@@ -403,6 +475,11 @@ def bench_loop(seconds: float) -> None:
             )[-1]
         )
         label = 'EventsExecutor' if executor == 'events' else 'SingleThreadedExecutor'
+        row(
+            f'closed loop sim + controller + planner over DDS, lock-step ({label})',
+            f'{rtf:.1f}× real time ({5.0 / rtf:.2f} ms per sample)',
+            '≥ 5× (stretch 10×)' if executor == 'events' else '',
+        )
         print(
             f'  {label:22s} real-time factor {rtf:5.2f}   per-sample round trip {5.0 / rtf:.3f} '
             'ms '
@@ -466,6 +543,12 @@ def bench_recorder(trials: int = 3, seconds: float = 4.0) -> None:
         results = [_flood_once(rate, seconds) for _ in range(trials)]
         shares = [lost / sent * 100 for sent, _, lost in results]
         exact = all(received + lost == sent for sent, received, lost in results)
+        row(
+            f'recorder, JointState on 5 topics at {rate:,} msg/s',
+            f'lost {float(np.median(shares)):.2f} % (median of {trials}); received + counted = '
+            f'sent: {exact}',
+            '25k msg/s without loss' if rate == 25_000 else '',
+        )
         print(
             f'  {rate:7d} msg/s offered: lost '
             + ', '.join(f'{x:5.2f} %' for x in shares)
@@ -534,6 +617,12 @@ def bench_loss(trials: int = 3) -> None:
         f'{med[2.0]:.2f}), '
         f'{med[2.0] / med[0.0] * 100:.0f} % of loss-free'
     )
+    row(
+        'lock-step square across two network namespaces',
+        f'real-time factor {med[0.0]:.2f} loss-free, {med[2.0]:.2f} with 2 % loss '
+        f'({med[2.0] / med[0.0]:.0%}); ISE identical: {identical}',
+        '≥ 50 % with 2 % loss',
+    )
     print(
         f'  ISE bit-identical to the in-process run in every run: {identical} ({expected!r} mm^2 '
         's)'
@@ -560,6 +649,12 @@ def bench_tuner(trials: int = 20) -> None:
             wall = time.monotonic() - t0
             n = len(make_study(settings, str(Path(tmp) / 's.journal'), 'bench').trials)
         rate = n / wall * 60.0
+        row(
+            f'fair tuner, `{law}`, one worker',
+            f'{rate:.0f} trials/min per core (300 trials with 2 cores: {300 / (2 * rate):.1f} '
+            'min)',
+            '< 15 min',
+        )
         print(
             f'  {law:12s} {rate:6.1f} trials/min per core -> 300 trials on 2 cores in about '
             f'{300 / (2 * rate):4.1f} min'
@@ -632,6 +727,11 @@ def bench_live(trials: int = 5) -> None:
         f'  real-time factor without the live view: median {a:.2f} {np.round(rtf["without"], 2)}'
     )
     print(f'  real-time factor with it and a client:  median {b:.2f} {np.round(rtf["with"], 2)}')
+    row(
+        'live view with a Foxglove client, lock-step square',
+        f'real-time factor {b:.2f} with, {a:.2f} without (pairs: {pairs:.0%})',
+        '≥ 80 %',
+    )
     print(
         f'  ratio of the medians {b / a:.0%}, median of the back-to-back pairs {pairs:.0%} '
         f'(target >= 80 %); ISE identical in every run: {len(ise) == 1}'
@@ -713,6 +813,12 @@ def main(args=None) -> int:
     parser.add_argument(
         '--soak-seconds', type=float, default=3600.0, help='simulated time of the soak [s]'
     )
+    parser.add_argument(
+        '--markdown',
+        type=Path,
+        metavar='FILE',
+        help='also write the figures as a Markdown table, naming the machine (docs/figures.md)',
+    )
     options = parser.parse_args(sys.argv[1:] if args is None else args)
     sections = options.only or DEFAULT_SECTIONS
     print(f'vsfuzzy benchmarks on {os.cpu_count()} cores, {time.strftime("%Y-%m-%d %H:%M")}')
@@ -736,6 +842,9 @@ def main(args=None) -> int:
         bench_live()
     if 'soak' in sections:
         bench_soak(options.soak_seconds)
+    if options.markdown:
+        options.markdown.write_text(markdown(sections))
+        print(f'\nwrote {options.markdown}')
     return 0
 
 

@@ -253,12 +253,37 @@ def verdict(runs) -> int:
     return 3 if bad else 0
 
 
+def demo_scenarios() -> list[Scenario]:
+    """
+    Return the demo's runs of the 200 mm/s square, each once, named for what it is.
+
+    The two fuzzy laws with the paper's Table 1 scaling, the tuned proposed law, and the PID
+    baseline (tuned: the PID's defaults are its tuned gains, so it is not run twice).
+    """
+    from .experiment import tuned_params_file
+
+    base = Scenario.load('square_200')
+    scenarios = [
+        base.with_overrides(controller=c, name=f'square_200_{c}_table1')
+        for c in ('vsfuzzy', 'fuzzy_pd')
+    ]
+    for law, name in (('vsfuzzy', 'square_200_vsfuzzy_tuned'), ('pid', 'square_200_pid_tuned')):
+        try:
+            scenario = base.with_controller_params(tuned_params_file(law))
+        except ScenarioError as exc:
+            print(f'  (no tuned {law}: {exc})', file=sys.stderr)
+            continue
+        scenario.name = name
+        scenarios.append(scenario)
+    return scenarios
+
+
 def cmd_demo(options) -> int:
     """
     Return the README's main job.
 
-    The 200 mm/s square with the three controllers (paper scaling, the tuned PID baseline), then
-    the tuned proposed law and the tuned PID, over DDS, compared.
+    The 200 mm/s square with the paper-scaled fuzzy laws, the tuned proposed law and the tuned PID
+    baseline, over DDS, compared.
     """
     model = load_model()
     lease = private_domain()
@@ -266,25 +291,14 @@ def cmd_demo(options) -> int:
     out = new_run_dir(options.out or default_bag_root(), 'demo')
     live = live_option(options)
     t0 = time.monotonic()
-    base = Scenario.load('square_200')
+    scenarios = demo_scenarios()
     print(
-        f'demo: the 200 mm/s square with {", ".join(CONTROLLERS)}, then tuned vsfuzzy and tuned '
-        'pid; each run = simulator, planner, '
+        'demo: the 200 mm/s square with vsfuzzy and fuzzy_pd (Table 1 scaling), tuned vsfuzzy '
+        'and the tuned PID baseline; each run = simulator, planner, '
         f'controller and recorder as separate processes over DDS (domain {domain}), lock-step.\n'
         f'bags and report under {out}',
         file=sys.stderr,
     )
-    scenarios = [base.with_overrides(controller=c, name=f'square_200_{c}') for c in CONTROLLERS]
-    from .experiment import tuned_params_file
-
-    for law in ('vsfuzzy', 'pid'):
-        try:
-            scenario = base.with_controller_params(tuned_params_file(law))
-        except ScenarioError as exc:
-            print(f'  (no tuned {law}: {exc})', file=sys.stderr)
-            continue
-        scenario.name = f'square_200_{law}_tuned'
-        scenarios.append(scenario)
     runs = [
         run_one(
             scenario,
@@ -306,11 +320,23 @@ def cmd_demo(options) -> int:
             out / 'report',
             'Demo: 200 mm/s square, paper-scaled and tuned controllers',
             'Each run recorded to an MCAP bag beside this report; analyse again with '
-            'scripts/analyse BAG...',
+            'scripts/analyse BAG...  The best value of each column is marked (*, bold).',
         )
     )
     print(f'\ndemo finished in {time.monotonic() - t0:.0f} s')
     return verdict(runs)
+
+
+def cmd_figure(options) -> int:
+    """Draw the README's picture: the demo's runs (in-process: the same numbers as over DDS)."""
+    from .report import plot_demo
+
+    model = load_model()
+    runs = [run_in_process(s, model) for s in demo_scenarios()]
+    options.output.parent.mkdir(parents=True, exist_ok=True)
+    plot_demo(runs, model, options.output)
+    print(f'wrote {options.output}')
+    return 0
 
 
 def cmd_reproduce(options) -> int:
@@ -382,10 +408,19 @@ def main(args=None, prog: str = 'python -m vsfuzzy_experiments.cli') -> int:
     p.add_argument('--out', type=Path, help='output root (default: ./bags or $VSFUZZY_BAGS)')
     add_live_options(p, rate=True)
     p.set_defaults(func=cmd_experiment)
-    p = sub.add_parser('demo', help='the 200 mm/s square with the three controllers')
+    p = sub.add_parser('demo', help='the 200 mm/s square with the paper-scaled and tuned laws')
     p.add_argument('--out', type=Path)
     add_live_options(p, rate=True)
     p.set_defaults(func=cmd_demo)
+    p = sub.add_parser('figure', help="the README's picture of the demo's runs (in-process)")
+    p.add_argument(
+        '-o',
+        '--output',
+        type=Path,
+        default=Path('docs/images/demo_square.png'),
+        help='PNG to write (default docs/images/demo_square.png)',
+    )
+    p.set_defaults(func=cmd_figure)
     p = sub.add_parser('reproduce', help="the paper's experiments and a report beside its numbers")
     p.add_argument('--out', type=Path)
     p.add_argument(
@@ -422,6 +457,11 @@ def experiment_main() -> int:
 def demo_main() -> int:
     """Run ``ros2 run vsfuzzy_experiments demo`` (scripts/demo)."""
     return _entry_point('demo')
+
+
+def figure_main() -> int:
+    """Run ``ros2 run vsfuzzy_experiments figure`` (scripts/figure)."""
+    return _entry_point('figure')
 
 
 def reproduce_main() -> int:

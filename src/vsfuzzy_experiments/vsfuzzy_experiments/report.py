@@ -29,9 +29,21 @@ from scara_model import forward_kinematics, ScaraModel  # noqa: E402
 from .metrics import cartesian_error, corner_indices, Metrics  # noqa: E402
 from .runs import Run  # noqa: E402
 
-__all__ = ['plot_errors', 'plot_xy', 'plot_torque', 'metrics_table', 'write_report']
+__all__ = ['plot_demo', 'plot_errors', 'plot_xy', 'plot_torque', 'metrics_table', 'write_report']
 
-COLOURS = {'vsfuzzy': '#1b7837', 'fuzzy_pd': '#c2185b', 'pid': '#1f5fa8'}
+# One colour per run, the same run the same colour in every figure (by its place in the list):
+# distinct hues, readable on white and by most colour-blind readers (Okabe-Ito, then Tol's).
+PALETTE = (
+    '#0072B2',  # blue
+    '#D55E00',  # vermilion
+    '#009E73',  # bluish green
+    '#CC79A7',  # reddish purple
+    '#E69F00',  # orange
+    '#56B4E9',  # sky blue
+    '#000000',  # black
+    '#882255',  # wine
+    '#999933',  # olive
+)
 LABELS = {
     'vsfuzzy': 'proposed (variable-structure fuzzy)',
     'fuzzy_pd': 'conventional fuzzy PD',
@@ -40,7 +52,19 @@ LABELS = {
 
 
 def _colour(run: Run, i: int) -> str:
-    return COLOURS.get(run.controller, f'C{i}')
+    return PALETTE[i % len(PALETTE)]
+
+
+def _legend_below(fig, axes, ncols: int = 2) -> None:
+    """One legend for the figure, outside the axes (below them): it never hides a curve."""
+    handles, labels = [], []
+    for ax in np.atleast_1d(axes):
+        for h, lab in zip(*ax.get_legend_handles_labels()):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    if handles:
+        fig.legend(handles, labels, loc='outside lower center', ncols=ncols, fontsize=8)
 
 
 def _label(run: Run) -> str:
@@ -52,7 +76,7 @@ def _theta(run: Run) -> np.ndarray:
 
 
 def plot_errors(runs: Sequence[Run], path: Path, title: str = '') -> Path:
-    fig, axes = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+    fig, axes = plt.subplots(2, 1, figsize=(10, 7.5), sharex=True, layout='constrained')
     for j, ax in enumerate(axes):
         for i, run in enumerate(runs):
             e = (run.theta_ref[:, j] - _theta(run)[:, j]) * 1e3
@@ -73,12 +97,9 @@ def plot_errors(runs: Sequence[Run], path: Path, title: str = '') -> Path:
         ax.axhline(0.0, color='0.5', lw=0.5)
         ax.set_ylabel(f'{"base" if j == 0 else "upper"} joint error [mrad]')
         ax.grid(alpha=0.3)
-    handles, labels = axes[0].get_legend_handles_labels()
-    uniq = dict(zip(labels, handles))
-    axes[0].legend(uniq.values(), uniq.keys(), fontsize=8, loc='upper right')
     axes[-1].set_xlabel('time [s]')
     fig.suptitle(title or 'Joint position errors (true position)')
-    fig.tight_layout()
+    _legend_below(fig, axes)
     save_figure(fig, path)
     plt.close(fig)
     return path
@@ -88,7 +109,7 @@ def plot_xy(runs: Sequence[Run], model: ScaraModel, path: Path, title: str = '')
     runs = [r for r in runs if r.xy_ref is not None]
     if not runs:
         return None
-    fig, (ax, zoom) = plt.subplots(1, 2, figsize=(11, 5.2))
+    fig, (ax, zoom) = plt.subplots(1, 2, figsize=(11, 6.2), layout='constrained')
     ref = runs[0].xy_ref * 1e3
     for a in (ax, zoom):
         a.plot(ref[:, 0], ref[:, 1], color='0.2', lw=1.0, ls='--', label='desired')
@@ -115,9 +136,8 @@ def plot_xy(runs: Sequence[Run], model: ScaraModel, path: Path, title: str = '')
         a.set_xlabel('x [mm]')
         a.set_ylabel('y [mm]')
         a.grid(alpha=0.3)
-    ax.legend(fontsize=7, loc='lower left')
     fig.suptitle(title or 'Desired and actual tool path')
-    fig.tight_layout()
+    _legend_below(fig, [ax])
     save_figure(fig, path)
     plt.close(fig)
     return path
@@ -129,7 +149,7 @@ def plot_torque(
     runs = [r for r in runs if r.torque is not None]
     if not runs:
         return None
-    fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    fig, axes = plt.subplots(2, 1, figsize=(10, 7), sharex=True, layout='constrained')
     for j, ax in enumerate(axes):
         limit = model.torque_limits[j]
         for i, run in enumerate(runs):
@@ -140,10 +160,55 @@ def plot_torque(
         ax.set_ylim(-1.15 * max(peak, 1e-3), 1.15 * max(peak, 1e-3))
         ax.set_ylabel(f'{"base" if j == 0 else "upper"} torque [N m]\n(limit ±{limit:g})')
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=8, loc='upper right')
     axes[-1].set_xlabel('time [s]')
     fig.suptitle(title or 'Commanded torque')
-    fig.tight_layout()
+    _legend_below(fig, axes)
+    save_figure(fig, path)
+    plt.close(fig)
+    return path
+
+
+def plot_demo(runs: Sequence[Run], model: ScaraModel, path: Path) -> Path:
+    """Draw the README's picture: the tracked square, its worst corner, the error over time."""
+    from .metrics import compute_metrics
+
+    fig = plt.figure(figsize=(12, 5.6), layout='constrained')
+    grid = fig.add_gridspec(2, 2, width_ratios=(1.0, 1.25))
+    xy, zoom, err = fig.add_subplot(grid[:, 0]), fig.add_subplot(grid[0, 1]), None
+    err = fig.add_subplot(grid[1, 1])
+    ref = runs[0].xy_ref * 1e3
+    worst_k, worst = 0, -1.0
+    for a in (xy, zoom):
+        a.plot(ref[:, 0], ref[:, 1], color='0.35', lw=1.2, ls='--', label='desired path')
+    for i, run in enumerate(runs):
+        th = _theta(run)
+        x, y = forward_kinematics(model, th[:, 0], th[:, 1])
+        e = np.hypot(*cartesian_error(model, run.xy_ref, th).T) * 1e3
+        ise = compute_metrics(run, model).ise_mm2s
+        label = f'{run.name}: ISE {ise:.3g} mm²·s'
+        for a in (xy, zoom):
+            a.plot(x * 1e3, y * 1e3, color=_colour(run, i), lw=1.2, label=label)
+        err.semilogy(run.t, np.maximum(e, 1e-4), color=_colour(run, i), lw=0.9)
+        for k in corner_indices(run.xy_ref):
+            lo, hi = max(0, k - 10), k + 11
+            if e[lo:hi].max() > worst:
+                worst, worst_k = e[lo:hi].max(), k
+    cx, cy = ref[worst_k]
+    half = max(1.5 * worst, 0.5)
+    zoom.set_xlim(cx - half, cx + half)
+    zoom.set_ylim(cy - half, cy + half)
+    zoom.set_title(f'the worst corner, ({cx:.0f}, {cy:.0f}) mm, ±{half:.1f} mm', fontsize=9)
+    xy.set_title('tool path, 200 mm/s square', fontsize=10)
+    for a in (xy, zoom):
+        a.set_aspect('equal', adjustable='box')
+        a.set_xlabel('x [mm]')
+        a.set_ylabel('y [mm]')
+        a.grid(alpha=0.3)
+    err.set_xlabel('time [s]')
+    err.set_ylabel('tracking error [mm]')
+    err.grid(alpha=0.3, which='both')
+    fig.suptitle('vsfuzzy demo: the square, paper-scaled and tuned laws (simulated arm)')
+    _legend_below(fig, [xy], ncols=3)
     save_figure(fig, path)
     plt.close(fig)
     return path
@@ -192,7 +257,33 @@ def metrics_table(metrics: Sequence[Metrics]) -> list[list[str]]:
                 '/'.join(str(s) for s in m.switches) if m.switches else '—',
             ]
         )
-    return rows
+    return mark_best(rows)
+
+
+BEST = '**'  # wraps the best value of a column (lowest magnitude), rendered per format
+
+
+def _number(cell: str) -> float | None:
+    try:
+        return abs(float(cell))
+    except ValueError:
+        return None
+
+
+def mark_best(rows: list[list[str]], first: int = 2) -> list[list[str]]:
+    """Mark the best (smallest in magnitude) value of each numeric column, with 2+ runs."""
+    if len(rows) < 3:
+        return rows
+    out = [list(r) for r in rows]
+    for c in range(first, len(rows[0])):
+        values = [_number(r[c]) for r in rows[1:]]
+        if any(v is None for v in values) or len(set(values)) < 2:
+            continue
+        best = min(values)
+        for r, v in zip(out[1:], values):
+            if v == best:
+                r[c] = f'{BEST}{r[c]}{BEST}'
+    return out
 
 
 def markdown_table(rows: list[list[str]]) -> str:
@@ -201,7 +292,13 @@ def markdown_table(rows: list[list[str]]) -> str:
     return '\n'.join(out)
 
 
+def _plain(cell: str) -> str:
+    return f'{cell[2:-2]}*' if cell.startswith(BEST) and cell.endswith(BEST) else cell
+
+
 def text_table(rows: list[list[str]]) -> str:
+    """Return the rows as aligned text; the best value of a column ends with '*'."""
+    rows = [[_plain(c) for c in r] for r in rows]
     widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
     lines = ['  '.join(c.ljust(w) for c, w in zip(r, widths)) for r in rows]
     lines.insert(1, '  '.join('-' * w for w in widths))
@@ -210,9 +307,13 @@ def text_table(rows: list[list[str]]) -> str:
 
 def _html_table(rows: list[list[str]]) -> str:
     head = ''.join(f'<th>{html.escape(c)}</th>' for c in rows[0])
-    body = ''.join(
-        '<tr>' + ''.join(f'<td>{html.escape(c)}</td>' for c in r) + '</tr>' for r in rows[1:]
-    )
+
+    def cell(c: str) -> str:
+        if c.startswith(BEST) and c.endswith(BEST):
+            return f'<td class="best" title="best of the column">{html.escape(c[2:-2])}</td>'
+        return f'<td>{html.escape(c)}</td>'
+
+    body = ''.join('<tr>' + ''.join(cell(c) for c in r) + '</tr>' for r in rows[1:])
     return f'<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>'
 
 
@@ -251,6 +352,7 @@ def write_report(
         'table{border-collapse:collapse;margin:1em 0;font-size:13px}td,th{border:1px solid #ccc;'
         'padding:3px 8px;text-align:right}th{background:#f3f3f3}td:first-child,th:first-child'
         '{text-align:left}img{max-width:100%}figcaption{color:#666;font-size:12px}'
+        'td.best{font-weight:bold;background:#e6f4ea}'
     )
     paths = {
         'md': out_dir / 'report.md',

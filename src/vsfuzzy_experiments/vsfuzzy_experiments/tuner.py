@@ -587,6 +587,22 @@ def params_file_text(settings: TuneSettings, trial, command: str, dims: list[Dim
 # ---------------------------------------------------------------------------------
 
 
+def portable_command(argv) -> str:
+    """Return the command as a tuned file's header says it: without this machine's paths."""
+    out, skip = [], False
+    for a in argv:
+        if skip:
+            skip = False
+            continue
+        if a in ('--out', '--storage'):
+            skip = True
+            continue
+        if a.startswith(('--out=', '--storage=')):
+            continue
+        out.append(a)
+    return ' '.join(['scripts/tune', *out])
+
+
 class Progress:
     def __init__(self, total: int) -> None:
         self.total, self.t0, self.first = total, time.monotonic(), None
@@ -710,7 +726,7 @@ def main(args=None) -> int:
                 f'trial(s) {left} were left running by a process that died: marked failed',
                 file=sys.stderr,
             )
-    command = 'scripts/tune ' + ' '.join(sys.argv[1:] if args is None else args)
+    command = portable_command(sys.argv[1:] if args is None else args)
     print(
         f'tune {o.law}: {o.trials} trials, {o.jobs} worker(s), seed {o.seed}, {o.sampler}; study '
         f"'{name}' in {storage}",

@@ -3,8 +3,9 @@ ROS domain ids owned by one run at a time (pure Python, no rclpy).
 
 Two runs on one DDS domain hear each other's samples: both "succeed" with nonsense.  So a run
 leases its domain id for its lifetime: an exclusive ``flock`` on ``<lock dir>/domain-<id>.lock``
-(default ``/tmp/vsfuzzy-domains``, shared by every user of the machine; ``VSFUZZY_LOCK_DIR``
-overrides it).  The kernel releases the lock when the process ends, however it ends, so a killed
+(default ``vsfuzzy-domains`` in the system's temporary folder, shared by every user of the
+machine; ``VSFUZZY_LOCK_DIR`` overrides it, e.g. for runs whose ``TMPDIR`` differ).  The kernel
+releases the lock when the process ends, however it ends, so a killed
 run never leaves a domain taken.  The lock file holds the owner's pid, for the error message.
 """
 
@@ -15,6 +16,7 @@ import fcntl
 import os
 from pathlib import Path
 import random
+import tempfile
 
 __all__ = ['DomainBusy', 'DomainLease', 'lease_domain', 'VALID_DOMAINS', 'lock_dir']
 
@@ -26,7 +28,9 @@ class DomainBusy(RuntimeError):
 
 
 def lock_dir() -> Path:
-    path = Path(os.environ.get('VSFUZZY_LOCK_DIR') or '/tmp/vsfuzzy-domains')
+    path = Path(
+        os.environ.get('VSFUZZY_LOCK_DIR') or Path(tempfile.gettempdir(), 'vsfuzzy-domains')
+    )
     path.mkdir(mode=0o1777, parents=True, exist_ok=True)
     return path
 

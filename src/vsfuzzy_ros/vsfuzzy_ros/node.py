@@ -67,8 +67,61 @@ def make_executor(kind: str | None = None):
     raise ValueError(f"{EXECUTOR_ENV} must be 'events' or 'single', got '{kind}'")
 
 
-def run(factory: Callable[[], Node], args: list[str] | None = None, name: str = 'node') -> int:
-    """Build the node with ``factory`` and spin it; returns the process exit code."""
+def node_help(name: str, command: str, specs, defaults=None) -> str:
+    """Return the ``--help`` text of a node: how to run it and every parameter it declares."""
+    lines = [
+        f'usage: {command} [--ros-args -p NAME:=VALUE ... | --params-file FILE]',
+        '',
+        f'The {name} node.  Parameters (a runtime change is applied or refused; read-only ones '
+        'are fixed at start):',
+    ]
+    for spec in specs:
+        limits = []
+        if spec.choices:
+            limits.append(' | '.join(spec.choices))
+        if spec.lo is not None or spec.hi is not None:
+            lo = '(' if spec.lo_exclusive else '['
+            limits.append(f'{lo}{spec.lo}, {spec.hi}]')
+        if spec.length:
+            limits.append(f'{spec.length} values')
+        if spec.read_only:
+            limits.append('read-only')
+        default = (
+            '' if not defaults or spec.name not in defaults else f' = {defaults[spec.name]!r}'
+        )
+        lines.append(
+            f'  {spec.name} ({spec.kind}{default}){"; " if limits else ""}{", ".join(limits)}'
+        )
+        lines.append(f'      {spec.description}')
+    return '\n'.join(lines)
+
+
+def run(
+    factory: Callable[[], Node],
+    args: list[str] | None = None,
+    name: str = 'node',
+    *,
+    specs=None,
+    defaults: Callable[[], dict] | None = None,
+    command: str | None = None,
+) -> int:
+    """
+    Build the node with ``factory`` and spin it; returns the process exit code.
+
+    With ``specs``, ``-h`` / ``--help`` before ``--ros-args`` prints the node's parameters and
+    exits 0 (``defaults()`` gives their default values).
+    """
+    argv = list(sys.argv if args is None else args)
+    before_ros = argv[1:]
+    if '--ros-args' in argv:
+        del before_ros[argv.index('--ros-args') - 1 :]  # noqa: E203 - ruff's slice spacing
+    if specs is not None and ({'-h', '--help'} & set(before_ros)):
+        try:
+            values = defaults() if defaults else None
+        except Exception:  # noqa: BLE001 - help without defaults is still help
+            values = None
+        print(node_help(name, command or f'ros2 run ... {name}', specs, values))
+        return 0
     # SIGINT / SIGTERM end the loop through a flag, not by shutting the context down under a
     # running callback (rclpy's own handlers): so no callback dies mid-publish with a traceback,
     # and close() still runs with a valid context (it may publish, and log to /rosout).

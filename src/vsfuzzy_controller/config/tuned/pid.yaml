@@ -1,4 +1,4 @@
-# Tuned pid controller: scripts/tune --law pid --trials 300 --jobs 2 --seed 1 --out /tmp/tune/pid
+# Tuned pid controller: scripts/tune --law pid --trials 300 --jobs 2 --seed 1
 # seed 1, 300 trials, sampler tpe, trial 289, objective 0.226508
 # budget: torque-rate RMS <= [5.0, 1.0] N m, saturation <= 1% of samples; robust over friction x[1.0, 0.7, 1.3]
 /**:

@@ -1,4 +1,4 @@
-# Tuned vsfuzzy controller: scripts/tune --law vsfuzzy --trials 300 --jobs 2 --seed 1 --out /tmp/tune/vsfuzzy
+# Tuned vsfuzzy controller: scripts/tune --law vsfuzzy --trials 300 --jobs 2 --seed 1
 # seed 1, 300 trials, sampler tpe, trial 286, objective 0.219235
 # budget: torque-rate RMS <= [5.0, 1.0] N m, saturation <= 1% of samples; robust over friction x[1.0, 0.7, 1.3]
 /**:

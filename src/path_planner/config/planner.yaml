@@ -2,7 +2,7 @@
 #   ros2 run path_planner planner --ros-args -p path:=hexagon -p v_max:=0.4
 /**:
   ros__parameters:
-    path: square            # square | triangle | hexagon (DESIGN.md §5) | polygon | vertices | joint
+    path: square            # square | triangle | hexagon | polygon | vertices | joint
     centre: [0.35, 0.0]     # m, polygons
     rotation: 0.0           # rad, polygons (0: first side horizontal at the bottom)
     sides: 4                # path=polygon

@@ -101,7 +101,7 @@ def regular_polygon(
     )
 
 
-# DESIGN.md §5: polygons centred at (0.35, 0.0) m.
+# The default scenarios: polygons centred at (0.35, 0.0) m.
 PRESETS = {
     'square': {'sides': 4, 'side_length': 0.2},
     'triangle': {'sides': 3, 'side_length': 0.2},

@@ -21,7 +21,7 @@
       error_integral: [3.0e-4, 8.0e-4] # rad s
       output: [145.0, 9.8]             # N m per unit of U (paper §3 / Table 1: u1 = 145 U, u2 = 9.8 U)
 
-    # Steady-state detection (paper §2.2; values are the project's, DESIGN.md §2).
+    # Steady-state detection (paper §2.2; values are the project's own).
     switching:
       mode: crisp                                 # crisp (paper) | soft (membership blends PD and PID)
       threshold: [3.0e-5, 3.0e-5]                 # rad, |e(k) - e(k-1)| below it

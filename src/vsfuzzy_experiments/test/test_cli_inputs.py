@@ -28,6 +28,14 @@ def big_params(tmp_path, megabytes: int):
     return params_file(tmp_path, head + line * (megabytes * 1_000_000 // len(line)), 'big.yaml')
 
 
+def fifo(tmp_path):
+    import os
+
+    path = tmp_path / 'params.fifo'
+    os.mkfifo(path)
+    return str(path)
+
+
 def scenario(tmp_path, text):
     path = tmp_path / 'bad.yaml'
     path.write_text(text)
@@ -95,6 +103,14 @@ CASES = {
             params_file(t, b'/**:\n  ros__parameters:\n    ' + b'{a: ' * 100 + b'1' + b'}' * 100),
         ),
         'nested',
+    ),
+    '--controller-params a FIFO (would block)': (
+        lambda t: cli('experiment', 'square_200', '--controller-params', fifo(t)),
+        'is not a regular file',
+    ),
+    'scenario of 5 MB': (
+        lambda t: cli('experiment', big_params(t, 5)),
+        'larger than 1024 KiB',
     ),
     '--controller-params PID gains for vsfuzzy': (
         lambda t: cli(

@@ -222,7 +222,7 @@ def test_no_committed_file_holds_a_machine_specific_path():
     bad = []
     for name in files:
         path = ROOT / name
-        if not path.is_file() or path.stat().st_size > 2_000_000:
+        if path == Path(__file__) or not path.is_file() or path.stat().st_size > 2_000_000:
             continue
         try:
             text = path.read_text()

@@ -45,7 +45,7 @@ def test_square_over_dds_equals_in_process(model, tmp_path):
 
 
 def test_conventional_leaves_a_steady_state_error_the_proposed_removes(model, tmp_path):
-    """Issue 4's closed-loop check, over DDS: joint move with the paper's 3.76 kg payload."""
+    """The paper's closed-loop check, over DDS: joint move with the paper's 3.76 kg payload."""
     errors = {}
     for controller in ('fuzzy_pd', 'vsfuzzy'):
         s = Scenario.load('joint_move').with_overrides(

@@ -1,5 +1,5 @@
 """
-Closed loop in real time through the hardware bridge and the device emulator (issue 7).
+Closed loop in real time through the hardware bridge and the device emulator.
 
 Planner, controller, bridge, emulator and recorder as separate processes, a UDP link between the
 bridge and the emulator.

@@ -28,7 +28,6 @@ from scara_model import load_model, ScaraModel
 from scara_sim.settings import build_plant
 from vsfuzzy_controller.settings import build_controller
 from vsfuzzy_ros.processes import apply_network_defaults, NodeGroup, NodeSpec
-import yaml
 
 from .runs import load_bag, Run
 from .watch import GraphWatch
@@ -77,10 +76,12 @@ class Scenario:
             raise ScenarioError(
                 f"scenario '{name_or_path}' not found (known: {', '.join(list_scenarios())})"
             )
+        from vsfuzzy_params import ParameterError, read_yaml_file
+
         try:
-            data = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as exc:
-            raise ScenarioError(f'{path} is not valid YAML: {exc}') from exc
+            data = read_yaml_file(path, 'scenario')
+        except ParameterError as exc:
+            raise ScenarioError(str(exc)) from None
         if not isinstance(data, dict):
             raise ScenarioError(f'{path}: expected a mapping')
         unknown = set(data) - {'name', 'description', 'planner', 'sim', 'controller'}

@@ -4,9 +4,9 @@ Metrics of a run: pure functions on arrays (no bag, no ROS).
 Definitions (the paper's where it has one):
 
 * joint error e = theta_d - theta (true position when the run has it, else measured), rad;
-* steady-state error: e at the last sample (the paper's Table 3, DESIGN.md §5);
+* steady-state error: e at the last sample (the paper's Table 3);
 * Cartesian error: x_d - FK(theta), m;
-* ISE = sum over samples of ||x_d - x||^2 [mm^2] * T [s], in mm^2 s (paper §4, DESIGN.md §5);
+* ISE = sum over samples of ||x_d - x||^2 [mm^2] * T [s], in mm^2 s (paper §4);
 * IAE = sum |e| T, RMS and maximum of ||x_d - x||;
 * corner error: the largest Cartesian error within +-``window`` of each moment the reference comes
   to rest at a vertex;

@@ -344,8 +344,8 @@ def reproduce(out: Path, *, dds: bool, domain: int) -> int:
             '1. Table 3: steady-state errors (joint move 0 → 1 rad)',
             'True position error at t = 3.5 s. The paper gives no switching thresholds; these '
             'runs use '
-            'DESIGN.md §2 (3e-5 rad, e_ss_max 0.01 / 0.005 rad). A is where stiction caught the '
-            'arm, so it '
+            'the project defaults (3e-5 rad, e_ss_max 0.01 / 0.005 rad). A is where stiction '
+            'caught the arm, so it '
             'varies with the trajectory; the sweep below averages over amplitudes. With '
             'quantised feedback '
             'the proposed controller stops within about one resolver count (1.6e-4 rad base, '

@@ -37,9 +37,9 @@ from vsfuzzy_ros.node import request_exit, run, StartupError
 
 from .bagio import BagError, BagWriter, qos_for_bag, SequenceGaps
 
-# Every topic of an experiment (DESIGN.md §3) with its type and whether it is latched; relative
-# names resolve in the recorder's namespace.  These are subscribed at once, before their publishers
-# exist, so the first samples of a lock-step run are not lost to discovery.
+# Every topic of an experiment (docs/architecture.md) with its type and whether it is latched;
+# relative names resolve in the recorder's namespace.  These are subscribed at once, before their
+# publishers exist, so the first samples of a lock-step run are not lost to discovery.
 EXPERIMENT_TOPICS = {
     'joint_states': ('sensor_msgs/msg/JointState', False),
     'joint_commands': ('sensor_msgs/msg/JointState', False),

@@ -3,7 +3,7 @@ A run as arrays (one row per control sample), from a bag or from an in-process s
 
 The loader reads a rosbag2 bag — the project's recorder, ``ros2 bag record -s mcap`` with the same
 topics, or an MCAP file whose recorder was killed — and aligns every topic on the sample stamp of
-``joint_states`` (the sample-stamp pairing of DESIGN.md §4).
+``joint_states`` (the sample-stamp pairing of docs/timing.md).
 """
 
 from __future__ import annotations

@@ -11,6 +11,7 @@ from .spec import (
     packaged_parameters,
     ParameterError,
     ParamSpec,
+    read_yaml_file,
     STANDARD_PARAMETERS,
     validate,
 )
@@ -22,5 +23,6 @@ __all__ = [
     'check_overrides',
     'load_parameter_file',
     'packaged_parameters',
+    'read_yaml_file',
     'validate',
 ]

@@ -21,6 +21,7 @@ __all__ = [
     'ParamSpec',
     'ParameterError',
     'load_parameter_file',
+    'read_yaml_file',
     'packaged_parameters',
     'validate',
     'check_overrides',
@@ -120,7 +121,7 @@ def load_parameter_file(path: str | Path, node_name: str | None = None) -> dict[
 
     Only the ``/**`` and ``node_name`` sections are read.
     """
-    data = _parse_bounded(Path(path))
+    data = read_yaml_file(path)
     if not isinstance(data, Mapping):
         raise ParameterError('params-file', f'{path}: expected a mapping of node names')
     flat: dict[str, Any] = {}
@@ -136,31 +137,50 @@ def load_parameter_file(path: str | Path, node_name: str | None = None) -> dict[
     return flat
 
 
-def _parse_bounded(path: Path):
+def read_yaml_file(path: str | Path, what: str = 'params-file'):
+    """
+    Return the YAML of a file, read within bounds; ParameterError (one line) otherwise.
+
+    Refused before parsing: not a regular file (a FIFO would block, a device never end), larger
+    than :data:`MAX_PARAMETER_FILE_BYTES`, not UTF-8.  ``what`` names the input in the error.
+    """
+    import stat
+
+    path = Path(path)
+    try:
+        mode = path.stat().st_mode
+    except OSError as exc:
+        raise ParameterError(what, f'cannot read {path}: {exc.strerror}') from exc
+    if not stat.S_ISREG(mode):
+        raise ParameterError(what, f'{path} is not a regular file')
+    return _parse_bounded(path, what)
+
+
+def _parse_bounded(path: Path, what: str = 'params-file'):
     """Return the YAML of a file; ParameterError (one line) when too large or not UTF-8."""
     try:
         with path.open('rb') as f:
             raw = f.read(MAX_PARAMETER_FILE_BYTES + 1)
     except OSError as exc:
-        raise ParameterError('params-file', f'cannot read {path}: {exc.strerror}') from exc
+        raise ParameterError(what, f'cannot read {path}: {exc.strerror}') from exc
     if len(raw) > MAX_PARAMETER_FILE_BYTES:
         raise ParameterError(
-            'params-file',
+            what,
             f'{path} is larger than {MAX_PARAMETER_FILE_BYTES // 1024} KiB: not a parameter file',
         )
     try:
         text = raw.decode('utf-8')
     except UnicodeDecodeError as exc:
         raise ParameterError(
-            'params-file', f'{path} is not UTF-8 text (byte {exc.start}: {raw[exc.start]:#04x})'
+            what, f'{path} is not UTF-8 text (byte {exc.start}: {raw[exc.start]:#04x})'
         ) from None
     loader = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
     try:
         return yaml.load(text, Loader=loader)  # noqa: S506 - a safe loader
     except yaml.YAMLError as exc:
-        raise ParameterError('params-file', f'{path} is not valid YAML: {exc}') from exc
+        raise ParameterError(what, f'{path} is not valid YAML: {exc}') from exc
     except RecursionError:
-        raise ParameterError('params-file', f'{path}: nested too deeply') from None
+        raise ParameterError(what, f'{path}: nested too deeply') from None
 
 
 def packaged_parameters(package: str, filename: str) -> dict[str, Any]:

@@ -55,7 +55,7 @@ def make_executor(kind: str | None = None):
     Return the executor of a node's main loop.
 
     'events' (default): rclpy's EventsExecutor, about half the per-message latency of the
-    SingleThreadedExecutor on a lock-step exchange (DESIGN.md §6); 'single': the classic one.
+    SingleThreadedExecutor on a lock-step exchange; 'single': the classic one.
     """
     kind = kind or os.environ.get(EXECUTOR_ENV, 'events')
     if kind == 'events':

@@ -2,7 +2,7 @@
 QoS profiles of the project's topics (one place, so publishers and subscribers always match).
 
 Control topics are reliable with a deep history: at 200 Hz between two rclpy processes a history of
-10 lost about a fifth of the messages here, 100 lost none (DESIGN.md §6); their publishers keep
+10 lost about a fifth of the messages here, 100 lost none; their publishers keep
 1000 (STREAM), so that a recorder stalled by a loaded host loses nothing of a lock-step run.
 """
 

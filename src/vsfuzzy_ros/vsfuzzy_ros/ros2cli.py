@@ -201,10 +201,23 @@ def _node_name(name: str) -> str:
     return name if name.startswith('/') else f'/{name}'
 
 
+DISCOVERY_WAIT = 5.0  # s a verb keeps discovering before it says a topic does not exist
+
+
+def _discovered(graph: Graph, lookup, wait: float = DISCOVERY_WAIT):
+    """Return ``lookup()`` once it is not empty, spinning discovery up to ``wait`` s."""
+    end = time.monotonic() + wait
+    found = lookup()
+    while not found and time.monotonic() < end and graph.rclpy.ok():
+        graph.spin(0.1)
+        found = lookup()
+    return found
+
+
 def _topic_type(graph: Graph, topic: str, given: str | None) -> str:
     if given:
         return given
-    types = graph.topics().get(topic)
+    types = _discovered(graph, lambda: graph.topics().get(topic))
     if not types:
         raise CliError(f'Could not determine the type for the passed topic {topic}', 1)
     return types[0]
@@ -227,8 +240,8 @@ def topic_list(graph: Graph, o) -> int:
 
 def topic_info(graph: Graph, o) -> int:
     topic = _node_name(o.topic)
-    types = graph.topics().get(topic)
-    if types is None:
+    types = _discovered(graph, lambda: graph.topics().get(topic))
+    if not types:
         raise CliError(f"Unknown topic '{topic}'", 1)
     print(f'Type: {", ".join(types)}')
     print(f'Publisher count: {graph.node.count_publishers(topic)}')

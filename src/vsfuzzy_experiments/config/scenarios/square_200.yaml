@@ -1,5 +1,5 @@
 name: square_200
-description: The square of DESIGN.md §5 at 200 mm/s, LSPB sides (1/6, 2/3, 1/6), 0.5 s hold, no payload.
+description: The default square, centred at (0.35, 0) m, at 200 mm/s, LSPB sides (1/6, 2/3, 1/6), 0.5 s hold, no payload.
 planner: {path: square, v_max: 0.2}
 sim: {payload_mass: 0.0, payload_inertia: 0.0, quantise: true}
 controller: {controller: vsfuzzy}

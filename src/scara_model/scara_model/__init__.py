@@ -8,8 +8,10 @@ from .dynamics import (
     coriolis,
     dynamics_params,
     DynamicsParams,
+    inverse_dynamics,
     kinetic_energy,
     mass_matrix,
+    mid_sample_inverse_dynamics,
     rigid_body_terms,
 )
 from .kinematics import (
@@ -54,7 +56,9 @@ __all__ = [
     'jacobian',
     'jacobian_entries',
     'joint_velocities',
+    'inverse_dynamics',
     'kinetic_energy',
+    'mid_sample_inverse_dynamics',
     'load_model',
     'mass_matrix',
     'model_from_dict',

@@ -27,6 +27,8 @@ __all__ = [
     'mass_matrix',
     'coriolis',
     'kinetic_energy',
+    'inverse_dynamics',
+    'mid_sample_inverse_dynamics',
 ]
 
 
@@ -86,3 +88,59 @@ def kinetic_energy(params: DynamicsParams, theta2: float, omega1: float, omega2:
     """0.5 omega^T M(theta) omega [J]."""
     m11, m12, m22, _, _ = rigid_body_terms(params.p1, params.p2, params.p3, theta2, 0.0, 0.0)
     return 0.5 * (m11 * omega1 * omega1 + 2.0 * m12 * omega1 * omega2 + m22 * omega2 * omega2)
+
+
+def inverse_dynamics(
+    params: DynamicsParams,
+    theta,
+    omega,
+    alpha,
+    *,
+    coulomb_band: float = 0.05,
+) -> tuple[float, float]:
+    """
+    Return the torque [N m] that makes the arm follow (theta, omega, alpha): the model's inverse.
+
+    tau = M(theta) alpha + v(theta, omega) + b omega + T tanh(omega / band): rigid body,
+    Coulomb and centrifugal terms, viscous friction, and Coulomb friction smoothed over
+    ``coulomb_band`` [rad/s] around zero speed (a sign would switch the full friction torque on a
+    speed that only noise gives; inside the band the friction is what the arm's stiction supplies
+    anyway).  ``alpha`` in rad/s^2.
+    """
+    if not coulomb_band > 0.0:
+        raise ValueError(f'coulomb_band must be > 0 rad/s, got {coulomb_band}')
+    m11, m12, m22, v1, v2 = rigid_body_terms(
+        params.p1, params.p2, params.p3, theta[1], omega[0], omega[1]
+    )
+    tau = [m11 * alpha[0] + m12 * alpha[1] + v1, m12 * alpha[0] + m22 * alpha[1] + v2]
+    for j in (0, 1):
+        tau[j] += params.viscous[j] * omega[j]
+        tau[j] += params.coulomb[j] * math.tanh(omega[j] / coulomb_band)
+    return tau[0], tau[1]
+
+
+def mid_sample_inverse_dynamics(
+    params: DynamicsParams,
+    theta: np.ndarray,
+    omega: np.ndarray,
+    sample_time: float,
+    *,
+    coulomb_band: float = 0.05,
+) -> np.ndarray:
+    """
+    Return the inverse-dynamics torque of a sampled trajectory, one row per sample [N m].
+
+    A torque held over [kT, (k+1)T] (a zero-order hold) that takes the desired speed from
+    omega[k] to omega[k+1] is the inverse dynamics at the middle of that sample with the mean
+    acceleration over it, (omega[k+1] - omega[k]) / T; the last sample holds (acceleration 0).
+    ``theta``, ``omega``: (N, 2) rad, rad/s.
+    """
+    theta, omega = np.asarray(theta, float), np.asarray(omega, float)
+    alpha = np.zeros_like(omega)
+    alpha[:-1] = (omega[1:] - omega[:-1]) / sample_time
+    out = np.empty_like(omega)
+    for k in range(len(omega)):
+        th = theta[k] + 0.5 * sample_time * omega[k]
+        om = omega[k] + 0.5 * sample_time * alpha[k]
+        out[k] = inverse_dynamics(params, th, om, alpha[k], coulomb_band=coulomb_band)
+    return out

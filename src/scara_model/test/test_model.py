@@ -261,3 +261,41 @@ def test_saturate_clips_and_maps_nan_to_zero():
     model = load_model()
     assert model.saturate_torque(0, math.nan) == 0.0
     assert model.torque_to_volts(0, 1e300) == model.volts_full_scale
+
+
+def test_inverse_dynamics_is_the_model_inverted():
+    """M alpha + v + b omega + T tanh(omega / band), from the one kernel; a mid-sample mean."""
+    import math
+
+    import numpy as np
+    from scara_model import (
+        coriolis,
+        dynamics_params,
+        inverse_dynamics,
+        load_model,
+        mass_matrix,
+        mid_sample_inverse_dynamics,
+    )
+
+    model = load_model()
+    p = dynamics_params(model, model.payload('paper'))
+    assert inverse_dynamics(p, (0.3, 1.1), (0.0, 0.0), (0.0, 0.0)) == (0.0, 0.0)
+    theta, omega, alpha = (0.3, 1.1), (0.8, -1.5), (12.0, -30.0)
+    tau = np.array(inverse_dynamics(p, theta, omega, alpha, coulomb_band=0.05))
+    expected = mass_matrix(p, theta[1]) @ alpha + np.array(coriolis(p, theta[1], *omega))
+    expected += np.array(p.viscous) * omega
+    expected += np.array(p.coulomb) * np.tanh(np.array(omega) / 0.05)
+    assert np.allclose(tau, expected, rtol=0, atol=1e-12)
+    # At high speed the smoothed Coulomb term is the full friction torque; at rest none.
+    fast = inverse_dynamics(p, theta, (5.0, 0.0), (0.0, 0.0))[1]
+    assert math.isclose(fast - coriolis(p, theta[1], 5.0, 0.0)[1], 0.0, abs_tol=1e-12)
+    # A constant acceleration trajectory: the mid-sample mean is that acceleration exactly.
+    T, a = 0.005, np.array([2.0, -3.0])
+    t = np.arange(50)[:, None] * T
+    th, om = 0.5 * a * t**2, a * t
+    mid = mid_sample_inverse_dynamics(p, th, om, T)
+    k = 20
+    thm, omm = th[k] + 0.5 * T * om[k], om[k] + 0.5 * T * a
+    assert np.allclose(mid[k], inverse_dynamics(p, thm, omm, a), atol=1e-9)
+    with pytest.raises(ValueError, match='coulomb_band'):
+        inverse_dynamics(p, theta, omega, alpha, coulomb_band=0.0)

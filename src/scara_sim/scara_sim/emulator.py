@@ -123,11 +123,23 @@ class BoardEmulator:
             except LinkError:
                 pass  # nobody listening: the PC is away
 
+    RECEIVE_BUDGET = 0.002  # s of a 5 ms tick spent reading datagrams at most (a flood)
+
     def _receive(self, now: float) -> None:
-        try:
-            frames = self.transport.frames(0.0)
-        except LinkError:
-            return
+        # Drain the socket while there is something to read, within the budget: a flood must not
+        # fill the kernel's buffer (then the real bridge's datagrams are lost with the flood's),
+        # nor hold the tick up.
+        end = time.monotonic() + self.RECEIVE_BUDGET
+        while True:
+            try:
+                frames = self.transport.frames(0.0)
+            except LinkError:
+                return
+            self._handle_frames(frames, now)
+            if not frames or time.monotonic() > end:
+                return
+
+    def _handle_frames(self, frames, now: float) -> None:
         for encoded, peer in frames:
             msg, reply = self.link.receive(encoded, peer, now)
             if reply is not None:
@@ -358,7 +370,8 @@ def main(args=None) -> int:
             f'dropped {board.dropped}, corrupted {board.corrupted}, received good '
             f'{board.link.good} rejected {dict(board.link.rejected)}, datagrams malformed '
             f'{getattr(transport, "malformed", 0)}, session takeovers {board.link.takeovers}, '
-            f'cookies {board.link.cookies}, throttled {board.link.throttled}, busy refusals '
+            f'cookies {board.link.cookies}, throttled {board.link.throttled}, replays dropped '
+            f'{board.link.replays_dropped}, busy refusals '
             f'{board.link.busy}, '
             'ticks '
             f'skipped in host stalls {board.skipped_ticks}',

@@ -673,10 +673,10 @@ def test_a_captured_hello_replayed_from_many_ports_neither_blocks_the_bridge_nor
     tmp_path,
 ):
     """
-    One genuine HELLO (anyone on the link sees one) flooded from 4 source ports as fast as Python.
+    One genuine HELLO (anyone on the link sees one) flooded from 4 source ports at ~60 k/s.
 
     The real bridge still connects within 1 s, the board answers far fewer bytes than it received
-    (small COOKIEs, rate-limited) and opens no session for the replays.
+    (small COOKIEs, rate-limited), drops the copies unread, and opens no session for them.
     """
     from scara_sim.link.keys import create_key, load_key
     from scara_sim.link.protocol import PcLink
@@ -694,12 +694,17 @@ def test_a_captured_hello_replayed_from_many_ports_neither_blocks_the_bridge_nor
     sent = [0]
     stop = threading.Event()
 
-    def flood():
-        end = time.monotonic() + 15.0  # bounded, whatever happens
+    def flood():  # ~60 000 datagrams/s (what the attack that blocked the link sent), bounded
+        t0 = time.monotonic()
+        end = t0 + 15.0
         while not stop.is_set() and time.monotonic() < end:
-            for s in socks:
-                s.sendto(captured, ('127.0.0.1', port))
-                sent[0] += 1
+            for _ in range(150):
+                for s in socks:
+                    s.sendto(captured, ('127.0.0.1', port))
+                    sent[0] += 1
+            ahead = t0 + sent[0] / 60_000 - time.monotonic()
+            if ahead > 0:
+                time.sleep(ahead)
 
     from vsfuzzy_ros.processes import NodeProcess
 
@@ -728,9 +733,9 @@ def test_a_captured_hello_replayed_from_many_ports_neither_blocks_the_bridge_nor
         group['emulator'].stop()
         log = group['emulator'].log()
     cookies = int(re.search(r'cookies (\d+)', log).group(1))
-    throttled = int(re.search(r'throttled (\d+)', log).group(1))
+    dropped = int(re.search(r'replays dropped (\d+)', log).group(1))
     answered_bytes = cookies * 64  # a COOKIE is 64 bytes on the wire, the HELLO 80
-    assert sent[0] > 10_000 and throttled > 1000, (sent, throttled)
+    assert sent[0] > 10_000 and dropped > sent[0] / 4, (sent, dropped)
     assert answered_bytes < sent[0] * len(captured) / 100, (cookies, sent)
     assert 'session takeovers 0' in log  # no replay opened a session
 

@@ -220,9 +220,9 @@ def test_a_replayed_hello_never_takes_the_session_and_gets_no_reply():
         decode(answer2[:-1], KEY), Cookie
     )
     assert board.peer == 'bridge' and len(board._pending) == 0
-    # ...and from the bridge's own address (spoofed): the session was opened, so a replay.
+    # ...and from the bridge's own address (spoofed): a replay, dropped unread.
     assert board.receive(with_cookie[:-1], 'bridge') == (None, None)
-    assert board.rejected['replay'] == 1
+    assert board.replays_dropped == 1 and board.peer == 'bridge'
     # A recorded HELLO_REPLY does not open a session on another PC either.
     pc2 = PcLink(KEY, nonce=counter(300))
     pc2.hello()
@@ -259,12 +259,19 @@ def test_a_cookie_expires_and_is_bound_to_the_address():
     board = BoardLink(KEY, 200, (38400, 25600), nonce=counter(1))
     pc = PcLink(KEY, nonce=counter(200))
     _, cookie = board.receive(pc.hello()[:-1], 'bridge', 100.0)
+    answer = pc.receive(cookie[:-1])
+    # Three HELLOs echoing that cookie (each its own datagram: another sequence number).
+    _, elsewhere = board.receive(pc.hello_with_cookie(answer)[:-1], 'bridge:other-port', 100.0)
+    assert isinstance(decode(elsewhere[:-1], KEY), Cookie)  # bound to the address it was for
+    late = pc.hello_with_cookie(answer)
+    _, expired = board.receive(late[:-1], 'bridge', 100.0 + 2 * COOKIE_PERIOD + 0.01)
+    assert isinstance(decode(expired[:-1], KEY), Cookie)  # expired: a new cookie, no session
+    assert len(board._pending) == 0
+    fresh = BoardLink(KEY, 200, (38400, 25600), nonce=counter(1))
+    pc = PcLink(KEY, nonce=counter(300))
+    _, cookie = fresh.receive(pc.hello()[:-1], 'bridge', 100.0)
     hello = pc.hello_with_cookie(pc.receive(cookie[:-1]))
-    _, elsewhere = board.receive(hello[:-1], 'bridge:other-port', 100.0)
-    assert isinstance(decode(elsewhere[:-1], KEY), Cookie)
-    _, late = board.receive(hello[:-1], 'bridge', 100.0 + 2 * COOKIE_PERIOD + 0.01)
-    assert isinstance(decode(late[:-1], KEY), Cookie)  # expired: a new cookie, no session
-    _, reply = board.receive(hello[:-1], 'bridge', 100.0 + COOKIE_PERIOD)  # still valid
+    _, reply = fresh.receive(hello[:-1], 'bridge', 100.0 + COOKIE_PERIOD)  # the next period
     assert isinstance(pc.receive(reply[:-1]), HelloReply)
 
 
@@ -292,7 +299,8 @@ def test_a_flood_of_replayed_hellos_from_many_addresses_neither_blocks_nor_is_re
             handshake(board, pc, 'bridge', now=t)
             assert board.peer == 'bridge'
     assert answered <= REPEAT_BURST + 20 * (t - 50.0) + 2 and len(board._pending) == 0
-    assert sent < received / 1000 and board.throttled >= 19_000
+    assert sent < received / 1000 and board.throttled + board.replays_dropped >= 19_000
+    assert board.replays_dropped >= 19_000  # copies dropped unread, no MAC computed
 
 
 def test_pending_handshakes_are_per_address_and_bounded():

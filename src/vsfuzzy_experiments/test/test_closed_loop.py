@@ -36,3 +36,31 @@ def test_soft_switching_on_the_square_is_smoother_and_still_ends_within_two_coun
     counts = np.array([j.radians_per_count for j in model.joints])
     final = np.abs(runs['soft'].theta_ref[-1] - runs['soft'].theta_true[-1]) / counts
     assert np.all(final <= 2.0), final
+
+
+def test_model_feedforward_removes_most_of_the_tracking_error_of_a_tuned_law():
+    """
+    The inverse dynamics of the desired trajectory added to the tuned fuzzy PD, in-process.
+
+    Measured: 400 mm/s square 0.120 -> 0.014 mm^2 s, hexagon with 3.76 kg 37.8 -> 0.010 (the
+    payload in the model): the feedback no longer has to discover inertia and coupling as error.
+    """
+    from scara_model import load_model
+    from vsfuzzy_experiments.experiment import run_in_process, Scenario, tuned_params_file
+    from vsfuzzy_experiments.metrics import compute_metrics
+
+    model = load_model()
+    for name, payload in (('square_400', None), ('hexagon_400', 'paper')):
+        s = Scenario.load(name)
+        if payload:
+            s = s.with_overrides(payload=payload)
+        s = s.with_controller_params(tuned_params_file('fuzzy_pd'))
+        plain = compute_metrics(run_in_process(s, model), model).ise_mm2s
+        ff = compute_metrics(
+            run_in_process(s, model, feedforward=(payload or 'none', 0.05)), model
+        ).ise_mm2s
+        assert ff < 0.2 * plain and ff < 0.03, (name, plain, ff)
+        # Without the payload in the model the feedforward misses its inertia: worse, still a gain.
+        if payload:
+            blind = compute_metrics(run_in_process(s, model, feedforward=('none', 0.05)), model)
+            assert ff < blind.ise_mm2s < plain, (ff, blind.ise_mm2s, plain)

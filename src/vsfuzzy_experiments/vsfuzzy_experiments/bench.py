@@ -22,6 +22,8 @@ loss        the lock-step square across two network namespaces, loss-free and wi
             root)
 tuner       trials per minute per core of the fair tuner (one worker, the default robust
             objective)
+feedforward the tuned laws with and without the model's inverse dynamics added (in-process): ISE
+            beside the floor of half a resolver count
 soak        an hour of simulated lock-step (--soak-seconds): RSS growth of each node after
             warm-up (target <= 5 MB) and the real-time factor at the start and at the end
 """
@@ -50,6 +52,7 @@ SECTIONS = (
     'loss',
     'tuner',
     'live',
+    'feedforward',
     'soak',
 )
 DEFAULT_SECTIONS = tuple(s for s in SECTIONS if s != 'soak')  # an hour: only on request
@@ -662,6 +665,61 @@ def bench_tuner(trials: int = 20) -> None:
     print('  target: 300 trials with --jobs 2 in under 15 minutes')
 
 
+# ---- feedforward
+# ------------------------------------------------------------------------------------
+
+
+def resolver_floor(model, ref) -> float:
+    """
+    Return the ISE [mm^2 s] of a perfect controller: half a resolver count on each joint.
+
+    Mapped through the Jacobian at the desired pose, summed over the whole path.
+    """
+    from scara_model import jacobian
+
+    half = np.array([0.5 * j.radians_per_count for j in model.joints])
+    total = 0.0
+    for th in ref.theta:
+        e = jacobian(model, th[0], th[1]) @ half
+        total += float(e @ e) * 1e6 * ref.sample_time
+    return total
+
+
+def bench_feedforward() -> None:
+    from .experiment import run_in_process, Scenario, tuned_params_file
+    from .metrics import compute_metrics
+
+    model = load_model()
+    print(
+        '\n== feedforward: the tuned laws (not re-tuned) with and without the inverse dynamics of '
+        'the desired trajectory (mid-sample, the payload in the model, Coulomb band 0.05 rad/s), '
+        'in-process'
+    )
+    cases = [('square_200', None), ('square_400', None), ('hexagon_400', None)]
+    cases.append(('hexagon_400', 'paper'))
+    for law in ('fuzzy_pd', 'vsfuzzy', 'pid'):
+        for name, payload in cases:
+            s = Scenario.load(name)
+            if payload:
+                s = s.with_overrides(payload=payload, name=name)
+            s = s.with_controller_params(tuned_params_file(law))
+            ref = s.plan(model)
+            plain = compute_metrics(run_in_process(s, model), model).ise_mm2s
+            ff = compute_metrics(
+                run_in_process(s, model, feedforward=(payload or 'none', 0.05)), model
+            ).ise_mm2s
+            floor = resolver_floor(model, ref)
+            where = f'{name}{" 3.76 kg" if payload else ""}'
+            print(
+                f'  {law:9s} {where:20s} ISE {plain:10.4f} -> {ff:8.4f} mm^2 s with feedforward '
+                f'({ff / floor:4.1f}x the floor {floor:.4f})'
+            )
+            row(
+                f'feedforward, tuned `{law}`, {where}',
+                f'ISE {plain:.4g} → {ff:.4f} mm²·s ({ff / floor:.1f}× the floor {floor:.4f})',
+            )
+
+
 # ---- soak
 # -------------------------------------------------------------------------------------------
 
@@ -840,6 +898,8 @@ def main(args=None) -> int:
         bench_tuner()
     if 'live' in sections:
         bench_live()
+    if 'feedforward' in sections:
+        bench_feedforward()
     if 'soak' in sections:
         bench_soak(options.soak_seconds)
     if options.markdown:

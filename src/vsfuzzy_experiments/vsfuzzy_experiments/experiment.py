@@ -248,15 +248,35 @@ def recorder_spec(
     return NodeSpec('recorder', 'vsfuzzy_experiments', 'record', params, options)
 
 
-def run_in_process(scenario: Scenario, model: ScaraModel, *, surface=None) -> Run:
+def run_in_process(
+    scenario: Scenario,
+    model: ScaraModel,
+    *,
+    surface=None,
+    feedforward: tuple[str, float] | None = None,
+) -> Run:
     """
     Return the scenario with the three cores in one loop.
 
-    What the DDS graph computes, without DDS.
+    What the DDS graph computes, without DDS.  ``feedforward`` (in-process studies only, not yet a
+    controller option over DDS): ``(payload, coulomb_band)`` adds to every law's torque the
+    model's inverse dynamics of the desired trajectory at the middle of each sample
+    (:func:`scara_model.mid_sample_inverse_dynamics`, the payload the model assumes: one of its
+    named payloads), saturated at the torque limits.
     """
     ref = scenario.plan(model)
     plant = build_plant(scenario.sim_parameters(ref), model)
     law = build_controller(scenario.controller, model, surface=surface)
+    tau_ff = None
+    if feedforward is not None:
+        from scara_model import dynamics_params, mid_sample_inverse_dynamics, saturate
+
+        payload, band = feedforward
+        params = dynamics_params(model, model.payload(payload))
+        tau_ff = mid_sample_inverse_dynamics(
+            params, ref.theta, ref.omega, ref.sample_time, coulomb_band=band
+        )
+        limits = model.torque_limits
     n = ref.samples
     meas = np.empty((n, 2))
     true = np.empty((n, 2))
@@ -268,6 +288,8 @@ def run_in_process(scenario: Scenario, model: ScaraModel, *, surface=None) -> Ru
         meas[k] = pos
         true[k] = plant.theta
         tau = law.step(pos, vel, tuple(map(float, ref.theta[k])), tuple(map(float, ref.omega[k])))
+        if tau_ff is not None:
+            tau = tuple(saturate(tau[j] + float(tau_ff[k, j]), limits[j]) for j in (0, 1))
         torque[k] = tau
         d0, d1 = law.diagnostics
         mode[k] = (d0.mode, d1.mode)

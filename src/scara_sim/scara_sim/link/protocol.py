@@ -45,7 +45,9 @@ Handshake (nonces from both sides, the PC's address proven first)
     76), so the board never amplifies; and answers to unproven addresses are rate-limited:
     ``FRESH_RATE`` a second for HELLOs whose nonce the board has not seen before, ``REPEAT_RATE``
     for the rest (replays).  A replay cannot starve the real bridge: each of its HELLOs has a
-    fresh nonce, and nobody without the key can make one.  A HELLO with a valid cookie whose
+    fresh nonce, and nobody without the key can make one; a datagram seen again as a replay is
+    dropped unread (no MAC computed), so a flood of copies costs the board a look-up each.  A HELLO
+    with a valid cookie whose
     handshake is pending gets its reply again; one whose session was opened is a replay.
 
     The PC accepts only a COOKIE, BUSY or HELLO_REPLY that echoes the nonce of one of its last
@@ -709,6 +711,7 @@ class BoardLink(_Counted):
     MAX_PENDING_PER_PEER = HANDSHAKE_WINDOW
     MAX_SEEN = 4096  # nonces remembered: a HELLO whose nonce is among them is a repeat
     MAX_USED = 256  # nonces of opened sessions: their HELLOs are replays
+    MAX_REPLAYS = 256  # datagrams known to be replays, dropped before any MAC is computed
 
     def __init__(
         self,
@@ -731,6 +734,10 @@ class BoardLink(_Counted):
         self._fresh = _Bucket(FRESH_RATE, FRESH_BURST)
         self._repeat = _Bucket(REPEAT_RATE, REPEAT_BURST)
         self._outbox: list[tuple[bytes, Hashable]] = []
+        # The bytes of HELLOs seen again (replays): the same datagram once more costs a dict
+        # look-up, not an HMAC, so a flood of one captured HELLO cannot outrun the board.
+        self._replays: OrderedDict[bytes, float] = OrderedDict()
+        self.replays_dropped = 0
         self.takeovers = 0
         self.cookies = 0  # COOKIE answers sent
         self.throttled = 0  # HELLOs of unproven addresses left unanswered (rate limit)
@@ -749,8 +756,12 @@ class BoardLink(_Counted):
         self, encoded: bytes, peer: Hashable, now: float | None = None
     ) -> tuple[Command | None, bytes | None]:
         now = time.monotonic() if now is None else now
+        seen = self._replays.get(encoded)
+        if seen is not None and now - seen < 2 * COOKIE_PERIOD:
+            self.replays_dropped += 1
+            return None, None
         try:
-            out = self._accept(parse(encoded), peer, now)
+            out = self._accept(parse(encoded), peer, now, encoded)
         except ProtocolError as exc:
             self._reject(exc)
             return None, None
@@ -770,10 +781,10 @@ class BoardLink(_Counted):
             table.popitem(last=False)
         return known
 
-    def _accept(self, raw: RawFrame, peer: Hashable, now: float):
+    def _accept(self, raw: RawFrame, peer: Hashable, now: float, encoded: bytes = b''):
         if raw.mtype == _T_HELLO:
             raw.verify(self.secret)
-            return None, self._hello(raw.message(), peer, now)
+            return None, self._hello(raw.message(), peer, now, encoded)
         if raw.mtype != _T_COMMAND:
             raise ProtocolError('type', f'message type {raw.mtype} is not for the board')
         cur = self.current
@@ -812,7 +823,16 @@ class BoardLink(_Counted):
         self.current = pending
         return raw.message(), None
 
-    def _hello(self, hello: Hello, peer: Hashable, now: float) -> bytes | None:
+    def _note_replay(self, encoded: bytes, now: float) -> None:
+        if encoded:
+            self._replays[encoded] = now
+            self._replays.move_to_end(encoded)
+            while len(self._replays) > self.MAX_REPLAYS:
+                self._replays.popitem(last=False)
+
+    def _hello(
+        self, hello: Hello, peer: Hashable, now: float, encoded: bytes = b''
+    ) -> bytes | None:
         if hello.major != PROTOCOL_VERSION[0]:
             raise ProtocolError('version', f'HELLO for protocol {hello.major}')
         period = int(now // COOKIE_PERIOD)
@@ -824,6 +844,8 @@ class BoardLink(_Counted):
             # An unproven address: a COOKIE (smaller than the HELLO), no state, rate-limited;
             # a HELLO never seen before (the real bridge's) has a budget replays cannot drain.
             repeat = self._remember(self._seen, hello.nonce, self.MAX_SEEN)
+            if repeat:
+                self._note_replay(encoded, now)  # its copies are dropped unread from now on
             if not (self._repeat if repeat else self._fresh).take(now):
                 self.throttled += 1
                 return None
@@ -831,6 +853,7 @@ class BoardLink(_Counted):
             cookie = Cookie(0, hello.nonce, self._cookie(peer, hello.nonce, period))
             return encode(cookie, self.secret)
         if hello.nonce in self._used:
+            self._note_replay(encoded, now)
             raise ProtocolError('replay', 'HELLO of a session that was opened already')
         again = next(
             (p for p in self._pending.values() if p.peer == peer and p.nonce == hello.nonce), None

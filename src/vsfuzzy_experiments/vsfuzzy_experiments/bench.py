@@ -673,15 +673,16 @@ def resolver_floor(model, ref) -> float:
     """
     Return the ISE [mm^2 s] of a perfect controller: half a resolver count on each joint.
 
-    Mapped through the Jacobian at the desired pose, summed over the whole path.
+    Mapped through the Jacobian at the desired pose (the two joints' errors independent:
+    |J1|^2 h1^2 + |J2|^2 h2^2), summed over the whole path.
     """
     from scara_model import jacobian
 
     half = np.array([0.5 * j.radians_per_count for j in model.joints])
     total = 0.0
     for th in ref.theta:
-        e = jacobian(model, th[0], th[1]) @ half
-        total += float(e @ e) * 1e6 * ref.sample_time
+        J = jacobian(model, th[0], th[1])
+        total += float(np.sum((J * half) ** 2)) * 1e6 * ref.sample_time
     return total
 
 

@@ -60,8 +60,11 @@ def peer():
 
 
 def ros2(env, *args, timeout=60):
+    # The list verbs report what discovery found in --spin-time: a loaded host needs longer than
+    # the default second (ros2cli without its daemon has the same trait).
+    spin = ('--spin-time', '3') if 'list' in args else ()
     return subprocess.run(
-        [str(executable_path('vsfuzzy_ros', 'ros2cli')), *args],
+        [str(executable_path('vsfuzzy_ros', 'ros2cli')), *args, *spin],
         env=env,
         capture_output=True,
         text=True,

@@ -75,6 +75,28 @@ def _theta(run: Run) -> np.ndarray:
     return run.theta_true if run.theta_true is not None else run.theta_meas
 
 
+def _worst_corner(run: Run, err: np.ndarray, worst: float, worst_k: int) -> tuple[float, int]:
+    """Return (error, index) of the worst corner so far, with this run's errors around its own."""
+    for k in corner_indices(run.xy_ref):
+        lo, hi = max(0, k - 10), k + 11
+        if err[lo:hi].max() > worst:
+            worst, worst_k = float(err[lo:hi].max()), k
+    return worst, worst_k
+
+
+def _path_axes(path_ax, zoom, corner, half: float, label: str) -> None:
+    """Zoom on ``corner`` [mm] by +-``half`` mm; both axes equal-scaled, labelled in mm."""
+    cx, cy = corner
+    zoom.set_xlim(cx - half, cx + half)
+    zoom.set_ylim(cy - half, cy + half)
+    zoom.set_title(f'{label} ({cx:.0f}, {cy:.0f}) mm, ±{half:.2g} mm', fontsize=9)
+    for a in (path_ax, zoom):
+        a.set_aspect('equal', adjustable='box')
+        a.set_xlabel('x [mm]')
+        a.set_ylabel('y [mm]')
+        a.grid(alpha=0.3)
+
+
 def plot_errors(runs: Sequence[Run], path: Path, title: str = '') -> Path:
     fig, axes = plt.subplots(2, 1, figsize=(10, 7.5), sharex=True, layout='constrained')
     for j, ax in enumerate(axes):
@@ -120,22 +142,9 @@ def plot_xy(runs: Sequence[Run], model: ScaraModel, path: Path, title: str = '')
         for a in (ax, zoom):
             a.plot(x * 1e3, y * 1e3, color=_colour(run, i), lw=1.1, label=_label(run))
         err = np.hypot(*cartesian_error(model, run.xy_ref, th).T)
-        corners = corner_indices(run.xy_ref)
-        for k in corners:
-            a, b = max(0, k - 10), k + 11
-            if err[a:b].max() > worst:
-                worst, worst_k = err[a:b].max(), k
-    cx, cy = ref[worst_k]
-    half = max(3.0 * worst * 1e3, 0.5)
-    zoom.set_xlim(cx - half, cx + half)
-    zoom.set_ylim(cy - half, cy + half)
-    zoom.set_title(f'corner at ({cx:.0f}, {cy:.0f}) mm, ±{half:.2f} mm', fontsize=10)
+        worst, worst_k = _worst_corner(run, err, worst, worst_k)
+    _path_axes(ax, zoom, ref[worst_k], max(3.0 * worst * 1e3, 0.5), 'corner at')
     ax.set_title('tool path', fontsize=10)
-    for a in (ax, zoom):
-        a.set_aspect('equal', adjustable='box')
-        a.set_xlabel('x [mm]')
-        a.set_ylabel('y [mm]')
-        a.grid(alpha=0.3)
     fig.suptitle(title or 'Desired and actual tool path')
     _legend_below(fig, [ax])
     save_figure(fig, path)
@@ -189,21 +198,9 @@ def plot_demo(runs: Sequence[Run], model: ScaraModel, path: Path) -> Path:
         for a in (xy, zoom):
             a.plot(x * 1e3, y * 1e3, color=_colour(run, i), lw=1.2, label=label)
         err.semilogy(run.t, np.maximum(e, 1e-4), color=_colour(run, i), lw=0.9)
-        for k in corner_indices(run.xy_ref):
-            lo, hi = max(0, k - 10), k + 11
-            if e[lo:hi].max() > worst:
-                worst, worst_k = e[lo:hi].max(), k
-    cx, cy = ref[worst_k]
-    half = max(1.5 * worst, 0.5)
-    zoom.set_xlim(cx - half, cx + half)
-    zoom.set_ylim(cy - half, cy + half)
-    zoom.set_title(f'the worst corner, ({cx:.0f}, {cy:.0f}) mm, ±{half:.1f} mm', fontsize=9)
+        worst, worst_k = _worst_corner(run, e, worst, worst_k)
+    _path_axes(xy, zoom, ref[worst_k], max(1.5 * worst, 0.5), 'the worst corner,')
     xy.set_title('tool path, 200 mm/s square', fontsize=10)
-    for a in (xy, zoom):
-        a.set_aspect('equal', adjustable='box')
-        a.set_xlabel('x [mm]')
-        a.set_ylabel('y [mm]')
-        a.grid(alpha=0.3)
     err.set_xlabel('time [s]')
     err.set_ylabel('tracking error [mm]')
     err.grid(alpha=0.3, which='both')

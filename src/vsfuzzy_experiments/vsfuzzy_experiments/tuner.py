@@ -296,12 +296,24 @@ def _sampler(settings: TuneSettings, worker: int):
     raise ValueError(f"sampler must be 'tpe' or 'cmaes', got '{settings.sampler}'")
 
 
+def database_url(url: str) -> str:
+    """
+    Return a storage URL with this project's PostgreSQL driver (psycopg2, pinned).
+
+    ``postgresql://`` names no driver and SQLAlchemy 2.1 picks psycopg 3 for it, which is not
+    installed; ``postgresql+DRIVER://`` is kept as given.
+    """
+    if url.startswith(('postgresql://', 'postgres://')):
+        return 'postgresql+psycopg2://' + url.split('://', 1)[1]
+    return url
+
+
 def storage_for(url: str):
     """Return the Optuna storage: a journal file (a path), or any storage URL (sqlite:///...)."""
     import optuna
 
     if '://' in url:
-        return url
+        return database_url(url)
     from optuna.storages.journal import JournalFileBackend
 
     return optuna.storages.JournalStorage(JournalFileBackend(str(url)))
@@ -329,7 +341,7 @@ def check_storage(url: str) -> None:
     from sqlalchemy.exc import ArgumentError, NoSuchModuleError, SQLAlchemyError
 
     try:
-        engine = sqlalchemy.create_engine(url)
+        engine = sqlalchemy.create_engine(database_url(url))
     except NoSuchModuleError:
         raise StorageError(
             f"storage {url}: unknown database scheme '{url.split('://')[0]}' (a journal file "

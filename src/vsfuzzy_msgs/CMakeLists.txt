@@ -12,6 +12,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ControllerState.msg"
   "msg/TipDisturbance.msg"
   "msg/PlannerStatus.msg"
+  "msg/JointAcceleration.msg"
   "srv/ResetSim.srv"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
 )

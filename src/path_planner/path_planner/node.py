@@ -3,7 +3,9 @@ The planner node: a validated path streamed as joint references, one per sample.
 
     ros2 run path_planner planner [--ros-args -p path:=hexagon -p v_max:=0.4 ...]
 
-Publishes ``joint_reference`` (sensor_msgs/JointState: theta_d, theta_dot_d),
+Publishes ``joint_reference`` (sensor_msgs/JointState: theta_d, theta_dot_d) and, with the same
+stamp, ``joint_reference_acceleration`` (vsfuzzy_msgs/JointAcceleration: the mean desired
+acceleration over the sample, for the controller's feedforward),
 ``cartesian_reference`` (geometry_msgs/PointStamped), ``planned_path`` (nav_msgs/Path, transient
 local, before streaming starts) and ``planner_status`` (vsfuzzy_msgs/PlannerStatus, transient
 local).  Services ``~/start`` and ``~/stop`` (std_srvs/Trigger).
@@ -25,7 +27,7 @@ from rosgraph_msgs.msg import Clock
 from scara_model import forward_kinematics, load_model
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
-from vsfuzzy_msgs.msg import PlannerStatus
+from vsfuzzy_msgs.msg import JointAcceleration, PlannerStatus
 from vsfuzzy_params import ParameterError
 from vsfuzzy_ros import qos
 from vsfuzzy_ros.joint_state import (
@@ -62,6 +64,9 @@ class PlannerNode(Node):
             self, SPECS, self.values, check=self._check_parameters, apply=self._apply_parameters
         )
         self.pub_ref = self.create_publisher(JointState, 'joint_reference', qos.STREAM)
+        self.pub_acc = self.create_publisher(
+            JointAcceleration, 'joint_reference_acceleration', qos.STREAM
+        )
         self.pub_xy = self.create_publisher(PointStamped, 'cartesian_reference', qos.STREAM)
         self.pub_path = self.create_publisher(Path, 'planned_path', qos.LATCHED)
         self.create_service(Trigger, '~/start', self._on_start)
@@ -210,6 +215,10 @@ class PlannerNode(Node):
         stamp = ns_to_stamp(stamp_ns)
         velocity = ref.omega[index] if moving else (0.0, 0.0)
         self.pub_ref.publish(make_joint_state(self.names, stamp, ref.theta[index], velocity))
+        acc = JointAcceleration(name=list(self.names))
+        acc.header.stamp = stamp
+        acc.acceleration = [float(a) for a in ref.alpha[index]] if moving else [0.0, 0.0]
+        self.pub_acc.publish(acc)
         point = PointStamped()
         point.header.stamp = stamp
         point.header.frame_id = 'base_link'

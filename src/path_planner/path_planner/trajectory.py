@@ -19,6 +19,7 @@ Times in s, lengths in m, angles in rad.  No ROS import.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 import math
 from typing import Sequence
 
@@ -221,6 +222,17 @@ class Reference:
     @property
     def samples(self) -> int:
         return len(self.t)
+
+    @cached_property
+    def alpha(self) -> np.ndarray:
+        """
+        (N, 2) rad/s^2: the mean acceleration over each sample, (omega[k+1] - omega[k]) / T.
+
+        What a torque held over [kT, (k+1)T] must produce; 0 at the last sample (it holds).
+        """
+        out = np.zeros_like(self.omega)
+        out[:-1] = np.diff(self.omega, axis=0) / self.sample_time
+        return out
 
     @property
     def duration(self) -> float:

@@ -51,3 +51,9 @@
       derivative: error        # error | measurement
       anti_windup: conditional # conditional | back_calculation | none
       tracking_time: [0.05, 0.05]   # s, back-calculation time constant
+    # Model-based feedforward (every law): none | model.  model adds the robot model's inverse
+    # dynamics of the desired trajectory (joint_reference_acceleration from the planner).
+    feedforward:
+      mode: none
+      payload: none            # the payload the model assumes: none | paper (the model's names)
+      coulomb_band: 0.05       # rad/s: Coulomb friction smoothed as tanh(omega / band)

@@ -15,12 +15,13 @@ known, and the law restarts from scratch when valid data returns.
 
 from __future__ import annotations
 
+import math
 import time
 
 from rclpy.node import Node
 from scara_model import load_model
 from sensor_msgs.msg import JointState
-from vsfuzzy_msgs.msg import ControllerState, JointControlState
+from vsfuzzy_msgs.msg import ControllerState, JointAcceleration, JointControlState
 from vsfuzzy_params import ParameterError
 from vsfuzzy_ros import qos
 from vsfuzzy_ros.joint_state import (
@@ -33,7 +34,15 @@ from vsfuzzy_ros.node import run, StartupError
 from vsfuzzy_ros.params import declare_parameters, LiveParameters
 
 from .controllers import FuzzyController, PidController
-from .pairing import DUPLICATE, InputRejected, LockstepPairing, ReferenceBuffer
+from .feedforward import WithFeedforward
+from .pairing import (
+    AccelerationMatcher,
+    DUPLICATE,
+    InputRejected,
+    LockstepPairing,
+    RecentAccelerations,
+    ReferenceBuffer,
+)
 from .settings import (
     build_controller,
     default_parameters,
@@ -47,6 +56,9 @@ from .settings import (
 THROTTLE_S = 2.0
 # Real time: a longer gap is treated as 10 samples (the law restarts after a rejection anyway).
 MAX_DT_SAMPLES = 10
+# |desired acceleration| beyond which a joint_reference_acceleration is refused [rad/s^2] (the
+# motors reach a few hundred at their torque limits).
+MAX_ACCELERATION = 1e5
 
 
 class ControllerNode(Node):
@@ -77,16 +89,27 @@ class ControllerNode(Node):
         self.pub_state = self.create_publisher(ControllerState, 'controller_state', qos.STREAM)
         self.create_subscription(JointState, 'joint_states', self._on_state, qos.CONTROL)
         self.create_subscription(JointState, 'joint_reference', self._on_reference, qos.CONTROL)
+        self.feedforward = isinstance(self.law, WithFeedforward)
+        if self.feedforward:  # the reference's acceleration, for the model's feedforward
+            self.create_subscription(
+                JointAcceleration,
+                'joint_reference_acceleration',
+                self._on_acceleration,
+                qos.CONTROL,
+            )
 
         self.ns_per_sample = int(round(self.model.sample_time * 1e9))
         self.pairing = LockstepPairing(self.values['pairing_window'], self.ns_per_sample)
         self.references = ReferenceBuffer()
+        self.matcher = AccelerationMatcher(self.values['pairing_window'])
+        self.accelerations = RecentAccelerations()
         self.guard = input_guard(self.values, self.model)
         self._window_ns = self.values['pairing_window'] * self.ns_per_sample
         self.last_state_stamp = -1
         self.rejected = 0
         self.answered = 0
         self.duplicates = 0
+        self.missing_accelerations = 0
         self._law_fresh = True
         self._last_answered = 0
         self._last_command: JointState | None = None
@@ -104,18 +127,20 @@ class ControllerNode(Node):
     def _apply_parameters(self, values, changed) -> None:
         self.values = values
         self.pairing.window = self.values['pairing_window']
+        self.matcher.window = self.values['pairing_window']
         self._window_ns = self.values['pairing_window'] * self.ns_per_sample
         self.guard = input_guard(self.values, self.model)
         # Scaling, thresholds and gains act from the next sample; the law keeps its state (errors
         # and integrals are in physical units), so the change is bumpless.
-        if isinstance(self.law, FuzzyController):
-            self.law.configure(
+        law = self.law.law if isinstance(self.law, WithFeedforward) else self.law
+        if isinstance(law, FuzzyController):
+            law.configure(
                 axes=fuzzy_axes(self.values),
                 error_rate_source=self.values['error_rate_source'],
                 switching_mode=self.values['switching.mode'],
             )
-        elif isinstance(self.law, PidController):
-            self.law.configure(
+        elif isinstance(law, PidController):
+            law.configure(
                 gains=pid_gains(self.values),
                 derivative=self.values['pid.derivative'],
                 anti_windup=self.values['pid.anti_windup'],
@@ -212,10 +237,41 @@ class ControllerNode(Node):
                     )
                 self.references.add(stamp, pos, vel)
                 return
-            pair = self.pairing.add_reference(stamp, (pos, vel, stamp))
+            ref = (pos, vel, stamp)
+            if self.feedforward:
+                if stamp == self.pairing.last_answered:
+                    return  # a re-published reference of the answered sample
+                ref = self.matcher.reference(stamp, ref)
+                if ref is None:
+                    return  # waiting for its acceleration
+            self._pair_reference(stamp, ref)
         except InputRejected as exc:
             self._reject('joint_reference', str(exc), None)
+
+    def _on_acceleration(self, msg: JointAcceleration) -> None:
+        stamp = stamp_to_ns(msg.header.stamp)
+        acc = tuple(msg.acceleration)
+        if len(acc) != 2 or not all(math.isfinite(a) and abs(a) < MAX_ACCELERATION for a in acc):
+            self._reject(
+                'joint_reference_acceleration',
+                f'{len(acc)} values, expected 2 finite ones below {MAX_ACCELERATION:g} rad/s^2',
+                None,
+            )
             return
+        if not self.lockstep:
+            self.accelerations.add(stamp, acc)
+            return
+        if stamp == self.pairing.last_answered:
+            return
+        ref = self.matcher.acceleration(stamp, acc)
+        if ref is not None:
+            try:
+                self._pair_reference(stamp, ref)
+            except InputRejected as exc:
+                self._reject('joint_reference', str(exc), None)
+
+    def _pair_reference(self, stamp: int, ref: tuple) -> None:
+        pair = self.pairing.add_reference(stamp, ref)
         if pair is not None:
             state = pair.state
             self._answer(state[2], stamp, state[0], state[1], pair.reference)
@@ -236,17 +292,25 @@ class ControllerNode(Node):
             )
         self._last_answered = stamp_ns
         t0 = time.perf_counter()
-        tau = self.law.step(pos, vel, ref[0], ref[1], dt)
+        if self.feedforward:
+            acc = ref[3] if len(ref) > 3 else self.accelerations.at(ref[2])
+            # Real time, no acceleration received yet for this reference: none assumed (counted).
+            if acc is None:
+                self.missing_accelerations += 1
+                acc = (0.0, 0.0)
+            tau = self.law.step(pos, vel, ref[0], ref[1], dt, acc)
+        else:
+            tau = self.law.step(pos, vel, ref[0], ref[1], dt)
         compute = time.perf_counter() - t0
         self._last_command = make_joint_state(self.names, stamp_msg, effort=tau)
         self.pub_cmd.publish(self._last_command)
         self.answered += 1
-        self.pub_state.publish(self._state_message(stamp_msg, pos, vel, ref, compute))
+        self.pub_state.publish(self._state_message(stamp_msg, pos, vel, ref, tau, compute))
 
     def _publish_zero(self, stamp_ns: int) -> None:
         self.pub_cmd.publish(make_joint_state(self.names, stamp_ns, effort=(0.0, 0.0)))
 
-    def _state_message(self, stamp_msg, pos, vel, ref, compute: float) -> ControllerState:
+    def _state_message(self, stamp_msg, pos, vel, ref, tau, compute: float) -> ControllerState:
         msg = ControllerState(
             controller=self.law.name, compute_time=compute, rejected_inputs=self.rejected
         )
@@ -269,7 +333,7 @@ class ControllerNode(Node):
                     scaled_error_rate=d.scaled_error_rate,
                     scaled_error_integral=d.scaled_error_integral,
                     output=d.output,
-                    torque=d.torque,
+                    torque=tau[i],  # the command: feedback and feedforward
                     saturated=d.saturated,
                 )
             )

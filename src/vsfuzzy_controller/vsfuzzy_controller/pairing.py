@@ -8,6 +8,9 @@ What the controller node decides about its inputs, as pure classes (no rclpy, no
   sample): the node re-sends the same command, so lost messages cost a retry, not the run.
 * :class:`ReferenceBuffer`: real time, the reference at a state's stamp (interpolated between the
   references around it, or the newest one when it is fresh enough).
+* :class:`AccelerationMatcher`: with feedforward, a reference reaches the pairing only together
+  with its acceleration (joint_reference_acceleration, the same stamp), in whichever order the two
+  arrive; :class:`RecentAccelerations` is its real-time counterpart.
 * :class:`InputGuard`: physical plausibility — positions beyond the joint limits plus a margin,
   speeds beyond a multiple of the speed limits, references outside the joint limits.
 """
@@ -24,6 +27,8 @@ __all__ = [
     'Pair',
     'LockstepPairing',
     'ReferenceBuffer',
+    'AccelerationMatcher',
+    'RecentAccelerations',
     'InputGuard',
     'DUPLICATE',
 ]
@@ -183,6 +188,56 @@ class ReferenceBuffer:
             tuple(x + w * (y - x) for x, y in zip(a[1], b[1])),
             stamp,
         )
+
+
+class AccelerationMatcher:
+    """
+    Joins a reference and its acceleration by stamp; each side waits (at most ``window``).
+
+    ``reference(stamp, ref)`` and ``acceleration(stamp, acc)`` return ``(*ref, acc)`` once both
+    are there, else None.
+    """
+
+    def __init__(self, window: int) -> None:
+        self.window = window
+        self.references: OrderedDict[int, tuple] = OrderedDict()
+        self.accelerations: OrderedDict[int, tuple] = OrderedDict()
+        self.dropped = 0
+
+    def _join(self, stamp: int, item, mine: OrderedDict, other: OrderedDict):
+        partner = other.pop(stamp, None)
+        if partner is not None:
+            return partner, item
+        mine[stamp] = item
+        while len(mine) > self.window:
+            mine.popitem(last=False)
+            self.dropped += 1
+        return None
+
+    def reference(self, stamp: int, ref: tuple):
+        joined = self._join(stamp, ref, self.references, self.accelerations)
+        return None if joined is None else (*ref, joined[0])
+
+    def acceleration(self, stamp: int, acc: tuple):
+        joined = self._join(stamp, acc, self.accelerations, self.references)
+        return None if joined is None else (*joined[0], acc)
+
+
+class RecentAccelerations:
+    """Real time: the acceleration of the newest reference at or before a stamp."""
+
+    def __init__(self, size: int = 400) -> None:
+        self.items: OrderedDict[int, tuple] = OrderedDict()
+        self.size = size
+
+    def add(self, stamp: int, acc: tuple) -> None:
+        self.items[stamp] = acc
+        while len(self.items) > self.size:
+            self.items.popitem(last=False)
+
+    def at(self, stamp: int):
+        newest = max((s for s in self.items if s <= stamp), default=None)
+        return None if newest is None else self.items[newest]
 
 
 class InputGuard:

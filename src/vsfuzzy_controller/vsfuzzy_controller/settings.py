@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from scara_model import ScaraModel
+from scara_model import load_model, ScaraModel
 from vsfuzzy_params import packaged_parameters, ParameterError, ParamSpec, validate
 
 from .controllers import (
@@ -41,6 +41,8 @@ __all__ = [
 ]
 
 CONTROLLERS = ('vsfuzzy', 'fuzzy_pd', 'pid')
+# The model's named payloads (its YAML), the choices of feedforward.payload.
+FEEDFORWARD_PAYLOADS = tuple(load_model().payloads)
 
 SPECS = (
     ParamSpec(
@@ -285,6 +287,28 @@ SPECS = (
         length=2,
         lo_exclusive=True,
     ),
+    ParamSpec(
+        'feedforward.mode',
+        'string',
+        "none: the law's feedback alone; model: plus the model's inverse dynamics of the desired "
+        'trajectory at the middle of each sample (needs joint_reference_acceleration)',
+        choices=('none', 'model'),
+    ),
+    ParamSpec(
+        'feedforward.payload',
+        'string',
+        "The payload the feedforward model assumes (one of the robot model's named payloads)",
+        choices=FEEDFORWARD_PAYLOADS,
+    ),
+    ParamSpec(
+        'feedforward.coulomb_band',
+        'double',
+        "Speed [rad/s] over which the feedforward's Coulomb friction goes from 0 to its full "
+        'value (tanh(omega / band))',
+        lo=0.0,
+        hi=10.0,
+        lo_exclusive=True,
+    ),
 )
 
 # Changing these at runtime would need a new surface or a jump in the law: refused while running.
@@ -292,6 +316,9 @@ RUNTIME_FIXED = frozenset(
     {
         'controller',
         'timing',
+        'feedforward.mode',
+        'feedforward.payload',
+        'feedforward.coulomb_band',
         'surface',
         'fine_step',
         'rules_file',
@@ -383,6 +410,18 @@ def build_controller(values: Mapping[str, Any], model: ScaraModel, *, surface=No
     ``surface`` reuses prebuilt tables.
     """
     values = validate(SPECS, {**default_parameters(), **values})
+    law = _feedback_law(values, model, surface)
+    if values['feedforward.mode'] == 'model':
+        from .feedforward import ModelFeedforward, WithFeedforward
+
+        ff = ModelFeedforward(
+            model, values['feedforward.payload'], values['feedforward.coulomb_band']
+        )
+        return WithFeedforward(law, ff, model.torque_limits)
+    return law
+
+
+def _feedback_law(values: Mapping[str, Any], model: ScaraModel, surface) -> Controller:
     name = values['controller']
     limits = model.torque_limits
     if name == 'pid':

@@ -56,11 +56,13 @@ def test_model_feedforward_removes_most_of_the_tracking_error_of_a_tuned_law():
             s = s.with_overrides(payload=payload)
         s = s.with_controller_params(tuned_params_file('fuzzy_pd'))
         plain = compute_metrics(run_in_process(s, model), model).ise_mm2s
-        ff = compute_metrics(
-            run_in_process(s, model, feedforward=(payload or 'none', 0.05)), model
-        ).ise_mm2s
+        s.controller.update(
+            {'feedforward.mode': 'model', 'feedforward.payload': payload or 'none'}
+        )
+        ff = compute_metrics(run_in_process(s, model), model).ise_mm2s
         assert ff < 0.2 * plain and ff < 0.03, (name, plain, ff)
         # Without the payload in the model the feedforward misses its inertia: worse, still a gain.
         if payload:
-            blind = compute_metrics(run_in_process(s, model, feedforward=('none', 0.05)), model)
-            assert ff < blind.ise_mm2s < plain, (ff, blind.ise_mm2s, plain)
+            s.controller['feedforward.payload'] = 'none'
+            blind = compute_metrics(run_in_process(s, model), model).ise_mm2s
+            assert ff < blind < plain, (ff, blind, plain)

@@ -63,3 +63,35 @@ def test_conventional_leaves_a_steady_state_error_the_proposed_removes(model, tm
     assert abs(proposed[0]) < 0.2 * abs(conventional[0])  # >= 80 % removed
     assert abs(proposed[0]) < 3 * model.joints[0].radians_per_count
     assert abs(proposed[1]) < 3 * model.joints[1].radians_per_count
+
+
+def test_feedforward_over_dds_equals_in_process_and_is_recorded(model, tmp_path):
+    """
+    The planner's joint_reference_acceleration reaches the controller with every sample.
+
+    With feedforward.mode: model the DDS graph computes what the in-process loop computes, bit
+    for bit, and the bag holds the accelerations beside the references.
+    """
+    from rosbags.highlevel import AnyReader
+    from vsfuzzy_experiments.experiment import tuned_params_file
+
+    s = Scenario.load('square_400').with_controller_params(tuned_params_file('fuzzy_pd'))
+    s.controller['feedforward.mode'] = 'model'
+    dds = run_over_dds(s, model, tmp_path / 'ff', domain_id=next(fresh_domain_ids()))
+    local = run_in_process(s, model)
+    assert np.array_equal(dds.torque, local.torque)
+    assert np.array_equal(dds.theta_true, local.theta_true)
+    ise = compute_metrics(dds, model).ise_mm2s
+    assert ise < 0.03, ise  # 0.120 without the feedforward
+    with AnyReader([tmp_path / 'ff']) as reader:
+        count = sum(1 for c in reader.connections if c.topic == '/joint_reference_acceleration')
+        assert count == 1
+        n = sum(
+            1
+            for _ in reader.messages(
+                connections=[
+                    c for c in reader.connections if c.topic == '/joint_reference_acceleration'
+                ]
+            )
+        )
+    assert n >= dds.samples

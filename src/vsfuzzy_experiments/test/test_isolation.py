@@ -44,13 +44,18 @@ def test_experiment_on_a_domain_another_run_holds_stops_before_anything_starts(t
     assert not list(tmp_path.iterdir())  # no output folder, no process started
 
 
-# A node that is not part of the run, on the run's domain (a second run's sim, a user's node).
+# A node that is not part of the run, on the run's domain: a second run's sim, publishing.
 STRANGER = textwrap.dedent("""
     import time, rclpy
+    from sensor_msgs.msg import JointState
     rclpy.init()
     node = rclpy.create_node('sim')
+    pub = node.create_publisher(JointState, 'joint_states', 10)
     print('up', flush=True)
-    time.sleep(60)
+    end = time.monotonic() + 60
+    while time.monotonic() < end:
+        pub.publish(JointState(name=['base_joint', 'upper_joint'], position=[0.0, 0.0]))
+        time.sleep(0.05)
 """)
 
 
@@ -70,7 +75,8 @@ def test_a_node_the_run_did_not_start_stops_it_with_an_error(tmp_path):
         assert stranger.stdout.readline().strip() == 'up'
         with pytest.raises(
             RuntimeError,
-            match=rf'node\(s\) /sim on ROS domain {domain} were not started by this run',
+            # Whichever the graph shows first: a second /sim, or a second joint_states writer.
+            match=rf'(node\(s\) /sim|publishers this run did not start) on ROS domain {domain}',
         ):
             run_over_dds(
                 Scenario.load('square_200'), load_model(), tmp_path / 'bag', domain_id=domain

@@ -696,23 +696,26 @@ def bench_feedforward() -> None:
         'the desired trajectory (mid-sample, the payload in the model, Coulomb band 0.05 rad/s), '
         'in-process'
     )
-    cases = [('square_200', None), ('square_400', None), ('hexagon_400', None)]
-    cases.append(('hexagon_400', 'paper'))
+    # (scenario, payload in the arm, payload the model assumes)
+    cases = [('square_200', None, 'none'), ('square_400', None, 'none')]
+    cases += [('hexagon_400', None, 'none'), ('hexagon_400', 'paper', 'paper')]
+    cases.append(('hexagon_400', 'paper', 'none'))  # a payload the model does not know
     for law in ('fuzzy_pd', 'vsfuzzy', 'pid'):
-        for name, payload in cases:
+        for name, payload, assumed in cases:
             s = Scenario.load(name)
             if payload:
                 s = s.with_overrides(payload=payload, name=name)
             s = s.with_controller_params(tuned_params_file(law))
             ref = s.plan(model)
             plain = compute_metrics(run_in_process(s, model), model).ise_mm2s
-            ff = compute_metrics(
-                run_in_process(s, model, feedforward=(payload or 'none', 0.05)), model
-            ).ise_mm2s
+            s.controller.update({'feedforward.mode': 'model', 'feedforward.payload': assumed})
+            ff = compute_metrics(run_in_process(s, model), model).ise_mm2s
             floor = resolver_floor(model, ref)
-            where = f'{name}{" 3.76 kg" if payload else ""}'
+            where = name
+            if payload:
+                where += ' 3.76 kg' + (', not in the model' if assumed == 'none' else '')
             print(
-                f'  {law:9s} {where:20s} ISE {plain:10.4f} -> {ff:8.4f} mm^2 s with feedforward '
+                f'  {law:9s} {where:37s} ISE {plain:10.4f} -> {ff:8.4f} mm^2 s with feedforward '
                 f'({ff / floor:4.1f}x the floor {floor:.4f})'
             )
             row(

@@ -248,35 +248,19 @@ def recorder_spec(
     return NodeSpec('recorder', 'vsfuzzy_experiments', 'record', params, options)
 
 
-def run_in_process(
-    scenario: Scenario,
-    model: ScaraModel,
-    *,
-    surface=None,
-    feedforward: tuple[str, float] | None = None,
-) -> Run:
+def run_in_process(scenario: Scenario, model: ScaraModel, *, surface=None) -> Run:
     """
     Return the scenario with the three cores in one loop.
 
-    What the DDS graph computes, without DDS.  ``feedforward`` (in-process studies only, not yet a
-    controller option over DDS): ``(payload, coulomb_band)`` adds to every law's torque the
-    model's inverse dynamics of the desired trajectory at the middle of each sample
-    (:func:`scara_model.mid_sample_inverse_dynamics`, the payload the model assumes: one of its
-    named payloads), saturated at the torque limits.
+    What the DDS graph computes, without DDS (with ``feedforward.mode: model`` the law also gets
+    each sample's desired acceleration, as the controller node gets it from the planner).
     """
+    from vsfuzzy_controller.feedforward import WithFeedforward
+
     ref = scenario.plan(model)
     plant = build_plant(scenario.sim_parameters(ref), model)
     law = build_controller(scenario.controller, model, surface=surface)
-    tau_ff = None
-    if feedforward is not None:
-        from scara_model import dynamics_params, mid_sample_inverse_dynamics, saturate
-
-        payload, band = feedforward
-        params = dynamics_params(model, model.payload(payload))
-        tau_ff = mid_sample_inverse_dynamics(
-            params, ref.theta, ref.omega, ref.sample_time, coulomb_band=band
-        )
-        limits = model.torque_limits
+    alpha = ref.alpha if isinstance(law, WithFeedforward) else None
     n = ref.samples
     meas = np.empty((n, 2))
     true = np.empty((n, 2))
@@ -287,9 +271,11 @@ def run_in_process(
         pos, vel = plant.measure()
         meas[k] = pos
         true[k] = plant.theta
-        tau = law.step(pos, vel, tuple(map(float, ref.theta[k])), tuple(map(float, ref.omega[k])))
-        if tau_ff is not None:
-            tau = tuple(saturate(tau[j] + float(tau_ff[k, j]), limits[j]) for j in (0, 1))
+        theta_d, omega_d = tuple(map(float, ref.theta[k])), tuple(map(float, ref.omega[k]))
+        if alpha is None:
+            tau = law.step(pos, vel, theta_d, omega_d)
+        else:
+            tau = law.step(pos, vel, theta_d, omega_d, None, tuple(map(float, alpha[k])))
         torque[k] = tau
         d0, d1 = law.diagnostics
         mode[k] = (d0.mode, d1.mode)
@@ -488,6 +474,10 @@ def expected_nodes(specs) -> Counter:
     return Counter(name for spec in specs for name in PROCESS_NODES[spec.name])
 
 
+# Each control topic has one writer in a run: a second one is another run's node (or a user's).
+SINGLE_WRITER_TOPICS = {'/joint_states': 1, '/joint_reference': 1, '/joint_commands': 1}
+
+
 def check_no_strangers(watch: GraphWatch, expected, name: str, domain_id: int) -> None:
     """Stop the run (RuntimeError) when a node it did not start is on its domain."""
     extra = watch.strangers(expected)
@@ -496,6 +486,12 @@ def check_no_strangers(watch: GraphWatch, expected, name: str, domain_id: int) -
             f'{name}: stopped: node(s) {", ".join(extra)} on ROS domain {domain_id} were not '
             'started by this run (another run, or a node of yours, on the same domain): its '
             'samples would mix with theirs'
+        )
+    writers = watch.extra_publishers(SINGLE_WRITER_TOPICS)
+    if writers:
+        raise RuntimeError(
+            f'{name}: stopped: publishers this run did not start on ROS domain {domain_id} '
+            f'({"; ".join(writers)}): another run, or a node of yours, on the same domain'
         )
 
 

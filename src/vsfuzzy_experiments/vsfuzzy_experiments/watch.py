@@ -87,6 +87,21 @@ class GraphWatch:
         seen[f'/{self.node.get_name()}'] -= 1  # the runner itself
         return sorted((seen - Counter(expected)).elements())
 
+    def extra_publishers(self, expected: dict[str, int]) -> list[str]:
+        """
+        Return 'topic: node, ...' for each topic with more publishers than ``expected[topic]``.
+
+        Two nodes of one name may be listed once by the graph; two writers on joint_states are
+        two writers.
+        """
+        out = []
+        for topic, count in expected.items():
+            infos = self.node.get_publishers_info_by_topic(topic)
+            if len(infos) > count:
+                who = sorted({f'{i.node_namespace.rstrip("/")}/{i.node_name}' for i in infos})
+                out.append(f'{topic}: {len(infos)} publishers ({", ".join(who)})')
+        return out
+
     def endpoints(self, topic: str) -> tuple[int, int]:
         """Return (publishers, subscribers) of ``topic`` that this node has discovered."""
         return self.node.count_publishers(topic), self.node.count_subscribers(topic)

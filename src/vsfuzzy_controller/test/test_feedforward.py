@@ -1,0 +1,58 @@
+"""Model feedforward (pure): the model's inverse dynamics added to any law, and its pairing."""
+
+import pytest
+from scara_model import dynamics_params, inverse_dynamics, load_model
+from vsfuzzy_controller.feedforward import ModelFeedforward, WithFeedforward
+from vsfuzzy_controller.pairing import AccelerationMatcher, RecentAccelerations
+from vsfuzzy_controller.settings import build_controller
+
+MODEL = load_model()
+
+
+def test_the_feedforward_is_the_inverse_dynamics_at_the_middle_of_the_sample():
+    ff = ModelFeedforward(MODEL, 'paper', 0.05)
+    theta, omega, alpha = (0.4, 1.2), (0.7, -1.1), (20.0, -35.0)
+    T = MODEL.sample_time
+    mid_theta = (0.4 + 0.5 * T * 0.7, 1.2 - 0.5 * T * 1.1)
+    mid_omega = (0.7 + 0.5 * T * 20.0, -1.1 - 0.5 * T * 35.0)
+    expected = inverse_dynamics(
+        dynamics_params(MODEL, MODEL.payload('paper')), mid_theta, mid_omega, alpha
+    )
+    assert ff.torque(theta, omega, alpha) == pytest.approx(expected, abs=1e-12)
+    assert ModelFeedforward(MODEL).torque((0.3, 1.0), (0.0, 0.0), (0.0, 0.0)) == (0.0, 0.0)
+    with pytest.raises(ValueError, match="payload 'brick'"):
+        ModelFeedforward(MODEL, 'brick')
+    with pytest.raises(ValueError, match='coulomb_band'):
+        ModelFeedforward(MODEL, 'none', 0.0)
+
+
+@pytest.mark.parametrize('law', ['vsfuzzy', 'fuzzy_pd', 'pid'])
+def test_every_law_takes_the_feedforward_and_the_sum_stays_within_the_limits(law):
+    plain = build_controller({'controller': law}, MODEL)
+    with_ff = build_controller({'controller': law, 'feedforward.mode': 'model'}, MODEL)
+    assert isinstance(with_ff, WithFeedforward) and with_ff.name == plain.name
+    args = ((0.1, 0.2), (0.0, 0.0), (0.1002, 0.2001), (0.5, -0.4))
+    fb = plain.step(*args)
+    alpha = (30.0, -50.0)
+    tau = with_ff.step(*args, None, alpha)
+    ff = with_ff.last_feedforward
+    assert tau == pytest.approx((fb[0] + ff[0], fb[1] + ff[1]))
+    huge = with_ff.step(*args, None, (1e4, 1e4))  # beyond what the motors give
+    assert all(abs(t) <= lim for t, lim in zip(huge, MODEL.torque_limits))
+    assert with_ff.diagnostics == with_ff.law.diagnostics
+
+
+def test_a_reference_waits_for_its_acceleration_in_either_order_and_both_are_bounded():
+    m = AccelerationMatcher(window=3)
+    assert m.reference(10, ('p', 'v', 10)) is None
+    assert m.acceleration(10, (1.0, 2.0)) == ('p', 'v', 10, (1.0, 2.0))
+    assert m.acceleration(20, (3.0, 4.0)) is None
+    assert m.reference(20, ('p2', 'v2', 20)) == ('p2', 'v2', 20, (3.0, 4.0))
+    for k in range(100):  # a stream of accelerations that never get a reference
+        m.acceleration(1000 + k, (0.0, 0.0))
+    assert len(m.accelerations) == 3 and m.dropped == 97
+    recent = RecentAccelerations(size=4)
+    for s in (5, 15, 10):
+        recent.add(s, (float(s), 0.0))
+    assert recent.at(12) == (10.0, 0.0) and recent.at(100) == (15.0, 0.0)
+    assert recent.at(1) is None

@@ -1,0 +1,73 @@
+"""
+Model-based feedforward, an option of every law (pure: no rclpy).
+
+The torque the arm needs to follow the desired trajectory, from the one robot model
+(:func:`scara_model.inverse_dynamics`: inertia, Coriolis and centrifugal terms, viscous
+friction and Coulomb friction smoothed over ``coulomb_band``), evaluated at the middle of the
+sample with the
+mean desired acceleration over it — the value a zero-order hold needs — is added to the law's
+feedback torque; the sum is limited to the torque limits.  The payload the model assumes is one of
+the model's named payloads (a controller parameter): a payload in the arm but not in the model is
+left to the feedback.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+from scara_model import dynamics_params, inverse_dynamics, saturate, ScaraModel
+
+__all__ = ['ModelFeedforward', 'WithFeedforward']
+
+
+class ModelFeedforward:
+    """tau_ff(theta_d, omega_d, alpha_d) at the middle of a sample of ``sample_time`` s."""
+
+    def __init__(
+        self, model: ScaraModel, payload: str = 'none', coulomb_band: float = 0.05
+    ) -> None:
+        if payload not in model.payloads:
+            raise ValueError(
+                f"payload '{payload}' is not one of the model's ({', '.join(model.payloads)})"
+            )
+        if not coulomb_band > 0.0:
+            raise ValueError(f'coulomb_band must be > 0 rad/s, got {coulomb_band}')
+        self.params = dynamics_params(model, model.payload(payload))
+        self.payload = payload
+        self.coulomb_band = coulomb_band
+        self.sample_time = model.sample_time
+
+    def torque(
+        self, theta_d: Sequence[float], omega_d: Sequence[float], alpha_d: Sequence[float]
+    ) -> tuple[float, float]:
+        half = 0.5 * self.sample_time
+        theta = (theta_d[0] + half * omega_d[0], theta_d[1] + half * omega_d[1])
+        omega = (omega_d[0] + half * alpha_d[0], omega_d[1] + half * alpha_d[1])
+        return inverse_dynamics(self.params, theta, omega, alpha_d, coulomb_band=self.coulomb_band)
+
+
+class WithFeedforward:
+    """
+    A law with the model's feedforward added: ``step`` takes the desired acceleration too.
+
+    Everything else (``name``, ``diagnostics``, ``reset``, ``configure``) is the law's.
+    """
+
+    def __init__(self, law, feedforward: ModelFeedforward, torque_limits) -> None:
+        self.law = law
+        self.feedforward = feedforward
+        self.torque_limits = tuple(torque_limits)
+        self.last_feedforward = (0.0, 0.0)
+
+    def __getattr__(self, name):
+        return getattr(self.law, name)
+
+    def step(self, theta, omega, theta_d, omega_d, dt=None, alpha_d=(0.0, 0.0)):
+        feedback = self.law.step(theta, omega, theta_d, omega_d, dt)
+        ff = self.feedforward.torque(theta_d, omega_d, alpha_d)
+        self.last_feedforward = ff
+        limits = self.torque_limits
+        return (
+            saturate(feedback[0] + ff[0], limits[0]),
+            saturate(feedback[1] + ff[1], limits[1]),
+        )

@@ -257,8 +257,9 @@ def demo_scenarios() -> list[Scenario]:
     """
     Return the demo's runs of the 200 mm/s square, each once, named for what it is.
 
-    The two fuzzy laws with the paper's Table 1 scaling, the tuned proposed law, and the PID
-    baseline (tuned: the PID's defaults are its tuned gains, so it is not run twice).
+    The two fuzzy laws with the paper's Table 1 scaling, the tuned proposed law without and with
+    the model's feedforward, and the PID baseline (tuned: the PID's defaults are its tuned gains, so
+    it is not run twice).
     """
     from .experiment import tuned_params_file
 
@@ -267,12 +268,18 @@ def demo_scenarios() -> list[Scenario]:
         base.with_overrides(controller=c, name=f'square_200_{c}_table1')
         for c in ('vsfuzzy', 'fuzzy_pd')
     ]
-    for law, name in (('vsfuzzy', 'square_200_vsfuzzy_tuned'), ('pid', 'square_200_pid_tuned')):
+    for law, name, feedforward in (
+        ('vsfuzzy', 'square_200_vsfuzzy_tuned', False),
+        ('vsfuzzy', 'square_200_vsfuzzy_tuned_feedforward', True),
+        ('pid', 'square_200_pid_tuned', False),
+    ):
         try:
             scenario = base.with_controller_params(tuned_params_file(law))
         except ScenarioError as exc:
             print(f'  (no tuned {law}: {exc})', file=sys.stderr)
             continue
+        if feedforward:  # the model's inverse dynamics added (not re-tuned with it)
+            scenario.controller['feedforward.mode'] = 'model'
         scenario.name = name
         scenarios.append(scenario)
     return scenarios
@@ -294,7 +301,7 @@ def cmd_demo(options) -> int:
     scenarios = demo_scenarios()
     print(
         'demo: the 200 mm/s square with vsfuzzy and fuzzy_pd (Table 1 scaling), tuned vsfuzzy '
-        'and the tuned PID baseline; each run = simulator, planner, '
+        'without and with feedforward, and the tuned PID baseline; each run = simulator, planner, '
         f'controller and recorder as separate processes over DDS (domain {domain}), lock-step.\n'
         f'bags and report under {out}',
         file=sys.stderr,

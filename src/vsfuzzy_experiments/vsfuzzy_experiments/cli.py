@@ -258,8 +258,8 @@ def demo_scenarios() -> list[Scenario]:
     Return the demo's runs of the 200 mm/s square, each once, named for what it is.
 
     The two fuzzy laws with the paper's Table 1 scaling, the tuned proposed law without and with
-    the model's feedforward, and the PID baseline (tuned: the PID's defaults are its tuned gains, so
-    it is not run twice).
+    the model's feedforward, and the PID baseline (tuned: the PID's defaults are its tuned gains,
+    so it is not run twice).
     """
     from .experiment import tuned_params_file
 

@@ -12,6 +12,7 @@ from .dynamics import (
     kinetic_energy,
     mass_matrix,
     mid_sample_inverse_dynamics,
+    mid_sample_torque,
     rigid_body_terms,
 )
 from .kinematics import (
@@ -59,6 +60,7 @@ __all__ = [
     'inverse_dynamics',
     'kinetic_energy',
     'mid_sample_inverse_dynamics',
+    'mid_sample_torque',
     'load_model',
     'mass_matrix',
     'model_from_dict',

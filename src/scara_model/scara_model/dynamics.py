@@ -28,6 +28,7 @@ __all__ = [
     'coriolis',
     'kinetic_energy',
     'inverse_dynamics',
+    'mid_sample_torque',
     'mid_sample_inverse_dynamics',
 ]
 
@@ -119,6 +120,27 @@ def inverse_dynamics(
     return tau[0], tau[1]
 
 
+def mid_sample_torque(
+    params: DynamicsParams,
+    theta,
+    omega,
+    alpha,
+    sample_time: float,
+    *,
+    coulomb_band: float = 0.05,
+) -> tuple[float, float]:
+    """
+    Return the torque [N m] a zero-order hold needs over one sample starting at (theta, omega).
+
+    The inverse dynamics at the middle of the sample (theta + T/2 omega, omega + T/2 alpha) with
+    ``alpha`` the mean acceleration over it [rad/s^2].
+    """
+    half = 0.5 * sample_time
+    mid_theta = (theta[0] + half * omega[0], theta[1] + half * omega[1])
+    mid_omega = (omega[0] + half * alpha[0], omega[1] + half * alpha[1])
+    return inverse_dynamics(params, mid_theta, mid_omega, alpha, coulomb_band=coulomb_band)
+
+
 def mid_sample_inverse_dynamics(
     params: DynamicsParams,
     theta: np.ndarray,
@@ -130,17 +152,16 @@ def mid_sample_inverse_dynamics(
     """
     Return the inverse-dynamics torque of a sampled trajectory, one row per sample [N m].
 
-    A torque held over [kT, (k+1)T] (a zero-order hold) that takes the desired speed from
-    omega[k] to omega[k+1] is the inverse dynamics at the middle of that sample with the mean
-    acceleration over it, (omega[k+1] - omega[k]) / T; the last sample holds (acceleration 0).
-    ``theta``, ``omega``: (N, 2) rad, rad/s.
+    Each sample's :func:`mid_sample_torque` with the mean acceleration over it,
+    (omega[k+1] - omega[k]) / T; the last sample holds (acceleration 0).  ``theta``, ``omega``:
+    (N, 2) rad, rad/s.
     """
     theta, omega = np.asarray(theta, float), np.asarray(omega, float)
     alpha = np.zeros_like(omega)
     alpha[:-1] = (omega[1:] - omega[:-1]) / sample_time
     out = np.empty_like(omega)
     for k in range(len(omega)):
-        th = theta[k] + 0.5 * sample_time * omega[k]
-        om = omega[k] + 0.5 * sample_time * alpha[k]
-        out[k] = inverse_dynamics(params, th, om, alpha[k], coulomb_band=coulomb_band)
+        out[k] = mid_sample_torque(
+            params, theta[k], omega[k], alpha[k], sample_time, coulomb_band=coulomb_band
+        )
     return out

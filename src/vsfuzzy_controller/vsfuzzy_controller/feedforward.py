@@ -2,7 +2,7 @@
 Model-based feedforward, an option of every law (pure: no rclpy).
 
 The torque the arm needs to follow the desired trajectory, from the one robot model
-(:func:`scara_model.inverse_dynamics`: inertia, Coriolis and centrifugal terms, viscous
+(:func:`scara_model.mid_sample_torque`: inertia, Coriolis and centrifugal terms, viscous
 friction and Coulomb friction smoothed over ``coulomb_band``), evaluated at the middle of the
 sample with the
 mean desired acceleration over it — the value a zero-order hold needs — is added to the law's
@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from typing import Sequence
 
-from scara_model import dynamics_params, inverse_dynamics, saturate, ScaraModel
+from scara_model import dynamics_params, mid_sample_torque, saturate, ScaraModel
 
 __all__ = ['ModelFeedforward', 'WithFeedforward']
 
@@ -40,10 +40,14 @@ class ModelFeedforward:
     def torque(
         self, theta_d: Sequence[float], omega_d: Sequence[float], alpha_d: Sequence[float]
     ) -> tuple[float, float]:
-        half = 0.5 * self.sample_time
-        theta = (theta_d[0] + half * omega_d[0], theta_d[1] + half * omega_d[1])
-        omega = (omega_d[0] + half * alpha_d[0], omega_d[1] + half * alpha_d[1])
-        return inverse_dynamics(self.params, theta, omega, alpha_d, coulomb_band=self.coulomb_band)
+        return mid_sample_torque(
+            self.params,
+            theta_d,
+            omega_d,
+            alpha_d,
+            self.sample_time,
+            coulomb_band=self.coulomb_band,
+        )
 
 
 class WithFeedforward:

@@ -179,6 +179,28 @@ def test_tune_surface_tunes_the_shape_and_its_result_is_a_controller(tmp_path):
         search_space('pid', MODEL, tune_surface=True)
 
 
+def tune_main(tmp_path, law, storage, *more):
+    """Run the tune command in-process: one trial, one worker, no report; returns its exit code."""
+    from vsfuzzy_experiments.tuner import main
+
+    return main(
+        [
+            '--law',
+            law,
+            '--trials',
+            '1',
+            '--jobs',
+            '1',
+            '--out',
+            str(tmp_path),
+            '--storage',
+            storage,
+            '--no-report',
+            *more,
+        ]
+    )
+
+
 @pytest.mark.parametrize(
     'url, expected',
     [
@@ -190,23 +212,7 @@ def test_tune_surface_tunes_the_shape_and_its_result_is_a_controller(tmp_path):
     ],
 )
 def test_an_unusable_storage_is_one_line_and_exit_2(tmp_path, capsys, url, expected):
-    from vsfuzzy_experiments.tuner import main
-
-    code = main(
-        [
-            '--law',
-            'pid',
-            '--trials',
-            '1',
-            '--jobs',
-            '1',
-            '--out',
-            str(tmp_path),
-            '--storage',
-            url,
-            '--no-report',
-        ]
-    )
+    code = tune_main(tmp_path, 'pid', url)
     err = capsys.readouterr().err
     assert code == 2, err
     assert any(e in err for e in ([expected] if isinstance(expected, str) else expected)), err
@@ -215,29 +221,13 @@ def test_an_unusable_storage_is_one_line_and_exit_2(tmp_path, capsys, url, expec
 
 
 def test_a_study_resumed_with_another_law_is_refused_naming_both(tmp_path, capsys):
-    from vsfuzzy_experiments.tuner import main, StudyMismatch
+    from vsfuzzy_experiments.tuner import StudyMismatch
 
     path = str(tmp_path / 's.journal')
     worker_main(settings(law='pid', trials=1), path, 'study', 0)
     with pytest.raises(StudyMismatch, match='law=pid; this command asks for law=vsfuzzy'):
         make_study(settings(law='vsfuzzy'), path, 'study')
-    code = main(
-        [
-            '--law',
-            'vsfuzzy',
-            '--trials',
-            '1',
-            '--jobs',
-            '1',
-            '--out',
-            str(tmp_path),
-            '--storage',
-            path,
-            '--study-name',
-            'study',
-            '--no-report',
-        ]
-    )
+    code = tune_main(tmp_path, 'vsfuzzy', path, '--study-name', 'study')
     assert code == 2 and 'law=pid' in capsys.readouterr().err
     make_study(settings(law='pid'), path, 'study')  # its own settings resume it
 

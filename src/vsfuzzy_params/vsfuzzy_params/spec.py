@@ -153,11 +153,6 @@ def read_yaml_file(path: str | Path, what: str = 'params-file'):
         raise ParameterError(what, f'cannot read {path}: {exc.strerror}') from exc
     if not stat.S_ISREG(mode):
         raise ParameterError(what, f'{path} is not a regular file')
-    return _parse_bounded(path, what)
-
-
-def _parse_bounded(path: Path, what: str = 'params-file'):
-    """Return the YAML of a file; ParameterError (one line) when too large or not UTF-8."""
     try:
         with path.open('rb') as f:
             raw = f.read(MAX_PARAMETER_FILE_BYTES + 1)

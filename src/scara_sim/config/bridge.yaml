@@ -2,6 +2,7 @@
 #   ros2 run scara_sim hardware_bridge --ros-args -p transport:=serial -p serial_port:=/dev/ttyUSB0
 /**:
   ros__parameters:
+    backend: link             # link: the project's I/O board; canopen: CiA 402 drives (below)
     transport: udp            # udp | serial
     address: 127.0.0.1        # udp: the board
     port: 9750                # udp: the board's port
@@ -27,3 +28,20 @@
     diagnostics_period: 1.0   # s between /diagnostics messages
     publish_clock: false      # true: /clock from the board's sample time; run the planner and the
                               # controller with timing:=lockstep and they follow the board exactly
+
+    # CANopen (backend: canopen): CiA 402 servo drives, cyclic synchronous torque.
+    can_interface: socketcan  # python-can interface; udp_multicast between processes (the emulator)
+    can_channel: can0         # socketcan: the interface; udp_multicast: the multicast group
+    bitrate: 1000000          # bit/s (socketcan; set the interface's own with ip link)
+    can_port: 0               # udp_multicast: the UDP port, one bus per port (0: python-can's default)
+    node_ids: [1, 2]          # the drives of joints 1 and 2
+    eds_files: ['', '']       # each drive's EDS/DCF; '' = the emulator's (share/scara_sim/config/scara_drive.eds)
+    heartbeat_time: 0.02      # s, the drives' heartbeat producer time (written by SDO at start-up)
+    heartbeat_timeout: 0.1    # s without a drive's heartbeat -> heartbeat fault, every torque to zero
+
+    # The real-time loop (opt-in): the board link's thread or the SYNC thread.
+    realtime:
+      priority: 0             # SCHED_FIFO 1..99 (0: off); needs CAP_SYS_NICE or an rtprio limit
+      lock_memory: false      # mlockall; needs CAP_IPC_LOCK or a memlock limit
+      cpus: ''                # taskset-style CPU list of the loop thread ('' = any)
+      freeze_gc: false        # gc.freeze() and no automatic collection

@@ -1,18 +1,27 @@
 """
-The hardware bridge: the real arm's I/O board behind the simulator's topics.
+The hardware bridge: the real arm's drives behind the simulator's topics.
 
     ros2 run scara_sim hardware_bridge [--ros-args -p transport:=serial -p serial_port:=...]
+    ros2 run scara_sim hardware_bridge --ros-args -p backend:=canopen -p can_channel:=can0
+
+Two backends, the same topics, services, diagnostics and drive rules: ``link`` (the project's I/O
+board, protocol v3) and ``canopen`` (CiA 402 servo drives in cyclic synchronous torque:
+``cia402/``).
 
 Publishes ``joint_states`` at the board's rate and ``/diagnostics``; subscribes
 ``joint_commands`` and ``~/estop`` (std_msgs/Bool, true latches); services ``~/enable``
 (std_srvs/SetBool) and ``~/reset`` (std_srvs/Trigger).  Only I/O, parameters, services and
 diagnostics live here; every decision is pure: :class:`~scara_sim.safety.DriveSafety` and
 :class:`~scara_sim.drive.Drive` (safety rules, conversions), ``link/`` (protocol v3, its thread,
-the key), ``bridge_settings.py`` (parameters: limits, watchdog, timeouts and the diagnostics
+the key), ``cia402/`` (the CANopen master, its thread), ``bridge_settings.py`` (parameters:
+limits, watchdog, timeouts and the diagnostics
 period live, validated as a set; the rest read-only).
 """
 
 from __future__ import annotations
+
+import os
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
@@ -22,6 +31,14 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool, Trigger
 from vsfuzzy_params import ParameterError
+from vsfuzzy_params.realtime import (
+    apply_process_settings,
+    apply_thread_settings,
+    check_thread_settings,
+    LatenessCounter,
+    RealtimeError,
+    RealtimeSettings,
+)
 from vsfuzzy_ros import qos
 from vsfuzzy_ros.diagnostics import diagnostic_array
 from vsfuzzy_ros.joint_state import CommandInput, make_joint_state, ns_to_stamp
@@ -39,6 +56,13 @@ from .safety import DriveSafety
 THROTTLE_S = 2.0
 
 
+def default_eds() -> str:
+    """Return the emulator's EDS file (share/scara_sim/config/scara_drive.eds)."""
+    from ament_index_python.packages import get_package_share_directory
+
+    return os.path.join(get_package_share_directory('scara_sim'), 'config', 'scara_drive.eds')
+
+
 class HardwareBridge(Node):
     def __init__(self, **node_options) -> None:
         super().__init__('hardware_bridge', **node_options)
@@ -49,7 +73,17 @@ class HardwareBridge(Node):
             limits = drive_limits(p)
         except (ParameterError, ValueError) as exc:
             raise StartupError(str(exc)) from exc
-        secret, problem, note = resolve_secret(p['key_file'], p['allow_unauthenticated'])
+        self.canopen = p['backend'] == 'canopen'
+        try:
+            self.realtime = RealtimeSettings.from_parameters(p)
+            check_thread_settings(self.realtime)  # refused now, not silently in the loop
+        except (ValueError, RealtimeError) as exc:
+            raise StartupError(str(exc)) from exc
+        self.realtime_applied: list[str] = []
+        if self.canopen:
+            problem, note = '', ''  # CAN has no authentication: the bus is the trust boundary
+        else:
+            secret, problem, note = resolve_secret(p['key_file'], p['allow_unauthenticated'])
         if note:
             (self.get_logger().error if problem else self.get_logger().warning)(note)
         self.safety = DriveSafety(
@@ -68,6 +102,27 @@ class HardwareBridge(Node):
         self.live = LiveParameters(
             self, SPECS, p, check=self._check_parameters, apply=self._apply_parameters
         )
+        self.status_gaps = LatenessCounter(threshold=0.5e-3)  # link: STATUS later than a period
+        self._last_status = None
+        if self.canopen:
+            self._start_canopen(p)
+        else:
+            self._start_link(p, secret)
+        try:
+            self.realtime_applied += apply_process_settings(self.realtime)
+        except RealtimeError as exc:
+            self.client.stop()
+            raise StartupError(str(exc)) from exc
+        self._diag_timer = self.create_timer(p['diagnostics_period'], self._publish_diagnostics)
+        self.client.start()
+        self.get_logger().info(
+            f'hardware bridge over {p["backend"] if self.canopen else p["transport"]} '
+            f'({self.where}), {"NOT " if problem else ""}'
+            f'{"" if self.canopen else "authenticated: "}outputs DISABLED until ~/enable'
+            + (f'; real-time: {self.realtime}' if self.realtime.active else '')
+        )
+
+    def _start_link(self, p, secret) -> None:
         try:
             opener, self.where = transport_factory(p)
         except LinkError as exc:
@@ -83,15 +138,70 @@ class HardwareBridge(Node):
             on_error=self._log_error,
             takeover=p['takeover'],
         )
+        self.client.on_thread_start = self._realtime_thread
         self.lock = self.client.lock
         io = DriveIO.from_parameters(p, self.model)
         self.drive = Drive(self.safety, io, self.client.send_command)
-        self._diag_timer = self.create_timer(p['diagnostics_period'], self._publish_diagnostics)
-        self.client.start()
-        self.get_logger().info(
-            f'hardware bridge over {p["transport"]} ({self.where}), '
-            f'{"NOT " if problem else ""}authenticated: outputs DISABLED until ~/enable'
+
+    def _start_canopen(self, p) -> None:
+        from .cia402.master import CanopenBackend, CanopenIO
+
+        ids = [int(v) for v in p['node_ids']]
+        if any(float(v) != i for v, i in zip(p['node_ids'], ids)) or ids[0] == ids[1]:
+            raise StartupError(f"parameter 'node_ids': two different whole numbers, got {ids}")
+        eds = [f or default_eds() for f in p['eds_files']]
+        for f in eds:
+            if not os.path.isfile(f):
+                raise StartupError(f"parameter 'eds_files': {f} is not a file")
+        options = {}
+        if p['can_interface'] == 'udp_multicast' and p['can_port']:
+            options['port'] = p['can_port']
+        self.client = CanopenBackend(
+            interface=p['can_interface'],
+            channel=p['can_channel'],
+            bitrate=p['bitrate'],
+            node_ids=ids,
+            eds=eds,
+            counts_per_rev=[int(c) for c in p['counts_per_rev']],
+            signs=[int(x) for x in p['signs']],
+            offsets=list(p['offsets']),
+            sample_time=self.model.sample_time,
+            heartbeat_time=p['heartbeat_time'],
+            heartbeat_timeout=p['heartbeat_timeout'],
+            bus_options=options,
+            realtime=self.realtime,
+            clock_ns=lambda: self.get_clock().now().nanoseconds,
+            on_sample=self._on_status,
+            on_up=self._on_drives_up,
+            on_lost=self._on_lost,
+            on_fault=self._on_drive_fault,
+            on_error=self._log_error,
+            want=self._want,
         )
+        self.where = self.client.where
+        self.lock = self.client.lock
+        self.drive = Drive(
+            self.safety, CanopenIO(self.client, self.model.torque_limits), self.client.send_command
+        )
+
+    def _realtime_thread(self) -> None:
+        try:
+            self.realtime_applied += apply_thread_settings(self.realtime)
+        except RealtimeError as exc:  # checked at start-up: only a changed limit gets here
+            self._log_error(f'real-time settings: {exc}')
+
+    def _want(self) -> str:
+        """Return what the CiA 402 drives should do now (the backend asks, lock held)."""
+        if self.safety.estop:
+            return 'quick_stop'
+        return 'enabled' if self.safety.output_allowed else 'disabled'
+
+    def _on_drives_up(self) -> None:
+        self.get_logger().info(f'drives configured ({self.where}), operational')
+
+    def _on_drive_fault(self, kind: str, text: str) -> None:
+        if self.drive.latch(kind, text):
+            self._log_fault(kind)
 
     def _check_parameters(self, candidate, changed) -> None:
         with self.lock:
@@ -124,8 +234,12 @@ class HardwareBridge(Node):
         self.safety.link_lost(why)
 
     def _on_status(self, st: Status, now: float) -> None:
+        arrival = time.monotonic()
+        if self._last_status is not None and not self.canopen:
+            self.status_gaps.record(arrival - self._last_status - self.model.sample_time)
+        self._last_status = arrival
         s = self.drive.on_status(st, self.get_clock().now().nanoseconds)
-        if s.first:
+        if s.first and not self.canopen:
             ms = self.client.handshake_time * 1e3
             self.get_logger().info(f'board connected (handshake {ms:.1f} ms)')
         if self.pub_clock is not None:
@@ -163,6 +277,8 @@ class HardwareBridge(Node):
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         with self.lock:
             response.success, response.message = True, self.safety.reset()
+            if self.canopen:
+                self.client.request_reset()  # the drives' own faults too
         return response
 
     def _publish_diagnostics(self) -> None:
@@ -172,9 +288,14 @@ class HardwareBridge(Node):
                 'rejected_commands': self.commands.rejected,
                 **self.client.figures(),
             }
+            thread = values.pop('realtime', 'off')  # the CANopen thread's own
+            if not self.canopen:
+                values.update(self.status_gaps.figures())
+            applied = self.realtime_applied + ([] if thread == 'off' else [thread])
+            values['realtime'] = ', '.join(applied) or 'off'
             level, message = self.safety.summary()
         stamp = self.get_clock().now().to_msg()
-        name = 'hardware_bridge: link and drives'
+        name = 'hardware_bridge: ' + ('CiA 402 drives' if self.canopen else 'link and drives')
         self.pub_diag.publish(diagnostic_array(stamp, name, self.where, level, message, values))
 
     def close(self) -> None:
@@ -184,6 +305,13 @@ class HardwareBridge(Node):
             self.drive.shutdown()
             self.client.close()
         c = self.client.counts
+        if self.canopen:
+            self.get_logger().info(
+                f'bridge stopped: {c["samples"]} samples of {c["syncs"]} SYNCs, incomplete '
+                f'{c["incomplete_samples"]}, bad frames {c["bad_frames"]}, EMCY {c["emcy"]}, '
+                f'watchdog trips {self.safety.totals["watchdog"]}'
+            )
+            return
         self.get_logger().info(
             f'bridge stopped: {c["status"]} status frames, bad {self.client.link.bad}, '
             f'timeouts {c["timeouts"]}, watchdog trips {self.safety.totals["watchdog"]}'

@@ -10,12 +10,21 @@ from __future__ import annotations
 
 from scara_model import load_model
 from vsfuzzy_params import packaged_parameters, ParamSpec
+from vsfuzzy_params.realtime import SPECS as REALTIME_SPECS
 
 from .safety import DriveLimits
 
 __all__ = ['SPECS', 'default_parameters', 'drive_limits', 'model_parameters']
 
 SPECS = (
+    ParamSpec(
+        'backend',
+        'string',
+        "link: the project's I/O board (protocol v3); canopen: CiA 402 servo drives over "
+        'CANopen (cyclic synchronous torque)',
+        choices=('link', 'canopen'),
+        read_only=True,
+    ),
     ParamSpec(
         'transport', 'string', 'Link to the board', choices=('udp', 'serial'), read_only=True
     ),
@@ -138,6 +147,69 @@ SPECS = (
         read_only=True,
     ),
     ParamSpec('diagnostics_period', 'double', 'Period of /diagnostics [s]', lo=0.05, hi=60.0),
+    ParamSpec(
+        'can_interface',
+        'string',
+        "CANopen: python-can's interface (socketcan on a real bus; udp_multicast between "
+        'processes, for the emulator)',
+        read_only=True,
+    ),
+    ParamSpec(
+        'can_channel',
+        'string',
+        'CANopen: the channel (socketcan: can0; udp_multicast: the multicast group)',
+        read_only=True,
+    ),
+    ParamSpec(
+        'bitrate',
+        'int',
+        'CANopen: bit rate [bit/s] (socketcan)',
+        lo=10_000,
+        hi=1_000_000,
+        read_only=True,
+    ),
+    ParamSpec(
+        'can_port',
+        'int',
+        "CANopen over udp_multicast: the UDP port (one bus per port; 0: python-can's default)",
+        lo=0,
+        hi=65535,
+        read_only=True,
+    ),
+    ParamSpec(
+        'node_ids',
+        'double_array',
+        'CANopen: the node id of each joint drive',
+        lo=1,
+        hi=127,
+        length=2,
+        read_only=True,
+    ),
+    ParamSpec(
+        'eds_files',
+        'string_array',
+        "CANopen: each drive's EDS or DCF file (empty: the emulator's, share/scara_sim/config/"
+        'scara_drive.eds)',
+        length=2,
+        read_only=True,
+    ),
+    ParamSpec(
+        'heartbeat_time',
+        'double',
+        "CANopen: the drives' heartbeat producer time the bridge sets [s]",
+        lo=0.001,
+        hi=10.0,
+        read_only=True,
+    ),
+    ParamSpec(
+        'heartbeat_timeout',
+        'double',
+        'CANopen: a drive silent this long [s] latches a heartbeat fault, all torques to zero',
+        lo=0.002,
+        hi=60.0,
+        read_only=True,
+    ),
+    *REALTIME_SPECS,
 )
 
 

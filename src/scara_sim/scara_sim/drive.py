@@ -85,7 +85,7 @@ class DriveIO:
         # Stamped with the board's sample time (mapped to this clock), not with our receive time.
         return self.clock.stamp_ns(st.board_time_us, now_ns), pos, vel, applied
 
-    def dac(self, torque: Sequence[float]) -> tuple[int, int]:
+    def output(self, torque: Sequence[float]) -> tuple[int, int]:
         """Return the DAC values of torques [N m] (saturated at the motors' limits)."""
         return tuple(
             volts_to_dac(
@@ -99,17 +99,19 @@ class Drive:
     """
     The drives as the bridge runs them: the safety rules, the conversions, every COMMAND sent.
 
-    Pure: ``send(dac, enable)`` puts a COMMAND on the link.  A torque goes out only while
+    Pure: ``send(output, enable)`` puts a command on the bus: ``io`` converts (a DriveIO for the
+    board link: DAC values; a CanopenIO for CiA 402 drives: per mille of the rated torque).  A
+    torque goes out only while
     :attr:`DriveSafety.output_allowed <scara_sim.safety.DriveSafety.output_allowed>`; otherwise,
     and after every event that may have taken that away, 0 V with enable off.
     """
 
-    def __init__(self, safety, io: DriveIO, send: Callable[[tuple[int, int], bool], None]) -> None:
+    def __init__(self, safety, io, send: Callable[[tuple[int, int], bool], None]) -> None:
         self.safety, self.io, self._send_command = safety, io, send
 
     def _send(self, torque: Sequence[float]) -> None:
         allowed = self.safety.output_allowed
-        self._send_command(self.io.dac(torque) if allowed else (0, 0), allowed)
+        self._send_command(self.io.output(torque) if allowed else (0, 0), allowed)
 
     def zero(self) -> None:
         self._send((0.0, 0.0))

@@ -220,7 +220,26 @@ def _interrupt(signum, frame):
 
 
 def main(args=None) -> int:
-    parser = argparse.ArgumentParser(prog='device_emulator', description=__doc__.split('\n\n')[0])
+    argv = sys.argv[1:] if args is None else list(args)
+    if '--canopen' in argv:
+        from .cia402.emulator import main as canopen_main
+
+        return canopen_main(argv)
+    parser = argparse.ArgumentParser(
+        prog='device_emulator',
+        description=__doc__.split('\n\n')[0],
+        epilog='CiA 402 drives instead: device_emulator --canopen [--can-interface I] '
+        '[--can-channel C] [--can-port P] [--node-ids ID1 ID2] [--joints J ...] [--eds FILE] '
+        '[--refuse-enable J] [--emcy-at S] [--emcy-joint J] [--emcy-code CODE] [--initial T1 T2] '
+        '[--payload-mass KG] [--payload-inertia KGM2] [--duration S] [--ready-file PATH] '
+        '(device_emulator --canopen --help explains them)',
+    )
+    parser.add_argument(
+        '--canopen',
+        action='store_true',
+        help='two CiA 402 drives over CANopen instead of the I/O board (device_emulator '
+        '--canopen --help: its options)',
+    )
     where = parser.add_mutually_exclusive_group()
     where.add_argument(
         '--udp',
@@ -308,7 +327,7 @@ def main(args=None) -> int:
         help='written (with where the board listens) once the port is bound: a runner starts '
         'the bridge only then, and never against another board that holds the port',
     )
-    o = parser.parse_args(sys.argv[1:] if args is None else args)
+    o = parser.parse_args(argv)
     try:
         if o.allow_unauthenticated and not o.key_file:
             secret = b''

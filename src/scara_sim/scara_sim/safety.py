@@ -13,8 +13,9 @@ Rules:
   ``watchdog_samples`` board samples without a command latch a fault;
 * a position outside [lower, upper] or a speed above its limit latches a fault;
 * losing the link while enabled latches a fault; losing it always disables.
-Faults are latched by kind (position_limit, speed_limit, watchdog, link_lost, board, internal): a
-count and the first message of each, so a storm of one fault stays one entry.
+Faults are latched by kind (position_limit, speed_limit, watchdog, link_lost, board, internal;
+with CiA 402 drives also drive — an EMCY frame or a drive in FAULT — and heartbeat — a drive gone
+silent): a count and the first message of each, so a storm of one fault stays one entry.
 """
 
 from __future__ import annotations
@@ -28,7 +29,16 @@ from .watchdog import CommandWatchdog
 
 __all__ = ['DriveLimits', 'DriveSafety', 'Fault', 'FAULT_KINDS']
 
-FAULT_KINDS = ('position_limit', 'speed_limit', 'watchdog', 'link_lost', 'board', 'internal')
+FAULT_KINDS = (
+    'position_limit',
+    'speed_limit',
+    'watchdog',
+    'link_lost',
+    'board',
+    'internal',
+    'drive',
+    'heartbeat',
+)
 
 
 @dataclass(frozen=True)

@@ -791,3 +791,315 @@ def test_a_second_pc_is_refused_while_the_first_drives_the_arm_and_takes_it_only
         group['emulator'].stop()
         log = group['emulator'].log()
     assert 'busy refusals 0' not in log and 'session takeovers 1' in log, log
+
+
+# ---- the CiA 402 backend: two emulated drives on a CAN bus between processes -------------------
+# python-can's udp_multicast bus: one bus per UDP port (each test its own), the default group.
+CAN_GROUP = '239.74.163.2'
+
+
+def canopen_group(tmp_path, *, emulators=(('emulator', ()),), bridge=None):
+    """Emulator process(es) and the bridge with backend canopen on a bus of this test's own."""
+    domain = next(fresh_domain_ids())
+    port = 46000 + domain
+    bus = ('--can-interface', 'udp_multicast', '--can-channel', CAN_GROUP, '--can-port', str(port))
+    specs = [
+        NodeSpec(name, 'scara_sim', 'device_emulator', {}, ('--canopen', *bus, *args))
+        for name, args in emulators
+    ]
+    specs.append(
+        NodeSpec(
+            'bridge',
+            'scara_sim',
+            'hardware_bridge',
+            {
+                'backend': 'canopen',
+                'can_interface': 'udp_multicast',
+                'can_channel': CAN_GROUP,
+                'can_port': port,
+                **(bridge or {}),
+            },
+        )
+    )
+    return NodeGroup(specs, domain_id=domain, log_dir=tmp_path), domain, port
+
+
+def diagnostics(d: Driver, torque=None) -> dict:
+    """Return the next /diagnostics values, answering the samples with ``torque`` meanwhile."""
+    d.diag.clear()
+    end = time.monotonic() + 5.0
+    while not d.diag and time.monotonic() < end:
+        if torque is None:
+            d.executor.spin_once(timeout_sec=0.05)
+        else:
+            d.answer(torque, 1)
+    assert d.diag, 'no /diagnostics'
+    return {kv.key: kv.value for kv in d.diag[-1].status[0].values}
+
+
+def near(msg, torque, tol=(0.05, 0.004)):
+    """Return whether the applied torque is within a per mille of the rated (0.05 / 0.0033 N m)."""
+    return all(abs(e - t) <= tol[j] for j, (e, t) in enumerate(zip(msg.effort, torque)))
+
+
+def test_canopen_drives_start_disabled_drive_and_stop_on_disable_and_estop(tmp_path):
+    group, domain, _ = canopen_group(tmp_path)
+    with group:
+        d = Driver(domain)
+        try:
+            d.wait_states(20)
+            assert all(effort(m) == (0.0, 0.0) for m in d.states)
+            d.answer((5.0, 0.5), 10)
+            assert effort(d.states[-1]) == (0.0, 0.0)  # not enabled: the drives get 0
+            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            d.answer((5.0, 0.5), 40)
+            assert near(d.states[-1], (5.0, 0.5)), d.states[-1].effort
+            assert 'operation enabled' in diagnostics(d, (5.0, 0.5))['drive_states']
+            assert d.call(d.enable_cli, SetBool.Request(data=False)).success
+            d.answer((5.0, 0.5), 10)
+            assert effort(d.states[-1]) == (0.0, 0.0)
+            assert 'ready to switch on' in diagnostics(d)['drive_states']
+            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            d.answer((5.0, 0.5), 30)
+            assert near(d.states[-1], (5.0, 0.5))
+            d.estop.publish(Bool(data=True))
+            d.answer((5.0, 0.5), 10)
+            assert effort(d.states[-1]) == (0.0, 0.0)  # quick stop
+            assert 'switch on disabled' in diagnostics(d)['drive_states']
+            assert not d.call(d.enable_cli, SetBool.Request(data=True)).success
+            assert d.call(d.reset_cli, Trigger.Request()).success
+            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            d.answer((5.0, 0.5), 30)
+            assert near(d.states[-1], (5.0, 0.5))
+            values = diagnostics(d, (5.0, 0.5))
+            assert values['can_bad_frames'] == '0' and values['can_emcy'] == '0'
+            assert not values['faults'], values['faults']
+        finally:
+            d.close()
+
+
+def test_canopen_a_torque_beyond_the_limits_is_limited_before_the_drive_sees_it(tmp_path):
+    group, domain, _ = canopen_group(tmp_path)
+    limits = load_model().torque_limits
+    with group:
+        d = Driver(domain)
+        try:
+            d.wait_states(10)
+            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            d.answer((1e6, -1e6), 3)
+            d.answer((0.0, 0.0), 1)
+            seen = [m.effort for m in d.states[-4:]]
+            assert any(near_pair(e, (limits[0], -limits[1])) for e in seen), seen
+            values = diagnostics(d, (0.0, 0.0))
+            assert values['can_emcy'] == '0' and not values['faults'], values  # never over
+        finally:
+            d.close()
+
+
+def near_pair(e, torque):
+    return abs(e[0] - torque[0]) <= 0.05 and abs(e[1] - torque[1]) <= 0.004
+
+
+def after_fault(d: Driver, samples: int = 40):
+    """Drive until the bridge reports a fault; return the samples from the last one driven."""
+    for _ in range(samples):
+        d.answer((5.0, 0.5), 1)
+    return d.states
+
+
+def test_canopen_an_emcy_latches_a_drive_fault_and_zeroes_every_torque_within_a_sample(tmp_path):
+    group, domain, _ = canopen_group(
+        tmp_path, emulators=(('emulator', ('--emcy-at', '1.5', '--emcy-joint', '2')),)
+    )
+    with group:
+        d = Driver(domain)
+        try:
+            d.wait_states(10)
+            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            d.answer((5.0, 0.5), 400)  # the EMCY comes 1.5 s after the first SYNC
+            efforts = [tuple(m.effort) for m in d.states]
+            driving = [k for k, e in enumerate(efforts) if near_pair(e, (5.0, 0.5))]
+            assert driving, 'never drove'
+            stopped = next(k for k in range(driving[0], len(efforts)) if efforts[k][1] == 0.0)
+            # Joint 2's drive faulted at `stopped`; joint 1 follows within one sample.
+            assert all(e == (0.0, 0.0) for e in efforts[stopped + 1 :]), efforts  # noqa: E203
+            values = diagnostics(d)
+            assert '0x8611 following error' in values['faults'], values['faults']
+            refused = d.call(d.enable_cli, SetBool.Request(data=True))
+            assert not refused.success and 'drive fault' in refused.message
+            assert d.call(d.reset_cli, Trigger.Request()).success  # a fault reset to the drive
+            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            d.answer((5.0, 0.5), 40)
+            assert near(d.states[-1], (5.0, 0.5))
+        finally:
+            d.close()
+
+
+def sdo_read(port: int, node_id: int, indices):
+    """Read objects of a drive by SDO, from a node of the test's own on the bus."""
+    import canopen
+    from scara_sim.cia402.emulator import default_eds
+
+    network = canopen.Network()
+    network.connect(interface='udp_multicast', channel=CAN_GROUP, port=port)
+    try:
+        node = network.add_node(node_id, str(default_eds()))
+        return [int(node.sdo[i].raw) for i in indices]
+    finally:
+        network.disconnect()
+
+
+def test_canopen_a_drive_gone_silent_latches_heartbeat_and_the_other_gets_zero(tmp_path):
+    group, domain, port = canopen_group(
+        tmp_path,
+        emulators=(('drive1', ('--joints', '1')), ('drive2', ('--joints', '2'))),
+        bridge={'heartbeat_timeout': 0.06},
+    )
+    with group:
+        d = Driver(domain)
+        try:
+            d.wait_states(10)
+            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            d.answer((5.0, 0.5), 40)
+            assert near(d.states[-1], (5.0, 0.5))
+            group['drive2'].proc.kill()  # SIGKILL: no goodbye, the heartbeat just stops
+            d.spin(0.5)
+            values = diagnostics(d)
+            assert 'heartbeat lost' in values['faults'], values
+            # Joint 1's drive still answers (its own process): its power state and torque,
+            # read by SDO as any tool on the bus would, are off and zero.
+            word, torque = sdo_read(port, 1, (0x6041, 0x6077))
+            assert word & 0x6F != 0x27 and torque == 0, (hex(word), torque)
+            refused = d.call(d.enable_cli, SetBool.Request(data=True))
+            assert not refused.success
+        finally:
+            d.close()
+
+
+def test_canopen_a_drive_that_refuses_to_enable_is_a_fault_not_a_silent_zero(tmp_path):
+    group, domain, _ = canopen_group(tmp_path, emulators=(('emulator', ('--refuse-enable', '2')),))
+    with group:
+        d = Driver(domain)
+        try:
+            d.wait_states(10)
+            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            d.answer((5.0, 0.5), 200)
+            values = diagnostics(d)
+            assert 'did not reach OPERATION ENABLED' in values['faults'], values['faults']
+            assert effort(d.states[-1]) == (0.0, 0.0)
+        finally:
+            d.close()
+
+
+GARBAGE = """
+import random, sys, time
+import can
+bus = can.Bus(interface='udp_multicast', channel=sys.argv[1], port=int(sys.argv[2]))
+rng = random.Random(7)
+end = time.monotonic() + float(sys.argv[3])
+sent = 0
+while time.monotonic() < end:
+    # The drives' TPDO and EMCY identifiers with wrong lengths, and identifiers nobody uses.
+    # (Not the RPDO, SDO, NMT or SYNC ones: a frame there is a stranger commanding the drives,
+    # which CAN cannot tell from the master: the bus is the trust boundary.)
+    cob = rng.choice([0x181, 0x182, 0x281, 0x282, 0x81, 0x82, rng.randrange(0x300, 0x580),
+                      rng.randrange(0x780, 0x800)])
+    short = cob in (0x181, 0x182, 0x281, 0x282, 0x81, 0x82)
+    n = rng.choice([0, 1, 3, 5, 7]) if short else rng.randrange(9)
+    bus.send(can.Message(arbitration_id=cob, data=bytes(rng.randrange(256) for _ in range(n)),
+                         is_extended_id=False))
+    sent += 1
+    time.sleep(0.0005)
+print(sent)
+bus.shutdown()
+"""
+
+
+def test_canopen_garbage_frames_on_the_bus_are_counted_and_change_nothing(tmp_path):
+    import subprocess
+    import sys
+
+    group, domain, port = canopen_group(tmp_path)
+    with group:
+        d = Driver(domain)
+        try:
+            d.wait_states(10)
+            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            noise = subprocess.Popen(
+                [sys.executable, '-c', GARBAGE, CAN_GROUP, str(port), '2.0'],
+                stdout=subprocess.PIPE,
+                text=True,
+            )
+            try:  # back and forth: the arm stays within its limits for the 2 s
+                for k in range(8):
+                    d.answer((3.0, 0.3) if k % 2 == 0 else (-3.0, -0.3), 50)
+            finally:
+                sent = int(noise.communicate(timeout=30)[0])
+            assert sent > 500
+            d.answer((1.0, 0.1), 5)
+            assert near(d.states[-1], (1.0, 0.1))
+            values = diagnostics(d, (0.0, 0.0))
+            assert int(values['can_bad_frames']) > 0 and not values['faults'], values
+        finally:
+            d.close()
+
+
+# ---- the real-time loop -----------------------------------------------------------------------
+def test_the_real_time_settings_apply_and_are_reported(tmp_path):
+    port = free_udp_port()
+    settings = {
+        'realtime.priority': 80,
+        'realtime.lock_memory': True,
+        'realtime.freeze_gc': True,
+    }
+    group, domain = bridge_group(tmp_path, port, bridge=settings)
+    with group:
+        d = Driver(domain)
+        try:
+            d.wait_states(10)
+            values = diagnostics(d)
+            assert set(values['realtime'].split(', ')) == {
+                'SCHED_FIFO 80',
+                'memory locked',
+                'garbage collector frozen',
+            }, values['realtime']
+            assert int(values['cycles']) > 0 and 'late_cycles' in values
+        finally:
+            d.close()
+
+
+@pytest.mark.parametrize(
+    'parameter, expected',
+    [
+        ('realtime.priority:=80', 'needs CAP_SYS_NICE or an rtprio limit >= 80'),
+        ("realtime.cpus:='4000'", 'CPU(s) [4000] are not available'),  # a string, as ROS reads
+    ],
+)
+def test_a_real_time_setting_not_permitted_stops_the_bridge_with_the_reason(parameter, expected):
+    """Refused at start-up, exit 2, never ignored (a process without CAP_SYS_NICE, rtprio 0)."""
+    import shutil
+    import subprocess
+
+    from vsfuzzy_ros.processes import executable_path
+
+    if not shutil.which('setpriv') or not shutil.which('prlimit'):
+        pytest.skip('util-linux setpriv and prlimit')
+    res = subprocess.run(
+        [
+            'prlimit',
+            '--rtprio=0',
+            'setpriv',
+            '--bounding-set=-sys_nice',
+            '--inh-caps=-sys_nice',
+            str(executable_path('scara_sim', 'hardware_bridge')),
+            '--ros-args',
+            '-p',
+            parameter,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env={**os.environ, 'ROS_DOMAIN_ID': str(next(fresh_domain_ids()))},
+    )
+    assert res.returncode == 2, res.stderr + res.stdout
+    assert expected in res.stderr + res.stdout, res.stderr + res.stdout

@@ -57,3 +57,10 @@
       mode: none
       payload: none            # the payload the model assumes: none | paper (the model's names)
       coulomb_band: 0.05       # rad/s: Coulomb friction smoothed as tanh(omega / band)
+    # The real-time loop (opt-in; the executor's thread, in real-time timing above all).  Refused at
+    # start-up with the reason when not permitted; late answers on /diagnostics (real-time timing).
+    realtime:
+      priority: 0              # SCHED_FIFO 1..99 (0: off); needs CAP_SYS_NICE or an rtprio limit
+      lock_memory: false       # mlockall; needs CAP_IPC_LOCK or a memlock limit
+      cpus: ''                 # taskset-style CPU list ('' = any)
+      freeze_gc: false         # gc.freeze() and no automatic collection

@@ -226,3 +226,22 @@ def test_streams_are_published_with_a_history_a_stalled_recorder_can_catch_up_fr
     node, _ = make_node()
     assert [p.qos_profile.depth for p in (node.pub_cmd, node.pub_state)] == [1000, 1000]
     node.destroy_node()
+
+
+def test_real_time_timing_counts_late_answers_and_refuses_a_cpu_it_may_not_use():
+    """The real-time settings: refused at start-up with the reason; late answers counted."""
+    with pytest.raises(StartupError, match=r'realtime.cpus: CPU\(s\) \[4000\]'):
+        make_node(**{'realtime.cpus': '4000'})
+    node, out = make_node(timing='realtime')
+    now = node.get_clock().now().nanoseconds
+    node._on_reference(ref(0))
+    node._answer(state(0).header.stamp, now - 20 * NS, (0.0, 0.0), (0.0, 0.0), ref_tuple())
+    node._answer(state(0).header.stamp, now, (0.0, 0.0), (0.0, 0.0), ref_tuple())
+    figures = node.latency.figures()
+    assert figures['cycles'] == 2 and figures['late_cycles'] == 1
+    assert figures['max_lateness_ms'] >= 100.0
+    node.destroy_node()
+
+
+def ref_tuple():
+    return ((0.0, 0.0), (0.0, 0.0), 0)

@@ -46,7 +46,7 @@ __all__ = [
 MODE_PD = 0  # values equal vsfuzzy_msgs/JointControlState MODE_PD / MODE_PID
 MODE_PID = 1
 ERROR_RATE_SOURCES = ('difference', 'velocity')
-SWITCHING_MODES = ('crisp', 'soft')
+SWITCHING_MODES = ('crisp', 'soft', 'never')
 SURFACES = ('paper', 'fine', 'direct')
 
 
@@ -221,6 +221,8 @@ class FuzzyController(Controller):
     the two surfaces, U = (1 - mu) U_PD + mu U_PID, and weights the integral,
     I(k) = mu (I(k-1) + e(k) T), so it leaks away as mu falls instead of being reset: nothing jumps
     at a switch.  At mu = 0 the output is the PD table's, at mu = 1 the PID table's.
+    ``'never'``: steady state is never detected, so the law is the fuzzy PD it contains, to the
+    bit (what lets a tuner's search box reach the fuzzy PD).
     """
 
     def __init__(
@@ -243,6 +245,7 @@ class FuzzyController(Controller):
         self.axes = tuple(axes)
         self.switching = switching
         self.soft = switching and switching_mode == 'soft'
+        self.detects = switching and switching_mode != 'never'
         self.error_rate_source = error_rate_source
         self.name = 'vsfuzzy' if switching else 'fuzzy_pd'
         self.reset()
@@ -283,6 +286,7 @@ class FuzzyController(Controller):
             self.error_rate_source = error_rate_source
         if switching_mode is not None:
             self.soft = self.switching and switching_mode == 'soft'
+            self.detects = self.switching and switching_mode != 'never'
 
     def _error(
         self, i: int, theta, omega, theta_d, omega_d, T: float
@@ -328,7 +332,7 @@ class FuzzyController(Controller):
             e, prev, e_dot = self._error(i, theta, omega, theta_d, omega_d, T)
             # Steady-state detection needs e(k-1): never on the first sample.
             steady = (
-                self.switching
+                self.detects
                 and prev is not None
                 and abs(e - prev) < p.threshold
                 and abs(e) < p.max_steady_state_error

@@ -18,12 +18,20 @@ from __future__ import annotations
 import math
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from scara_model import load_model
 from sensor_msgs.msg import JointState
 from vsfuzzy_msgs.msg import ControllerState, JointAcceleration, JointControlState
 from vsfuzzy_params import ParameterError
+from vsfuzzy_params.realtime import (
+    apply_realtime,
+    LatenessCounter,
+    RealtimeError,
+    RealtimeSettings,
+)
 from vsfuzzy_ros import qos
+from vsfuzzy_ros.diagnostics import diagnostic_array
 from vsfuzzy_ros.joint_state import (
     JointStateError,
     make_joint_state,
@@ -72,6 +80,18 @@ class ControllerNode(Node):
         except ParameterError as exc:
             raise StartupError(str(exc)) from exc
         self.lockstep = self.values['timing'] == 'lockstep'
+        try:  # the executor's thread is this one: scheduling, affinity, memory, collector
+            self.realtime = RealtimeSettings.from_parameters(self.values)
+            self.realtime_applied = apply_realtime(self.realtime)
+        except (ValueError, RealtimeError) as exc:
+            raise StartupError(str(exc)) from exc
+        # Real time: how late each sample is answered after its stamp (a cycle is late beyond
+        # half a sample); reported on /diagnostics.
+        self.latency = LatenessCounter(threshold=0.5 * self.model.sample_time)
+        self.pub_diag = None
+        if not self.lockstep:
+            self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+            self.create_timer(1.0, self._publish_diagnostics)
         self.live = LiveParameters(
             self,
             SPECS,
@@ -305,7 +325,26 @@ class ControllerNode(Node):
         self._last_command = make_joint_state(self.names, stamp_msg, effort=tau)
         self.pub_cmd.publish(self._last_command)
         self.answered += 1
+        if not self.lockstep:
+            self.latency.record((self.get_clock().now().nanoseconds - stamp_ns) * 1e-9)
         self.pub_state.publish(self._state_message(stamp_msg, pos, vel, ref, tau, compute))
+
+    def _publish_diagnostics(self) -> None:
+        figures = self.latency.figures()
+        values = {
+            'answered': self.answered,
+            'late_cycles': figures['late_cycles'],
+            'max_latency_ms': figures['max_lateness_ms'],
+            'realtime': ', '.join(self.realtime_applied) or 'off',
+        }
+        level = 'warn' if figures['late_cycles'] else 'ok'
+        message = f'{figures["late_cycles"]} late of {self.answered}'
+        stamp = self.get_clock().now().to_msg()
+        self.pub_diag.publish(
+            diagnostic_array(
+                stamp, 'controller: real-time loop', self.law.name, level, message, values
+            )
+        )
 
     def _publish_zero(self, stamp_ns: int) -> None:
         self.pub_cmd.publish(make_joint_state(self.names, stamp_ns, effort=(0.0, 0.0)))

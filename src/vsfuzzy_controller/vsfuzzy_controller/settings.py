@@ -11,6 +11,7 @@ from typing import Any, Mapping
 
 from scara_model import load_model, ScaraModel
 from vsfuzzy_params import packaged_parameters, ParameterError, ParamSpec, validate
+from vsfuzzy_params.realtime import SPECS as REALTIME_SPECS
 
 from .controllers import (
     ANTI_WINDUP_MODES,
@@ -156,7 +157,7 @@ SPECS = (
         'string',
         "crisp: the paper's steady-state flag; soft: a membership of "
         'steady state blends the PD and PID surfaces and weights the integral (no jump at a '
-        'switch)',
+        'switch); never: no steady state, the fuzzy PD the law contains',
         choices=SWITCHING_MODES,
     ),
     ParamSpec(
@@ -309,6 +310,7 @@ SPECS = (
         hi=10.0,
         lo_exclusive=True,
     ),
+    *REALTIME_SPECS,
 )
 
 # Changing these at runtime would need a new surface or a jump in the law: refused while running.

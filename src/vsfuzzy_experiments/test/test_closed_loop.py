@@ -38,6 +38,21 @@ def test_soft_switching_on_the_square_is_smoother_and_still_ends_within_two_coun
     assert np.all(final <= 2.0), final
 
 
+def test_a_variable_structure_law_that_never_switches_is_the_fuzzy_pd_to_the_bit(model):
+    """``switching.mode: never`` (a tuner's search box reaches the fuzzy PD through it)."""
+    scales = {'scaling.error': [0.02, 0.05], 'scaling.output': [120.0, 8.0]}
+    pd = Scenario.load('square_200')
+    pd.controller.update({'controller': 'fuzzy_pd', **scales})
+    vs = Scenario.load('square_200')
+    vs.controller.update({'controller': 'vsfuzzy', 'switching.mode': 'never', **scales})
+    a, b = run_in_process(pd, model), run_in_process(vs, model)
+    assert np.array_equal(a.torque, b.torque) and np.array_equal(a.theta_true, b.theta_true)
+    assert not b.mode.any()
+    crisp = Scenario.load('square_200')
+    crisp.controller.update({'controller': 'vsfuzzy', **scales})
+    assert run_in_process(crisp, model).mode.any()  # the same law switches when it may
+
+
 def test_model_feedforward_removes_most_of_the_tracking_error_of_a_tuned_law():
     """
     The inverse dynamics of the desired trajectory added to the tuned fuzzy PD, in-process.

@@ -91,6 +91,40 @@ def test_square_through_the_bridge_tracks_like_the_simulator(tmp_path, model, si
     )
 
 
+def test_square_over_canopen_tracks_like_the_board_link(tmp_path, model):
+    """
+    Drive CiA 402 drives over CANopen (udp_multicast between processes), the bridge making SYNC.
+
+    The ISE within 15 % of the board link's, both through the bridge and board-synchronous; no
+    incomplete sample.  Up to three pairs (this host is not real-time), all reported.
+    """
+    seen = []
+    for _ in range(3):
+        link, link_diag, _ = hardware_run(tmp_path, model)
+        bag = tmp_path / f'can{len(seen)}'
+        run, diag = run_on_hardware(
+            Scenario.load('square_200'),
+            model,
+            bag,
+            domain_id=next(fresh_domain_ids()),
+            emulator_args=(),
+            can=('udp_multicast', '239.74.163.2'),
+        )
+        can = measured(run, model)
+        seen.append(
+            (round(link.ise_mm2s, 2), round(can.ise_mm2s, 2), diag['can_incomplete_samples'])
+        )
+        if not (valid(diag) and valid(link_diag)):
+            continue
+        assert int(diag['can_samples']) > 1000 and diag['can_bad_frames'] == '0', diag
+        if (
+            abs(can.ise_mm2s - link.ise_mm2s) <= 0.15 * link.ise_mm2s
+            and diag['can_incomplete_samples'] == '0'
+        ):
+            return
+    pytest.fail(f'(link ISE, CANopen ISE, incomplete samples) {seen}: none within 15 % and whole')
+
+
 def test_one_percent_dropped_frames_complete_without_a_watchdog_trip(
     tmp_path, model, simulated_ise
 ):

@@ -158,3 +158,57 @@ def test_completeness_names_every_problem():
     )
     assert 'lost 3 messages' in text
     assert 'end of the run is unknown' in Completeness().problems()[0]
+
+
+def test_the_resolver_floor_is_half_a_count_through_the_jacobian_and_the_hold_is_found():
+    from scara_model import jacobian, load_model
+    from vsfuzzy_experiments.experiment import Scenario
+    from vsfuzzy_experiments.metrics import hold_start, resolver_floor
+
+    model = load_model()
+    ref = Scenario.load('square_200').plan(model)
+    half = np.array([0.5 * j.radians_per_count for j in model.joints])
+    direct = sum(
+        float(np.sum((jacobian(model, *th) * half) ** 2)) * 1e6 * ref.sample_time
+        for th in ref.theta
+    )
+    assert resolver_floor(model, ref.theta, ref.sample_time) == pytest.approx(direct, rel=1e-12)
+    k = hold_start(ref.theta)
+    assert np.all(ref.theta[k:] == ref.theta[-1]) and np.any(ref.theta[k - 1] != ref.theta[-1])
+    assert (ref.samples - k) * ref.sample_time == pytest.approx(0.5, abs=0.01)  # the 0.5 s hold
+
+
+def test_law_measures_count_what_a_law_adds_to_the_paths_torque():
+    from scara_model import load_model
+    from vsfuzzy_experiments.experiment import Scenario
+    from vsfuzzy_experiments.metrics import hold_start, law_measures, path_torque
+    from vsfuzzy_experiments.runs import Run
+
+    model = load_model()
+    ref = Scenario.load('square_200').plan(model)
+    tau = path_torque(model, ref.theta, ref.omega, ref.sample_time)
+    n = ref.samples
+    mode = np.zeros((n, 2), np.int8)
+    mode[-40::2, 1] = 1  # the upper joint chatters through the last 0.2 s of the hold
+    counts = np.array([j.radians_per_count for j in model.joints])
+    run = Run(
+        'r',
+        ref.t,
+        ref.theta,
+        ref.omega,
+        ref.theta,
+        ref.theta - 2.5 * counts,
+        tau.copy(),
+        mode,
+        np.zeros((n, 2), bool),
+        ref.xy,
+        sample_time=ref.sample_time,
+    )
+    m = law_measures(run, model)
+    assert m.torque_rate == [0.0, 0.0] and m.hold_torque_rate == [0.0, 0.0]
+    assert m.hold_error_counts == pytest.approx([2.5, 2.5])
+    hold = (n - hold_start(ref.theta)) * ref.sample_time
+    assert m.hold_switches_per_s[0] == 0.0
+    assert m.hold_switches_per_s[1] == pytest.approx(40 / hold)  # 20 pulses
+    run.torque[n // 2, 0] += 1.0  # one 1 N m blip: two changes of 1 N m
+    assert law_measures(run, model).torque_rate[0] == pytest.approx(np.sqrt(2.0 / (n - 1)))

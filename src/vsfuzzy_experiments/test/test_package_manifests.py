@@ -37,6 +37,8 @@ KEYS = {
     'pinocchio': 'pinocchio',
     'foxglove': 'python3-foxglove-sdk-pip',
     'sqlalchemy': 'python3-sqlalchemy',
+    'canopen': 'python3-canopen-pip',
+    'can': 'python3-can-pip',
 }
 ROS = {
     'rclpy',
@@ -65,6 +67,7 @@ LAYERS = {
     'scara_sim': 2,
     'vsfuzzy_controller': 2,
     'vsfuzzy_experiments': 3,
+    'vsfuzzy_tuning': 4,
 }
 # Modules that decide, compute or validate: no rclpy, no package that needs it.
 PURE = [

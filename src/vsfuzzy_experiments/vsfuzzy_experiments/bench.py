@@ -20,10 +20,11 @@ recorder    the recorder under a flood of JointState messages on 5 topics: recei
 loss        the lock-step square across two network namespaces, loss-free and with 2 % of the
             datagrams dropped both ways: real-time factors side by side, ISE identity (needs
             root)
-tuner       trials per minute per core of the fair tuner (one worker, the default robust
-            objective)
 feedforward the tuned laws with and without the model's inverse dynamics added (in-process): ISE
             beside the floor of half a resolver count
+rt          a 5 ms loop of absolute deadlines without and with the real-time settings (SCHED_FIFO
+            80, mlockall, frozen garbage collector), quiet and beside two CPU hogs: lateness
+            p50 / p99 / p99.9 / max and involuntary context switches
 soak        an hour of simulated lock-step (--soak-seconds): RSS growth of each node after
             warm-up (target <= 5 MB) and the real-time factor at the start and at the end
 """
@@ -50,9 +51,9 @@ SECTIONS = (
     'loop',
     'recorder',
     'loss',
-    'tuner',
     'live',
     'feedforward',
+    'rt',
     'soak',
 )
 DEFAULT_SECTIONS = tuple(s for s in SECTIONS if s != 'soak')  # an hour: only on request
@@ -633,95 +634,113 @@ def bench_loss(trials: int = 3) -> None:
     print('  target: >= 50 % of the loss-free real-time factor, ISE identical')
 
 
-# ---- tuner
-# ------------------------------------------------------------------------------------------
-
-
-def bench_tuner(trials: int = 20) -> None:
-    from .tuner import LAWS, make_study, TuneSettings, worker_main
-
-    print(
-        f'\n== tuner: {trials} trials per law, one worker (one core), robust objective (4 '
-        'scenarios x 3 plants)'
-    )
-    for law in LAWS:
-        with tempfile.TemporaryDirectory() as tmp:
-            settings = TuneSettings(law=law, trials=trials, jobs=1)
-            t0 = time.monotonic()
-            worker_main(settings, str(Path(tmp) / 's.journal'), 'bench', 0)
-            wall = time.monotonic() - t0
-            n = len(make_study(settings, str(Path(tmp) / 's.journal'), 'bench').trials)
-        rate = n / wall * 60.0
-        row(
-            f'fair tuner, `{law}`, one worker',
-            f'{rate:.0f} trials/min per core (300 trials with 2 cores: {300 / (2 * rate):.1f} '
-            'min)',
-            '< 15 min',
-        )
-        print(
-            f'  {law:12s} {rate:6.1f} trials/min per core -> 300 trials on 2 cores in about '
-            f'{300 / (2 * rate):4.1f} min'
-        )
-    print('  target: 300 trials with --jobs 2 in under 15 minutes')
-
-
 # ---- feedforward
 # ------------------------------------------------------------------------------------
 
 
-def resolver_floor(model, ref) -> float:
-    """
-    Return the ISE [mm^2 s] of a perfect controller: half a resolver count on each joint.
-
-    Mapped through the Jacobian at the desired pose (the two joints' errors independent:
-    |J1|^2 h1^2 + |J2|^2 h2^2), summed over the whole path.
-    """
-    from scara_model import jacobian
-
-    half = np.array([0.5 * j.radians_per_count for j in model.joints])
-    total = 0.0
-    for th in ref.theta:
-        J = jacobian(model, th[0], th[1])
-        total += float(np.sum((J * half) ** 2)) * 1e6 * ref.sample_time
-    return total
-
-
 def bench_feedforward() -> None:
-    from .experiment import run_in_process, Scenario, tuned_params_file
-    from .metrics import compute_metrics
+    from .experiment import run_in_process, ScenarioError, Scenario, tuned_params_file
+    from .metrics import compute_metrics, resolver_floor
 
     model = load_model()
     print(
-        '\n== feedforward: the tuned laws (not re-tuned) with and without the inverse dynamics of '
-        'the desired trajectory (mid-sample, the payload in the model, Coulomb band 0.05 rad/s), '
-        'in-process'
+        "\n== feedforward: each law tuned without feedforward, the same with the model's inverse "
+        'dynamics added (mid-sample, Coulomb band 0.05 rad/s), and tuned with it '
+        '(LAW-feedforward), in-process, beside the floor of half a resolver count'
     )
     # (scenario, payload in the arm, payload the model assumes)
     cases = [('square_200', None, 'none'), ('square_400', None, 'none')]
     cases += [('hexagon_400', None, 'none'), ('hexagon_400', 'paper', 'paper')]
     cases.append(('hexagon_400', 'paper', 'none'))  # a payload the model does not know
-    for law in ('fuzzy_pd', 'vsfuzzy', 'pid'):
+    for law in ('fuzzy_pd', 'vsfuzzy', 'vsfuzzy_soft', 'pid'):
         for name, payload, assumed in cases:
-            s = Scenario.load(name)
+            base = Scenario.load(name)
             if payload:
-                s = s.with_overrides(payload=payload, name=name)
-            s = s.with_controller_params(tuned_params_file(law))
-            ref = s.plan(model)
-            plain = compute_metrics(run_in_process(s, model), model).ise_mm2s
-            s.controller.update({'feedforward.mode': 'model', 'feedforward.payload': assumed})
-            ff = compute_metrics(run_in_process(s, model), model).ise_mm2s
-            floor = resolver_floor(model, ref)
+                base = base.with_overrides(payload=payload, name=name)
+            ref = base.plan(model)
+            floor = resolver_floor(model, ref.theta, ref.sample_time)
+            ise = []
+            for tuned, ff in ((law, False), (law, True), (f'{law}-feedforward', True)):
+                try:
+                    s = base.with_controller_params(tuned_params_file(tuned))
+                except ScenarioError:
+                    ise.append(math.nan)
+                    continue
+                if ff:
+                    s.controller.update(
+                        {'feedforward.mode': 'model', 'feedforward.payload': assumed}
+                    )
+                ise.append(compute_metrics(run_in_process(s, model), model).ise_mm2s)
             where = name
             if payload:
                 where += ' 3.76 kg' + (', not in the model' if assumed == 'none' else '')
             print(
-                f'  {law:9s} {where:37s} ISE {plain:10.4f} -> {ff:8.4f} mm^2 s with feedforward '
-                f'({ff / floor:4.1f}x the floor {floor:.4f})'
+                f'  {law:12s} {where:37s} ISE {ise[0]:10.4f} -> {ise[1]:8.4f} with feedforward, '
+                f'{ise[2]:8.4f} tuned with it ({ise[2] / floor:4.1f}x the floor {floor:.4f})'
             )
             row(
-                f'feedforward, tuned `{law}`, {where}',
-                f'ISE {plain:.4g} → {ff:.4f} mm²·s ({ff / floor:.1f}× the floor {floor:.4f})',
+                f'feedforward, `{law}`, {where}',
+                f'ISE {ise[0]:.4g} → {ise[1]:.4f} (feedforward added) → {ise[2]:.4f} mm²·s '
+                f'(tuned with it: {ise[2] / floor:.1f}× the floor {floor:.4f})',
             )
+
+
+# ---- real-time loop
+# ---------------------------------------------------------------------------------
+
+
+def bench_rt(seconds: float = 20.0) -> None:
+    """Measure a 5 ms loop's lateness, plain and with the real-time settings, quiet and loaded."""
+    import json
+    import subprocess
+
+    print(
+        f'\n== rt: a 5 ms loop of absolute deadlines for {seconds:.0f} s, plain and with '
+        'realtime.priority 80, lock_memory, freeze_gc; quiet and beside two CPU hogs'
+    )
+    probe = 'from vsfuzzy_params.realtime import probe_main; raise SystemExit(probe_main())'
+    results = {}
+    for load in ('quiet', 'two CPU hogs'):
+        hogs = []
+        if load != 'quiet':
+            hogs = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(2)]
+        try:
+            for mode in ('plain', 'rt'):
+                out = subprocess.run(
+                    [sys.executable, '-c', probe, str(seconds), mode],
+                    capture_output=True,
+                    text=True,
+                    timeout=seconds * 3 + 30,
+                )
+                data = json.loads(out.stdout or '{}')
+                if 'error' in data or 'lateness' not in data:
+                    print(f'  {load:13s} {mode:5s} not measured: {data.get("error", out.stderr)}')
+                    continue
+                late = np.asarray(data['lateness']) * 1e3
+                figures = [np.median(late), *np.percentile(late, [99, 99.9]), late.max()]
+                results[(load, mode)] = figures
+                print(
+                    f'  {load:13s} {mode:5s} lateness p50 {figures[0]:6.3f}  p99 {figures[1]:7.3f}'
+                    f'  p99.9 {figures[2]:7.3f}  max {figures[3]:7.3f} ms, involuntary context '
+                    f'switches {data["involuntary_switches"]}'
+                )
+                row(
+                    f'5 ms loop, '
+                    f'{"real-time settings" if mode == "rt" else "default scheduling"}, {load}',
+                    f'lateness p50 {figures[0]:.3f} / p99 {figures[1]:.3f} / p99.9 '
+                    f'{figures[2]:.3f} / max {figures[3]:.2f} ms',
+                    'p99 ≤ 0.2 ms (real-time, two hogs)' if mode == 'rt' and hogs else '',
+                )
+        finally:
+            for h in hogs:
+                h.kill()
+                h.wait()
+    loaded = results.get(('two CPU hogs', 'rt')), results.get(('two CPU hogs', 'plain'))
+    if all(loaded):
+        print(
+            f'  under two hogs: p99 {loaded[0][1]:.3f} ms with the settings against '
+            f'{loaded[1][1]:.3f} ms without (target: <= 0.2 ms against >= 5 ms)'
+        )
 
 
 # ---- soak
@@ -868,9 +887,20 @@ def bench_soak(seconds: float) -> None:
     print('  target: RSS growth <= 5 MB per node after warm-up')
 
 
-def main(args=None) -> int:
-    parser = argparse.ArgumentParser(prog='bench', description=__doc__.split('\n\n')[0])
-    parser.add_argument('--only', choices=SECTIONS, action='append')
+def main(args=None, extra: dict | None = None, doc: str = '') -> int:
+    """
+    Run the benchmarks; ``extra``: the sections of a package above this one (name: function).
+
+    They run after this package's own (before the soak); ``doc`` describes them in the help.
+    """
+    extra = extra or {}
+    parser = argparse.ArgumentParser(
+        prog='bench',
+        description=__doc__.split('\n\n')[0],
+        epilog='\n\n'.join(__doc__.split('\n\n')[1:]) + doc,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument('--only', choices=SECTIONS + tuple(extra), action='append')
     parser.add_argument('--calls', type=int, default=20000, help='calls per timed step (>= 10000)')
     parser.add_argument(
         '--soak-seconds', type=float, default=3600.0, help='simulated time of the soak [s]'
@@ -882,7 +912,7 @@ def main(args=None) -> int:
         help='also write the figures as a Markdown table, naming the machine (docs/figures.md)',
     )
     options = parser.parse_args(sys.argv[1:] if args is None else args)
-    sections = options.only or DEFAULT_SECTIONS
+    sections = options.only or DEFAULT_SECTIONS + tuple(extra)
     print(f'vsfuzzy benchmarks on {os.cpu_count()} cores, {time.strftime("%Y-%m-%d %H:%M")}')
     if 'controller' in sections:
         bench_controller(options.calls)
@@ -898,12 +928,15 @@ def main(args=None) -> int:
         bench_recorder()
     if 'loss' in sections:
         bench_loss()
-    if 'tuner' in sections:
-        bench_tuner()
     if 'live' in sections:
         bench_live()
     if 'feedforward' in sections:
         bench_feedforward()
+    if 'rt' in sections:
+        bench_rt()
+    for name, function in extra.items():
+        if name in sections:
+            function()
     if 'soak' in sections:
         bench_soak(options.soak_seconds)
     if options.markdown:

@@ -20,7 +20,14 @@ from vsfuzzy_params.cli import host_port, number
 from vsfuzzy_ros.domains import DomainBusy, DomainLease, lease_domain
 from vsfuzzy_ros.processes import DISCOVERY
 
-from .experiment import run_in_process, run_over_dds, Scenario, ScenarioError, stderr_progress
+from .experiment import (
+    run_in_process,
+    run_over_dds,
+    Scenario,
+    ScenarioError,
+    stderr_progress,
+    UDP_MULTICAST_GROUP,
+)
 from .live_view import add_live_options
 from .metrics import compute_metrics
 from .report import metrics_table, plot_errors, plot_torque, plot_xy, text_table, write_report
@@ -188,8 +195,14 @@ def cmd_experiment(options) -> int:
 
         host, port = options.board
         emulator = () if options.emulate else None
+        bus = None
+        if options.backend == 'canopen':
+            bus = options.can or f'udp_multicast:{UDP_MULTICAST_GROUP}'
+            if ':' not in bus:
+                raise ScenarioError(f'--can {bus}: INTERFACE:CHANNEL, e.g. socketcan:can0')
+        where = f'{host}:{port}' if bus is None else f'CiA 402 drives on {bus}'
         print(
-            f'{scenario.name}: real time through the hardware bridge to {host}:{port}'
+            f'{scenario.name}: real time through the hardware bridge to {where}'
             f'{" (device emulator)" if options.emulate else ""}, domain {domain}; output {out}',
             file=sys.stderr,
         )
@@ -202,13 +215,22 @@ def cmd_experiment(options) -> int:
             emulator_args=emulator,
             timing='realtime' if options.wall_clock else 'board',
             live=live,
+            can=None if bus is None else tuple(bus.split(':', 1)),
         )
         run.theta_true = None
-        print(
-            f'link: {diag.get("frames_good")} good / {diag.get("frames_bad")} bad frames, round '
-            'trip '
-            f'{diag.get("rtt_median_ms")} ms median, watchdog trips {diag.get("watchdog_trips")}'
-        )
+        if bus is None:
+            print(
+                f'link: {diag.get("frames_good")} good / {diag.get("frames_bad")} bad frames, '
+                f'round trip {diag.get("rtt_median_ms")} ms median, watchdog trips '
+                f'{diag.get("watchdog_trips")}'
+            )
+        else:
+            print(
+                f'CANopen: {diag.get("can_samples")} samples of {diag.get("can_syncs")} SYNCs, '
+                f'incomplete {diag.get("can_incomplete_samples")}, bad frames '
+                f'{diag.get("can_bad_frames")}, EMCY {diag.get("can_emcy")}, late cycles '
+                f'{diag.get("late_cycles")}, watchdog trips {diag.get("watchdog_trips")}'
+            )
         print(compare([run], model, out / 'report', scenario.name))
         return verdict([run])
     print(
@@ -257,7 +279,7 @@ def demo_scenarios() -> list[Scenario]:
     """
     Return the demo's runs of the 200 mm/s square, each once, named for what it is.
 
-    The two fuzzy laws with the paper's Table 1 scaling, the tuned proposed law without and with
+    The two fuzzy laws with the paper's Table 1 scaling, the proposed law tuned without and with
     the model's feedforward, and the PID baseline (tuned: the PID's defaults are its tuned gains,
     so it is not run twice).
     """
@@ -268,18 +290,16 @@ def demo_scenarios() -> list[Scenario]:
         base.with_overrides(controller=c, name=f'square_200_{c}_table1')
         for c in ('vsfuzzy', 'fuzzy_pd')
     ]
-    for law, name, feedforward in (
-        ('vsfuzzy', 'square_200_vsfuzzy_tuned', False),
-        ('vsfuzzy', 'square_200_vsfuzzy_tuned_feedforward', True),
-        ('pid', 'square_200_pid_tuned', False),
+    for tuned, name in (
+        ('vsfuzzy', 'square_200_vsfuzzy_tuned'),
+        ('vsfuzzy-feedforward', 'square_200_vsfuzzy_tuned_feedforward'),
+        ('pid', 'square_200_pid_tuned'),
     ):
         try:
-            scenario = base.with_controller_params(tuned_params_file(law))
+            scenario = base.with_controller_params(tuned_params_file(tuned))
         except ScenarioError as exc:
-            print(f'  (no tuned {law}: {exc})', file=sys.stderr)
+            print(f'  (no tuned {tuned}: {exc})', file=sys.stderr)
             continue
-        if feedforward:  # the model's inverse dynamics added (not re-tuned with it)
-            scenario.controller['feedforward.mode'] = 'model'
         scenario.name = name
         scenarios.append(scenario)
     return scenarios
@@ -373,7 +393,8 @@ def main(args=None, prog: str = 'python -m vsfuzzy_experiments.cli') -> int:
         default=None,
         metavar='NAME',
         help='the shipped tuned configuration of the controller (or NAME: vsfuzzy, '
-        'vsfuzzy_soft, fuzzy_pd, pid) from share/vsfuzzy_controller/config/tuned',
+        "vsfuzzy_soft, fuzzy_pd, pid, each also as NAME-feedforward: tuned with the model's "
+        'feedforward) from share/vsfuzzy_controller/config/tuned',
     )
     p.add_argument(
         '--speed',
@@ -399,6 +420,19 @@ def main(args=None, prog: str = 'python -m vsfuzzy_experiments.cli') -> int:
     )
     p.add_argument(
         '--emulate', action='store_true', help='with --hardware: start the device emulator'
+    )
+    p.add_argument(
+        '--backend',
+        choices=('link', 'canopen'),
+        default='link',
+        help="with --hardware: the I/O board's link (default) or CiA 402 drives over CANopen",
+    )
+    p.add_argument(
+        '--can',
+        default=None,
+        metavar='INTERFACE:CHANNEL',
+        help='with --backend canopen: the bus, e.g. socketcan:can0 (default with --emulate: '
+        'udp_multicast between the processes, a UDP port of this run)',
     )
     p.add_argument(
         '--wall-clock',

@@ -518,6 +518,14 @@ def _check_not_taken_over(watch: GraphWatch, name: str) -> None:
         )
 
 
+UDP_MULTICAST_GROUP = '239.74.163.2'  # python-can's default IPv4 group; a port per run
+
+
+def can_port(domain_id: int) -> int:
+    """Return the UDP port of a run's emulated CAN bus: one per leased domain, never shared."""
+    return 45000 + domain_id
+
+
 @contextlib.contextmanager
 def _board_ready(group: NodeGroup, name: str, board: tuple[str, int], timeout: float = 15.0):
     """Wait until the emulator (if the group has one) holds its port; RuntimeError if it died."""
@@ -557,6 +565,7 @@ def run_on_hardware(
     timeout: float | None = None,
     timing: str = 'board',
     live: tuple[str, int] | None = None,
+    can: tuple[str, str] | None = None,
 ) -> tuple[Run, dict[str, str]]:
     """
     Return the scenario in real time through the hardware bridge.
@@ -569,6 +578,8 @@ def run_on_hardware(
     ``timing='board'``: the board is the clock — the bridge publishes /clock from its sample time
     and the planner and the controller run lock-step on it (references paired by exact stamp).
     ``timing='realtime'``: planner and controller on the wall clock (reference interpolation).
+    ``can``: (interface, channel) of CiA 402 drives over CANopen instead of the board link (the
+    emulator, with ``udp_multicast``, on a UDP port of this run's domain).
     """
     if timing not in ('board', 'realtime'):
         raise ValueError(f"timing must be 'board' or 'realtime', got '{timing}'")
@@ -581,7 +592,45 @@ def run_on_hardware(
     specs = [recorder_spec(bag)] + ([live_view_spec(*live)] if live else [])
     bridge = dict(bridge or {})
     board_specs = []
-    if emulator_args is not None:
+    if can is not None:
+        port = can_port(domain_id) if can[0] == 'udp_multicast' else 0
+        bridge = {
+            'backend': 'canopen',
+            'can_interface': can[0],
+            'can_channel': can[1],
+            'can_port': port,
+            **bridge,
+        }
+        if emulator_args is not None:
+            ready = log_dir / 'emulator.ready'
+            ready.unlink(missing_ok=True)
+            board_specs.append(
+                NodeSpec(
+                    'emulator',
+                    'scara_sim',
+                    'device_emulator',
+                    {},
+                    (
+                        '--canopen',
+                        '--can-interface',
+                        can[0],
+                        '--can-channel',
+                        can[1],
+                        '--can-port',
+                        str(port),
+                        '--ready-file',
+                        str(ready),
+                        '--initial',
+                        *map(str, ref.theta[0]),
+                        '--payload-mass',
+                        str(scenario.sim.get('payload_mass', 0.0)),
+                        '--payload-inertia',
+                        str(scenario.sim.get('payload_inertia', 0.0)),
+                        *emulator_args,
+                    ),
+                )
+            )
+    elif emulator_args is not None:
         # A key of this run's own: this run's bridge can only pair with this run's emulator, never
         # with another run's board on the same address.
         from scara_sim.link.keys import create_key
@@ -627,8 +676,7 @@ def run_on_hardware(
             'scara_sim',
             'hardware_bridge',
             {
-                'address': board[0],
-                'port': board[1],
+                **({} if can else {'address': board[0], 'port': board[1]}),
                 'publish_clock': timing == 'board',
                 **bridge,
             },

@@ -11,7 +11,13 @@ Definitions (the paper's where it has one):
 * corner error: the largest Cartesian error within +-``window`` of each moment the reference comes
   to rest at a vertex;
 * settling: time from the end of the reference motion until the Cartesian error stays below a band;
-* switches: PD -> PID transitions per joint; time in each mode and in torque saturation.
+* switches: PD -> PID transitions per joint; time in each mode and in torque saturation;
+* the resolver floor: the ISE of a perfect controller, half a resolver count on each joint mapped
+  through the Jacobian at the desired pose;
+* the hold: the samples from the reference's last change to the end (the arm asked to stand);
+* what a law adds to the torque: tau - tau_path, tau_path the mid-sample inverse dynamics of the
+  desired trajectory (the same for every law, with or without feedforward); its torque-rate RMS is
+  the RMS of its sample-to-sample change.
 """
 
 from __future__ import annotations
@@ -19,7 +25,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
-from scara_model import forward_kinematics, ScaraModel
+from scara_model import forward_kinematics, Payload, ScaraModel
 
 from .runs import Run
 
@@ -30,6 +36,12 @@ __all__ = [
     'corner_errors',
     'settling_time',
     'switch_count',
+    'resolver_floor',
+    'hold_start',
+    'path_torque',
+    'torque_rate_rms',
+    'LawMeasures',
+    'law_measures',
     'Metrics',
     'compute_metrics',
 ]
@@ -98,6 +110,105 @@ def switch_count(mode: np.ndarray) -> int:
     """Return number of PD -> PID transitions in a 0/1 sequence."""
     m = np.asarray(mode, dtype=np.int8)
     return int(np.sum((m[1:] == 1) & (m[:-1] == 0)))
+
+
+def resolver_floor(model: ScaraModel, theta_ref: np.ndarray, sample_time: float) -> float:
+    """
+    Return the ISE [mm^2 s] of a perfect controller: half a resolver count on each joint.
+
+    Mapped through the Jacobian at the desired pose (the two joints' errors independent:
+    |J1|^2 h1^2 + |J2|^2 h2^2), summed over the whole path.
+    """
+    from scara_model import jacobian_entries
+
+    th = np.asarray(theta_ref, float)
+    h1, h2 = (0.5 * j.radians_per_count for j in model.joints)
+    j11, j12, j21, j22 = jacobian_entries(
+        model.a1, model.a2, th[:, 0], th[:, 1], sin=np.sin, cos=np.cos
+    )
+    col1, col2 = j11 * j11 + j21 * j21, j12 * j12 + j22 * j22  # |dx/dtheta_i|^2
+    return float(np.sum(col1 * h1 * h1 + col2 * h2 * h2) * 1e6 * sample_time)
+
+
+def hold_start(theta_ref: np.ndarray) -> int:
+    """Return the first sample of the final hold (the reference at its last value from it on)."""
+    th = np.asarray(theta_ref)
+    moving = np.nonzero(np.any(th != th[-1], axis=1))[0]
+    return int(moving[-1]) + 1 if len(moving) else 0
+
+
+def path_torque(
+    model: ScaraModel,
+    theta_ref: np.ndarray,
+    omega_ref: np.ndarray,
+    sample_time: float,
+    payload: Payload = Payload(),
+    *,
+    coulomb_band: float = 0.05,
+) -> np.ndarray:
+    """Return tau_path [N m], (N, 2): the mid-sample inverse dynamics of the desired trajectory."""
+    from scara_model import dynamics_params, mid_sample_inverse_dynamics
+
+    return mid_sample_inverse_dynamics(
+        dynamics_params(model, payload),
+        theta_ref,
+        omega_ref,
+        sample_time,
+        coulomb_band=coulomb_band,
+    )
+
+
+def torque_rate_rms(torque: np.ndarray) -> np.ndarray:
+    """Return the RMS of the sample-to-sample change of a torque history, per axis [N m]."""
+    d = np.diff(np.asarray(torque, float), axis=0)
+    return np.sqrt(np.mean(d * d, axis=0)) if len(d) else np.zeros(2)
+
+
+@dataclass
+class LawMeasures:
+    """What a tuner scores and budgets of one run (see the module docstring)."""
+
+    ise: float  # mm^2 s
+    floor: float  # mm^2 s, the resolver floor of the path
+    hold_error_counts: list[float]  # mean |e| over the hold, resolver counts per joint
+    final_error_counts: list[float]  # |e| at the last sample, counts per joint
+    torque_rate: list[float]  # torque-rate RMS of tau - tau_path over the run, N m per joint
+    hold_torque_rate: list[float]  # the same over the hold
+    hold_switches_per_s: list[float]  # PD <-> PID changes per second of hold, per joint
+    saturation: list[float]  # fraction of samples at the torque limit, per joint
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def law_measures(
+    run: Run, model: ScaraModel, payload: Payload = Payload(), tau_path: np.ndarray | None = None
+) -> LawMeasures:
+    """
+    Return the measures of a run with true positions (a simulation) on a Cartesian path.
+
+    ``payload``: the one in the arm (tau_path's); ``tau_path`` may be given (the same path's).
+    """
+    T = run.sample_time
+    counts = np.array([j.radians_per_count for j in model.joints])
+    e = np.abs(run.theta_ref - run.theta_true) / counts
+    k = min(hold_start(run.theta_ref), run.samples - 2)
+    if tau_path is None:
+        tau_path = path_torque(model, run.theta_ref, run.omega_ref, T, payload)
+    added = run.torque - tau_path
+    hold_s = (run.samples - k) * T
+    mode = run.mode if run.mode is not None else np.zeros((run.samples, 2), np.int8)
+    changes = np.sum(mode[k + 1 :] != mode[k:-1], axis=0)  # noqa: E203
+    return LawMeasures(
+        ise=ise_mm2s(cartesian_error(model, run.xy_ref, run.theta_true), T),
+        floor=resolver_floor(model, run.theta_ref, T),
+        hold_error_counts=np.mean(e[k:], axis=0).tolist(),
+        final_error_counts=e[-1].tolist(),
+        torque_rate=torque_rate_rms(added).tolist(),
+        hold_torque_rate=torque_rate_rms(added[k:]).tolist(),
+        hold_switches_per_s=(changes / hold_s).tolist(),
+        saturation=np.mean(run.saturated, axis=0).tolist(),
+    )
 
 
 @dataclass

@@ -240,30 +240,90 @@ TUNED_LAWS = ('vsfuzzy', 'vsfuzzy_soft', 'fuzzy_pd', 'pid')
 
 
 def tuned_table(model, ise_runs) -> list[list[str]]:
-    """ISE of every polygon with the paper-scaled laws and each shipped tuned configuration."""
-    from .experiment import tuned_params_file
+    """
+    Return the ISE of every polygon: the floor, the paper-scaled laws, each shipped tuned law.
 
-    rows = [['path', 'vsfuzzy paper', 'fuzzy_pd paper', *[f'{law} tuned' for law in TUNED_LAWS]]]
+    Each law tuned without and with the model's feedforward (LAW, LAW-feedforward).
+    """
+    from .experiment import tuned_params_file
+    from .metrics import resolver_floor
+
+    tuned = [law + suffix for law in TUNED_LAWS for suffix in ('', '-feedforward')]
+    rows = [['path', 'floor', 'vsfuzzy paper', 'fuzzy_pd paper', *tuned]]
     for shape in POLYGONS:
         for speed in SPEEDS:
+            scenario = Scenario.load(f'{shape}_{speed}')
+            ref = scenario.plan(model)
             row = [
                 f'{shape} {speed} mm/s',
+                f'{resolver_floor(model, ref.theta, ref.sample_time):.3g}',
                 *[
                     f'{compute_metrics(ise_runs[(shape, speed, c)], model).ise_mm2s:.3g}'
                     for c in ('vsfuzzy', 'fuzzy_pd')
                 ],
             ]
-            for law in TUNED_LAWS:
+            for name in tuned:
                 try:
-                    s = Scenario.load(f'{shape}_{speed}').with_controller_params(
-                        tuned_params_file(law)
-                    )
+                    s = scenario.with_controller_params(tuned_params_file(name))
                 except ScenarioError:
                     row.append('—')
                     continue
                 row.append(f'{compute_metrics(run_in_process(s, model), model).ise_mm2s:.3g}')
             rows.append(row)
     return rows
+
+
+def fronts_figure(out: Path) -> tuple[str, list[Path]]:
+    """
+    Return the text and figure of the shipped Pareto fronts (config/tuned/fronts.json).
+
+    Written by ``ros2 run vsfuzzy_tuning compare --fronts``: every law's front, with and without
+    feedforward, from the same number of trials.
+    """
+    import json
+
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    from .experiment import tuned_params_file
+
+    path = tuned_params_file('pid').parent / 'fronts.json'
+    if not path.exists():
+        return 'No Pareto fronts are shipped.', []
+    fronts = json.loads(path.read_text())
+    fig, ax = plt.subplots(figsize=(8, 5))
+    for i, (key, front) in enumerate(sorted(fronts.items())):
+        if front:
+            x, y = zip(*sorted(front))
+            ax.step(
+                x,
+                y,
+                where='post',
+                marker='o',
+                ms=3,
+                c=f'C{i % 10}',
+                ls='--' if 'feedforward' in key else '-',
+                label=key,
+            )
+    ax.axvline(1.0, c='#888', ls=':', label='the budget')
+    ax.set_xscale('log')
+    ax.set_yscale('log')
+    ax.set_xlabel('torque-rate RMS of tau - tau_path, worst joint / its budget')
+    ax.set_ylabel('training objective (ISE / floor + hold counts)')
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    figure = out / 'pareto_fronts.png'
+    fig.savefig(figure, dpi=110)
+    plt.close(fig)
+    text = (
+        'Each law tuned by scripts/tune --pareto (the training objective against the torque-rate '
+        "RMS of what the law adds to the path's own torque, over its budget), the same number "
+        "of trials for every law; dashed: with the model's feedforward.  Left of the dotted "
+        'line: within the budget.'
+    )
+    return text, [figure]
 
 
 def reproduce(out: Path, *, dds: bool, domain: int) -> int:
@@ -336,6 +396,7 @@ def reproduce(out: Path, *, dds: bool, domain: int) -> int:
     _say('4/4 look-up tables; the tuned configurations on the polygons')
     lut_rows, lut_text = lut_report()
     tuned_rows = tuned_table(model, ise_runs)
+    fronts_text, fronts_plots = fronts_figure(out)
 
     checks = t3_checks + sw_checks + ise_checks
     failed = [c for c in checks if c.startswith('FAIL')]
@@ -380,17 +441,19 @@ def reproduce(out: Path, *, dds: bool, domain: int) -> int:
         ('4. Look-up tables', lut_text, lut_rows, []),
         (
             '5. Tuned configurations on the polygons [ISE, mm²·s]',
-            'Each law tuned by scripts/tune with the same objective, budget (torque-rate RMS <= '
-            '5 / 1 N m, '
-            'saturation <= 1 %), trials and seed on the square at 200 / 400 mm/s and the joint '
-            'move '
+            'Each law tuned by scripts/tune with the same objective (the ISE in resolver floors '
+            'plus the hold error beyond one count, worst of three friction plants), budget '
+            "(torque-rate RMS of what the law adds to the path's inverse-dynamics torque <= 5 / "
+            '1 N m over the run and over the hold, at most 5 PD <-> PID changes per second of '
+            'hold, saturation <= 1 %), trials and seed on the square at 200 / 400 mm/s and the '
+            "joint move, without and with the model's feedforward (LAW-feedforward) "
             "(share/vsfuzzy_controller/config/tuned/; each file's header says how).  The "
-            'triangles and '
-            'hexagons were never tuned on.  "paper" = Table 1 scaling (the PID baseline is the '
-            'tuned one).',
+            'triangles and hexagons were never tuned on.  "floor": the ISE of a perfect '
+            'controller, half a resolver count on each joint.  "paper" = Table 1 scaling.',
             tuned_rows,
             [],
         ),
+        ('6. Pareto fronts: tracking against torque rate', fronts_text, [], fronts_plots),
         (
             'Checks',
             f'{len(checks) - len(failed)} of {len(checks)} pass; FAIL lines say by how much; '

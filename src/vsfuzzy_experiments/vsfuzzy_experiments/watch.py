@@ -65,11 +65,12 @@ class GraphWatch:
 
         return self.planner_state == PlannerStatus.STATE_DONE
 
-    def diagnostic_values(self) -> dict[str, str]:
-        """Return the key/values of the last /diagnostics message ({} before the first)."""
-        if not self.diagnostics or not self.diagnostics[-1].status:
-            return {}
-        return {kv.key: kv.value for kv in self.diagnostics[-1].status[0].values}
+    def diagnostic_values(self, source: str = 'hardware_bridge') -> dict[str, str]:
+        """Return the key/values of the last /diagnostics status of ``source`` ({} before one)."""
+        for msg in reversed(self.diagnostics):
+            if msg.status and msg.status[0].name.startswith(source):
+                return {kv.key: kv.value for kv in msg.status[0].values}
+        return {}
 
     def strangers(self, expected) -> list[str]:
         """

@@ -70,6 +70,7 @@ class LinkClient:
         self.sent_at: dict[int, float] = {}
         self.rtt: deque[float] = deque(maxlen=500)
         self.lock = threading.RLock()
+        self.on_thread_start = None  # called first on the link thread
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name='board-link', daemon=True)
 
@@ -126,6 +127,8 @@ class LinkClient:
 
     # ---- the thread ----------------------------------------------------------------------------
     def _loop(self) -> None:
+        if self.on_thread_start is not None:
+            self.on_thread_start()  # e.g. the real-time settings of this thread
         while not self._stop.is_set():
             with self.lock:
                 now = time.monotonic()

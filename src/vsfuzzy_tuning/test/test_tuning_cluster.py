@@ -115,7 +115,7 @@ def cluster(tmp_path):
 def tune(prefix, tmp_path, name, *args):
     command = [
         *prefix,
-        str(executable_path('vsfuzzy_experiments', 'tune')),
+        str(executable_path('vsfuzzy_tuning', 'tune')),
         '--law',
         'pid',
         '--jobs',
@@ -133,7 +133,7 @@ def tune(prefix, tmp_path, name, *args):
 READ = textwrap.dedent("""
     import json, sys
     import optuna
-    from vsfuzzy_experiments.tuner import storage_for
+    from vsfuzzy_tuning.tuner import storage_for
     study = optuna.load_study(study_name=sys.argv[2], storage=storage_for(sys.argv[1]))
     done = [t for t in study.trials if t.state.name == 'COMPLETE']
     best = min(done, key=lambda t: t.value) if done else None  # feasible or not

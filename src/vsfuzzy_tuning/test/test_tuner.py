@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 from scara_model import load_model
-from vsfuzzy_experiments.tuner import (
+from vsfuzzy_tuning.tuner import (
     best_feasible,
     controller_values,
     make_study,
@@ -72,22 +72,26 @@ def test_every_point_of_a_search_space_is_a_valid_controller(law):
     from vsfuzzy_controller.settings import build_controller
 
     dims = search_space(law, MODEL)
-    for corner in ('lo', 'hi'):
-        values = controller_values(law, dims, {d.name: getattr(d, corner) for d in dims})
+    for corner in (0, -1):
+        point = {d.name: d.choices[corner] if d.choices else (d.lo, d.hi)[corner] for d in dims}
+        values = controller_values(law, dims, point)
         build_controller(values, MODEL)  # validated: raises on a bad value
 
 
 TUNED = Path(__file__).resolve().parents[2] / 'vsfuzzy_controller' / 'config' / 'tuned'
 
 
+@pytest.mark.parametrize('ff', ['none', 'model'])
 @pytest.mark.parametrize('law', ['vsfuzzy', 'vsfuzzy_soft', 'fuzzy_pd', 'pid'])
-def test_shipped_tuned_files_say_how_and_load_in_the_controller(law):
+def test_shipped_tuned_files_say_how_and_load_in_the_controller(law, ff):
     from vsfuzzy_controller.settings import build_controller, SPECS
     from vsfuzzy_params import load_parameter_file, validate
 
-    path = TUNED / f'{law}.yaml'
+    path = TUNED / (law + ('-feedforward' if ff == 'model' else '') + '.yaml')
     text = path.read_text()
-    assert text.startswith(f'# Tuned {law} controller: scripts/tune --law {law} --trials 300')
+    first = text.splitlines()[0]
+    assert first.startswith(f'# Tuned {law} controller: scripts/tune --law {law}'), first
+    assert f'--feedforward {ff}' in first and '--trials 300' in first, first
     assert 'seed 1' in text and 'budget' in text
     values = load_parameter_file(path, 'controller')
     validate(SPECS, values, require_all=False)
@@ -150,12 +154,13 @@ def test_steady_state_survives_tuning():
 
 
 @pytest.mark.e2e
-def test_tuned_vsfuzzy_over_dds_gives_the_in_process_ise_bit_for_bit(tmp_path):
+@pytest.mark.parametrize('tuned', ['vsfuzzy', 'fuzzy_pd-feedforward'])
+def test_a_tuned_law_over_dds_gives_the_in_process_ise_bit_for_bit(tmp_path, tuned):
     from vsfuzzy_experiments.experiment import run_in_process, run_over_dds, Scenario
     from vsfuzzy_experiments.metrics import compute_metrics
     from vsfuzzy_ros.testing import fresh_domain_ids
 
-    s = Scenario.load('square_200').with_controller_params(TUNED / 'vsfuzzy.yaml')
+    s = Scenario.load('square_200').with_controller_params(TUNED / f'{tuned}.yaml')
     dds = run_over_dds(s, MODEL, tmp_path / 'bag', domain_id=next(fresh_domain_ids()))
     assert (
         compute_metrics(dds, MODEL).ise_mm2s
@@ -181,7 +186,7 @@ def test_tune_surface_tunes_the_shape_and_its_result_is_a_controller(tmp_path):
 
 def tune_main(tmp_path, law, storage, *more):
     """Run the tune command in-process: one trial, one worker, no report; returns its exit code."""
-    from vsfuzzy_experiments.tuner import main
+    from vsfuzzy_tuning.tuner import main
 
     return main(
         [
@@ -221,7 +226,7 @@ def test_an_unusable_storage_is_one_line_and_exit_2(tmp_path, capsys, url, expec
 
 
 def test_a_study_resumed_with_another_law_is_refused_naming_both(tmp_path, capsys):
-    from vsfuzzy_experiments.tuner import StudyMismatch
+    from vsfuzzy_tuning.tuner import StudyMismatch
 
     path = str(tmp_path / 's.journal')
     worker_main(settings(law='pid', trials=1), path, 'study', 0)
@@ -243,7 +248,7 @@ def test_sigint_to_a_two_worker_study_leaves_no_running_trial_and_the_resume_is_
 
     journal = tmp_path / 'study.journal'
     command = [
-        str(executable_path('vsfuzzy_experiments', 'tune')),
+        str(executable_path('vsfuzzy_tuning', 'tune')),
         '--law',
         'pid',
         '--jobs',

@@ -1,67 +1,59 @@
 """
 One fair tuner for every control law: the same objective, budget, trials and seed policy.
 
-    ros2 run vsfuzzy_experiments tune --law vsfuzzy --trials 300 --jobs 2     (or scripts/tune)
+    ros2 run vsfuzzy_tuning tune --law vsfuzzy --trials 300 --jobs 2     (or scripts/tune)
 
-What is tuned (per axis): ``vsfuzzy`` the four scales of ``scaling`` (Table 1's e, e_dot, integral
-and output), the switching ``threshold`` and ``max_steady_state_error``; ``vsfuzzy_soft`` the same
-with ``switching.mode: soft`` and its four breakpoints instead of the crisp pair; ``fuzzy_pd`` its
-three scales; ``pid`` kp, ki, kd.  Ranges are log-uniform, around the paper's values (or the
-Ziegler-Nichols gains) by one to two decades either way.
-
-Objective (minimised, printed in the report): over the training scenarios (square 200 and 400 mm/s,
-the joint move with no payload and with 3.76 kg) the sum of each scenario's ISE divided by the ISE
-of the paper-scaled ``vsfuzzy`` on it, plus ``--steady-weight`` x the final error in resolver
-counts (both axes, at the end of the hold).  Robust: each trial also runs on plants with the
-Coulomb and viscous friction x0.7 and x1.3 and every scenario scores its worst plant.
-
-Budget (the same for every law): on every training run and axis, the RMS of the sample-to-sample
-torque change at most ``--torque-rate-budget`` (default 5 N m base, 1 N m upper) and saturation on
-at most 1 % of the samples.  A trial beyond it is infeasible (Optuna constraints), never the best.
+What is tuned: see vsfuzzy_tuning.space (the variable-structure laws' boxes hold "never switch",
+the fuzzy PD they contain).  What is scored and budgeted: see vsfuzzy_tuning.objective: the ISE
+over the resolver floor on the training scenarios, worst of three friction plants, plus the hold
+error beyond one count; the torque-rate RMS of what the law adds to the path's own torque, over
+the run and over the hold, within a budget.  ``--feedforward model`` tunes the law with the
+model's inverse dynamics added (the payload of each scenario in the model).  ``--pareto`` tunes
+the objective against the torque-rate RMS (two objectives, Optuna's multi-objective TPE) and
+keeps the front instead of one best.  A new study's first trial is its law's defaults (the
+paper's Table 1 scales; the PID's shipped gains, themselves an earlier tuning);
+``--warm-start LAW|FILE`` enqueues another law's best (its study in the same storage) or a params
+file next: a variable-structure law started from the tuned fuzzy PD tries that fuzzy PD
+(switching ``never``), so its best is never worse on the training objective.
 
 With ``--tune-surface`` (fuzzy laws), as MATLAB's ``tunefis``, also the surface: the output
 singletons NS / PS (odd-symmetric and monotone by construction: at -+c with 0 < c < 1) and the
 inner breakpoints of E and DE (NS / PS at -+b, the partition reshaped to stay one); the tables are
 rebuilt per trial (about 2 ms) and the shape becomes the controller's ``shape.*`` parameters.
 
-Optuna, TPE by default (CMA-ES selectable); seeded, so a study with a seed and one worker is
-reproducible (worker i samples with seed + i).  The study lives in an Optuna storage
+Optuna, TPE by default (CMA-ES selectable, single objective); seeded, so a study with a seed and
+one worker is reproducible (worker i samples with seed + i).  The study lives in an Optuna storage
 (``--storage``, default a journal file in the output folder): Ctrl-C keeps every finished trial
 (the trials under way are marked failed on the way out: none is left running), the same command
-resumes, and several machines can share one study through one storage URL.  ``--trials N`` is
-exactly N complete trials in the study, with any number of workers.  A study remembers what it
-tunes — the law, the budget, the objective and the training set — and a resume that asks for
-anything else is refused, naming both.
+resumes, and several machines can share one study through one storage URL (a PostgreSQL server:
+docs/tuning.md).  ``--trials N`` is exactly N complete trials in the study, with any number of
+workers.  A study remembers what it tunes — the law, the budget, the objective, the training set,
+feedforward and Pareto — and a resume that asks for anything else is refused, naming both.
 
-Exit codes: 0 tuned (the best feasible trial written); 1 no trial met the budget; 2 bad options,
-an unusable storage (unknown scheme, a missing driver, an unreachable server) or a study made for
-other settings; 130 interrupted (the finished trials kept).
+Exit codes: 0 tuned (the best feasible trial, or the front, written); 1 no trial met the budget;
+2 bad options, an unusable storage (unknown scheme, a missing driver, an unreachable server) or a
+study made for other settings; 130 interrupted (the finished trials kept).
 """
 
 from __future__ import annotations
 
 import argparse
-from dataclasses import dataclass
 import math
 import multiprocessing as mp
 import os
 from pathlib import Path
 import sys
 import time
-from typing import Any
 
-import numpy as np
-from scara_model import load_model, ScaraModel
+from scara_model import load_model
 
-from .experiment import run_in_process, Scenario
-from .metrics import compute_metrics
+from .objective import CONSTRAINT_NAMES, Evaluator, FEEDFORWARD, PLANTS, Settings
+from .space import base_controller, controller_values, Dimension, LAWS, point_of, search_space
+from .trials import best_feasible, pareto_front
 
 __all__ = [
-    'LAWS',
     'TuneSettings',
-    'Dimension',
-    'search_space',
-    'Evaluator',
+    'study_name',
     'make_study',
     'check_storage',
     'StorageError',
@@ -72,212 +64,7 @@ __all__ = [
     'main',
 ]
 
-LAWS = ('vsfuzzy', 'vsfuzzy_soft', 'fuzzy_pd', 'pid')
-TRAINING = (
-    ('square_200', None),
-    ('square_400', None),
-    ('joint_move', 'none'),
-    ('joint_move', 'paper'),
-)
-HELD_OUT = tuple(
-    (f'{shape}_{speed}', payload)
-    for shape in ('triangle', 'hexagon')
-    for speed in (200, 400)
-    for payload in ('none', 'paper')
-) + (('impact', None),)
-PLANTS = ((1.0, 1.0), (0.7, 0.7), (1.3, 1.3))  # (Coulomb, viscous) scale
-CONSTRAINT_NAMES = ('torque_rate_base', 'torque_rate_upper', 'saturation_base', 'saturation_upper')
-
-
-@dataclass(frozen=True)
-class Dimension:
-    """One tuned number: ``param`` (a controller parameter, an array) at ``axis``, in [lo, hi]."""
-
-    param: str
-    axis: int  # -1: a scalar parameter (the surface's shape, shared by both axes)
-    lo: float
-    hi: float
-    log: bool = True
-
-    @property
-    def name(self) -> str:
-        return self.param if self.axis < 0 else f'{self.param}[{self.axis}]'
-
-
-SURFACE_DIMS = (
-    Dimension('shape.output', -1, 0.1, 0.9, log=False),
-    Dimension('shape.error', -1, 0.1, 0.9, log=False),
-    Dimension('shape.error_rate', -1, 0.1, 0.9, log=False),
-)
-
-
-def search_space(law: str, model: ScaraModel, *, tune_surface: bool = False) -> list[Dimension]:
-    """
-    Return the dimensions of a law (see the module docstring).
-
-    With ``tune_surface`` (fuzzy laws) also the surface's shape: the output singletons and the
-    inner breakpoints of E and DE.
-    """
-    if tune_surface and law == 'pid':
-        raise ValueError('--tune-surface tunes a fuzzy surface: not for the pid law')
-    dims = list(SURFACE_DIMS) if tune_surface else []
-    for j in (0, 1):
-        limit = model.torque_limits[j]
-        scales = [
-            Dimension('scaling.error', j, 0.003, 1.0),
-            Dimension('scaling.error_rate', j, 0.05, 40.0),
-            Dimension('scaling.output', j, 0.2 * limit, limit),
-        ]
-        if law == 'pid':
-            dims += [
-                Dimension('pid.kp', j, 1.0, 1e5),
-                Dimension('pid.ki', j, 0.1, 1e5),
-                Dimension('pid.kd', j, 0.01, 1e3),
-            ]
-        elif law == 'fuzzy_pd':
-            dims += scales
-        elif law == 'vsfuzzy':
-            dims += scales + [
-                Dimension('scaling.error_integral', j, 1e-6, 1e-2),
-                Dimension('switching.threshold', j, 3e-6, 3e-4),
-                Dimension('switching.max_steady_state_error', j, 5e-4, 0.05),
-            ]
-        elif law == 'vsfuzzy_soft':
-            dims += scales + [
-                Dimension('scaling.error_integral', j, 1e-6, 1e-2),
-                Dimension('switching.soft.rate_full', j, 3e-6, 1e-4),
-                Dimension('switching.soft.rate_zero', j, 3e-5, 3e-3),
-                Dimension('switching.soft.error_full', j, 2e-4, 0.01),
-                Dimension('switching.soft.error_zero', j, 5e-4, 0.05),
-            ]
-        else:
-            raise ValueError(f"law must be one of {', '.join(LAWS)}, got '{law}'")
-    return dims
-
-
-def base_controller(law: str) -> dict[str, Any]:
-    return {
-        'controller': 'vsfuzzy' if law.startswith('vsfuzzy') else law,
-        **({'switching.mode': 'soft'} if law == 'vsfuzzy_soft' else {}),
-    }
-
-
-def controller_values(law: str, dims: list[Dimension], x: dict[str, float]) -> dict[str, Any]:
-    """Return the controller parameters at a point of the search space (defaults elsewhere)."""
-    from vsfuzzy_controller.settings import default_parameters
-
-    defaults = default_parameters()
-    values = base_controller(law)
-    for d in dims:
-        if d.axis < 0:
-            values[d.param] = float(x[d.name])
-        else:
-            values.setdefault(d.param, list(defaults[d.param]))[d.axis] = float(x[d.name])
-    if law == 'vsfuzzy_soft':
-        for j in (0, 1):  # each "full" below its "zero": sampled as a fraction
-            for kind in ('rate', 'error'):
-                full, zero = f'switching.soft.{kind}_full', f'switching.soft.{kind}_zero'
-                values[full][j] = min(values[full][j], 0.9 * values[zero][j])
-    return values
-
-
-@dataclass
-class TuneSettings:
-    law: str = 'vsfuzzy'
-    trials: int = 300
-    jobs: int = 2
-    seed: int = 1
-    sampler: str = 'tpe'
-    torque_rate_budget: tuple[float, float] = (5.0, 1.0)
-    saturation_budget: float = 0.01
-    steady_weight: float = 0.05
-    robust: bool = True
-    training: tuple = TRAINING
-    tune_surface: bool = False
-
-
-def scenario_for(name: str, payload: str | None) -> Scenario:
-    s = Scenario.load(name)
-    return s.with_overrides(payload=payload) if payload else s
-
-
-class Evaluator:
-    """Scores controller parameters on the training set (pure computation, in-process runs)."""
-
-    def __init__(self, settings: TuneSettings, model: ScaraModel | None = None) -> None:
-        from vsfuzzy_controller.controllers import make_surface
-        from vsfuzzy_controller.fuzzy import load_rule_base
-
-        self.settings = settings
-        self.model = model or load_model()
-        self.knowledge = load_rule_base(None)
-        self.surface = make_surface(self.knowledge, 'paper')
-        self.scenarios = [scenario_for(n, p) for n, p in settings.training]
-        self.counts = np.array([j.radians_per_count for j in self.model.joints])
-        self.reference = [
-            self._run(s, {'controller': 'vsfuzzy'}, PLANTS[0])[0] for s in self.scenarios
-        ]
-
-    def surface_for(self, controller: dict):
-        """
-        Return the tables of a configuration.
-
-        The paper's, or rebuilt for a reshaped surface (~2 ms).
-        """
-        from vsfuzzy_controller.controllers import make_surface
-        from vsfuzzy_controller.fuzzy import reshape_knowledge
-
-        shape = {k.split('.')[1]: v for k, v in controller.items() if k.startswith('shape.')}
-        return (
-            make_surface(reshape_knowledge(self.knowledge, **shape), 'paper')
-            if shape
-            else self.surface
-        )
-
-    def _run(self, scenario: Scenario, controller: dict, plant: tuple[float, float], surface=None):
-        s = Scenario(
-            scenario.name,
-            planner=scenario.planner,
-            sim={
-                **scenario.sim,
-                'friction_scale.coulomb': plant[0],
-                'friction_scale.viscous': plant[1],
-            },
-            controller={**scenario.controller, **controller},
-        )
-        run = run_in_process(
-            s,
-            self.model,
-            surface=None if controller.get('controller') == 'pid' else (surface or self.surface),
-        )
-        m = compute_metrics(run, self.model)
-        d = np.diff(run.torque, axis=0)
-        rate = np.sqrt(np.mean(d * d, axis=0))
-        saturated = np.mean(run.saturated, axis=0)
-        final = np.abs(run.theta_ref[-1] - run.theta_true[-1]) / self.counts
-        return m.ise_mm2s, rate, saturated, final
-
-    def score(self, controller: dict) -> tuple[float, list[float], dict]:
-        """(objective, constraint values (<= 0 feasible), per-scenario details)."""
-        st = self.settings
-        plants = PLANTS if st.robust else PLANTS[:1]
-        objective, worst_rate, worst_sat, details = 0.0, np.zeros(2), np.zeros(2), {}
-        surface = None if controller.get('controller') == 'pid' else self.surface_for(controller)
-        for scenario, ref_ise in zip(self.scenarios, self.reference):
-            worst = 0.0
-            for plant in plants:
-                ise, rate, sat, final = self._run(scenario, controller, plant, surface)
-                term = (
-                    ise / ref_ise if ise is not None and math.isfinite(ise) else 1e6
-                ) + st.steady_weight * float(final.sum())
-                worst = max(worst, term)
-                worst_rate, worst_sat = np.maximum(worst_rate, rate), np.maximum(worst_sat, sat)
-            details[scenario.name] = worst
-            objective += worst
-        constraints = [float(worst_rate[j] - st.torque_rate_budget[j]) for j in (0, 1)] + [
-            float(worst_sat[j] - st.saturation_budget) for j in (0, 1)
-        ]
-        return objective, constraints, details
+TuneSettings = Settings  # the name the tuner's callers know
 
 
 # ---- the study
@@ -288,6 +75,8 @@ def _sampler(settings: TuneSettings, worker: int):
     import optuna
 
     seed = settings.seed + worker
+    if settings.sampler == 'cmaes' and settings.pareto:
+        raise ValueError('--pareto needs the tpe sampler (CMA-ES has one objective)')
     if settings.sampler == 'tpe':
         # Constrained TPE (c-TPE): the constraints each trial sets (Trial.set_constraint).
         return optuna.samplers.TPESampler(seed=seed, multivariate=True)
@@ -367,12 +156,28 @@ def check_storage(url: str) -> None:
 IDENTITY_KEY = 'vsfuzzy.settings'
 
 
+OBJECTIVE = 'ise/floor + steady counts beyond 1; budget on tau - tau_path, run and hold'
+
+
+def study_name(settings: TuneSettings) -> str:
+    """Return a study's default name: the law, -feedforward, -pareto."""
+    return (
+        settings.law
+        + ('-feedforward' if settings.feedforward == 'model' else '')
+        + ('-pareto' if settings.pareto else '')
+    )
+
+
 def study_identity(settings: TuneSettings) -> dict:
     """Return what a study is about (law, budget, objective, training set, search space)."""
     return {
         'law': settings.law,
+        'objective': OBJECTIVE,
+        'feedforward': settings.feedforward,
+        'pareto': settings.pareto,
         'torque_rate_budget': list(settings.torque_rate_budget),
         'saturation_budget': settings.saturation_budget,
+        'switch_budget': settings.switch_budget,
         'steady_weight': settings.steady_weight,
         'robust': settings.robust,
         'training': [list(t) for t in settings.training],
@@ -396,7 +201,7 @@ def make_study(settings: TuneSettings, storage: str, name: str, worker: int = 0)
     study = optuna.create_study(
         study_name=name,
         storage=storage_for(storage),
-        direction='minimize',
+        directions=['minimize', 'minimize'] if settings.pareto else ['minimize'],
         sampler=_sampler(settings, worker),
         load_if_exists=True,
     )
@@ -417,20 +222,29 @@ def make_study(settings: TuneSettings, storage: str, name: str, worker: int = 0)
 
 
 def _objective(settings: TuneSettings, evaluator: Evaluator, dims: list[Dimension]):
-    def objective(trial) -> float:
-        x = {d.name: trial.suggest_float(d.name, d.lo, d.hi, log=d.log) for d in dims}
-        value, constraints, details = evaluator.score(controller_values(settings.law, dims, x))
+    def objective(trial):
+        x = {d.name: d.suggest(trial) for d in dims}
+        score = evaluator.score(controller_values(settings.law, dims, x))
+        constraints = score.constraints
+        if settings.pareto:  # the torque rate is an objective: only saturation limits
+            constraints = [
+                c if not k.startswith(('torque_rate', 'hold_torque_rate')) else 0.0
+                for k, c in zip(CONSTRAINT_NAMES, constraints)
+            ]
         for key, c in zip(CONSTRAINT_NAMES, constraints):
             trial.set_constraint(key, c)
         trial.set_user_attr('constraints', constraints)
-        trial.set_user_attr('details', details)
+        trial.set_user_attr('details', score.details)
+        trial.set_user_attr('torque_rate_ratio', score.torque_rate_ratio)
+        if settings.pareto:
+            return score.objective, score.torque_rate_ratio
         # CMA-ES has no constraints: an infeasible point still may not win (best_feasible skips
         # it), and its value is pushed up so the search leaves it.
         feasible = all(c <= 0.0 for c in constraints)
         return (
-            value
+            score.objective
             if feasible or settings.sampler == 'tpe'
-            else value + 100.0 * (1 + max(constraints))
+            else score.objective + 100.0 * (1 + max(constraints))
         )
 
     return objective
@@ -556,16 +370,34 @@ def run_workers(settings: TuneSettings, storage: str, name: str, progress=None) 
         progress(study)
 
 
-def best_feasible(study):
-    import optuna
+def warm_start_point(source: str, settings: TuneSettings, storage: str, dims) -> dict:
+    """
+    Return the point a study starts from: another law's best, or a params file's values.
 
-    done = [
-        t
-        for t in study.get_trials(deepcopy=False)
-        if t.state == optuna.trial.TrialState.COMPLETE
-        and all(c <= 0.0 for c in t.user_attrs.get('constraints', [1.0]))
-    ]
-    return min(done, key=lambda t: t.value) if done else None
+    ``source``: a law (its study in ``storage``, with this study's feedforward, single-objective)
+    or a controller --params-file.  StudyMismatch (one line) when there is none.
+    """
+    import optuna
+    from vsfuzzy_params import load_parameter_file, ParameterError
+
+    if source in LAWS:
+        other = TuneSettings(**{**settings.__dict__, 'law': source, 'pareto': False})
+        name = study_name(other)
+        try:
+            study = optuna.load_study(study_name=name, storage=storage_for(storage))
+        except KeyError:
+            raise StudyMismatch(f"--warm-start {source}: no study '{name}' in {storage}") from None
+        best = best_feasible(study)
+        if best is None:
+            raise StudyMismatch(f"--warm-start {source}: study '{name}' has no feasible trial")
+        other_dims = search_space(source, load_model(), tune_surface=settings.tune_surface)
+        values = controller_values(source, other_dims, best.params)
+    else:
+        try:
+            values = load_parameter_file(source, 'controller')
+        except (ParameterError, OSError) as exc:
+            raise StudyMismatch(f'--warm-start {source}: {exc}') from None
+    return point_of(settings.law, dims, values)
 
 
 def params_file_text(settings: TuneSettings, trial, command: str, dims: list[Dimension]) -> str:
@@ -580,11 +412,19 @@ def params_file_text(settings: TuneSettings, trial, command: str, dims: list[Dim
     header = (
         f'# Tuned {settings.law} controller: {command}\n'
         f'# seed {settings.seed}, {settings.trials} trials, sampler {settings.sampler}, trial '
-        f'{trial.number}, objective {trial.value:.6g}\n'
-        f'# budget: torque-rate RMS <= {list(settings.torque_rate_budget)} N m, saturation <= '
-        f'{settings.saturation_budget:.0%} of samples; robust over friction '
-        f'x{[p[0] for p in PLANTS]}\n'
+        f'{trial.number}, objective {trial.values[0]:.6g} (sum of ISE / resolver floor + hold '
+        'counts beyond 1)\n'
+        f'# budget: torque-rate RMS of tau - tau_path <= {list(settings.torque_rate_budget)} N m '
+        f'(run and hold), <= {settings.switch_budget:g} PD <-> PID per s of hold, saturation <= '
+        f'{settings.saturation_budget:.0%} of samples; robust over '
+        f'friction x{[p[0] for p in PLANTS]}\n'
     )
+    if settings.feedforward == 'model':
+        values['feedforward.mode'] = 'model'
+        header += (
+            "# with the model's feedforward: set feedforward.payload to the payload in the arm "
+            "(the model's named payloads; tuned with each scenario's own)\n"
+        )
     tree: dict = {}
     for key, value in values.items():
         node = tree
@@ -630,7 +470,7 @@ class Progress:
         bar = '#' * int(width * min(done, self.total) / self.total)
         print(
             f'\r  [{bar:<{width}}] {done}/{self.total} trials, best '
-            f'{"-" if best is None else f"{best.value:.4f}"}, {rate:5.1f} trials/min, ETA '
+            f'{"-" if best is None else f"{best.values[0]:.4f}"}, {rate:5.1f} trials/min, ETA '
             f'{"-" if not math.isfinite(eta) else f"{eta / 60:4.1f} min"}   ',
             end='',
             file=sys.stderr,
@@ -676,10 +516,37 @@ def main(args=None) -> int:
         help='N m (default 5 1)',
     )
     parser.add_argument(
+        '--switch-budget',
+        type=number(0.0, 1000.0),
+        default=5.0,
+        help='most PD <-> PID changes per second of hold, per joint (default 5)',
+    )
+    parser.add_argument(
         '--steady-weight',
         type=number(0.0, 100.0),
-        default=0.05,
-        help='weight of the final error in resolver counts in the objective',
+        default=1.0,
+        help='weight of the mean hold error in resolver counts beyond one count, against the '
+        'ISE in resolver floors (default 1)',
+    )
+    parser.add_argument(
+        '--feedforward',
+        choices=FEEDFORWARD,
+        default='none',
+        help="model: the law with the model's inverse dynamics added (each scenario's payload "
+        'in the model)',
+    )
+    parser.add_argument(
+        '--pareto',
+        action='store_true',
+        help='tune the objective against the torque-rate RMS (two objectives; the front is kept '
+        'and reported, the torque rate is no longer a limit)',
+    )
+    parser.add_argument(
+        '--warm-start',
+        metavar='LAW|FILE',
+        default=None,
+        help="start from another law's best (its study in the same storage) or a controller "
+        'params file: the first trial (a new study only)',
     )
     parser.add_argument('--no-robust', action='store_true', help='the nominal plant only')
     parser.add_argument(
@@ -710,24 +577,36 @@ def main(args=None) -> int:
         sampler=o.sampler,
         torque_rate_budget=tuple(o.torque_rate_budget),
         steady_weight=o.steady_weight,
+        switch_budget=o.switch_budget,
         robust=not o.no_robust,
         tune_surface=o.tune_surface,
+        feedforward=o.feedforward,
+        pareto=o.pareto,
     )
+    if o.pareto and o.sampler == 'cmaes':
+        parser.error('--pareto needs --sampler tpe (CMA-ES tunes one objective)')
     if o.tune_surface and o.law == 'pid':
         parser.error(
             '--tune-surface tunes a fuzzy surface: use it with vsfuzzy, vsfuzzy_soft or fuzzy_pd'
         )
-    out = o.out or Path(os.environ.get('VSFUZZY_BAGS', 'bags')) / f'tune-{o.law}'
+    name = o.study_name or study_name(settings)
+    out = o.out or Path(os.environ.get('VSFUZZY_BAGS', 'bags')) / f'tune-{name}'
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         print(f'error: cannot create {out}: {exc.strerror}', file=sys.stderr)
         return 2
     storage = o.storage or str(out / 'study.journal')
-    name = o.study_name or o.law
+    dims = search_space(o.law, load_model(), tune_surface=o.tune_surface)
     try:
         check_storage(storage)
         study = make_study(settings, storage, name)
+        if not study.trials:  # a new study: the law's defaults first, then a warm start
+            study.enqueue_trial(point_of(o.law, dims, base_controller(o.law)), skip_if_exists=True)
+            if o.warm_start is not None:
+                start = warm_start_point(o.warm_start, settings, storage, dims)
+                study.enqueue_trial(start, skip_if_exists=True)
+                print(f'warm start from {o.warm_start}: {start}', file=sys.stderr)
     except (StorageError, StudyMismatch) as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2
@@ -760,12 +639,18 @@ def main(args=None) -> int:
     if best is None:
         print('error: no trial met the budget', file=sys.stderr)
         return 1
-    dims = search_space(o.law, load_model(), tune_surface=o.tune_surface)
-    params = out / f'{o.law}.yaml'
+    params = out / f'{study_name(TuneSettings(law=o.law, feedforward=o.feedforward))}.yaml'
     params.write_text(params_file_text(settings, best, command, dims))
-    print(f'best trial {best.number}: objective {best.value:.4f} -> {params}')
+    print(f'best trial {best.number}: objective {best.values[0]:.4f} -> {params}')
+    if settings.pareto:
+        front = pareto_front(study)
+        print(
+            f'Pareto front: {len(front)} trials, torque-rate ratio '
+            f'{front[0].values[1]:.3g} .. {front[-1].values[1]:.3g}, objective '
+            f'{front[0].values[0]:.4g} .. {front[-1].values[0]:.4g}'
+        )
     if not o.no_report:
-        from .tune_report import write_tune_report
+        from .report import write_tune_report
 
         print(f'report: {write_tune_report(study, settings, best, dims, out, wall)}')
     return 0

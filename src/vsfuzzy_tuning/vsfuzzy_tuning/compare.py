@@ -1,0 +1,325 @@
+"""
+Compare the tuned laws on one objective, with its noise beside every difference.
+
+    ros2 run vsfuzzy_tuning compare [--configs DIR] [--fronts FILE ...] [--out DIR]
+
+Every tuned configuration in ``--configs`` (default: the shipped ones, share/vsfuzzy_controller/
+config/tuned: ``LAW.yaml`` and ``LAW-feedforward.yaml``) is scored on the training objective of
+the tuner (vsfuzzy_tuning.objective) and re-scored at ten points within +-1 % of its parameters:
+the spread is the objective's noise.  The laws are ranked; a difference smaller than the noise of
+the two (the root of the sum of their variances) is called a tie.  Every configuration also runs
+the held-out cases (the eight polygon cases and the impact, never tuned on; with feedforward the
+payload cases also with the payload not in the model), each checked against the budget and
+flagged where it is exceeded, and the headline figures are printed beside the resolver floor.
+
+``--fronts``: journal files of Pareto studies (``scripts/tune --pareto``) or a fronts.json this
+command wrote: every law's front, with and without feedforward, on one figure, and which law
+dominates at which torque rate.  The report (Markdown and HTML) goes to ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+from pathlib import Path
+import sys
+import time
+
+import numpy as np
+
+from .objective import Evaluator, FEEDFORWARD, HELD_OUT, Settings, TRAINING
+from .report import evaluate_configuration, measure_table, objective_noise
+from .space import LAWS, point_of, search_space
+
+__all__ = ['configurations', 'rank', 'load_fronts', 'dominance', 'main']
+
+HEADLINE = (('square_200', None), ('hexagon_400', 'none'), ('hexagon_400', 'paper'))
+
+
+def shipped_folder() -> Path:
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory('vsfuzzy_controller')) / 'config' / 'tuned'
+
+
+def configurations(folder: Path) -> list[tuple[str, str, dict]]:
+    """Return (law, feedforward, controller values) of every tuned file in ``folder``."""
+    from vsfuzzy_params import load_parameter_file
+
+    out = []
+    for ff in FEEDFORWARD:
+        for law in LAWS:
+            path = folder / (law + ('-feedforward' if ff == 'model' else '') + '.yaml')
+            if path.exists():
+                values = load_parameter_file(path, 'controller')
+                values.pop('feedforward.mode', None)  # the evaluator adds it, with the payload
+                values.pop('feedforward.payload', None)
+                out.append((law, ff, values))
+    return out
+
+
+def label(law: str, ff: str) -> str:
+    return law + (' + feedforward' if ff == 'model' else '')
+
+
+def rank(entries: list[dict]) -> list[list[str]]:
+    """
+    Return the ranking table: each entry beside the next better one, the noise of the difference.
+
+    ``entries``: dicts with ``label``, ``objective`` and ``noise`` (a standard deviation).
+    """
+    ordered = sorted(entries, key=lambda e: e['objective'])
+    rows = [['rank', 'law', 'objective', 'noise (sd)', 'behind the one above', 'noise of it', '']]
+    for i, e in enumerate(ordered):
+        if i == 0:
+            rows.append(
+                ['1', e['label'], f'{e["objective"]:.4g}', f'{e["noise"]:.2g}', '', '', '']
+            )
+            continue
+        above = ordered[i - 1]
+        diff = e['objective'] - above['objective']
+        noise = math.hypot(e['noise'], above['noise'])
+        rows.append(
+            [
+                str(i + 1),
+                e['label'],
+                f'{e["objective"]:.4g}',
+                f'{e["noise"]:.2g}',
+                f'{diff:.3g}',
+                f'{noise:.2g}',
+                'tie' if diff < noise else 'worse',
+            ]
+        )
+    return rows
+
+
+def load_fronts(paths: list[Path]) -> dict[str, list[tuple[float, float]]]:
+    """Return {label: [(torque-rate ratio, objective)]} of every Pareto study in the files."""
+    import optuna
+
+    from .trials import pareto_front
+    from .tuner import IDENTITY_KEY, storage_for
+
+    fronts: dict[str, list[tuple[float, float]]] = {}
+    for path in paths:
+        if path.suffix == '.json':
+            for key, points in json.loads(path.read_text()).items():
+                fronts[key] = [tuple(p) for p in points]
+            continue
+        storage = storage_for(str(path))
+        for summary in optuna.get_all_study_summaries(storage):
+            study = optuna.load_study(study_name=summary.study_name, storage=storage)
+            identity = study.user_attrs.get(IDENTITY_KEY, {})
+            if not identity.get('pareto'):
+                continue
+            front = pareto_front(study)
+            key = label(identity['law'], identity['feedforward'])
+            fronts[key] = [(float(t.values[1]), float(t.values[0])) for t in front]
+    return fronts
+
+
+def dominance(fronts: dict[str, list[tuple[float, float]]]) -> list[tuple[float, float, str]]:
+    """
+    Return (from, to, label): the law with the lowest objective at each torque-rate ratio.
+
+    At a ratio r, each front's best point at a ratio of at most r; the stretches where one law
+    leads, from the smallest ratio any front reaches.
+    """
+    points = sorted({r for f in fronts.values() for r, _ in f})
+    out: list[tuple[float, float, str]] = []
+    for r in points:
+        best = {k: min((v for x, v in f if x <= r), default=math.inf) for k, f in fronts.items()}
+        leader = min(best, key=best.get)
+        if out and out[-1][2] == leader:
+            out[-1] = (out[-1][0], r, leader)
+        else:
+            out.append((r, r, leader))
+    return out
+
+
+def plot_fronts(fronts, path: Path) -> Path:
+    import matplotlib
+
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8, 5))
+    for i, (key, front) in enumerate(sorted(fronts.items())):
+        if not front:
+            continue
+        x, y = zip(*sorted(front))
+        ax.step(
+            x,
+            y,
+            where='post',
+            marker='o',
+            ms=3,
+            c=f'C{i % 10}',
+            ls='--' if 'feedforward' in key else '-',
+            label=key,
+        )
+    ax.axvline(1.0, c='#888', ls=':', label='the budget')
+    ax.set_xscale('log')
+    ax.set_yscale('log')
+    ax.set_xlabel('torque-rate RMS of tau - tau_path, worst joint / its budget')
+    ax.set_ylabel('objective (sum of ISE / resolver floor + hold counts)')
+    ax.set_title('Pareto fronts: tracking against torque rate, the same trials for every law')
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def main(args=None) -> int:
+    parser = argparse.ArgumentParser(
+        prog='compare',
+        description=__doc__.split('\n\n')[0],
+        epilog='\n\n'.join(__doc__.split('\n\n')[1:]),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument('--configs', type=Path, default=None, help='folder of tuned files')
+    parser.add_argument('--fronts', type=Path, nargs='*', default=[], help='Pareto studies')
+    parser.add_argument(
+        '--out', type=Path, default=None, help='report folder (default bags/compare)'
+    )
+    parser.add_argument(
+        '--no-held-out', action='store_true', help='the training objective and noise only'
+    )
+    o = parser.parse_args(sys.argv[1:] if args is None else args)
+    from scara_model import load_model
+    from vsfuzzy_experiments.report import text_table, write_report
+
+    o.out = o.out or Path(os.environ.get('VSFUZZY_BAGS', 'bags')) / 'compare'
+    folder = o.configs or shipped_folder()
+    configs = configurations(folder)
+    if not configs:
+        print(
+            f'error: no tuned configuration (LAW.yaml, LAW-feedforward.yaml) in {folder}',
+            file=sys.stderr,
+        )
+        return 2
+    for path in o.fronts:
+        if not path.is_file():
+            print(f'error: --fronts {path}: no such file', file=sys.stderr)
+            return 2
+    t0 = time.monotonic()
+    model = load_model()
+    evaluators = {ff: Evaluator(Settings(feedforward=ff), model) for ff in FEEDFORWARD}
+    entries, held, headline = [], [], []
+    for law, ff, values in configs:
+        print(f'  {label(law, ff)}: objective and noise ...', file=sys.stderr, flush=True)
+        ev = evaluators[ff]
+        dims = search_space(law, model)
+        point = point_of(law, dims, values)
+        score = ev.score({**values})
+        noise = objective_noise(ev, law, dims, point)
+        entries.append(
+            {
+                'label': label(law, ff),
+                'law': law,
+                'feedforward': ff,
+                'objective': score.objective,
+                'noise': float(np.std(noise)),
+                'feasible': score.feasible,
+                'details': score.details,
+            }
+        )
+        if not o.no_held_out:
+            rows = evaluate_configuration(
+                values, TRAINING[:1] + HELD_OUT, feedforward=ff, evaluator=ev
+            )
+            held.append((label(law, ff), rows))
+            for r in rows:
+                if r['case'].startswith(('square_200', 'hexagon_400')):
+                    headline.append(
+                        [
+                            label(law, ff),
+                            r['case'],
+                            f'{r["ise"]:.4g}',
+                            f'{r["floor"]:.4g}',
+                            f'{r["ise"] / r["floor"]:.2f}',
+                            'EXCEEDED: ' + ', '.join(r['over_budget'])
+                            if r['over_budget']
+                            else 'within',
+                        ]
+                    )
+    ranking = rank(entries)
+    pairs = [['pair', 'VS objective', 'fuzzy PD objective', 'difference', 'noise of it', '']]
+    by = {(e['law'], e['feedforward']): e for e in entries}
+    for ff in FEEDFORWARD:
+        for law in ('vsfuzzy', 'vsfuzzy_soft'):
+            a, b = by.get((law, ff)), by.get(('fuzzy_pd', ff))
+            if a and b:
+                diff = a['objective'] - b['objective']
+                noise = math.hypot(a['noise'], b['noise'])
+                verdict = 'better' if diff < -noise else 'tie' if diff <= noise else 'WORSE'
+                pairs.append(
+                    [
+                        f'{label(law, ff)} vs {label("fuzzy_pd", ff)}',
+                        f'{a["objective"]:.4g}',
+                        f'{b["objective"]:.4g}',
+                        f'{diff:+.3g}',
+                        f'{noise:.2g}',
+                        verdict,
+                    ]
+                )
+    o.out.mkdir(parents=True, exist_ok=True)
+    sections = [
+        (
+            'Ranking on the training objective',
+            'A difference below its noise is a tie.',
+            ranking,
+            [],
+        ),
+        ('The variable-structure laws against the fuzzy PD they contain', '', pairs, []),
+    ]
+    if headline:
+        sections.append(
+            (
+                'Headline figures beside the resolver floor (in-process, nominal plant)',
+                'hexagon_400_payload3.76: the payload in the model; "payload not in the model": '
+                'the feedforward without it.',
+                [['law', 'case', 'ISE [mm^2 s]', 'floor', 'x floor', 'budget']] + headline,
+                [],
+            )
+        )
+    for name, rows in held:
+        sections.append(
+            (f'{name}: square 200 and the held-out cases', '', measure_table(rows), [])
+        )
+    fronts = load_fronts(o.fronts) if o.fronts else {}
+    if fronts:
+        (o.out / 'fronts.json').write_text(json.dumps(fronts, indent=1))
+        lead = dominance(fronts)
+        text = '; '.join(f'{a:.3g}-{b:.3g}x the budget: {k}' for a, b, k in lead)
+        sections.append(
+            (
+                'Pareto fronts',
+                'Lowest objective by torque-rate ratio: ' + text,
+                [],
+                [plot_fronts(fronts, o.out / 'fronts.png')],
+            )
+        )
+    paths = write_report(
+        o.out,
+        'The tuned laws compared',
+        sections,
+        [],
+        f'{len(configs)} configurations from {folder}; {time.monotonic() - t0:.0f} s.',
+    )
+    print('Ranking (training objective; noise = sd at +-1 % of the parameters)')
+    print(text_table(ranking))
+    print('\n' + text_table(pairs))
+    if headline:
+        print('\n' + text_table([['law', 'case', 'ISE', 'floor', 'x floor', 'budget']] + headline))
+    if fronts:
+        print('\nPareto: ' + text)
+    print(f'\nreport: {paths["html"]}')
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,248 @@
+"""
+What the tuner minimises and what it may not exceed, the same for every law.
+
+Objective (minimised): over the training scenarios (square 200 and 400 mm/s, the joint move with
+no payload and with 3.76 kg), each scenario's ISE in multiples of its resolver floor (the ISE of a
+perfect controller: half a count on each joint), plus ``steady_weight`` x the mean |e| over the
+final hold in resolver counts beyond a one-count dead band (both joints; a law that stands within
+a count pays nothing).  The ISE dominates: it is >= ~1 per scenario, the steady part is 0 unless
+the arm stands more than a count off.  Robust: each scenario also runs on plants with the
+Coulomb and viscous friction x0.7 and x1.3 and scores its worst plant.
+
+Budget (what a law adds, not what the path needs): tau - tau_path, tau_path the inverse dynamics
+of the desired trajectory with the arm's payload (the same for every law, with or without
+feedforward); on every training run and joint its torque-rate RMS at most ``torque_rate_budget``
+(default 5 N m base, 1 N m upper), over the whole run and over the hold alone (standstill
+chatter), at most ``switch_budget`` PD <-> PID changes per second of hold (default 5: a law that
+settles and integrates changes a few times, one that chatters a hundred), and the torque at its
+limit on at most 1 % of the samples.  With ``pareto`` the torque-rate RMS (the
+worst joint, over the budget) is a second objective instead of a limit.
+
+With ``feedforward: model`` each run's law gets the model's feedforward with the payload of the
+scenario in the model; the report adds the payload cases with the payload not in the model.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import math
+from typing import Any
+
+import numpy as np
+from scara_model import load_model, Payload, ScaraModel
+from vsfuzzy_experiments.experiment import run_in_process, Scenario
+from vsfuzzy_experiments.metrics import law_measures, LawMeasures, path_torque
+
+__all__ = [
+    'TRAINING',
+    'HELD_OUT',
+    'PLANTS',
+    'FEEDFORWARD',
+    'Settings',
+    'Case',
+    'Score',
+    'scenario_for',
+    'Evaluator',
+]
+
+TRAINING = (
+    ('square_200', None),
+    ('square_400', None),
+    ('joint_move', 'none'),
+    ('joint_move', 'paper'),
+)
+HELD_OUT = tuple(
+    (f'{shape}_{speed}', payload)
+    for shape in ('triangle', 'hexagon')
+    for speed in (200, 400)
+    for payload in ('none', 'paper')
+) + (('impact', None),)
+PLANTS = ((1.0, 1.0), (0.7, 0.7), (1.3, 1.3))  # (Coulomb, viscous) scale
+FEEDFORWARD = ('none', 'model')
+CONSTRAINT_NAMES = (
+    'torque_rate_base',
+    'torque_rate_upper',
+    'hold_torque_rate_base',
+    'hold_torque_rate_upper',
+    'hold_switches_base',
+    'hold_switches_upper',
+    'saturation_base',
+    'saturation_upper',
+)
+
+
+@dataclass
+class Settings:
+    """What a study tunes: the law, the objective, the budget and the search (its identity)."""
+
+    law: str = 'vsfuzzy'
+    trials: int = 300
+    jobs: int = 2
+    seed: int = 1
+    sampler: str = 'tpe'
+    torque_rate_budget: tuple[float, float] = (5.0, 1.0)
+    saturation_budget: float = 0.01
+    switch_budget: float = 5.0  # PD <-> PID changes per second of hold
+    steady_weight: float = 1.0
+    robust: bool = True
+    training: tuple = TRAINING
+    tune_surface: bool = False
+    feedforward: str = 'none'
+    pareto: bool = False
+
+
+def scenario_for(name: str, payload: str | None) -> Scenario:
+    s = Scenario.load(name)
+    return s.with_overrides(payload=payload) if payload else s
+
+
+@dataclass
+class Case:
+    """One scenario as the tuner runs it: its tau_path and the payload the model may know."""
+
+    scenario: Scenario
+    payload: Payload
+    model_payload: str  # the model's name of the arm's payload ('none' when it has none)
+    tau_path: np.ndarray
+
+    @property
+    def name(self) -> str:
+        return self.scenario.name
+
+    @classmethod
+    def make(cls, scenario: Scenario, model: ScaraModel, model_payload: str | None = None):
+        """``model_payload``: what the feedforward assumes (default: the arm's, by its name)."""
+        payload = Payload(
+            float(scenario.sim.get('payload_mass', 0.0)),
+            float(scenario.sim.get('payload_inertia', 0.0)),
+        )
+        if model_payload is None:
+            named = [n for n, p in model.payloads.items() if p == payload]
+            if not named:
+                raise ValueError(f"{scenario.name}: its payload is none of the model's named ones")
+            model_payload = named[0]
+        ref = scenario.plan(model)
+        tau = path_torque(model, ref.theta, ref.omega, ref.sample_time, payload)
+        return cls(scenario, payload, model_payload, tau)
+
+
+@dataclass
+class Score:
+    """A configuration on the training set: objective, torque-rate ratio, constraints, details."""
+
+    objective: float
+    torque_rate_ratio: float  # the worst joint's torque-rate RMS over its budget
+    constraints: list[float]  # <= 0: within the budget (CONSTRAINT_NAMES)
+    details: dict[str, Any] = field(default_factory=dict)  # per scenario: its parts, worst plant
+
+    @property
+    def feasible(self) -> bool:
+        return all(c <= 0.0 for c in self.constraints)
+
+
+def term(m: LawMeasures, steady_weight: float) -> tuple[float, float, float]:
+    """Return (term, ISE / floor, counts beyond the dead band) of one run."""
+    tracking = m.ise / m.floor if m.ise is not None and math.isfinite(m.ise) else 1e6
+    steady = float(sum(max(0.0, c - 1.0) for c in m.hold_error_counts))
+    if not math.isfinite(steady):
+        steady = 1e6
+    return tracking + steady_weight * steady, tracking, steady
+
+
+class Evaluator:
+    """Scores controller parameters on the training set (pure computation, in-process runs)."""
+
+    def __init__(self, settings: Settings, model: ScaraModel | None = None) -> None:
+        from vsfuzzy_controller.controllers import make_surface
+        from vsfuzzy_controller.fuzzy import load_rule_base
+
+        self.settings = settings
+        self.model = model or load_model()
+        self.knowledge = load_rule_base(None)
+        self.surface = make_surface(self.knowledge, 'paper')
+        self.cases = [Case.make(scenario_for(n, p), self.model) for n, p in settings.training]
+
+    def surface_for(self, controller: dict):
+        """Return the tables of a configuration: the paper's, or rebuilt for a reshaped one."""
+        from vsfuzzy_controller.controllers import make_surface
+        from vsfuzzy_controller.fuzzy import reshape_knowledge
+
+        if controller.get('controller') == 'pid':
+            return None
+        shape = {k.split('.')[1]: v for k, v in controller.items() if k.startswith('shape.')}
+        if not shape:
+            return self.surface
+        return make_surface(reshape_knowledge(self.knowledge, **shape), 'paper')
+
+    def run(
+        self,
+        case: Case,
+        controller: dict,
+        plant: tuple[float, float] = PLANTS[0],
+        surface=None,
+        feedforward: str | None = None,
+    ) -> LawMeasures:
+        """Return the measures of one case on one plant (``feedforward``: default the study's)."""
+        ff = self.settings.feedforward if feedforward is None else feedforward
+        scenario = case.scenario
+        extra = (
+            {'feedforward.mode': 'model', 'feedforward.payload': case.model_payload}
+            if ff == 'model'
+            else {}
+        )
+        s = Scenario(
+            scenario.name,
+            planner=scenario.planner,
+            sim={
+                **scenario.sim,
+                'friction_scale.coulomb': plant[0],
+                'friction_scale.viscous': plant[1],
+            },
+            controller={**scenario.controller, **controller, **extra},
+        )
+        if surface is None:
+            surface = self.surface_for(controller)
+        run = run_in_process(s, self.model, surface=surface)
+        return law_measures(run, self.model, case.payload, case.tau_path)
+
+    def score(self, controller: dict, cases: list[Case] | None = None) -> Score:
+        """Return how the configuration does on the training set (see the module docstring)."""
+        st = self.settings
+        plants = PLANTS if st.robust else PLANTS[:1]
+        budget = np.asarray(st.torque_rate_budget, float)
+        surface = self.surface_for(controller)
+        objective = 0.0
+        rate, hold_rate, switches, sat = np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2)
+        details = {}
+        for case in cases or self.cases:
+            worst = None
+            for plant in plants:
+                m = self.run(case, controller, plant, surface)
+                t = term(m, st.steady_weight)
+                if worst is None or t[0] > worst[0]:
+                    worst = (*t, m)
+                rate = np.maximum(rate, m.torque_rate)
+                hold_rate = np.maximum(hold_rate, m.hold_torque_rate)
+                switches = np.maximum(switches, m.hold_switches_per_s)
+                sat = np.maximum(sat, m.saturation)
+            value, tracking, steady, m = worst
+            details[case.name] = {
+                'term': value,
+                'ise_over_floor': tracking,
+                'steady_counts': steady,
+                'ise': m.ise,
+                'floor': m.floor,
+                'hold_error_counts': m.hold_error_counts,
+                'torque_rate': m.torque_rate,
+                'hold_torque_rate': m.hold_torque_rate,
+                'hold_switches_per_s': m.hold_switches_per_s,
+            }
+            objective += value
+        constraints = (
+            [float(rate[j] - budget[j]) for j in (0, 1)]
+            + [float(hold_rate[j] - budget[j]) for j in (0, 1)]
+            + [float(switches[j] - st.switch_budget) for j in (0, 1)]
+            + [float(sat[j] - st.saturation_budget) for j in (0, 1)]
+        )
+        ratio = float(np.max(np.maximum(rate, hold_rate) / budget))
+        return Score(objective, ratio, constraints, details)

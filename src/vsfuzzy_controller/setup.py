@@ -13,7 +13,10 @@ setup(
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
         ('share/' + package_name + '/config', glob('config/*.yaml')),
-        ('share/' + package_name + '/config/tuned', glob('config/tuned/*.yaml')),
+        (
+            'share/' + package_name + '/config/tuned',
+            glob('config/tuned/*.yaml') + glob('config/tuned/*.json'),
+        ),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -863,8 +863,13 @@ def test_canopen_drives_start_disabled_drive_and_stop_on_disable_and_estop(tmp_p
             d.answer((5.0, 0.5), 30)
             assert near(d.states[-1], (5.0, 0.5))
             d.estop.publish(Bool(data=True))
+            first = len(d.states)
             d.answer((5.0, 0.5), 10)
-            assert effort(d.states[-1]) == (0.0, 0.0)  # quick stop
+            after = [effort(m) for m in d.states[first:]]
+            # Quick stop: zero from the sample after the e-stop reached the bridge (at most two
+            # samples were under way), and zero from then on.
+            still = next(k for k, e in enumerate(after) if e == (0.0, 0.0))
+            assert still <= 2 and all(e == (0.0, 0.0) for e in after[still:]), after
             assert 'switch on disabled' in diagnostics(d)['drive_states']
             assert not d.call(d.enable_cli, SetBool.Request(data=True)).success
             assert d.call(d.reset_cli, Trigger.Request()).success

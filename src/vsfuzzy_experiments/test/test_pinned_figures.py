@@ -65,8 +65,15 @@ def cases():
     soft.controller['switching.mode'] = 'soft'
     yield 'square_200_soft', soft
     for tuned in ('vsfuzzy', 'vsfuzzy_soft', 'fuzzy_pd', 'pid'):
-        s = Scenario.load('square_200').with_controller_params(tuned_params_file(tuned))
-        yield f'square_200_tuned_{tuned}', s
+        for suffix in ('', '-feedforward'):
+            s = Scenario.load('square_200').with_controller_params(
+                tuned_params_file(tuned + suffix)
+            )
+            yield f'square_200_tuned_{tuned}{suffix}', s
+    ff = Scenario.load('hexagon_400').with_overrides(payload='paper', name='hexagon_400')
+    ff = ff.with_controller_params(tuned_params_file('pid-feedforward'))
+    ff.controller['feedforward.payload'] = 'paper'
+    yield 'hexagon_400_payload_tuned_pid-feedforward', ff
 
 
 def figures(scenario, model) -> dict:

@@ -280,8 +280,8 @@ def demo_scenarios() -> list[Scenario]:
     Return the demo's runs of the 200 mm/s square, each once, named for what it is.
 
     The two fuzzy laws with the paper's Table 1 scaling, the proposed law tuned without and with
-    the model's feedforward, and the PID baseline (tuned: the PID's defaults are its tuned gains,
-    so it is not run twice).
+    the model's feedforward, and the tuned PID baseline (config/tuned/pid.yaml; the PID's
+    defaults are the gains of an earlier tuning, the paper reproduction's baseline).
     """
     from .experiment import tuned_params_file
 

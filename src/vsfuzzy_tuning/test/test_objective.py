@@ -194,7 +194,7 @@ def test_the_shipped_vs_laws_are_not_worse_than_the_shipped_fuzzy_pd_beyond_the_
         for law in ('fuzzy_pd', 'vsfuzzy'):
             values = load_parameter_file(TUNED / f'{law}{suffix}.yaml', 'controller')
             values.pop('feedforward.mode', None)
-            dims = search_space(law, MODEL)
+            dims = search_space(law, MODEL, feedforward=ff == 'model')
             noise = objective_noise(ev, law, dims, point_of(law, dims, values), draws=5)
             result[law] = (ev.score(values).objective, float(np.std(noise)))
         (vs, vs_noise), (pd, pd_noise) = result['vsfuzzy'], result['fuzzy_pd']

@@ -289,3 +289,23 @@ def test_sigint_to_a_two_worker_study_leaves_no_running_trial_and_the_resume_is_
     assert [t.state.name for t in study.trials].count('COMPLETE') == complete + 2
     assert 'left running' not in again.stderr  # nothing was abandoned
     print(f'resume: {time.monotonic() - t0:.1f} s for 2 trials')
+
+
+def test_a_tuned_files_command_names_no_path_of_this_machine():
+    from vsfuzzy_tuning.tuner import portable_command
+
+    argv = [
+        '--law',
+        'pid',
+        '--out',
+        '/tmp/x',
+        '--storage=/tmp/s.journal',
+        '--warm-start',
+        '/tmp/w/pid-feedforward.yaml',
+        '--trials',
+        '300',
+    ]
+    assert portable_command(argv) == (
+        'scripts/tune --law pid --warm-start pid-feedforward.yaml --trials 300'
+    )
+    assert portable_command(['--warm-start', 'fuzzy_pd']) == 'scripts/tune --warm-start fuzzy_pd'

@@ -14,7 +14,8 @@ flagged where it is exceeded, and the headline figures are printed beside the re
 
 ``--fronts``: journal files of Pareto studies (``scripts/tune --pareto``) or a fronts.json this
 command wrote: every law's front, with and without feedforward, on one figure, and which law
-dominates at which torque rate.  The report (Markdown and HTML) goes to ``--out``.
+dominates at which torque rate.  The report (Markdown and HTML, and compare.json with every
+figure) goes to ``--out``.
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ from .objective import Evaluator, FEEDFORWARD, HELD_OUT, Settings, TRAINING
 from .report import evaluate_configuration, measure_table, objective_noise
 from .space import LAWS, point_of, search_space
 
-__all__ = ['configurations', 'rank', 'load_fronts', 'dominance', 'main']
+__all__ = ['configurations', 'rank', 'load_fronts', 'dominance', 'front_table', 'main']
 
 HEADLINE = (('square_200', None), ('hexagon_400', 'none'), ('hexagon_400', 'paper'))
 
@@ -139,6 +140,29 @@ def dominance(fronts: dict[str, list[tuple[float, float]]]) -> list[tuple[float,
     return out
 
 
+def front_table(fronts, ratios=(0.05, 0.1, 0.2, 0.5, 1.0), margin: float = 0.1):
+    """
+    Return rows: at each torque-rate ratio, every law's best objective and who leads.
+
+    Laws within ``margin`` (relative) of the best share the lead: the fronts come from one study
+    each, and two studies of one law differ by more than that.
+    """
+    keys = sorted(fronts)
+    rows = [['torque rate / budget', *keys, 'leads (within 10 %)']]
+    for r in ratios:
+        best = {k: min((v for x, v in fronts[k] if x <= r), default=math.inf) for k in keys}
+        low = min(best.values())
+        leaders = [k for k in keys if best[k] <= low * (1 + margin)] if math.isfinite(low) else []
+        rows.append(
+            [
+                f'{r:g}',
+                *(f'{best[k]:.4g}' if math.isfinite(best[k]) else '—' for k in keys),
+                ', '.join(leaders) or '—',
+            ]
+        )
+    return rows
+
+
 def plot_fronts(fronts, path: Path) -> Path:
     import matplotlib
 
@@ -212,7 +236,7 @@ def main(args=None) -> int:
     for law, ff, values in configs:
         print(f'  {label(law, ff)}: objective and noise ...', file=sys.stderr, flush=True)
         ev = evaluators[ff]
-        dims = search_space(law, model)
+        dims = search_space(law, model, feedforward=ff == 'model')
         point = point_of(law, dims, values)
         score = ev.score({**values})
         noise = objective_noise(ev, law, dims, point)
@@ -293,16 +317,27 @@ def main(args=None) -> int:
     fronts = load_fronts(o.fronts) if o.fronts else {}
     if fronts:
         (o.out / 'fronts.json').write_text(json.dumps(fronts, indent=1))
+        table = front_table(fronts)
         lead = dominance(fronts)
-        text = '; '.join(f'{a:.3g}-{b:.3g}x the budget: {k}' for a, b, k in lead)
-        sections.append(
-            (
-                'Pareto fronts',
-                'Lowest objective by torque-rate ratio: ' + text,
-                [],
-                [plot_fronts(fronts, o.out / 'fronts.png')],
-            )
+        text = (
+            "Each front's best objective at a torque-rate ratio of at most the first column; "
+            'the lowest, point by point: '
+            + '; '.join(f'{a:.3g}-{b:.3g}x the budget: {k}' for a, b, k in lead)
         )
+        sections.append(
+            ('Pareto fronts', text, table, [plot_fronts(fronts, o.out / 'fronts.png')])
+        )
+    (o.out / 'compare.json').write_text(
+        json.dumps(
+            {
+                'configurations': [
+                    {k: v for k, v in e.items() if k != 'details'} for e in entries
+                ],
+                'cases': dict(held),
+            },
+            indent=1,
+        )
+    )
     paths = write_report(
         o.out,
         'The tuned laws compared',
@@ -316,7 +351,8 @@ def main(args=None) -> int:
     if headline:
         print('\n' + text_table([['law', 'case', 'ISE', 'floor', 'x floor', 'budget']] + headline))
     if fronts:
-        print('\nPareto: ' + text)
+        print('\nPareto fronts: the best objective at a torque-rate ratio of at most')
+        print(text_table(table))
     print(f'\nreport: {paths["html"]}')
     return 0
 

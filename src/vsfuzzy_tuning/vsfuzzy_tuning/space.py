@@ -7,7 +7,10 @@ switching mode ``crisp`` or ``never`` (the box holds the fuzzy PD the law contai
 it is that fuzzy PD, to the bit); ``vsfuzzy_soft`` the same with ``soft`` or ``never`` and its
 four breakpoints; ``pid`` kp, ki, kd.  Ranges are log-uniform, around the paper's values (or the
 Ziegler-Nichols gains) by one to two decades either way.  With the surface tuned (fuzzy laws),
-also the output singletons NS / PS and the inner breakpoints of E and DE.
+also the output singletons NS / PS and the inner breakpoints of E and DE.  With the model's
+feedforward, also the band over which its Coulomb friction is smoothed
+(``feedforward.coulomb_band``, 2 mrad/s to 0.5 rad/s: the square at 200 mm/s tracks 0.0228
+mm^2 s with 0.01 rad/s, 0.0253 with the default 0.05).
 """
 
 from __future__ import annotations
@@ -70,13 +73,17 @@ SURFACE_DIMS = (
 NEVER = 'never'
 
 
-def search_space(law: str, model: ScaraModel, *, tune_surface: bool = False) -> list[Dimension]:
+def search_space(
+    law: str, model: ScaraModel, *, tune_surface: bool = False, feedforward: bool = False
+) -> list[Dimension]:
     """Return the dimensions of a law (see the module docstring)."""
     if law not in LAWS:
         raise ValueError(f"law must be one of {', '.join(LAWS)}, got '{law}'")
     if tune_surface and law == 'pid':
         raise ValueError('--tune-surface tunes a fuzzy surface: not for the pid law')
     dims = list(SURFACE_DIMS) if tune_surface else []
+    if feedforward:
+        dims.append(Dimension('feedforward.coulomb_band', -1, 0.002, 0.5))
     if law == 'vsfuzzy':
         dims.append(Dimension('switching.mode', -1, choices=('crisp', NEVER)))
     elif law == 'vsfuzzy_soft':

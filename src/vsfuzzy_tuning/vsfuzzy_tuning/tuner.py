@@ -159,6 +159,16 @@ IDENTITY_KEY = 'vsfuzzy.settings'
 OBJECTIVE = 'ise/floor + steady counts beyond 1; budget on tau - tau_path, run and hold'
 
 
+def space_of(settings: TuneSettings) -> list[Dimension]:
+    """Return the search space a study's settings describe."""
+    return search_space(
+        settings.law,
+        load_model(),
+        tune_surface=settings.tune_surface,
+        feedforward=settings.feedforward == 'model',
+    )
+
+
 def study_name(settings: TuneSettings) -> str:
     """Return a study's default name: the law, -feedforward, -pareto."""
     return (
@@ -182,6 +192,7 @@ def study_identity(settings: TuneSettings) -> dict:
         'robust': settings.robust,
         'training': [list(t) for t in settings.training],
         'tune_surface': settings.tune_surface,
+        'dimensions': [d.name for d in space_of(settings)],
     }
 
 
@@ -211,6 +222,8 @@ def make_study(settings: TuneSettings, storage: str, name: str, worker: int = 0)
         study.set_user_attr(IDENTITY_KEY, wanted)
     elif have != wanted:
         diff = sorted(k for k in set(have) | set(wanted) if have.get(k) != wanted.get(k))
+        if len(diff) > 1 and 'dimensions' in diff:  # follows from the others: not repeated
+            diff.remove('dimensions')
         raise StudyMismatch(
             f"study '{name}' in {storage} tunes "
             + ', '.join(f'{k}={have.get(k)}' for k in diff)
@@ -288,7 +301,7 @@ def worker_main(settings: TuneSettings, storage: str, name: str, worker: int) ->
     if mp.parent_process() is not None:  # a spawned worker: SIGTERM ends it as SIGINT does
         signal.signal(signal.SIGTERM, _interrupt)
     study = make_study(settings, storage, name, worker)
-    dims = search_space(settings.law, load_model(), tune_surface=settings.tune_surface)
+    dims = space_of(settings)
     evaluator = Evaluator(settings)
     objective = _objective(settings, evaluator, dims)
     fail = optuna.trial.TrialState.FAIL
@@ -390,7 +403,7 @@ def warm_start_point(source: str, settings: TuneSettings, storage: str, dims) ->
         best = best_feasible(study)
         if best is None:
             raise StudyMismatch(f"--warm-start {source}: study '{name}' has no feasible trial")
-        other_dims = search_space(source, load_model(), tune_surface=settings.tune_surface)
+        other_dims = space_of(other)
         values = controller_values(source, other_dims, best.params)
     else:
         try:
@@ -440,17 +453,29 @@ def params_file_text(settings: TuneSettings, trial, command: str, dims: list[Dim
 
 
 def portable_command(argv) -> str:
-    """Return the command as a tuned file's header says it: without this machine's paths."""
-    out, skip = [], False
+    """
+    Return the command as a tuned file's header says it: without this machine's paths.
+
+    ``--out`` and ``--storage`` are left out; a ``--warm-start`` file is named by its file name.
+    """
+    out, skip = [], None
     for a in argv:
-        if skip:
-            skip = False
+        if skip == 'drop':
+            skip = None
+            continue
+        if skip == 'name':
+            skip = None
+            out.append(Path(a).name if a not in LAWS else a)
             continue
         if a in ('--out', '--storage'):
-            skip = True
+            skip = 'drop'
             continue
         if a.startswith(('--out=', '--storage=')):
             continue
+        if a == '--warm-start':
+            skip = 'name'
+        elif a.startswith('--warm-start='):
+            a = '--warm-start=' + Path(a.split('=', 1)[1]).name
         out.append(a)
     return ' '.join(['scripts/tune', *out])
 
@@ -597,7 +622,7 @@ def main(args=None) -> int:
         print(f'error: cannot create {out}: {exc.strerror}', file=sys.stderr)
         return 2
     storage = o.storage or str(out / 'study.journal')
-    dims = search_space(o.law, load_model(), tune_surface=o.tune_surface)
+    dims = space_of(settings)
     try:
         check_storage(storage)
         study = make_study(settings, storage, name)

@@ -1,16 +1,16 @@
-# Tuned fuzzy_pd controller: scripts/tune --law fuzzy_pd --trials 300 --jobs 2 --seed 1
-# seed 1, 300 trials, sampler tpe, trial 298, objective 0.209565
-# budget: torque-rate RMS <= [5.0, 1.0] N m, saturation <= 1% of samples; robust over friction x[1.0, 0.7, 1.3]
+# Tuned fuzzy_pd controller: scripts/tune --law fuzzy_pd --feedforward none --trials 300 --jobs 2
+# seed 1, 300 trials, sampler tpe, trial 281, objective 112.008 (sum of ISE / resolver floor + hold counts beyond 1)
+# budget: torque-rate RMS of tau - tau_path <= [5.0, 1.0] N m (run and hold), <= 5 PD <-> PID per s of hold, saturation <= 1% of samples; robust over friction x[1.0, 0.7, 1.3]
 /**:
   ros__parameters:
     controller: fuzzy_pd
     scaling:
       error:
-      - 0.0037162704500559025
-      - 0.005248937139058437
+      - 0.003201486823466416
+      - 0.003322969534769817
       error_rate:
-      - 0.7384453240377326
-      - 0.6388933119464278
+      - 0.6665665788625996
+      - 0.6123919458766217
       output:
-      - 64.0356078139102
-      - 6.765298416739095
+      - 50.2005603848407
+      - 5.932615646785708

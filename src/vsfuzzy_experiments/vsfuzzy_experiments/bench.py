@@ -695,8 +695,9 @@ def bench_rt(seconds: float = 20.0) -> None:
     import subprocess
 
     print(
-        f'\n== rt: a 5 ms loop of absolute deadlines for {seconds:.0f} s, plain and with '
-        'realtime.priority 80, lock_memory, freeze_gc; quiet and beside two CPU hogs'
+        f'\n== rt: a 5 ms loop of absolute deadlines (about 0.7 ms of Python work a cycle) for '
+        f'{seconds:.0f} s, plain and with realtime.priority 80, lock_memory, freeze_gc; quiet and '
+        'beside two CPU hogs'
     )
     probe = 'from vsfuzzy_params.realtime import probe_main; raise SystemExit(probe_main())'
     results = {}

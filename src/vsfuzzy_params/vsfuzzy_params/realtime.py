@@ -47,6 +47,7 @@ __all__ = [
 ]
 
 MCL_CURRENT, MCL_FUTURE = 1, 2
+CYCLE_WORK = 20_000  # loop iterations of work per cycle in measure_loop
 
 SPECS = (
     ParamSpec(
@@ -265,8 +266,8 @@ def measure_loop(period: float, seconds: float, settings: RealtimeSettings) -> d
             time.sleep(deadline - now)
         late[k] = clock() - deadline
         deadline += period
-        work = 0  # a few microseconds of a cycle's work
-        for i in range(200):
+        work = 0  # a cycle's work: about 0.7 ms of Python here, as a bridge's or a controller's
+        for i in range(CYCLE_WORK):
             work += i
     switches = resource.getrusage(resource.RUSAGE_THREAD).ru_nivcsw - before
     return {'applied': applied, 'lateness': late, 'involuntary_switches': switches}

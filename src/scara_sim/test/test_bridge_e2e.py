@@ -85,8 +85,10 @@ class Driver:
         try:
             for _ in range(samples):
                 n = len(self.states)
+                deadline = time.monotonic() + 10.0
                 while len(self.states) == n:
                     self.executor.spin_once(timeout_sec=0.1)
+                    assert time.monotonic() < deadline, 'no joint_states for 10 s'
                 self.cmd.publish(
                     make_joint_state(NAMES, self.states[-1].header.stamp, effort=torque)
                 )
@@ -179,8 +181,13 @@ def test_disable_and_estop_give_zero_output(tmp_path):
             d.answer((-4.0, 0.3), 20)
             assert effort(d.states[-1]) == pytest.approx((-4.0, 0.3), abs=0.01)
             d.estop.publish(Bool(data=True))
-            d.answer((-4.0, 0.3), 10)
-            assert effort(d.states[-1]) == (0.0, 0.0)
+            first = len(d.states)
+            d.answer((-4.0, 0.3), 40)
+            after = [effort(m) for m in d.states[first:]]
+            # Zero from the sample after the e-stop reached the bridge (a stall of this host can
+            # hold the message for some samples: seen once in CI), and zero from then on.
+            still = next(k for k, e in enumerate(after) if e == (0.0, 0.0))
+            assert all(e == (0.0, 0.0) for e in after[still:]), after
             res = d.call(d.enable_cli, SetBool.Request(data=True))
             assert not res.success and 'emergency stop' in res.message  # latched
             assert 'emergency stop' in d.call(d.reset_cli, Trigger.Request()).message
@@ -1035,15 +1042,17 @@ def test_canopen_garbage_frames_on_the_bus_are_counted_and_change_nothing(tmp_pa
                 stdout=subprocess.PIPE,
                 text=True,
             )
-            try:  # back and forth: the arm stays within its limits for the 2 s
-                for k in range(8):
-                    d.answer((3.0, 0.3) if k % 2 == 0 else (-3.0, -0.3), 50)
+            k = 0
+            try:  # answered while the noise lasts, back and forth: the arm stays in its limits
+                while noise.poll() is None:
+                    d.answer((3.0, 0.3) if (k // 50) % 2 == 0 else (-3.0, -0.3), 1)
+                    k += 1
             finally:
                 sent = int(noise.communicate(timeout=30)[0])
             assert sent > 500
-            d.answer((1.0, 0.1), 5)
-            assert near(d.states[-1], (1.0, 0.1))
-            values = diagnostics(d, (0.0, 0.0))
+            d.answer((1.0, 0.1), 20)
+            assert near(d.states[-1], (1.0, 0.1)), d.states[-1].effort
+            values = diagnostics(d, (1.0, 0.1))
             assert int(values['can_bad_frames']) > 0 and not values['faults'], values
         finally:
             d.close()

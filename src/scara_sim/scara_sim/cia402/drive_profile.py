@@ -28,6 +28,7 @@ __all__ = [
     'Units',
     'EMCY_CODES',
     'MODE_CST',
+    'stop_receiving',
 ]
 
 MODE_CST = 10  # cyclic synchronous torque
@@ -244,3 +245,15 @@ class Units:
         """Per mille of the rated torque of ``torque`` [N m], rounded, within INTEGER16."""
         value = round(self.sign * torque / (self.rated_torque_mnm * 1e-6))
         return max(-32768, min(32767, value))
+
+
+def stop_receiving(network, pdo_map) -> None:
+    """
+    Take a PDO map this node sends off the bus's receivers (python-canopen subscribes every map).
+
+    A frame on its COB-ID (the bus echo of our own, a stranger's, garbage) would otherwise
+    overwrite the data the next transmit sends.
+    """
+    subscribers = network.subscribers.get(pdo_map.cob_id, [])
+    while pdo_map.on_message in subscribers:
+        subscribers.remove(pdo_map.on_message)

@@ -36,7 +36,7 @@ import time
 from scara_model import load_model, Payload
 from vsfuzzy_params.cli import number
 
-from .drive_profile import DriveStateMachine, MODE_CST, OD, Units
+from .drive_profile import DriveStateMachine, MODE_CST, OD, stop_receiving, Units
 from ..plant import ScaraPlant, SimConfig
 
 __all__ = ['Cia402Emulator', 'main']
@@ -154,6 +154,8 @@ class Cia402Emulator:
         node = drive.node
         node.tpdo.read()  # what the master wrote by SDO (LocalNode does not reload it)
         node.rpdo.read()
+        for pdo in node.tpdo.map.values():  # a drive sends its TPDOs, it does not take them
+            stop_receiving(self.network, pdo)
         node.rpdo[1].add_callback(lambda m, d=drive: self._on_rpdo(d, m))
         drive.operational = True
 

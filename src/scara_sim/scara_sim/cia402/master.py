@@ -30,7 +30,16 @@ from typing import Callable, Sequence
 from scara_model import saturate
 from vsfuzzy_params.realtime import apply_thread_settings, LatenessCounter, RealtimeSettings
 
-from .drive_profile import EMCY_CODES, MODE_CST, next_control, OD, State, state_of, Units
+from .drive_profile import (
+    EMCY_CODES,
+    MODE_CST,
+    next_control,
+    OD,
+    State,
+    state_of,
+    stop_receiving,
+    Units,
+)
 
 __all__ = ['CanopenSample', 'CanopenIO', 'CanopenBackend', 'CanopenError']
 
@@ -321,6 +330,7 @@ class CanopenBackend:
                 node.tpdo[1].add_callback(lambda m, d=d: self._on_tpdo(d, 0, m))
                 node.tpdo[2].add_callback(lambda m, d=d: self._on_tpdo(d, 1, m))
                 d.subscribed = True
+            stop_receiving(self.network, node.rpdo[1])  # the master sends it, does not take it
             units.append(Units(self.counts_per_rev[j], rated, self.signs[j], self.offsets[j]))
             d.heartbeat = time.monotonic()
             d.control, d.target = 0, 0

@@ -298,10 +298,10 @@ def test_a_tuned_files_command_names_no_path_of_this_machine():
         '--law',
         'pid',
         '--out',
-        '/tmp/x',
-        '--storage=/tmp/s.journal',
+        'runs/x',
+        '--storage=runs/s.journal',
         '--warm-start',
-        '/tmp/w/pid-feedforward.yaml',
+        'runs/w/pid-feedforward.yaml',
         '--trials',
         '300',
     ]

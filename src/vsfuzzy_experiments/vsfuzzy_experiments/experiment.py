@@ -772,8 +772,8 @@ def run_on_hardware(
             # Outputs off before the graph goes down (stopping the controller first would rightly
             # trip the bridge's watchdog), then a last diagnostics message.
             call('hardware_bridge/enable', SetBool.Request(data=False))
-            watch.diagnostics.clear()
-            watch.wait_for(lambda: bool(watch.diagnostics), 5.0)
+            watch.diagnostics.clear()  # the bridge's next status (the controller has its own)
+            watch.wait_for(lambda: bool(watch.diagnostic_values()), 5.0)
             group.stop()
             values = watch.diagnostic_values()
             _check_not_taken_over(watch, scenario.name)

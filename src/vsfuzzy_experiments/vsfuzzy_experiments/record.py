@@ -162,6 +162,7 @@ class Recorder(Node):
         self.types: dict[str, str] = {}  # topic -> the one type recorded on it
         # topic -> {'node (type)', ...}: publishers of another type, refused
         self.foreign: dict[str, set[str]] = {}
+        self._foreign_gid: dict[tuple[str, bytes], str] = {}
         self.gaps = SequenceGaps()  # messages lost on the way here, per topic
         self.reception_spans: dict[str, list[int]] = {}  # topic: [first, last] reception [ns]
         self.t0 = time.monotonic()
@@ -263,9 +264,15 @@ class Recorder(Node):
                 continue
             node = f'{info.node_namespace.rstrip("/")}/{info.node_name}'
             who = f'{node} ({info.topic_type})'
-            seen = self.foreign.setdefault(topic, set())
-            if who not in seen:
-                seen.add(who)
+            # One entry per publisher (its endpoint id): discovery may show it before its node's
+            # name is known ('_NODE_NAME_UNKNOWN_'); the name replaces that once it is.
+            key = (topic, bytes(info.endpoint_gid))
+            known = self._foreign_gid.get(key)
+            if known == who or (known is not None and 'UNKNOWN' in who):
+                continue
+            self._foreign_gid[key] = who
+            self.foreign[topic] = {w for (t, _), w in self._foreign_gid.items() if t == topic}
+            if known is None:
                 self.get_logger().warning(
                     f'refusing a publisher of {info.topic_type} on {topic} (node {node}): this '
                     f'topic records {type_name}; the bag will name it'

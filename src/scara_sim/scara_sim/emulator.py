@@ -219,6 +219,24 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
+def add_arm_options(parser) -> None:
+    """Add the emulated arm's options (payload, initial pose), shared by both emulators."""
+    parser.add_argument(
+        '--payload-mass', type=number(0.0, 50.0), default=0.0, help='kg, in [0, 50]'
+    )
+    parser.add_argument(
+        '--payload-inertia', type=number(0.0, 5.0), default=0.0, help='kg m^2, in [0, 5]'
+    )
+    parser.add_argument(
+        '--initial',
+        type=number(-7.0, 7.0),
+        nargs=2,
+        default=(0.0, 0.0),
+        metavar=('THETA1', 'THETA2'),
+        help='initial joint angles [rad], in [-7, 7]',
+    )
+
+
 def main(args=None) -> int:
     argv = sys.argv[1:] if args is None else list(args)
     if '--canopen' in argv:
@@ -260,20 +278,7 @@ def main(args=None) -> int:
         action='store_true',
         help='accept sessions from a bridge without a key (anybody could drive the arm)',
     )
-    parser.add_argument(
-        '--payload-mass', type=number(0.0, 50.0), default=0.0, help='kg, in [0, 50]'
-    )
-    parser.add_argument(
-        '--payload-inertia', type=number(0.0, 5.0), default=0.0, help='kg m^2, in [0, 5]'
-    )
-    parser.add_argument(
-        '--initial',
-        type=number(-7.0, 7.0),
-        nargs=2,
-        default=(0.0, 0.0),
-        metavar=('THETA1', 'THETA2'),
-        help='initial joint angles [rad], in [-7, 7]',
-    )
+    add_arm_options(parser)
     parser.add_argument(
         '--counter-offset',
         type=number(-(2**32), 2**32, integer=True),

@@ -282,41 +282,13 @@ def fronts_figure(out: Path) -> tuple[str, list[Path]]:
     """
     import json
 
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
     from .experiment import tuned_params_file
+    from .report import plot_fronts
 
     path = tuned_params_file('pid').parent / 'fronts.json'
     if not path.exists():
         return 'No Pareto fronts are shipped.', []
-    fronts = json.loads(path.read_text())
-    fig, ax = plt.subplots(figsize=(8, 5))
-    for i, (key, front) in enumerate(sorted(fronts.items())):
-        if front:
-            x, y = zip(*sorted(front))
-            ax.step(
-                x,
-                y,
-                where='post',
-                marker='o',
-                ms=3,
-                c=f'C{i % 10}',
-                ls='--' if 'feedforward' in key else '-',
-                label=key,
-            )
-    ax.axvline(1.0, c='#888', ls=':', label='the budget')
-    ax.set_xscale('log')
-    ax.set_yscale('log')
-    ax.set_xlabel('torque-rate RMS of tau - tau_path, worst joint / its budget')
-    ax.set_ylabel('training objective (ISE / floor + hold counts)')
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    figure = out / 'pareto_fronts.png'
-    fig.savefig(figure, dpi=110)
-    plt.close(fig)
+    figure = plot_fronts(json.loads(path.read_text()), out / 'pareto_fronts.png')
     text = (
         'Each law tuned by scripts/tune --pareto (the training objective against the torque-rate '
         "RMS of what the law adds to the path's own torque, over its budget), the same number "

@@ -29,7 +29,15 @@ from scara_model import forward_kinematics, ScaraModel  # noqa: E402
 from .metrics import cartesian_error, corner_indices, Metrics  # noqa: E402
 from .runs import Run  # noqa: E402
 
-__all__ = ['plot_demo', 'plot_errors', 'plot_xy', 'plot_torque', 'metrics_table', 'write_report']
+__all__ = [
+    'plot_demo',
+    'plot_errors',
+    'plot_xy',
+    'plot_torque',
+    'plot_fronts',
+    'metrics_table',
+    'write_report',
+]
 
 # One colour per run, the same run the same colour in every figure (by its place in the list):
 # distinct hues, readable on white and by most colour-blind readers (Okabe-Ito, then Tol's).
@@ -312,6 +320,41 @@ def _html_table(rows: list[list[str]]) -> str:
 
     body = ''.join('<tr>' + ''.join(cell(c) for c in r) + '</tr>' for r in rows[1:])
     return f'<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>'
+
+
+def plot_fronts(fronts, path: Path, title: str = '') -> Path:
+    """
+    Draw Pareto fronts, {label: [(torque-rate ratio, objective)]}, on one figure; return ``path``.
+
+    Dashed: with the model's feedforward; the dotted line is the budget.
+    """
+    fig, ax = plt.subplots(figsize=(8, 5))
+    for i, (key, front) in enumerate(sorted(fronts.items())):
+        if not front:
+            continue
+        x, y = zip(*sorted(front))
+        ax.step(
+            x,
+            y,
+            where='post',
+            marker='o',
+            ms=3,
+            c=f'C{i % 10}',
+            ls='--' if 'feedforward' in key else '-',
+            label=key,
+        )
+    ax.axvline(1.0, c='#888', ls=':', label='the budget')
+    ax.set_xscale('log')
+    ax.set_yscale('log')
+    ax.set_xlabel('torque-rate RMS of tau - tau_path, worst joint / its budget')
+    ax.set_ylabel('objective (sum of ISE / resolver floor + hold counts)')
+    if title:
+        ax.set_title(title)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def write_report(

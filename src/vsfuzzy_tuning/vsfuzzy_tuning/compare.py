@@ -36,6 +36,7 @@ from .space import LAWS, point_of, search_space
 
 __all__ = ['configurations', 'rank', 'load_fronts', 'dominance', 'front_table', 'main']
 
+FRONTS_TITLE = 'Pareto fronts: tracking against torque rate, the same trials for every law'
 HEADLINE = (('square_200', None), ('hexagon_400', 'none'), ('hexagon_400', 'paper'))
 
 
@@ -163,40 +164,6 @@ def front_table(fronts, ratios=(0.05, 0.1, 0.2, 0.5, 1.0), margin: float = 0.1):
     return rows
 
 
-def plot_fronts(fronts, path: Path) -> Path:
-    import matplotlib
-
-    matplotlib.use('Agg')
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(8, 5))
-    for i, (key, front) in enumerate(sorted(fronts.items())):
-        if not front:
-            continue
-        x, y = zip(*sorted(front))
-        ax.step(
-            x,
-            y,
-            where='post',
-            marker='o',
-            ms=3,
-            c=f'C{i % 10}',
-            ls='--' if 'feedforward' in key else '-',
-            label=key,
-        )
-    ax.axvline(1.0, c='#888', ls=':', label='the budget')
-    ax.set_xscale('log')
-    ax.set_yscale('log')
-    ax.set_xlabel('torque-rate RMS of tau - tau_path, worst joint / its budget')
-    ax.set_ylabel('objective (sum of ISE / resolver floor + hold counts)')
-    ax.set_title('Pareto fronts: tracking against torque rate, the same trials for every law')
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
 def main(args=None) -> int:
     parser = argparse.ArgumentParser(
         prog='compare',
@@ -214,7 +181,7 @@ def main(args=None) -> int:
     )
     o = parser.parse_args(sys.argv[1:] if args is None else args)
     from scara_model import load_model
-    from vsfuzzy_experiments.report import text_table, write_report
+    from vsfuzzy_experiments.report import plot_fronts, text_table, write_report
 
     o.out = o.out or Path(os.environ.get('VSFUZZY_BAGS', 'bags')) / 'compare'
     folder = o.configs or shipped_folder()
@@ -325,7 +292,12 @@ def main(args=None) -> int:
             + '; '.join(f'{a:.3g}-{b:.3g}x the budget: {k}' for a, b, k in lead)
         )
         sections.append(
-            ('Pareto fronts', text, table, [plot_fronts(fronts, o.out / 'fronts.png')])
+            (
+                'Pareto fronts',
+                text,
+                table,
+                [plot_fronts(fronts, o.out / 'fronts.png', FRONTS_TITLE)],
+            )
         )
     (o.out / 'compare.json').write_text(
         json.dumps(

@@ -207,6 +207,8 @@ def _interrupt(signum, frame):
 def main(args=None) -> int:
     import canopen
 
+    from ..emulator import add_arm_options
+
     parser = argparse.ArgumentParser(
         prog='device_emulator --canopen', description=__doc__.split('\n\n')[0]
     )
@@ -238,16 +240,7 @@ def main(args=None) -> int:
         help='the joints whose drives this process is (default both; the plant is always both)',
     )
     parser.add_argument('--eds', default=None, help="the drives' EDS (default: the shipped one)")
-    parser.add_argument('--payload-mass', type=number(0.0, 50.0), default=0.0, help='kg')
-    parser.add_argument('--payload-inertia', type=number(0.0, 5.0), default=0.0, help='kg m^2')
-    parser.add_argument(
-        '--initial',
-        type=number(-7.0, 7.0),
-        nargs=2,
-        default=(0.0, 0.0),
-        metavar=('THETA1', 'THETA2'),
-        help='initial joint angles [rad]',
-    )
+    add_arm_options(parser)
     parser.add_argument(
         '--refuse-enable',
         type=number(1, 2, integer=True),

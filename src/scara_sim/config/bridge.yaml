@@ -29,15 +29,18 @@
     publish_clock: false      # true: /clock from the board's sample time; run the planner and the
                               # controller with timing:=lockstep and they follow the board exactly
 
-    # CANopen (backend: canopen): CiA 402 servo drives, cyclic synchronous torque.
-    can_interface: socketcan  # python-can interface; udp_multicast between processes (the emulator)
-    can_channel: can0         # socketcan: the interface; udp_multicast: the multicast group
-    bitrate: 1000000          # bit/s (socketcan; set the interface's own with ip link)
-    can_port: 0               # udp_multicast: the UDP port, one bus per port (0: python-can's default)
-    node_ids: [1, 2]          # the drives of joints 1 and 2
-    eds_files: ['', '']       # each drive's EDS/DCF; '' = the emulator's (share/scara_sim/config/scara_drive.eds)
-    heartbeat_time: 0.02      # s, the drives' heartbeat producer time (written by SDO at start-up)
-    heartbeat_timeout: 0.1    # s without a drive's heartbeat -> heartbeat fault, every torque to zero
+    # CANopen (backend: canopen): CiA 402 servo drives, cyclic synchronous torque.  The bus, the
+    # master and each drive are described in the bus file; the parameters below override it when set.
+    bus_file: ''              # '' = share/scara_sim/config/canopen_bus.yaml
+    can_interface: ''         # python-can interface: socketcan; udp_multicast between processes (the emulator)
+    can_channel: ''           # socketcan: the interface (can0); udp_multicast: the multicast group
+    bitrate: 0                # bit/s (socketcan; set the interface's own with ip link)
+    can_port: 0               # udp_multicast: the UDP port, one bus per port
+    node_ids: [0, 0]          # the drives of joints 1 and 2
+    eds_files: ['', '']       # each drive's EDS/DCF
+    heartbeat_time: 0.0       # s, the drives' heartbeat producer time (written by SDO at start-up)
+    heartbeat_timeout: 0.0    # s without a drive's heartbeat -> heartbeat fault, every torque to zero
+    allow_unwatched_drives: false  # true: accept drives that cannot watch the bridge's heartbeat
 
     # The real-time loop (opt-in): the board link's thread or the SYNC thread.
     realtime:

@@ -56,11 +56,20 @@ from .safety import DriveSafety
 THROTTLE_S = 2.0
 
 
-def default_eds() -> str:
-    """Return the emulator's EDS file (share/scara_sim/config/scara_drive.eds)."""
+def _shared_config(name: str) -> str:
     from ament_index_python.packages import get_package_share_directory
 
-    return os.path.join(get_package_share_directory('scara_sim'), 'config', 'scara_drive.eds')
+    return os.path.join(get_package_share_directory('scara_sim'), 'config', name)
+
+
+def default_eds() -> str:
+    """Return the emulator's EDS file (share/scara_sim/config/scara_drive.eds)."""
+    return _shared_config('scara_drive.eds')
+
+
+def default_bus_file() -> str:
+    """Return the shipped bus description (share/scara_sim/config/canopen_bus.yaml)."""
+    return _shared_config('canopen_bus.yaml')
 
 
 class HardwareBridge(Node):
@@ -144,31 +153,30 @@ class HardwareBridge(Node):
         self.drive = Drive(self.safety, io, self.client.send_command)
 
     def _start_canopen(self, p) -> None:
+        from .cia402.bus import apply_overrides, BusError, load_bus, load_object_dictionary
         from .cia402.master import CanopenBackend, CanopenIO
 
-        ids = [int(v) for v in p['node_ids']]
-        if any(float(v) != i for v, i in zip(p['node_ids'], ids)) or ids[0] == ids[1]:
-            raise StartupError(f"parameter 'node_ids': two different whole numbers, got {ids}")
-        eds = [f or default_eds() for f in p['eds_files']]
-        for f in eds:
-            if not os.path.isfile(f):
-                raise StartupError(f"parameter 'eds_files': {f} is not a file")
-        options = {}
-        if p['can_interface'] == 'udp_multicast' and p['can_port']:
-            options['port'] = p['can_port']
+        path = p['bus_file'] or default_bus_file()
+        try:
+            bus = apply_overrides(load_bus(path), p, default_eds())
+            unwatched = p['allow_unwatched_drives']
+            checked = [
+                load_object_dictionary(d.eds, d.node_id, allow_unwatched=unwatched)
+                for d in bus.drives
+            ]
+        except BusError as exc:
+            raise StartupError(str(exc)) from None
+        for _, warning in checked:
+            if warning:
+                self.get_logger().warning(warning + ' (accepted: allow_unwatched_drives)')
         self.client = CanopenBackend(
-            interface=p['can_interface'],
-            channel=p['can_channel'],
-            bitrate=p['bitrate'],
-            node_ids=ids,
-            eds=eds,
+            bus,
+            [od for od, _ in checked],
             counts_per_rev=[int(c) for c in p['counts_per_rev']],
             signs=[int(x) for x in p['signs']],
             offsets=list(p['offsets']),
+            torque_limits=self.model.torque_limits,
             sample_time=self.model.sample_time,
-            heartbeat_time=p['heartbeat_time'],
-            heartbeat_timeout=p['heartbeat_timeout'],
-            bus_options=options,
             realtime=self.realtime,
             clock_ns=lambda: self.get_clock().now().nanoseconds,
             on_sample=self._on_status,
@@ -191,10 +199,18 @@ class HardwareBridge(Node):
             self._log_error(f'real-time settings: {exc}')
 
     def _want(self) -> str:
-        """Return what the CiA 402 drives should do now (the backend asks, lock held)."""
-        if self.safety.estop:
+        """
+        Return what the CiA 402 drives should do now (the backend asks, lock held).
+
+        An e-stop or a fault: quick stop (each enabled drive brakes on its own ramp: a stop of
+        category 1, never a coast); disabled or without drives: shutdown (an enabled drive is
+        quick-stopped first by the backend).
+        """
+        if self.safety.output_allowed:
+            return 'enabled'
+        if self.safety.estop or self.safety.faults:
             return 'quick_stop'
-        return 'enabled' if self.safety.output_allowed else 'disabled'
+        return 'disabled'
 
     def _on_drives_up(self) -> None:
         self.get_logger().info(f'drives configured ({self.where}), operational')
@@ -230,7 +246,8 @@ class HardwareBridge(Node):
         )
 
     def _on_lost(self, why: str) -> None:
-        self.get_logger().error(f'link to the board lost ({why}): outputs disabled, reconnecting')
+        what = 'the drives' if self.canopen else 'link to the board'
+        self.get_logger().error(f'{what} lost ({why}): outputs disabled, reconnecting')
         self.safety.link_lost(why)
 
     def _on_status(self, st: Status, now: float) -> None:

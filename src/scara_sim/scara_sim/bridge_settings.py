@@ -148,39 +148,49 @@ SPECS = (
     ),
     ParamSpec('diagnostics_period', 'double', 'Period of /diagnostics [s]', lo=0.05, hi=60.0),
     ParamSpec(
+        'bus_file',
+        'string',
+        'CANopen: the bus description (YAML: the bus, the master, each drive: node id, EDS/DCF, '
+        "SDO writes, scale, heartbeat times, identity); empty: the package's "
+        'share/scara_sim/config/canopen_bus.yaml.  The CANopen parameters below that are set '
+        '(non-empty, non-zero) override it',
+        read_only=True,
+    ),
+    ParamSpec(
         'can_interface',
         'string',
         "CANopen: python-can's interface (socketcan on a real bus; udp_multicast between "
-        'processes, for the emulator)',
+        "processes, for the emulator); empty: the bus file's",
         read_only=True,
     ),
     ParamSpec(
         'can_channel',
         'string',
-        'CANopen: the channel (socketcan: can0; udp_multicast: the multicast group)',
+        'CANopen: the channel (socketcan: can0; udp_multicast: the multicast group); empty: the '
+        "bus file's",
         read_only=True,
     ),
     ParamSpec(
         'bitrate',
         'int',
-        'CANopen: bit rate [bit/s] (socketcan)',
-        lo=10_000,
+        "CANopen: bit rate [bit/s] (socketcan); 0: the bus file's",
+        lo=0,
         hi=1_000_000,
         read_only=True,
     ),
     ParamSpec(
         'can_port',
         'int',
-        "CANopen over udp_multicast: the UDP port (one bus per port; 0: python-can's default)",
+        "CANopen over udp_multicast: the UDP port (one bus per port); 0: the bus file's",
         lo=0,
         hi=65535,
         read_only=True,
     ),
     ParamSpec(
         'node_ids',
-        'double_array',
-        'CANopen: the node id of each joint drive',
-        lo=1,
+        'int_array',
+        "CANopen: the node id of each joint drive; [0, 0]: the bus file's",
+        lo=0,
         hi=127,
         length=2,
         read_only=True,
@@ -188,25 +198,33 @@ SPECS = (
     ParamSpec(
         'eds_files',
         'string_array',
-        "CANopen: each drive's EDS or DCF file (empty: the emulator's, share/scara_sim/config/"
-        'scara_drive.eds)',
+        "CANopen: each drive's EDS or DCF file; empty: the bus file's (the shipped one names "
+        "the emulator's share/scara_sim/config/scara_drive.eds)",
         length=2,
         read_only=True,
     ),
     ParamSpec(
         'heartbeat_time',
         'double',
-        "CANopen: the drives' heartbeat producer time the bridge sets [s]",
-        lo=0.001,
+        "CANopen: the drives' heartbeat producer time the bridge sets [s]; 0: the bus file's",
+        lo=0.0,
         hi=10.0,
         read_only=True,
     ),
     ParamSpec(
         'heartbeat_timeout',
         'double',
-        'CANopen: a drive silent this long [s] latches a heartbeat fault, all torques to zero',
-        lo=0.002,
+        'CANopen: a drive silent this long [s] latches a heartbeat fault, all torques to zero; '
+        "0: the bus file's",
+        lo=0.0,
         hi=60.0,
+        read_only=True,
+    ),
+    ParamSpec(
+        'allow_unwatched_drives',
+        'bool',
+        'CANopen: accept drives without a heartbeat consumer (0x1016) or abort connection '
+        'option (0x6007): such a drive keeps its last torque when the bridge dies',
         read_only=True,
     ),
     *REALTIME_SPECS,

@@ -14,8 +14,10 @@ Rules:
 * a position outside [lower, upper] or a speed above its limit latches a fault;
 * losing the link while enabled latches a fault; losing it always disables.
 Faults are latched by kind (position_limit, speed_limit, watchdog, link_lost, board, internal;
-with CiA 402 drives also drive — an EMCY frame or a drive in FAULT — and heartbeat — a drive gone
-silent): a count and the first message of each, so a storm of one fault stays one entry.
+with CiA 402 drives also drive — an EMCY frame, a drive in FAULT or reset, a state not reached —,
+heartbeat — a drive gone silent or out of NMT OPERATIONAL — and can_bus — a transmit error,
+another master or SYNC producer, two devices with one node id): a count and the first message
+of each, so a storm of one fault stays one entry.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ FAULT_KINDS = (
     'internal',
     'drive',
     'heartbeat',
+    'can_bus',
 )
 
 

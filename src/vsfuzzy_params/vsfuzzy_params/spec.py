@@ -36,7 +36,7 @@ MAX_PARAMETER_FILE_BYTES = 1 << 20
 MAX_PARAMETERS = 10_000  # names in one file (also bounds a tree of YAML aliases)
 MAX_DEPTH = 16  # levels of nesting
 
-KINDS = ('double', 'int', 'bool', 'string', 'double_array', 'string_array')
+KINDS = ('double', 'int', 'bool', 'string', 'double_array', 'int_array', 'string_array')
 
 
 class ParameterError(ValueError):
@@ -86,8 +86,8 @@ class ParamSpec:
                     raise ParameterError(self.name, f'expected a list, got {value!r}') from None
             if self.length is not None and len(value) != self.length:
                 raise ParameterError(self.name, f'expected {self.length} values, got {len(value)}')
-            if kind == 'double_array':
-                value = [self._number(v, False) for v in value]
+            if kind in ('double_array', 'int_array'):
+                value = [self._number(v, kind == 'int_array') for v in value]
             else:
                 if not all(isinstance(v, str) for v in value):
                     raise ParameterError(self.name, f'expected a list of strings, got {value!r}')

@@ -36,6 +36,7 @@ def declare_parameters(
         'bool': T.PARAMETER_BOOL,
         'string': T.PARAMETER_STRING,
         'double_array': T.PARAMETER_DOUBLE_ARRAY,
+        'int_array': T.PARAMETER_INTEGER_ARRAY,
         'string_array': T.PARAMETER_STRING_ARRAY,
     }
     values = {}
@@ -73,6 +74,8 @@ def declare_parameters(
         default = defaults[spec.name]
         if spec.kind == 'double_array':
             default = [float(v) for v in default]
+        elif spec.kind == 'int_array':
+            default = [int(v) for v in default]
         elif spec.kind == 'double':
             default = float(default)
         try:

@@ -1,27 +1,42 @@
 """
 The hardware bridge's CiA 402 backend: the CANopen master of the two joint drives.
 
-On python-canopen over python-can (``can_interface``, ``can_channel``, ``bitrate``; SocketCAN
-``can0`` on a real bus, ``udp_multicast`` between processes for the emulator).  One node id per
-joint, each drive described by its EDS/DCF.  At start-up, for each drive: NMT pre-operational,
-the mode (cyclic synchronous torque, 10) and the PDO mapping written by SDO (RPDO1 controlword +
-target torque, TPDO1 statusword + position, TPDO2 velocity + torque, all on SYNC), the heartbeat
-producer time, the rated torque read (0x6076); then NMT operational.
+On python-canopen over python-can (SocketCAN ``can0`` on a real bus, ``udp_multicast`` between
+processes for the emulator), as the bus description (:mod:`.bus`) says.  At start-up, for each
+drive, by SDO in PRE-OPERATIONAL: the DCF's values (python-canopen's ``load_configuration``), the
+identity (0x1018) checked against the description, cyclic synchronous torque (bit 9 of 0x6502;
+0x6060 = 10, read back in 0x6061), the rated torque (0x6076) read and the max torque (0x6072)
+written from the model's torque limits, the quick stop option (0x605A), the PDO mapping (RPDO1
+controlword + target torque, TPDO1 statusword + position, TPDO2 velocity + torque + mode display,
+all synchronous), the description's own SDO writes, the drive's heartbeat producer time (0x1017)
+and last its consumer of the master's heartbeat (0x1016) with the abort connection option
+(0x6007): a drive whose master dies stops itself.  Then NMT OPERATIONAL.
 
-Its own thread produces SYNC every sample on absolute deadlines (the ``realtime.*`` settings apply
-to it), gathers each drive's two TPDOs of that SYNC and hands the sample to the bridge (stamped
-with the SYNC's deadline: the sample moment), then moves each drive's state machine towards what
-the safety rules allow: OPERATION ENABLED while the outputs are allowed, READY TO SWITCH ON
-(power stage off) otherwise, QUICK STOP on an e-stop, a fault reset on ``~/reset``.  A drive whose
-heartbeat stops (``heartbeat_timeout``) latches a ``heartbeat`` fault: every drive goes to zero
-torque and off; an EMCY frame or a drive in FAULT latches a ``drive`` fault (named, with its error
-code).  Torques are limited to the motors' limits before they are converted to per mille of the
-rated torque.
+Its own thread (the ``realtime.*`` settings apply to it) runs the cycle on absolute deadlines:
+
+1. each drive's RPDO with ONE controlword (:class:`.commander.DriveCommander`) and its target;
+2. SYNC — the RPDOs take effect at this SYNC (CiA 301) — and the master's heartbeat when due;
+3. the drives' TPDOs of this SYNC gathered: the sample (stamped with the SYNC's deadline) goes to
+   the bridge; each drive's statusword, mode display and heartbeat (age AND NMT state) checked.
+
+SYNC keeps running while any drive may apply torque, so every zero, quick stop and state change
+reaches the drives; a clean stop (:meth:`CanopenBackend.stop`) quick-stops every enabled drive,
+keeps SYNCing until no drive is enabled or ramping, then puts the drives in PRE-OPERATIONAL.
+
+Faults (``on_fault(kind, text)``; the bridge latches them, every torque goes to zero and the
+enabled drives quick-stop): ``heartbeat`` — a drive silent for its timeout, or its heartbeat says
+it is not OPERATIONAL (pre-operational, stopped); ``drive`` — an EMCY, a drive in FAULT, a boot-up
+(the drive reset: configured again on ``~/reset``), the mode display not 10, a state not reached
+in its bound, a drive whose TPDOs stop; ``can_bus`` — a transmit error (bus-off), another SYNC
+producer, another master's RPDOs or heartbeat, two devices answering with one node id.  A
+transmit error never stops the thread: it keeps its period and recovers when the bus returns.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
+import math
 import struct
 import threading
 import time
@@ -30,22 +45,34 @@ from typing import Callable, Sequence
 from scara_model import saturate
 from vsfuzzy_params.realtime import apply_thread_settings, LatenessCounter, RealtimeSettings
 
-from .drive_profile import (
-    EMCY_CODES,
-    MODE_CST,
-    next_control,
-    OD,
-    State,
-    state_of,
-    stop_receiving,
-    Units,
-)
+from .bus import BusDescription
+from .commander import DriveCommander
+from .drive_profile import EMCY_CODES, MODE_CST, OD, State, state_of, stop_receiving, Units
 
-__all__ = ['CanopenSample', 'CanopenIO', 'CanopenBackend', 'CanopenError']
+__all__ = ['CanopenSample', 'CanopenIO', 'CanopenBackend', 'CanopenError', 'ECHOING_INTERFACES']
+
+# Interfaces on which a node receives the frames it sends itself (python-can's udp_multicast
+# loops multicast back to every socket of the group; SocketCAN does not give a socket its own).
+ECHOING_INTERFACES = frozenset({'udp_multicast'})
+NMT_STATES = {0x00: 'BOOT-UP', 0x04: 'STOPPED', 0x05: 'OPERATIONAL', 0x7F: 'PRE-OPERATIONAL'}
+SUPPORTED_CST = 1 << 9  # 0x6502 bit 9: cyclic synchronous torque
+MISSED_SYNCS = 10  # SYNCs in a row without a drive's TPDOs: a fault (its heartbeat may still run)
 
 
 class CanopenError(RuntimeError):
     """The bus or a drive cannot be used; the message says which and why."""
+
+
+class BusSendError(CanopenError):
+    """A frame could not be sent (bus-off, the interface down)."""
+
+
+class BusFailed(CanopenError):
+    """The bus's receive side died: open it again."""
+
+
+class Reconfigure(CanopenError):
+    """A reset drive is to be configured again (on ``~/reset``)."""
 
 
 @dataclass
@@ -93,19 +120,49 @@ class CanopenIO:
         return tuple(u[j].per_mille(saturate(torque[j], self.torque_limits[j])) for j in (0, 1))
 
 
+def _network_class():
+    """Return a python-canopen Network class that counts what it sends, naming a failed send."""
+    import canopen
+
+    class CountingNetwork(canopen.Network):
+        def __init__(self) -> None:
+            super().__init__()
+            self.sent: dict[int, int] = {}
+
+        def send_message(self, can_id: int, data: bytes, remote: bool = False) -> None:
+            try:
+                super().send_message(can_id, data, remote)
+            except Exception as exc:  # noqa: BLE001 - python-can's CanError, OSError, ...
+                raise BusSendError(f'cannot send on the CAN bus: {type(exc).__name__}: {exc}')
+            self.sent[can_id] = self.sent.get(can_id, 0) + 1
+
+    return CountingNetwork
+
+
 class _Drive:
     """What the master knows of one drive."""
 
-    def __init__(self, node, joint: int) -> None:
-        self.node, self.joint = node, joint
+    def __init__(self, node, joint: int, description, commander: DriveCommander) -> None:
+        self.node, self.joint, self.description = node, joint, description
+        self.commander = commander
         self.heartbeat = 0.0  # monotonic time of the last heartbeat
+        self.nmt = 0x05  # the NMT state its last heartbeat said
+        self.booted = False  # a boot-up message since it was configured
         self.frames = [None, None]  # (cycle, values) of TPDO1 and TPDO2
-        self.control = 0  # the controlword last sent
-        self.target = 0  # per mille
-        self.state: State | None = None
-        self.word = 0  # the last statusword
-        self.subscribed = False  # its TPDO callbacks added
-        self.waiting_since = None  # monotonic time since when it should be enabled and is not
+        self.conflicts = 0  # frames of its TPDOs that disagree with the first of the cycle
+        self.missed = 0  # SYNCs in a row without its TPDOs
+        self.target = 0  # per mille, as commanded
+        self.word: int | None = None  # the last statusword
+        self.mode = MODE_CST
+        self.subscribed = False
+
+    @property
+    def name(self) -> str:
+        return f'drive {self.node.id} (joint {self.joint + 1})'
+
+    @property
+    def state(self) -> State | None:
+        return None if self.word is None else state_of(self.word)
 
 
 class CanopenBackend:
@@ -115,24 +172,21 @@ class CanopenBackend:
     Callbacks, called on its thread with :attr:`lock` held: ``on_sample(CanopenSample, now_ns)``,
     ``on_up()``, ``on_lost(why)``, ``on_fault(kind, text)``, ``on_error(text)``.  ``want()`` (also
     under the lock) returns what the drives should do: 'enabled', 'disabled' or 'quick_stop'.
+    ``ods``: each drive's checked object dictionary (:func:`.bus.load_object_dictionary`).
     """
 
     def __init__(
         self,
+        bus: BusDescription,
+        ods: Sequence,
         *,
-        interface: str,
-        channel: str,
-        bitrate: int,
-        node_ids: Sequence[int],
-        eds: Sequence[str],
         counts_per_rev: Sequence[int],
         signs: Sequence[int],
         offsets: Sequence[float],
+        torque_limits: Sequence[float],
         sample_time: float,
-        heartbeat_time: float,
-        heartbeat_timeout: float,
         enable_timeout: float = 0.5,
-        bus_options: dict | None = None,
+        disable_timeout: float = 0.1,
         realtime: RealtimeSettings = RealtimeSettings(),
         clock_ns: Callable[[], int] = time.time_ns,
         on_sample: Callable,
@@ -142,13 +196,27 @@ class CanopenBackend:
         on_error: Callable,
         want: Callable[[], str],
     ) -> None:
-        self.interface, self.channel, self.bitrate = interface, channel, bitrate
-        self.node_ids, self.eds = tuple(node_ids), tuple(eds)
-        self.counts_per_rev, self.signs, self.offsets = counts_per_rev, signs, offsets
+        self.bus = bus
+        self.ods = tuple(ods)
+        self.scale = [
+            (
+                d.counts_per_rev or int(counts_per_rev[j]),
+                d.sign or int(signs[j]),
+                float(offsets[j]) if d.offset is None else d.offset,
+            )
+            for j, d in enumerate(bus.drives)
+        ]
+        self.torque_limits = tuple(torque_limits)
         self.sample_time = sample_time
-        self.heartbeat_time, self.heartbeat_timeout = heartbeat_time, heartbeat_timeout
-        self.enable_timeout = enable_timeout
-        self.bus_options = dict(bus_options or {})
+        cycles = lambda s: max(3, int(math.ceil(s / sample_time)))  # noqa: E731
+        self._commanders = [
+            DriveCommander(
+                enable_cycles=cycles(enable_timeout),
+                disable_cycles=cycles(disable_timeout),
+                quick_stop_cycles=cycles(d.quick_stop_timeout),
+            )
+            for d in bus.drives
+        ]
         self.realtime = realtime
         self.clock_ns = clock_ns
         self.on_sample, self.on_up, self.on_lost = on_sample, on_up, on_lost
@@ -156,59 +224,70 @@ class CanopenBackend:
         self.lock = threading.RLock()
         self._frames = threading.Condition(self.lock)
         self._stop = threading.Event()
+        self._closing = False
         self._thread = threading.Thread(target=self._loop, name='canopen-sync', daemon=True)
         self.network = None
         self.drives: list[_Drive] = []
         self.units: list[Units] | None = None
         self.up = False
+        self.bus_ok = True
         self.cycle = 0
         self.reset_requested = False
+        self.echo = 1 if bus.interface in ECHOING_INTERFACES else 0
+        self.heard: dict[int, int] = {}  # frames received on the COB-IDs only this master sends
+        self._last_beat = 0.0
+        self._reported: set[tuple[str, str]] = set()
         self.lateness = LatenessCounter(threshold=0.5e-3)
         self.realtime_applied: list[str] = []
         self.counts = {
             'syncs': 0,
             'samples': 0,
             'incomplete_samples': 0,
-            'late_frames': 0,
             'bad_frames': 0,
             'duplicate_frames': 0,
             'emcy': 0,
             'heartbeat_losses': 0,
             'configurations': 0,
+            'tx_errors': 0,
+            'foreign_frames': 0,
         }
-        self.where = f'{interface} {channel}, nodes {list(self.node_ids)}'
+        where = f'{bus.interface} {bus.channel}' + (f' port {bus.port}' if bus.port else '')
+        self.where = f'{where}, nodes {list(bus.node_ids)}'
 
     # ---- the bridge's calls (any thread) --------------------------------------------------------
     def start(self) -> None:
         self._thread.start()
 
     def send_command(self, targets: tuple[int, int], enable: bool) -> None:
-        """Send the targets [per mille] now (0 unless ``enable``) with each drive's controlword."""
+        """Take the targets [per mille] (0 unless ``enable``): they go with the next SYNC."""
         with self.lock:
             for d in self.drives:
                 d.target = targets[d.joint] if enable else 0
-            if self.up:
-                self._transmit()
 
     def request_reset(self) -> None:
-        """Clear drive faults (a rising edge of the fault-reset bit) on the next cycles."""
+        """Clear drive faults (a fault-reset edge) and configure reset drives again."""
         with self.lock:
             self.reset_requested = True
 
-    def stop(self) -> None:
+    def stop(self, timeout: float | None = None) -> None:
+        """
+        Stop under control.
+
+        Quick stop of every enabled drive, SYNCs until none is enabled or ramping (bounded by
+        the longest quick-stop timeout + 0.5 s), then PRE-OPERATIONAL.
+        """
+        with self.lock:
+            self._closing = True
+        bound = max(d.quick_stop_timeout for d in self.bus.drives) + 0.5
+        if self._thread.is_alive():
+            self._thread.join(timeout=bound + 1.0 if timeout is None else timeout)
         self._stop.set()
         if self._thread.is_alive():
-            self._thread.join(timeout=3.0)
+            self._thread.join(timeout=2.0)
 
     def close(self) -> None:
-        """Zero torque and the power stages off, then leave the bus."""
+        """Leave the bus (after :meth:`stop`)."""
         with self.lock:
-            if self.network is not None and self.up:
-                for d in self.drives:
-                    d.target = 0
-                for _ in range(2):
-                    for d in self.drives:
-                        self._send_rpdo(d, 0x0006)
             network, self.network = self.network, None
         if network is not None:
             try:
@@ -231,7 +310,7 @@ class CanopenBackend:
     def _on_tpdo(self, drive: _Drive, which: int, pdo_map) -> None:
         data = bytes(pdo_map.data)
         try:
-            values = struct.unpack('<Hi', data) if which == 0 else struct.unpack('<ih', data)
+            values = struct.unpack('<Hi', data) if which == 0 else struct.unpack('<ihb', data)
         except struct.error:
             with self.lock:
                 self.counts['bad_frames'] += 1
@@ -240,8 +319,10 @@ class CanopenBackend:
             previous = drive.frames[which]
             if previous is not None and previous[0] == self.cycle:
                 # A second frame of this COB-ID in one cycle: not the drive's (CAN has no
-                # sender authentication); the first one is kept.
+                # sender authentication); the first is kept, a different one is a conflict.
                 self.counts['duplicate_frames'] += 1
+                if previous[1] != values:
+                    drive.conflicts += 1
                 return
             drive.frames[which] = (self.cycle, values)
             self._frames.notify_all()
@@ -249,6 +330,10 @@ class CanopenBackend:
     def _on_heartbeat(self, drive: _Drive, state: int) -> None:
         with self.lock:
             drive.heartbeat = time.monotonic()
+            if state == 0x00:
+                drive.booted = True
+            else:
+                drive.nmt = state
 
     def _on_emcy(self, drive: _Drive, error) -> None:
         with self.lock:
@@ -258,190 +343,285 @@ class CanopenBackend:
             name = EMCY_CODES.get(error.code, 'unknown error code')
             self.on_fault(
                 'drive',
-                f'drive {drive.node.id} (joint {drive.joint + 1}) EMCY {error.code:#06x} {name}, '
-                f'error register {error.register:#04x}',
+                f'{drive.name} EMCY {error.code:#06x} {name}, error register '
+                f'{error.register:#04x}',
             )
-            self._transmit()  # zero torque now, not at the next SYNC
+
+    def _on_own_cob(self, can_id, data, timestamp) -> None:
+        with self.lock:
+            self.heard[can_id] = self.heard.get(can_id, 0) + 1
 
     # ---- configuration ----------------------------------------------------------------------
     def _connect(self) -> None:
-        import canopen
-
-        network = canopen.Network()
-        options = {'bitrate': self.bitrate} if self.interface == 'socketcan' else {}
+        b = self.bus
+        network = _network_class()()
+        options = {'bitrate': b.bitrate} if b.interface == 'socketcan' else {}
+        if b.interface == 'udp_multicast' and b.port:
+            options['port'] = b.port
         try:
-            network.connect(
-                interface=self.interface, channel=self.channel, **options, **self.bus_options
-            )
+            network.connect(interface=b.interface, channel=b.channel, **options)
         except Exception as exc:  # noqa: BLE001 - python-can raises many kinds
-            raise CanopenError(
-                f'cannot open the CAN bus {self.interface} {self.channel}: {exc}'
-            ) from None
+            raise CanopenError(f'cannot open the CAN bus {self.where}: {exc}') from None
         self.network = network
         self.drives = []
-        for joint, (node_id, eds) in enumerate(zip(self.node_ids, self.eds)):
-            try:
-                node = network.add_node(node_id, eds)
-            except Exception as exc:  # noqa: BLE001 - a bad EDS
-                raise CanopenError(f'drive {node_id}: cannot read its EDS {eds}: {exc}') from None
-            drive = _Drive(node, joint)
+        for joint, (description, od) in enumerate(zip(b.drives, self.ods)):
+            node = network.add_node(description.node_id, od)
+            drive = _Drive(node, joint, description, self._commanders[joint])
             node.nmt.add_heartbeat_callback(lambda s, d=drive: self._on_heartbeat(d, s))
             node.emcy.add_callback(lambda e, d=drive: self._on_emcy(d, e))
             self.drives.append(drive)
+        own = [0x80, 0x700 + b.master_node_id] + [0x200 + d.node_id for d in b.drives]
+        for cob in own:
+            network.subscribe(cob, self._on_own_cob)
+
+    def _beat(self) -> None:
+        """Send the master's heartbeat when due (also between the SDO transfers of set-up)."""
+        now = time.monotonic()
+        if now - self._last_beat >= self.bus.master_heartbeat_time:
+            self._last_beat = now
+            self.network.send_message(0x700 + self.bus.master_node_id, bytes([0x05]))
+
+    def _sdo(self, d: _Drive, what: str, action: Callable):
+        """Run one SDO transfer (heartbeat kept); CanopenError naming the drive and the object."""
+        self._beat()
+        try:
+            return action()
+        except BusSendError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - SDO timeouts and aborts
+            raise CanopenError(
+                f'{d.name}: {what}: {type(exc).__name__}: {" ".join(str(exc).split())[:160]}'
+            ) from None
 
     def _configure(self) -> list[Units]:
-        """Write each drive's mode, PDOs and heartbeat by SDO; return the units (rated torque)."""
+        """Configure every drive by SDO (see the module docstring); return the units."""
         units = []
         for d in self.drives:
-            node, j = d.node, d.joint
-            try:
-                node.nmt.state = 'PRE-OPERATIONAL'
-                node.sdo[OD.MODES].raw = MODE_CST
-                rated = int(node.sdo[OD.RATED_TORQUE].raw)
-                node.sdo[OD.HEARTBEAT_PRODUCER].raw = int(round(self.heartbeat_time * 1e3))
-                node.tpdo.read()
-                node.rpdo.read()
-                for pdo, objects in (
-                    (node.tpdo[1], (OD.STATUSWORD, OD.POSITION_ACTUAL)),
-                    (node.tpdo[2], (OD.VELOCITY_ACTUAL, OD.TORQUE_ACTUAL)),
-                    (node.rpdo[1], (OD.CONTROLWORD, OD.TARGET_TORQUE)),
-                ):
-                    pdo.clear()
-                    for index in objects:
-                        pdo.add_variable(index)
-                    pdo.trans_type = 1
-                    pdo.enabled = True
-                node.tpdo.save()
-                node.rpdo.save()
-                display = int(node.sdo[OD.MODES_DISPLAY].raw)
-            except Exception as exc:  # noqa: BLE001 - SDO timeouts and aborts
-                raise CanopenError(
-                    f'drive {node.id} (joint {j + 1}) does not answer its configuration: '
-                    f'{type(exc).__name__}: {exc}'
-                ) from None
-            if display != MODE_CST:
-                raise CanopenError(
-                    f'drive {node.id}: mode {display} after asking for cyclic synchronous torque '
-                    f'({MODE_CST}): it does not support it'
-                )
-            if rated <= 0:
-                raise CanopenError(f'drive {node.id}: rated torque 0x6076 is {rated} mN m')
-            if not d.subscribed:
-                node.tpdo[1].add_callback(lambda m, d=d: self._on_tpdo(d, 0, m))
-                node.tpdo[2].add_callback(lambda m, d=d: self._on_tpdo(d, 1, m))
-                d.subscribed = True
-            stop_receiving(self.network, node.rpdo[1])  # the master sends it, does not take it
-            units.append(Units(self.counts_per_rev[j], rated, self.signs[j], self.offsets[j]))
-            d.heartbeat = time.monotonic()
-            d.control, d.target = 0, 0
+            units.append(self._configure_drive(d))
         for d in self.drives:
-            d.node.nmt.state = 'OPERATIONAL'
+            operational = lambda d=d: setattr(d.node.nmt, 'state', 'OPERATIONAL')  # noqa: E731
+            self._sdo(d, 'NMT operational', operational)
+            d.heartbeat = time.monotonic()
+            d.nmt, d.booted, d.missed, d.word = 0x05, False, 0, None
+            d.commander.forget()
         self.counts['configurations'] += 1
         return units
 
-    # ---- the cycle ----------------------------------------------------------------------------
-    def _send_rpdo(self, d: _Drive, control: int) -> None:
-        pdo = d.node.rpdo[1]
-        pdo[OD.CONTROLWORD].raw = control
-        pdo[OD.TARGET_TORQUE].raw = d.target if d.state is State.OPERATION_ENABLED else 0
-        pdo.transmit()
-        d.control = control
+    def _configure_drive(self, d: _Drive) -> Units:
+        node, desc = d.node, d.description
+        sdo = node.sdo
+        self._sdo(d, 'NMT pre-operational', lambda: setattr(node.nmt, 'state', 'PRE-OPERATIONAL'))
+        self._sdo(d, 'the DCF values', node.load_configuration)
+        self._check_identity(d)
+        modes = int(self._sdo(d, 'read 0x6502', lambda: sdo[OD.SUPPORTED_MODES].raw))
+        if not modes & SUPPORTED_CST:
+            raise CanopenError(
+                f'{d.name}: 0x6502 {modes:#010x} does not list cyclic synchronous torque (bit 9)'
+            )
+        self._sdo(d, 'write 0x6060', lambda: setattr(sdo[OD.MODES], 'raw', MODE_CST))
+        display = int(self._sdo(d, 'read 0x6061', lambda: sdo[OD.MODES_DISPLAY].raw))
+        if display != MODE_CST:
+            raise CanopenError(f'{d.name}: mode {display} after asking for {MODE_CST} (CST)')
+        rated = int(self._sdo(d, 'read 0x6076', lambda: sdo[OD.RATED_TORQUE].raw))
+        if rated <= 0:
+            raise CanopenError(f'{d.name}: rated torque 0x6076 is {rated} mN m')
+        counts, sign, offset = self.scale[d.joint]
+        unit = Units(counts, rated, sign, offset)
+        limit = max(1, min(0xFFFF, int(self.torque_limits[d.joint] / (rated * 1e-6))))
+        self._sdo(d, 'write 0x6072', lambda: setattr(sdo[OD.MAX_TORQUE], 'raw', limit))
+        option = desc.quick_stop_option
+        self._sdo(d, 'write 0x605A', lambda: setattr(sdo[OD.QUICK_STOP_OPTION], 'raw', option))
+        self._map_pdos(d)
+        for index, sub, value in desc.sdo:
+            self._sdo(d, f'write {index:#06x}:{sub}', lambda i=index, s=sub, v=value: self._write(
+                node, i, s, v))
+        producer = int(round(desc.heartbeat_time * 1e3))
+        self._sdo(d, 'write 0x1017', lambda: setattr(sdo[OD.HEARTBEAT_PRODUCER], 'raw', producer))
+        self._watch_master(d)
+        return unit
 
-    def _transmit(self) -> None:
-        """Each drive's controlword towards what is wanted, with its target (lock held)."""
-        want = self.want()
-        reset = self.reset_requested
+    @staticmethod
+    def _write(node, index: int, sub: int, value: int) -> None:
+        obj = node.sdo[index]
+        (obj[sub] if isinstance(obj, Mapping) else obj).raw = value
+
+    def _check_identity(self, d: _Drive) -> None:
+        desc = d.description
+        for sub, want, name in (
+            (1, desc.vendor_id, 'vendor id'),
+            (2, desc.product_code, 'product code'),
+        ):
+            if want is None:
+                continue
+            got = int(self._sdo(d, f'read 0x1018:{sub}', lambda s=sub: d.node.sdo[0x1018][s].raw))
+            if got != want:
+                raise CanopenError(
+                    f'{d.name}: {name} {got:#010x}, the bus description expects {want:#010x}'
+                )
+
+    def _map_pdos(self, d: _Drive) -> None:
+        node = d.node
+        self._sdo(d, 'read the PDO configuration', lambda: (node.tpdo.read(), node.rpdo.read()))
+        for pdo, objects in (
+            (node.tpdo[1], (OD.STATUSWORD, OD.POSITION_ACTUAL)),
+            (node.tpdo[2], (OD.VELOCITY_ACTUAL, OD.TORQUE_ACTUAL, OD.MODES_DISPLAY)),
+            (node.rpdo[1], (OD.CONTROLWORD, OD.TARGET_TORQUE)),
+        ):
+            pdo.clear()
+            for index in objects:
+                pdo.add_variable(index)
+            pdo.trans_type = 1
+            pdo.enabled = True
+        self._sdo(d, 'write the PDO configuration', lambda: (node.tpdo.save(), node.rpdo.save()))
+        if not d.subscribed:
+            node.tpdo[1].add_callback(lambda m, d=d: self._on_tpdo(d, 0, m))
+            node.tpdo[2].add_callback(lambda m, d=d: self._on_tpdo(d, 1, m))
+            d.subscribed = True
+        stop_receiving(self.network, node.rpdo[1])  # the master sends it, does not take it
+
+    def _watch_master(self, d: _Drive) -> None:
+        """0x1016: consume the master's heartbeat; 0x6007: what to do when it stops."""
+        desc = d.description
+        if 0x1016 not in d.node.object_dictionary or 0x6007 not in d.node.object_dictionary:
+            return  # accepted at start-up (allow_unwatched_drives) with a warning
+        entry = (self.bus.master_node_id << 16) | int(round(desc.master_timeout * 1e3))
+        sdo = d.node.sdo
+        option = desc.abort_connection_option
+        self._sdo(d, 'write 0x6007', lambda: setattr(sdo[OD.ABORT_CONNECTION], 'raw', option))
+        consumer = sdo[OD.HEARTBEAT_CONSUMER][1]
+        self._sdo(d, 'write 0x1016:1', lambda: setattr(consumer, 'raw', entry))
+
+    # ---- the cycle ----------------------------------------------------------------------------
+    def _wanted(self) -> str:
+        return 'disabled' if self._closing else self.want()
+
+    def _command(self) -> None:
+        """Each drive's RPDO: one controlword (its commander's) and the target (lock held)."""
+        want = self._wanted()
         for d in self.drives:
-            if want != 'enabled':
-                d.target = 0
-            control = next_control(d.word, want, reset=reset, last=d.control)
-            self._send_rpdo(d, control)
+            decision = d.commander.step(d.word, want, reset=self.reset_requested)
+            if decision.fault:
+                self.on_fault('drive', f'{d.name} {decision.fault}')
+            ok = decision.torque and d.mode == MODE_CST and self.bus_ok
+            pdo = d.node.rpdo[1]
+            pdo[OD.CONTROLWORD].raw = decision.control
+            pdo[OD.TARGET_TORQUE].raw = d.target if ok else 0
+            pdo.transmit()
+
+    def _send_cycle(self, k: int, deadline: float) -> None:
+        """RPDOs, SYNC and the heartbeat of cycle ``k``; a failed send is a ``can_bus`` fault."""
+        try:
+            self._command()
+            self.cycle = k
+            for d in self.drives:
+                d.frames = [None, None]
+            self.network.sync.transmit()
+            self.counts['syncs'] += 1
+            self._beat()
+        except BusSendError as exc:
+            self.counts['tx_errors'] += 1
+            if self.bus_ok:
+                self.bus_ok = False
+                self.on_fault('can_bus', f'CAN transmit failed ({exc}); every torque zero')
+            return
+        if not self.bus_ok:
+            self.bus_ok = True
+            self.on_error(f'CAN bus {self.where} sends again (the fault stays until ~/reset)')
 
     def _gather(self, cycle: int, deadline: float) -> CanopenSample | None:
         """Wait until both drives' TPDOs of ``cycle`` are in (or ``deadline``); the sample."""
         with self._frames:
             while True:
-                got = [f for d in self.drives for f in d.frames if f is not None and f[0] == cycle]
-                if len(got) == 2 * len(self.drives):
+                have = [
+                    all(f is not None and f[0] == cycle for f in d.frames) for d in self.drives
+                ]
+                if all(have):
                     break
                 left = deadline - time.monotonic()
-                if left <= 0.0:
-                    self.counts['incomplete_samples'] += 1
-                    return None
+                if left <= 0.0 or not self.bus_ok:
+                    break
                 self._frames.wait(left)
-            d0, d1 = self.drives
-            (s0, p0), (v0, t0) = d0.frames[0][1], d0.frames[1][1]
-            (s1, p1), (v1, t1) = d1.frames[0][1], d1.frames[1][1]
+            for d, ok in zip(self.drives, have):
+                if self.bus_ok:
+                    d.missed = 0 if ok else d.missed + 1
+                if ok:
+                    d.word = d.frames[0][1][0]
+                    d.mode = d.frames[1][1][2]
+            if not all(have):
+                self.counts['incomplete_samples'] += 1
+                return None
+            (s0, p0), (v0, t0, _) = (f[1] for f in self.drives[0].frames)
+            (s1, p1), (v1, t1, _) = (f[1] for f in self.drives[1].frames)
             return CanopenSample(cycle, 0, (s0, s1), (p0, p1), (v0, v1), (t0, t1))
 
-    def _check_enabling(self) -> None:
-        """Latch a drive fault for a drive asked to enable that does not get there in time."""
+    def _check(self) -> None:
+        """Each drive's heartbeat, NMT state, mode, TPDOs; strangers on the bus (lock held)."""
         now = time.monotonic()
-        want = self.want()
         for d in self.drives:
-            if want != 'enabled' or d.state is State.OPERATION_ENABLED:
-                d.waiting_since = None
-            elif d.waiting_since is None:
-                d.waiting_since = now
-            elif now - d.waiting_since > self.enable_timeout:
-                d.waiting_since = None
-                self.on_fault(
-                    'drive',
-                    f'drive {d.node.id} (joint {d.joint + 1}) did not reach OPERATION ENABLED '
-                    f'within {self.enable_timeout:.1f} s (it is '
-                    f'{d.state.value if d.state else "?"})',
+            silent = now - d.heartbeat > d.description.heartbeat_timeout
+            if d.booted:
+                self._fault(
+                    'drive', f'{d.name} reset (boot-up message): configured again on ~/reset'
                 )
+            elif silent or d.nmt != 0x05:
+                why = (
+                    f'silent for more than {d.description.heartbeat_timeout * 1e3:.0f} ms'
+                    if silent
+                    else f'says NMT {NMT_STATES.get(d.nmt, hex(d.nmt))}'
+                )
+                if self._fault('heartbeat', f'heartbeat lost: {d.name} {why}'):
+                    self.counts['heartbeat_losses'] += 1
+            elif d.missed >= MISSED_SYNCS:
+                self._fault('drive', f'{d.name} sent no PDO for {d.missed} SYNCs')
+            if d.mode != MODE_CST:
+                self._fault('drive', f'{d.name} mode display {d.mode}, not {MODE_CST} (CST)')
+            if d.conflicts:
+                self._fault(
+                    'can_bus', f'two devices answer as node {d.node.id} (its TPDOs differ)'
+                )
+        sent = self.network.sent
+        for cob, heard in self.heard.items():
+            extra = heard - self.echo * sent.get(cob, 0)
+            if extra > 0:
+                self.counts['foreign_frames'] += extra
+                self.heard[cob] -= extra
+                who = 'another SYNC producer' if cob == 0x80 else 'another master'
+                self._fault('can_bus', f'{who} on the bus (frames on COB-ID {cob:#05x})')
 
-    def _heartbeats_ok(self) -> bool:
-        now = time.monotonic()
-        silent = [d for d in self.drives if now - d.heartbeat > self.heartbeat_timeout]
-        if silent and self.up:
-            self.up = False
-            self.counts['heartbeat_losses'] += 1
-            names = ', '.join(f'{d.node.id} (joint {d.joint + 1})' for d in silent)
-            why = f'drive {names} silent for more than {self.heartbeat_timeout * 1e3:.0f} ms'
-            for d in self.drives:
-                d.target = 0
-            self.on_fault('heartbeat', f'heartbeat lost: {why}')
-            self._transmit()  # the others to zero torque and off
-            self.on_lost(why)
-        return not silent
+    def _fault(self, kind: str, text: str) -> bool:
+        """Report a fault once per kind and text until ``~/reset``; True when reported now."""
+        if (kind, text) in self._reported:
+            return False
+        self._reported.add((kind, text))
+        self.on_fault(kind, text)
+        return True
 
-    def _wait_for_heartbeats(self) -> None:
-        """Wait for the silent drives; CanopenError (configure again) after a second."""
-        since = time.monotonic()
-        while not self._stop.is_set():
-            with self.lock:
-                if self._heartbeats_ok():
-                    raise CanopenError('a drive was silent: configuring the drives again')
-            if time.monotonic() - since > 1.0:
-                raise CanopenError('a drive stays silent: configuring the drives again')
-            self._stop.wait(0.05)
+    def _stopped_safely(self) -> bool:
+        return all(
+            d.state not in (State.OPERATION_ENABLED, State.QUICK_STOP_ACTIVE) for d in self.drives
+        )
 
     def _loop(self) -> None:
         try:
             self.realtime_applied = apply_thread_settings(self.realtime)
         except Exception as exc:  # noqa: BLE001 - reported, the loop runs without them
             self.on_error(f'real-time settings: {exc}')
-        period = self.sample_time
-        period_ns = int(round(period * 1e9))
-        while not self._stop.is_set():
+        while not self._stop.is_set() and not (self._closing and not self.up):
             try:
-                if self.network is None:
-                    self._connect()
-                units = self._configure()  # without the lock: the bus thread takes it
-                with self.lock:
-                    self.units = units
-                    self.up = True
-                    self.on_up()
-                self._cycles(period, period_ns)
+                self._session()
+                return
             except CanopenError as exc:
                 with self.lock:
-                    self.on_error(str(exc))
+                    if not isinstance(exc, Reconfigure):
+                        self.on_error(str(exc))
                     if self.up:
                         self.up = False
                         self.on_lost(str(exc))
-                self._stop.wait(1.0)  # and try again
+                if isinstance(exc, BusFailed):
+                    self.close()
+                if self._closing:
+                    return
+                self._stop.wait(0.05 if isinstance(exc, Reconfigure) else 1.0)  # and try again
             except Exception as exc:  # noqa: BLE001 - a driver thread must not die silently
                 with self.lock:
                     self.on_error(
@@ -449,9 +629,34 @@ class CanopenBackend:
                     )
                 self._stop.wait(1.0)
 
-    def _cycles(self, period: float, period_ns: int) -> None:
+    def _session(self) -> None:
+        """Connect, configure, run the cycles until stopped (CanopenError: start again)."""
+        if self.network is None:
+            self._connect()
+        units = self._configure()  # without the lock: the bus thread takes it
+        with self.lock:
+            self.units = units
+            self.up = True
+            self._reported = set()
+            self.on_up()
+        self._cycles()
+        self._leave()
+
+    def _leave(self) -> None:
+        """After a clean stop: PRE-OPERATIONAL (no PDOs), then the heartbeat ends with us."""
+        for d in self.drives:
+            try:
+                d.node.nmt.state = 'PRE-OPERATIONAL'
+            except Exception:  # noqa: BLE001 - the bus may be gone; the drives watch our heartbeat
+                pass
+
+    def _cycles(self) -> None:
+        period = self.sample_time
+        period_ns = int(round(period * 1e9))
+        bound = max(d.quick_stop_timeout for d in self.bus.drives) + 0.5
         t0 = time.monotonic()
         stamp0 = self.clock_ns()
+        closing_since = None
         k = 0
         while not self._stop.is_set():
             deadline = t0 + k * period
@@ -463,39 +668,33 @@ class CanopenBackend:
                 continue
             self.lateness.record(time.monotonic() - deadline)
             with self.lock:
-                alive = self._heartbeats_ok()
-            if not alive:
-                self._wait_for_heartbeats()
-                continue
-            with self.lock:
-                self.cycle = k
-                self.network.sync.transmit()
-                self.counts['syncs'] += 1
+                if self._closing:
+                    closing_since = closing_since or time.monotonic()
+                    if self._stopped_safely() or time.monotonic() - closing_since > bound:
+                        return
+                if self.reset_requested and any(d.booted for d in self.drives):
+                    raise Reconfigure('a drive was reset: configuring the drives again')
+                self._send_cycle(k, deadline)
             # A late drive delays this cycle (the next SYNC waits) rather than losing the sample;
-            # only one silent for the heartbeat timeout makes the sample incomplete.
-            sample = self._gather(k, deadline + max(self.heartbeat_timeout, 2 * period))
+            # one that missed the last cycle is waited for half a period (the others keep SYNC).
+            wait = 0.5 * period if any(d.missed for d in self.drives) else 2 * period
+            sample = self._gather(k, deadline + wait)
             with self.lock:
+                self._check()
                 if sample is not None:
                     sample.stamp_ns = stamp0 + k * period_ns
-                    for d, word in zip(self.drives, sample.statusword):
-                        d.state = state_of(word)
-                        d.word = word
                     self.counts['samples'] += 1
                     self.on_sample(sample, self.clock_ns())
-                    if not self.reset_requested and any(
-                        d.state is State.FAULT for d in self.drives
-                    ):
-                        bad = [d for d in self.drives if d.state is State.FAULT]
-                        self.on_fault(
-                            'drive',
-                            'drive ' + ', '.join(str(d.node.id) for d in bad) + ' in FAULT',
-                        )
-                self._check_enabling()
-                self._transmit()
-                if self.reset_requested and all(d.state is not State.FAULT for d in self.drives):
+                    bad = [d.name for d in self.drives if d.state is State.FAULT]
+                    if bad and not self.reset_requested:
+                        self._fault('drive', ', '.join(bad) + ' in FAULT')
+                if self.reset_requested and all(
+                    d.state is not State.FAULT for d in self.drives
+                ):
                     self.reset_requested = False
+                    self._reported = set()
             try:
                 self.network.check()
             except Exception as exc:  # noqa: BLE001 - the receive thread died
-                raise CanopenError(f'the CAN bus failed: {exc}') from None
+                raise BusFailed(f'the CAN bus failed: {exc}') from None
             k += 1

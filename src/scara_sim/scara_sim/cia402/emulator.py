@@ -3,195 +3,362 @@ Emulator of two CiA 402 servo drives (CANopen) with the simulated arm behind the
 
     ros2 run scara_sim device_emulator --canopen [--can-interface udp_multicast --can-port P]
 
-Two CANopen nodes (python-canopen LocalNode) with the object dictionary of
-share/scara_sim/config/scara_drive.eds: SDO server, NMT slave with heartbeat, EMCY producer,
-the power state machine (:class:`~scara_sim.cia402.drive_profile.DriveStateMachine`), cyclic
-synchronous torque only (0x6060 = 10; other modes are refused).  On each SYNC the plant (the same
-model and stick-slip code as the simulator) integrates one sample with each drive's target torque
-— zero unless the drive is OPERATION ENABLED — and each operational drive sends its TPDOs:
-statusword + position actual value (counts), velocity actual value (counts/s) + torque actual
-value (per mille of the rated torque 0x6076).  A target arriving between two SYNCs applies from
-the next one.  What the emulator does not model: current loops, the power stage's dynamics,
-encoder faults, bus errors and arbitration, SDO segmented transfers of a real drive's DCF.
+Written from the standards (CiA 301 v4.2 communication profile, CiA 402 / IEC 61800-7-201 drive
+profile) as a test double at least as strict as a real drive.  Each drive is a CANopen device
+with the object dictionary of share/scara_sim/config/scara_drive.eds
+(:mod:`~scara_sim.cia402.emulated_drive`); both joints' plant (the simulator's model and
+stick-slip code) runs in every process.
 
-Faults: a target beyond the max torque (0x6072) latches FAULT with EMCY 0x8311 (excess torque);
-``--emcy-at S`` raises an EMCY (``--emcy-code``, default 0x8611 following error) on
-``--emcy-joint`` and latches FAULT; ``--refuse-enable J`` makes joint J's drive ignore
-"enable operation".  python-canopen's LocalNode has no SYNC handling and no reload of its PDO
-configuration after the master's SDO writes: both are done here (the mapping is read when a
-drive enters OPERATIONAL).
+CiA 301, what each drive does
+    * NMT slave (§7.2.8.3.1): boot-up message 0x700+id [0x00] at start and after every reset,
+      then PRE-OPERATIONAL.  Commands 0x01 start, 0x02 stop, 0x80 pre-operational, 0x81 reset
+      node (every object to its default), 0x82 reset communication (0x1000-0x1FFF to their
+      defaults); both resets also put the power state machine back to SWITCH ON DISABLED with
+      the torque off.  PDOs only in OPERATIONAL (RPDOs ignored, no TPDOs otherwise); no SDO and
+      no EMCY in STOPPED.  NMT frames of another length than 2 are bad frames.
+    * Heartbeat producer 0x1017 (ms, 0 off): 0x700+id with the NMT state (0x7F pre-operational,
+      0x05 operational, 0x04 stopped).  Heartbeat consumer 0x1016 (sub 1..n: bits 16-23 the
+      producer's node id, bits 0-15 the time in ms; 0 off; two entries for one producer abort
+      0x06040043): monitoring of an entry starts with the first heartbeat from its producer; a
+      missed deadline raises EMCY 0x8130, sets 0x1001 bit 4 and the statusword warning (bit 7)
+      and performs 0x6007.  A heartbeat from that producer again clears bit 4 and the warning.
+    * SDO server (§7.2.4): expedited and segmented transfers (block transfers abort 0x05040001),
+      aborts as a drive answers them: 0x06020000 no such object, 0x06090011 no such sub-index,
+      0x06010002 read-only, 0x06010001 write-only, 0x06070012 / 0x06070013 length, 0x06090030
+      value range, 0x06090031 / 0x06090032 too high / low, 0x06040041 / 0x06040042 / 0x08000022
+      PDO mapping.  Every object's current value is read through the drive: 0x6041, 0x6064
+      (counts), 0x606C (counts/s), 0x6077 (per mille of 0x6076), 0x6061, 0x6071, 0x603F, 0x1001.
+    * PDOs (§7.2.2): the configuration the master writes by SDO (0x1400-0x1401, 0x1600-0x1601,
+      0x1800-0x1802, 0x1A00-0x1A02: COB-IDs with the valid bit 31, transmission types, mapping)
+      is read when the node enters OPERATIONAL.  The mapping follows §7.5.2.36: a mapping changes
+      only while its PDO is invalid and its sub-index 0 is 0; entries must exist, be mappable and
+      fit 64 bits.  RPDO transmission types 0-240 are synchronous: the data is buffered and takes
+      effect at the next SYNC, and of several frames between two SYNCs only the last counts;
+      254/255 act on arrival.  An RPDO shorter than its mapping is not processed (EMCY 0x8210,
+      a bad frame); longer ones use their first bytes.  TPDO types: 1-240 every n-th SYNC, 0 at
+      a SYNC when the data changed, 254/255 after any sample when the data changed; 252/253
+      (RTR) are refused.  Transmission types 241-251 are reserved: refused.
+    * SYNC (COB-ID 0x80) with 0 data bytes, or 1 (a counter, ignored); others are bad frames.
+    * EMCY 0x80+id: error code, error register (0x1001), 5 bytes 0; 0x0000 after a fault reset.
+
+CiA 402, the drive profile
+    * The power state machine (:class:`~scara_sim.cia402.strict_drive.PowerStateMachine`):
+      NOT READY TO SWITCH ON -> SWITCH ON DISABLED at power-up, then every transition 2-16 of
+      the standard; fault reset on a RISING EDGE of controlword bit 7 from one applied
+      controlword to the next (a 0x80 then a 0x00 between the same two SYNCs never give an
+      edge: only the last is applied).  SDO writes of 0x6040 act at once (SDO is not
+      synchronous).  Statusword bits 0-6, 4 voltage enabled (always: the DC link is charged), 5
+      quick stop (0 only in QUICK STOP ACTIVE), 7 warning (a heartbeat lost), 9 remote, 10 at
+      standstill after a quick stop, 11 internal limit active (0x6072 clamps the target), 12
+      the drive follows the target (cst, OPERATION ENABLED).
+    * Modes: 0x6502 = 0x200 (cyclic synchronous torque only); 0x6060 accepts only 10 (abort
+      0x06090030 otherwise); 0x6061 shows it (0 until set: no torque flows until then).
+    * 0x6071 target torque (per mille of the rated torque 0x6076) is applied in OPERATION
+      ENABLED, clamped to 0x6072 (statusword bit 11, never a fault; 0x6072 above the power
+      stage's peak aborts 0x06090031).  0x6077 is the torque over the current sample.
+    * Quick stop, 0x605A (default 2): 0 coast (SWITCH ON DISABLED at once); 1 / 2 brake on the
+      slow-down ramp 0x6084 / the quick-stop ramp 0x6085 (counts/s^2) then SWITCH ON DISABLED;
+      5 / 6 the same ramps, then stay in QUICK STOP ACTIVE holding standstill.  The brake is the
+      drive's own velocity loop (reference ramped to 0, proportional gain, torque bounded by
+      0x6072); standstill is |velocity| <= 0.01 rad/s.  Disable voltage during the ramp cuts it
+      (as the standard says) and is logged: "cut the quick-stop ramp".
+    * Abort connection option 0x6007 (default 3): what a drive in OPERATION ENABLED does when
+      its master's heartbeat is lost or it leaves NMT OPERATIONAL (NMT stop, pre-operational,
+      reset, ``--preop-at``): 0 nothing more, 1 fault (EMCY 0x8130 / 0x8100), 2 disable voltage,
+      3 quick stop (per 0x605A).  Leaving OPERATIONAL also sets the target torque to 0 whatever
+      0x6007 says: the RPDO that carried it is gone.
+    * Identity 0x1018 (vendor id, product code, revision, serial) from the EDS.
+
+The timing model
+    At each SYNC, for every drive in OPERATIONAL, in this order: (1) the synchronous TPDOs are
+    sent with the values at that SYNC (statusword, the position and velocity the plant has
+    reached, the torque of the sample that ends); (2) the RPDO data buffered since the previous
+    SYNC is applied (controlword to the state machine, target torque); (3) each drive decides
+    its torque for the next sample (target clamped in OPERATION ENABLED, the braking torque in
+    QUICK STOP ACTIVE, else 0) and the plant integrates one 5 ms sample with it at once; SDO
+    reads between two SYNCs therefore see the state the plant will have at the next SYNC.
+    Without a SYNC for more than 3 sample times (a tool driving the drives by SDO only) the
+    plant advances on its own wall clock, one sample every 5 ms, with the same step (3); the
+    first SYNC takes over again at once.  Fault-injection times (``--emcy-at`` ...) are emulated
+    seconds (samples x 5 ms) since the first SYNC.  Heartbeats are on the wall clock.
+
+What is not modelled
+    The current loop and the power stage (the torque is applied exactly, within the sample),
+    motor and encoder faults other than the injected ones, the fault reaction option 0x605E
+    (a fault coasts at once), the NMT error behaviour 0x1029 (a lost heartbeat leaves the NMT
+    state alone), SYNC counters (0x1019) and windows (0x1007), inhibit times and event timers,
+    RTR, LSS, block SDO, storing parameters (0x1010), bus arbitration, bit timing, error frames
+    and bus-off, and the coupling of the two joints when each drive is its own process (each
+    process's plant sees only its own drive's torque).
 """
 
 from __future__ import annotations
 
 import argparse
+import logging
 import math
 from pathlib import Path
 import signal
-import struct
 import sys
 import threading
 import time
 
-from scara_model import load_model, Payload
+from scara_model import dynamics_params, load_model, Payload
 from vsfuzzy_params.cli import number
 
-from .drive_profile import DriveStateMachine, MODE_CST, OD, stop_receiving, Units
+from .emulated_drive import ABORT_CONNECTION, DriveParams, EmulatedDrive, HEARTBEAT_CONSUMER
 from ..plant import ScaraPlant, SimConfig
 
-__all__ = ['Cia402Emulator', 'main']
+__all__ = ['Cia402Emulator', 'main', 'default_eds', 'QUICK_STOP_DECEL_RAD', 'FOLLOWING_ERROR']
 
-OVER_TORQUE, FOLLOWING_ERROR = 0x8311, 0x8611
+FOLLOWING_ERROR = 0x8611
 RATED_TORQUE_MNM = (50_000, 3_300)  # 50 N m and 3.3 N m: 1 per mille is 0.05 and 0.0033 N m
+# 0x6085 preset: 20 rad/s^2 stops a joint at 4 rad/s (above what the planner's paths reach at
+# v_max 0.4 m/s) in 0.2 s; 0x6084 (the slow-down ramp of 0x605A 1 and 5) half of it.
+QUICK_STOP_DECEL_RAD, SLOW_DOWN_DECEL_RAD = 20.0, 10.0
+VELOCITY_LOOP_TIME = 0.02  # s: the quick-stop velocity loop's time constant (gain = inertia / it)
+FREE_RUN_AFTER = 3  # samples without SYNC, then the plant runs on the wall clock
+CLOCK_MAX_WAIT = 0.005  # s: the clock thread looks at least this often
+LOG_EVERY = 5.0  # s: a kind of bad frame, and the bad-frame figure, at most this often
 
 
-class _Drive:
-    def __init__(self, node, units: Units, refuse_enable: bool) -> None:
-        self.node = node
-        self.units = units
-        self.machine = DriveStateMachine(refuse_enable=refuse_enable)
-        self.target = 0  # per mille
-        self.operational = False  # its PDO configuration read since it entered OPERATIONAL
-        self.faulted_code = 0
+class _Events:
+    """Timed fault injections: (emulated seconds since the first SYNC, joint, what)."""
+
+    def __init__(self, events) -> None:
+        self.pending = sorted((t, j, what) for t, j, what in events if t is not None)
+
+    def due(self, t: float):
+        while self.pending and self.pending[0][0] <= t:
+            yield self.pending.pop(0)[1:]
 
 
 class Cia402Emulator:
+    """The drives, the plant and the clock; frames come in through :meth:`on_message`."""
+
     def __init__(
         self,
-        network,
+        bus,
         node_ids=(1, 2),
         eds: str | None = None,
         *,
         payload: Payload = Payload(),
         initial=(0.0, 0.0),
         refuse_enable=(False, False),
-        emcy_at: float | None = None,
-        emcy_joint: int = 1,
-        emcy_code: int = FOLLOWING_ERROR,
         joints=(1, 2),
+        events=(),
+        emcy_code: int = FOLLOWING_ERROR,
+        heartbeat_consumer: bool = True,
+        identity: dict | None = None,
+        quick_stop_option: int | None = None,
+        log=print,
     ) -> None:
-        import canopen
-
         self.model = load_model()
-        self.network = network
+        self.bus = bus
+        self.log = log
         self.plant = ScaraPlant(
             self.model, payload, SimConfig(quantise=False, velocity_measurement='true'), initial
         )
         self.lock = threading.RLock()
-        self.drives: list[_Drive] = []
+        self.send_lock = threading.Lock()
+        self.joints = tuple(joints)
         eds = eds or str(default_eds())
-        self.joints = tuple(joints)  # the joints whose drive this process is (the plant: both)
-        for j, node_id in enumerate(node_ids):
-            node = canopen.LocalNode(node_id, eds)
-            if j + 1 in self.joints:
-                network.add_node(node)
-            rated = RATED_TORQUE_MNM[j]
-            limit = self.model.torque_limits[j]
-            node.data_store.setdefault(OD.RATED_TORQUE, {})[0] = struct.pack('<I', rated)
-            max_pm = int(math.ceil(limit / (rated * 1e-6)))
-            node.data_store.setdefault(OD.MAX_TORQUE, {})[0] = struct.pack('<H', max_pm)
-            units = Units(self.model.joints[j].counts_per_rev, rated)
-            drive = _Drive(node, units, refuse_enable[j])
-            drive.served = j + 1 in self.joints
-            node.add_write_callback(lambda d=drive, **kw: self._on_write(d, **kw))
-            self.drives.append(drive)
-        self.emcy_at, self.emcy_joint, self.emcy_code = emcy_at, emcy_joint, emcy_code
-        self.syncs = 0
-        self.frames_sent = 0
-        self.emcy_sent = 0
-        network.subscribe(0x80, self._on_sync)
+        dyn = dynamics_params(self.model, payload)
+        inertia = (dyn.p3 + 2.0 * dyn.p1, dyn.p2)  # M11 at the stretched arm, M22
+        hidden = frozenset(() if heartbeat_consumer else (HEARTBEAT_CONSUMER, ABORT_CONNECTION))
+        self.drives: dict[int, EmulatedDrive] = {}  # by joint (1, 2): the drives served here
+        for j in self.joints:
+            q = self.model.joints[j - 1].radians_per_count
+            rated = RATED_TORQUE_MNM[j - 1]
+            params = DriveParams(
+                rad_per_count=q,
+                rated_torque_mnm=rated,
+                peak_per_mille=int(math.ceil(self.model.torque_limits[j - 1] / (rated * 1e-6))),
+                velocity_gain=inertia[j - 1] / VELOCITY_LOOP_TIME,
+                quick_stop_decel=round(QUICK_STOP_DECEL_RAD / q),
+                slow_down_decel=round(SLOW_DOWN_DECEL_RAD / q),
+                refuse_enable=refuse_enable[j - 1],
+                quick_stop_option=quick_stop_option,
+                identity=dict(identity or {}),
+                hidden=hidden,
+            )
+            self.drives[j] = EmulatedDrive(
+                node_ids[j - 1], eds, params, self._send, self._bad, self._log
+            )
+        self.events = _Events(events)
+        self.emcy_code = emcy_code
+        self.syncs = self.frames_in = 0
+        self.sent = self.send_errors = 0
+        self.bad_frames = 0
+        self._bad_logged: dict[str, float] = {}
+        self._bad_reported = (0, 0.0)
+        self.first_sync_sample: int | None = None
+        self.last_sync = -math.inf
+        self.next_free = math.inf
+        self._stop = threading.Event()
 
+    # ---- output ---------------------------------------------------------------------------------
+    def _log(self, text: str) -> None:
+        self.log(f'[device_emulator] {text}')
+
+    def _send(self, can_id: int, data: bytes) -> None:
+        import can
+
+        msg = can.Message(arbitration_id=can_id, data=data, is_extended_id=False)
+        try:
+            with self.send_lock:
+                self.bus.send(msg)
+            self.sent += 1
+        except Exception as exc:  # noqa: BLE001 - python-can raises many kinds; count, go on
+            self.send_errors += 1
+            self._throttled('send', f'cannot send {can_id:#05x}: {exc}')
+
+    def _bad(self, kind: str, detail: str) -> None:
+        self.bad_frames += 1
+        self._throttled(kind, f'bad frame ({kind}): {detail}')
+
+    def _throttled(self, kind: str, text: str) -> None:
+        now = time.monotonic()
+        if now - self._bad_logged.get(kind, -math.inf) >= LOG_EVERY:
+            self._bad_logged[kind] = now
+            self._log(f'{text} (this kind logged at most every {LOG_EVERY:g} s)')
+
+    def report_bad_frames(self, now: float) -> None:
+        count, when = self._bad_reported
+        if self.bad_frames != count and now - when >= LOG_EVERY:
+            self._bad_reported = (self.bad_frames, now)
+            self._log(f'bad frames {self.bad_frames}')
+
+    # ---- start, frames ------------------------------------------------------------------------
     def boot(self) -> None:
-        """Power-up: a boot-up message, then PRE-OPERATIONAL with the heartbeat running."""
-        for d in self.drives:
-            if d.served:
-                self.network.send_message(0x700 + d.node.id, [0])
-                d.node.nmt.state = 'PRE-OPERATIONAL'
-
-    # ---- SDO writes of the master ---------------------------------------------------------------
-    def _on_write(self, drive: _Drive, index, subindex, od, data) -> None:
-        from canopen.sdo import SdoAbortedError
-
-        if index == OD.MODES:
-            mode = struct.unpack('<b', data)[0]
-            if mode != MODE_CST:
-                raise SdoAbortedError(0x06090030)  # value range exceeded: only mode 10
-            drive.node.data_store.setdefault(OD.MODES_DISPLAY, {})[0] = struct.pack('<b', mode)
-
-    # ---- the cycle ----------------------------------------------------------------------------
-    def _on_rpdo(self, drive: _Drive, pdo_map) -> None:
+        """Power-up: each drive sends its boot-up message and is PRE-OPERATIONAL."""
         with self.lock:
-            try:
-                control, target = struct.unpack('<Hh', bytes(pdo_map.data))
-            except struct.error:
+            now = time.monotonic()
+            for d in self.drives.values():
+                d.boot(now)
+            self.next_free = now + FREE_RUN_AFTER * self.model.sample_time
+
+    def on_message(self, msg) -> None:
+        """Take a frame from the bus (the receive thread)."""
+        if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
+            return  # not CANopen frames of the predefined connection set: not for these drives
+        with self.lock:
+            self.frames_in += 1
+            now = time.monotonic()
+            data = bytes(msg.data)
+            if msg.arbitration_id == 0x80:
+                self._on_sync(data, now)
                 return
-            drive.machine.control(control)
-            limit = struct.unpack('<H', drive.node.data_store[OD.MAX_TORQUE][0])[0]
-            if abs(target) > limit and drive.machine.torque_allowed:
-                self._fault(drive, OVER_TORQUE)
-                target = 0
-            drive.target = target
-            self._store(drive)
+            for d in self.drives.values():
+                d.on_frame(msg.arbitration_id, data, now)
 
-    def _store(self, drive: _Drive) -> None:
-        """Keep the objects an SDO client may read in step with the drive."""
-        store = drive.node.data_store
-        store.setdefault(OD.STATUSWORD, {})[0] = struct.pack('<H', drive.machine.word)
-        applied = drive.target if drive.machine.torque_allowed else 0
-        store.setdefault(OD.TORQUE_ACTUAL, {})[0] = struct.pack('<h', applied)
+    def _on_sync(self, data: bytes, now: float) -> None:
+        if len(data) > 1:
+            self._bad('sync length', f'{len(data)} bytes')
+            return
+        if all(d.silent for d in self.drives.values()):
+            return
+        self.syncs += 1
+        self.last_sync = now
+        self.next_free = math.inf
+        if self.first_sync_sample is None:
+            self.first_sync_sample = self.plant.sample
+        for d in self.drives.values():
+            d.sync()
+        self._step()
 
-    def _fault(self, drive: _Drive, code: int) -> None:
-        drive.machine.fault()
-        drive.target = 0
-        drive.faulted_code = code
-        drive.node.data_store.setdefault(OD.ERROR_CODE, {})[0] = struct.pack('<H', code)
-        drive.node.emcy.send(code, 0x01)
-        self._store(drive)
-        self.emcy_sent += 1
-        print(f'[device_emulator] drive {drive.node.id}: EMCY {code:#06x}, FAULT', flush=True)
+    # ---- the plant ----------------------------------------------------------------------------
+    def _step(self) -> None:
+        """One sample: each drive's torque, the plant, the drives observe, injections."""
+        T = self.model.sample_time
+        torque = [0.0, 0.0]
+        for j, d in self.drives.items():
+            torque[j - 1] = d.torque(T)
+        self.plant.step(torque)
+        theta, omega = self.plant.theta, self.plant.omega
+        for j, d in self.drives.items():
+            d.observe(theta[j - 1], omega[j - 1])
+            d.after_sample()
+        if self.first_sync_sample is not None:
+            t = (self.plant.sample - self.first_sync_sample) * T
+            for joint, what in self.events.due(t):
+                self._inject(joint, what)
 
-    def _configure_pdos(self, drive: _Drive) -> None:
-        node = drive.node
-        node.tpdo.read()  # what the master wrote by SDO (LocalNode does not reload it)
-        node.rpdo.read()
-        for pdo in node.tpdo.map.values():  # a drive sends its TPDOs, it does not take them
-            stop_receiving(self.network, pdo)
-        node.rpdo[1].add_callback(lambda m, d=drive: self._on_rpdo(d, m))
-        drive.operational = True
+    def _inject(self, joint: int, what: str) -> None:
+        d = self.drives.get(joint)
+        if d is None:
+            return
+        now = time.monotonic()
+        self._log(f'drive {d.id}: injected {what}')
+        if what == 'emcy':
+            d.fault(self.emcy_code, '--emcy-at')
+        elif what == 'preop':
+            d.enter('PRE-OPERATIONAL', '--preop-at')
+        elif what == 'reset':
+            d.leave_operational('--reset-at')
+            d.boot(now)
+        elif what == 'silent':
+            d.silent = True
+            d.sm.fault()  # a dead CPU: the power stage has no torque
+            d.applied = 0.0
 
-    def _on_sync(self, can_id, data, timestamp) -> None:
-        with self.lock:
-            self.syncs += 1
-            for d in self.drives:
-                state = d.node.nmt.state
-                if state == 'OPERATIONAL' and not d.operational:
-                    self._configure_pdos(d)
-                elif state != 'OPERATIONAL':
-                    d.operational = False
-            t = self.syncs * self.model.sample_time
-            if self.emcy_at is not None and t >= self.emcy_at:
-                self.emcy_at = None
-                self._fault(self.drives[self.emcy_joint - 1], self.emcy_code)
-            torque = [
-                d.units.torque(d.target) if d.operational and d.machine.torque_allowed else 0.0
-                for d in self.drives
-            ]
-            self.plant.step(torque)
-            for j, d in enumerate(self.drives):
-                if not d.operational or not d.served:
-                    continue
-                step = self.model.joints[j].radians_per_count
-                counts = math.floor(self.plant.theta[j] / step)
-                velocity = int(round(self.plant.omega[j] / step))
-                applied = d.target if d.machine.torque_allowed else 0
-                t1, t2 = d.node.tpdo[1], d.node.tpdo[2]
-                t1[OD.STATUSWORD].raw = d.machine.word
-                t1[OD.POSITION_ACTUAL].raw = counts
-                t2[OD.VELOCITY_ACTUAL].raw = velocity
-                t2[OD.TORQUE_ACTUAL].raw = applied
-                t1.transmit()
-                t2.transmit()
-                self.frames_sent += 2
+    def clock(self) -> None:
+        """Run the wall-clock thread: heartbeats, consumer deadlines, free-running samples."""
+        T = self.model.sample_time
+        while not self._stop.is_set():
+            with self.lock:
+                now = time.monotonic()
+                due = min((d.tick(now) for d in self.drives.values()), default=math.inf)
+                if self.next_free == math.inf and now - self.last_sync > FREE_RUN_AFTER * T:
+                    self.next_free = now
+                if now >= self.next_free:
+                    self._step()
+                    self.next_free = max(self.next_free + T, now - T)
+                due = min(due, self.next_free)
+                self.report_bad_frames(now)
+            self._stop.wait(max(0.0, min(due - time.monotonic(), CLOCK_MAX_WAIT)))
+
+    def receive(self) -> None:
+        """Run the receive thread: every frame, never an exception out of it."""
+        import can
+
+        while not self._stop.is_set():
+            try:
+                msg = self.bus.recv(0.1)
+            except can.CanOperationError as exc:  # e.g. a datagram that is not a CAN frame
+                self._bad('undecodable', str(exc))
+                continue
+            except Exception as exc:  # noqa: BLE001 - the bus is gone: say so, stop
+                self._log(f'the CAN bus failed: {exc}')
+                self._stop.set()
+                self.failed = True
+                return
+            if msg is not None:
+                try:
+                    self.on_message(msg)
+                except Exception as exc:  # noqa: BLE001 - count, never a Traceback
+                    self._bad('internal', f'{type(exc).__name__}: {exc}')
+
+    def start(self) -> list[threading.Thread]:
+        self.failed = False
+        threads = [
+            threading.Thread(target=self.receive, name='can-rx', daemon=True),
+            threading.Thread(target=self.clock, name='drive-clock', daemon=True),
+        ]
+        for t in threads:
+            t.start()
+        return threads
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def summary(self) -> str:
+        tpdos = sum(d.tpdos_sent for d in self.drives.values())
+        emcy = sum(d.emcy_sent for d in self.drives.values())
+        return (
+            f'{self.syncs} SYNCs, {self.plant.sample} samples, {tpdos} TPDOs sent, {emcy} EMCY, '
+            f'bad frames {self.bad_frames}, send errors {self.send_errors}'
+        )
 
 
 def default_eds() -> Path:
@@ -204,13 +371,14 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def main(args=None) -> int:
-    import canopen
-
+def _parser() -> argparse.ArgumentParser:
     from ..emulator import add_arm_options
 
     parser = argparse.ArgumentParser(
-        prog='device_emulator --canopen', description=__doc__.split('\n\n')[0]
+        prog='device_emulator --canopen',
+        description=__doc__.split('\n\n')[0],
+        epilog='Fault-injection times S are emulated seconds (samples x 5 ms) since the first '
+        'SYNC.  Exit codes: 0 done, 2 bad usage or the bus cannot be opened, 1 the bus failed.',
     )
     parser.add_argument('--canopen', action='store_true', help='(this emulator)')
     parser.add_argument('--can-interface', default='udp_multicast', help='python-can interface')
@@ -231,6 +399,7 @@ def main(args=None) -> int:
         nargs=2,
         default=(1, 2),
         metavar=('ID1', 'ID2'),
+        help="the two joints' node ids",
     )
     parser.add_argument(
         '--joints',
@@ -241,69 +410,161 @@ def main(args=None) -> int:
     )
     parser.add_argument('--eds', default=None, help="the drives' EDS (default: the shipped one)")
     add_arm_options(parser)
-    parser.add_argument(
-        '--refuse-enable',
-        type=number(1, 2, integer=True),
-        action='append',
-        default=[],
-        metavar='JOINT',
-        help="that joint's drive ignores 'enable operation' (repeatable)",
-    )
-    parser.add_argument(
-        '--emcy-at', type=number(0.0, 1e6), default=None, metavar='S', help='raise an EMCY then'
-    )
-    parser.add_argument('--emcy-joint', type=number(1, 2, integer=True), default=1)
-    parser.add_argument(
-        '--emcy-code',
-        type=lambda v: int(v, 0),
-        default=FOLLOWING_ERROR,
-        help='the EMCY error code (default 0x8611 following error)',
-    )
+    _fault_options(parser)
     parser.add_argument(
         '--duration', type=number(0.0, 1e7, lo_exclusive=True), default=None, help='s, then exit'
     )
     parser.add_argument('--ready-file', metavar='PATH', help='written once the bus is open')
-    o = parser.parse_args(sys.argv[1:] if args is None else args)
-    network = canopen.Network()
+    return parser
+
+
+def _fault_options(parser) -> None:
+    joint = number(1, 2, integer=True)
+    at = number(0.0, 1e6)
+    parser.add_argument(
+        '--refuse-enable',
+        type=joint,
+        action='append',
+        default=[],
+        metavar='JOINT',
+        help="that joint's drive never reaches OPERATION ENABLED (repeatable)",
+    )
+    for name, what in (
+        ('emcy', 'raises an EMCY (--emcy-code) and goes to FAULT'),
+        ('preop', 'enters NMT PRE-OPERATIONAL by itself (heartbeat 0x7F, no TPDOs, 0x6007 acts)'),
+        ('silent', 'goes silent: nothing sent, nothing obeyed, no torque (a dead drive CPU)'),
+        ('reset', 'resets: boot-up, PRE-OPERATIONAL, SWITCH ON DISABLED, defaults'),
+    ):
+        parser.add_argument(
+            f'--{name}-at', type=at, default=None, metavar='S', help=f'then the drive {what}'
+        )
+        parser.add_argument(
+            f'--{name}-joint', type=joint, default=1, help=f'the joint of --{name}-at (default 1)'
+        )
+    parser.add_argument(
+        '--emcy-code',
+        type=_code,
+        default=FOLLOWING_ERROR,
+        help='the EMCY error code of --emcy-at (default 0x8611 following error)',
+    )
+    parser.add_argument(
+        '--no-heartbeat-consumer',
+        action='store_true',
+        help='the drives have no 0x1016 / 0x6007 (SDO access aborts 0x06020000)',
+    )
+    parser.add_argument('--vendor-id', type=_u32, default=None, help='0x1018 sub 1 instead')
+    parser.add_argument('--product-code', type=_u32, default=None, help='0x1018 sub 2 instead')
+    parser.add_argument(
+        '--quick-stop-option',
+        type=_quick_stop_option,
+        default=None,
+        help='the initial 0x605A: 0 coast, 1/2 ramp then switch on disabled, 5/6 ramp and stay '
+        'in quick stop active (default: the EDS, 2)',
+    )
+
+
+def _int(text: str, lo: int, hi: int, what: str) -> int:
+    try:
+        value = int(text, 0)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{what} must be an integer, got '{text}'") from None
+    if not lo <= value <= hi:
+        raise argparse.ArgumentTypeError(f'{what} must be in [{lo:#x}, {hi:#x}], got {text}')
+    return value
+
+
+def _code(text: str) -> int:
+    return _int(text, 0, 0xFFFF, 'an EMCY code')
+
+
+def _u32(text: str) -> int:
+    return _int(text, 0, 0xFFFFFFFF, 'an UNSIGNED32')
+
+
+def _quick_stop_option(text: str) -> int:
+    from .strict_drive import QUICK_STOP_OPTIONS
+
+    value = _int(text, -32768, 32767, 'a quick stop option code')
+    if value not in QUICK_STOP_OPTIONS:
+        raise argparse.ArgumentTypeError(f'quick stop option must be one of {QUICK_STOP_OPTIONS}')
+    return value
+
+
+def _quiet_canopen() -> None:
+    """python-canopen logs (with Tracebacks) what the drives count and report themselves."""
+    log = logging.getLogger('canopen')
+    log.addHandler(logging.NullHandler())
+    log.propagate = False
+
+
+def _open_bus(o):
+    import can
+
     options = {'port': o.can_port} if o.can_interface == 'udp_multicast' and o.can_port else {}
     try:
-        network.connect(interface=o.can_interface, channel=o.can_channel, **options)
+        return can.Bus(interface=o.can_interface, channel=o.can_channel, **options)
     except Exception as exc:  # noqa: BLE001 - python-can raises many kinds
         print(f'[device_emulator] cannot open the CAN bus: {exc}', file=sys.stderr, flush=True)
-        return 1
-    emulator = Cia402Emulator(
-        network,
-        tuple(o.node_ids),
-        o.eds,
-        payload=Payload(o.payload_mass, o.payload_inertia),
-        initial=o.initial,
-        refuse_enable=tuple(j in o.refuse_enable for j in (1, 2)),
-        emcy_at=o.emcy_at,
-        emcy_joint=o.emcy_joint,
-        emcy_code=o.emcy_code,
-        joints=tuple(o.joints),
-    )
+        return None
+
+
+def main(args=None) -> int:
+    o = _parser().parse_args(sys.argv[1:] if args is None else args)
+    _quiet_canopen()
+    bus = _open_bus(o)
+    if bus is None:
+        return 2
+    identity = {
+        sub: v for sub, v in ((1, o.vendor_id), (2, o.product_code)) if v is not None
+    }
+    events = [
+        (o.emcy_at, o.emcy_joint, 'emcy'),
+        (o.preop_at, o.preop_joint, 'preop'),
+        (o.silent_at, o.silent_joint, 'silent'),
+        (o.reset_at, o.reset_joint, 'reset'),
+    ]
+    try:
+        emulator = Cia402Emulator(
+            bus,
+            tuple(o.node_ids),
+            o.eds,
+            payload=Payload(o.payload_mass, o.payload_inertia),
+            initial=o.initial,
+            refuse_enable=tuple(j in o.refuse_enable for j in (1, 2)),
+            joints=tuple(sorted(set(o.joints))),
+            events=events,
+            emcy_code=o.emcy_code,
+            heartbeat_consumer=not o.no_heartbeat_consumer,
+            identity=identity,
+            quick_stop_option=o.quick_stop_option,
+            log=lambda text: print(text, flush=True),
+        )
+    except Exception as exc:  # noqa: BLE001 - a bad EDS: one line
+        print(f'[device_emulator] cannot load the drives: {exc}', file=sys.stderr, flush=True)
+        bus.shutdown()
+        return 2
+    return _run(emulator, bus, o)
+
+
+def _run(emulator: Cia402Emulator, bus, o) -> int:
+    signal.signal(signal.SIGTERM, _interrupt)
     emulator.boot()
+    threads = emulator.start()
     where = f'{o.can_interface} {o.can_channel}' + (f' port {o.can_port}' if o.can_port else '')
-    print(f'[device_emulator] CiA 402 drives {list(o.node_ids)} on {where}', flush=True)
+    ids = [d.id for d in emulator.drives.values()]
+    print(f'[device_emulator] CiA 402 drives {ids} on {where}', flush=True)
     if o.ready_file:
         Path(o.ready_file).write_text(where + '\n')
-    signal.signal(signal.SIGTERM, _interrupt)
     try:
-        end = None if o.duration is None else time.monotonic() + o.duration
-        while end is None or time.monotonic() < end:
-            time.sleep(0.1)
-            network.check()
+        end = math.inf if o.duration is None else time.monotonic() + o.duration
+        while time.monotonic() < end and not emulator.failed:
+            time.sleep(min(0.1, max(0.0, end - time.monotonic())))
     except KeyboardInterrupt:
         pass
     finally:
-        for d in emulator.drives:
-            if d.served:
-                d.node.nmt.stop_heartbeat()
-        network.disconnect()
-        print(
-            f'[device_emulator] stopped: {emulator.syncs} SYNCs, {emulator.plant.sample} samples, '
-            f'{emulator.frames_sent} TPDOs sent, {emulator.emcy_sent} EMCY',
-            flush=True,
-        )
-    return 0
+        emulator.stop()
+        for t in threads:
+            t.join(timeout=2.0)
+        bus.shutdown()
+        print(f'[device_emulator] stopped: {emulator.summary()}', flush=True)
+    return 1 if emulator.failed else 0

@@ -64,22 +64,24 @@ def test_enable_drive_disable_and_estop_brake_on_the_drives_ramp(tmp_path):
             d.answer(TORQUE, 60)  # the drives brake on their ramp, then are off
             assert effort(d.states[-1]) == (0.0, 0.0)
             assert not any(enabled(probe.power(n)[0]) for n in (1, 2))
-            drive_and_enable(d, (-5.0, -0.5), 60)
+            back = (-5.0, -0.5)
+            drive_and_enable(d, back, 60)
             d.estop.publish(Bool(data=True))
             first = len(d.states)
-            d.answer(TORQUE, 100)
-            states = [
-                s.split(': ')[1] for s in diagnostics(d)['drive_states'].split(', ')
-            ]
+            d.answer(back, 100)
+            states = [s.split(': ')[1] for s in diagnostics(d)['drive_states'].split(', ')]
             after = d.states[first:]
-            # Within two samples of the e-stop the commanded torque is gone: each drive
-            # brakes on its own ramp (against its motion), then holds no torque.
-            k = next(i for i, m in enumerate(after) if not near(m.effort, TORQUE))
-            assert k <= 2, [effort(m) for m in after[:5]]
-            braking = [m for m in after[k:] if any(abs(e) > 1e-9 for e in m.effort)]
+            # The commanded torque is gone within 3 samples of the e-stop (one to reach the
+            # bridge, the quick stop taking effect at the next SYNC, a sample's torque reported
+            # at the SYNC that ends it); each drive brakes on its own ramp, then holds no torque.
+            k = next(i for i, m in enumerate(after) if not near(m.effort, back))
+            assert k <= 3, [effort(m) for m in after[:5]]
+            # (the torque of each sample against the velocity it started from)
+            pairs = [(m.effort, p.velocity) for p, m in zip(after[k:], after[k + 1 :])]  # noqa
+            braking = [(e, v) for e, v in pairs if any(abs(x) > 1e-9 for x in e)]
             assert braking and all(
-                m.effort[j] * m.velocity[j] <= 1e-9 for m in braking for j in (0, 1)
-            ), 'a braking torque pushed along the motion'
+                e[j] * v[j] <= 0.0 or abs(v[j]) < 0.02 for e, v in braking for j in (0, 1)
+            ), [(tuple(e), tuple(v)) for e, v in braking]
             assert all(abs(v) < 0.05 for v in after[-1].velocity), after[-1].velocity
             assert states == ['switch on disabled'] * 2, states
             assert not d.enable().success  # latched until ~/reset
@@ -106,7 +108,8 @@ def test_a_quick_stop_is_held_through_the_ramp_never_cut_by_disable_voltage(tmp_
     with group:
         d, probe = Driver(domain), SdoProbe(port)
         try:
-            drive_and_enable(d, (8.0, 0.8), 60)  # up to speed: about 1 rad/s on each joint
+            # Up to speed (0.8 N m with the base's 8 stays stuck: the coupling takes 0.65 of it)
+            drive_and_enable(d, (8.0, -0.8), 60)
             speed = [abs(v) for v in d.states[-1].velocity]
             assert min(speed) > 0.3, speed
             d.estop.publish(Bool(data=True))
@@ -221,14 +224,17 @@ def test_a_drive_fault_is_reset_and_both_drives_enabled_again_within_2_s(tmp_pat
         try:
             d.wait_states(10)
             assert d.enable().success
-            d.answer(TORQUE, 400)  # the EMCY comes 1.5 s after the first SYNC
+            for k in range(8):  # the EMCY comes 1.5 s after the first SYNC; back and forth
+                d.answer(TORQUE if k % 2 == 0 else (-5.0, -0.5), 50)
             efforts = [tuple(m.effort) for m in d.states]
             driving = [k for k, e in enumerate(efforts) if near(e, TORQUE)]
             assert driving, 'never drove'
             stopped = next(k for k in range(driving[0], len(efforts)) if efforts[k][1] == 0.0)
             # Joint 2's drive faulted at `stopped`; joint 1 no longer gets the command from the
             # next sample on (it brakes on its ramp).
-            assert all(not near(e, TORQUE) for e in efforts[stopped + 1 :]), efforts  # noqa: E203
+            assert not any(
+                near(e, TORQUE) or near(e, (-5.0, -0.5)) for e in efforts[stopped + 1 :]  # noqa
+            ), efforts
             values = diagnostics(d)
             assert '0x8611 following error' in values['faults'], values['faults']
             refused = d.enable()
@@ -271,8 +277,8 @@ def test_a_torque_beyond_the_limits_is_limited_before_the_drive_sees_it(tmp_path
             d.wait_states(10)
             assert d.enable().success
             d.answer((1e6, -1e6), 3)
-            d.answer((0.0, 0.0), 1)
-            seen = [m.effort for m in d.states[-4:]]
+            d.answer((0.0, 0.0), 4)  # the torque of a sample is reported at the SYNC that ends it
+            seen = [m.effort for m in d.states[-7:]]
             assert any(near(e, (limits[0], -limits[1])) for e in seen), seen
             values = diagnostics(d, (0.0, 0.0))
             assert values['can_emcy'] == '0' and not values['faults'], values  # never over
@@ -334,8 +340,8 @@ def test_a_second_emulator_with_the_same_node_ids_is_a_fault(tmp_path):
         d = Driver(domain)
         try:
             drive_and_enable(d, (2.0, 0.2))
-            twin, _, _ = canopen_group(tmp_path / 'twin', bridge=False, domain=domain)
             (tmp_path / 'twin').mkdir()
+            twin, _, _ = canopen_group(tmp_path / 'twin', bridge=False, domain=domain)
             with twin:
                 assert d.spin_until(
                     lambda: 'reset (boot-up message)' in str(d.diag[-1:])

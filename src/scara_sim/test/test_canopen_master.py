@@ -141,6 +141,7 @@ def test_set_parameters_override_the_bus_file(tmp_path):
     assert out.node_ids == (7, 8) and out.drives[1].eds == '/x.dcf'
     assert [d.heartbeat_timeout for d in out.drives] == [0.25, 0.25]
     assert out.drives[0].heartbeat_time == 0.02  # 0: the file's (here its default)
+    assert apply_overrides(bus, {**p, 'node_ids': [0, 0]}, '').node_ids == (4, 5)
     with pytest.raises(BusError, match='node ids must differ'):
         apply_overrides(bus, {**p, 'node_ids': [100, 8]}, '/default.eds')  # the master's id
 

@@ -314,7 +314,8 @@ def apply_overrides(bus: BusDescription, p: Mapping[str, Any], default_eds: str)
     Return the bus with the bridge's CANopen parameters that are set (non-empty, non-zero).
 
     ``can_interface``, ``can_channel``, ``bitrate``, ``can_port``, ``node_ids``, ``eds_files``,
-    ``heartbeat_time``, ``heartbeat_timeout``; a drive without an EDS gets ``default_eds``.
+    ``heartbeat_time``, ``heartbeat_timeout`` (``node_ids`` [0, 0] is not set); a drive without
+    an EDS gets ``default_eds``.
     """
     top = {}
     for param, key in (
@@ -325,7 +326,8 @@ def apply_overrides(bus: BusDescription, p: Mapping[str, Any], default_eds: str)
     ):
         if p.get(param):
             top[key] = p[param]
-    ids = list(p.get('node_ids') or [])
+    ids = [int(i) for i in p.get('node_ids') or []]
+    ids = ids if any(ids) else []  # [0, 0]: the file's
     files = list(p.get('eds_files') or [])
     if ids and len(ids) != 2:
         raise BusError(f"parameter 'node_ids': two node ids (joint 1, joint 2), got {ids}")

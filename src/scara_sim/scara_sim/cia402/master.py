@@ -57,6 +57,7 @@ ECHOING_INTERFACES = frozenset({'udp_multicast'})
 NMT_STATES = {0x00: 'BOOT-UP', 0x04: 'STOPPED', 0x05: 'OPERATIONAL', 0x7F: 'PRE-OPERATIONAL'}
 SUPPORTED_CST = 1 << 9  # 0x6502 bit 9: cyclic synchronous torque
 MISSED_SYNCS = 10  # SYNCs in a row without a drive's TPDOs: a fault (its heartbeat may still run)
+CONFLICTING_SYNCS = 5  # SYNCs in a row with two different frames of one TPDO: two devices
 
 
 class CanopenError(RuntimeError):
@@ -147,10 +148,13 @@ class _Drive:
         self.commander = commander
         self.heartbeat = 0.0  # monotonic time of the last heartbeat
         self.nmt = 0x05  # the NMT state its last heartbeat said
+        self.in_operational = False  # a heartbeat has said OPERATIONAL since it was started
         self.booted = False  # a boot-up message since it was configured
         self.frames = [None, None]  # (cycle, values) of TPDO1 and TPDO2
-        self.conflicts = 0  # frames of its TPDOs that disagree with the first of the cycle
-        self.missed = 0  # SYNCs in a row without its TPDOs
+        self.conflicts = 0  # SYNCs in a row with two different frames of one of its TPDOs
+        self.conflicting = False  # this SYNC
+        self.missed = 0  # SYNCs in a row without its TPDOs (counted once it answered)
+        self.answered = False  # a complete sample since it was configured
         self.target = 0  # per mille, as commanded
         self.word: int | None = None  # the last statusword
         self.mode = MODE_CST
@@ -318,12 +322,11 @@ class CanopenBackend:
         with self._frames:
             previous = drive.frames[which]
             if previous is not None and previous[0] == self.cycle:
-                # A second frame of this COB-ID in one cycle: not the drive's (CAN has no
-                # sender authentication); the first is kept, a different one is a conflict.
+                # A second frame of this COB-ID in one cycle: a frame of the last cycle that came
+                # late, or another device with this node id (CAN has no sender authentication).
+                # The newest is kept; different ones SYNC after SYNC are a fault (_check).
                 self.counts['duplicate_frames'] += 1
-                if previous[1] != values:
-                    drive.conflicts += 1
-                return
+                drive.conflicting = drive.conflicting or previous[1] != values
             drive.frames[which] = (self.cycle, values)
             self._frames.notify_all()
 
@@ -334,6 +337,7 @@ class CanopenBackend:
                 drive.booted = True
             else:
                 drive.nmt = state
+                drive.in_operational = drive.in_operational or state == 0x05
 
     def _on_emcy(self, drive: _Drive, error) -> None:
         with self.lock:
@@ -402,7 +406,8 @@ class CanopenBackend:
             operational = lambda d=d: setattr(d.node.nmt, 'state', 'OPERATIONAL')  # noqa: E731
             self._sdo(d, 'NMT operational', operational)
             d.heartbeat = time.monotonic()
-            d.nmt, d.booted, d.missed, d.word = 0x05, False, 0, None
+            d.nmt, d.booted, d.missed, d.word, d.answered = 0x05, False, 0, None, False
+            d.in_operational = False  # heartbeats sent before the NMT start may still come
             d.commander.forget()
         self.counts['configurations'] += 1
         return units
@@ -531,19 +536,24 @@ class CanopenBackend:
     def _gather(self, cycle: int, deadline: float) -> CanopenSample | None:
         """Wait until both drives' TPDOs of ``cycle`` are in (or ``deadline``); the sample."""
         with self._frames:
+            now = time.monotonic()
+            awaited = [now - d.heartbeat <= d.description.heartbeat_timeout for d in self.drives]
             while True:
                 have = [
                     all(f is not None and f[0] == cycle for f in d.frames) for d in self.drives
                 ]
-                if all(have):
+                if all(h or not a for h, a in zip(have, awaited)):
                     break
                 left = deadline - time.monotonic()
                 if left <= 0.0 or not self.bus_ok:
                     break
                 self._frames.wait(left)
             for d, ok in zip(self.drives, have):
-                if self.bus_ok:
+                if self.bus_ok and (ok or d.answered):
                     d.missed = 0 if ok else d.missed + 1
+                d.answered = d.answered or ok
+                d.conflicts = d.conflicts + 1 if d.conflicting else 0
+                d.conflicting = False
                 if ok:
                     d.word = d.frames[0][1][0]
                     d.mode = d.frames[1][1][2]
@@ -563,7 +573,7 @@ class CanopenBackend:
                 self._fault(
                     'drive', f'{d.name} reset (boot-up message): configured again on ~/reset'
                 )
-            elif silent or d.nmt != 0x05:
+            elif silent or (d.in_operational and d.nmt != 0x05):
                 why = (
                     f'silent for more than {d.description.heartbeat_timeout * 1e3:.0f} ms'
                     if silent
@@ -575,7 +585,7 @@ class CanopenBackend:
                 self._fault('drive', f'{d.name} sent no PDO for {d.missed} SYNCs')
             if d.mode != MODE_CST:
                 self._fault('drive', f'{d.name} mode display {d.mode}, not {MODE_CST} (CST)')
-            if d.conflicts:
+            if d.conflicts >= CONFLICTING_SYNCS:
                 self._fault(
                     'can_bus', f'two devices answer as node {d.node.id} (its TPDOs differ)'
                 )
@@ -657,6 +667,11 @@ class CanopenBackend:
         t0 = time.monotonic()
         stamp0 = self.clock_ns()
         closing_since = None
+        # (never so long that the drives miss the master's heartbeat)
+        max_wait = max(
+            2 * period,
+            min(min(d.heartbeat_timeout, 0.5 * d.master_timeout) for d in self.bus.drives),
+        )
         k = 0
         while not self._stop.is_set():
             deadline = t0 + k * period
@@ -675,10 +690,9 @@ class CanopenBackend:
                 if self.reset_requested and any(d.booted for d in self.drives):
                     raise Reconfigure('a drive was reset: configuring the drives again')
                 self._send_cycle(k, deadline)
-            # A late drive delays this cycle (the next SYNC waits) rather than losing the sample;
-            # one that missed the last cycle is waited for half a period (the others keep SYNC).
-            wait = 0.5 * period if any(d.missed for d in self.drives) else 2 * period
-            sample = self._gather(k, deadline + wait)
+            # A late drive delays this cycle (the next SYNC waits, up to ``max_wait``) rather
+            # than losing the sample; a drive whose heartbeat is lost is not waited for.
+            sample = self._gather(k, deadline + max_wait)
             with self.lock:
                 self._check()
                 if sample is not None:

@@ -215,3 +215,82 @@ def _without(eds: str, indices) -> str:
         if not skip:
             out.append(line)
     return '\n'.join(out) + '\n'
+
+
+# ---- the master against the emulator in one process (python-can's virtual bus) ------------------
+def test_a_bus_whose_send_raises_is_a_fault_the_sync_thread_survives_and_recovers():
+    """Bus-off (SocketCAN raises CanOperationError on send): counted, latched, recovered."""
+    import threading
+    import time
+
+    import can
+    from scara_model import load_model
+    from scara_sim.bridge import default_eds
+    from scara_sim.cia402.bus import load_object_dictionary as load_od
+    from scara_sim.cia402.emulator import Cia402Emulator
+    from scara_sim.cia402.master import CanopenBackend
+    from scara_sim.testing import wait_for
+
+    model = load_model()
+    channel = f'bus-off-{time.monotonic_ns()}'
+    bus = apply_overrides(
+        load_bus(CONFIG / 'canopen_bus.yaml'),
+        {'can_interface': 'virtual', 'can_channel': channel},
+        default_eds(),
+    )
+    ods = [load_od(d.eds, d.node_id)[0] for d in bus.drives]
+    emulator_bus = can.Bus(interface='virtual', channel=channel)
+    emulator = Cia402Emulator(emulator_bus, log=lambda text: None)
+    emulator.boot()
+    threads = emulator.start()
+    faults, errors, want = [], [], ['enabled']
+    backend = CanopenBackend(
+        bus,
+        ods,
+        counts_per_rev=[j.counts_per_rev for j in model.joints],
+        signs=[1, 1],
+        offsets=[0.0, 0.0],
+        torque_limits=model.torque_limits,
+        sample_time=model.sample_time,
+        on_sample=lambda sample, now: None,
+        on_up=lambda: None,
+        on_lost=lambda why: None,
+        on_fault=lambda kind, text: (faults.append((kind, text)), want.insert(0, 'quick_stop')),  # noqa
+        on_error=errors.append,
+        want=lambda: want[0],
+    )
+    backend.start()
+    try:
+        enabled = lambda: all(d.state is State.OPERATION_ENABLED for d in backend.drives)  # noqa
+        assert wait_for(lambda: backend.up and enabled(), 10.0), backend.figures()
+        backend.send_command((100, 10), True)
+        real_send = backend.network.bus.send
+        failing = threading.Event()
+        failing.set()
+
+        def send(msg, timeout=None):
+            if failing.is_set():
+                raise can.CanOperationError('Transmit buffer full (bus-off)')
+            return real_send(msg, timeout)
+
+        backend.network.bus.send = send
+        assert wait_for(lambda: faults, 2.0)
+        assert faults[0][0] == 'can_bus' and 'CAN transmit failed' in faults[0][1], faults
+        # The drives no longer hear the master's heartbeat: each stops itself (0x6007).
+        assert wait_for(
+            lambda: not any(d.sm.state is State.OPERATION_ENABLED for d in emulator.drives.values()),
+            1.0,
+        ), [d.sm.state for d in emulator.drives.values()]
+        failing.clear()
+        syncs = backend.counts['syncs']
+        assert wait_for(lambda: backend.counts['syncs'] > syncs + 20, 2.0), backend.figures()
+        assert backend._thread.is_alive() and backend.counts['tx_errors'] > 0
+        assert any('sends again' in e for e in errors), errors
+        assert not any('internal error' in e for e in errors), errors
+    finally:
+        backend.stop()
+        backend.close()
+        emulator.stop()
+        for t in threads:
+            t.join(timeout=2.0)
+        emulator_bus.shutdown()

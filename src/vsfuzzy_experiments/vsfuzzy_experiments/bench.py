@@ -25,6 +25,10 @@ feedforward the tuned laws with and without the model's inverse dynamics added (
 rt          a 5 ms loop of absolute deadlines without and with the real-time settings (SCHED_FIFO
             80, mlockall, frozen garbage collector), quiet and beside two CPU hogs: lateness
             p50 / p99 / p99.9 / max and involuntary context switches
+canopen     the 200 mm/s square through the hardware bridge, board link against CiA 402 drives
+            over CANopen (the emulators), pairs side by side, quiet and beside two CPU hogs:
+            ISE, and where late SYNCs come from (the SYNC thread waking late, the drives'
+            answer slower than a period, incomplete samples)
 soak        an hour of simulated lock-step (--soak-seconds): RSS growth of each node after
             warm-up (target <= 5 MB) and the real-time factor at the start and at the end
 """
@@ -54,6 +58,7 @@ SECTIONS = (
     'live',
     'feedforward',
     'rt',
+    'canopen',
     'soak',
 )
 DEFAULT_SECTIONS = tuple(s for s in SECTIONS if s != 'soak')  # an hour: only on request
@@ -744,6 +749,78 @@ def bench_rt(seconds: float = 20.0) -> None:
         )
 
 
+# ---- CANopen against the board link ----------------------------------------------------------
+def _hardware_pair(model, folder: Path) -> list[tuple[str, float, dict]]:
+    import socket
+
+    from vsfuzzy_ros.testing import fresh_domain_ids
+
+    from .experiment import run_on_hardware, Scenario
+    from .metrics import compute_metrics
+
+    out = []
+    for backend in ('link', 'canopen'):
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            s.bind(('127.0.0.1', 0))
+            port = s.getsockname()[1]
+        run, diag = run_on_hardware(
+            Scenario.load('square_200'),
+            model,
+            folder / f'{backend}{len(list(folder.iterdir()))}',
+            domain_id=next(fresh_domain_ids()),
+            board=('127.0.0.1', port),
+            can=('udp_multicast', '239.74.163.2') if backend == 'canopen' else None,
+        )
+        run.theta_true = None  # the board reports counters only: measured against measured
+        out.append((backend, compute_metrics(run, model).ise_mm2s, diag))
+    return out
+
+
+def bench_canopen(pairs: int = 3) -> None:
+    """Run the square through the bridge: the link and CANopen side by side, quiet and loaded."""
+    import subprocess
+
+    model = load_model()
+    print(
+        f'\n== canopen: square_200 through the hardware bridge (board-synchronous), {pairs} pairs '
+        'board link / CiA 402 over CANopen (udp_multicast), quiet and beside two CPU hogs'
+    )
+    for load in ('quiet', 'two CPU hogs'):
+        hogs = []
+        if load != 'quiet':
+            hogs = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(2)]
+        ise = {'link': [], 'canopen': []}
+        try:
+            with tempfile.TemporaryDirectory() as tmp:
+                for _ in range(pairs):
+                    for backend, value, diag in _hardware_pair(model, Path(tmp)):
+                        ise[backend].append(value)
+                        if backend == 'canopen':
+                            print(
+                                f'  {load:13s} canopen ISE {value:7.2f}  SYNCs '
+                                f'{diag.get("can_syncs")}, late {diag.get("late_cycles")} '
+                                f'(late wake-ups {diag.get("late_wakeups")}, answers slower '
+                                f'than 5 ms {diag.get("slow_answers")}, max answer '
+                                f'{diag.get("max_answer_ms")} ms), incomplete '
+                                f'{diag.get("can_incomplete_samples")}, faults '
+                                f'{diag.get("faults") or "none"}'
+                            )
+                        else:
+                            print(f'  {load:13s} link    ISE {value:7.2f}')
+        finally:
+            for h in hogs:
+                h.kill()
+                h.wait()
+        link, can = np.median(ise['link']), np.median(ise['canopen'])
+        ratio = can / link
+        print(f'  {load}: median ISE link {link:.2f}, CANopen {can:.2f} mm^2 s ({ratio:.2f}x)')
+        row(
+            f'square 200 through the bridge, {load}',
+            f'ISE median link {link:.2f} / CANopen {can:.2f} mm²·s ({can / link:.2f}×)',
+            'CANopen within 15 % of the link',
+        )
+
+
 # ---- soak
 # -------------------------------------------------------------------------------------------
 
@@ -935,6 +1012,8 @@ def main(args=None, extra: dict | None = None, doc: str = '') -> int:
         bench_feedforward()
     if 'rt' in sections:
         bench_rt()
+    if 'canopen' in sections:
+        bench_canopen()
     for name, function in extra.items():
         if name in sections:
             function()

@@ -241,7 +241,12 @@ class CanopenBackend:
         self.heard: dict[int, int] = {}  # frames received on the COB-IDs only this master sends
         self._last_beat = 0.0
         self._reported: set[tuple[str, str]] = set()
+        # Where late cycles come from: SYNC later than its deadline by > 0.5 ms (lateness); of
+        # those, the thread woke late from a sleep to the deadline (wakeups: the scheduler or
+        # the GIL), or the drives' answer to the last SYNC took longer than a period (answers).
         self.lateness = LatenessCounter(threshold=0.5e-3)
+        self.wakeups = LatenessCounter(threshold=0.5e-3)
+        self.answers = LatenessCounter(threshold=sample_time)
         self.realtime_applied: list[str] = []
         self.counts = {
             'syncs': 0,
@@ -307,6 +312,10 @@ class CanopenBackend:
                     f'{d.node.id}: {d.state.value if d.state else "?"}' for d in self.drives
                 ),
                 **self.lateness.figures(),
+                'late_wakeups': self.wakeups.late,
+                'max_wakeup_lateness_ms': round(self.wakeups.max * 1e3, 3),
+                'slow_answers': self.answers.late,
+                'max_answer_ms': round(self.answers.max * 1e3, 3),
                 'realtime': ', '.join(self.realtime_applied) or 'off',
             }
 
@@ -678,6 +687,7 @@ class CanopenBackend:
             now = time.monotonic()
             if deadline > now:
                 time.sleep(deadline - now)
+                self.wakeups.record(time.monotonic() - deadline)
             elif now - deadline > 10 * period:  # this host stalled: skip the missed cycles
                 k = int((now - t0) / period)
                 continue
@@ -692,7 +702,10 @@ class CanopenBackend:
                 self._send_cycle(k, deadline)
             # A late drive delays this cycle (the next SYNC waits, up to ``max_wait``) rather
             # than losing the sample; a drive whose heartbeat is lost is not waited for.
+            sent = time.monotonic()
             sample = self._gather(k, deadline + max_wait)
+            if sample is not None:
+                self.answers.record(time.monotonic() - sent)
             with self.lock:
                 self._check()
                 if sample is not None:

@@ -255,7 +255,7 @@ def test_a_bus_whose_send_raises_is_a_fault_the_sync_thread_survives_and_recover
         on_sample=lambda sample, now: None,
         on_up=lambda: None,
         on_lost=lambda why: None,
-        on_fault=lambda kind, text: (faults.append((kind, text)), want.insert(0, 'quick_stop')),  # noqa
+        on_fault=lambda kind, text: (faults.append((kind, text)), want.insert(0, 'quick_stop')),  # noqa: E501
         on_error=errors.append,
         want=lambda: want[0],
     )

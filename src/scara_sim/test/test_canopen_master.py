@@ -244,6 +244,11 @@ def test_a_bus_whose_send_raises_is_a_fault_the_sync_thread_survives_and_recover
     emulator.boot()
     threads = emulator.start()
     faults, errors, want = [], [], ['enabled']
+
+    def on_fault(kind, text):
+        faults.append((kind, text))
+        want.insert(0, 'quick_stop')  # as the bridge's safety rules answer a fault
+
     backend = CanopenBackend(
         bus,
         ods,
@@ -255,7 +260,7 @@ def test_a_bus_whose_send_raises_is_a_fault_the_sync_thread_survives_and_recover
         on_sample=lambda sample, now: None,
         on_up=lambda: None,
         on_lost=lambda why: None,
-        on_fault=lambda kind, text: (faults.append((kind, text)), want.insert(0, 'quick_stop')),  # noqa: E501
+        on_fault=on_fault,
         on_error=errors.append,
         want=lambda: want[0],
     )

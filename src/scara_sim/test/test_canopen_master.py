@@ -282,10 +282,10 @@ def test_a_bus_whose_send_raises_is_a_fault_the_sync_thread_survives_and_recover
         assert wait_for(lambda: faults, 2.0)
         assert faults[0][0] == 'can_bus' and 'CAN transmit failed' in faults[0][1], faults
         # The drives no longer hear the master's heartbeat: each stops itself (0x6007).
+        drives = emulator.drives.values()
         assert wait_for(
-            lambda: not any(d.sm.state is State.OPERATION_ENABLED for d in emulator.drives.values()),
-            1.0,
-        ), [d.sm.state for d in emulator.drives.values()]
+            lambda: not any(d.sm.state is State.OPERATION_ENABLED for d in drives), 1.0
+        ), [d.sm.state for d in drives]
         failing.clear()
         syncs = backend.counts['syncs']
         assert wait_for(lambda: backend.counts['syncs'] > syncs + 20, 2.0), backend.figures()

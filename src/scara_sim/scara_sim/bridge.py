@@ -177,6 +177,7 @@ class HardwareBridge(Node):
             offsets=list(p['offsets']),
             torque_limits=self.model.torque_limits,
             sample_time=self.model.sample_time,
+            allow_unwatched=unwatched,
             realtime=self.realtime,
             clock_ns=lambda: self.get_clock().now().nanoseconds,
             on_sample=self._on_status,

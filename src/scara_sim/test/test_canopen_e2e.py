@@ -429,3 +429,72 @@ def test_a_bad_bus_file_or_eds_stops_the_bridge_at_start_up_with_one_line(tmp_pa
         out = res.stderr + res.stdout
         assert res.returncode == 2 and expected in out, out
         assert 'Traceback' not in out and len(out.strip().splitlines()) <= 3, out
+
+
+def _bus_file(tmp_path, drives_extra: str = '', eds: str = '') -> str:
+    from scara_sim.bridge import default_eds
+
+    path = tmp_path / 'bus.yaml'
+    path.write_text(
+        f'defaults: {{eds: {eds or default_eds()}}}\n'
+        f'drives:\n  - {{joint: 1, node_id: 1{drives_extra}}}\n  - {{joint: 2, node_id: 2}}\n'
+    )
+    return str(path)
+
+
+def test_a_drive_of_another_identity_is_named_and_never_enabled(tmp_path):
+    bus = _bus_file(tmp_path, ', identity: {vendor_id: 0x1234}')
+    group, domain, _ = canopen_group(
+        tmp_path,
+        emulators=(('emulator', ('--vendor-id', '0x9999')),),
+        bridge={'bus_file': bus},
+    )
+    with group:
+        d = Driver(domain)
+        try:
+            assert wait_for(lambda: 'vendor id' in group['bridge'].log(), 10.0)
+            assert 'drive 1 (joint 1): vendor id 0x00009999, the bus description expects ' \
+                '0x00001234' in group['bridge'].log()
+            assert not d.enable().success
+        finally:
+            d.close()
+
+
+@pytest.mark.parametrize('accepted', [False, True], ids=['refused', 'accepted'])
+def test_a_drive_that_cannot_watch_the_bridge_is_named_and_needs_consent(tmp_path, accepted):
+    group, domain, _ = canopen_group(
+        tmp_path,
+        emulators=(('emulator', ('--no-heartbeat-consumer',)),),
+        bridge={'allow_unwatched_drives': accepted},
+    )
+    with group:
+        d = Driver(domain)
+        try:
+            named = 'has no heartbeat consumer 0x1016 or abort connection option 0x6007'
+            assert wait_for(lambda: named in group['bridge'].log(), 10.0), group['bridge'].log()
+            if accepted:
+                drive_and_enable(d, (1.0, 0.1))
+                assert 'accepted: allow_unwatched_drives' in group['bridge'].log()
+            else:
+                assert not d.enable().success
+                assert 'set allow_unwatched_drives to accept that' in group['bridge'].log()
+        finally:
+            d.close()
+
+
+def test_the_values_of_a_dcf_are_downloaded_to_the_drive(tmp_path):
+    from scara_sim.bridge import default_eds
+
+    text = open(default_eds()).read()
+    head, _, rest = text.partition('[6085]')  # the quick-stop deceleration, counts/s^2
+    dcf = tmp_path / 'drive.dcf'
+    dcf.write_text(head + '[6085]\nParameterValue=123456\n' + rest)
+    group, domain, port = canopen_group(tmp_path, bridge={'eds_files': [str(dcf), str(dcf)]})
+    with group:
+        d, probe = Driver(domain), SdoProbe(port)
+        try:
+            d.wait_states(10)
+            assert [probe.read(n, 0x6085) for n in (1, 2)] == [123456, 123456]
+        finally:
+            probe.close()
+            d.close()

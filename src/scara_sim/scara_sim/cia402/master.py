@@ -191,6 +191,7 @@ class CanopenBackend:
         sample_time: float,
         enable_timeout: float = 0.5,
         disable_timeout: float = 0.1,
+        allow_unwatched: bool = False,
         realtime: RealtimeSettings = RealtimeSettings(),
         clock_ns: Callable[[], int] = time.time_ns,
         on_sample: Callable,
@@ -212,6 +213,7 @@ class CanopenBackend:
         ]
         self.torque_limits = tuple(torque_limits)
         self.sample_time = sample_time
+        self.allow_unwatched = allow_unwatched
         cycles = lambda s: max(3, int(math.ceil(s / sample_time)))  # noqa: E731
         self._commanders = [
             DriveCommander(
@@ -495,15 +497,32 @@ class CanopenBackend:
 
     def _watch_master(self, d: _Drive) -> None:
         """0x1016: consume the master's heartbeat; 0x6007: what to do when it stops."""
+        from canopen.sdo import SdoAbortedError
+
         desc = d.description
         if 0x1016 not in d.node.object_dictionary or 0x6007 not in d.node.object_dictionary:
             return  # accepted at start-up (allow_unwatched_drives) with a warning
         entry = (self.bus.master_node_id << 16) | int(round(desc.master_timeout * 1e3))
         sdo = d.node.sdo
         option = desc.abort_connection_option
-        self._sdo(d, 'write 0x6007', lambda: setattr(sdo[OD.ABORT_CONNECTION], 'raw', option))
-        consumer = sdo[OD.HEARTBEAT_CONSUMER][1]
-        self._sdo(d, 'write 0x1016:1', lambda: setattr(consumer, 'raw', entry))
+        try:
+            self._beat()
+            sdo[OD.ABORT_CONNECTION].raw = option
+            sdo[OD.HEARTBEAT_CONSUMER][1].raw = entry
+        except SdoAbortedError as exc:
+            if exc.code not in (0x06020000, 0x06090011):  # no such object / sub-index
+                raise CanopenError(f'{d.name}: write 0x6007 / 0x1016: {exc}') from None
+            text = (
+                f'{d.name} has no heartbeat consumer 0x1016 or abort connection option 0x6007 '
+                f'(SDO abort {exc.code:#010x}): it would keep its last torque if the bridge died'
+            )
+            if not self.allow_unwatched:
+                raise CanopenError(text + '; set allow_unwatched_drives to accept that') from None
+            self.on_error(text + ' (accepted: allow_unwatched_drives)')
+        except BusSendError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - SDO timeouts
+            raise CanopenError(f'{d.name}: write 0x6007 / 0x1016: {exc}') from None
 
     # ---- the cycle ----------------------------------------------------------------------------
     def _wanted(self) -> str:

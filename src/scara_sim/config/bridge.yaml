@@ -17,11 +17,19 @@
     signs: [1, 1]             # +1 / -1: counter direction relative to the joint's
     # Derived from scara_model's scara.yaml unless set here (a real arm's factory values are
     # overrides, e.g. -p counts_per_rev:=[38400,25600]): counts_per_rev, volts_per_newton_metre
-    # (the drives' full-scale volts / torque limit), position_lower, position_upper, speed_limits.
+    # (the drives' full-scale volts / torque limit), position_lower, position_upper.
+    speed_limits: [3.5, 4.5]  # rad/s: the shipped paths' peak joint speeds (1.61, 2.10) x 2, rounded up
+                              # (bridge_settings.py derives it; the motors' own: 18.8, 28.3)
 
-    watchdog_samples: 20      # board samples (100 ms, as EtherCAT's default sync-manager watchdog) without a
-                              # fresh joint_commands while enabled -> 0 V, latched fault.  A PC that is not
-                              # real-time stalls tens of ms (measured here: 20-30 ms every 0.5 s)
+    watchdog_samples: 20      # samples (100 ms, as EtherCAT's default sync-manager watchdog) since the sample
+                              # the newest fresh command answered, while enabled -> latched fault, controlled stop.
+                              # A PC that is not real-time stalls tens of ms (measured here: 20-30 ms every 0.5 s)
+    command_age_samples: 2    # a command answering a sample more than 2 samples before the newest (by its header
+                              # stamp) is stale: refused, counted, missing for the watchdog
+    standstill_speed: 0.05    # rad/s: a controlled stop ends (0 V) once every joint is this slow
+    brake_timeout: 0.5        # s: the longest controlled stop (2x the 0.25 s from the speed limits), then 0 V
+    brake_deceleration: [30.0, 60.0]  # rad/s^2 asked of each joint in a controlled stop (board link)
+    brake_time_constant: 0.02 # s: near standstill deceleration = speed / this (4 samples: well damped)
     link_timeout: 0.25        # s without a status frame -> link lost (timeout counted), reconnect; the board's
                               # own watchdog has already put the outputs to 0 V by then
     reconnect_max_backoff: 2.0   # s, back-off doubles from 0.05 s up to this

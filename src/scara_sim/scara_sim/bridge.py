@@ -41,11 +41,11 @@ from vsfuzzy_params.realtime import (
 )
 from vsfuzzy_ros import qos
 from vsfuzzy_ros.diagnostics import diagnostic_array
-from vsfuzzy_ros.joint_state import CommandInput, make_joint_state, ns_to_stamp
+from vsfuzzy_ros.joint_state import CommandInput, make_joint_state, ns_to_stamp, stamp_to_ns
 from vsfuzzy_ros.node import run, StartupError
 from vsfuzzy_ros.params import declare_parameters, LiveParameters
 
-from .bridge_settings import default_parameters, drive_limits, SPECS
+from .bridge_settings import brake_law, default_parameters, drive_limits, SPECS
 from .drive import Drive, DriveIO
 from .link.client import LinkClient
 from .link.keys import resolve_secret
@@ -141,7 +141,8 @@ class HardwareBridge(Node):
         self.client.on_thread_start = self._realtime_thread
         self.lock = self.client.lock
         io = DriveIO.from_parameters(p, self.model)
-        self.drive = Drive(self.safety, io, self.client.send_command)
+        # The board has no brake of its own: a controlled stop is this law's torque.
+        self.drive = Drive(self.safety, io, self.client.send_command, brake_law(p, self.model))
 
     def _start_canopen(self, p) -> None:
         from .cia402.master import CanopenBackend, CanopenIO
@@ -252,14 +253,15 @@ class HardwareBridge(Node):
 
     def _log_fault(self, kind: str) -> None:
         first = self.safety.faults[kind].first
-        self.get_logger().error(f'FAULT (latched, outputs to 0 V until ~/reset): {first}')
+        stop = 'braking to standstill, then 0 V' if self.safety.braking else 'outputs to 0 V'
+        self.get_logger().error(f'FAULT (latched until ~/reset; {stop}): {first}')
 
     # ---- topics, services, diagnostics --------------------------------------------------------
     def _on_command(self, msg: JointState) -> None:
         tau = self.commands.torques(msg)
         if tau is not None:
-            with self.lock:
-                self.drive.command(tau)
+            with self.lock:  # judged by the stamp of the sample it answers
+                self.drive.command(tau, stamp_to_ns(msg.header.stamp))
 
     def _on_enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         with self.lock:
@@ -272,7 +274,8 @@ class HardwareBridge(Node):
         with self.lock:
             new = msg.data and self.drive.estop()
         if new:
-            self.get_logger().error('EMERGENCY STOP: outputs to 0 V, latched until ~/reset')
+            stop = 'braking to standstill, then 0 V' if self.safety.braking else 'outputs to 0 V'
+            self.get_logger().error(f'EMERGENCY STOP: {stop}, latched until ~/reset')
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         with self.lock:

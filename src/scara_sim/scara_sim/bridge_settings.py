@@ -2,19 +2,42 @@
 The hardware bridge's parameters (one list, with descriptions and ranges) and what they describe.
 
 Pure (no rclpy): the bridge node declares them; the drive values (counts per revolution, gain,
-position and speed limits) default to what ``scara_model`` says, a real arm's factory values
-override them.
+position limits) default to what ``scara_model`` says, a real arm's factory values override them.
+
+The speed limits are the arm's, not the motors': the shipped paths' needs plus a margin.  The
+planner's peak joint speeds over the shipped scenarios (square, triangle and hexagon at 200 and
+400 mm/s, the joint move) are 1.61 rad/s (base, square_400) and 2.10 rad/s (upper, square_400);
+times :data:`SPEED_MARGIN` (2: the controller's own transients beside the path, a disturbance)
+and rounded up to 0.5 rad/s that is the default ``speed_limits`` of ``config/bridge.yaml``, 3.5
+and 4.5 rad/s — 19 % and 16 % of the motors' 18.8 and 28.3 rad/s.  A faster path gets the same
+margin over its own peaks (:func:`speed_limits_for_path`, what ``experiment --hardware``
+passes), never above the motors'.
+``src/vsfuzzy_experiments/test/test_speed_limits.py`` recomputes the peaks and checks all this.
 """
 
 from __future__ import annotations
+
+import math
+from typing import Sequence
 
 from scara_model import load_model
 from vsfuzzy_params import packaged_parameters, ParamSpec
 from vsfuzzy_params.realtime import SPECS as REALTIME_SPECS
 
+from .drive import BrakeLaw
 from .safety import DriveLimits
 
-__all__ = ['SPECS', 'default_parameters', 'drive_limits', 'model_parameters']
+__all__ = [
+    'SPECS',
+    'SPEED_MARGIN',
+    'brake_law',
+    'default_parameters',
+    'drive_limits',
+    'model_parameters',
+    'speed_limits_for_path',
+]
+
+SPEED_MARGIN = 2.0  # the speed limit over a path's peak joint speed
 
 SPECS = (
     ParamSpec(
@@ -110,7 +133,8 @@ SPECS = (
     ParamSpec(
         'speed_limits',
         'double_array',
-        'Speed limits [rad/s]',
+        'Speed limits per joint [rad/s]: above one latches a fault (default: the shipped '
+        "paths' peak joint speeds x 2)",
         lo=0.0,
         hi=100.0,
         length=2,
@@ -119,10 +143,53 @@ SPECS = (
     ParamSpec(
         'watchdog_samples',
         'int',
-        'Board samples without a fresh command (while enabled) before '
-        'the outputs go to 0 V with a latched fault',
+        'Samples (board STATUS frames / SYNCs) since the sample the newest fresh command '
+        'answered before a latched watchdog fault stops the arm',
         lo=1,
         hi=1000,
+    ),
+    ParamSpec(
+        'command_age_samples',
+        'int',
+        'A joint_commands answering a sample more than this many samples older than the newest '
+        '(by its header stamp) is stale: refused, counted, missing for the watchdog',
+        lo=0,
+        hi=100,
+    ),
+    ParamSpec(
+        'standstill_speed',
+        'double',
+        'A controlled stop ends (outputs to 0 V) once every joint is at or below this speed '
+        '[rad/s]; a stop while slower is at 0 V at once',
+        lo=0.001,
+        hi=10.0,
+    ),
+    ParamSpec(
+        'brake_timeout',
+        'double',
+        'Longest controlled stop [s]: then 0 V whatever the speed (counted as brake_timeouts)',
+        lo=0.005,
+        hi=10.0,
+    ),
+    ParamSpec(
+        'brake_deceleration',
+        'double_array',
+        'Board link: the deceleration a controlled stop asks of each joint [rad/s^2] (scaled '
+        "down together where the motors' torque limits require)",
+        lo=0.0,
+        hi=1000.0,
+        length=2,
+        lo_exclusive=True,
+        read_only=True,
+    ),
+    ParamSpec(
+        'brake_time_constant',
+        'double',
+        'Board link: time constant of the controlled stop near standstill [s] (deceleration '
+        'speed / this, up to brake_deceleration)',
+        lo=0.01,
+        hi=1.0,
+        read_only=True,
     ),
     ParamSpec(
         'link_timeout',
@@ -220,8 +287,21 @@ def model_parameters(model) -> dict:
         'volts_per_newton_metre': [model.volts_per_newton_metre(j) for j in range(2)],
         'position_lower': [j.position_limits[0] for j in model.joints],
         'position_upper': [j.position_limits[1] for j in model.joints],
-        'speed_limits': list(model.speed_limits),
     }
+
+
+def speed_limits_for_path(peaks: Sequence[float], model) -> list[float]:
+    """
+    Return the speed limits [rad/s] for a path whose peak joint speeds are ``peaks`` [rad/s].
+
+    :data:`SPEED_MARGIN` over the peaks, never below the default ``speed_limits`` (the shipped
+    paths') nor above the motors' limits.
+    """
+    default = default_parameters()['speed_limits']
+    return [
+        min(model.speed_limits[j], max(default[j], SPEED_MARGIN * abs(peaks[j])))
+        for j in range(2)
+    ]
 
 
 def default_parameters() -> dict:
@@ -229,16 +309,29 @@ def default_parameters() -> dict:
     return {**model_parameters(load_model()), **packaged_parameters('scara_sim', 'bridge.yaml')}
 
 
-def drive_limits(p) -> DriveLimits:
-    """Return the safety limits a parameter set describes (ValueError naming the problem)."""
+def drive_limits(p, sample_time: float | None = None) -> DriveLimits:
+    """
+    Return the safety limits a parameter set describes (ValueError naming the problem).
+
+    ``sample_time`` [s] (default: the model's) turns ``brake_timeout`` into samples.
+    """
     if any(s not in (-1.0, 1.0) for s in p['signs']):
         raise ValueError("parameter 'signs': each sign must be +1 or -1")
+    period = load_model().sample_time if sample_time is None else sample_time
     try:
         return DriveLimits(
             tuple(p['position_lower']),
             tuple(p['position_upper']),
             tuple(p['speed_limits']),
             p['watchdog_samples'],
+            command_age_samples=p['command_age_samples'],
+            standstill_speed=p['standstill_speed'],
+            brake_samples=max(1, math.ceil(p['brake_timeout'] / period - 1e-9)),
         )
     except ValueError as exc:
         raise ValueError(f"parameters 'position_lower' / 'position_upper': {exc}") from None
+
+
+def brake_law(p, model) -> BrakeLaw:
+    """Return the board link's controlled stop a parameter set describes."""
+    return BrakeLaw(model, tuple(p['brake_deceleration']), p['brake_time_constant'])

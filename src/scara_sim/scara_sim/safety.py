@@ -2,32 +2,69 @@
 The drive's safety rules as one pure class (no clock, no I/O, no logging): what the outputs may do.
 
 The hardware bridge feeds it events (enable requests, e-stop, commands, board samples, link state)
-and asks :attr:`DriveSafety.output_allowed` before it sends any torque; everything it decides is
+and asks :attr:`DriveSafety.output_mode` before it sends anything; everything it decides is
 returned as a value, so each rule is tested sample by sample without processes.
 
 Rules:
 * the outputs start disabled; ``enable`` is refused while an e-stop or a fault is latched, without
   a link, or without an authenticated link (unless that was explicitly allowed);
 * ``estop`` latches until ``reset``; ``reset`` clears e-stop and faults but never enables;
-* command watchdog: after ``enable`` it arms with the first command; then more than
-  ``watchdog_samples`` board samples without a command latch a fault;
+* a command is judged by the stamp of the sample it answers (joint_commands' header stamp is the
+  joint_states stamp it answers): one more than ``command_age_samples`` samples old, or stamped
+  after the newest sample, is refused and counts as missing;
+* command watchdog: after ``enable`` it arms with the first fresh command; then more than
+  ``watchdog_samples`` samples since the sample the newest fresh command answered latch a fault —
+  it counts samples (board STATUS frames, SYNC cycles), never commands received, so a starved
+  controller whose late answers keep arriving trips it;
 * a position outside [lower, upper] or a speed above its limit latches a fault;
-* losing the link while enabled latches a fault; losing it always disables.
+* losing the link while enabled latches a fault; losing it always disables;
+* a stop while the arm moves is a controlled stop (IEC 60204-1 stop category 1, below), any other
+  stop removes power at once (category 0).
 Faults are latched by kind (position_limit, speed_limit, watchdog, link_lost, board, internal;
 with CiA 402 drives also drive — an EMCY frame or a drive in FAULT — and heartbeat — a drive gone
 silent): a count and the first message of each, so a storm of one fault stays one entry.
+
+Output modes (:attr:`DriveSafety.output_mode`, what a backend does on every sample):
+
+* ``'torque'``: enabled, linked, nothing latched: the controller's torque goes out.
+* ``'brake'``: a controlled stop (category 1).  It begins when a fault or an e-stop latches, or the
+  outputs are disabled, while the outputs were in ``'torque'`` and a joint moves faster than
+  ``standstill_speed``.  The outputs stay powered and decelerate every joint towards standstill
+  with a bounded torque (the board link: :class:`~scara_sim.drive.BrakeLaw`, a deceleration
+  limited per joint and within the motors' torque limits, from the latest measured velocity;
+  CiA 402 drives: their own quick stop, 0x6085).  It ends in ``'off'`` on the first sample with
+  every joint at or below ``standstill_speed``, or after ``brake_samples`` samples whatever the
+  speed (counted as a brake timeout: the stop is then category 0).  Commands are ignored meanwhile;
+  a reset does not end it; a successful ``enable`` does (the controller takes the arm back).
+* ``'off'``: 0 V and the drives disabled (category 0: power removed).
+
+Category 0 whatever the speed: the faults that make braking impossible — ``link_lost`` (nothing
+reaches the board), ``board`` (the board's own watchdog holds 0 V), ``heartbeat`` (a drive gone
+silent) and ``internal`` (the bridge cannot trust its own computation) — and any stop without a
+link.  The board's own watchdog (it holds 0 V after 20 samples without a COMMAND) is category 0 by
+nature: while the bridge brakes it sends a COMMAND every sample, so that watchdog stays quiet.
 """
 
 from __future__ import annotations
 
-from collections import Counter
+from collections import Counter, deque
 from dataclasses import dataclass
 import math
 from typing import Sequence
 
 from .watchdog import CommandWatchdog
 
-__all__ = ['DriveLimits', 'DriveSafety', 'Fault', 'FAULT_KINDS']
+__all__ = [
+    'BRAKE',
+    'CATEGORY_0_FAULTS',
+    'DriveLimits',
+    'DriveSafety',
+    'Fault',
+    'FAULT_KINDS',
+    'OFF',
+    'OUTPUT_MODES',
+    'TORQUE',
+]
 
 FAULT_KINDS = (
     'position_limit',
@@ -39,6 +76,9 @@ FAULT_KINDS = (
     'drive',
     'heartbeat',
 )
+OUTPUT_MODES = ('torque', 'brake', 'off')
+TORQUE, BRAKE, OFF = OUTPUT_MODES
+CATEGORY_0_FAULTS = frozenset({'link_lost', 'board', 'heartbeat', 'internal'})
 
 
 @dataclass(frozen=True)
@@ -47,6 +87,9 @@ class DriveLimits:
     position_upper: tuple[float, float]  # rad
     speed: tuple[float, float]  # rad/s
     watchdog_samples: int
+    command_age_samples: int = 2  # samples: an older command is missing
+    standstill_speed: float = 0.05  # rad/s: below it on every joint a controlled stop ends
+    brake_samples: int = 60  # samples: a controlled stop ends after this many whatever the speed
 
     def __post_init__(self) -> None:
         for lo, hi in zip(self.position_lower, self.position_upper):
@@ -56,6 +99,12 @@ class DriveLimits:
             raise ValueError('speed limits must be finite and > 0')
         if self.watchdog_samples < 1:
             raise ValueError('watchdog_samples must be >= 1')
+        if self.command_age_samples < 0:
+            raise ValueError('command_age_samples must be >= 0')
+        if not (math.isfinite(self.standstill_speed) and self.standstill_speed > 0.0):
+            raise ValueError('standstill_speed must be finite and > 0')
+        if self.brake_samples < 1:
+            raise ValueError('brake_samples must be >= 1')
 
     def violations(self, position: Sequence[float], names: Sequence[str]) -> list[str]:
         """Why ``position`` is outside these limits (empty when inside)."""
@@ -90,11 +139,20 @@ class DriveSafety:
         self.enabled = False
         self.estop = False
         self.connected = False
-        self.samples = 0  # board samples seen
+        self.samples = 0  # board samples seen; the n-th sample is sample n
         self.watchdog = CommandWatchdog(limits.watchdog_samples)
         self.faults: dict[str, Fault] = {}
         self.totals: Counter[str] = Counter()  # every latch since start, by kind (not reset)
         self.last_position: tuple[float, ...] | None = None
+        self.last_velocity: tuple[float, ...] | None = None
+        # (stamp [ns], sample number) of the newest samples: a command's age comes from its stamp.
+        self.recent: deque[tuple[int, int]] = deque(maxlen=limits.command_age_samples + 1)
+        self.stale_commands = 0  # refused: older than command_age_samples
+        self.early_commands = 0  # refused: stamped after the newest sample
+        self.braking = False  # a controlled stop is under way
+        self.brake_samples = 0  # samples of the current (or last) controlled stop
+        self.brakes = 0  # controlled stops begun
+        self.brake_timeouts = 0  # controlled stops ended by brake_samples, not standstill
 
     # ---- configuration ----------------------------------------------------------------------
     def check_limits(self, limits: DriveLimits) -> None:
@@ -108,24 +166,49 @@ class DriveSafety:
         self.check_limits(limits)
         self.limits = limits
         self.watchdog.configure(limits.watchdog_samples)
+        self.recent = deque(self.recent, maxlen=limits.command_age_samples + 1)
 
     # ---- state ------------------------------------------------------------------------------
     @property
     def output_allowed(self) -> bool:
+        """Return whether the controller's torque may go out (``output_mode == 'torque'``)."""
         return self.enabled and self.connected and not self.estop and not self.faults
+
+    @property
+    def output_mode(self) -> str:
+        """Return what the outputs do now: ``'torque'``, ``'brake'`` or ``'off'`` (see above)."""
+        if self.output_allowed:
+            return TORQUE
+        return BRAKE if self.braking and self.connected else OFF
 
     def latch(self, kind: str, message: str) -> bool:
         """Latch a fault of ``kind``; True when it is new (the caller logs it once)."""
         if kind not in FAULT_KINDS:
             raise ValueError(f'unknown fault kind {kind}')
+        was = self.output_mode
         self.enabled = False
         self.totals[kind] += 1
+        self._stopped(was, cancel=kind in CATEGORY_0_FAULTS)
         fault = self.faults.get(kind)
         if fault is None:
             self.faults[kind] = Fault(kind, message)
             return True
         fault.count += 1
         return False
+
+    def moving(self) -> bool:
+        """Return whether the latest sample has a joint faster than ``standstill_speed``."""
+        v = self.last_velocity
+        return v is not None and any(abs(w) > self.limits.standstill_speed for w in v)
+
+    def _stopped(self, was: str, *, cancel: bool = False) -> None:
+        """Decide the stop after the outputs lost 'torque': brake (category 1) or off (0)."""
+        if cancel or not self.connected:
+            self.braking = False
+        elif was == TORQUE and self.moving():
+            self.braking = True
+            self.brake_samples = 0
+            self.brakes += 1
 
     def figures(self) -> dict:
         """Return the state and the counts the bridge's diagnostics report."""
@@ -134,20 +217,27 @@ class DriveSafety:
             'enabled': self.enabled,
             'estop': self.estop,
             'authenticated': self.authenticated,
+            'output_mode': self.output_mode,
             'faults': self.fault_text(),
             **{f'trips_{k}': v for k, v in sorted(self.totals.items())},
             'watchdog_trips': self.totals['watchdog'],
+            'stale_commands': self.stale_commands,
+            'early_commands': self.early_commands,
+            'brakes': self.brakes,
+            'brake_samples': self.brake_samples,
+            'brake_timeouts': self.brake_timeouts,
         }
 
     def summary(self) -> tuple[str, str]:
         """Return (level, message) of the drives' state: level 'error', 'warn' or 'ok'."""
+        braking = ', braking' if self.output_mode == BRAKE else ''
         if self.faults or self.estop:
-            return 'error', 'fault'
+            return 'error', 'fault' + braking
         if not self.authenticated:
             return 'error', 'not authenticated'
         if not self.connected:
             return 'warn', 'link lost'
-        return 'ok', 'enabled' if self.enabled else 'disabled'
+        return 'ok', ('enabled' if self.enabled else 'disabled') + braking
 
     def fault_text(self) -> str:
         return '; '.join(f'{f.kind} x{f.count}: {f.first}' for f in self.faults.values())
@@ -155,7 +245,11 @@ class DriveSafety:
     # ---- events -----------------------------------------------------------------------------
     def request_enable(self, on: bool) -> tuple[bool, str]:
         if not on:
+            was = self.output_mode
             self.enabled = False
+            self._stopped(was)
+            if self.output_mode == BRAKE:
+                return True, 'outputs disabled: braking to standstill, then 0 V'
             return True, 'outputs disabled (0 V)'
         blockers = (['emergency stop latched'] if self.estop else []) + [
             f'{f.kind} fault ({f.first})' for f in self.faults.values()
@@ -169,14 +263,17 @@ class DriveSafety:
                 ' (call ~/reset first)' if self.estop or self.faults else ''
             )
         self.enabled = True
+        self.braking = False  # the controller takes the arm back
         self.watchdog.disarm()  # it arms with the first command from now on
         return True, 'outputs enabled (the command watchdog arms with the first command)'
 
     def request_estop(self) -> bool:
         """Return True when this latched a new e-stop."""
         new = not self.estop
+        was = self.output_mode
         self.estop = True
         self.enabled = False
+        self._stopped(was)
         return new
 
     def reset(self) -> str:
@@ -189,8 +286,40 @@ class DriveSafety:
             'cleared: ' + '; '.join(cleared) if cleared else 'nothing latched'
         ) + '; outputs stay disabled until ~/enable'
 
-    def on_command(self) -> None:
-        self.watchdog.command(self.samples)
+    def command_age(self, stamp: int) -> int | None:
+        """
+        Return the age [samples] of a command answering the sample stamped ``stamp`` [ns].
+
+        0: it answers the newest sample; n: n samples have come since (a stamp between two
+        samples' counts from the earlier one).  None when it is older than every sample kept
+        (more than ``command_age_samples`` old), -1 when stamped after the newest sample.
+        """
+        if not self.recent:
+            return None
+        newest = self.recent[-1][1]
+        if stamp > self.recent[-1][0]:
+            return -1
+        for sample_stamp, number in reversed(self.recent):
+            if sample_stamp <= stamp:
+                return newest - number
+        return None
+
+    def on_command(self, stamp: int) -> bool:
+        """
+        Judge a command by the stamp [ns] of the sample it answers; True when it is fresh.
+
+        A fresh command feeds the watchdog (from the sample it answers) and may go out; a stale
+        one (older than ``command_age_samples``) or an early one is counted and is missing.
+        """
+        age = self.command_age(stamp)
+        if age is None or age > self.limits.command_age_samples:
+            self.stale_commands += 1
+            return False
+        if age < 0:
+            self.early_commands += 1
+            return False
+        self.watchdog.command(self.samples - age)
+        return True
 
     def link_up(self) -> None:
         self.connected = True
@@ -200,11 +329,33 @@ class DriveSafety:
         was_enabled = self.enabled
         self.connected = False
         self.enabled = False
+        self.braking = False  # nothing reaches the board: category 0
         return was_enabled and self.latch('link_lost', f'link lost while enabled ({why})')
 
-    def on_sample(self, position: Sequence[float], velocity: Sequence[float]) -> list[str]:
-        """Return a board sample: limits and the watchdog.  Returns the kinds newly latched."""
+    def _brake_progress(self) -> None:
+        """Advance a controlled stop by one sample: it ends at standstill or at its bound."""
+        if not self.braking:
+            return
+        self.brake_samples += 1
+        if not self.moving():
+            self.braking = False
+        elif self.brake_samples >= self.limits.brake_samples:
+            self.braking = False
+            self.brake_timeouts += 1
+
+    def on_sample(
+        self, position: Sequence[float], velocity: Sequence[float], stamp: int
+    ) -> list[str]:
+        """
+        Take a board sample (stamp [ns]): limits, the watchdog, the stop under way.
+
+        Returns the kinds newly latched.
+        """
         self.last_position = tuple(position)
+        self.last_velocity = tuple(velocity)
+        self.samples += 1
+        self.recent.append((stamp, self.samples))
+        self._brake_progress()
         new = []
         for j, name in enumerate(self.names):
             if not self.limits.position_lower[j] <= position[j] <= self.limits.position_upper[j]:
@@ -218,11 +369,14 @@ class DriveSafety:
                     'speed_limit', f'{name} at {velocity[j]:.2f} rad/s is above its speed limit'
                 ):
                     new.append('speed_limit')
-        self.samples += 1
         if self.enabled and self.watchdog.armed and not self.watchdog.fresh(self.samples):
-            if self.latch(
-                'watchdog',
-                f'command watchdog: no joint_commands for {self.limits.watchdog_samples} samples',
-            ):
+            if self.latch('watchdog', self._watchdog_text()):
                 new.append('watchdog')
         return new
+
+    def _watchdog_text(self) -> str:
+        return (
+            f'command watchdog: no fresh joint_commands (at most '
+            f'{self.limits.command_age_samples} samples old) for '
+            f'{self.limits.watchdog_samples} samples'
+        )

@@ -1,11 +1,13 @@
 """
 The command watchdog of the drives, real or simulated (pure: no clock, no I/O).
 
-Time is counted in samples.  A command is fresh while the sample being run is at most ``limit``
-samples after the sample the command was for; without a fresh command the outputs go to zero.
-The hardware bridge counts board samples (:class:`~scara_sim.safety.DriveSafety` latches a fault
-when it expires); the real-time simulator counts its own samples from the stamps (it runs the
-sample with zero torque).  Both use this one type.
+Time is counted in samples, and a command counts for the sample it answers (its header stamp is
+that sample's), never for when it arrived: a command is fresh while the sample being run is at
+most ``limit`` samples after the sample the command was for; without a fresh command the outputs
+go to zero.  So a starved controller whose late answers keep arriving expires it.  The hardware
+bridge counts board samples (:class:`~scara_sim.safety.DriveSafety` latches a fault when it
+expires and stops the arm); the real-time simulator counts its own samples from the stamps (it
+runs the sample with zero torque).  Both use this one type.
 """
 
 from __future__ import annotations
@@ -36,8 +38,9 @@ class CommandWatchdog:
         return self.last_command is not None
 
     def command(self, sample: float) -> None:
-        """Record a command for ``sample`` (arms the watchdog)."""
-        self.last_command = sample
+        """Record a command for ``sample`` (arms the watchdog); an older one changes nothing."""
+        if self.last_command is None or sample > self.last_command:
+            self.last_command = sample
 
     def disarm(self) -> None:
         self.last_command = None

@@ -153,6 +153,7 @@ class DriveSafety:
         self.brake_samples = 0  # samples of the current (or last) controlled stop
         self.brakes = 0  # controlled stops begun
         self.brake_timeouts = 0  # controlled stops ended by brake_samples, not standstill
+        self.stop_stamp: int | None = None  # ns: the newest sample when 'torque' last ended
 
     # ---- configuration ----------------------------------------------------------------------
     def check_limits(self, limits: DriveLimits) -> None:
@@ -203,6 +204,8 @@ class DriveSafety:
 
     def _stopped(self, was: str, *, cancel: bool = False) -> None:
         """Decide the stop after the outputs lost 'torque': brake (category 1) or off (0)."""
+        if was == TORQUE and self.recent:
+            self.stop_stamp = self.recent[-1][0]
         if cancel or not self.connected:
             self.braking = False
         elif was == TORQUE and self.moving():
@@ -226,6 +229,7 @@ class DriveSafety:
             'brakes': self.brakes,
             'brake_samples': self.brake_samples,
             'brake_timeouts': self.brake_timeouts,
+            'stop_stamp_ns': self.stop_stamp if self.stop_stamp is not None else '',
         }
 
     def summary(self) -> tuple[str, str]:

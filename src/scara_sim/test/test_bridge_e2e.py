@@ -5,27 +5,30 @@ Real processes, a real UDP or serial (pty) link.
 """
 
 import gc
+import math
 import os
 import re
 import socket
 import threading
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import pytest
 import rclpy
 from rclpy.experimental import EventsExecutor
 from scara_model import load_model
+from scara_sim.bridge_settings import brake_law, default_parameters
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool
 from std_srvs.srv import SetBool, Trigger
 from vsfuzzy_ros import qos
-from vsfuzzy_ros.joint_state import make_joint_state
+from vsfuzzy_ros.joint_state import make_joint_state, stamp_to_ns
 from vsfuzzy_ros.processes import NodeGroup, NodeSpec
 from vsfuzzy_ros.testing import fresh_domain_ids
 
 pytestmark = pytest.mark.e2e
-NAMES = load_model().joint_names
+MODEL = load_model()
+NAMES = MODEL.joint_names
 
 
 def free_udp_port() -> int:
@@ -119,9 +122,86 @@ def effort(msg):
     return tuple(round(e, 3) for e in msg.effort)
 
 
-def test_starts_disabled_then_drives_and_the_watchdog_zeroes_within_two_samples(tmp_path):
+def diagnostic(d, predicate, timeout: float = 10.0) -> dict:
+    """Return the values of the bridge's first /diagnostics from now on that satisfy ``predicate``."""
+    d.diag.clear()
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        d.executor.spin_once(timeout_sec=0.05)
+        for msg in d.diag:
+            values = {kv.key: kv.value for kv in msg.status[0].values}
+            if predicate(values):
+                return values
+        d.diag.clear()
+    raise AssertionError(f'no matching /diagnostics within {timeout} s')
+
+
+PARAMS = default_parameters()
+STANDSTILL = PARAMS['standstill_speed']  # rad/s
+LAW = brake_law(PARAMS, MODEL)
+
+
+def brake_samples_bound(velocity) -> int:
+    """
+    Return the samples a controlled stop from ``velocity`` [rad/s] may take, derived from the law.
+
+    Per joint: at the saturated deceleration a down to a tc, then exponential with the time
+    constant tc down to the standstill speed s: (w - a tc) / a + tc ln(min(w, a tc) / s); the
+    slowest joint counts.  Times 1.5 for the sample's delay in the loop (with it the linear
+    range decays as a double root, not exp(-T / tc)), plus 3 samples: the stop's command reaching
+    the board, the standstill sample's 0 V reaching it, one sample of this host's jitter.
+    Friction only shortens it; these slow test motions never reach the torque limits.
+    """
+    tc, worst = LAW.time_constant, 0.0
+    for w, a in zip(map(abs, velocity), LAW.deceleration):
+        saturated = max(w - a * tc, 0.0) / a
+        linear = tc * math.log(max(min(w, a * tc) / STANDSTILL, 1.0))
+        worst = max(worst, saturated + linear)
+    return math.ceil(1.5 * worst / MODEL.sample_time) + 3
+
+
+def check_stop(states, stop_stamp: int, commanded) -> dict:
+    """
+    Check a stop that began at the sample stamped ``stop_stamp`` [ns] (the bridge's own figure).
+
+    * it takes effect within 2 samples: the output is no longer ``commanded`` at most 2 samples
+      after the stop's (the stop's command reaches the board by the next tick, or one later when
+      this host is slow);
+    * while any joint is faster than the standstill speed the output brakes: not zero, and its
+      power against the previous sample's velocity (what the bridge computed it from) <= 0;
+    * 0 V within 2 samples of the first sample at standstill, and never before, and from then on;
+    * all of it within :func:`brake_samples_bound` of the speed at the stop.
+
+    Returns the figures: samples to the first braking output, samples to 0 V, the bound.
+    """
+    stamps = [stamp_to_ns(m.header.stamp) for m in states]
+    i0 = stamps.index(stop_stamp)
+    after = states[i0:]
+    i_b = next(i for i, m in enumerate(after) if i > 0 and effort(m) != approx(commanded))
+    i_z = next(i for i, m in enumerate(after) if i > 0 and effort(m) == (0.0, 0.0))
+    still = [all(abs(v) <= STANDSTILL for v in m.velocity) for m in after]
+    first_still = still.index(True)
+    bound = brake_samples_bound(after[0].velocity)
+    figures = {'to_brake': i_b, 'to_zero': i_z, 'bound': bound, 'first_still': first_still}
+    assert i_b <= 2, figures
+    assert 1 <= i_z - first_still <= 2 or (first_still == 0 and i_z <= 2), figures
+    for prev, m in zip(after[i_b - 1 : i_z - 1], after[i_b:i_z]):
+        assert effort(m) != (0.0, 0.0), figures
+        assert sum(t * v for t, v in zip(m.effort, prev.velocity)) <= 0.01, (figures, m, prev)
+    assert all(effort(m) == (0.0, 0.0) for m in after[i_z:]), figures
+    assert i_z <= bound, figures
+    return figures
+
+
+def approx(torque):
+    return pytest.approx(torque, abs=0.01)
+
+
+def test_starts_disabled_then_drives_and_the_watchdog_stops_within_two_samples(tmp_path):
     port = free_udp_port()
-    group, domain = bridge_group(tmp_path, port, bridge={'watchdog_samples': 1})
+    group, domain = bridge_group(
+        tmp_path, port, bridge={'watchdog_samples': 2, 'diagnostics_period': 0.1}
+    )
     with group:
         d = Driver(domain)
         try:
@@ -129,33 +209,35 @@ def test_starts_disabled_then_drives_and_the_watchdog_zeroes_within_two_samples(
             assert all(effort(m) == (0.0, 0.0) for m in d.states)  # starts at 0 V
             d.answer((5.0, 0.5), 20)
             assert effort(d.states[-1]) == (0.0, 0.0)  # disabled: commands ignored
-            # With a 5 ms allowance, a stall of this host (20-30 ms every 0.5 s here) trips the
-            # watchdog or delays the measurement now and then: that is the watchdog working, not
-            # failing. So: short attempts (drive 15 samples, stop, measure), up to six of them.
+            # With watchdog_samples 2 an answer later than 10 ms (a stall of this host: 20-30 ms
+            # every 0.5 s here) trips the watchdog before the test stops answering now and then:
+            # that is the watchdog working, not failing, and detected (the stop's sample is not 3
+            # after the last answered one).  So: short attempts (drive 15 samples, stop
+            # answering, measure), up to six.
             results = []
             for _ in range(6):
                 assert d.call(d.reset_cli, Trigger.Request()).success
                 assert d.call(d.enable_cli, SetBool.Request(data=True)).success
                 d.answer((5.0, 0.5), 15)
-                driving = effort(d.states[-1]) == pytest.approx((5.0, 0.5), abs=0.01)
-                # Commands stop now: of the samples that arrive from here on, at most two may still
-                # show the old output.
-                d.executor.spin_once(timeout_sec=0.0)
-                first = len(d.states)
-                d.wait_states(10)
-                after = d.states[first:]
-                still = [m for m in after if effort(m) != (0.0, 0.0)]
-                n_still = len(still)
-                zero_after = all(effort(m) == (0.0, 0.0) for m in after[n_still:])
-                results.append((driving, len(still), zero_after))
-                if driving and len(still) <= 2 and zero_after:
-                    break
-            assert results[-1][0] and results[-1][1] <= 2 and results[-1][2], results
-            d.spin(1.2)
-            last = d.diag[-1].status[0]
-            values = {kv.key: kv.value for kv in last.values}
+                last = stamp_to_ns(d.states[-1].header.stamp)  # the last sample answered
+                values = diagnostic(d, lambda v: 'watchdog' in v['faults'])
+                stop = int(values['stop_stamp_ns'])
+                d.wait_states(brake_samples_bound((10.0, 10.0)) + 5)
+                k_last = [stamp_to_ns(m.header.stamp) for m in d.states].index(last)
+                k_stop = [stamp_to_ns(m.header.stamp) for m in d.states].index(stop)
+                results.append((k_stop - k_last, values['output_mode']))
+                if k_stop - k_last < 3:
+                    continue  # tripped before the test stopped (a stall): counted in results
+                # Fresh for 2 samples after the last one answered: it trips at the third.
+                assert k_stop - k_last == 3, results
+                print('watchdog stop:', check_stop(d.states, stop, (5.0, 0.5)), results)
+                break
+            else:
+                raise AssertionError(f'every attempt tripped early: {results}')
+            values = diagnostic(d, lambda v: v['output_mode'] == 'off')
             assert 'command watchdog' in values['faults'] and int(values['watchdog_trips']) >= 1
-            assert last.level == last.ERROR
+            assert int(values['brakes']) >= 1 and values['brake_timeouts'] == '0', values
+            assert d.diag[-1].status[0].level == DiagnosticStatus.ERROR
             refused = d.call(d.enable_cli, SetBool.Request(data=True))
             assert not refused.success and 'watchdog' in refused.message
             assert d.call(d.reset_cli, Trigger.Request()).success
@@ -164,30 +246,56 @@ def test_starts_disabled_then_drives_and_the_watchdog_zeroes_within_two_samples(
             d.close()
 
 
-def test_disable_and_estop_give_zero_output(tmp_path):
+def test_late_answers_are_stale_and_trip_the_watchdog(tmp_path):
+    """A controller that answers every sample, but 3 samples late (stamped so): never fresh."""
     port = free_udp_port()
-    group, domain = bridge_group(tmp_path, port)
+    group, domain = bridge_group(tmp_path, port, bridge={'diagnostics_period': 0.1})
+    with group:
+        d = Driver(domain)
+        try:
+            d.wait_states(10)
+            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            d.answer((0.0, 0.0), 10)  # armed
+            for _ in range(40):
+                n = len(d.states)
+                while len(d.states) == n:
+                    d.executor.spin_once(timeout_sec=0.1)
+                d.cmd.publish(make_joint_state(NAMES, d.states[-4].header.stamp, effort=(0, 0)))
+            values = diagnostic(d, lambda v: 'watchdog' in v['faults'])
+        finally:
+            d.close()
+    # command_age_samples 2: a 3-sample-old answer is stale; watchdog_samples 20 after the last
+    # fresh one it trips, whatever keeps arriving.
+    assert int(values['stale_commands']) >= 20 and 'at most 2 samples old' in values['faults']
+
+
+def test_disable_and_estop_brake_within_two_samples_then_give_zero_output(tmp_path):
+    port = free_udp_port()
+    group, domain = bridge_group(tmp_path, port, bridge={'diagnostics_period': 0.1})
     with group:
         d = Driver(domain)
         try:
             d.wait_states(10)
             assert d.call(d.enable_cli, SetBool.Request(data=True)).success
             d.answer((-4.0, 0.3), 40)
-            assert effort(d.states[-1]) == pytest.approx((-4.0, 0.3), abs=0.01)
+            assert effort(d.states[-1]) == approx((-4.0, 0.3))
             assert d.call(d.enable_cli, SetBool.Request(data=False)).success
-            d.answer((-4.0, 0.3), 10)  # commands keep coming
-            assert effort(d.states[-1]) == (0.0, 0.0)
+            values = diagnostic(d, lambda v: v['enabled'] == 'False')
+            d.answer((-4.0, 0.3), brake_samples_bound((10.0, 10.0)) + 5)  # commands keep coming
+            disabled = check_stop(d.states, int(values['stop_stamp_ns']), (-4.0, 0.3))
             assert d.call(d.enable_cli, SetBool.Request(data=True)).success
             d.answer((-4.0, 0.3), 20)
-            assert effort(d.states[-1]) == pytest.approx((-4.0, 0.3), abs=0.01)
+            assert effort(d.states[-1]) == approx((-4.0, 0.3))
+            published = stamp_to_ns(d.states[-1].header.stamp)
             d.estop.publish(Bool(data=True))
-            first = len(d.states)
-            d.answer((-4.0, 0.3), 40)
-            after = [effort(m) for m in d.states[first:]]
-            # Zero from the sample after the e-stop reached the bridge (a stall of this host can
-            # hold the message for some samples: seen once in CI), and zero from then on.
-            still = next(k for k, e in enumerate(after) if e == (0.0, 0.0))
-            assert all(e == (0.0, 0.0) for e in after[still:]), after
+            d.answer((-4.0, 0.3), 3)
+            values = diagnostic(d, lambda v: v['estop'] == 'True')
+            d.answer((-4.0, 0.3), brake_samples_bound((10.0, 10.0)) + 5)
+            stop = int(values['stop_stamp_ns'])
+            estop = check_stop(d.states, stop, (-4.0, 0.3))
+            # The e-stop's way over DDS to the bridge (measured, not bounded: the host's load).
+            delivery = (stop - published) / 1e6
+            print(f'disable: {disabled}; e-stop: {estop}, reached the bridge in {delivery} ms')
             res = d.call(d.enable_cli, SetBool.Request(data=True))
             assert not res.success and 'emergency stop' in res.message  # latched
             assert 'emergency stop' in d.call(d.reset_cli, Trigger.Request()).message
@@ -195,7 +303,7 @@ def test_disable_and_estop_give_zero_output(tmp_path):
         finally:
             d.close()
         bridge_log = group['bridge'].log()
-    assert 'EMERGENCY STOP' in bridge_log
+    assert 'EMERGENCY STOP: braking to standstill' in bridge_log
 
 
 def test_counters_wrap_and_the_link_comes_back_after_the_emulator_restarts(tmp_path):

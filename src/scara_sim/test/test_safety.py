@@ -236,4 +236,5 @@ def test_figures_report_the_mode_the_stale_commands_and_the_stops():
     s.request_estop()
     f = s.figures()
     assert (f['output_mode'], f['stale_commands'], f['brakes']) == ('brake', 1, 1)
+    assert f['stop_stamp_ns'] == b.k * T  # the sample the stop began at
     assert s.summary() == ('error', 'fault, braking')

@@ -25,7 +25,8 @@
     min_state_subscribers: 1  # lockstep: ... and this many to joint_states (2 with a recorder)
     start_delay: 0.0          # s (wall) to wait after that, so late discoveries settle (recorders)
     max_rate: 0.0             # lockstep: at most this many times real time; 0 = as fast as possible
-    watchdog_samples: 4       # realtime: a command older than this many samples -> zero torque
+    watchdog_samples: 2       # realtime: a command answering a sample more than 2 samples before the newest
+                              # (by its header stamp) is stale; a sample without a fresh one -> zero torque
     progress_interval: 0.0    # s (wall) between "simulated t s" log lines; 0 = none
 
     # A tip force from parameters (deterministic experiments); duration 0 = none.

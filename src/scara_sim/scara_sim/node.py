@@ -13,8 +13,11 @@ Lock-step: sample k is published, then the plant waits for the command stamped k
 and publishes k+1 — deterministic, as fast as the graph allows.  The first sample goes out only
 once a controller (and, with ``min_clock_subscribers``, a planner) is connected; without a command
 for ``command_timeout`` seconds the run ends with exit code 1. Real time: a 200 Hz wall-clock timer
-applies the latest command; one older than ``watchdog_samples`` samples is replaced by zero torque
-and reported, as a drive's watchdog would.
+applies the latest command.  A command counts for the sample it answers (its header stamp): one
+answering a sample more than ``watchdog_samples`` samples before the newest is stale (counted,
+never applied), and a sample without a fresh command runs with zero torque, reported, as a drive's
+watchdog would.  That is all the stop the simulator models: no brake, the arm coasts against its
+friction (the hardware bridge brakes under control: scara_sim.safety).
 """
 
 from __future__ import annotations
@@ -51,7 +54,7 @@ from .settings import (
     sim_config,
     SPECS,
 )
-from .watchdog import CommandWatchdog
+from .watchdog import CommandWatchdog, RecentSamples
 
 THROTTLE_S = 2.0
 
@@ -96,6 +99,8 @@ class SimNode(Node):
         # Real time: the latest command and the drives' watchdog (the bridge's type).
         self.latest_tau = (0.0, 0.0)
         self.watchdog = CommandWatchdog(self.values['watchdog_samples'])
+        self.recent = RecentSamples(self.values['watchdog_samples'] + 1)  # the samples published
+        self.stale_commands = 0  # real time: answers to samples too old (or never published)
         self.t_created = time.monotonic()
         self.t_start = 0.0
         self._t_ready: float | None = None
@@ -131,6 +136,7 @@ class SimNode(Node):
         self.steps.command_timeout = self.values['command_timeout']
         self.steps.republish_timeout = self.values['republish_timeout']
         self.watchdog.configure(self.values['watchdog_samples'])
+        self.recent.resize(self.values['watchdog_samples'] + 1)
 
     # ---- lock-step ----------------------------------------------------------------------------
     def _supervise(self) -> None:
@@ -183,8 +189,7 @@ class SimNode(Node):
         stamp = stamp_to_ns(msg.header.stamp)
         tau = self.commands.torques(msg)
         if not self.lockstep:
-            self.latest_tau = tau
-            self.watchdog.command(stamp / self.ns_per_sample)
+            self._take_realtime_command(stamp, tau)
             return
         verdict = self.steps.on_command(stamp)
         if verdict == STALE:
@@ -221,8 +226,25 @@ class SimNode(Node):
         return False
 
     # ---- real time ----------------------------------------------------------------------------
+    def _take_realtime_command(self, stamp: int, tau) -> None:
+        """Keep a command by the age of the sample it answers; a stale or early one is missing."""
+        age = self.recent.age(stamp)
+        if age is None or age < 0 or age > self.values['watchdog_samples']:
+            self.stale_commands += 1
+            self.get_logger().warning(
+                f'stale joint_commands for stamp {stamp} ns (more than '
+                f'{self.values["watchdog_samples"]} samples old, or no sample published then; '
+                f'{self.stale_commands} so far): ignored',
+                throttle_duration_sec=THROTTLE_S,
+            )
+            return
+        answered = self.recent.count - age
+        if not self.watchdog.armed or answered >= self.watchdog.last_command:
+            self.latest_tau = tau  # an older answer arriving after a newer one changes nothing
+            self.watchdog.command(answered)
+
     def _realtime_tick(self) -> None:
-        change = self.watchdog.check(self._last_stamp / self.ns_per_sample)
+        change = self.watchdog.check(self.recent.count)
         if change == 'expired':
             self.get_logger().warning(
                 'command watchdog: no fresh joint_commands within '
@@ -255,6 +277,8 @@ class SimNode(Node):
         self._last_stamp = stamp_ns
         if self.lockstep:
             self.steps.published(stamp_ns, time.monotonic(), again=again)
+        else:
+            self.recent.add(stamp_ns)
 
     # ---- inputs besides commands ----------------------------------------------------------------
     def _on_disturbance(self, msg: TipDisturbance) -> None:
@@ -315,7 +339,7 @@ class SimNode(Node):
         rtf = self.plant.time / wall if wall > 0 else 0.0
         return (
             f'; {self.plant.sample} samples, real-time factor {rtf:.2f}, rejected commands '
-            f'{self.commands.rejected}, stale {self.steps.stale}, republished '
+            f'{self.commands.rejected}, stale {self.steps.stale + self.stale_commands}, republished '
             f'{self.steps.republished}, watchdog trips {self.watchdog.trips}'
         )
 

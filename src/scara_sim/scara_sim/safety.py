@@ -47,12 +47,12 @@ nature: while the bridge brakes it sends a COMMAND every sample, so that watchdo
 
 from __future__ import annotations
 
-from collections import Counter, deque
+from collections import Counter
 from dataclasses import dataclass
 import math
 from typing import Sequence
 
-from .watchdog import CommandWatchdog
+from .watchdog import CommandWatchdog, RecentSamples
 
 __all__ = [
     'BRAKE',
@@ -145,8 +145,8 @@ class DriveSafety:
         self.totals: Counter[str] = Counter()  # every latch since start, by kind (not reset)
         self.last_position: tuple[float, ...] | None = None
         self.last_velocity: tuple[float, ...] | None = None
-        # (stamp [ns], sample number) of the newest samples: a command's age comes from its stamp.
-        self.recent: deque[tuple[int, int]] = deque(maxlen=limits.command_age_samples + 1)
+        # The newest samples' stamps: a command's age comes from its stamp.
+        self.recent = RecentSamples(limits.command_age_samples + 1)
         self.stale_commands = 0  # refused: older than command_age_samples
         self.early_commands = 0  # refused: stamped after the newest sample
         self.braking = False  # a controlled stop is under way
@@ -167,7 +167,7 @@ class DriveSafety:
         self.check_limits(limits)
         self.limits = limits
         self.watchdog.configure(limits.watchdog_samples)
-        self.recent = deque(self.recent, maxlen=limits.command_age_samples + 1)
+        self.recent.resize(limits.command_age_samples + 1)
 
     # ---- state ------------------------------------------------------------------------------
     @property
@@ -204,8 +204,8 @@ class DriveSafety:
 
     def _stopped(self, was: str, *, cancel: bool = False) -> None:
         """Decide the stop after the outputs lost 'torque': brake (category 1) or off (0)."""
-        if was == TORQUE and self.recent:
-            self.stop_stamp = self.recent[-1][0]
+        if was == TORQUE and self.recent.newest_stamp is not None:
+            self.stop_stamp = self.recent.newest_stamp
         if cancel or not self.connected:
             self.braking = False
         elif was == TORQUE and self.moving():
@@ -294,19 +294,10 @@ class DriveSafety:
         """
         Return the age [samples] of a command answering the sample stamped ``stamp`` [ns].
 
-        0: it answers the newest sample; n: n samples have come since (a stamp between two
-        samples' counts from the earlier one).  None when it is older than every sample kept
-        (more than ``command_age_samples`` old), -1 when stamped after the newest sample.
+        See :meth:`RecentSamples.age <scara_sim.watchdog.RecentSamples.age>`: None when older
+        than ``command_age_samples`` (or before any sample), -1 when after the newest sample.
         """
-        if not self.recent:
-            return None
-        newest = self.recent[-1][1]
-        if stamp > self.recent[-1][0]:
-            return -1
-        for sample_stamp, number in reversed(self.recent):
-            if sample_stamp <= stamp:
-                return newest - number
-        return None
+        return self.recent.age(stamp)
 
     def on_command(self, stamp: int) -> bool:
         """
@@ -357,8 +348,7 @@ class DriveSafety:
         """
         self.last_position = tuple(position)
         self.last_velocity = tuple(velocity)
-        self.samples += 1
-        self.recent.append((stamp, self.samples))
+        self.samples = self.recent.add(stamp)
         self._brake_progress()
         new = []
         for j, name in enumerate(self.names):

@@ -127,7 +127,9 @@ SPECS = (
     ParamSpec(
         'watchdog_samples',
         'int',
-        'Realtime: a command older than this many samples is replaced by zero torque',
+        'Realtime: a command answering a sample (by its header stamp) more than this many '
+        'samples before the newest is stale, and a sample without a fresh command runs with '
+        'zero torque',
         lo=1,
         hi=1000,
     ),

@@ -12,7 +12,9 @@ runs the sample with zero torque).  Both use this one type.
 
 from __future__ import annotations
 
-__all__ = ['CommandWatchdog']
+from collections import deque
+
+__all__ = ['CommandWatchdog', 'RecentSamples']
 
 
 class CommandWatchdog:
@@ -63,3 +65,53 @@ class CommandWatchdog:
             change = 'recovered' if fresh else 'expired'
         self.expired = not fresh
         return change
+
+
+class RecentSamples:
+    """
+    The newest samples' stamps [ns], numbered 1, 2, ...: a command's age from its stamp (pure).
+
+    A command answers the sample whose stamp it carries (the project's sample-stamp pairing); its
+    age is the number of samples seen since that one, whatever the stamps' spacing (jitter, a lost
+    sample).  Only the newest ``keep`` samples are kept: older answers are too old anyway.
+    """
+
+    def __init__(self, keep: int) -> None:
+        self.samples: deque[tuple[int, int]] = deque(maxlen=self._checked(keep))
+        self.count = 0  # samples seen: the number of the newest
+
+    @staticmethod
+    def _checked(keep: int) -> int:
+        if not keep >= 1:
+            raise ValueError(f'at least one sample must be kept, got {keep}')
+        return int(keep)
+
+    def resize(self, keep: int) -> None:
+        self.samples = deque(self.samples, maxlen=self._checked(keep))
+
+    def add(self, stamp: int) -> int:
+        """Record the next sample, stamped ``stamp`` [ns]; return its number."""
+        self.count += 1
+        self.samples.append((stamp, self.count))
+        return self.count
+
+    @property
+    def newest_stamp(self) -> int | None:
+        return self.samples[-1][0] if self.samples else None
+
+    def age(self, stamp: int) -> int | None:
+        """
+        Return the age [samples] of an answer to the sample stamped ``stamp`` [ns].
+
+        0: the newest sample; n: n samples have come since (a stamp between two samples' counts
+        from the earlier one).  None when older than every sample kept (or none yet), -1 when
+        stamped after the newest sample.
+        """
+        if not self.samples:
+            return None
+        if stamp > self.samples[-1][0]:
+            return -1
+        for sample_stamp, number in reversed(self.samples):
+            if sample_stamp <= stamp:
+                return self.count - number
+        return None

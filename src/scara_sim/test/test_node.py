@@ -93,14 +93,28 @@ def test_realtime_watchdog_zeroes_stale_commands():
         ]
     )
     node.pub_states.publish = lambda m: None
-    t0 = node._last_stamp
-    node.latest_tau = (20.0, 2.0)
-    node.watchdog.command(t0 / NS)
+    t0 = node._last_stamp  # sample 1, published at start
+
+    def answer(stamp, tau=(20.0, 2.0)):
+        node._on_command(make_joint_state(NAMES, stamp, effort=tau))
+
+    answer(t0)
+    applied = []
+    for _ in range(4):  # each tick runs a sample, then publishes the next (wall-clock stamps)
+        node._realtime_tick()
+        applied.append(node.plant.applied)
+    # Run after sample 1, 2, 3 (the answer is 0, 1, 2 samples old): applied; after 4: zero.
+    assert applied == [(20.0, 2.0)] * 3 + [(0.0, 0.0)] and node.watchdog.trips == 1
+    # A late answer that keeps arriving (for sample 1 again, or for a sample never published),
+    # or one after the newest sample, is stale: it brings no torque back.
+    answer(t0)
+    answer(t0 + 1)
+    answer(node._last_stamp + 1)
     node._realtime_tick()
-    assert node.plant.applied == (20.0, 2.0) and node.watchdog.trips == 0
-    node._last_stamp = t0 + 3 * NS  # the command is now 3 samples old
+    assert node.plant.applied == (0.0, 0.0) and node.stale_commands == 3
+    answer(node._last_stamp, (5.0, 1.0))  # fresh: applied again
     node._realtime_tick()
-    assert node.plant.applied == (0.0, 0.0) and node.watchdog.trips == 1
+    assert node.plant.applied == (5.0, 1.0)
     node.destroy_node()
 
 

@@ -137,7 +137,7 @@ def test_new_limits_the_arm_is_already_outside_are_refused():
     with pytest.raises(ValueError, match='base at 0.5000 rad'):
         s.configure(DriveLimits((-3.0, -2.5), (0.1, 0.1), (18.0, 28.0), 3))
     s.configure(DriveLimits((-1.0, -1.0), (1.0, 1.0), (18.0, 28.0), 3, command_age_samples=5))
-    assert s.limits.position_upper == (1.0, 1.0) and s.recent.maxlen == 6
+    assert s.limits.position_upper == (1.0, 1.0) and s.recent.samples.maxlen == 6
     with pytest.raises(ValueError):
         DriveLimits((1.0, 0.0), (0.0, 1.0), (1.0, 1.0), 3)
     with pytest.raises(ValueError, match='standstill_speed'):

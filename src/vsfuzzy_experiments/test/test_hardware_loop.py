@@ -5,12 +5,24 @@ Planner, controller, bridge, emulator and recorder as separate processes, a UDP 
 bridge and the emulator.
 """
 
+import os
 import re
+import signal
 import socket
+import subprocess
+import sys
+import threading
+import time
 
+import numpy as np
 import pytest
 from scara_model import load_model
-from vsfuzzy_experiments.experiment import run_in_process, run_on_hardware, Scenario
+from vsfuzzy_experiments.experiment import (
+    BridgeStopped,
+    run_in_process,
+    run_on_hardware,
+    Scenario,
+)
 from vsfuzzy_experiments.metrics import compute_metrics
 from vsfuzzy_ros.testing import fresh_domain_ids
 
@@ -41,18 +53,27 @@ def simulated_ise(model):
 
 
 def hardware_run(tmp_path, model, *emulator_args, timing='board'):
+    """
+    Return (metrics, the bridge's last diagnostics, the emulator's log) of a square_200 run.
+
+    Metrics are None when the bridge stopped the arm mid-run (the run raised BridgeStopped).
+    """
     bag = tmp_path / f'bag{len(list(tmp_path.iterdir()))}'
-    run, diag = run_on_hardware(
-        Scenario.load('square_200'),
-        model,
-        bag,
-        domain_id=next(fresh_domain_ids()),
-        board=('127.0.0.1', free_udp_port()),
-        emulator_args=emulator_args,
-        timing=timing,
-    )
+    try:
+        run, diag = run_on_hardware(
+            Scenario.load('square_200'),
+            model,
+            bag,
+            domain_id=next(fresh_domain_ids()),
+            board=('127.0.0.1', free_udp_port()),
+            emulator_args=emulator_args,
+            timing=timing,
+        )
+        metrics = measured(run, model)
+    except BridgeStopped as exc:
+        metrics, diag = None, exc.values
     emulator_log = (bag.parent / f'{bag.name}.logs' / 'emulator.log').read_text()
-    return measured(run, model), diag, emulator_log
+    return metrics, diag, emulator_log
 
 
 def valid(diag) -> bool:
@@ -60,7 +81,7 @@ def valid(diag) -> bool:
     Tell whether an attempt counts.
 
     It does unless a stall of this host (>= 100 ms, seen here now and then) tripped the bridge's
-    watchdog; the trip itself is the bridge doing its job.
+    watchdog (the run stops then, and says so); the trip itself is the bridge doing its job.
     """
     return diag['watchdog_trips'] == '0' and diag['faults'] == ''
 
@@ -76,7 +97,7 @@ def test_square_through_the_bridge_tracks_like_the_simulator(tmp_path, model, si
     seen = []
     for _ in range(3):
         m, diag, _ = hardware_run(tmp_path, model)
-        seen.append((round(m.ise_mm2s, 2), diag['watchdog_trips']))
+        seen.append((m and round(m.ise_mm2s, 2), diag['watchdog_trips']))
         if not valid(diag):
             continue
         assert int(diag['frames_good']) > 1000 and diag['frames_bad'] == '0', diag
@@ -102,19 +123,26 @@ def test_square_over_canopen_tracks_like_the_board_link(tmp_path, model):
     for _ in range(3):
         link, link_diag, _ = hardware_run(tmp_path, model)
         bag = tmp_path / f'can{len(seen)}'
-        run, diag = run_on_hardware(
-            Scenario.load('square_200'),
-            model,
-            bag,
-            domain_id=next(fresh_domain_ids()),
-            emulator_args=(),
-            can=('udp_multicast', '239.74.163.2'),
-        )
-        can = measured(run, model)
+        try:
+            run, diag = run_on_hardware(
+                Scenario.load('square_200'),
+                model,
+                bag,
+                domain_id=next(fresh_domain_ids()),
+                emulator_args=(),
+                can=('udp_multicast', '239.74.163.2'),
+            )
+            can = measured(run, model)
+        except BridgeStopped as exc:
+            can, diag = None, exc.values
         seen.append(
-            (round(link.ise_mm2s, 2), round(can.ise_mm2s, 2), diag['can_incomplete_samples'])
+            (
+                link and round(link.ise_mm2s, 2),
+                can and round(can.ise_mm2s, 2),
+                diag.get('can_incomplete_samples'),
+            )
         )
-        if not (valid(diag) and valid(link_diag)):
+        if not (link and can and valid(diag) and valid(link_diag)):
             continue
         assert int(diag['can_samples']) > 1000 and diag['can_bad_frames'] == '0', diag
         if (
@@ -134,8 +162,10 @@ def test_one_percent_dropped_frames_complete_without_a_watchdog_trip(
         sent, dropped = (
             int(x) for x in re.search(r'frames sent (\d+), dropped (\d+)', log).groups()
         )
+        seen.append((m and round(m.ise_mm2s, 2), diag['watchdog_trips']))
+        if m is None:
+            continue  # stopped by the bridge: the counts are of a part of the run
         assert 0.004 < dropped / (sent + dropped) < 0.02  # the faults really were injected
-        seen.append((round(m.ise_mm2s, 2), diag['watchdog_trips']))
         if valid(diag) and m.final_cart_error_mm < 1.0 and m.ise_mm2s < 1.25 * simulated_ise:
             return
     pytest.fail(
@@ -154,6 +184,9 @@ def test_wall_clock_real_time_through_the_bridge(tmp_path, model, simulated_ise)
     seen = []
     for _ in range(3):
         m, diag, _ = hardware_run(tmp_path, model, timing='realtime')
+        if m is None:
+            seen.append(('stopped', diag['faults'][:80]))
+            continue
         seen.append(
             (round(m.ise_mm2s, 2), diag['watchdog_trips'], round(m.final_cart_error_mm, 3))
         )
@@ -193,3 +226,165 @@ def test_a_run_whose_emulator_cannot_start_stops_before_any_bridge_starts(tmp_pa
             other_board.recvfrom(2048)  # no bridge ever said HELLO to the other board
     logs = tmp_path / 'bag.logs'
     assert not (logs / 'bridge.log').exists()
+
+
+# ---- a starved controller: the bridge stops the arm under control -------------------------------
+STOP_S, RUN_S = 0.15, 0.15  # the controller stopped for 150 ms, then running for 150 ms, again
+EXCURSION_RAD = 0.2  # issue 27: no joint more than this beyond where the fault was detected
+
+
+def child_running(fragment: str) -> int | None:
+    """Return the pid of this process's child whose command line holds ``fragment``."""
+    for entry in os.listdir('/proc'):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f'/proc/{entry}/stat') as f:
+                ppid = int(f.read().rsplit(')', 1)[1].split()[1])
+            with open(f'/proc/{entry}/cmdline', 'rb') as f:
+                cmdline = f.read().decode(errors='replace')
+        except (OSError, ValueError, IndexError):
+            continue
+        if ppid == os.getpid() and fragment in cmdline:
+            return int(entry)
+    return None
+
+
+class Starver(threading.Thread):
+    """
+    Stops the run's controller process (SIGSTOP) for STOP_S, lets it run RUN_S, again and again.
+
+    It starts once the planner streams the path (the arm moving), stops once the bridge reports
+    a fault, and counts its stops.
+    """
+
+    def __init__(self, domain: int) -> None:
+        super().__init__(daemon=True)
+        self.domain, self.done, self.stops, self.problem = domain, threading.Event(), 0, ''
+
+    def run(self) -> None:
+        from vsfuzzy_experiments.watch import GraphWatch
+        from vsfuzzy_msgs.msg import PlannerStatus
+
+        watch = GraphWatch(self.domain, diagnostics=True)
+
+        def faulted() -> bool:
+            return self.done.is_set() or bool(watch.diagnostic_values().get('faults'))
+
+        try:
+            running = watch.wait_for(
+                lambda: self.done.is_set() or watch.planner_state == PlannerStatus.STATE_RUNNING,
+                120.0,
+            )
+            pid = child_running('vsfuzzy_controller/controller')
+            if not running or pid is None or self.done.is_set():
+                self.problem = f'no running path or controller (pid {pid})'
+                return
+            while not faulted():
+                os.kill(pid, signal.SIGSTOP)
+                self.stops += 1
+                try:
+                    watch.wait_for(faulted, STOP_S)  # the fault injected: its duration
+                finally:
+                    os.kill(pid, signal.SIGCONT)
+                watch.wait_for(faulted, RUN_S)
+        except ProcessLookupError:
+            pass  # the run ended and took the controller with it
+        finally:
+            watch.close()
+
+
+def joint_topics(bag):
+    """Return {topic: [(stamp ns, position)]} of joint_states and joint_reference (mcap reader)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    out = {'/joint_states': [], '/joint_reference': []}
+    for path in sorted(bag.glob('*.mcap')):
+        with path.open('rb') as f:
+            reader = make_reader(f, decoder_factories=[DecoderFactory()])
+            for _, channel, _, msg in reader.iter_decoded_messages(topics=list(out)):
+                stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+                out[channel.topic].append((stamp, tuple(msg.position)))
+    return {topic: sorted(rows) for topic, rows in out.items()}
+
+
+def excursion_after_stop(bag, stop_stamp: int) -> tuple[list[float], list[float]]:
+    """
+    Return per joint the largest |theta - theta(stop)| and |theta - theta_ref(stop)| [rad].
+
+    After the sample the bridge detected the fault at (its ``stop_stamp_ns``), over every later
+    joint_states of the bag; theta_ref(stop) is the newest reference at or before that sample.
+    """
+    topics = joint_topics(bag)
+    states = topics['/joint_states']
+    stamps = [s for s, _ in states]
+    at = stamps.index(stop_stamp)
+    start = np.array(states[at][1])
+    refs = [p for s, p in topics['/joint_reference'] if s <= stop_stamp]
+    ref = np.array(refs[-1])
+    later = np.array([p for _, p in states[at:]])
+    assert len(later) > 40, f'only {len(later)} samples after the stop: the stop is not recorded'
+    beyond = np.abs(later - start).max(axis=0)
+    from_ref = np.abs(later - ref).max(axis=0)
+    return [float(v) for v in beyond], [float(v) for v in from_ref]
+
+
+def starved_run(tmp_path, model, n: int):
+    """Return (the BridgeStopped, excursions) of a square_200 run with its controller starved."""
+    domain = next(fresh_domain_ids())
+    bag = tmp_path / f'starved{n}'
+    starver = Starver(domain)
+    starver.start()
+    try:
+        with pytest.raises(BridgeStopped) as stopped:
+            run_on_hardware(
+                Scenario.load('square_200'),
+                model,
+                bag,
+                domain_id=domain,
+                board=('127.0.0.1', free_udp_port()),
+                emulator_args=(),
+            )
+    finally:
+        starver.done.set()
+        starver.join(timeout=10.0)
+    assert not starver.problem and starver.stops >= 1, starver.problem
+    values = stopped.value.values
+    return stopped.value, excursion_after_stop(bag, int(values['stop_stamp_ns']))
+
+
+def test_a_starved_controller_is_stopped_under_control_within_0_2_rad(tmp_path, model):
+    """
+    Issue 27's case: the controller SIGSTOPped for 150 ms every 300 ms, two CPU hogs beside.
+
+    Board-synchronous square_200.  Its answers stop for 30 samples, more than the bridge's
+    watchdog_samples (20): the watchdog latches, the bridge brakes to standstill, then 0 V, and
+    the run ends (BridgeStopped: exit 1 in the CLI) with the reason in one line.  After the
+    sample the fault was detected at, no joint moves more than 0.2 rad (the path's 1.05 rad/s
+    peak brakes in under 0.05 rad: test_drive.py), nor more than 0.2 rad from its reference
+    there.  Three runs, every figure printed.
+    """
+    hogs = [subprocess.Popen([sys.executable, '-c', 'while True: pass']) for _ in range(2)]
+    figures = []
+    try:
+        for n in range(3):
+            stopped, (beyond, from_ref) = starved_run(tmp_path, model, n)
+            message = str(stopped)
+            figures.append(
+                (round(max(beyond), 4), round(max(from_ref), 4), 'braked' in message)
+            )
+            assert '\n' not in message and 'the hardware bridge stopped the arm' in message
+            assert 'watchdog' in message, message
+            assert max(beyond) <= EXCURSION_RAD and max(from_ref) <= EXCURSION_RAD, (
+                figures,
+                message,
+            )
+    finally:
+        for hog in hogs:
+            hog.kill()
+            hog.wait()
+    print(
+        'starved controller: (beyond the fault, from the reference there [rad], braked) '
+        f'{figures}'
+    )

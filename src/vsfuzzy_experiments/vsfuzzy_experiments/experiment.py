@@ -40,6 +40,7 @@ __all__ = [
     'list_scenarios',
     'run_in_process',
     'run_on_hardware',
+    'BridgeStopped',
     'run_over_dds',
 ]
 
@@ -518,6 +519,36 @@ def _check_not_taken_over(watch: GraphWatch, name: str) -> None:
         )
 
 
+class BridgeStopped(RuntimeError):
+    """The hardware bridge stopped the arm mid-run (a fault or an e-stop); one line, why."""
+
+    def __init__(self, message: str, values: dict[str, str]) -> None:
+        super().__init__(message)
+        self.values = values  # the bridge's last /diagnostics values
+
+
+def _check_bridge_stopped(watch: GraphWatch, name: str) -> None:
+    """
+    Raise (one line) when the bridge latched a fault or an e-stop: the run cannot go on.
+
+    Only once its stop is over (``output_mode`` 'off': a controlled stop brakes for up to
+    ``brake_timeout``), so that stopping the nodes never cuts the brake short.
+    """
+    values = watch.diagnostic_values()
+    if not values.get('faults') and values.get('estop') != 'True':
+        return
+    watch.wait_for(lambda: watch.diagnostic_values().get('output_mode', 'off') == 'off', 5.0)
+    values = watch.diagnostic_values()
+    brakes, samples = int(values.get('brakes', '0') or 0), values.get('brake_samples', '?')
+    how = (
+        f'braked to standstill in {samples} samples, then 0 V'
+        if brakes and values.get('brake_timeouts', '0') == '0'
+        else 'outputs to 0 V'
+    )
+    why = values.get('faults') or 'emergency stop'
+    raise BridgeStopped(f'{name}: the hardware bridge stopped the arm ({how}): {why}', values)
+
+
 UDP_MULTICAST_GROUP = '239.74.163.2'  # python-can's default IPv4 group; a port per run
 
 
@@ -670,6 +701,8 @@ def run_on_hardware(
                 ),
             )
         )
+    from scara_sim.bridge_settings import speed_limits_for_path
+
     specs += [
         NodeSpec(
             'bridge',
@@ -678,6 +711,8 @@ def run_on_hardware(
             {
                 **({} if can else {'address': board[0], 'port': board[1]}),
                 'publish_clock': timing == 'board',
+                # The path's needs plus the margin (the shipped paths': the default).
+                'speed_limits': speed_limits_for_path(np.abs(ref.omega).max(axis=0), model),
                 **bridge,
             },
         ),
@@ -758,6 +793,7 @@ def run_on_hardware(
             while not watch.planner_done():
                 check_no_strangers(watch, expected, scenario.name, domain_id)
                 _check_not_taken_over(watch, scenario.name)
+                _check_bridge_stopped(watch, scenario.name)
                 for name, proc in group.procs.items():
                     if proc.returncode is not None:
                         raise RuntimeError(

@@ -41,11 +41,11 @@ from vsfuzzy_params.realtime import (
 )
 from vsfuzzy_ros import qos
 from vsfuzzy_ros.diagnostics import diagnostic_array
-from vsfuzzy_ros.joint_state import CommandInput, make_joint_state, ns_to_stamp
+from vsfuzzy_ros.joint_state import CommandInput, make_joint_state, ns_to_stamp, stamp_to_ns
 from vsfuzzy_ros.node import run, StartupError
 from vsfuzzy_ros.params import declare_parameters, LiveParameters
 
-from .bridge_settings import default_parameters, drive_limits, SPECS
+from .bridge_settings import brake_law, default_parameters, drive_limits, SPECS
 from .drive import Drive, DriveIO
 from .link.client import LinkClient
 from .link.keys import resolve_secret
@@ -150,7 +150,8 @@ class HardwareBridge(Node):
         self.client.on_thread_start = self._realtime_thread
         self.lock = self.client.lock
         io = DriveIO.from_parameters(p, self.model)
-        self.drive = Drive(self.safety, io, self.client.send_command)
+        # The board has no brake of its own: a controlled stop is this law's torque.
+        self.drive = Drive(self.safety, io, self.client.send_command, brake_law(p, self.model))
 
     def _start_canopen(self, p) -> None:
         from .cia402.bus import apply_overrides, BusError, load_bus, load_object_dictionary
@@ -203,13 +204,16 @@ class HardwareBridge(Node):
         """
         Return what the CiA 402 drives should do now (the backend asks, lock held).
 
-        An e-stop or a fault: quick stop (each enabled drive brakes on its own ramp: a stop of
-        category 1, never a coast); disabled or without drives: shutdown (an enabled drive is
-        quick-stopped first by the backend).
+        The output mode's 'torque': enabled.  'brake' (a controlled stop), or 'off' after an
+        e-stop or a fault: quick stop — each enabled drive brakes on its own ramp (0x605A,
+        0x6085) to SWITCH ON DISABLED, never a coast; a drive that has no torque goes straight
+        there.  'off' otherwise (disabled, no drives): shutdown, an enabled drive quick-stopped
+        first by the backend.
         """
-        if self.safety.output_allowed:
+        mode = self.safety.output_mode
+        if mode == 'torque':
             return 'enabled'
-        if self.safety.estop or self.safety.faults:
+        if mode == 'brake' or self.safety.estop or self.safety.faults:
             return 'quick_stop'
         return 'disabled'
 
@@ -270,14 +274,15 @@ class HardwareBridge(Node):
 
     def _log_fault(self, kind: str) -> None:
         first = self.safety.faults[kind].first
-        self.get_logger().error(f'FAULT (latched, outputs to 0 V until ~/reset): {first}')
+        stop = 'braking to standstill, then 0 V' if self.safety.braking else 'outputs to 0 V'
+        self.get_logger().error(f'FAULT (latched until ~/reset; {stop}): {first}')
 
     # ---- topics, services, diagnostics --------------------------------------------------------
     def _on_command(self, msg: JointState) -> None:
         tau = self.commands.torques(msg)
         if tau is not None:
-            with self.lock:
-                self.drive.command(tau)
+            with self.lock:  # judged by the stamp of the sample it answers
+                self.drive.command(tau, stamp_to_ns(msg.header.stamp))
 
     def _on_enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         with self.lock:
@@ -290,7 +295,8 @@ class HardwareBridge(Node):
         with self.lock:
             new = msg.data and self.drive.estop()
         if new:
-            self.get_logger().error('EMERGENCY STOP: outputs to 0 V, latched until ~/reset')
+            stop = 'braking to standstill, then 0 V' if self.safety.braking else 'outputs to 0 V'
+            self.get_logger().error(f'EMERGENCY STOP: {stop}, latched until ~/reset')
 
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         with self.lock:

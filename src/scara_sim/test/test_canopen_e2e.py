@@ -197,19 +197,18 @@ def test_a_drive_gone_silent_stops_the_other_within_its_timeout(tmp_path):
 
 
 def test_a_drive_gone_pre_operational_stops_the_other(tmp_path):
-    group, domain, port = canopen_group(
-        tmp_path, emulators=(('emulator', ('--preop-at', '1.0', '--preop-joint', '2')),)
-    )
+    group, domain, port = canopen_group(tmp_path)
     with group:
         d, probe = Driver(domain), SdoProbe(port)
         try:
             drive_and_enable(d, (2.0, 0.2), 20)
+            probe.network.send_message(0x000, bytes([0x80, 0x02]))  # NMT: node 2 PRE-OPERATIONAL
             t0 = time.monotonic()
-            assert d.spin_until(lambda: 'PRE-OPERATIONAL' in str(d.diag[-1:]), 10.0)
-            assert wait_for(lambda: not enabled(probe.power(1)[0]), 0.5)
-            assert time.monotonic() - t0 < 10.0
-            values = diagnostics(d)
-            assert 'drive 2 (joint 2) says NMT PRE-OPERATIONAL' in values['faults'], values
+            assert wait_for(lambda: not enabled(probe.power(1)[0]), 2.0)
+            took = time.monotonic() - t0
+            assert took <= 0.5, f'{took:.3f} s until drive 1 left OPERATION ENABLED'
+            named = 'drive 2 (joint 2) says NMT PRE-OPERATIONAL'
+            assert d.spin_until(lambda: named in str(d.diag[-1:]), 5.0), diagnostics(d)['faults']
         finally:
             probe.close()
             d.close()
@@ -274,11 +273,10 @@ def test_a_torque_beyond_the_limits_is_limited_before_the_drive_sees_it(tmp_path
     with group:
         d = Driver(domain)
         try:
-            d.wait_states(10)
-            assert d.enable().success
-            d.answer((1e6, -1e6), 3)
+            drive_and_enable(d, (0.0, 0.0), 20)
+            d.answer((1e6, -1e6), 1)  # one sample: 0.36 rad/s on the upper joint, in its limit
             d.answer((0.0, 0.0), 4)  # the torque of a sample is reported at the SYNC that ends it
-            seen = [m.effort for m in d.states[-7:]]
+            seen = [m.effort for m in d.states[-5:]]
             assert any(near(e, (limits[0], -limits[1])) for e in seen), seen
             values = diagnostics(d, (0.0, 0.0))
             assert values['can_emcy'] == '0' and not values['faults'], values  # never over

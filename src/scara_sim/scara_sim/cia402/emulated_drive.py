@@ -39,6 +39,7 @@ QUICK_STOP_OPTION, PROFILE_DECEL, QUICK_STOP_DECEL = 0x605A, 0x6084, 0x6085
 IDENTITY = 0x1018
 NMT_CODES = {'PRE-OPERATIONAL': 0x7F, 'OPERATIONAL': 0x05, 'STOPPED': 0x04}
 HEARTBEAT_LOST, PDO_LENGTH, ERROR_RESET = 0x8130, 0x8210, 0x0000
+EMCY_INHIBIT = 1.0  # s: at most one EMCY 0x8210 (RPDO too short) per drive in this time
 
 
 class ABORT:
@@ -212,6 +213,7 @@ class EmulatedDrive:
         self.heartbeat_lost = False
         self.next_beat = math.inf
         self.beat_restart = False
+        self.length_emcy_at = -math.inf
         self.tpdos_sent = self.emcy_sent = 0
 
     # ---- life cycle -----------------------------------------------------------------------------
@@ -411,7 +413,9 @@ class EmulatedDrive:
         )
 
     def torque_actual(self) -> int:
-        """0x6077: the torque over the current sample, per mille of 0x6076."""
+        """0x6077: the torque over the current sample, per mille of 0x6076 (0: power stage off)."""
+        if self.silent or not self.sm.torque_on:
+            return 0
         rated = int(self.node.value(OD.RATED_TORQUE))
         return max(-32768, min(32767, round(self.applied / (rated * 1e-6))))
 
@@ -501,15 +505,17 @@ class EmulatedDrive:
                 self.node.sdo.on_request(can_id, data, now)
         elif can_id in self.rpdos:
             if self.nmt == 'OPERATIONAL':
-                self._on_rpdo(self.rpdos[can_id], data)
+                self._on_rpdo(self.rpdos[can_id], data, now)
         elif 0x701 <= can_id <= 0x77F and (can_id - 0x700) in self.consumer.producers:
             self._on_heartbeat(can_id - 0x700, data, now)
 
-    def _on_rpdo(self, pdo: _Pdo, data: bytes) -> None:
+    def _on_rpdo(self, pdo: _Pdo, data: bytes, now: float) -> None:
         size = sum(bits for _, _, bits in pdo.entries) // 8
         if len(data) < size:  # CiA 301: not processed, EMCY 0x8210
             self.bad('rpdo length', f'{len(data)} of {size} bytes on {pdo.cob_id:#05x}')
-            self.emcy(PDO_LENGTH)
+            if now - self.length_emcy_at >= EMCY_INHIBIT:
+                self.length_emcy_at = now
+                self.emcy(PDO_LENGTH)
             return
         if pdo.synchronous:
             self.pending[pdo.cob_id] = bytes(data[:size])  # the last one before SYNC counts

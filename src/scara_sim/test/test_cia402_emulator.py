@@ -151,7 +151,7 @@ class _Recorder(can.Listener):
 
 @contextmanager
 def drives(tmp_path, *args):
-    """The emulator (both drives) on a bus of this test's own, and the test's master on it."""
+    """Start the emulator (both drives) on a bus of this test's own; yield the test's master."""
     domain = next(fresh_domain_ids())
     port = 47000 + domain
     ready = tmp_path / 'emulator.ready'

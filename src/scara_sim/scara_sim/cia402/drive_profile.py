@@ -7,8 +7,9 @@ target torque (RPDO1).  Units on the bus: positions in resolver counts (0x6064),
 counts/s (0x606C), torques in per mille of the motor's rated torque (0x6071, 0x6077; 0x6076 in
 mN m).  At the topics: rad, rad/s, N m.
 
-:class:`DriveStateMachine` is the drive's power state machine (the emulator's);
-:func:`next_control` is what the master writes to move a drive to the state it wants.
+:func:`next_control` is what the master writes to move a drive to the state it wants; the
+drive's side of the profile (the power state machine, quick stop, heartbeat consumer) is the
+emulator's, in :mod:`scara_sim.cia402.strict_drive`.
 """
 
 from __future__ import annotations
@@ -23,7 +24,6 @@ __all__ = [
     'state_of',
     'statusword',
     'Control',
-    'DriveStateMachine',
     'next_control',
     'Units',
     'EMCY_CODES',
@@ -109,73 +109,6 @@ class Control:
     DISABLE_OPERATION = 0x0007
     ENABLE_OPERATION = 0x000F
     FAULT_RESET = 0x0080
-
-
-class DriveStateMachine:
-    """
-    A drive's power state machine (the emulator's drives): controlwords in, the state out.
-
-    Torque only in OPERATION_ENABLED.  A fault (:meth:`fault`) goes through fault reaction to
-    FAULT, which only a fault reset (a rising edge of bit 7) leaves, to SWITCH_ON_DISABLED.  Quick
-    stop (option code 2): QUICK_STOP_ACTIVE with the torque at zero, then SWITCH_ON_DISABLED.
-    ``refuse_enable`` (a drive that will not enable, e.g. its power stage off): ENABLE_OPERATION
-    is ignored.
-    """
-
-    def __init__(self, *, refuse_enable: bool = False) -> None:
-        self.state = State.SWITCH_ON_DISABLED  # NOT_READY passes on its own after power-up
-        self.refuse_enable = refuse_enable
-        self._last_control = 0
-
-    @property
-    def torque_allowed(self) -> bool:
-        return self.state is State.OPERATION_ENABLED
-
-    @property
-    def word(self) -> int:
-        return statusword(self.state)
-
-    def fault(self) -> None:
-        self.state = State.FAULT  # the reaction (torque off) is immediate here
-
-    def control(self, word: int) -> State:
-        """Apply a controlword; return the new state."""
-        rising_reset = word & 0x80 and not self._last_control & 0x80
-        self._last_control = word
-        s = self.state
-        if s is State.FAULT:
-            if rising_reset:
-                self.state = State.SWITCH_ON_DISABLED
-            return self.state
-        if s is State.QUICK_STOP_ACTIVE:
-            self.state = State.SWITCH_ON_DISABLED  # option code 2: stopped, then disabled
-            return self.state
-        bits = word & 0x0F
-        if bits & 0x02 == 0:  # disable voltage
-            self.state = State.SWITCH_ON_DISABLED
-        elif bits & 0x04 == 0:  # quick stop
-            self.state = (
-                State.QUICK_STOP_ACTIVE
-                if s is State.OPERATION_ENABLED
-                else State.SWITCH_ON_DISABLED
-            )
-        elif bits & 0x07 == 0x06:  # shutdown
-            if s in (
-                State.SWITCH_ON_DISABLED,
-                State.SWITCHED_ON,
-                State.OPERATION_ENABLED,
-                State.READY_TO_SWITCH_ON,
-            ):
-                self.state = State.READY_TO_SWITCH_ON
-        elif bits == 0x07:  # switch on / disable operation
-            if s in (State.READY_TO_SWITCH_ON, State.OPERATION_ENABLED, State.SWITCHED_ON):
-                self.state = State.SWITCHED_ON
-        elif bits == 0x0F:  # enable operation (switch on first when ready)
-            if s is State.READY_TO_SWITCH_ON:
-                self.state = State.SWITCHED_ON
-            elif s is State.SWITCHED_ON and not self.refuse_enable:
-                self.state = State.OPERATION_ENABLED
-        return self.state
 
 
 def next_control(word: int, want: str, *, reset: bool = False, last: int = 0) -> int:

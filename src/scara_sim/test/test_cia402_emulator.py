@@ -8,8 +8,10 @@ NMT, SYNC, RPDOs and heartbeats.  Bounds are stated where they are checked.
 from contextlib import contextmanager
 import random
 import re
+import signal
 import socket
 import struct
+import subprocess
 import threading
 import time
 
@@ -19,7 +21,7 @@ import pytest
 from scara_model import load_model
 from scara_sim.cia402.drive_profile import State, state_of
 from scara_sim.cia402.emulator import default_eds
-from vsfuzzy_ros.processes import NodeGroup, NodeSpec
+from vsfuzzy_ros.processes import executable_path, NodeGroup, NodeSpec
 from vsfuzzy_ros.testing import fresh_domain_ids
 
 pytestmark = pytest.mark.e2e
@@ -179,11 +181,15 @@ def drives(tmp_path, *args):
             master.close()
 
 
-def stopped_log(master: Master) -> str:
-    """Stop the emulator (SIGINT) and return its output."""
+def stopped_log(master: Master, sig=signal.SIGINT) -> str:
+    """Stop the emulator with ``sig``; check it ends cleanly with its summary; return its output."""
     proc = master.group['emulator']
-    assert proc.stop() == 0, proc.tail()
-    return proc.log()
+    proc.proc.send_signal(sig)
+    assert proc.wait(timeout=20.0) == 0, proc.tail()
+    proc.stop()
+    log = proc.log()
+    assert re.search(r'stopped: \d+ SYNCs, \d+ samples, \d+ TPDOs sent, \d+ EMCY, bad frames', log)
+    return log
 
 
 def test_an_sdo_client_enables_a_drive_in_mode_10_and_its_target_torque_moves_the_joint(tmp_path):
@@ -315,7 +321,7 @@ def test_quick_stop_brakes_to_standstill_then_switch_on_disabled_and_disable_vol
             speeds = [v for v, _ in samples]
             assert all(b <= a + 0.05 for a, b in zip(speeds, speeds[1:])), speeds
         assert m.abort_code(1, 0x605A, 3) == 0x06090030  # current-limit stop: not supported
-    assert 'cut the quick-stop ramp' in stopped_log(m)
+    assert 'cut the quick-stop ramp' in stopped_log(m, signal.SIGTERM)
 
 
 def test_a_target_above_max_torque_is_clamped_with_bit_11_and_no_emcy(tmp_path):
@@ -457,3 +463,16 @@ def test_a_random_frame_flood_is_counted_and_the_drive_still_answers(tmp_path):
     bad = int(re.findall(r'bad frames (\d+)', log)[-1])
     # UDP may drop datagrams when the receiver falls behind under load: at least half counted.
     assert surely_bad > 500 and bad >= surely_bad / 2, (bad, surely_bad)
+
+
+def test_a_bus_that_cannot_be_opened_exits_2_with_one_line():
+    exe = str(executable_path('scara_sim', 'device_emulator'))
+    done = subprocess.run(
+        [exe, '--canopen', '--can-interface', 'no_such_interface', '--duration', '5'],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode == 2, done
+    assert done.stderr.strip().startswith('[device_emulator] cannot open the CAN bus')
+    assert len(done.stderr.strip().splitlines()) == 1, done.stderr

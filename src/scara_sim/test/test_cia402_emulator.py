@@ -182,7 +182,7 @@ def drives(tmp_path, *args):
 
 
 def stopped_log(master: Master, sig=signal.SIGINT) -> str:
-    """Stop the emulator with ``sig``; check it ends cleanly with its summary; return its output."""
+    """Stop the emulator with ``sig``, check it ends with its summary line; return its output."""
     proc = master.group['emulator']
     proc.proc.send_signal(sig)
     assert proc.wait(timeout=20.0) == 0, proc.tail()

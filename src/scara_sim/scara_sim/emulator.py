@@ -248,8 +248,11 @@ def main(args=None) -> int:
         description=__doc__.split('\n\n')[0],
         epilog='CiA 402 drives instead: device_emulator --canopen [--can-interface I] '
         '[--can-channel C] [--can-port P] [--node-ids ID1 ID2] [--joints J ...] [--eds FILE] '
-        '[--refuse-enable J] [--emcy-at S] [--emcy-joint J] [--emcy-code CODE] [--initial T1 T2] '
-        '[--payload-mass KG] [--payload-inertia KGM2] [--duration S] [--ready-file PATH] '
+        '[--refuse-enable J] [--emcy-at S] [--emcy-joint J] [--emcy-code CODE] [--preop-at S] '
+        '[--preop-joint J] [--silent-at S] [--silent-joint J] [--reset-at S] [--reset-joint J] '
+        '[--no-heartbeat-consumer] [--vendor-id N] [--product-code N] [--quick-stop-option N] '
+        '[--initial T1 T2] [--payload-mass KG] [--payload-inertia KGM2] [--duration S] '
+        '[--ready-file PATH] '
         '(device_emulator --canopen --help explains them)',
     )
     parser.add_argument(

@@ -476,3 +476,27 @@ def test_a_bus_that_cannot_be_opened_exits_2_with_one_line():
     assert done.returncode == 2, done
     assert done.stderr.strip().startswith('[device_emulator] cannot open the CAN bus')
     assert len(done.stderr.strip().splitlines()) == 1, done.stderr
+
+
+def test_the_pdo_configuration_written_by_sdo_is_used_from_nmt_start(tmp_path):
+    with drives(tmp_path) as m:
+        node = m.nodes[1]
+        node.tpdo.read()
+        node.rpdo.read()
+        # The mapping of a valid PDO cannot change (CiA 301: invalidate it first, sub 0 to 0).
+        assert m.abort_code(1, 0x1A01, 0x60610008, sub=3) == 0x08000022
+        node.tpdo[2].add_variable(0x6061)  # mode display in TPDO2, python-canopen's procedure
+        node.tpdo[2].save()
+        node.rpdo[1].trans_type = 255  # asynchronous: acts on arrival
+        node.rpdo[1].save()
+        assert m.read(1, 0x1A01, 0) == 3 and m.read(1, 0x1400, 2) == 255
+        m.write(1, 0x6060, 10)
+        m.start(1)
+        mark = m.mark()
+        m.rpdo(1, 0x06, 0)
+        m.wait(lambda: m.state(1) is State.READY_TO_SWITCH_ON, what='RPDO on arrival, no SYNC')
+        m.sync()
+        data, _ = m.wait_frame(0x281, mark)
+        assert len(data) == 7 and data[6] == 10  # velocity, torque, mode display
+        m.nmt(0x82, 1)  # reset communication: the EDS's PDO configuration again
+        m.wait(lambda: m.read(1, 0x1400, 2) == 1 and m.read(1, 0x1A01, 0) == 2, what='defaults')

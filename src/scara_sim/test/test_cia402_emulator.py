@@ -201,6 +201,12 @@ def test_an_sdo_client_enables_a_drive_in_mode_10_and_its_target_torque_moves_th
         with pytest.raises(canopen.SdoAbortedError) as info:
             m.nodes[1].sdo.upload(0x2000, 0)  # no such object
         assert info.value.code == 0x06020000
+        mark = m.mark()
+        m.send(0x601, b'\x40\x41\x60')  # an SDO request of 3 bytes: not answered
+        m.send(0x601, bytes(8))  # a download segment with no download going on
+        data, _ = m.wait_frame(0x581, mark)
+        assert data[0] == 0x80 and struct.unpack('<I', data[4:])[0] == 0x05040001
+        assert len(m.seen(0x581, mark)) == 1
         m.enable_by_sdo(1)
         assert m.read(1, 0x6061) == 10
         start = m.read(1, 0x6064)

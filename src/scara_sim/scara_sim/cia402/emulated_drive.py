@@ -19,6 +19,7 @@ from typing import Callable
 from canopen import LocalNode, objectdictionary
 from canopen.sdo import SdoAbortedError, SdoServer
 from canopen.sdo.constants import (
+    NO_MORE_DATA,
     REQUEST_ABORTED,
     REQUEST_BLOCK_DOWNLOAD,
     REQUEST_BLOCK_UPLOAD,
@@ -88,12 +89,18 @@ class _Pdo:
 
 
 class _GuardedSdoServer(SdoServer):
-    """python-canopen's SDO server behind a check of the frame; never raises into the bus."""
+    """
+    python-canopen's SDO server behind a check of each frame; it never raises into the bus.
+
+    It also tracks which segmented transfer is in progress (python-canopen's keeps a buffer
+    only): a segment request of the other kind, or with none in progress, aborts 0x05040001.
+    """
 
     def __init__(self, rx_cobid, tx_cobid, node, bad: Callable[[str, str], None]) -> None:
         super().__init__(rx_cobid, tx_cobid, node)
         self._bad = bad
         self._index, self._subindex = 0, 0  # what an abort names before any request
+        self._transfer: str | None = None  # 'upload' / 'download': a segmented one going on
 
     def on_request(self, can_id, data, timestamp) -> None:
         data = bytes(data)
@@ -105,24 +112,41 @@ class _GuardedSdoServer(SdoServer):
             self._bad('sdo command', f'{data[0]:#04x}')
             self.abort(ABORT.COMMAND)
             return
-        if ccs in (REQUEST_SEGMENT_UPLOAD, REQUEST_SEGMENT_DOWNLOAD) and self._buffer is None:
-            self._bad('sdo segment', 'no transfer in progress')
+        segment = _SEGMENT.get(ccs)
+        if segment is not None and segment != self._transfer:
+            self._bad('sdo segment', f'a {segment} segment with no {segment} in progress')
             self.abort(ABORT.COMMAND)
             return
-        if ccs == REQUEST_SEGMENT_DOWNLOAD and not isinstance(self._buffer, bytearray):
-            self.abort(ABORT.COMMAND)
-            return
+        if segment is None:
+            self._buffer, self._transfer = None, None  # a new request ends any transfer
         try:
             super().on_request(can_id, data, timestamp)
         except Exception as exc:  # noqa: BLE001 - a malformed request must not stop the bus
             self._bad('sdo request', f'{type(exc).__name__}: {exc}')
+            self._transfer = None
+            return
+        self._follow(ccs, data[0])
+
+    def _follow(self, ccs: int, command: int) -> None:
+        """Update which segmented transfer goes on after a request was served."""
+        if ccs in (REQUEST_UPLOAD, REQUEST_BLOCK_UPLOAD) and self._buffer is not None:
+            self._transfer = 'upload'
+        elif ccs == REQUEST_DOWNLOAD and self._buffer is not None:
+            self._transfer = 'download'
+        elif ccs == REQUEST_SEGMENT_UPLOAD and not self._buffer:
+            self._transfer = None  # the last segment went out
+        elif ccs == REQUEST_SEGMENT_DOWNLOAD and command & NO_MORE_DATA:
+            self._transfer = None
 
     def abort(self, abort_code=ABORT.GENERAL) -> None:
         if abort_code == ABORT.GENERAL:
             self._bad('sdo request', 'internal error answered with 0x08000000')
+        self._transfer = None
+        self._buffer = None
         super().abort(abort_code)
 
 
+_SEGMENT = {REQUEST_SEGMENT_UPLOAD: 'upload', REQUEST_SEGMENT_DOWNLOAD: 'download'}
 _CCS = (
     REQUEST_UPLOAD,
     REQUEST_SEGMENT_UPLOAD,

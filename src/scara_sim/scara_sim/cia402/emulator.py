@@ -163,25 +163,16 @@ class Cia402Emulator:
         self.send_lock = threading.Lock()
         self.joints = tuple(joints)
         eds = eds or str(default_eds())
-        dyn = dynamics_params(self.model, payload)
-        inertia = (dyn.p3 + 2.0 * dyn.p1, dyn.p2)  # M11 at the stretched arm, M22
-        hidden = frozenset(() if heartbeat_consumer else (HEARTBEAT_CONSUMER, ABORT_CONNECTION))
+        common = {
+            'quick_stop_option': quick_stop_option,
+            'identity': dict(identity or {}),
+            'hidden': frozenset(
+                () if heartbeat_consumer else (HEARTBEAT_CONSUMER, ABORT_CONNECTION)
+            ),
+        }
         self.drives: dict[int, EmulatedDrive] = {}  # by joint (1, 2): the drives served here
         for j in self.joints:
-            q = self.model.joints[j - 1].radians_per_count
-            rated = RATED_TORQUE_MNM[j - 1]
-            params = DriveParams(
-                rad_per_count=q,
-                rated_torque_mnm=rated,
-                peak_per_mille=int(math.ceil(self.model.torque_limits[j - 1] / (rated * 1e-6))),
-                velocity_gain=inertia[j - 1] / VELOCITY_LOOP_TIME,
-                quick_stop_decel=round(QUICK_STOP_DECEL_RAD / q),
-                slow_down_decel=round(SLOW_DOWN_DECEL_RAD / q),
-                refuse_enable=refuse_enable[j - 1],
-                quick_stop_option=quick_stop_option,
-                identity=dict(identity or {}),
-                hidden=hidden,
-            )
+            params = self._params(j, payload, refuse_enable=refuse_enable[j - 1], **common)
             self.drives[j] = EmulatedDrive(
                 node_ids[j - 1], eds, params, self._send, self._bad, self._log
             )
@@ -196,6 +187,22 @@ class Cia402Emulator:
         self.last_sync = -math.inf
         self.next_free = math.inf
         self._stop = threading.Event()
+
+    def _params(self, joint: int, payload: Payload, **options) -> DriveParams:
+        """Return what joint ``joint``'s drive knows of its motor and load (the model's)."""
+        dyn = dynamics_params(self.model, payload)
+        inertia = (dyn.p3 + 2.0 * dyn.p1, dyn.p2)[joint - 1]  # M11 of the stretched arm, M22
+        q = self.model.joints[joint - 1].radians_per_count
+        rated = RATED_TORQUE_MNM[joint - 1]
+        return DriveParams(
+            rad_per_count=q,
+            rated_torque_mnm=rated,
+            peak_per_mille=int(math.ceil(self.model.torque_limits[joint - 1] / (rated * 1e-6))),
+            velocity_gain=inertia / VELOCITY_LOOP_TIME,
+            quick_stop_decel=round(QUICK_STOP_DECEL_RAD / q),
+            slow_down_decel=round(SLOW_DOWN_DECEL_RAD / q),
+            **options,
+        )
 
     # ---- output ---------------------------------------------------------------------------------
     def _log(self, text: str) -> None:

@@ -251,6 +251,7 @@ def test_a_synchronous_rpdo_takes_effect_at_the_next_sync_and_the_last_of_two_co
         assert m.state(1) is State.OPERATION_ENABLED
         m.sync()
         assert m.state(1) is State.SWITCH_ON_DISABLED
+    assert re.search(r'RPDOs replaced before their SYNC 1,', stopped_log(m))
 
 
 def test_a_fault_reset_needs_bit_7_low_at_one_sync_and_high_at_the_next(tmp_path):
@@ -327,7 +328,8 @@ def test_quick_stop_brakes_to_standstill_then_switch_on_disabled_and_disable_vol
             speeds = [v for v, _ in samples]
             assert all(b <= a + 0.05 for a, b in zip(speeds, speeds[1:])), speeds
         assert m.abort_code(1, 0x605A, 3) == 0x06090030  # current-limit stop: not supported
-    assert 'cut the quick-stop ramp' in stopped_log(m, signal.SIGTERM)
+    log = stopped_log(m, signal.SIGTERM)
+    assert 'cut the quick-stop ramp' in log and 'quick-stop ramps cut 1' in log
 
 
 def test_a_target_above_max_torque_is_clamped_with_bit_11_and_no_emcy(tmp_path):

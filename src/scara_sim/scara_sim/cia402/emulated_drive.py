@@ -238,6 +238,7 @@ class EmulatedDrive:
         self.next_beat = math.inf
         self.beat_restart = False
         self.length_emcy_at = -math.inf
+        self.rpdos_overwritten, self.overwrite_logged_at = 0, -math.inf
         self.tpdos_sent = self.emcy_sent = 0
 
     # ---- life cycle -----------------------------------------------------------------------------
@@ -542,9 +543,21 @@ class EmulatedDrive:
                 self.emcy(PDO_LENGTH)
             return
         if pdo.synchronous:
+            if pdo.cob_id in self.pending:
+                self._overwritten(pdo, self.pending[pdo.cob_id], data[:size], now)
             self.pending[pdo.cob_id] = bytes(data[:size])  # the last one before SYNC counts
         else:
             self._apply_pdo(pdo, bytes(data[:size]))
+
+    def _overwritten(self, pdo: _Pdo, old: bytes, new: bytes, now: float) -> None:
+        """Count (and now and then log) a synchronous RPDO that replaced one not yet applied."""
+        self.rpdos_overwritten += 1
+        if now - self.overwrite_logged_at >= 5.0:
+            self.overwrite_logged_at = now
+            self.log(
+                f'drive {self.id}: RPDO {pdo.cob_id:#05x} {new.hex()} replaced {old.hex()} before '
+                f'a SYNC applied it ({self.rpdos_overwritten} so far; only the last one counts)'
+            )
 
     def _apply_pdo(self, pdo: _Pdo, data: bytes) -> None:
         offset = 0

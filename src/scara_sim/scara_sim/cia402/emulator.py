@@ -82,6 +82,16 @@ The timing model
     first SYNC takes over again at once.  Fault-injection times (``--emcy-at`` ...) are emulated
     seconds (samples x 5 ms) since the first SYNC.  Heartbeats are on the wall clock.
 
+Bad frames and a master's mistakes
+    A frame for these drives that the standard does not allow (an SDO request not of 8 bytes or
+    with an unknown command, an NMT frame not of 2 bytes or an unknown command, a SYNC of more
+    than 1 byte, an RPDO shorter than its mapping, a heartbeat not of 1 byte; a datagram on the
+    bus's port that is not a CAN frame; anything python-canopen's SDO server raises on) is
+    counted and logged once per kind at most every 5 s, never a Traceback; the count is printed
+    every 5 s when it changed and in the summary line at the end.  Two mistakes of a master are
+    counted and logged too: a synchronous RPDO replaced before a SYNC applied it, and a
+    quick-stop ramp cut by disable voltage.
+
 What is not modelled
     The current loop and the power stage (the torque is applied exactly, within the sample),
     motor and encoder faults other than the injected ones, the fault reaction option 0x605E
@@ -360,11 +370,15 @@ class Cia402Emulator:
         self._stop.set()
 
     def summary(self) -> str:
-        tpdos = sum(d.tpdos_sent for d in self.drives.values())
-        emcy = sum(d.emcy_sent for d in self.drives.values())
+        drives = self.drives.values()
+        tpdos = sum(d.tpdos_sent for d in drives)
+        emcy = sum(d.emcy_sent for d in drives)
+        overwritten = sum(d.rpdos_overwritten for d in drives)
+        cut = sum(d.sm.ramps_cut for d in drives)
         return (
             f'{self.syncs} SYNCs, {self.plant.sample} samples, {tpdos} TPDOs sent, {emcy} EMCY, '
-            f'bad frames {self.bad_frames}, send errors {self.send_errors}'
+            f'bad frames {self.bad_frames}, send errors {self.send_errors}, RPDOs replaced '
+            f'before their SYNC {overwritten}, quick-stop ramps cut {cut}'
         )
 
 

@@ -473,8 +473,12 @@ def _fault_options(parser) -> None:
         action='store_true',
         help='the drives have no 0x1016 / 0x6007 (SDO access aborts 0x06020000)',
     )
-    parser.add_argument('--vendor-id', type=_u32, default=None, help='0x1018 sub 1 instead')
-    parser.add_argument('--product-code', type=_u32, default=None, help='0x1018 sub 2 instead')
+    parser.add_argument(
+        '--vendor-id', type=_u32, default=None, help="0x1018 sub 1, instead of the EDS's 0"
+    )
+    parser.add_argument(
+        '--product-code', type=_u32, default=None, help="0x1018 sub 2, instead of the EDS's 0x402"
+    )
     parser.add_argument(
         '--quick-stop-option',
         type=_quick_stop_option,

@@ -19,6 +19,7 @@ from typing import Callable
 from canopen import LocalNode, objectdictionary
 from canopen.sdo import SdoAbortedError, SdoServer
 from canopen.sdo.constants import (
+    NO_MORE_DATA,
     REQUEST_ABORTED,
     REQUEST_BLOCK_DOWNLOAD,
     REQUEST_BLOCK_UPLOAD,
@@ -39,6 +40,7 @@ QUICK_STOP_OPTION, PROFILE_DECEL, QUICK_STOP_DECEL = 0x605A, 0x6084, 0x6085
 IDENTITY = 0x1018
 NMT_CODES = {'PRE-OPERATIONAL': 0x7F, 'OPERATIONAL': 0x05, 'STOPPED': 0x04}
 HEARTBEAT_LOST, PDO_LENGTH, ERROR_RESET = 0x8130, 0x8210, 0x0000
+EMCY_INHIBIT = 1.0  # s: at most one EMCY 0x8210 (RPDO too short) per drive in this time
 
 
 class ABORT:
@@ -87,12 +89,18 @@ class _Pdo:
 
 
 class _GuardedSdoServer(SdoServer):
-    """python-canopen's SDO server behind a check of the frame; never raises into the bus."""
+    """
+    python-canopen's SDO server behind a check of each frame; it never raises into the bus.
+
+    It also tracks which segmented transfer is in progress (python-canopen's keeps a buffer
+    only): a segment request of the other kind, or with none in progress, aborts 0x05040001.
+    """
 
     def __init__(self, rx_cobid, tx_cobid, node, bad: Callable[[str, str], None]) -> None:
         super().__init__(rx_cobid, tx_cobid, node)
         self._bad = bad
         self._index, self._subindex = 0, 0  # what an abort names before any request
+        self._transfer: str | None = None  # 'upload' / 'download': a segmented one going on
 
     def on_request(self, can_id, data, timestamp) -> None:
         data = bytes(data)
@@ -104,24 +112,41 @@ class _GuardedSdoServer(SdoServer):
             self._bad('sdo command', f'{data[0]:#04x}')
             self.abort(ABORT.COMMAND)
             return
-        if ccs in (REQUEST_SEGMENT_UPLOAD, REQUEST_SEGMENT_DOWNLOAD) and self._buffer is None:
-            self._bad('sdo segment', 'no transfer in progress')
+        segment = _SEGMENT.get(ccs)
+        if segment is not None and segment != self._transfer:
+            self._bad('sdo segment', f'a {segment} segment with no {segment} in progress')
             self.abort(ABORT.COMMAND)
             return
-        if ccs == REQUEST_SEGMENT_DOWNLOAD and not isinstance(self._buffer, bytearray):
-            self.abort(ABORT.COMMAND)
-            return
+        if segment is None:
+            self._buffer, self._transfer = None, None  # a new request ends any transfer
         try:
             super().on_request(can_id, data, timestamp)
         except Exception as exc:  # noqa: BLE001 - a malformed request must not stop the bus
             self._bad('sdo request', f'{type(exc).__name__}: {exc}')
+            self._transfer = None
+            return
+        self._follow(ccs, data[0])
+
+    def _follow(self, ccs: int, command: int) -> None:
+        """Update which segmented transfer goes on after a request was served."""
+        if ccs in (REQUEST_UPLOAD, REQUEST_BLOCK_UPLOAD) and self._buffer is not None:
+            self._transfer = 'upload'
+        elif ccs == REQUEST_DOWNLOAD and self._buffer is not None:
+            self._transfer = 'download'
+        elif ccs == REQUEST_SEGMENT_UPLOAD and not self._buffer:
+            self._transfer = None  # the last segment went out
+        elif ccs == REQUEST_SEGMENT_DOWNLOAD and command & NO_MORE_DATA:
+            self._transfer = None
 
     def abort(self, abort_code=ABORT.GENERAL) -> None:
         if abort_code == ABORT.GENERAL:
             self._bad('sdo request', 'internal error answered with 0x08000000')
+        self._transfer = None
+        self._buffer = None
         super().abort(abort_code)
 
 
+_SEGMENT = {REQUEST_SEGMENT_UPLOAD: 'upload', REQUEST_SEGMENT_DOWNLOAD: 'download'}
 _CCS = (
     REQUEST_UPLOAD,
     REQUEST_SEGMENT_UPLOAD,
@@ -212,6 +237,8 @@ class EmulatedDrive:
         self.heartbeat_lost = False
         self.next_beat = math.inf
         self.beat_restart = False
+        self.length_emcy_at = -math.inf
+        self.rpdos_overwritten, self.overwrite_logged_at = 0, -math.inf
         self.tpdos_sent = self.emcy_sent = 0
 
     # ---- life cycle -----------------------------------------------------------------------------
@@ -411,7 +438,9 @@ class EmulatedDrive:
         )
 
     def torque_actual(self) -> int:
-        """0x6077: the torque over the current sample, per mille of 0x6076."""
+        """0x6077: the torque over the current sample, per mille of 0x6076 (0: power stage off)."""
+        if self.silent or not self.sm.torque_on:
+            return 0
         rated = int(self.node.value(OD.RATED_TORQUE))
         return max(-32768, min(32767, round(self.applied / (rated * 1e-6))))
 
@@ -501,20 +530,34 @@ class EmulatedDrive:
                 self.node.sdo.on_request(can_id, data, now)
         elif can_id in self.rpdos:
             if self.nmt == 'OPERATIONAL':
-                self._on_rpdo(self.rpdos[can_id], data)
+                self._on_rpdo(self.rpdos[can_id], data, now)
         elif 0x701 <= can_id <= 0x77F and (can_id - 0x700) in self.consumer.producers:
             self._on_heartbeat(can_id - 0x700, data, now)
 
-    def _on_rpdo(self, pdo: _Pdo, data: bytes) -> None:
+    def _on_rpdo(self, pdo: _Pdo, data: bytes, now: float) -> None:
         size = sum(bits for _, _, bits in pdo.entries) // 8
         if len(data) < size:  # CiA 301: not processed, EMCY 0x8210
             self.bad('rpdo length', f'{len(data)} of {size} bytes on {pdo.cob_id:#05x}')
-            self.emcy(PDO_LENGTH)
+            if now - self.length_emcy_at >= EMCY_INHIBIT:
+                self.length_emcy_at = now
+                self.emcy(PDO_LENGTH)
             return
         if pdo.synchronous:
+            if pdo.cob_id in self.pending:
+                self._overwritten(pdo, self.pending[pdo.cob_id], data[:size], now)
             self.pending[pdo.cob_id] = bytes(data[:size])  # the last one before SYNC counts
         else:
             self._apply_pdo(pdo, bytes(data[:size]))
+
+    def _overwritten(self, pdo: _Pdo, old: bytes, new: bytes, now: float) -> None:
+        """Count (and now and then log) a synchronous RPDO that replaced one not yet applied."""
+        self.rpdos_overwritten += 1
+        if now - self.overwrite_logged_at >= 5.0:
+            self.overwrite_logged_at = now
+            self.log(
+                f'drive {self.id}: RPDO {pdo.cob_id:#05x} {new.hex()} replaced {old.hex()} before '
+                f'a SYNC applied it ({self.rpdos_overwritten} so far; only the last one counts)'
+            )
 
     def _apply_pdo(self, pdo: _Pdo, data: bytes) -> None:
         offset = 0

@@ -82,6 +82,16 @@ The timing model
     first SYNC takes over again at once.  Fault-injection times (``--emcy-at`` ...) are emulated
     seconds (samples x 5 ms) since the first SYNC.  Heartbeats are on the wall clock.
 
+Bad frames and a master's mistakes
+    A frame for these drives that the standard does not allow (an SDO request not of 8 bytes or
+    with an unknown command, an NMT frame not of 2 bytes or an unknown command, a SYNC of more
+    than 1 byte, an RPDO shorter than its mapping, a heartbeat not of 1 byte; a datagram on the
+    bus's port that is not a CAN frame; anything python-canopen's SDO server raises on) is
+    counted and logged once per kind at most every 5 s, never a Traceback; the count is printed
+    every 5 s when it changed and in the summary line at the end.  Two mistakes of a master are
+    counted and logged too: a synchronous RPDO replaced before a SYNC applied it, and a
+    quick-stop ramp cut by disable voltage.
+
 What is not modelled
     The current loop and the power stage (the torque is applied exactly, within the sample),
     motor and encoder faults other than the injected ones, the fault reaction option 0x605E
@@ -163,25 +173,16 @@ class Cia402Emulator:
         self.send_lock = threading.Lock()
         self.joints = tuple(joints)
         eds = eds or str(default_eds())
-        dyn = dynamics_params(self.model, payload)
-        inertia = (dyn.p3 + 2.0 * dyn.p1, dyn.p2)  # M11 at the stretched arm, M22
-        hidden = frozenset(() if heartbeat_consumer else (HEARTBEAT_CONSUMER, ABORT_CONNECTION))
+        common = {
+            'quick_stop_option': quick_stop_option,
+            'identity': dict(identity or {}),
+            'hidden': frozenset(
+                () if heartbeat_consumer else (HEARTBEAT_CONSUMER, ABORT_CONNECTION)
+            ),
+        }
         self.drives: dict[int, EmulatedDrive] = {}  # by joint (1, 2): the drives served here
         for j in self.joints:
-            q = self.model.joints[j - 1].radians_per_count
-            rated = RATED_TORQUE_MNM[j - 1]
-            params = DriveParams(
-                rad_per_count=q,
-                rated_torque_mnm=rated,
-                peak_per_mille=int(math.ceil(self.model.torque_limits[j - 1] / (rated * 1e-6))),
-                velocity_gain=inertia[j - 1] / VELOCITY_LOOP_TIME,
-                quick_stop_decel=round(QUICK_STOP_DECEL_RAD / q),
-                slow_down_decel=round(SLOW_DOWN_DECEL_RAD / q),
-                refuse_enable=refuse_enable[j - 1],
-                quick_stop_option=quick_stop_option,
-                identity=dict(identity or {}),
-                hidden=hidden,
-            )
+            params = self._params(j, payload, refuse_enable=refuse_enable[j - 1], **common)
             self.drives[j] = EmulatedDrive(
                 node_ids[j - 1], eds, params, self._send, self._bad, self._log
             )
@@ -196,6 +197,22 @@ class Cia402Emulator:
         self.last_sync = -math.inf
         self.next_free = math.inf
         self._stop = threading.Event()
+
+    def _params(self, joint: int, payload: Payload, **options) -> DriveParams:
+        """Return what joint ``joint``'s drive knows of its motor and load (the model's)."""
+        dyn = dynamics_params(self.model, payload)
+        inertia = (dyn.p3 + 2.0 * dyn.p1, dyn.p2)[joint - 1]  # M11 of the stretched arm, M22
+        q = self.model.joints[joint - 1].radians_per_count
+        rated = RATED_TORQUE_MNM[joint - 1]
+        return DriveParams(
+            rad_per_count=q,
+            rated_torque_mnm=rated,
+            peak_per_mille=int(math.ceil(self.model.torque_limits[joint - 1] / (rated * 1e-6))),
+            velocity_gain=inertia / VELOCITY_LOOP_TIME,
+            quick_stop_decel=round(QUICK_STOP_DECEL_RAD / q),
+            slow_down_decel=round(SLOW_DOWN_DECEL_RAD / q),
+            **options,
+        )
 
     # ---- output ---------------------------------------------------------------------------------
     def _log(self, text: str) -> None:
@@ -353,11 +370,15 @@ class Cia402Emulator:
         self._stop.set()
 
     def summary(self) -> str:
-        tpdos = sum(d.tpdos_sent for d in self.drives.values())
-        emcy = sum(d.emcy_sent for d in self.drives.values())
+        drives = self.drives.values()
+        tpdos = sum(d.tpdos_sent for d in drives)
+        emcy = sum(d.emcy_sent for d in drives)
+        overwritten = sum(d.rpdos_overwritten for d in drives)
+        cut = sum(d.sm.ramps_cut for d in drives)
         return (
             f'{self.syncs} SYNCs, {self.plant.sample} samples, {tpdos} TPDOs sent, {emcy} EMCY, '
-            f'bad frames {self.bad_frames}, send errors {self.send_errors}'
+            f'bad frames {self.bad_frames}, send errors {self.send_errors}, RPDOs replaced '
+            f'before their SYNC {overwritten}, quick-stop ramps cut {cut}'
         )
 
 
@@ -452,8 +473,12 @@ def _fault_options(parser) -> None:
         action='store_true',
         help='the drives have no 0x1016 / 0x6007 (SDO access aborts 0x06020000)',
     )
-    parser.add_argument('--vendor-id', type=_u32, default=None, help='0x1018 sub 1 instead')
-    parser.add_argument('--product-code', type=_u32, default=None, help='0x1018 sub 2 instead')
+    parser.add_argument(
+        '--vendor-id', type=_u32, default=None, help="0x1018 sub 1, instead of the EDS's 0"
+    )
+    parser.add_argument(
+        '--product-code', type=_u32, default=None, help="0x1018 sub 2, instead of the EDS's 0x402"
+    )
     parser.add_argument(
         '--quick-stop-option',
         type=_quick_stop_option,

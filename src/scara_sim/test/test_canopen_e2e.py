@@ -34,6 +34,15 @@ SOD_MASK, SOD = 0x4F, 0x40  # SWITCH ON DISABLED
 TORQUE = (5.0, 0.5)  # N m: 100 per mille of the emulator's base drive, 152 of the upper
 
 
+@pytest.fixture(autouse=True)
+def no_traceback(tmp_path):
+    """Whatever a test does to the bridge and the drives, no process logs a Traceback."""
+    yield
+    for log in tmp_path.rglob('*.log'):
+        text = log.read_text(errors='replace')
+        assert 'Traceback' not in text, f'{log.name}: {text[-3000:]}'
+
+
 def effort(msg):
     return tuple(round(e, 3) for e in msg.effort)
 
@@ -247,6 +256,29 @@ def test_a_drive_fault_is_reset_and_both_drives_enabled_again_within_2_s(tmp_pat
             assert time.monotonic() - t0 <= 2.0
             d.answer(TORQUE, 20)
             assert near(d.states[-1].effort, TORQUE)
+        finally:
+            probe.close()
+            d.close()
+
+
+def test_a_drive_that_reset_is_a_fault_and_configured_again_on_reset(tmp_path):
+    group, domain, port = canopen_group(
+        tmp_path, emulators=(('emulator', ('--reset-at', '2.0', '--reset-joint', '1')),)
+    )
+    with group:
+        d, probe = Driver(domain), SdoProbe(port)
+        try:
+            drive_and_enable(d, (0.0, 0.0), 20)
+            named = 'drive 1 (joint 1) reset (boot-up message)'
+            assert d.spin_until(lambda: named in str(d.diag[-1:]), 10.0), diagnostics(d)['faults']
+            assert not d.enable().success
+            assert d.reset().success
+            assert wait_for(lambda: 'drives configured' in group['bridge'].log().split(named)[-1],
+                            5.0)
+            assert d.spin_until(lambda: d.enable().success, 5.0)
+            d.answer((1.0, 0.1), 30)
+            assert near(d.states[-1].effort, (1.0, 0.1)), d.states[-1].effort
+            assert all(enabled(probe.power(n)[0]) for n in (1, 2))
         finally:
             probe.close()
             d.close()

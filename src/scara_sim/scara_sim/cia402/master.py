@@ -716,8 +716,6 @@ class CanopenBackend:
                     closing_since = closing_since or time.monotonic()
                     if self._stopped_safely() or time.monotonic() - closing_since > bound:
                         return
-                if self.reset_requested and any(d.booted for d in self.drives):
-                    raise Reconfigure('a drive was reset: configuring the drives again')
                 self._send_cycle(k, deadline)
             # A late drive delays this cycle (the next SYNC waits, up to ``max_wait``) rather
             # than losing the sample; a drive whose heartbeat is lost is not waited for.
@@ -734,6 +732,8 @@ class CanopenBackend:
                     bad = [d.name for d in self.drives if d.state is State.FAULT]
                     if bad and not self.reset_requested:
                         self._fault('drive', ', '.join(bad) + ' in FAULT')
+                if self.reset_requested and any(d.booted for d in self.drives):
+                    raise Reconfigure('a drive was reset: configuring the drives again')
                 if self.reset_requested and all(
                     d.state is not State.FAULT for d in self.drives
                 ):

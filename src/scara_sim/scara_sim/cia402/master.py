@@ -149,6 +149,7 @@ class _Drive:
         self.heartbeat = 0.0  # monotonic time of the last heartbeat
         self.nmt = 0x05  # the NMT state its last heartbeat said
         self.in_operational = False  # a heartbeat has said OPERATIONAL since it was started
+        self.started = 0.0  # monotonic time of its NMT start
         self.booted = False  # a boot-up message since it was configured
         self.frames = [None, None]  # (cycle, values) of TPDO1 and TPDO2
         self.conflicts = 0  # SYNCs in a row with two different frames of one of its TPDOs
@@ -419,6 +420,7 @@ class CanopenBackend:
             d.heartbeat = time.monotonic()
             d.nmt, d.booted, d.missed, d.word, d.answered = 0x05, False, 0, None, False
             d.in_operational = False  # heartbeats sent before the NMT start may still come
+            d.started = time.monotonic()
             d.commander.forget()
         self.counts['configurations'] += 1
         return units
@@ -601,6 +603,8 @@ class CanopenBackend:
                 self._fault(
                     'drive', f'{d.name} reset (boot-up message): configured again on ~/reset'
                 )
+            elif not d.in_operational and now - d.started > d.description.heartbeat_timeout + 0.1:
+                self._fault('heartbeat', f'{d.name} never said OPERATIONAL after its NMT start')
             elif silent or (d.in_operational and d.nmt != 0x05):
                 why = (
                     f'silent for more than {d.description.heartbeat_timeout * 1e3:.0f} ms'

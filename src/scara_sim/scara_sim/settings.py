@@ -6,7 +6,7 @@ import math
 from typing import Any, Mapping
 
 from scara_model import Payload, ScaraModel
-from vsfuzzy_params import packaged_parameters, ParamSpec, validate
+from vsfuzzy_params import abbreviate, packaged_parameters, ParamSpec, validate
 
 from .plant import FRAMES, ScaraPlant, SimConfig, TipForce, VELOCITY_MEASUREMENTS
 
@@ -194,7 +194,7 @@ def check_reset(
     The pose within the joint limits, the payload within the payload parameters' ranges.
     """
     if len(pose) != 2 or not all(math.isfinite(v) for v in pose):
-        raise ValueError(f'position must be two finite angles, got {list(pose)}')
+        raise ValueError(f'position must be two finite angles, got {abbreviate(pose)}')
     for j, (v, (lo, hi)) in enumerate(zip(pose, (jt.position_limits for jt in model.joints))):
         if not lo <= v <= hi:
             raise ValueError(

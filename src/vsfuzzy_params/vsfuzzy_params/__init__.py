@@ -6,6 +6,7 @@ install and test without ROS.  ``vsfuzzy_ros.params`` declares the specs on a no
 """
 
 from .spec import (
+    abbreviate,
     check_overrides,
     load_parameter_file,
     packaged_parameters,
@@ -14,9 +15,12 @@ from .spec import (
     read_yaml_file,
     STANDARD_PARAMETERS,
     validate,
+    YamlLoader,
 )
 
 __all__ = [
+    'abbreviate',
+    'YamlLoader',
     'ParamSpec',
     'ParameterError',
     'STANDARD_PARAMETERS',

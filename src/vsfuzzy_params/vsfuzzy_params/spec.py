@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 import math
 from pathlib import Path
+import re
 from typing import Any, Iterable, Mapping, Sequence
 
 import yaml
@@ -27,6 +28,8 @@ __all__ = [
     'check_overrides',
     'STANDARD_PARAMETERS',
     'MAX_PARAMETER_FILE_BYTES',
+    'abbreviate',
+    'YamlLoader',
 ]
 
 # A parameter file larger than this is refused before it is parsed: the project's own are under
@@ -37,6 +40,28 @@ MAX_PARAMETERS = 10_000  # names in one file (also bounds a tree of YAML aliases
 MAX_DEPTH = 16  # levels of nesting
 
 KINDS = ('double', 'int', 'bool', 'string', 'double_array', 'string_array')
+
+
+def abbreviate(value: Any, items: int = 4, chars: int = 60) -> str:
+    """
+    ``repr`` of a value, short enough for a one-line error.
+
+    A sequence longer than ``items`` shows its first ``items`` and its length, a string longer than
+    ``chars`` its start and its length: a refused 25 000-value array is named, not echoed.
+    """
+    if isinstance(value, (str, bytes)):
+        text = repr(value)
+        return text if len(text) <= chars else f'{text[:chars]}... ({len(value)} characters)'
+    if isinstance(value, Mapping):
+        if len(value) <= items:
+            return '{' + ', '.join(f'{k!r}: {abbreviate(v)}' for k, v in value.items()) + '}'
+        return f'a mapping of {len(value)} keys'
+    if isinstance(value, Sequence) or (hasattr(value, '__len__') and hasattr(value, 'tolist')):
+        seq = list(value)
+        head = ', '.join(abbreviate(v, items, chars) for v in seq[:items])
+        return f'[{head}]' if len(seq) <= items else f'[{head}, ...] ({len(seq)} values)'
+    text = repr(value)
+    return text if len(text) <= chars else f'{text[:chars]}... ({len(text)} characters)'
 
 
 class ParameterError(ValueError):
@@ -70,35 +95,39 @@ class ParamSpec:
             value = self._number(value, kind == 'int')
         elif kind == 'bool':
             if not isinstance(value, bool):
-                raise ParameterError(self.name, f'expected true or false, got {value!r}')
+                raise ParameterError(self.name, f'expected true or false, got {abbreviate(value)}')
         elif kind == 'string':
             if not isinstance(value, str):
-                raise ParameterError(self.name, f'expected a string, got {value!r}')
+                raise ParameterError(self.name, f'expected a string, got {abbreviate(value)}')
             if self.choices and value not in self.choices:
                 raise ParameterError(
-                    self.name, f"'{value}' is not one of {', '.join(self.choices)}"
+                    self.name, f"{abbreviate(value)} is not one of {', '.join(self.choices)}"
                 )
         else:
             if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
                 try:
                     value = list(value)
                 except TypeError:
-                    raise ParameterError(self.name, f'expected a list, got {value!r}') from None
+                    raise ParameterError(
+                        self.name, f'expected a list, got {abbreviate(value)}'
+                    ) from None
             if self.length is not None and len(value) != self.length:
                 raise ParameterError(self.name, f'expected {self.length} values, got {len(value)}')
             if kind == 'double_array':
                 value = [self._number(v, False) for v in value]
             else:
                 if not all(isinstance(v, str) for v in value):
-                    raise ParameterError(self.name, f'expected a list of strings, got {value!r}')
+                    raise ParameterError(
+                        self.name, f'expected a list of strings, got {abbreviate(value)}'
+                    )
                 value = list(value)
         return value
 
     def _number(self, value: Any, integer: bool) -> float | int:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ParameterError(self.name, f'expected a number, got {value!r}')
+            raise ParameterError(self.name, f'expected a number, got {abbreviate(value)}')
         if integer and float(value) != int(value):
-            raise ParameterError(self.name, f'expected a whole number, got {value!r}')
+            raise ParameterError(self.name, f'expected a whole number, got {abbreviate(value)}')
         value = int(value) if integer else float(value)
         if not math.isfinite(value):
             raise ParameterError(self.name, f'must be finite, got {value}')
@@ -137,12 +166,58 @@ def load_parameter_file(path: str | Path, node_name: str | None = None) -> dict[
     return flat
 
 
+class YamlLoader(getattr(yaml, 'CSafeLoader', yaml.SafeLoader)):
+    """
+    A safe YAML loader that reads numbers as YAML 1.2 and ROS's parameter files (yaml-cpp) do.
+
+    PyYAML's YAML 1.1 resolver takes ``1e9`` and ``-2E-3`` (no dot, or no sign in the exponent)
+    for strings; here they are floats, as are ``1.0e9``, ``.5`` and ``+5.``.  ``.inf`` and
+    ``.nan`` (any spelling) still read as floats so that :func:`read_yaml_file` can refuse them
+    naming their key.
+    """
+
+
+YamlLoader.yaml_implicit_resolvers = {
+    first: [(tag, rx) for tag, rx in resolvers if tag != 'tag:yaml.org,2002:float']
+    for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
+}
+YamlLoader.add_implicit_resolver(
+    'tag:yaml.org,2002:float',
+    re.compile(
+        r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+        |[-+]?(?:[0-9][0-9_]*)[eE][-+]?[0-9]+
+        |[-+]?\.[0-9][0-9_]*(?:[eE][-+]?[0-9]+)?
+        |[-+]?\.(?:inf|Inf|INF)
+        |\.(?:nan|NaN|NAN))$""",
+        re.X,
+    ),
+    list('-+0123456789.'),
+)
+
+
+def _non_finite(tree: Any, prefix: str = '') -> tuple[str, float] | None:
+    """The first (dotted key, value) of a tree whose value is an infinite or NaN float."""
+    if isinstance(tree, float) and not math.isfinite(tree):
+        return prefix or '(the document)', tree
+    items = tree.items() if isinstance(tree, Mapping) else None
+    if items is None and isinstance(tree, list):
+        items = ((f'[{i}]', v) for i, v in enumerate(tree))
+    for key, value in items or ():
+        name = f'{prefix}{key}' if str(key).startswith('[') or not prefix else f'{prefix}.{key}'
+        found = _non_finite(value, name)
+        if found:
+            return found
+    return None
+
+
 def read_yaml_file(path: str | Path, what: str = 'params-file'):
     """
     Return the YAML of a file, read within bounds; ParameterError (one line) otherwise.
 
     Refused before parsing: not a regular file (a FIFO would block, a device never end), larger
     than :data:`MAX_PARAMETER_FILE_BYTES`, not UTF-8.  ``what`` names the input in the error.
+    Numbers read as YAML 1.2 (:class:`YamlLoader`); ``.inf`` or ``.nan`` anywhere is refused
+    naming its key.
     """
     import stat
 
@@ -169,13 +244,19 @@ def read_yaml_file(path: str | Path, what: str = 'params-file'):
         raise ParameterError(
             what, f'{path} is not UTF-8 text (byte {exc.start}: {raw[exc.start]:#04x})'
         ) from None
-    loader = getattr(yaml, 'CSafeLoader', yaml.SafeLoader)
     try:
-        return yaml.load(text, Loader=loader)  # noqa: S506 - a safe loader
+        data = yaml.load(text, Loader=YamlLoader)  # noqa: S506 - a safe loader
     except yaml.YAMLError as exc:
         raise ParameterError(what, f'{path} is not valid YAML: {exc}') from exc
     except RecursionError:
         raise ParameterError(what, f'{path}: nested too deeply') from None
+    bad = _non_finite(data)
+    if bad is not None:
+        key = re.sub(r'^[^.]*\.ros__parameters\.', '', bad[0])  # a parameter file's node section
+        raise ParameterError(
+            key, f'{bad[1]} in {path} is not a finite number (.inf and .nan are refused)'
+        )
+    return data
 
 
 def packaged_parameters(package: str, filename: str) -> dict[str, Any]:

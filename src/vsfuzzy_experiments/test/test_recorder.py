@@ -2,19 +2,28 @@
 The recorder over real DDS.
 
 Nothing lost, QoS matched, clean close on signals, crash safety, and bags readable by independent
-readers (rosbags, mcap + mcap-ros2-support).
+readers (rosbags, mcap + mcap-ros2-support).  Every byte of a bag checked: chunk, data-section and
+summary CRCs the mcap package's reader validates; one flipped byte anywhere in a chunk (header,
+compressed payload) found by the reader ``play`` and ``analyse`` share and named with its chunk's
+offset; a ``metadata.yaml`` whose types disagree with the MCAP schemas refused by both (exit 3).
+Publishers of nodes not in the run (``allowed_publishers``) refused, counted and named.
 """
 
 import os
 from pathlib import Path
+import random
+import shutil
 import signal
 import subprocess
 import sys
 import textwrap
 import time
+import zlib
 
 import pytest
-from vsfuzzy_ros.processes import NodeGroup, NodeSpec
+from vsfuzzy_experiments.analyse_cli import analyse
+from vsfuzzy_experiments.bagio import iter_intact_messages, StreamCheck
+from vsfuzzy_ros.processes import executable_path, NodeGroup, NodeSpec
 from vsfuzzy_ros.testing import fresh_domain_ids
 import yaml
 
@@ -74,7 +83,7 @@ def start_publisher(tmp_path: Path, env, n: int, rate: float, keep_alive: float 
     )
 
 
-def record(tmp_path, n=2000, rate=400.0, stop=signal.SIGINT, flush=1.0):
+def record(tmp_path, n=2000, rate=400.0, stop=signal.SIGINT, flush=1.0, args=()):
     """Record the publisher's topics; returns (bag path, recorder exit code, recorder log)."""
     bag = tmp_path / 'bag'
     spec = NodeSpec(
@@ -82,7 +91,7 @@ def record(tmp_path, n=2000, rate=400.0, stop=signal.SIGINT, flush=1.0):
         'vsfuzzy_experiments',
         'record',
         {},
-        ('-o', str(bag), '--flush-interval', str(flush)),
+        ('-o', str(bag), '--flush-interval', str(flush), *args),
     )
     with NodeGroup([spec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / 'logs') as group:
         pub = start_publisher(tmp_path, group.env, n, rate)
@@ -397,3 +406,295 @@ def test_a_full_disk_ends_the_recording_with_one_line_and_keeps_what_was_written
     assert read, 'nothing of what was flushed is readable'
     assert [int(m[3].position[0]) for m in read] == list(range(len(read)))  # in order, no hole
     assert not completeness.closed or completeness.read_error
+
+
+# A publisher of a node the recorder's run does not list: JointState on joint_states, N messages
+# each time a line comes on stdin, until stdin closes.
+INTRUDER = textwrap.dedent("""
+    import sys, time, rclpy
+    from rclpy.qos import QoSProfile
+    from sensor_msgs.msg import JointState
+    n = int(sys.argv[1])
+    rclpy.init()
+    node = rclpy.create_node('intruder')
+    pub = node.create_publisher(JointState, 'joint_states', QoSProfile(depth=100))
+    deadline = time.monotonic() + 30
+    while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    print('matched', flush=True)
+    for line in sys.stdin:
+        for k in range(n):
+            pub.publish(JointState(name=['intruder'], position=[-1.0]))
+            time.sleep(0.002)
+        print('published', n, flush=True)
+    node.destroy_node()
+    rclpy.shutdown()
+""")
+
+
+def _wait_for(condition, timeout: float, what: str) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, f'no {what} within {timeout} s'
+        time.sleep(0.02)
+
+
+def test_a_publisher_not_of_the_run_is_refused_counted_and_named_in_the_bag(tmp_path):
+    """
+    allowed_publishers: a node not listed is refused; analyse reports the bag.
+
+    Alone on joint_states its 50 messages are dropped, counted exactly; beside the run's own
+    publisher (whose messages cannot be told apart from its by rclpy) the 200 of the run are
+    written, counted as mixed, never lost.
+    """
+    from vsfuzzy_experiments.runs import _iter_messages, Completeness
+
+    script = tmp_path / 'intruder.py'
+    script.write_text(INTRUDER)
+    bag = tmp_path / 'bag'
+    params = {'allowed_publishers': ['/known_publisher', '/recorder']}
+    spec = NodeSpec('recorder', 'vsfuzzy_experiments', 'record', params, ('-o', str(bag)))
+    with NodeGroup([spec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / 'logs') as group:
+        proc = group['recorder']
+        intruder = subprocess.Popen(
+            [sys.executable, str(script), '50'],
+            env=group.env,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        try:
+            assert intruder.stdout.readline().strip() == 'matched'
+            _wait_for(lambda: 'node /intruder on /joint_states' in proc.log(), 20, 'refusal')
+            intruder.stdin.write('go\n')
+            intruder.stdin.flush()
+            assert intruder.stdout.readline().strip() == 'published 50'
+            pub = start_publisher(tmp_path, group.env, 200, 400.0, keep_alive=0.5)
+            out, _ = pub.communicate(timeout=120)
+            assert 'published 200' in out, out
+        finally:
+            intruder.stdin.close()
+            intruder.wait(timeout=30)
+        os.killpg(proc.proc.pid, signal.SIGINT)
+        code = proc.wait(timeout=30)
+        log = proc.log()
+    assert code == 0, log
+    assert 'UNLISTED publishers: /joint_states: /intruder' in log, log
+    completeness = Completeness()
+    positions = [
+        m.position[0] for t, _, _, m in _iter_messages(bag, completeness) if t == '/joint_states'
+    ]
+    assert positions == [float(k) for k in range(200)]  # the run's, all; none of the intruder's
+    assert completeness.unlisted == {
+        '/joint_states': {
+            'publishers': ['/intruder (sensor_msgs/msg/JointState)'],
+            'dropped': 50,
+            'mixed': 200,
+        }
+    }
+    assert any(
+        'publishers not of this run on /joint_states: /intruder' in p
+        for p in completeness.problems()
+    )
+
+
+def test_allowed_publishers_that_are_not_node_names_are_refused_at_start(tmp_path):
+    bag = tmp_path / 'bag'
+    spec = NodeSpec(
+        'recorder',
+        'vsfuzzy_experiments',
+        'record',
+        {'allowed_publishers': ['sim']},
+        ('-o', str(bag)),
+    )
+    with NodeGroup([spec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / 'logs') as group:
+        code = group['recorder'].wait(timeout=30)
+        log = group['recorder'].log()
+    assert code == 2, log
+    assert "allowed_publishers': 'sim' is not a node name" in log, log
+    assert 'Traceback' not in log
+
+
+# ---- every byte of a bag checked ---------------------------------------------------------------
+
+SAMPLE = Path(__file__).resolve().parents[3] / 'bags' / 'sample' / 'square_200_vsfuzzy'
+
+
+def _chunks(mcap: Path) -> list[tuple[int, int, object]]:
+    """(start, end, record) of every chunk record of an MCAP file, by the mcap package's reader."""
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    out = []
+    with mcap.open('rb') as f:
+        reader = StreamReader(f, emit_chunks=True)
+        end = 8
+        for record_ in reader.records:
+            start, end = end, reader._stream.count
+            if isinstance(record_, Chunk):
+                out.append((start, end, record_))
+    return out
+
+
+@pytest.fixture(scope='module')
+def lz4_bag(tmp_path_factory) -> Path:
+    """Return a bag recorded by the recorder, lz4 chunks, flushed every 0.5 s (several chunks)."""
+    tmp = tmp_path_factory.mktemp('lz4')
+    bag, code, log = record(tmp, n=1200, rate=400.0, flush=0.5, args=('--compression', 'lz4'))
+    assert code == 0, log
+    return bag
+
+
+@pytest.mark.parametrize('compression', ['none', 'lz4', 'zstd'])
+def test_recorded_bags_are_valid_mcap_with_every_crc_for_an_independent_reader(
+    tmp_path, compression
+):
+    from mcap.reader import make_reader
+    from mcap.records import DataEnd, Footer
+    from mcap.stream_reader import StreamReader
+
+    args = ('--compression', compression)
+    bag, code, log = record(tmp_path, n=400, rate=400.0, flush=0.5, args=args)
+    assert code == 0, log
+    mcap = next(bag.glob('*.mcap'))
+    chunks = _chunks(mcap)
+    assert len(chunks) >= 2  # flushed while recording
+    for _, _, chunk in chunks:
+        assert chunk.compression == ('' if compression == 'none' else compression)
+        assert chunk.uncompressed_crc != 0
+    with mcap.open('rb') as f:  # chunk and data-section CRCs validated by the mcap package
+        records = list(StreamReader(f, validate_crcs=True).records)
+    data_end = next(r for r in records if isinstance(r, DataEnd))
+    footer = next(r for r in records if isinstance(r, Footer))
+    assert data_end.data_section_crc != 0
+    raw = mcap.read_bytes()
+    footer_at = len(raw) - 8 - 29  # the footer record (1 + 8 + 20 bytes) before the magic
+    assert footer.summary_crc == zlib.crc32(raw[footer.summary_start:footer_at + 25])
+    with mcap.open('rb') as f:
+        reader = make_reader(f, validate_crcs=True)
+        topics = [channel.topic for _, channel, _ in reader.iter_messages()]
+    assert topics.count('/joint_states') == 400
+
+
+def _flip_positions(chunks, per_chunk: int, seed: int = 27) -> list[tuple[int, int]]:
+    """
+    (chunk start, byte position) to flip: each chunk's header fields and a sample of its payload.
+
+    The header: opcode, length, start / end times, uncompressed size and CRC, compression name;
+    the payload (compressed for lz4): first, last and ``per_chunk`` random bytes.
+    """
+    rng = random.Random(seed)
+    out = []
+    for start, end, chunk in chunks:
+        payload = end - len(chunk.data)
+        header = [start, start + 1, start + 9, start + 17, start + 25, start + 33, start + 37]
+        header.append(start + 41)  # the compression string's first byte
+        body = [payload, end - 1] + [rng.randrange(payload, end) for _ in range(per_chunk)]
+        out += [(start, p) for p in header + body]
+    return out
+
+
+def _check_flipped(mcap: Path, position: int, dst: Path) -> StreamCheck:
+    data = bytearray(mcap.read_bytes())
+    data[position] ^= 0xFF
+    dst.write_bytes(bytes(data))
+    check = StreamCheck()
+    for _ in iter_intact_messages(dst, check):
+        pass
+    return check
+
+
+def test_one_flipped_byte_anywhere_in_a_recorded_chunk_is_found_and_named(lz4_bag, tmp_path):
+    """
+    Every flip of the sample is a problem naming a byte offset.
+
+    A flip inside a chunk's (compressed) records fails that chunk's CRC (or its decompression),
+    named by the chunk's offset; one that leaves the decompressed records as they were (a spare
+    bit of the lz4 frame header, a match offset to identical bytes) fails the data-section CRC.
+    """
+    mcap = next(lz4_bag.glob('*.mcap'))
+    chunks = _chunks(mcap)
+    assert len(chunks) >= 3 and all(c.compression == 'lz4' for _, _, c in chunks)
+    positions = _flip_positions(chunks, per_chunk=12)
+    chunk_named = in_payload = 0
+    for start, position in positions:
+        check = _check_flipped(mcap, position, tmp_path / 'flipped.mcap')
+        problems = check.problems()
+        assert problems, f'a flipped byte at {position} (chunk at {start}) went unnoticed'
+        assert all('Traceback' not in p for p in problems)
+        assert any('byte' in p for p in problems), problems
+        payload = [p for s, e, c in chunks if s == start for p in [e - len(c.data)]][0]
+        if position >= payload:  # inside the chunk's (compressed) records
+            named = (f'a damaged chunk at byte {start}', 'the data section (bytes 0-')
+            assert any(n in p for p in problems for n in named), problems
+            chunk_named += any(named[0] in p for p in problems)
+            in_payload += 1
+    print(f'{len(positions)} flips, {chunk_named} of {in_payload} in payloads named their chunk')
+
+
+def _play(bag: Path, tmp_path: Path) -> subprocess.CompletedProcess:
+    with NodeGroup([], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / 'logs') as group:
+        return subprocess.run(
+            [str(executable_path('vsfuzzy_experiments', 'play')), str(bag), '--rate', '50',
+             '--delay', '0'],
+            env=group.env,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+
+
+def test_play_exits_3_naming_the_chunk_of_a_flipped_payload_byte(lz4_bag, tmp_path):
+    bag = tmp_path / 'bag'
+    shutil.copytree(lz4_bag, bag)
+    mcap = next(bag.glob('*.mcap'))
+    start, end, chunk = _chunks(mcap)[1]
+    data = bytearray(mcap.read_bytes())
+    data[(end - len(chunk.data) + end) // 2] ^= 0x01  # one bit, mid-payload of the second chunk
+    mcap.write_bytes(bytes(data))
+    play = _play(bag, tmp_path)
+    assert play.returncode == 3, play.stderr
+    assert f'a damaged chunk at byte {start}' in play.stderr, play.stderr
+    assert 'Traceback' not in play.stderr
+
+
+def _swap_type(bag: Path, topic: str, new_type: str) -> str:
+    meta = bag / 'metadata.yaml'
+    info = yaml.safe_load(meta.read_text())
+    for t in info['rosbag2_bagfile_information']['topics_with_message_count']:
+        if t['topic_metadata']['name'] == topic:
+            old, t['topic_metadata']['type'] = t['topic_metadata']['type'], new_type
+    meta.write_text(yaml.safe_dump(info, sort_keys=False))
+    return old
+
+
+def test_a_metadata_yaml_with_a_swapped_type_is_refused_by_play_and_analyse(tmp_path):
+    bag = tmp_path / 'bag'
+    shutil.copytree(SAMPLE, bag)
+    old = _swap_type(bag, '/joint_states', 'geometry_msgs/msg/PointStamped')
+    assert old == 'sensor_msgs/msg/JointState'
+    expected = (
+        '/joint_states: metadata.yaml says geometry_msgs/msg/PointStamped, the MCAP schema is '
+        'sensor_msgs/msg/JointState'
+    )
+    play = _play(bag, tmp_path)
+    assert play.returncode == 3, play.stderr
+    assert expected in play.stderr and 'nothing played' in play.stderr, play.stderr
+    assert 'Traceback' not in play.stderr
+    assert analyse([bag], tmp_path / 'report', 'swapped') == 3
+
+
+def test_the_sample_bag_carries_every_crc_and_analyse_names_a_flipped_chunk(tmp_path, capsys):
+    bag = tmp_path / 'bag'
+    shutil.copytree(SAMPLE, bag)
+    mcap = next(bag.glob('*.mcap'))
+    chunks = _chunks(mcap)
+    assert all(c.uncompressed_crc and c.compression == 'zstd' for _, _, c in chunks)
+    assert analyse([bag], tmp_path / 'clean', 'clean') == 0
+    start, end, chunk = chunks[len(chunks) // 2]
+    data = bytearray(mcap.read_bytes())
+    data[end - len(chunk.data) + 100] ^= 0x10  # inside the zstd payload
+    mcap.write_bytes(bytes(data))
+    capsys.readouterr()
+    assert analyse([bag], tmp_path / 'report', 'flipped') == 3
+    assert f'a damaged chunk at byte {start}' in capsys.readouterr().out

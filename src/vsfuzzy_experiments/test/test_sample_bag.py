@@ -121,7 +121,7 @@ def _compressed_copy(dst: Path) -> Path:
     from rosbags.highlevel import AnyReader
     from vsfuzzy_experiments.bagio import BagWriter
 
-    writer = BagWriter(dst, compress=True)
+    writer = BagWriter(dst, compression='zstd')
     with AnyReader([SAMPLE]) as reader:
         for c in reader.connections:
             writer.add_topic(c.topic, c.msgtype)

@@ -497,21 +497,20 @@ def bench_loop(seconds: float) -> None:
 # ----------------------------------------------------------------------------
 
 
-def _flood_once(rate: float, seconds: float) -> tuple[int, int, int]:
-    """(sent, received, lost) of one flood into a fresh recorder."""
+def _flood_once(rate: float, seconds: float, compression: str = 'none') -> tuple[int, int, int]:
+    """(sent, received, lost) of one flood into a fresh recorder writing ``compression`` chunks."""
     import json
     import signal
     import subprocess
 
-    from vsfuzzy_ros.processes import NodeGroup
+    from vsfuzzy_ros.processes import NodeGroup, NodeSpec
     import yaml
-
-    from .experiment import recorder_spec
 
     topics = [f'/flood/t{i}' for i in range(5)]
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / 'bag'
-        spec = recorder_spec(bag, topics=tuple(topics))
+        args = ('-o', str(bag), '--compression', compression, *topics)
+        spec = NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {}, args)
         with NodeGroup([spec], domain_id=_domain(), log_dir=Path(tmp) / 'logs') as group:
             out = subprocess.run(
                 [
@@ -537,32 +536,93 @@ def _flood_once(rate: float, seconds: float) -> tuple[int, int, int]:
     return int(out.split()[1]), received, lost
 
 
+def _writer_rate(kind: str, messages: int = 100_000) -> float:
+    """
+    Messages/s through a bag writer alone, in this process: JointState CDR of 2 joints.
+
+    ``kind``: 'rosbags' (rosbags' own MCAP writer: no CRCs, uncompressed, the recorder's writer
+    before chunk CRCs) or one of the recorder's compressions (McapStorage, with every CRC).
+    """
+    from rosbags.rosbag2 import StoragePlugin, Writer
+
+    from .bagio import BagWriter, project_typestore
+
+    store = project_typestore()
+    msg = store.types['sensor_msgs/msg/JointState'](
+        header=store.types['std_msgs/msg/Header'](
+            stamp=store.types['builtin_interfaces/msg/Time'](sec=1, nanosec=2), frame_id=''
+        ),
+        name=['base', 'elbow'],
+        position=np.array([0.1, 0.2]),
+        velocity=np.array([0.3, 0.4]),
+        effort=np.array([0.5, 0.6]),
+    )
+    data = bytes(store.serialize_cdr(msg, 'sensor_msgs/msg/JointState'))
+    with tempfile.TemporaryDirectory() as tmp:
+        if kind == 'rosbags':
+            writer = Writer(Path(tmp) / 'bag', version=9, storage_plugin=StoragePlugin.MCAP)
+            writer.open()
+            conn = writer.add_connection('/j', 'sensor_msgs/msg/JointState', typestore=store)
+            t0 = time.perf_counter()
+            for k in range(messages):
+                writer.write(conn, 1_000_000 * k, data)
+            writer.close()
+        else:
+            bag = BagWriter(Path(tmp) / 'bag', compression=kind, typestore=store)
+            bag.add_topic('/j', 'sensor_msgs/msg/JointState')
+            t0 = time.perf_counter()
+            for k in range(messages):
+                bag.write('/j', 1_000_000 * k, data)
+            bag.close()
+        return messages / (time.perf_counter() - t0)
+
+
+RECORDER_WRITERS = ('rosbags', 'none', 'lz4', 'zstd')
+
+
 def bench_recorder(trials: int = 3, seconds: float = 4.0) -> None:
     print(
-        '\n== recorder: JointState on 5 topics (qos.STREAM: reliable, depth 1000), '
-        f'{seconds:.0f} s per trial, {trials} trials per rate; the publisher runs on the other '
-        'core'
+        '\n== recorder: the bag writer alone (100k JointState messages, in this process), '
+        f'{trials + 2} rounds, the writers interleaved in each; rosbags = the writer before chunk '
+        "CRCs (no CRC, uncompressed), none / lz4 / zstd = the recorder's with every CRC"
     )
-    for rate in (12_500, 25_000, 35_000, 45_000, 200_000):
-        results = [_flood_once(rate, seconds) for _ in range(trials)]
-        shares = [lost / sent * 100 for sent, _, lost in results]
-        exact = all(received + lost == sent for sent, received, lost in results)
-        row(
-            f'recorder, JointState on 5 topics at {rate:,} msg/s',
-            f'lost {float(np.median(shares)):.2f} % (median of {trials}); received + counted = '
-            f'sent: {exact}',
-            '25k msg/s without loss' if rate == 25_000 else '',
-        )
-        print(
-            f'  {rate:7d} msg/s offered: lost '
-            + ', '.join(f'{x:5.2f} %' for x in shares)
-            + f'  (median {float(np.median(shares)):5.2f} %); received + counted lost == sent: '
-            f'{exact}'
-        )
+    rates = {k: [] for k in RECORDER_WRITERS}
+    for _ in range(trials + 2):
+        for kind in RECORDER_WRITERS:
+            rates[kind].append(_writer_rate(kind))
+    base = float(np.median(rates['rosbags']))
+    for kind in RECORDER_WRITERS:
+        med = float(np.median(rates[kind]))
+        row(f'bag writer alone, {kind}', f'{med:,.0f} msg/s ({med / base * 100:.0f} % of rosbags)')
+        print(f'  {kind:8s} {med:10,.0f} msg/s (median; {med / base * 100:5.1f} % of rosbags)')
+    print(
+        '\n== recorder: JointState on 5 topics (qos.STREAM: reliable, depth 1000), '
+        f'{seconds:.0f} s per trial, {trials} trials per rate and compression, the compressions '
+        'interleaved; the publisher runs on the other core'
+    )
+    for rate in (12_500, 25_000, 35_000, 45_000):
+        results = {c: [] for c in RECORDER_WRITERS[1:]}
+        for _ in range(trials):
+            for compression in results:
+                results[compression].append(_flood_once(rate, seconds, compression))
+        for compression, runs in results.items():
+            shares = [lost / sent * 100 for sent, _, lost in runs]
+            exact = all(received + lost == sent for sent, received, lost in runs)
+            row(
+                f'recorder ({compression}), JointState on 5 topics at {rate:,} msg/s',
+                f'lost {float(np.median(shares)):.2f} % (median of {trials}); received + '
+                f'counted = sent: {exact}',
+                '25k msg/s without loss' if rate == 25_000 else '',
+            )
+            print(
+                f'  {rate:7d} msg/s offered, {compression:4s}: lost '
+                + ', '.join(f'{x:5.2f} %' for x in shares)
+                + f'  (median {float(np.median(shares)):5.2f} %); received + counted lost == '
+                f'sent: {exact}'
+            )
     print(
         '  target: 25k msg/s over 5 topics without loss (the fault campaign measured loss from '
-        '12.5k, '
-        'silently); beyond what one core records, every lost message is counted'
+        '12.5k, silently); beyond what one core records, every lost message is counted'
     )
 
 

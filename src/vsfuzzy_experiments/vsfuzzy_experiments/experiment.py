@@ -383,6 +383,7 @@ def run_over_dds(
     timeout = timeout or (60.0 + 2.0 * duration * (1.0 + (1.0 / live_rate if live_rate else 0.0)))
     t0 = time.monotonic()
     expected = expected_nodes(specs)
+    next(s for s in specs if s.name == 'recorder').params['allowed_publishers'] = sorted(expected)
     # The watch first: a stranger already on the domain is discovered while the nodes start, before
     # sample 0.
     with (

@@ -12,11 +12,14 @@ seconds from the bag's first message; ``--clock`` publishes /clock from the bag'
 to the real arm.  ``--live`` starts the live view beside it (``live_view``, Foxglove WebSocket) and
 replays into it.
 
+Each topic is published with the type its MCAP channel's schema names; a ``metadata.yaml`` that
+names another type is refused before anything is sent (exit 3, naming the topic and both types).
 Every chunk is checked (CRC) before any of its messages goes out: a damaged chunk is skipped whole,
-never sent, and the messages it cost are counted per topic from the file's statistics.  Exit
-codes, as ``analyse``: 0 every message of the bag played; 3 some could not be read (each reason
-printed in one line: damaged chunks, a file cut short, messages missing per topic); 1 the bag
-cannot be opened; 2 bad options.
+never sent, and the messages it cost are counted per topic from the file's statistics; the
+data-section and summary CRCs are checked too.  Exit codes, as ``analyse``: 0 every message of the
+bag played; 3 some could not be read (each reason printed in one line, naming the byte offset:
+damaged chunks, a chunk without a CRC, a file cut short, messages missing per topic) or the
+metadata disagrees with the MCAP; 1 the bag cannot be opened; 2 bad options.
 """
 
 from __future__ import annotations
@@ -33,7 +36,13 @@ from rclpy.utilities import remove_ros_args
 from rosgraph_msgs.msg import Clock
 from vsfuzzy_params.cli import number
 
-from .bagio import BagError, iter_intact_messages, StreamCheck
+from .bagio import (
+    BagError,
+    iter_intact_messages,
+    mcap_topic_types,
+    StreamCheck,
+    type_disagreements,
+)
 from .live_view import add_live_options
 from .record import message_class
 
@@ -67,6 +76,21 @@ def play(options: argparse.Namespace, args) -> int:
     except (AnyReaderError, ReaderError, OSError) as exc:
         print(f'error: cannot open {bag}: {exc}', file=sys.stderr)
         return 1
+    try:
+        disagree = type_disagreements(bag)
+        types = {}
+        for path in _mcap_files(bag):
+            types.update(mcap_topic_types(path))
+    except (BagError, OSError) as exc:
+        reader.close()
+        print(f'error: cannot read {bag}: {exc}', file=sys.stderr)
+        return 1
+    if disagree:
+        reader.close()
+        for line in disagree:
+            print(f'error: {bag}: {line}', file=sys.stderr)
+        print(f'error: {bag}: nothing played: the types disagree (exit 3)', file=sys.stderr)
+        return 3
     rclpy.init(args=args)
     node = rclpy.create_node('player')
     try:
@@ -85,10 +109,11 @@ def play(options: argparse.Namespace, args) -> int:
         pubs = {}
         for c in conns:
             try:
-                pubs[c.id] = node.create_publisher(message_class(c.msgtype), c.topic, _qos(c))
-            except (ImportError, AttributeError) as exc:
+                cls = message_class(types.get(c.topic, c.msgtype))
+                pubs[c.id] = node.create_publisher(cls, c.topic, _qos(c))
+            except (ImportError, AttributeError, ValueError) as exc:
                 node.get_logger().warning(
-                    f'skipping {c.topic}: type {c.msgtype} unavailable ({exc})'
+                    f'skipping {c.topic}: type {types.get(c.topic, c.msgtype)} unavailable ({exc})'
                 )
         clock_pub = node.create_publisher(Clock, '/clock', 10) if options.clock else None
         start_ns = reader.start_time + int(options.start * 1e9)
@@ -156,12 +181,17 @@ def play(options: argparse.Namespace, args) -> int:
         rclpy.try_shutdown()
 
 
-def _intact(bag: Path, check: StreamCheck):
-    """Every intact message of a bag (its .mcap files in name order), see iter_intact_messages."""
+def _mcap_files(bag: Path) -> list[Path]:
+    """Return the bag's .mcap files in name order (the bag itself when it is one)."""
     files = [bag] if bag.suffix == '.mcap' else sorted(bag.glob('*.mcap'))
     if not files:
         raise BagError(f'{bag} holds no .mcap file')
-    for path in files:
+    return files
+
+
+def _intact(bag: Path, check: StreamCheck):
+    """Every intact message of a bag (its .mcap files in name order), see iter_intact_messages."""
+    for path in _mcap_files(bag):
         yield from iter_intact_messages(path, check)
 
 

@@ -3,7 +3,8 @@ Record topics to a rosbag2 bag (metadata.yaml + .mcap), serialized, as they arri
 
     ros2 run vsfuzzy_experiments record -o bags/run1                 # the experiment's topics
     ros2 run vsfuzzy_experiments record -o bags/run1 --all           # every topic that appears
-    ros2 run vsfuzzy_experiments record -o bags/run1 joint_states /clock --compress
+    ros2 run vsfuzzy_experiments record -o bags/run1 joint_states /clock --compression zstd
+    ros2 run vsfuzzy_experiments record -o bags/run1 --ros-args -p allowed_publishers:="['/sim']"
 
 Subscriptions are raw (no deserialisation) with a QoS compatible with the topic's publishers: best
 effort when any publisher is best effort, transient local when all of them are (so latched messages
@@ -15,6 +16,13 @@ A topic has one type: an experiment topic the one of :data:`EXPERIMENT_TOPICS`, 
 one seen.  A publisher of another type on it (a stranger) is refused with a warning, never
 recorded in place of the real one, and named in the bag's ``metadata.yaml`` (custom data
 ``vsfuzzy.foreign_publishers``), so ``analyse`` and ``experiment`` report the bag as not clean.
+The parameter ``allowed_publishers`` (node names, '/namespace/name'; empty: everyone) lists the
+nodes of the recorder's run; a publisher of another node on a recorded topic (an unlisted one) is
+named in a warning and in ``metadata.yaml`` (``vsfuzzy.unlisted_publishers``): while only unlisted
+publishers publish on a topic their messages are not written, and counted; while a listed one
+publishes beside them, the messages cannot be told apart (rclpy's message info carries no publisher
+id), so they are written and counted as mixed.  Either way ``analyse`` reports the bag (exit 3).
+Chunks carry CRCs and are compressed per ``--compression``.
 A full disk ends the recording with one line naming the path and exit code 1; what was written
 stays readable.
 """
@@ -29,13 +37,14 @@ import sys
 import threading
 import time
 
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.utilities import remove_ros_args
 from vsfuzzy_params import check_overrides, ParameterError
 from vsfuzzy_ros.node import request_exit, run, StartupError
 
-from .bagio import BagError, BagWriter, qos_for_bag, SequenceGaps
+from .bagio import BagError, BagWriter, COMPRESSIONS, qos_for_bag, SequenceGaps
 
 # Every topic of an experiment (docs/architecture.md) with its type and whether it is latched;
 # relative names resolve in the recorder's namespace.  These are subscribed at once, before their
@@ -55,6 +64,8 @@ EXPERIMENT_TOPICS = {
     '/clock': ('rosgraph_msgs/msg/Clock', False),
 }
 DEPTH = 1000
+# The chunks' compression unless --compression says otherwise (scripts/bench --only recorder).
+DEFAULT_COMPRESSION = 'lz4'
 
 
 def message_class(type_name: str):
@@ -75,7 +86,7 @@ class SubscriptionDrain:
 
     BURST = 32  # messages taken from one subscription before the next one's turn
 
-    def __init__(self, node: Node, lock: threading.Lock) -> None:
+    def __init__(self, node: Node, lock: threading.RLock) -> None:
         self.node = node
         self.lock = lock
         self.callbacks: dict[object, object] = {}  # subscription -> on_message(data, info)
@@ -150,11 +161,12 @@ class Recorder(Node):
         super().__init__('recorder')
         self.options = options
         try:
-            check_overrides(getattr(self, '_parameter_overrides', {}), [])
+            check_overrides(getattr(self, '_parameter_overrides', {}), ['allowed_publishers'])
+            self.allowed = self._allowed_publishers()
         except ParameterError as exc:
             raise StartupError(str(exc)) from exc
         try:
-            self.bag = BagWriter(options.output, compress=options.compress)
+            self.bag = BagWriter(options.output, compression=options.compression)
         except (BagError, OSError) as exc:
             raise StartupError(str(exc)) from exc
         self.wanted = None if options.all else {self.resolve_topic_name(t) for t in options.topics}
@@ -163,10 +175,11 @@ class Recorder(Node):
         # topic -> {'node (type)', ...}: publishers of another type, refused
         self.foreign: dict[str, set[str]] = {}
         self._foreign_gid: dict[tuple[str, bytes], str] = {}
+        self.unlisted = UnlistedPublishers()
         self.gaps = SequenceGaps()  # messages lost on the way here, per topic
         self.reception_spans: dict[str, list[int]] = {}  # topic: [first, last] reception [ns]
         self.t0 = time.monotonic()
-        self.lock = threading.Lock()
+        self.lock = threading.RLock()  # on_message (lock held) may refresh the graph
         self.sink = Node('recorder_sink', context=self.context)  # subscriptions only; never spun
         self.drain = SubscriptionDrain(self.sink, self.lock)
         known = {self.resolve_topic_name(t): v for t, v in EXPERIMENT_TOPICS.items()}
@@ -182,6 +195,24 @@ class Recorder(Node):
             f'recording to {options.output}: '
             + ('every topic' if self.wanted is None else ', '.join(sorted(self.wanted)))
         )
+
+    def _allowed_publishers(self) -> frozenset[str]:
+        """Return the nodes whose publishers are recorded ('/ns/name'); empty: every node."""
+        desc = ParameterDescriptor(
+            name='allowed_publishers',
+            type=ParameterType.PARAMETER_STRING_ARRAY,
+            read_only=True,
+            description='nodes of this run, as /namespace/name: a publisher of any other node on '
+            'a recorded topic is refused, counted and named in the bag (empty: every node)',
+        )
+        value = self.declare_parameter('allowed_publishers', [''], desc).value
+        names = [str(n) for n in value or () if str(n)]
+        bad = [n for n in names if not n.startswith('/') or n.endswith('/') or ' ' in n]
+        if bad:
+            raise ParameterError(
+                'allowed_publishers', f'{bad[0]!r} is not a node name like /sim or /ns/sim'
+            )
+        return frozenset(names)
 
     def _flush(self) -> None:
         error = self.drain.error
@@ -234,6 +265,8 @@ class Recorder(Node):
             infos = [i for i in infos if i.topic_type == type_name]
             if not infos:
                 continue  # strangers only: wait for a publisher of the topic's own type
+            if self.allowed:
+                self._note_unlisted(topic, infos)
             # A best-effort subscription matches every publisher; a reliable one only reliable
             # publishers.  A transient-local subscription only matches transient-local publishers.
             reliable = all(i.qos_profile.reliability == ReliabilityPolicy.RELIABLE for i in infos)
@@ -278,6 +311,31 @@ class Recorder(Node):
                     f'topic records {type_name}; the bag will name it'
                 )
 
+    def _note_unlisted(self, topic: str, infos) -> None:
+        """Note which publishers on ``topic`` belong to no node of the run (allowed_publishers)."""
+        listed, fresh = 0, []
+        for info in infos:
+            node = f'{info.node_namespace.rstrip("/")}/{info.node_name}'
+            # A publisher whose node discovery does not name yet may be the run's: written.
+            if info.node_name == '_NODE_NAME_UNKNOWN_' or node in self.allowed:
+                listed += 1
+            elif self.unlisted.name(topic, f'{node} ({info.topic_type})'):
+                fresh.append(node)
+        with self.lock:
+            self.unlisted.present[topic] = (listed, len(infos) - listed)
+        for node in fresh:
+            self.get_logger().warning(
+                f'refusing a publisher of node {node} on {topic}: not a node of this run '
+                f'(allowed_publishers: {", ".join(sorted(self.allowed))}); the bag will name it'
+            )
+
+    def _own_type(self, topic: str) -> list:
+        """Return the publishers on ``topic`` of the type it records."""
+        type_name = self.types.get(topic)
+        return [
+            i for i in self.get_publishers_info_by_topic(topic) if i.topic_type == type_name
+        ]
+
     def _offered_qos(self, topic: str) -> list:
         """Return the publishers' QoS as rosbag2 records it ('offered_qos_profiles')."""
         out = []
@@ -302,8 +360,16 @@ class Recorder(Node):
         record_seq = self.gaps.record
         now = clock.now
         spans = self.reception_spans
+        unlisted = self.unlisted
 
         def on_message(data: bytes, info) -> None:
+            if topic in unlisted.present and unlisted.present[topic][1]:
+                if not unlisted.present[topic][0]:
+                    # Unlisted publishers only, as of the last look: look again before refusing
+                    # (one of the run's may have appeared since, its node not yet named).
+                    self._note_unlisted(topic, self._own_type(topic))
+                if not unlisted.admit(topic):
+                    return  # only publishers of other runs' (or users') nodes on it: not written
             if topic not in bag.topics:
                 # The first message: its publishers are known now, so record their QoS.
                 bag.add_topic(topic, type_name, self._offered_qos(topic))
@@ -339,6 +405,9 @@ class Recorder(Node):
             'vsfuzzy.reception_span_ns', json.dumps(self.reception_spans, sort_keys=True)
         )
         self.bag.set_custom_data(
+            'vsfuzzy.unlisted_publishers', json.dumps(self.unlisted.as_dict(), sort_keys=True)
+        )
+        self.bag.set_custom_data(
             'vsfuzzy.foreign_publishers',
             json.dumps({t: sorted(v) for t, v in self.foreign.items()}, sort_keys=True),
         )
@@ -365,6 +434,7 @@ class Recorder(Node):
                 if self.foreign
                 else ''
             )
+            + (f', UNLISTED publishers: {self.unlisted.text()}' if self.unlisted.names else '')
             + '\n'
             + '\n'.join(lines),
             file=sys.stderr,
@@ -373,6 +443,57 @@ class Recorder(Node):
 
     def _foreign_text(self) -> str:
         return '; '.join(f'{t}: {", ".join(sorted(v))}' for t, v in sorted(self.foreign.items()))
+
+
+class UnlistedPublishers:
+    """
+    Publishers of nodes not in the run (``allowed_publishers``), per topic, and their messages.
+
+    ``present[topic]`` = (listed, unlisted) publishers discovery sees now.  A message on a topic
+    with unlisted publishers only is theirs: dropped and counted; with both, it cannot be
+    attributed (no publisher id per message in rclpy): written and counted as mixed.
+    """
+
+    def __init__(self) -> None:
+        self.present: dict[str, tuple[int, int]] = {}
+        self.names: dict[str, set[str]] = {}  # topic -> {'node (type)', ...}
+        self.dropped: dict[str, int] = {}
+        self.mixed: dict[str, int] = {}
+
+    def name(self, topic: str, who: str) -> bool:
+        """Note an unlisted publisher; True the first time it is seen on the topic."""
+        known = self.names.setdefault(topic, set())
+        new = who not in known
+        known.add(who)
+        return new
+
+    def admit(self, topic: str) -> bool:
+        """Whether a message on ``topic`` is written; counted when unlisted publishers publish."""
+        listed, unlisted = self.present[topic]
+        if not unlisted:
+            return True
+        if not listed:
+            self.dropped[topic] = self.dropped.get(topic, 0) + 1
+            return False
+        self.mixed[topic] = self.mixed.get(topic, 0) + 1
+        return True
+
+    def as_dict(self) -> dict:
+        return {
+            t: {
+                'publishers': sorted(who),
+                'dropped': self.dropped.get(t, 0),
+                'mixed': self.mixed.get(t, 0),
+            }
+            for t, who in self.names.items()
+        }
+
+    def text(self) -> str:
+        return '; '.join(
+            f'{t}: {", ".join(v["publishers"])} ({v["dropped"]} messages dropped, {v["mixed"]} '
+            "mixed with the run's)"
+            for t, v in sorted(self.as_dict().items())
+        )
 
 
 def describe_error(exc: BaseException) -> str:
@@ -393,7 +514,16 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     )
     parser.add_argument('-o', '--output', required=True, help='bag directory to create')
     parser.add_argument('--all', action='store_true', help='record every topic that appears')
-    parser.add_argument('--compress', action='store_true', help='zstd-compress the MCAP chunks')
+    parser.add_argument(
+        '--compression',
+        choices=COMPRESSIONS,
+        default=None,
+        help=f"the MCAP chunks' compression (default {DEFAULT_COMPRESSION}); chunks always carry "
+        'CRCs',
+    )
+    parser.add_argument(
+        '--compress', action='store_true', help='zstd-compress the chunks (--compression zstd)'
+    )
     parser.add_argument(
         '--flush-interval',
         type=float,
@@ -404,6 +534,11 @@ def parse_args(argv: list[str]) -> argparse.Namespace:
     options = parser.parse_args(argv)
     if options.flush_interval <= 0:
         parser.error('--flush-interval must be > 0')
+    if options.compress and options.compression not in (None, 'zstd'):
+        parser.error(f'--compress is --compression zstd, not {options.compression}')
+    if options.compress:
+        options.compression = 'zstd'
+    options.compression = options.compression or DEFAULT_COMPRESSION
     return options
 
 

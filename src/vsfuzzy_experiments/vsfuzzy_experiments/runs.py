@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from rosbags.typesys import get_typestore, Stores
 
-from .bagio import add_types, BagError
+from .bagio import add_types, BagError, type_disagreements
 
 __all__ = ['Completeness', 'Run', 'TopicTiming', 'bag_problems', 'load_bag', 'REQUIRED_TOPICS']
 
@@ -51,7 +51,12 @@ class Completeness:
     lost: dict[str, int] = field(default_factory=dict)  # messages the recorder found lost
     # topic: ['node (type)', ...] publishers of another type the recorder refused
     foreign: dict[str, list[str]] = field(default_factory=dict)
+    # topic: {'publishers': [...], 'dropped': n, 'mixed': m}: nodes not of the run (the recorder's
+    # allowed_publishers) that published on it
+    unlisted: dict[str, dict] = field(default_factory=dict)
     samples: int = 0  # paired samples in the bag
+    # one line per topic whose metadata.yaml type is not its MCAP schema's
+    type_disagreements: list[str] = field(default_factory=list)
     # topic: (first, last) wall-clock reception [ns] per the recorder (bags it wrote)
     reception_spans: dict[str, tuple[int, int]] = field(default_factory=dict)
 
@@ -66,7 +71,8 @@ class Completeness:
                 'recorder, or a truncated file)'
             )
         if self.read_error:
-            out.append(f'the recording ends early ({self.read_error})')
+            out.append(f'the recording cannot be read whole ({self.read_error})')
+        out += [f'the types disagree on {line}' for line in self.type_disagreements]
         if self.planner_state is None:
             out.append('no planner_status recorded: the end of the run is unknown')
         elif self.planner_state != PS.STATE_DONE:
@@ -86,6 +92,12 @@ class Completeness:
             out.append(
                 f'strangers published another type on {topic}: {", ".join(who)} (refused, '
                 'not recorded)'
+            )
+        for topic, entry in sorted(self.unlisted.items()):
+            out.append(
+                f'publishers not of this run on {topic}: {", ".join(entry["publishers"])} '
+                f'({entry["dropped"]} messages refused, {entry["mixed"]} recorded while they '
+                "published beside the run's own: not attributable)"
             )
         return out
 
@@ -148,6 +160,7 @@ def _iter_messages(path: Path, completeness: Completeness):
         cause = exc
     else:
         _read_custom_data(path, completeness)
+        completeness.type_disagreements = type_disagreements(path)
     yield from _iter_mcap_stream(path, cause, completeness)
 
 
@@ -170,6 +183,15 @@ def _read_custom_data(path: Path, completeness: Completeness) -> None:
             if foreign
             else {}
         )
+        unlisted = custom.get('vsfuzzy.unlisted_publishers')
+        completeness.unlisted = {
+            str(k): {
+                'publishers': [str(x) for x in v['publishers']],
+                'dropped': int(v['dropped']),
+                'mixed': int(v['mixed']),
+            }
+            for k, v in (json.loads(unlisted) if unlisted else {}).items()
+        }
         spans = custom.get('vsfuzzy.reception_span_ns')
         completeness.reception_spans = {
             str(k): (int(v[0]), int(v[1])) for k, v in (json.loads(spans) if spans else {}).items()

@@ -135,7 +135,7 @@ def test_a_refused_array_is_named_by_its_first_values_and_its_length():
 
     assert abbreviate(list(range(25_000))) == '[0, 1, 2, 3, ...] (25000 values)'
     assert abbreviate([1.5, 2.5]) == '[1.5, 2.5]'
-    assert abbreviate('x' * 5000).endswith("... (5000 characters)")
+    assert abbreviate('x' * 5000).endswith('... (5000 characters)')
     assert len(abbreviate('x' * 5000)) < 100
     assert abbreviate({'k': [0] * 1000}) == "{'k': [0, 0, 0, 0, ...] (1000 values)}"
     spec = ParamSpec('names', 'string_array', 'joint names')
@@ -143,4 +143,3 @@ def test_a_refused_array_is_named_by_its_first_values_and_its_length():
         spec.check([0.5] * 25_000)
     assert len(str(info.value)) < 120, str(info.value)
     assert '(25000 values)' in str(info.value)
-

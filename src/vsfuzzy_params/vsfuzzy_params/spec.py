@@ -196,7 +196,7 @@ YamlLoader.add_implicit_resolver(
 
 
 def _non_finite(tree: Any, prefix: str = '') -> tuple[str, float] | None:
-    """The first (dotted key, value) of a tree whose value is an infinite or NaN float."""
+    """Return the first (dotted key, value) of a tree whose value is an infinite or NaN float."""
     if isinstance(tree, float) and not math.isfinite(tree):
         return prefix or '(the document)', tree
     items = tree.items() if isinstance(tree, Mapping) else None

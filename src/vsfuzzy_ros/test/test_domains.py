@@ -68,7 +68,7 @@ NOBODY = 65534
 
 @pytest.fixture
 def shared_dir(monkeypatch):
-    """A lock folder another user can reach (tmp_path's parents are root's, 0700)."""
+    """Return a lock folder another user can reach (tmp_path's parents are root's, 0700)."""
     import shutil
     import tempfile
 

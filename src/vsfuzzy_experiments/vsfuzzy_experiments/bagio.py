@@ -2,9 +2,9 @@
 rosbag2 bags (metadata.yaml + .mcap) written from serialized messages, read back into arrays.
 
 Writing uses ``rosbags`` for the bag (rosbag2 metadata version 9, ros2msg schemas with the same
-RIHS01 type hashes the live graph reports) and the ``mcap`` package's writer for the MCAP file, as
-rosbag2's MCAP writer writes it: chunks with their CRC-32, the data-section CRC in DataEnd, the
-summary CRC in the footer, chunks compressed with lz4 or zstd or not at all.  The project's own
+RIHS01 type hashes the live graph reports) and :class:`McapStorage` for the MCAP file: chunks with
+their CRC-32 and the summary CRC in the footer, as rosbag2's MCAP writer writes them, the
+data-section CRC in DataEnd too, chunks compressed with lz4 or zstd or not at all.  The project's own
 message types are added to the Jazzy type store from the ``.msg`` files installed with
 ``vsfuzzy_msgs``.
 
@@ -201,7 +201,7 @@ def _record(opcode: int, body: bytes) -> bytes:
 
 class McapStorage:
     """
-    rosbags' storage-writer interface: an MCAP file with every CRC, as rosbag2's writer writes it.
+    rosbags' storage-writer interface: an MCAP file with every CRC (chunks, data section, summary).
 
     Chunks of :data:`CHUNK_SIZE` bytes of records, each with the CRC-32 of its uncompressed bytes
     and compressed per ``compression`` (:data:`COMPRESSIONS`), followed by their message indexes;

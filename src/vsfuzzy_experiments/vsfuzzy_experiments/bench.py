@@ -15,8 +15,9 @@ planner     planning + validating the 400 mm/s hexagon; CPU of the planner node 
 latency     joint_states -> joint_commands through the controller node, another process
 loop        closed loop sim + controller + planner over DDS in lock-step: real-time factor,
             per-sample round trip, EventsExecutor vs SingleThreadedExecutor
-recorder    the recorder under a flood of JointState messages on 5 topics: received / lost
-            per rate (target: 25k msg/s without loss)
+recorder    the bag writer alone (rosbags' own, the recorder's with every CRC: uncompressed,
+            lz4, zstd), then the recorder under a flood of JointState messages on 5 topics
+            per rate and compression: received / lost (target: 25k msg/s without loss)
 loss        the lock-step square across two network namespaces, loss-free and with 2 % of the
             datagrams dropped both ways: real-time factors side by side, ISE identity (needs
             root)

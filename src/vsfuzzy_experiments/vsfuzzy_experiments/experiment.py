@@ -697,6 +697,7 @@ def run_on_hardware(
             {**scenario.planner, 'timing': node_timing, 'autostart': False},
         ),
     ]
+    specs[0].params['allowed_publishers'] = sorted(expected_nodes(specs))  # the recorder's
     timeout = timeout or (60.0 + 3.0 * ref.duration)
     watch = GraphWatch(domain_id, diagnostics=True)
     # Every client exists before anything moves: creating endpoints mid-run sets off discovery

@@ -4,8 +4,8 @@ rosbag2 bags (metadata.yaml + .mcap) written from serialized messages, read back
 Writing uses ``rosbags`` for the bag (rosbag2 metadata version 9, ros2msg schemas with the same
 RIHS01 type hashes the live graph reports) and :class:`McapStorage` for the MCAP file: chunks with
 their CRC-32 and the summary CRC in the footer, as rosbag2's MCAP writer writes them, the
-data-section CRC in DataEnd too, chunks compressed with lz4 or zstd or not at all.  The project's own
-message types are added to the Jazzy type store from the ``.msg`` files installed with
+data-section CRC in DataEnd too, chunks compressed with lz4 or zstd or not at all.  The project's
+own message types are added to the Jazzy type store from the ``.msg`` files installed with
 ``vsfuzzy_msgs``.
 
 Crash safety: the writer closes its current MCAP chunk and flushes the file on
@@ -556,7 +556,8 @@ def iter_intact_messages(
     byte offset, and reading goes on with the next one; the file's statistics (``check.expected``)
     tell how many messages that cost.  A chunk without a CRC (0: written unchecked) is read but
     named, since its bytes cannot be checked.  The data-section CRC (DataEnd; 0, rosbag2's
-    default, is accepted) and the summary CRC (footer) are checked too.  A file cut short (a killed writer) ends at its last complete record.
+    default, is accepted) and the summary CRC (footer) are checked too.  A file cut short (a
+    killed writer) ends at its last complete record.
     """
     import struct
 

@@ -363,6 +363,8 @@ class Recorder(Node):
         unlisted = self.unlisted
 
         def on_message(data: bytes, info) -> None:
+            if self.allowed and topic not in unlisted.present:
+                self._note_unlisted(topic, self._own_type(topic))  # before discovery's next look
             if topic in unlisted.present and unlisted.present[topic][1]:
                 if not unlisted.present[topic][0]:
                     # Unlisted publishers only, as of the last look: look again before refusing

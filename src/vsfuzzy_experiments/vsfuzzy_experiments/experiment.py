@@ -384,6 +384,7 @@ def run_over_dds(
     timeout = timeout or (60.0 + 2.0 * duration * (1.0 + (1.0 / live_rate if live_rate else 0.0)))
     t0 = time.monotonic()
     expected = expected_nodes(specs)
+    next(s for s in specs if s.name == 'recorder').params['allowed_publishers'] = sorted(expected)
     # The watch first: a stranger already on the domain is discovered while the nodes start, before
     # sample 0.
     with (
@@ -731,6 +732,7 @@ def run_on_hardware(
             {**scenario.planner, 'timing': node_timing, 'autostart': False},
         ),
     ]
+    specs[0].params['allowed_publishers'] = sorted(expected_nodes(specs))  # the recorder's
     timeout = timeout or (60.0 + 3.0 * ref.duration)
     watch = GraphWatch(domain_id, diagnostics=True)
     # Every client exists before anything moves: creating endpoints mid-run sets off discovery

@@ -49,6 +49,16 @@ from scara_model import load_model
 
 from .objective import CONSTRAINT_NAMES, Evaluator, FEEDFORWARD, PLANTS, Settings
 from .space import base_controller, controller_values, Dimension, LAWS, point_of, search_space
+from .storage import (
+    check_storage,
+    failure_reason,
+    GRACE_S,
+    Heartbeat,
+    owner,
+    reclaim,
+    storage_for,
+    StorageError,
+)
 from .trials import best_feasible, pareto_front
 
 __all__ = [
@@ -83,74 +93,6 @@ def _sampler(settings: TuneSettings, worker: int):
     if settings.sampler == 'cmaes':
         return optuna.samplers.CmaEsSampler(seed=seed)
     raise ValueError(f"sampler must be 'tpe' or 'cmaes', got '{settings.sampler}'")
-
-
-def database_url(url: str) -> str:
-    """
-    Return a storage URL with this project's PostgreSQL driver (psycopg2, pinned).
-
-    ``postgresql://`` names no driver and SQLAlchemy 2.1 picks psycopg 3 for it, which is not
-    installed; ``postgresql+DRIVER://`` is kept as given.
-    """
-    if url.startswith(('postgresql://', 'postgres://')):
-        return 'postgresql+psycopg2://' + url.split('://', 1)[1]
-    return url
-
-
-def storage_for(url: str):
-    """Return the Optuna storage: a journal file (a path), or any storage URL (sqlite:///...)."""
-    import optuna
-
-    if '://' in url:
-        return database_url(url)
-    from optuna.storages.journal import JournalFileBackend
-
-    return optuna.storages.JournalStorage(JournalFileBackend(str(url)))
-
-
-class StorageError(ValueError):
-    """A storage that cannot be used; the message is one line a user can act on."""
-
-
-def check_storage(url: str) -> None:
-    """
-    Raise StorageError (one line) unless ``url`` is a usable storage.
-
-    A journal file path whose folder can be written, or a database URL with a known scheme, an
-    installed driver and a server that answers (checked with one connection).
-    """
-    if '://' not in url:
-        folder = Path(url).expanduser().resolve().parent
-        if not folder.is_dir() or not os.access(folder, os.W_OK):
-            raise StorageError(
-                f'storage {url}: the folder {folder} does not exist or is read-only'
-            )
-        return
-    import sqlalchemy
-    from sqlalchemy.exc import ArgumentError, NoSuchModuleError, SQLAlchemyError
-
-    try:
-        engine = sqlalchemy.create_engine(database_url(url))
-    except NoSuchModuleError:
-        raise StorageError(
-            f"storage {url}: unknown database scheme '{url.split('://')[0]}' (a journal file "
-            'path, sqlite:///FILE or postgresql://USER@HOST:PORT/DB)'
-        ) from None
-    except ArgumentError as exc:
-        raise StorageError(f'storage {url}: not a database URL ({exc})') from None
-    except ImportError as exc:
-        raise StorageError(
-            f'storage {url}: its database driver is not installed ({exc.name or exc}; for '
-            'PostgreSQL: psycopg2-binary)'
-        ) from None
-    try:
-        with engine.connect():
-            pass
-    except SQLAlchemyError as exc:
-        reason = str(getattr(exc, 'orig', None) or exc).strip().splitlines()[0]
-        raise StorageError(f'storage {url}: cannot connect: {reason}') from None
-    finally:
-        engine.dispose()
 
 
 IDENTITY_KEY = 'vsfuzzy.settings'
@@ -281,104 +223,246 @@ def _counts(study) -> tuple[int, list[int]]:
     return complete, [t.number for t in trials if t.state == states.RUNNING]
 
 
-def _interrupt(signum, frame):
-    raise KeyboardInterrupt
+STOP_SIGNALS = ('SIGINT', 'SIGTERM', 'SIGHUP')
+STOP_BOUND_S = 10  # s a worker may take to end when asked (its trial told failed), then killed
+
+
+class Stopped(Exception):
+    """The command was asked to stop by a signal (SIGINT, SIGTERM, SIGHUP): exit 128 + it."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+class StorageFailure(Exception):
+    """The storage failed mid-study; the message says, on one line, what failed and why."""
+
+
+class WorkerFailure(Exception):
+    """A worker process ended with an error that is not the storage's (its Traceback printed)."""
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """Have the kernel send this process SIGTERM when its parent ends (PR_SET_PDEATHSIG)."""
+    import ctypes
+    import signal
+
+    pr_set_pdeathsig = 1
+    ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, int(signal.SIGTERM), 0, 0, 0)
+    if os.getppid() != parent_pid:  # the parent ended before the request
+        os.kill(os.getpid(), signal.SIGTERM)
+
+
+def _stop_worker_on_signals() -> None:
+    """
+    SIGINT, SIGTERM, SIGHUP end a worker: KeyboardInterrupt once (its trial told failed).
+
+    Whatever the worker then waits for, SIGALRM ends it STOP_BOUND_S later.
+    """
+    import signal
+
+    def stop(signum, frame):
+        for name in STOP_SIGNALS:
+            signal.signal(getattr(signal, name), signal.SIG_IGN)
+        signal.alarm(STOP_BOUND_S)
+        raise KeyboardInterrupt
+
+    for name in STOP_SIGNALS:
+        signal.signal(getattr(signal, name), stop)
+
+
+def _worker_process(settings, storage: str, name: str, worker: int, parent: int, errors) -> None:
+    """
+    Run a spawned worker: trials until the study is full, ended by a signal or its parent's end.
+
+    A storage failure is sent to the parent as one line (``errors``) and ends it with exit 1.
+    """
+    _stop_worker_on_signals()
+    _die_with_parent(parent)
+    try:
+        worker_main(settings, storage, name, worker)
+    except KeyboardInterrupt:
+        return
+    except Exception as exc:
+        reason = failure_reason(exc)
+        if reason is None:
+            raise
+        try:
+            errors.put(reason)
+        except OSError:
+            pass  # the parent is gone
+        raise SystemExit(1) from None
+
+
+def _tell_failed(study, trial) -> None:
+    import optuna
+
+    study.tell(trial, state=optuna.trial.TrialState.FAIL)
+
+
+def _run_trial(study, trial, objective, settings: TuneSettings) -> None:
+    """
+    Run one asked trial with its heartbeat; one beyond the N slots is told failed, not run.
+
+    Who runs it is recorded (user attribute ``worker``) after its first beat.
+    """
+    beat = Heartbeat(study, trial)
+    try:
+        trial.set_user_attr('worker', owner())
+        complete, running = _counts(study)
+        if complete + sum(1 for n in running if n < trial.number) >= settings.trials:
+            trial.set_user_attr('not_run', 'the study had its trials')
+            value = None
+        else:
+            value = objective(trial)
+    except BaseException:
+        beat.stop()
+        _tell_failed(study, trial)
+        raise
+    beat.stop()
+    if value is None:
+        _tell_failed(study, trial)
+    else:
+        study.tell(trial, value)
 
 
 def worker_main(settings: TuneSettings, storage: str, name: str, worker: int) -> None:
     """
-    One worker process: trials until the study holds exactly ``settings.trials`` complete ones.
+    One worker: trials until the study holds exactly ``settings.trials`` complete ones.
 
     A trial is asked for first (the storage numbers it atomically), then counted: one beyond the
-    N slots (another worker took the last) is marked failed without being run.  SIGINT or SIGTERM
-    mark the trial under way failed before the worker ends: none is left running.
+    N slots (another worker took the last) is marked failed without being run.  While the last
+    slots are under way elsewhere it waits, failing every HEARTBEAT_S the trials of processes
+    that are gone (:func:`vsfuzzy_tuning.storage.reclaim`).  An exception (KeyboardInterrupt too)
+    marks the trial under way failed first.
     """
-    import signal
-
-    import optuna
+    from .storage import HEARTBEAT_S
 
     os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
-    if mp.parent_process() is not None:  # a spawned worker: SIGTERM ends it as SIGINT does
-        signal.signal(signal.SIGTERM, _interrupt)
     study = make_study(settings, storage, name, worker)
     dims = space_of(settings)
-    evaluator = Evaluator(settings)
-    objective = _objective(settings, evaluator, dims)
-    fail = optuna.trial.TrialState.FAIL
-    try:
-        while True:
-            complete, running = _counts(study)
-            if complete >= settings.trials:
-                return
-            if complete + len(running) >= settings.trials:
-                time.sleep(0.2)  # the last slots are under way in other workers
-                continue
-            trial = study.ask()
-            complete, running = _counts(study)
-            if complete + sum(1 for n in running if n < trial.number) >= settings.trials:
-                trial.set_user_attr('not_run', 'the study had its trials')
-                study.tell(trial, state=fail)
-                continue
+    objective = _objective(settings, Evaluator(settings), dims)
+    next_reclaim = 0.0
+    while True:
+        complete, running = _counts(study)
+        if complete >= settings.trials:
+            return
+        if complete + len(running) >= settings.trials:  # the last slots are under way
+            if time.monotonic() >= next_reclaim:
+                reclaim(study)
+                next_reclaim = time.monotonic() + HEARTBEAT_S
+            time.sleep(0.2)
+            continue
+        _run_trial(study, study.ask(), objective, settings)
+
+
+class _Signals:
+    """
+    While active, SIGINT / SIGTERM / SIGHUP are recorded (``signum``) instead of acting.
+
+    ``raising``: the first one also raises Stopped (outside the loop that polls ``signum``);
+    later ones are only recorded, so the stop they asked for is not cut short.
+    """
+
+    def __init__(self, raising: bool = True) -> None:
+        self.signum: int | None = None
+        self.raising = raising
+        self._old: dict = {}
+
+    def _handler(self, signum, frame) -> None:
+        first = self.signum is None
+        if first:
+            self.signum = signum
+        if first and self.raising:
+            self.raising = False
+            raise Stopped(signum)
+
+    def __enter__(self) -> '_Signals':
+        import signal
+
+        for name in STOP_SIGNALS:
+            sig = getattr(signal, name)
+            self._old[sig] = signal.signal(sig, self._handler)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        import signal
+
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
+def _stop_workers(procs) -> None:
+    """SIGTERM every live worker; kill any still alive STOP_BOUND_S + 2 s later."""
+    import signal
+
+    for p in procs:
+        if p.is_alive():
+            os.kill(p.pid, signal.SIGTERM)
+    deadline = time.monotonic() + STOP_BOUND_S + 2.0
+    for p in procs:
+        p.join(timeout=max(deadline - time.monotonic(), 0.0))
+    for p in procs:
+        if p.is_alive():
+            p.kill()
+            p.join(timeout=5.0)
+
+
+def _watch(procs, errors, signals: _Signals, study, progress) -> None:
+    """Until every worker has ended: progress each second; raise at a signal or a failure."""
+    from multiprocessing.connection import wait
+
+    last = 0.0
+    while any(p.is_alive() for p in procs):
+        wait([p.sentinel for p in procs if p.is_alive()], timeout=0.25)
+        if signals.signum is not None:
+            raise Stopped(signals.signum)
+        if not errors.empty():
+            raise StorageFailure(errors.get())
+        for w, p in enumerate(procs):
+            if p.exitcode not in (None, 0):
+                raise WorkerFailure(f'worker {w} ended with exit code {p.exitcode}')
+        if progress is not None and time.monotonic() - last >= 1.0:
+            last = time.monotonic()
             try:
-                value = objective(trial)
-            except BaseException:
-                study.tell(trial, state=fail)
-                raise
-            study.tell(trial, value)
-    except KeyboardInterrupt:
-        if mp.parent_process() is None:
-            raise  # the command's own process: it says it was interrupted
-
-
-def fail_abandoned(study) -> list[int]:
-    """
-    Mark trials left RUNNING by a process that died (kill -9, a power cut) failed.
-
-    Only for a study no other process works on (a journal file of this machine): a RUNNING
-    trial of a live worker elsewhere would be cut short.
-    """
-    import optuna
-
-    numbers = _counts(study)[1]
-    for n in numbers:
-        study.tell(n, state=optuna.trial.TrialState.FAIL)
-    return numbers
+                progress(study)
+            except Exception as exc:
+                reason = failure_reason(exc)
+                if reason is None:
+                    raise
+                raise StorageFailure(reason) from None
+    if not errors.empty():
+        raise StorageFailure(errors.get())
 
 
 def run_workers(settings: TuneSettings, storage: str, name: str, progress=None) -> None:
-    """``settings.jobs`` worker processes on one study; ``progress(study)`` every second."""
-    import signal
+    """
+    ``settings.jobs`` worker processes on one study; ``progress(study)`` every second.
 
+    Stopped (a signal), StorageFailure (one line) or WorkerFailure end every worker first
+    (SIGTERM: each tells its trial failed; killed after STOP_BOUND_S).  A worker notices its
+    parent's end (PR_SET_PDEATHSIG) and ends as on SIGTERM.
+    """
     study = make_study(settings, storage, name)
-    if settings.jobs == 1:
-        worker_main(settings, storage, name, 0)
-        return
     ctx = mp.get_context('spawn')
+    errors = ctx.SimpleQueue()
     procs = [
-        ctx.Process(target=worker_main, args=(settings, storage, name, w), daemon=True)
+        ctx.Process(
+            target=_worker_process,
+            args=(settings, storage, name, w, os.getpid(), errors),
+            daemon=True,
+        )
         for w in range(settings.jobs)
     ]
-    for p in procs:
-        p.start()
-    try:
-        while any(p.is_alive() for p in procs):
-            if progress is not None:
-                progress(study)
-            time.sleep(1.0)
-    except KeyboardInterrupt:
-        # Each worker finishes its trial as failed and releases the storage's lock; only one
-        # that does not end in time is killed.
-        for p in procs:
-            if p.is_alive():
-                os.kill(p.pid, signal.SIGINT)
-        for p in procs:
-            p.join(timeout=30)
-            if p.is_alive():
-                p.terminate()
-        raise
-    finally:
-        for p in procs:
-            p.join(timeout=10)
+    with _Signals(raising=False) as signals:
+        try:
+            for p in procs:
+                p.start()
+            _watch(procs, errors, signals, study, progress)
+        except BaseException:
+            _stop_workers(procs)
+            raise
     if progress is not None:
         progress(study)
 
@@ -622,41 +706,92 @@ def main(args=None) -> int:
         print(f'error: cannot create {out}: {exc.strerror}', file=sys.stderr)
         return 2
     storage = o.storage or str(out / 'study.journal')
+    command = portable_command(sys.argv[1:] if args is None else args)
+    with _Signals():
+        try:
+            return _tune(o, settings, name, out, storage, command)
+        except Stopped as stop:
+            return _stopped(stop.signum, settings, storage, name)
+        except (StorageFailure, WorkerFailure) as exc:
+            return _failed(storage, exc)
+        except Exception as exc:
+            if failure_reason(exc) is None:
+                raise
+            return _failed(storage, exc)
+
+
+def _failed(storage: str, exc: Exception) -> int:
+    """Say on one line that the storage (or a worker) failed mid-study; return 1."""
+    if isinstance(exc, WorkerFailure):
+        print(f'\nerror: {exc}', file=sys.stderr)
+        return 1
+    reason = str(exc) if isinstance(exc, StorageFailure) else failure_reason(exc)
+    print(
+        f'\nerror: storage {storage} failed mid-study: {reason}; the finished trials are kept: '
+        'the same command resumes once it answers (and fails the trials that were under way)',
+        file=sys.stderr,
+    )
+    return 1
+
+
+def _stopped(signum: int, settings: TuneSettings, storage: str, name: str) -> int:
+    """After a signal (the workers ended): fail what they left running; return 128 + signum."""
+    import signal
+
+    try:
+        reclaim(make_study(settings, storage, name))
+    except Exception as exc:
+        if failure_reason(exc) is None:
+            raise  # the storage failing too: its trials are failed on resume
+    print(
+        f'\ninterrupted ({signal.Signals(signum).name}): the finished trials are kept in '
+        f'{storage}; the same command resumes',
+        file=sys.stderr,
+    )
+    return 128 + signum
+
+
+def _start(o, settings: TuneSettings, name: str, storage: str, dims):
+    """Check the storage, open the study (a new one: its first trials), fail what was left."""
+    check_storage(storage)
+    study = make_study(settings, storage, name)
+    if not study.trials:  # a new study: the law's defaults first, then a warm start
+        study.enqueue_trial(point_of(o.law, dims, base_controller(o.law)), skip_if_exists=True)
+        if o.warm_start is not None:
+            start = warm_start_point(o.warm_start, settings, storage, dims)
+            study.enqueue_trial(start, skip_if_exists=True)
+            print(f'warm start from {o.warm_start}: {start}', file=sys.stderr)
+    left = reclaim(study)
+    if left.failed:
+        print(
+            f'trial(s) {left.failed} were left running by a process that is gone: marked failed',
+            file=sys.stderr,
+        )
+    if left.running:
+        where = ', '.join(f'{n} ({w})' for n, w in sorted(left.running.items()))
+        print(
+            f'trial(s) {where} are under way in other processes: counted; one whose process is '
+            f'gone is failed once its heartbeat is {GRACE_S} s old',
+            file=sys.stderr,
+        )
+    return study
+
+
+def _tune(o, settings: TuneSettings, name: str, out: Path, storage: str, command: str) -> int:
+    """Run the command after its options: the workers, then the best and the report."""
     dims = space_of(settings)
     try:
-        check_storage(storage)
-        study = make_study(settings, storage, name)
-        if not study.trials:  # a new study: the law's defaults first, then a warm start
-            study.enqueue_trial(point_of(o.law, dims, base_controller(o.law)), skip_if_exists=True)
-            if o.warm_start is not None:
-                start = warm_start_point(o.warm_start, settings, storage, dims)
-                study.enqueue_trial(start, skip_if_exists=True)
-                print(f'warm start from {o.warm_start}: {start}', file=sys.stderr)
+        _start(o, settings, name, storage, dims)
     except (StorageError, StudyMismatch) as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2
-    if '://' not in storage:
-        left = fail_abandoned(study)
-        if left:
-            print(
-                f'trial(s) {left} were left running by a process that died: marked failed',
-                file=sys.stderr,
-            )
-    command = portable_command(sys.argv[1:] if args is None else args)
     print(
         f'tune {o.law}: {o.trials} trials, {o.jobs} worker(s), seed {o.seed}, {o.sampler}; study '
         f"'{name}' in {storage}",
         file=sys.stderr,
     )
     t0 = time.monotonic()
-    try:
-        run_workers(settings, storage, name, Progress(o.trials))
-    except KeyboardInterrupt:
-        print(
-            f'\ninterrupted: the finished trials are kept in {storage}; the same command resumes',
-            file=sys.stderr,
-        )
-        return 130
+    run_workers(settings, storage, name, Progress(o.trials))
     wall = time.monotonic() - t0
     study = make_study(settings, storage, name)
     best = best_feasible(study)

@@ -238,57 +238,59 @@ def test_a_study_resumed_with_another_law_is_refused_naming_both(tmp_path, capsy
 
 
 @pytest.mark.e2e
-def test_sigint_to_a_two_worker_study_leaves_no_running_trial_and_the_resume_is_exact(tmp_path):
-    import os
+@pytest.mark.parametrize('sig', ['SIGINT', 'SIGTERM', 'SIGHUP', 'SIGKILL'])
+def test_a_signal_to_tune_ends_every_worker_and_the_resume_is_exact(
+    tmp_path, tune_command, processes, sig
+):
+    """
+    A signal to ``tune`` alone (as ``kill`` sends it) mid-study, two workers on a journal.
+
+    Within 5 s no worker remains (SIGKILL: they notice their parent's end); the command exits
+    128 + N, no trial left RUNNING but by SIGKILL's; the same command then holds exactly N
+    complete trials, none RUNNING.
+    """
     import signal
     import subprocess
     import time
 
-    from vsfuzzy_ros.processes import executable_path
-
+    n = 30
     journal = tmp_path / 'study.journal'
-    command = [
-        str(executable_path('vsfuzzy_tuning', 'tune')),
-        '--law',
-        'pid',
-        '--jobs',
-        '2',
-        '--no-robust',
-        '--no-report',
-        '--out',
-        str(tmp_path),
-        '--storage',
-        str(journal),
-    ]
-    tune = subprocess.Popen([*command, '--trials', '200'], stderr=subprocess.PIPE, text=True)
-    pid_settings = TuneSettings(law='pid', trials=200, jobs=2, robust=False)
+    command = tune_command(tmp_path, '--trials', str(n), '--storage', str(journal), jobs=2)
+    tune = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
+    pid_settings = TuneSettings(law='pid', trials=n, jobs=2, robust=False)
     try:
         deadline = time.monotonic() + 120
-        while time.monotonic() < deadline:
-            time.sleep(1.0)
+        complete = 0
+        while complete < 2:
+            assert time.monotonic() < deadline and tune.poll() is None
+            time.sleep(0.2)
             if journal.exists():
                 study = make_study(pid_settings, str(journal), 'pid')
-                if sum(t.state.name == 'COMPLETE' for t in study.trials) >= 2:
-                    break
-        os.kill(tune.pid, signal.SIGINT)  # to the command only, as `kill -INT` does
-        _, err = tune.communicate(timeout=60)
+                complete = sum(t.state.name == 'COMPLETE' for t in study.trials)
+        workers = processes.children(tune.pid)
+        t0 = time.monotonic()
+        tune.send_signal(getattr(signal, sig))
+        _, err = tune.communicate(timeout=30)
+        gone_s = processes.wait_gone(workers, timeout=5.0)
+        stopped_s = time.monotonic() - t0
     finally:
         if tune.poll() is None:
             tune.kill()
-    assert tune.returncode == 130, err
+    print(f'{sig}: the workers gone {stopped_s:.2f} s after the signal')
+    assert tune.returncode in (128 + getattr(signal, sig), -signal.SIGKILL), err
+    assert 'Traceback' not in err, err
+    assert len(workers) >= 2 and gone_s <= 5.0
     study = make_study(pid_settings, str(journal), 'pid')
     states = [t.state.name for t in study.trials]
-    assert 'RUNNING' not in states, states
-    complete = states.count('COMPLETE')
+    assert states.count('COMPLETE') < n, 'the study ended before the signal: nothing tested'
+    if sig != 'SIGKILL':
+        assert 'RUNNING' not in states, states
     t0 = time.monotonic()
-    again = subprocess.run(
-        [*command, '--trials', str(complete + 2)], capture_output=True, text=True, timeout=300
-    )
-    assert again.returncode == 0, again.stderr
-    study = make_study(pid_settings, str(journal), 'pid')
-    assert [t.state.name for t in study.trials].count('COMPLETE') == complete + 2
-    assert 'left running' not in again.stderr  # nothing was abandoned
-    print(f'resume: {time.monotonic() - t0:.1f} s for 2 trials')
+    again = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0 and 'Traceback' not in again.stderr, again.stderr
+    states = [t.state.name for t in make_study(pid_settings, str(journal), 'pid').trials]
+    assert states.count('COMPLETE') == n and 'RUNNING' not in states, states
+    print(f'{sig}: resume {time.monotonic() - t0:.1f} s; {again.stderr.splitlines()[:1]}')
 
 
 def test_a_tuned_files_command_names_no_path_of_this_machine():

@@ -8,125 +8,28 @@ trials, none running, none twice; and one seeded single-worker study gives the s
 database as on a journal file.
 """
 
-import glob
 import json
-import os
-from pathlib import Path
-import shutil
 import subprocess
 import sys
 import textwrap
 
 import pytest
-from vsfuzzy_experiments.netns import namespaces_available, TwoHosts
-from vsfuzzy_ros.processes import executable_path
 
 pytestmark = pytest.mark.e2e
 
-PORT = 55432
-
-
-def postgres_bin() -> Path:
-    found = sorted(glob.glob('/usr/lib/postgresql/*/bin/initdb'))
-    assert found, 'PostgreSQL is not installed (scripts/setup installs it as root)'
-    return Path(found[-1]).parent
+@pytest.fixture
+def cluster(pg):
+    """The private server's two hosts and its database URL."""
+    return pg.hosts, pg.url
 
 
 @pytest.fixture
-def cluster(tmp_path):
-    why = namespaces_available()
-    if why:
-        pytest.skip(why)  # network namespaces and a server of our own need root
-    import tempfile
+def tune(tune_command):
+    def start(prefix, tmp_path, name, *args):
+        command = tune_command(tmp_path / name, *args, prefix=prefix)
+        return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
-    bin_dir = postgres_bin()
-    # The server runs as the postgres user: its folders must not be under pytest's (owner-only)
-    # temporary folders.
-    base = Path(tempfile.mkdtemp(prefix='vsfuzzy-pg-'))
-    os.chmod(base, 0o755)
-    data, sockets = base / 'data', base / 'sockets'
-    for folder in (data, sockets):
-        folder.mkdir()
-        shutil.chown(folder, 'postgres', 'postgres')
-    log = sockets / 'server.log'  # a folder the postgres user owns
-
-    def as_postgres(*cmd, prefix=()):
-        res = subprocess.run(
-            [*prefix, 'runuser', '-u', 'postgres', '--', *cmd],
-            capture_output=True,
-            text=True,
-            timeout=60,
-        )
-        assert res.returncode == 0, res.stderr + res.stdout
-        return res.stdout
-
-    as_postgres(str(bin_dir / 'initdb'), '-D', str(data), '--auth=trust', '-U', 'postgres')
-    with open(data / 'pg_hba.conf', 'a') as hba:  # the two test hosts' addresses
-        hba.write('host all all 10.231.0.0/16 trust\n')
-    with TwoHosts(tag=f'pg{os.getpid() % 10000}') as hosts:
-        options = (
-            f"-c listen_addresses='{hosts.a.address}' -p {PORT} -k {sockets} -c fsync=off "
-            '-c full_page_writes=off -c synchronous_commit=off'
-        )
-        as_postgres(
-            str(bin_dir / 'pg_ctl'),
-            '-D',
-            str(data),
-            '-o',
-            options,
-            '-l',
-            str(log),
-            '-w',
-            'start',
-            prefix=hosts.a.prefix,
-        )
-        try:
-            as_postgres(
-                str(bin_dir / 'createdb'),
-                '-h',
-                str(sockets),
-                '-p',
-                str(PORT),
-                'tune',
-                prefix=hosts.a.prefix,
-            )
-            yield hosts, f'postgresql://postgres@{hosts.a.address}:{PORT}/tune'
-        finally:
-            subprocess.run(
-                [
-                    *hosts.a.prefix,
-                    'runuser',
-                    '-u',
-                    'postgres',
-                    '--',
-                    str(bin_dir / 'pg_ctl'),
-                    '-D',
-                    str(data),
-                    '-m',
-                    'immediate',
-                    'stop',
-                ],
-                capture_output=True,
-                timeout=60,
-            )
-            shutil.rmtree(base, ignore_errors=True)
-
-
-def tune(prefix, tmp_path, name, *args):
-    command = [
-        *prefix,
-        str(executable_path('vsfuzzy_tuning', 'tune')),
-        '--law',
-        'pid',
-        '--jobs',
-        '1',
-        '--no-robust',
-        '--no-report',
-        '--out',
-        str(tmp_path / name),
-        *args,
-    ]
-    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return start
 
 
 # Reads a study from inside a namespace (the root namespace has no route to the hosts).
@@ -157,7 +60,7 @@ def read_study(prefix, storage, name) -> dict:
     return json.loads(res.stdout)
 
 
-def test_two_hosts_share_one_study_on_postgresql_exactly(cluster, tmp_path):
+def test_two_hosts_share_one_study_on_postgresql_exactly(cluster, tune, tmp_path):
     hosts, url = cluster
     n = 12
     import time
@@ -194,7 +97,7 @@ def test_two_hosts_share_one_study_on_postgresql_exactly(cluster, tmp_path):
         assert 'best trial' in out
 
 
-def test_the_database_and_the_journal_give_the_same_best_for_one_seed(cluster, tmp_path):
+def test_the_database_and_the_journal_give_the_same_best_for_one_seed(cluster, tune, tmp_path):
     hosts, url = cluster
     journal = tmp_path / 'study.journal'
     runs = [
@@ -232,3 +135,66 @@ def test_the_database_and_the_journal_give_the_same_best_for_one_seed(cluster, t
     on_db = read_study(hosts.a.prefix, url, 'same')['best']
     on_journal = read_study((), str(journal), 'same')['best']
     assert on_db == on_journal and on_db is not None
+
+
+@pytest.mark.parametrize('kill', ['stop -m immediate', 'SIGKILL to the postmaster'])
+def test_a_server_killed_mid_study_is_one_line_and_the_same_command_then_completes_it(
+    pg, tune_command, processes, stderr_lines, tmp_path, kill
+):
+    """
+    The issue's bounds: ``tune`` exits 1 within 30 s of the kill, with one line naming the storage.
+
+    The same command, the server started again, completes exactly N trials, none RUNNING, within
+    120 s (N = 24 PID trials take about 10 s on two idle cores, 70 s at a load of 6).
+    """
+    import time
+
+    n = 24
+    command = tune_command(
+        tmp_path / 'out',
+        '--trials',
+        str(n),
+        '--storage',
+        pg.url,
+        '--study-name',
+        'killed',
+        prefix=pg.hosts.a.prefix,
+        jobs=2,
+    )
+    run = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        states: list = []
+        while states.count('COMPLETE') < 3:
+            assert time.monotonic() < deadline and run.poll() is None, run.stderr.read()
+            time.sleep(0.5)
+            try:
+                states = read_study(pg.hosts.b.prefix, pg.url, 'killed')['states']
+            except AssertionError:
+                states = []  # the study not made yet
+        workers = [c for p in processes.children(run.pid) for c in processes.children(p[0])]
+        workers += processes.children(run.pid)
+        t_kill = time.monotonic()
+        if kill == 'stop -m immediate':
+            pg.stop_immediately()
+        else:
+            pg.kill_postmaster()
+        _, err = run.communicate(timeout=60)
+        exit_s = time.monotonic() - t_kill
+        gone_s = processes.wait_gone(workers, timeout=5.0)
+    finally:
+        if run.poll() is None:
+            run.kill()
+    print(f'{kill}: tune exited {exit_s:.1f} s after the kill, its workers gone {gone_s:.1f} s later')
+    assert run.returncode == 1 and exit_s <= 30.0, err
+    assert 'Traceback' not in err, err
+    lines = stderr_lines(err)
+    assert len(lines) == 1 and lines[0].startswith(f'error: storage {pg.url} failed'), err
+    pg.start()
+    t0 = time.monotonic()
+    again = subprocess.run(command, capture_output=True, text=True, timeout=150)
+    resume_s = time.monotonic() - t0
+    print(f'{kill}: the resume took {resume_s:.1f} s; {again.stderr.splitlines()[:2]}')
+    assert again.returncode == 0 and resume_s <= 120.0, again.stderr
+    states = read_study(pg.hosts.b.prefix, pg.url, 'killed')['states']
+    assert states.count('COMPLETE') == n and 'RUNNING' not in states, states

@@ -337,8 +337,12 @@ def worker_main(settings: TuneSettings, storage: str, name: str, worker: int) ->
     that are gone (:func:`vsfuzzy_tuning.storage.reclaim`).  An exception (KeyboardInterrupt too)
     marks the trial under way failed first.
     """
+    import warnings
+
     from .storage import HEARTBEAT_S
 
+    # The heartbeat is beaten here (storage.Heartbeat), not by Study.optimize.
+    warnings.filterwarnings('ignore', message='Heartbeat of storage is supposed to be used')
     os.environ.setdefault('OPENBLAS_NUM_THREADS', '1')
     study = make_study(settings, storage, name, worker)
     dims = space_of(settings)

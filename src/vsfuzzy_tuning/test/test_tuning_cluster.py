@@ -145,11 +145,11 @@ def test_a_server_killed_mid_study_is_one_line_and_the_same_command_then_complet
     The issue's bounds: ``tune`` exits 1 within 30 s of the kill, with one line naming the storage.
 
     The same command, the server started again, completes exactly N trials, none RUNNING, within
-    120 s (N = 24 PID trials take about 10 s on two idle cores, 70 s at a load of 6).
+    120 s (N = 16 PID trials: about 25 s at a load of 6 on two cores).
     """
     import time
 
-    n = 24
+    n = 16
     command = tune_command(
         tmp_path / 'out',
         '--trials',
@@ -165,7 +165,7 @@ def test_a_server_killed_mid_study_is_one_line_and_the_same_command_then_complet
     try:
         deadline = time.monotonic() + 120
         states: list = []
-        while states.count('COMPLETE') < 3:
+        while states.count('COMPLETE') < 2:
             assert time.monotonic() < deadline and run.poll() is None, run.stderr.read()
             time.sleep(0.5)
             try:

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 import fcntl
+import logging
 import os
 from pathlib import Path
 import socket
@@ -113,6 +114,11 @@ class FlockLock:
             self._thread_lock.release()
 
 
+def _no_retry_notes(record) -> bool:
+    """Drop Optuna's note that it retries a failed query: the failure is said once, after."""
+    return not str(record.msg).startswith('Caught an error from sqlalchemy')
+
+
 def storage_for(url: str, heartbeat: tuple[int, int] = (HEARTBEAT_S, GRACE_S)):
     """
     Return the Optuna storage: a journal file (a path), or a database URL (``sqlite:///...``).
@@ -127,6 +133,9 @@ def storage_for(url: str, heartbeat: tuple[int, int] = (HEARTBEAT_S, GRACE_S)):
     if '://' not in url:
         path = str(url)
         return optuna.storages.JournalStorage(JournalFileBackend(path, lock_obj=FlockLock(path)))
+    rdb_log = logging.getLogger('optuna.storages._rdb.storage')
+    if _no_retry_notes not in rdb_log.filters:
+        rdb_log.addFilter(_no_retry_notes)
     with warnings.catch_warnings():  # the heartbeat is an "experimental" argument
         warnings.simplefilter('ignore')
         return optuna.storages.RDBStorage(

@@ -311,3 +311,41 @@ def test_a_tuned_files_command_names_no_path_of_this_machine():
         'scripts/tune --law pid --warm-start pid-feedforward.yaml --trials 300'
     )
     assert portable_command(['--warm-start', 'fuzzy_pd']) == 'scripts/tune --warm-start fuzzy_pd'
+
+
+def test_reclaim_fails_the_trials_of_gone_processes_only(tmp_path):
+    """
+    This machine: a trial of an ended process is failed at once, one of a live process is not.
+
+    Another machine: its trial is failed once its heartbeat is older than the grace period (a
+    journal: the ``heartbeat`` attribute; a database, SQLite here: Optuna's heartbeat, 1 s beats,
+    2 s grace); a trial that never said who runs it, once it started the grace period ago.
+    """
+    import subprocess
+    import time
+
+    import optuna
+    from vsfuzzy_tuning.storage import Heartbeat, owner, reclaim, storage_for
+
+    ended = subprocess.Popen(['true'])
+    ended.wait()
+    elsewhere = {'machine': 'another-host/boot', 'pid': 1, 'start': 0}
+    for url in (str(tmp_path / 'study.journal'), f'sqlite:///{tmp_path / "study.db"}'):
+        study = optuna.create_study(storage=storage_for(url, heartbeat=(1, 2)))
+        mine, gone, remote, anonymous = (study.ask() for _ in range(4))
+        mine.set_user_attr('worker', owner())
+        gone.set_user_attr('worker', {**owner(), 'pid': ended.pid})
+        beat = Heartbeat(study, remote)
+        remote.set_user_attr('worker', elsewhere)
+        beat.stop()  # the other machine's worker is gone: its beats stop
+        t0 = time.monotonic()
+        first = reclaim(study, grace=2.0)
+        assert first.failed == [gone.number], (url, first)
+        assert set(first.running) == {mine.number, remote.number, anonymous.number}
+        while remote.number in reclaim(study, grace=2.0).running:
+            assert time.monotonic() - t0 < 20.0, f'{url}: the silent trial was never failed'
+            time.sleep(0.1)
+        assert time.monotonic() - t0 >= 1.0  # not before the grace period (2 s since the beat)
+        states = {t.number: t.state.name for t in study.trials}
+        assert states[mine.number] == 'RUNNING' and states[remote.number] == 'FAIL', states
+        assert states[anonymous.number] == 'FAIL'  # started > 2 s ago, nobody said it runs it

@@ -302,13 +302,14 @@ def _silent_for(trial, now: float) -> float:
     return now - beat if beat is not None else float('inf')
 
 
-def reclaim(study) -> Reclaimed:
+def reclaim(study, grace: float = GRACE_S) -> Reclaimed:
     """
     Fail the RUNNING trials whose process is gone; return them and the ones still under way.
 
     Gone: its process on this machine has ended (or it is of an earlier boot); a trial of another
-    machine once its heartbeat is GRACE_S old (Optuna's ``fail_stale_trials`` on a database); a
-    trial that never said who runs it once it started GRACE_S ago.
+    machine once its heartbeat is ``grace`` s old (a database: Optuna's ``fail_stale_trials``, the
+    storage's own grace period); a trial that never said who runs it once it started ``grace`` s
+    ago.
     """
     import optuna
     from optuna.exceptions import UpdateFinishedTrialError
@@ -326,7 +327,7 @@ def reclaim(study) -> Reclaimed:
         who = t.user_attrs.get('worker')
         alive = _alive_here(who) if who else None
         if who is None or (alive is None and not database):
-            gone = _silent_for(t, now) > GRACE_S
+            gone = _silent_for(t, now) > grace
         else:
             gone = alive is False
         if not gone:

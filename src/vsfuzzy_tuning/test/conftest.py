@@ -1,5 +1,5 @@
 """
-The tuner tests' shared helpers: a private PostgreSQL server in a network namespace, a tune command.
+The tuner tests' shared helpers: a private PostgreSQL server in a namespace, a tune command.
 
 ``pg`` (a fixture) is a throwaway server (its own data and socket folders, fsync off, trust auth)
 run as the postgres user in host A of two network namespaces, database ``tune``; it can be stopped
@@ -31,7 +31,7 @@ def postgres_bin() -> Path:
 
 
 class PrivatePostgres:
-    """One PostgreSQL server of a test, in a namespace host; ``url`` names its ``tune`` database."""
+    """One PostgreSQL server of a test, in a namespace host; ``url``: its ``tune`` database."""
 
     def __init__(self, hosts: TwoHosts, base: Path) -> None:
         self.hosts, self.bin = hosts, postgres_bin()
@@ -93,7 +93,7 @@ class PrivatePostgres:
 
 @pytest.fixture
 def pg(tmp_path):
-    """A private PostgreSQL server with a ``tune`` database, in host A of two namespace hosts."""
+    """Yield a private PostgreSQL server with a ``tune`` database, in host A of two hosts."""
     why = namespaces_available()
     if why:
         pytest.skip(why)  # network namespaces and a server of our own need root
@@ -139,7 +139,7 @@ def _tune_command(out: Path, *args: str, prefix=(), jobs: int = 1) -> list[str]:
 
 @pytest.fixture
 def tune_command():
-    """``tune_command(out, *args, prefix=(), jobs=1)``: the PID law (fast), nominal, no report."""
+    """Return the tests' tune command (out, *args, prefix=(), jobs=1): PID, nominal, no report."""
     return _tune_command
 
 
@@ -187,7 +187,7 @@ class Processes:
 
 @pytest.fixture
 def processes():
-    """The :class:`Processes` helpers."""
+    """Return the :class:`Processes` helpers."""
     return Processes
 
 
@@ -203,5 +203,5 @@ def error_lines(stderr: str) -> list[str]:
 
 @pytest.fixture
 def stderr_lines():
-    """``stderr_lines(text)``: a tune command's stderr besides its header and progress bar."""
+    """Return a function giving a tune command's stderr lines besides header and progress."""
     return error_lines

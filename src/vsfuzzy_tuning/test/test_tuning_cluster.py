@@ -17,9 +17,10 @@ import pytest
 
 pytestmark = pytest.mark.e2e
 
+
 @pytest.fixture
 def cluster(pg):
-    """The private server's two hosts and its database URL."""
+    """Return the private server's two hosts and its database URL."""
     return pg.hosts, pg.url
 
 
@@ -185,7 +186,7 @@ def test_a_server_killed_mid_study_is_one_line_and_the_same_command_then_complet
     finally:
         if run.poll() is None:
             run.kill()
-    print(f'{kill}: tune exited {exit_s:.1f} s after the kill, its workers gone {gone_s:.1f} s later')
+    print(f'{kill}: tune exited {exit_s:.1f} s after the kill, workers gone {gone_s:.1f} s later')
     assert run.returncode == 1 and exit_s <= 30.0, err
     assert 'Traceback' not in err, err
     lines = stderr_lines(err)

@@ -23,16 +23,21 @@ rebuilt per trial (about 2 ms) and the shape becomes the controller's ``shape.*`
 
 Optuna, TPE by default (CMA-ES selectable, single objective); seeded, so a study with a seed and
 one worker is reproducible (worker i samples with seed + i).  The study lives in an Optuna storage
-(``--storage``, default a journal file in the output folder): Ctrl-C keeps every finished trial
-(the trials under way are marked failed on the way out: none is left running), the same command
-resumes, and several machines can share one study through one storage URL (a PostgreSQL server:
-docs/tuning.md).  ``--trials N`` is exactly N complete trials in the study, with any number of
-workers.  A study remembers what it tunes — the law, the budget, the objective, the training set,
-feedforward and Pareto — and a resume that asks for anything else is refused, naming both.
+(``--storage``, default a journal file in the output folder; see vsfuzzy_tuning.storage): the
+trials run in ``--jobs`` worker processes; SIGINT, SIGTERM or SIGHUP keeps every finished trial
+(the workers tell the trials under way failed and end, any still alive 12 s later is killed: none
+is left running), a worker whose command is killed ends within a second (PR_SET_PDEATHSIG), and the
+same command resumes, failing first the trials that a process that is gone left running.  Several
+machines can share one study through one storage URL (a PostgreSQL server: docs/tuning.md).
+``--trials N`` is exactly N complete trials in the study, with any number of workers.  A study
+remembers what it tunes — the law, the budget, the objective, the training set, feedforward and
+Pareto — and a resume that asks for anything else is refused, naming both.
 
-Exit codes: 0 tuned (the best feasible trial, or the front, written); 1 no trial met the budget;
-2 bad options, an unusable storage (unknown scheme, a missing driver, an unreachable server) or a
-study made for other settings; 130 interrupted (the finished trials kept).
+Exit codes: 0 tuned (the best feasible trial, or the front, written); 1 no trial met the budget,
+or the storage failed mid-study (one line: which and why; the same command resumes once it
+answers); 2 bad options, an unusable storage (unknown scheme, a missing driver, an unreachable
+server) or a study made for other settings; 128 + N stopped by signal N (130 SIGINT, 143 SIGTERM,
+129 SIGHUP; the finished trials kept).
 """
 
 from __future__ import annotations

@@ -166,6 +166,13 @@ class Processes:
             return None
 
     @staticmethod
+    def start(pid: int) -> str:
+        """Return when a process started (clock ticks after boot), to tell a reused pid."""
+        fields = Processes._stat(pid)
+        assert fields, f'no process {pid}'
+        return fields[19]
+
+    @staticmethod
     def alive(procs: list[tuple[int, str]]) -> list[int]:
         """Return the pids of ``procs`` (from :meth:`children`) still running (not zombies)."""
         left = []

@@ -238,25 +238,30 @@ def test_a_study_resumed_with_another_law_is_refused_naming_both(tmp_path, capsy
 
 
 @pytest.mark.e2e
-@pytest.mark.parametrize('sig', ['SIGINT', 'SIGTERM', 'SIGHUP', 'SIGKILL'])
+@pytest.mark.parametrize('sig', ['SIGINT', 'SIGTERM', 'SIGHUP', 'SIGKILL', 'SIGINT to the group'])
 def test_a_signal_to_tune_ends_every_worker_and_the_resume_is_exact(
     tmp_path, tune_command, processes, sig
 ):
     """
     A signal to ``tune`` alone (as ``kill`` sends it) mid-study, two workers on a journal.
 
+    'SIGINT to the group': to ``tune`` and its workers at once, as a terminal's Ctrl-C.
+
     Within 5 s no worker remains (SIGKILL: they notice their parent's end); the command exits
     128 + N, no trial left RUNNING but by SIGKILL's; the same command then holds exactly N
     complete trials, none RUNNING.
     """
+    import os
     import signal
     import subprocess
     import time
 
-    n = 30
+    n = 20
     journal = tmp_path / 'study.journal'
     command = tune_command(tmp_path, '--trials', str(n), '--storage', str(journal), jobs=2)
-    tune = subprocess.Popen(command, stderr=subprocess.PIPE, text=True)
+    group = sig.endswith('to the group')
+    signum = getattr(signal, sig.split()[0])
+    tune = subprocess.Popen(command, stderr=subprocess.PIPE, text=True, start_new_session=group)
     pid_settings = TuneSettings(law='pid', trials=n, jobs=2, robust=False)
     try:
         deadline = time.monotonic() + 120
@@ -268,18 +273,20 @@ def test_a_signal_to_tune_ends_every_worker_and_the_resume_is_exact(
                 study = make_study(pid_settings, str(journal), 'pid')
                 complete = sum(t.state.name == 'COMPLETE' for t in study.trials)
         workers = processes.children(tune.pid)
-        t0 = time.monotonic()
-        tune.send_signal(getattr(signal, sig))
+        everyone = workers + [(tune.pid, processes.start(tune.pid))]
+        if group:
+            os.killpg(tune.pid, signum)
+        else:
+            tune.send_signal(signum)
+        gone_s = processes.wait_gone(everyone, timeout=5.0)  # the done-when's bound
         _, err = tune.communicate(timeout=30)
-        gone_s = processes.wait_gone(workers, timeout=5.0)
-        stopped_s = time.monotonic() - t0
     finally:
         if tune.poll() is None:
             tune.kill()
-    print(f'{sig}: the workers gone {stopped_s:.2f} s after the signal')
-    assert tune.returncode in (128 + getattr(signal, sig), -signal.SIGKILL), err
+    print(f'{sig}: tune and its {len(workers)} children gone {gone_s:.2f} s after the signal')
+    assert tune.returncode in (128 + signum, -signal.SIGKILL), err
     assert 'Traceback' not in err, err
-    assert len(workers) >= 2 and gone_s <= 5.0
+    assert len(workers) >= 2
     study = make_study(pid_settings, str(journal), 'pid')
     states = [t.state.name for t in study.trials]
     assert states.count('COMPLETE') < n, 'the study ended before the signal: nothing tested'

@@ -136,14 +136,22 @@ def storage_for(url: str, heartbeat: tuple[int, int] = (HEARTBEAT_S, GRACE_S)):
     rdb_log = logging.getLogger('optuna.storages._rdb.storage')
     if _no_retry_notes not in rdb_log.filters:
         rdb_log.addFilter(_no_retry_notes)
-    with warnings.catch_warnings():  # the heartbeat is an "experimental" argument
-        warnings.simplefilter('ignore')
-        return optuna.storages.RDBStorage(
-            database_url(url),
-            engine_kwargs=engine_kwargs(url),
-            heartbeat_interval=heartbeat[0],
-            grace_period=heartbeat[1],
-        )
+    from sqlalchemy.exc import IntegrityError
+
+    for attempt in range(3):
+        try:
+            with warnings.catch_warnings():  # the heartbeat is an "experimental" argument
+                warnings.simplefilter('ignore')
+                return optuna.storages.RDBStorage(
+                    database_url(url),
+                    engine_kwargs=engine_kwargs(url),
+                    heartbeat_interval=heartbeat[0],
+                    grace_period=heartbeat[1],
+                )
+        except IntegrityError:  # another process made the tables at the same moment
+            if attempt == 2:
+                raise
+            time.sleep(0.5)
 
 
 def check_storage(url: str) -> None:
@@ -275,7 +283,7 @@ class Heartbeat:
     def stop(self) -> None:
         """End the beats (before the trial is told)."""
         self._stop.set()
-        self._thread.join(timeout=HEARTBEAT_S + 15.0)
+        self._thread.join(timeout=2.0)  # a beat stuck on a dead server is not waited for
 
 
 @dataclass

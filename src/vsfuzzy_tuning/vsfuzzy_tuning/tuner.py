@@ -282,13 +282,15 @@ def _worker_process(settings, storage: str, name: str, worker: int, parent: int,
     Run a spawned worker: trials until the study is full, ended by a signal or its parent's end.
 
     A storage failure is sent to the parent as one line (``errors``) and ends it with exit 1.
+    Once stopped (its trial told, every write of the storage made) it ends at once, without the
+    interpreter's clean-up.
     """
     _stop_worker_on_signals()
     _die_with_parent(parent)
     try:
         worker_main(settings, storage, name, worker)
     except KeyboardInterrupt:
-        return
+        _end_now(0)
     except Exception as exc:
         reason = failure_reason(exc)
         if reason is None:
@@ -297,7 +299,12 @@ def _worker_process(settings, storage: str, name: str, worker: int, parent: int,
             errors.put(reason)
         except OSError:
             pass  # the parent is gone
-        raise SystemExit(1) from None
+        _end_now(1)
+
+
+def _end_now(code: int) -> None:
+    sys.stderr.flush()
+    os._exit(code)
 
 
 def _tell_failed(study, trial) -> None:
@@ -441,6 +448,8 @@ def _watch(procs, errors, signals: _Signals, study, progress) -> None:
                 if reason is None:
                     raise
                 raise StorageFailure(reason) from None
+    if signals.signum is not None:  # the workers had it too (a terminal's Ctrl-C, its hang-up)
+        raise Stopped(signals.signum)
     if not errors.empty():
         raise StorageFailure(errors.get())
 
@@ -716,14 +725,17 @@ def main(args=None) -> int:
         return 2
     storage = o.storage or str(out / 'study.journal')
     command = portable_command(sys.argv[1:] if args is None else args)
-    with _Signals():
+    with _Signals() as signals:
         try:
             return _tune(o, settings, name, out, storage, command)
         except Stopped as stop:
+            signals.raising = False  # a second signal does not cut the stop short
             return _stopped(stop.signum, settings, storage, name)
         except (StorageFailure, WorkerFailure) as exc:
+            signals.raising = False
             return _failed(storage, exc)
         except Exception as exc:
+            signals.raising = False
             if failure_reason(exc) is None:
                 raise
             return _failed(storage, exc)
@@ -736,7 +748,7 @@ def _failed(storage: str, exc: Exception) -> int:
         return 1
     reason = str(exc) if isinstance(exc, StorageFailure) else failure_reason(exc)
     print(
-        f'\nerror: storage {storage} failed mid-study: {reason}; the finished trials are kept: '
+        f'\nerror: storage {storage} failed: {reason}; the finished trials are kept: '
         'the same command resumes once it answers (and fails the trials that were under way)',
         file=sys.stderr,
     )

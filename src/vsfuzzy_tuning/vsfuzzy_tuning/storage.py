@@ -22,6 +22,7 @@ from pathlib import Path
 import socket
 import threading
 import time
+import warnings
 
 __all__ = [
     'HEARTBEAT_S',
@@ -125,8 +126,6 @@ def storage_for(url: str, heartbeat: tuple[int, int] = (HEARTBEAT_S, GRACE_S)):
 
     ``heartbeat``: (interval, grace period) in s of a database storage's trial heartbeat.
     """
-    import warnings
-
     import optuna
     from optuna.storages.journal import JournalFileBackend
 
@@ -321,8 +320,6 @@ def reclaim(study, grace: float = GRACE_S) -> Reclaimed:
     """
     import optuna
     from optuna.exceptions import UpdateFinishedTrialError
-
-    import warnings
 
     database = is_database(study)
     if database:

@@ -26,9 +26,10 @@ one worker is reproducible (worker i samples with seed + i).  The study lives in
 (``--storage``, default a journal file in the output folder; see vsfuzzy_tuning.storage): the
 trials run in ``--jobs`` worker processes; SIGINT, SIGTERM or SIGHUP keeps every finished trial
 (the workers tell the trials under way failed and end, any still alive 12 s later is killed: none
-is left running), a worker whose command is killed ends within a second (PR_SET_PDEATHSIG), and the
-same command resumes, failing first the trials that a process that is gone left running.  Several
-machines can share one study through one storage URL (a PostgreSQL server: docs/tuning.md).
+is left running), a worker whose command is killed hears it at once (PR_SET_PDEATHSIG) and ends
+as on SIGTERM, and the same command resumes, failing first the trials left running by a process
+that is gone.  Several machines can share one study through one storage URL (a PostgreSQL
+server: docs/tuning.md).
 ``--trials N`` is exactly N complete trials in the study, with any number of workers.  A study
 remembers what it tunes — the law, the budget, the objective, the training set, feedforward and
 Pareto — and a resume that asks for anything else is refused, naming both.

@@ -238,57 +238,66 @@ def test_a_study_resumed_with_another_law_is_refused_naming_both(tmp_path, capsy
 
 
 @pytest.mark.e2e
-def test_sigint_to_a_two_worker_study_leaves_no_running_trial_and_the_resume_is_exact(tmp_path):
+@pytest.mark.parametrize('sig', ['SIGINT', 'SIGTERM', 'SIGHUP', 'SIGKILL', 'SIGINT to the group'])
+def test_a_signal_to_tune_ends_every_worker_and_the_resume_is_exact(
+    tmp_path, tune_command, processes, sig
+):
+    """
+    A signal to ``tune`` alone (as ``kill`` sends it) mid-study, two workers on a journal.
+
+    'SIGINT to the group': to ``tune`` and its workers at once, as a terminal's Ctrl-C.
+
+    Within 5 s no worker remains (SIGKILL: they notice their parent's end); the command exits
+    128 + N, no trial left RUNNING but by SIGKILL's; the same command then holds exactly N
+    complete trials, none RUNNING.
+    """
     import os
     import signal
     import subprocess
     import time
 
-    from vsfuzzy_ros.processes import executable_path
-
+    n = 20
     journal = tmp_path / 'study.journal'
-    command = [
-        str(executable_path('vsfuzzy_tuning', 'tune')),
-        '--law',
-        'pid',
-        '--jobs',
-        '2',
-        '--no-robust',
-        '--no-report',
-        '--out',
-        str(tmp_path),
-        '--storage',
-        str(journal),
-    ]
-    tune = subprocess.Popen([*command, '--trials', '200'], stderr=subprocess.PIPE, text=True)
-    pid_settings = TuneSettings(law='pid', trials=200, jobs=2, robust=False)
+    command = tune_command(tmp_path, '--trials', str(n), '--storage', str(journal), jobs=2)
+    group = sig.endswith('to the group')
+    signum = getattr(signal, sig.split()[0])
+    tune = subprocess.Popen(command, stderr=subprocess.PIPE, text=True, start_new_session=group)
+    pid_settings = TuneSettings(law='pid', trials=n, jobs=2, robust=False)
     try:
         deadline = time.monotonic() + 120
-        while time.monotonic() < deadline:
-            time.sleep(1.0)
+        complete = 0
+        while complete < 2:
+            assert time.monotonic() < deadline and tune.poll() is None
+            time.sleep(0.2)
             if journal.exists():
                 study = make_study(pid_settings, str(journal), 'pid')
-                if sum(t.state.name == 'COMPLETE' for t in study.trials) >= 2:
-                    break
-        os.kill(tune.pid, signal.SIGINT)  # to the command only, as `kill -INT` does
-        _, err = tune.communicate(timeout=60)
+                complete = sum(t.state.name == 'COMPLETE' for t in study.trials)
+        workers = processes.children(tune.pid)
+        everyone = workers + [(tune.pid, processes.start(tune.pid))]
+        if group:
+            os.killpg(tune.pid, signum)
+        else:
+            tune.send_signal(signum)
+        gone_s = processes.wait_gone(everyone, timeout=5.0)  # the done-when's bound
+        _, err = tune.communicate(timeout=30)
     finally:
         if tune.poll() is None:
             tune.kill()
-    assert tune.returncode == 130, err
+    print(f'{sig}: tune and its {len(workers)} children gone {gone_s:.2f} s after the signal')
+    assert tune.returncode in (128 + signum, -signal.SIGKILL), err
+    assert 'Traceback' not in err, err
+    assert len(workers) >= 2
     study = make_study(pid_settings, str(journal), 'pid')
     states = [t.state.name for t in study.trials]
-    assert 'RUNNING' not in states, states
-    complete = states.count('COMPLETE')
+    assert states.count('COMPLETE') < n, 'the study ended before the signal: nothing tested'
+    if sig != 'SIGKILL':
+        assert 'RUNNING' not in states, states
     t0 = time.monotonic()
-    again = subprocess.run(
-        [*command, '--trials', str(complete + 2)], capture_output=True, text=True, timeout=300
-    )
-    assert again.returncode == 0, again.stderr
-    study = make_study(pid_settings, str(journal), 'pid')
-    assert [t.state.name for t in study.trials].count('COMPLETE') == complete + 2
-    assert 'left running' not in again.stderr  # nothing was abandoned
-    print(f'resume: {time.monotonic() - t0:.1f} s for 2 trials')
+    again = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0 and 'Traceback' not in again.stderr, again.stderr
+    states = [t.state.name for t in make_study(pid_settings, str(journal), 'pid').trials]
+    assert states.count('COMPLETE') == n and 'RUNNING' not in states, states
+    print(f'{sig}: resume {time.monotonic() - t0:.1f} s; {again.stderr.splitlines()[:1]}')
 
 
 def test_a_tuned_files_command_names_no_path_of_this_machine():
@@ -309,3 +318,41 @@ def test_a_tuned_files_command_names_no_path_of_this_machine():
         'scripts/tune --law pid --warm-start pid-feedforward.yaml --trials 300'
     )
     assert portable_command(['--warm-start', 'fuzzy_pd']) == 'scripts/tune --warm-start fuzzy_pd'
+
+
+def test_reclaim_fails_the_trials_of_gone_processes_only(tmp_path):
+    """
+    This machine: a trial of an ended process is failed at once, one of a live process is not.
+
+    Another machine: its trial is failed once its heartbeat is older than the grace period (a
+    journal: the ``heartbeat`` attribute; a database, SQLite here: Optuna's heartbeat, 1 s beats,
+    2 s grace); a trial that never said who runs it, once it started the grace period ago.
+    """
+    import subprocess
+    import time
+
+    import optuna
+    from vsfuzzy_tuning.storage import Heartbeat, owner, reclaim, storage_for
+
+    ended = subprocess.Popen(['true'])
+    ended.wait()
+    elsewhere = {'machine': 'another-host/boot', 'pid': 1, 'start': 0}
+    for url in (str(tmp_path / 'study.journal'), f'sqlite:///{tmp_path / "study.db"}'):
+        study = optuna.create_study(storage=storage_for(url, heartbeat=(1, 2)))
+        mine, gone, remote, anonymous = (study.ask() for _ in range(4))
+        mine.set_user_attr('worker', owner())
+        gone.set_user_attr('worker', {**owner(), 'pid': ended.pid})
+        beat = Heartbeat(study, remote)
+        remote.set_user_attr('worker', elsewhere)
+        beat.stop()  # the other machine's worker is gone: its beats stop
+        t0 = time.monotonic()
+        first = reclaim(study, grace=2.0)
+        assert first.failed == [gone.number], (url, first)
+        assert set(first.running) == {mine.number, remote.number, anonymous.number}
+        while remote.number in reclaim(study, grace=2.0).running:
+            assert time.monotonic() - t0 < 20.0, f'{url}: the silent trial was never failed'
+            time.sleep(0.1)
+        assert time.monotonic() - t0 >= 1.0  # not before the grace period (2 s since the beat)
+        states = {t.number: t.state.name for t in study.trials}
+        assert states[mine.number] == 'RUNNING' and states[remote.number] == 'FAIL', states
+        assert states[anonymous.number] == 'FAIL'  # started > 2 s ago, nobody said it runs it

@@ -401,8 +401,12 @@ def test_preop_silent_and_identity_injections(tmp_path):
             m.read(2, 0x6041)  # a dead drive answers nothing
 
 
-def test_reset_injection_and_a_drive_without_heartbeat_consumer(tmp_path):
-    with drives(tmp_path, '--reset-at', '1', '--reset-joint', '1', '--no-heartbeat-consumer') as m:
+def test_reset_refuse_enable_and_a_drive_without_heartbeat_consumer(tmp_path):
+    args = ('--reset-at', '1', '--reset-joint', '1', '--no-heartbeat-consumer')
+    with drives(tmp_path, *args, '--refuse-enable', '2') as m:
+        for word in (0x06, 0x07, 0x0F):
+            m.write(2, 0x6040, word)
+        assert m.state(2) is State.SWITCHED_ON  # the drive that refuses to enable
         assert m.abort_code(1, 0x1016, 0x7F0064, sub=1) == 0x06020000
         with pytest.raises(canopen.SdoAbortedError) as info:
             m.read(1, 0x6007)

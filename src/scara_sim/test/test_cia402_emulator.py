@@ -31,14 +31,15 @@ T = MODEL.sample_time
 Q1 = MODEL.joints[0].radians_per_count
 SDO_TIMEOUT = 2.0  # s: an SDO answer on a loaded 2-core machine
 WAIT = 5.0  # s: any condition a test waits for
-SCHEDULER = 0.03  # s: what a loaded machine may add to a deadline (two processes' scheduling)
+SCHEDULER = 0.05  # s: what a loaded machine may add to a deadline (the drive's clock thread)
 
 
 class Master:
     """The test's node on the bus: SDO clients of drives 1 and 2, every frame recorded."""
 
     def __init__(self, port: int) -> None:
-        self.frames: list[tuple[int, bytes, float]] = []  # (COB-ID, data, wall-clock time)
+        # (COB-ID, data, wall-clock time of arrival: python-can's kernel timestamp)
+        self.frames: list[tuple[int, bytes, float]] = []
         self.cond = threading.Condition()
         self.network = canopen.Network()
         self.network.listeners.append(_Recorder(self))
@@ -147,7 +148,7 @@ class _Recorder(can.Listener):
 
     def on_message_received(self, msg) -> None:
         with self.master.cond:
-            self.master.frames.append((msg.arbitration_id, bytes(msg.data), time.time()))
+            self.master.frames.append((msg.arbitration_id, bytes(msg.data), msg.timestamp))
             self.master.cond.notify_all()
 
 
@@ -283,13 +284,13 @@ def test_a_lost_master_heartbeat_quick_stops_or_faults_the_drive(tmp_path, optio
         mark = m.mark()
         time.sleep(3 * consumer)  # no heartbeat yet: monitoring has not started
         assert not m.seen(0x81, mark) and m.state(1) is State.OPERATION_ENABLED
-        last = 0.0
         for _ in range(15):  # the master's heartbeat, 20 ms, then it stops
-            last = m.send(0x77F, [0x05])
+            m.send(0x77F, [0x05])
             time.sleep(0.02)
         data, when = m.wait_frame(0x81, mark, lambda d: d[:2] == b'\x30\x81')
-        # The deadline is the consumer time after the last heartbeat; the drive's clock looks
-        # every sample (5 ms), and a loaded machine may add its scheduling.
+        last = m.seen(0x77F, mark)[-1][1]  # its arrival (the bus loops it back to us too)
+        # The deadline is the consumer time after the last heartbeat's arrival; the drive's
+        # clock looks every sample (5 ms), and a loaded machine may wake it later.
         assert consumer - 0.002 <= when - last <= consumer + T + SCHEDULER, when - last
         assert data[2] & 0x10  # error register: communication error
         m.wait(lambda: m.state(1) is state, what=str(state))

@@ -261,7 +261,7 @@ class Cia402Emulator:
             return  # not CANopen frames of the predefined connection set: not for these drives
         with self.lock:
             self.frames_in += 1
-            now = time.monotonic()
+            now = _arrival(msg.timestamp)
             data = bytes(msg.data)
             if msg.arbitration_id == 0x80:
                 self._on_sync(data, now)
@@ -380,6 +380,19 @@ class Cia402Emulator:
             f'bad frames {self.bad_frames}, send errors {self.send_errors}, RPDOs replaced '
             f'before their SYNC {overwritten}, quick-stop ramps cut {cut}'
         )
+
+
+def _arrival(timestamp: float) -> float:
+    """
+    Return when a frame arrived, on the monotonic clock.
+
+    python-can's receive timestamp (the kernel's, wall clock) when it is plausible: a heartbeat
+    deadline then counts from the frame's arrival, not from when a loaded machine got round to
+    reading it (as a drive's own controller would).
+    """
+    now = time.monotonic()
+    late = time.time() - timestamp
+    return now - late if 0.0 <= late < 1.0 else now
 
 
 def default_eds() -> Path:

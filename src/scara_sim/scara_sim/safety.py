@@ -12,7 +12,8 @@ Rules:
 * a command is judged by the stamp of the sample it answers (joint_commands' header stamp is the
   joint_states stamp it answers): one more than ``command_age_samples`` samples old, or stamped
   after the newest sample, is refused and counts as missing;
-* command watchdog: after ``enable`` it arms with the first fresh command; then more than
+* command watchdog: after ``enable`` it arms with the first command (a stale one arms it as if
+  it had been just fresh enough); then more than
   ``watchdog_samples`` samples since the sample the newest fresh command answered latch a fault —
   it counts samples (board STATUS frames, SYNC cycles), never commands received, so a starved
   controller whose late answers keep arriving trips it;
@@ -304,14 +305,19 @@ class DriveSafety:
         Judge a command by the stamp [ns] of the sample it answers; True when it is fresh.
 
         A fresh command feeds the watchdog (from the sample it answers) and may go out; a stale
-        one (older than ``command_age_samples``) or an early one is counted and is missing.
+        one (older than ``command_age_samples``) or an early one is counted and is missing.  A
+        missing one still arms an unarmed watchdog, as if it had been just too old: a controller
+        whose every answer is late is a controller, and trips it.
         """
         age = self.command_age(stamp)
-        if age is None or age > self.limits.command_age_samples:
-            self.stale_commands += 1
-            return False
-        if age < 0:
-            self.early_commands += 1
+        fresh = age is not None and 0 <= age <= self.limits.command_age_samples
+        if not fresh:
+            if age is not None and age < 0:
+                self.early_commands += 1
+            else:
+                self.stale_commands += 1
+            if not self.watchdog.armed:
+                self.watchdog.command(self.samples - self.limits.command_age_samples - 1)
             return False
         self.watchdog.command(self.samples - age)
         return True

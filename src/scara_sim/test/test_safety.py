@@ -95,6 +95,21 @@ def test_late_answers_that_keep_arriving_trip_the_watchdog():
     assert s.stale_commands == 10 and 'at most 2 samples old' in s.faults['watchdog'].first
 
 
+def test_a_controller_whose_every_answer_is_late_arms_the_watchdog_and_trips_it():
+    """Issue 27's starved controller: 8-12 samples late from the enable on, never fresh."""
+    s, b = connected()
+    s.request_enable(True)
+    for _ in range(12):
+        b.sample()
+    trips = []
+    for _ in range(6):
+        assert not b.answer(age=10)  # stale: arms the watchdog as of 3 samples back
+        trips.append(b.sample())
+    # Armed as if the answer were for sample 12 - 3 = 9 (command_age_samples 2, one more): the
+    # next sample, 13, is 4 > watchdog_samples 3 after it and trips.
+    assert trips == [['watchdog']] + [[]] * 5 and not s.output_allowed
+
+
 def test_the_watchdog_counts_from_the_sample_a_command_answers_not_its_arrival():
     s, b = enabled()  # answered sample 1
     b.sample(), b.sample()

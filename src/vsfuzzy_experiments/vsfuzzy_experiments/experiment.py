@@ -597,6 +597,7 @@ def run_on_hardware(
     timing: str = 'board',
     live: tuple[str, int] | None = None,
     can: tuple[str, str] | None = None,
+    on_start: Callable[[], None] | None = None,
 ) -> tuple[Run, dict[str, str]]:
     """
     Return the scenario in real time through the hardware bridge.
@@ -610,7 +611,9 @@ def run_on_hardware(
     and the planner and the controller run lock-step on it (references paired by exact stamp).
     ``timing='realtime'``: planner and controller on the wall clock (reference interpolation).
     ``can``: (interface, channel) of CiA 402 drives over CANopen instead of the board link (the
-    emulator, with ``udp_multicast``, on a UDP port of this run's domain).
+    emulator, with ``udp_multicast``, on a UDP port of this run's domain).  ``on_start`` is called
+    once the path has started (a fault injection begins there).  A fault or an e-stop the bridge
+    latches ends the run: :class:`BridgeStopped`, once the arm's stop is over.
     """
     if timing not in ('board', 'realtime'):
         raise ValueError(f"timing must be 'board' or 'realtime', got '{timing}'")
@@ -789,6 +792,8 @@ def run_on_hardware(
             call('hardware_bridge/enable', SetBool.Request(data=True))
             watch.spin(0.5)  # holding the first pose under control
             call('planner/start', Trigger.Request())
+            if on_start is not None:
+                on_start()
             deadline = time.monotonic() + timeout
             while not watch.planner_done():
                 check_no_strangers(watch, expected, scenario.name, domain_id)

@@ -269,6 +269,54 @@ def test_late_answers_are_stale_and_trip_the_watchdog(tmp_path):
     assert int(values['stale_commands']) >= 20 and 'at most 2 samples old' in values['faults']
 
 
+def test_a_controller_frozen_at_the_paths_peak_speed_is_braked_within_0_2_rad(tmp_path):
+    """
+    The test's controller holds the joints at the shipped paths' peak speeds, then stops dead.
+
+    A velocity servo (tau = K (w_target - w)) brings the joints to (1.6, 2.1) rad/s, then no
+    answer at all: the board keeps the last torque, the watchdog (20 samples) latches, the bridge
+    brakes.  After the sample the fault was detected at no joint moves more than 0.2 rad (issue
+    27); the law's bound at that speed is about 0.08 rad (test_drive.py).
+    """
+    target, gain = (1.6, 2.1), (60.0, 5.0)  # rad/s; N m s/rad: time constants ~30 and 20 ms
+    port = free_udp_port()
+    group, domain = bridge_group(tmp_path, port, bridge={'diagnostics_period': 0.1})
+    with group:
+        d = Driver(domain)
+        try:
+            d.wait_states(10)
+            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            gc.disable()
+            try:
+                for _ in range(80):
+                    n = len(d.states)
+                    while len(d.states) == n:
+                        d.executor.spin_once(timeout_sec=0.1)
+                    w = d.states[-1].velocity
+                    tau = [k * (t - v) for k, t, v in zip(gain, target, w)]
+                    d.cmd.publish(make_joint_state(NAMES, d.states[-1].header.stamp, effort=tau))
+            finally:
+                gc.enable()
+            speed = tuple(d.states[-1].velocity)
+            values = diagnostic(d, lambda v: 'watchdog' in v['faults'])
+            stop = int(values['stop_stamp_ns'])
+            d.wait_states(brake_samples_bound((10.0, 10.0)) + 5)
+            values = diagnostic(d, lambda v: v['output_mode'] == 'off')
+        finally:
+            d.close()
+    stamps = [stamp_to_ns(m.header.stamp) for m in d.states]
+    at = stamps.index(stop)
+    start = d.states[at].position
+    beyond = [max(abs(m.position[j] - start[j]) for m in d.states[at:]) for j in (0, 1)]
+    print(
+        f'frozen at {speed} rad/s, {d.states[at].velocity} at the fault: {beyond} rad beyond it,'
+        f' braked {values["brake_samples"]} samples'
+    )
+    assert all(abs(w - t) < 0.2 for w, t in zip(speed, target)), speed  # the case it is about
+    assert int(values['brakes']) == 1 and values['brake_timeouts'] == '0', values
+    assert max(beyond) <= 0.2, beyond
+
+
 def test_disable_and_estop_brake_within_two_samples_then_give_zero_output(tmp_path):
     port = free_udp_port()
     group, domain = bridge_group(tmp_path, port, bridge={'diagnostics_period': 0.1})

@@ -339,8 +339,8 @@ class SimNode(Node):
         rtf = self.plant.time / wall if wall > 0 else 0.0
         return (
             f'; {self.plant.sample} samples, real-time factor {rtf:.2f}, rejected commands '
-            f'{self.commands.rejected}, stale {self.steps.stale + self.stale_commands}, republished '
-            f'{self.steps.republished}, watchdog trips {self.watchdog.trips}'
+            f'{self.commands.rejected}, stale {self.steps.stale + self.stale_commands}, '
+            f'republished {self.steps.republished}, watchdog trips {self.watchdog.trips}'
         )
 
     def close(self) -> None:

@@ -123,7 +123,7 @@ def effort(msg):
 
 
 def diagnostic(d, predicate, timeout: float = 10.0) -> dict:
-    """Return the values of the bridge's first /diagnostics from now on that satisfy ``predicate``."""
+    """Return the values of the first /diagnostics from now on that satisfy ``predicate``."""
     d.diag.clear()
     end = time.monotonic() + timeout
     while time.monotonic() < end:
@@ -185,7 +185,8 @@ def check_stop(states, stop_stamp: int, commanded) -> dict:
     figures = {'to_brake': i_b, 'to_zero': i_z, 'bound': bound, 'first_still': first_still}
     assert i_b <= 2, figures
     assert 1 <= i_z - first_still <= 2 or (first_still == 0 and i_z <= 2), figures
-    for prev, m in zip(after[i_b - 1 : i_z - 1], after[i_b:i_z]):
+    braking = after[i_b:i_z]
+    for prev, m in zip(after[i_b - 1 :], braking):  # noqa: E203 (ruff format's slice spacing)
         assert effort(m) != (0.0, 0.0), figures
         assert sum(t * v for t, v in zip(m.effort, prev.velocity)) <= 0.01, (figures, m, prev)
     assert all(effort(m) == (0.0, 0.0) for m in after[i_z:]), figures

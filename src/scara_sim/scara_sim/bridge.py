@@ -51,7 +51,7 @@ from .link.client import LinkClient
 from .link.keys import resolve_secret
 from .link.protocol import HelloReply, Status
 from .link.transport import LinkError, transport_factory
-from .safety import DriveSafety
+from .safety import BRAKE, DriveSafety
 
 THROTTLE_S = 2.0
 
@@ -301,8 +301,21 @@ class HardwareBridge(Node):
         name = 'hardware_bridge: ' + ('CiA 402 drives' if self.canopen else 'link and drives')
         self.pub_diag.publish(diagnostic_array(stamp, name, self.where, level, message, values))
 
+    def _stop_under_control(self) -> None:
+        """Shutdown while the arm moves: a controlled stop first, within ``brake_timeout``."""
+        with self.lock:
+            self.drive.enable(False)  # brakes while moving; the link thread sends every sample
+            bound = self.safety.limits.brake_samples * self.model.sample_time + 0.1
+        end = time.monotonic() + bound
+        while time.monotonic() < end:
+            with self.lock:
+                if self.safety.output_mode != BRAKE:
+                    return
+            time.sleep(self.model.sample_time)  # a sample: the link thread decides meanwhile
+
     def close(self) -> None:
-        """Shutdown: outputs to 0 V and disabled, whatever state we are in."""
+        """Shutdown: a controlled stop if the arm moves, then 0 V and disabled, whatever state."""
+        self._stop_under_control()
         self.client.stop()
         with self.lock:
             self.drive.shutdown()

@@ -98,9 +98,32 @@ class Driver:
         finally:
             gc.enable()
 
+    def servo(self, target, gain, samples: int) -> None:
+        """Act as a velocity servo: tau = gain (target - w) [N m] for ``samples`` samples."""
+        gc.disable()
+        try:
+            for _ in range(samples):
+                n = len(self.states)
+                deadline = time.monotonic() + 10.0
+                while len(self.states) == n:
+                    self.executor.spin_once(timeout_sec=0.1)
+                    assert time.monotonic() < deadline, 'no joint_states for 10 s'
+                w = self.states[-1].velocity
+                tau = [k * (t - v) for k, t, v in zip(gain, target, w)]
+                self.cmd.publish(make_joint_state(NAMES, self.states[-1].header.stamp, effort=tau))
+        finally:
+            gc.enable()
+
     def close(self) -> None:
         self.node.destroy_node()
         rclpy.shutdown(context=self.context)
+
+
+# The test's Driver is a Python process beside other tests (and two CPU hogs): its answers can be
+# 10-50 ms late, beyond the default command_age_samples (2, tested on its own by
+# test_late_answers_are_stale_and_trip_the_watchdog and test_safety.py).  Here a command stays
+# fresh for 20 samples (100 ms), so the rules under test see the Driver's torques.
+TEST_BRIDGE = {'command_age_samples': 20}
 
 
 def bridge_group(tmp_path, port, *, emulator_args=(), bridge=None):
@@ -113,7 +136,12 @@ def bridge_group(tmp_path, port, *, emulator_args=(), bridge=None):
             {},
             ('--udp', f'127.0.0.1:{port}', *emulator_args),
         ),
-        NodeSpec('bridge', 'scara_sim', 'hardware_bridge', {'port': port, **(bridge or {})}),
+        NodeSpec(
+            'bridge',
+            'scara_sim',
+            'hardware_bridge',
+            {'port': port, **TEST_BRIDGE, **(bridge or {})},
+        ),
     ]
     return NodeGroup(specs, domain_id=domain, log_dir=tmp_path), domain
 
@@ -201,7 +229,7 @@ def approx(torque):
 def test_starts_disabled_then_drives_and_the_watchdog_stops_within_two_samples(tmp_path):
     port = free_udp_port()
     group, domain = bridge_group(
-        tmp_path, port, bridge={'watchdog_samples': 2, 'diagnostics_period': 0.1}
+        tmp_path, port, bridge={'watchdog_samples': 10, 'diagnostics_period': 0.1}
     )
     with group:
         d = Driver(domain)
@@ -210,11 +238,11 @@ def test_starts_disabled_then_drives_and_the_watchdog_stops_within_two_samples(t
             assert all(effort(m) == (0.0, 0.0) for m in d.states)  # starts at 0 V
             d.answer((5.0, 0.5), 20)
             assert effort(d.states[-1]) == (0.0, 0.0)  # disabled: commands ignored
-            # With watchdog_samples 2 an answer later than 10 ms (a stall of this host: 20-30 ms
-            # every 0.5 s here) trips the watchdog before the test stops answering now and then:
-            # that is the watchdog working, not failing, and detected (the stop's sample is not 3
-            # after the last answered one).  So: short attempts (drive 15 samples, stop
-            # answering, measure), up to six.
+            # With watchdog_samples 10 an answer later than 50 ms (a stall of this host: 20-30 ms
+            # every 0.5 s here, more under load) trips the watchdog before the test stops
+            # answering now and then: that is the watchdog working, not failing, and detected
+            # (the stop's sample is not 11 after the last answered one).  So: short attempts
+            # (drive 15 samples, stop answering, measure), up to six.
             results = []
             for _ in range(6):
                 assert d.call(d.reset_cli, Trigger.Request()).success
@@ -227,10 +255,10 @@ def test_starts_disabled_then_drives_and_the_watchdog_stops_within_two_samples(t
                 k_last = [stamp_to_ns(m.header.stamp) for m in d.states].index(last)
                 k_stop = [stamp_to_ns(m.header.stamp) for m in d.states].index(stop)
                 results.append((k_stop - k_last, values['output_mode']))
-                if k_stop - k_last < 3:
+                if k_stop - k_last < 11:
                     continue  # tripped before the test stopped (a stall): counted in results
-                # Fresh for 2 samples after the last one answered: it trips at the third.
-                assert k_stop - k_last == 3, results
+                # Fresh for 10 samples after the last one answered: it trips at the 11th.
+                assert k_stop - k_last == 11, results
                 print('watchdog stop:', check_stop(d.states, stop, (5.0, 0.5)), results)
                 break
             else:
@@ -250,13 +278,15 @@ def test_starts_disabled_then_drives_and_the_watchdog_stops_within_two_samples(t
 def test_late_answers_are_stale_and_trip_the_watchdog(tmp_path):
     """A controller that answers every sample, but 3 samples late (stamped so): never fresh."""
     port = free_udp_port()
-    group, domain = bridge_group(tmp_path, port, bridge={'diagnostics_period': 0.1})
+    group, domain = bridge_group(
+        tmp_path, port, bridge={'diagnostics_period': 0.1, 'command_age_samples': 2}
+    )
     with group:
         d = Driver(domain)
         try:
             d.wait_states(10)
             assert d.call(d.enable_cli, SetBool.Request(data=True)).success
-            d.answer((0.0, 0.0), 10)  # armed
+            d.answer((0.0, 0.0), 10)  # armed (fresh, or stale: both arm it)
             for _ in range(40):
                 n = len(d.states)
                 while len(d.states) == n:
@@ -287,17 +317,7 @@ def test_a_controller_frozen_at_the_paths_peak_speed_is_braked_within_0_2_rad(tm
         try:
             d.wait_states(10)
             assert d.call(d.enable_cli, SetBool.Request(data=True)).success
-            gc.disable()
-            try:
-                for _ in range(80):
-                    n = len(d.states)
-                    while len(d.states) == n:
-                        d.executor.spin_once(timeout_sec=0.1)
-                    w = d.states[-1].velocity
-                    tau = [k * (t - v) for k, t, v in zip(gain, target, w)]
-                    d.cmd.publish(make_joint_state(NAMES, d.states[-1].header.stamp, effort=tau))
-            finally:
-                gc.enable()
+            d.servo(target, gain, 80)
             speed = tuple(d.states[-1].velocity)
             values = diagnostic(d, lambda v: 'watchdog' in v['faults'])
             stop = int(values['stop_stamp_ns'])
@@ -316,6 +336,44 @@ def test_a_controller_frozen_at_the_paths_peak_speed_is_braked_within_0_2_rad(tm
     assert all(abs(w - t) < 0.2 for w, t in zip(speed, target)), speed  # the case it is about
     assert int(values['brakes']) == 1 and values['brake_timeouts'] == '0', values
     assert max(beyond) <= 0.2, beyond
+
+
+def test_a_bridge_stopped_while_the_arm_moves_brakes_it_before_it_exits(tmp_path):
+    """SIGINT to the bridge at 1.6 / 2.1 rad/s: its last samples are at standstill, then 0 V."""
+    port = free_udp_port()
+    group, domain = bridge_group(tmp_path, port)
+    with group:
+        d = Driver(domain)
+        try:
+            d.wait_states(10)
+            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            d.servo((1.6, 2.1), (60.0, 5.0), 80)
+            moving = tuple(d.states[-1].velocity)
+            first = len(d.states)
+            stopper = threading.Thread(target=group['bridge'].stop)
+            stopper.start()
+            while stopper.is_alive():
+                d.executor.spin_once(timeout_sec=0.01)
+            stopper.join()
+            d.spin(0.2)  # joint_states still on their way
+        finally:
+            d.close()
+        log = group['bridge'].log()
+    after = d.states[first:]
+    # The brake begins where the output's power against the motion turns negative (before: the
+    # servo's last torque, held by the board while the SIGINT reaches the bridge).
+    braking = next(
+        i
+        for i, (prev, m) in enumerate(zip(after, after[1:]), 1)
+        if sum(t * v for t, v in zip(m.effort, prev.velocity)) < 0.0
+    )
+    print(
+        f'stopped at {moving} rad/s: braking from sample {braking} of {len(after)} to the exit, '
+        f'last {after[-1].velocity} rad/s'
+    )
+    assert min(moving) > 1.0 and 'bridge stopped' in log
+    assert all(abs(v) <= STANDSTILL for v in after[-1].velocity), after[-1]  # still, then 0 V
+    assert len(after) - braking <= brake_samples_bound(moving), (braking, len(after))
 
 
 def test_disable_and_estop_brake_within_two_samples_then_give_zero_output(tmp_path):

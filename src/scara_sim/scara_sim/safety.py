@@ -12,9 +12,10 @@ Rules:
 * a command is judged by the stamp of the sample it answers (joint_commands' header stamp is the
   joint_states stamp it answers): one more than ``command_age_samples`` samples old, or stamped
   after the newest sample, is refused and counts as missing;
-* command watchdog: after ``enable`` it arms with the first command (a stale one arms it as if
-  it had been just fresh enough); then more than
-  ``watchdog_samples`` samples since the sample the newest fresh command answered latch a fault —
+* command watchdog: armed at ``enable`` (as if a command had answered the sample of the enable:
+  a controller that never answers fresh trips it before the path has gone anywhere); then more
+  than ``watchdog_samples`` samples since the sample the newest fresh command answered latch a
+  fault —
   it counts samples (board STATUS frames, SYNC cycles), never commands received, so a starved
   controller whose late answers keep arriving trips it;
 * a position outside [lower, upper] or a speed above its limit latches a fault;
@@ -272,8 +273,12 @@ class DriveSafety:
             )
         self.enabled = True
         self.braking = False  # the controller takes the arm back
-        self.watchdog.disarm()  # it arms with the first command from now on
-        return True, 'outputs enabled (the command watchdog arms with the first command)'
+        self.watchdog.disarm()
+        self.watchdog.command(self.samples)  # armed from the enable on
+        return True, (
+            f'outputs enabled (a fresh command is due within {self.limits.watchdog_samples} '
+            'samples)'
+        )
 
     def request_estop(self) -> bool:
         """Return True when this latched a new e-stop."""

@@ -13,6 +13,7 @@ import time
 
 __all__ = [
     'CAN_GROUP',
+    'TEST_BRIDGE',
     'Driver',
     'canopen_group',
     'can_bus_port',
@@ -25,6 +26,10 @@ __all__ = [
 # python-can's udp_multicast bus: one bus per UDP port; the group every test uses.
 CAN_GROUP = '239.74.163.2'
 CAN_TEST_PORT_BASE = 46000  # + the test's domain id (the runner's runs use 45000 + id)
+# A test's Driver is a Python process beside other tests (and CPU hogs): its answers can be 10-50
+# ms late, beyond the default command_age_samples (2, tested on its own): here a command stays
+# fresh for 20 samples (100 ms), so the rules under test see the Driver's torques.
+TEST_BRIDGE = {'command_age_samples': 20}
 
 
 def can_bus_port(domain: int) -> int:
@@ -88,16 +93,36 @@ class Driver:
             f'only {len(self.states) - start} joint_states in {timeout} s'
         )
 
-    def call(self, client, request, timeout: float = 10.0):
+    def call(self, client, request, timeout: float = 10.0, answer=None):
+        """Call a service; meanwhile answer every joint_states with ``answer`` [N m] if given."""
         assert client.wait_for_service(timeout_sec=timeout), client.srv_name
         future = client.call_async(request)
-        self.spin_until(future.done, timeout)
+        seen = len(self.states)
+
+        def done() -> bool:
+            nonlocal seen
+            if answer is not None and len(self.states) > seen:
+                seen = len(self.states)
+                self._publish(answer)
+            return future.done()
+
+        self.spin_until(done, timeout)
         return future.result()
 
-    def enable(self, on: bool = True):
+    def enable(self, on: bool = True, answer=(0.0, 0.0)):
+        """
+        Call ``~/enable``, answering the samples meanwhile (the watchdog is armed at the enable).
+
+        ``answer=None``: no answers (a test of the watchdog itself).
+        """
         from std_srvs.srv import SetBool
 
-        return self.call(self.enable_cli, SetBool.Request(data=on))
+        return self.call(self.enable_cli, SetBool.Request(data=on), answer=answer)
+
+    def _publish(self, torque) -> None:
+        from vsfuzzy_ros.joint_state import make_joint_state
+
+        self.cmd.publish(make_joint_state(self.names, self.states[-1].header.stamp, effort=torque))
 
     def reset(self):
         from std_srvs.srv import Trigger
@@ -111,16 +136,12 @@ class Driver:
         (Garbage collection off meanwhile: in a long test session a collection can pause this
         process longer than a sample.)
         """
-        from vsfuzzy_ros.joint_state import make_joint_state
-
         gc.disable()
         try:
             for _ in range(samples):
                 n = len(self.states)
                 assert self.spin_until(lambda: len(self.states) > n, 10.0), 'no joint_states 10 s'
-                self.cmd.publish(
-                    make_joint_state(self.names, self.states[-1].header.stamp, effort=torque)
-                )
+                self._publish(torque)
         finally:
             gc.enable()
 
@@ -169,6 +190,7 @@ def canopen_group(tmp_path, *, emulators=(('emulator', ()),), bridge=None, domai
                 'hardware_bridge',
                 {
                     'backend': 'canopen',
+                    **TEST_BRIDGE,
                     'can_interface': 'udp_multicast',
                     'can_channel': CAN_GROUP,
                     'can_port': port,

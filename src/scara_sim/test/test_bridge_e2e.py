@@ -12,17 +12,12 @@ import socket
 import threading
 import time
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from diagnostic_msgs.msg import DiagnosticStatus
 import pytest
-import rclpy
-from rclpy.experimental import EventsExecutor
 from scara_model import load_model
 from scara_sim.bridge_settings import brake_law, default_parameters
-from scara_sim.testing import diagnostics
-from sensor_msgs.msg import JointState
+from scara_sim.testing import diagnostics, Driver as SharedDriver, TEST_BRIDGE
 from std_msgs.msg import Bool
-from std_srvs.srv import SetBool, Trigger
-from vsfuzzy_ros import qos
 from vsfuzzy_ros.joint_state import make_joint_state, stamp_to_ns
 from vsfuzzy_ros.processes import NodeGroup, NodeSpec
 from vsfuzzy_ros.testing import fresh_domain_ids
@@ -38,66 +33,8 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-class Driver:
-    """The test's own ROS node: plays the controller and the operator."""
-
-    def __init__(self, domain: int) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain)
-        self.node = rclpy.create_node('bridge_test', context=self.context)
-        self.states: list[JointState] = []
-        self.diag: list[DiagnosticArray] = []
-        self.node.create_subscription(JointState, 'joint_states', self.states.append, qos.CONTROL)
-        self.node.create_subscription(DiagnosticArray, '/diagnostics', self.diag.append, 10)
-        self.cmd = self.node.create_publisher(JointState, 'joint_commands', qos.CONTROL)
-        self.estop = self.node.create_publisher(Bool, 'hardware_bridge/estop', 10)
-        self.enable_cli = self.node.create_client(SetBool, 'hardware_bridge/enable')
-        self.reset_cli = self.node.create_client(Trigger, 'hardware_bridge/reset')
-        self.executor = EventsExecutor(context=self.context)
-        self.executor.add_node(self.node)
-
-    def spin(self, seconds: float) -> None:
-        end = time.monotonic() + seconds
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.01)
-
-    def wait_states(self, n: int, timeout: float = 20.0) -> None:
-        end = time.monotonic() + timeout
-        start = len(self.states)
-        while len(self.states) < start + n and time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.05)
-        assert len(self.states) >= start + n, (
-            f'only {len(self.states) - start} joint_states in {timeout} s'
-        )
-
-    def call(self, client, request, timeout: float = 10.0):
-        assert client.wait_for_service(timeout_sec=timeout), client.srv_name
-        future = client.call_async(request)
-        end = time.monotonic() + timeout
-        while not future.done() and time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.05)
-        return future.result()
-
-    def answer(self, torque, samples: int) -> None:
-        """
-        Act as a controller.
-
-        Answer each joint_states with ``torque`` (garbage collection off meanwhile: in a long test
-        session a collection can pause this process longer than a sample).
-        """
-        gc.disable()
-        try:
-            for _ in range(samples):
-                n = len(self.states)
-                deadline = time.monotonic() + 10.0
-                while len(self.states) == n:
-                    self.executor.spin_once(timeout_sec=0.1)
-                    assert time.monotonic() < deadline, 'no joint_states for 10 s'
-                self.cmd.publish(
-                    make_joint_state(NAMES, self.states[-1].header.stamp, effort=torque)
-                )
-        finally:
-            gc.enable()
+class Driver(SharedDriver):
+    """The shared test node, and a velocity servo."""
 
     def servo(self, target, gain, samples: int) -> None:
         """Act as a velocity servo: tau = gain (target - w) [N m] for ``samples`` samples."""
@@ -114,17 +51,6 @@ class Driver:
                 self.cmd.publish(make_joint_state(NAMES, self.states[-1].header.stamp, effort=tau))
         finally:
             gc.enable()
-
-    def close(self) -> None:
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
-
-
-# The test's Driver is a Python process beside other tests (and two CPU hogs): its answers can be
-# 10-50 ms late, beyond the default command_age_samples (2, tested on its own by
-# test_late_answers_are_stale_and_trip_the_watchdog and test_safety.py).  Here a command stays
-# fresh for 20 samples (100 ms), so the rules under test see the Driver's torques.
-TEST_BRIDGE = {'command_age_samples': 20}
 
 
 def bridge_group(tmp_path, port, *, emulator_args=(), bridge=None):
@@ -246,8 +172,8 @@ def test_starts_disabled_then_drives_and_the_watchdog_stops_within_two_samples(t
             # (drive 15 samples, stop answering, measure), up to six.
             results = []
             for _ in range(6):
-                assert d.call(d.reset_cli, Trigger.Request()).success
-                assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+                assert d.reset().success
+                assert d.enable().success
                 d.answer((5.0, 0.5), 15)
                 last = stamp_to_ns(d.states[-1].header.stamp)  # the last sample answered
                 values = diagnostic(d, lambda v: 'watchdog' in v['faults'])
@@ -268,10 +194,10 @@ def test_starts_disabled_then_drives_and_the_watchdog_stops_within_two_samples(t
             assert 'command watchdog' in values['faults'] and int(values['watchdog_trips']) >= 1
             assert int(values['brakes']) >= 1 and values['brake_timeouts'] == '0', values
             assert d.diag[-1].status[0].level == DiagnosticStatus.ERROR
-            refused = d.call(d.enable_cli, SetBool.Request(data=True))
+            refused = d.enable()
             assert not refused.success and 'watchdog' in refused.message
-            assert d.call(d.reset_cli, Trigger.Request()).success
-            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            assert d.reset().success
+            assert d.enable().success
         finally:
             d.close()
 
@@ -286,7 +212,7 @@ def test_late_answers_are_stale_and_trip_the_watchdog(tmp_path):
         d = Driver(domain)
         try:
             d.wait_states(10)
-            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            assert d.enable().success
             d.answer((0.0, 0.0), 10)  # armed (fresh, or stale: both arm it)
             for _ in range(40):
                 n = len(d.states)
@@ -317,7 +243,7 @@ def test_a_controller_frozen_at_the_paths_peak_speed_is_braked_within_0_2_rad(tm
         d = Driver(domain)
         try:
             d.wait_states(10)
-            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            assert d.enable().success
             d.servo(target, gain, 80)
             speed = tuple(d.states[-1].velocity)
             values = diagnostic(d, lambda v: 'watchdog' in v['faults'])
@@ -347,7 +273,7 @@ def test_a_bridge_stopped_while_the_arm_moves_brakes_it_before_it_exits(tmp_path
         d = Driver(domain)
         try:
             d.wait_states(10)
-            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            assert d.enable().success
             d.servo((1.6, 2.1), (60.0, 5.0), 80)
             moving = tuple(d.states[-1].velocity)
             first = len(d.states)
@@ -384,14 +310,14 @@ def test_disable_and_estop_brake_within_two_samples_then_give_zero_output(tmp_pa
         d = Driver(domain)
         try:
             d.wait_states(10)
-            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            assert d.enable().success
             d.answer((-4.0, 0.3), 40)
             assert effort(d.states[-1]) == approx((-4.0, 0.3))
-            assert d.call(d.enable_cli, SetBool.Request(data=False)).success
+            assert d.enable(False).success
             values = diagnostic(d, lambda v: v['enabled'] == 'False')
             d.answer((-4.0, 0.3), brake_samples_bound((10.0, 10.0)) + 5)  # commands keep coming
             disabled = check_stop(d.states, int(values['stop_stamp_ns']), (-4.0, 0.3))
-            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            assert d.enable().success
             d.answer((-4.0, 0.3), 20)
             assert effort(d.states[-1]) == approx((-4.0, 0.3))
             published = stamp_to_ns(d.states[-1].header.stamp)
@@ -404,10 +330,10 @@ def test_disable_and_estop_brake_within_two_samples_then_give_zero_output(tmp_pa
             # The e-stop's way over DDS to the bridge (measured, not bounded: the host's load).
             delivery = (stop - published) / 1e6
             print(f'disable: {disabled}; e-stop: {estop}, reached the bridge in {delivery} ms')
-            res = d.call(d.enable_cli, SetBool.Request(data=True))
+            res = d.enable()
             assert not res.success and 'emergency stop' in res.message  # latched
-            assert 'emergency stop' in d.call(d.reset_cli, Trigger.Request()).message
-            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            assert 'emergency stop' in d.reset().message
+            assert d.enable().success
         finally:
             d.close()
         bridge_log = group['bridge'].log()
@@ -425,7 +351,7 @@ def test_counters_wrap_and_the_link_comes_back_after_the_emulator_restarts(tmp_p
         try:
             d.wait_states(10)
             start = d.states[-1].position[0]
-            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            assert d.enable().success
             d.answer((10.0, 0.0), 100)  # the base turns +
             moved = d.states[-1].position[0] - start
             assert 0.05 < moved < 1.0  # continuous through 2^32
@@ -516,7 +442,7 @@ def test_serial_link_over_a_pseudo_terminal(tmp_path):
         d = Driver(domain)
         try:
             d.wait_states(50)
-            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            assert d.enable().success
             d.answer((0.0, 0.4), 40)
             assert effort(d.states[-1]) == pytest.approx((0.0, 0.4), abs=0.01)
             d.spin(1.2)
@@ -659,9 +585,9 @@ def test_replayed_frames_from_the_bridges_own_address_are_rejected(tmp_path):
         d = Driver(domain)
         try:
             d.wait_states(10)
-            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            assert d.enable().success
             d.answer((20.0, 1.0), 30)  # recorded: enabling commands
-            assert d.call(d.enable_cli, SetBool.Request(data=False)).success
+            assert d.enable(False).success
             end = time.monotonic() + 10.0  # let it coast to rest
             while time.monotonic() < end and not (
                 len(d.states) > 20
@@ -698,7 +624,7 @@ def test_garbage_at_1khz_breaks_no_frame_and_a_restarted_bridge_takes_over_withi
         d = Driver(domain)
         try:
             d.wait_states(10)
-            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            assert d.enable().success
             gc.disable()
             try:
                 t_end = time.monotonic() + 2.0
@@ -780,7 +706,7 @@ def test_keys_others_can_read_are_refused_and_bad_addresses_exit_2(tmp_path):
         assert 'does not exist' in group['noserial'].log()
         d = Driver(domain)
         try:
-            res = d.call(d.enable_cli, SetBool.Request(data=True))
+            res = d.enable()
             assert (
                 not res.success
                 and 'not authenticated' in res.message
@@ -830,7 +756,7 @@ def test_runtime_parameters_are_applied_as_a_set_or_refused(tmp_path):
             before = len(d.diag)
             d.spin(1.0)
             assert len(d.diag) - before >= 6, len(d.diag) - before
-            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            assert d.enable().success
             d.answer((0.0, 1.0), 60)  # the upper joint speeds up
             values = diag_values(d)
             assert 'speed_limit' in values['faults'] and values['enabled'] == 'False', values
@@ -980,7 +906,7 @@ def test_a_second_pc_is_refused_while_the_first_drives_the_arm_and_takes_it_only
         d = Driver(domain)
         try:
             d.wait_states(20)
-            assert d.call(d.enable_cli, SetBool.Request(data=True)).success
+            assert d.enable().success
             d.answer((0.0, 0.2), 20)  # the first PC drives the arm
             second = NodeProcess(
                 NodeSpec('second', 'scara_sim', 'hardware_bridge', {'port': port}),

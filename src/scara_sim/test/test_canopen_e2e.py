@@ -53,7 +53,7 @@ def enabled(word: int) -> bool:
 
 def drive_and_enable(d: Driver, torque=TORQUE, samples: int = 40) -> None:
     d.wait_states(10)
-    assert d.enable().success
+    assert d.enable(answer=torque).success
     d.answer(torque, samples)
     assert near(d.states[-1].effort, torque), d.states[-1].effort
 

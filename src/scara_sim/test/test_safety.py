@@ -69,11 +69,12 @@ def test_a_command_is_judged_by_the_stamp_of_the_sample_it_answers():
     assert not s.on_command(6 * T) and s.early_commands == 1
 
 
-def test_watchdog_arms_with_the_first_command_then_trips_after_its_samples():
+def test_watchdog_arms_at_the_enable_then_trips_after_its_samples():
     s, b = connected()
-    s.request_enable(True)
-    for _ in range(10):
-        assert b.sample() == []  # not armed: no command yet
+    assert 'a fresh command is due within 3 samples' in s.request_enable(True)[1]
+    # Armed from the enable: no answer for watchdog_samples (3) samples, then the 4th trips it.
+    assert [b.sample() for _ in range(4)] == [[], [], [], ['watchdog']]
+    assert 'watchdog' in s.reset() and s.request_enable(True)[0]
     assert b.answer()
     assert [b.sample() for _ in range(3)] == [[], [], []]
     assert b.sample() == ['watchdog'] and not s.output_allowed
@@ -95,19 +96,17 @@ def test_late_answers_that_keep_arriving_trip_the_watchdog():
     assert s.stale_commands == 10 and 'at most 2 samples old' in s.faults['watchdog'].first
 
 
-def test_a_controller_whose_every_answer_is_late_arms_the_watchdog_and_trips_it():
-    """Issue 27's starved controller: 8-12 samples late from the enable on, never fresh."""
+def test_a_controller_whose_every_answer_is_late_trips_the_watchdog_armed_at_the_enable():
+    """A starved controller: 10 samples late from the enable on, never fresh."""
     s, b = connected()
     s.request_enable(True)
-    for _ in range(12):
-        b.sample()
     trips = []
     for _ in range(6):
-        assert not b.answer(age=10)  # stale: arms the watchdog as of 3 samples back
         trips.append(b.sample())
-    # Armed as if the answer were for sample 12 - 3 = 9 (command_age_samples 2, one more): the
-    # next sample, 13, is 4 > watchdog_samples 3 after it and trips.
-    assert trips == [['watchdog']] + [[]] * 5 and not s.output_allowed
+        b.answer(age=10)  # never fresh (older than the samples seen, or than 2)
+    # Armed at the enable (sample 0): sample 4 is 4 > watchdog_samples 3 after it and trips,
+    # before a path could have gone anywhere.
+    assert trips == [[], [], [], ['watchdog'], [], []] and not s.output_allowed
 
 
 def test_the_watchdog_counts_from_the_sample_a_command_answers_not_its_arrival():

@@ -24,7 +24,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'planner = path_planner.node:main',
+            'planner = path_planner.entry:planner',
         ],
     },
 )

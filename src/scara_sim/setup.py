@@ -24,8 +24,8 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'sim = scara_sim.node:main',
-            'hardware_bridge = scara_sim.bridge:main',
+            'sim = scara_sim.entry:sim',
+            'hardware_bridge = scara_sim.entry:hardware_bridge',
             'device_emulator = scara_sim.emulator:main',
         ],
     },

@@ -29,7 +29,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'controller = vsfuzzy_controller.node:main',
+            'controller = vsfuzzy_controller.entry:controller',
         ],
     },
 )

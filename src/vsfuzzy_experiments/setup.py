@@ -24,16 +24,16 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'record = vsfuzzy_experiments.record:main',
+            'record = vsfuzzy_experiments.entry:record',
             'play = vsfuzzy_experiments.play:main',
             'analyse = vsfuzzy_experiments.analyse_cli:main',
             'tune = vsfuzzy_experiments.tuner:main',
-            'experiment = vsfuzzy_experiments.cli:experiment_main',
-            'demo = vsfuzzy_experiments.cli:demo_main',
-            'reproduce_paper = vsfuzzy_experiments.cli:reproduce_main',
+            'experiment = vsfuzzy_experiments.entry:experiment',
+            'demo = vsfuzzy_experiments.entry:demo',
+            'reproduce_paper = vsfuzzy_experiments.entry:reproduce_paper',
             'figure = vsfuzzy_experiments.cli:figure_main',
             'bench = vsfuzzy_experiments.bench:main',
-            'live_view = vsfuzzy_experiments.live_view:main',
+            'live_view = vsfuzzy_experiments.entry:live_view',
         ],
     },
 )

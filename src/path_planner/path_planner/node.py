@@ -187,7 +187,8 @@ class PlannerNode(Node):
 
     # ---- streaming ----------------------------------------------------------------------------
     def _connect_clock(self) -> None:
-        if self.count_subscribers('joint_reference') >= self.values['min_reference_subscribers']:
+        # Matched, not only discovered: a reference goes only to the readers its writer matched.
+        if self.pub_ref.get_subscription_count() >= self.values['min_reference_subscribers']:
             self._clock_sub = self.create_subscription(Clock, '/clock', self._on_clock, qos.CLOCK)
             self._ready_timer.cancel()
             self.get_logger().info('controller connected: following /clock')

@@ -24,6 +24,8 @@
     min_clock_subscribers: 1  # lockstep: start once this many nodes listen to /clock (the planner)
     min_state_subscribers: 1  # lockstep: ... and this many to joint_states (2 with a recorder)
     start_delay: 0.0          # s (wall) to wait after that, so late discoveries settle (recorders)
+    autostart: true           # lockstep: false = sample 0 also waits for ~/start (a runner that checked
+                              # that every node of the run matched the others first)
     max_rate: 0.0             # lockstep: at most this many times real time; 0 = as fast as possible
     watchdog_samples: 4       # realtime: a command older than this many samples -> zero torque
     progress_interval: 0.0    # s (wall) between "simulated t s" log lines; 0 = none

@@ -7,12 +7,17 @@ Publishes ``joint_states`` (measured: resolver-quantised positions, reported vel
 torque as effort), ``~/true_joint_states`` (the true state, for analysis), ``tool_position``
 (geometry_msgs/PointStamped, true tip position) and, in lock-step, ``/clock``.  Subscribes
 ``joint_commands`` (effort = torque) and ``disturbance`` (vsfuzzy_msgs/TipDisturbance); serves
-``~/reset`` (vsfuzzy_msgs/srv/ResetSim).
+``~/reset`` (vsfuzzy_msgs/srv/ResetSim) and, in lock-step, ``~/start`` (std_srvs/Trigger).
 
 Lock-step: sample k is published, then the plant waits for the command stamped k, integrates 5 ms
-and publishes k+1 — deterministic, as fast as the graph allows.  The first sample goes out only
-once a controller (and, with ``min_clock_subscribers``, a planner) is connected; without a command
-for ``command_timeout`` seconds the run ends with exit code 1. Real time: a 200 Hz wall-clock timer
+and publishes k+1 — deterministic, as fast as the graph allows; a late command is waited for
+(the sample published again after ``republish_timeout``), never replaced.  The first sample goes
+out only once ``min_state_subscribers`` readers of joint_states and ``min_clock_subscribers`` of
+/clock have *matched* this node's writers (discovered is not enough: a writer sends a sample only to
+the readers it has matched), a controller's joint_commands writer has matched this node's reader,
+and, with ``autostart: false``, ``~/start`` was called (the experiment runner calls it once every
+node of the run has matched every other); without a command for ``command_timeout`` seconds the
+run ends with exit code 1. Real time: a 200 Hz wall-clock timer
 applies the latest command; one older than ``watchdog_samples`` samples is replaced by zero torque
 and reported, as a drive's watchdog would.
 """
@@ -26,6 +31,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from scara_model import load_model, Payload
 from sensor_msgs.msg import JointState
+from std_srvs.srv import Trigger
 from vsfuzzy_msgs.msg import TipDisturbance
 from vsfuzzy_msgs.srv import ResetSim
 from vsfuzzy_params import ParameterError
@@ -103,6 +109,8 @@ class SimNode(Node):
         self.t_end: float | None = None  # wall time the run ended (its duration was reached)
 
         if self.lockstep:
+            self.start_requested = self.values['autostart']
+            self.create_service(Trigger, '~/start', self._on_start)
             self.create_timer(0.05, self._supervise)
             self.get_logger().info(
                 'lock-step: waiting for a controller on joint_commands / joint_states'
@@ -111,6 +119,7 @@ class SimNode(Node):
                     if self.values['min_clock_subscribers']
                     else ''
                 )
+                + ('' if self.start_requested else ', and for ~/start')
             )
         else:
             self.t_start = time.monotonic()
@@ -133,14 +142,29 @@ class SimNode(Node):
         self.watchdog.configure(self.values['watchdog_samples'])
 
     # ---- lock-step ----------------------------------------------------------------------------
+    def _connected(self) -> bool:
+        """Lock-step: every reader and writer sample 0 needs has matched this node's endpoints."""
+        clock = self.pub_clock.get_subscription_count() if self.pub_clock is not None else 0
+        return (
+            self.pub_states.get_subscription_count() >= self.values['min_state_subscribers']
+            and self.sub_cmd.get_publisher_count() >= 1
+            and clock >= self.values['min_clock_subscribers']
+        )
+
+    def _on_start(self, _request, response):
+        if not self.lockstep or self.started:
+            response.success = False
+            response.message = 'running already' if self.started else 'real time starts by itself'
+            return response
+        self.start_requested = True
+        response.success = True
+        response.message = 'sample 0 goes out once the controller is connected'
+        return response
+
     def _supervise(self) -> None:
         now = time.monotonic()
         if not self.started:
-            ready = (
-                self.count_subscribers('joint_states') >= self.values['min_state_subscribers']
-                and self.count_publishers('joint_commands') >= 1
-                and self.count_subscribers('/clock') >= self.values['min_clock_subscribers']
-            )
+            ready = self.start_requested and self._connected()
             if ready and self._t_ready is None:
                 self._t_ready = now
             if ready and now - self._t_ready >= self.values['start_delay']:
@@ -153,10 +177,11 @@ class SimNode(Node):
                     self,
                     1,
                     f'no controller appeared within startup_timeout '
-                    f'({self.values["startup_timeout"]} s): joint_states subscribers '
-                    f'{self.count_subscribers("joint_states")}, joint_commands publishers '
-                    f'{self.count_publishers("joint_commands")}, /clock subscribers '
-                    f'{self.count_subscribers("/clock")}',
+                    f'({self.values["startup_timeout"]} s): joint_states readers matched '
+                    f'{self.pub_states.get_subscription_count()}, joint_commands writers matched '
+                    f'{self.sub_cmd.get_publisher_count()}, /clock readers matched '
+                    f'{self.pub_clock.get_subscription_count()}'
+                    + ('' if self.start_requested else '; ~/start was not called'),
                 )
             return
         action = self.steps.supervise(now)

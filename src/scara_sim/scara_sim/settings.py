@@ -97,17 +97,24 @@ SPECS = (
     ParamSpec(
         'min_clock_subscribers',
         'int',
-        'Lockstep: /clock subscribers to wait for before the first sample (the planner)',
+        'Lockstep: /clock subscribers matched before the first sample (the planner)',
         lo=0,
         hi=100,
     ),
     ParamSpec(
         'min_state_subscribers',
         'int',
-        'Lockstep: joint_states subscribers to wait for before '
+        'Lockstep: joint_states subscribers matched before '
         'the first sample (the controller; 2 with a recorder)',
         lo=1,
         hi=100,
+    ),
+    ParamSpec(
+        'autostart',
+        'bool',
+        'Lockstep: start at sample 0 by itself once connected; false = also wait for ~/start '
+        '(std_srvs/Trigger), which a runner calls once every node of the run has matched the '
+        'others',
     ),
     ParamSpec(
         'start_delay',

@@ -12,12 +12,14 @@ import argparse
 from datetime import datetime
 import os
 from pathlib import Path
+import signal
 import sys
 import time
 
 from scara_model import load_model
 from vsfuzzy_params.cli import host_port, number
 from vsfuzzy_ros.domains import DomainBusy, DomainLease, lease_domain
+from vsfuzzy_ros.entry import exit_on_signals, signal_exit_code
 from vsfuzzy_ros.processes import DISCOVERY
 
 from .experiment import (
@@ -474,9 +476,14 @@ def main(args=None, prog: str = 'python -m vsfuzzy_experiments.cli') -> int:
     except ScenarioError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print('\ninterrupted: all nodes stopped, bags closed', file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM / SIGHUP (vsfuzzy_ros.entry)
+        code = signal_exit_code(exc)
+        print(
+            f'\ninterrupted ({signal.Signals(code - 128).name}): every node stopped, the bags '
+            f'closed; exit code {code}',
+            file=sys.stderr,
+        )
+        return code
     except (RuntimeError, TimeoutError) as exc:
         print(f'\nerror: {exc}', file=sys.stderr)
         return 1
@@ -511,4 +518,5 @@ def reproduce_main() -> int:
 
 
 if __name__ == '__main__':
-    raise SystemExit(main())
+    with exit_on_signals():
+        raise SystemExit(main())

@@ -6,6 +6,13 @@ parameters.  :func:`run_in_process` runs the three cores in one Python loop (no 
 :func:`run_over_dds` starts the simulator, the planner, the controller and the recorder as separate
 processes on a private ROS_DOMAIN_ID, in lock-step, and loads the bag.  Both give a :class:`Run`
 with the same arrays, so their metrics can be compared exactly.
+
+A lock-step run starts (the runner calls ``sim/start``) only once every node of it holds the
+subscriptions it needs (:data:`RUN_SUBSCRIPTIONS`) and every writer and reader of the run has
+*matched* every reader and writer of its topic in the run, as each node reports it
+(``~/matched_endpoints``): a reliable writer sends a sample only to the readers it has matched
+when it writes, so a reader matched a moment late (a recorder on a loaded host) misses the first
+samples for good.  Whatever the load, sample 0 reaches everyone.
 """
 
 from __future__ import annotations
@@ -360,7 +367,8 @@ def run_over_dds(
         **scenario.sim_parameters(ref),
         'min_state_subscribers': 3 if wait_for_viewer else 2,
         'min_clock_subscribers': 2,
-        'start_delay': 2.0 if across else (1.0 if wait_for_viewer else 0.5),
+        'autostart': False,  # sim/start once every node matched the others (_start_when_matched)
+        'start_delay': 2.0 if across else (1.0 if wait_for_viewer else 0.0),
         'progress_interval': 1.0,
         'max_rate': float(live_rate),
     }
@@ -389,6 +397,7 @@ def run_over_dds(
         GraphWatch(domain_id, discovery=discovery) as watch,
         NodeGroup(specs, domain_id=domain_id, log_dir=log_dir, discovery=discovery) as group,
     ):
+        _start_when_matched(watch, group, scenario.name)
         deadline = t0 + timeout + (live_wait if wait_for_viewer else 0.0)
         shown = -1
         done_at = None
@@ -455,6 +464,102 @@ def run_over_dds(
             f'{ref.samples}: samples were lost or not paired'
         )
     return run
+
+
+# The subscriptions each process of a lock-step run holds before sample 0 (the others' endpoints
+# exist from their start; the planner subscribes to /clock once its references are matched).
+RUN_SUBSCRIPTIONS = {
+    'controller': ('/joint_states', '/joint_reference'),
+    'planner': ('/clock',),
+    'sim': ('/joint_commands',),
+    'recorder': (
+        '/joint_states',
+        '/joint_reference',
+        '/joint_commands',
+        '/controller_state',
+        '/sim/true_joint_states',
+    ),
+}
+MATCH_TIMEOUT = 45.0  # s: below the sim's startup_timeout (60 s), so the runner names what is missing
+
+
+def unmatched(reports: Mapping[str, dict], required=RUN_SUBSCRIPTIONS) -> list[str]:
+    """
+    Return what keeps a run from starting (empty: everything matched), from the nodes' reports.
+
+    ``reports``: process name -> its ``~/matched_endpoints`` answer.  Every required subscription
+    exists, every writer of a topic has matched as many readers as the run's nodes hold on that
+    topic, and every reader as many writers (at least: a peer outside the run, like the runner's
+    own reader of planner_status, only adds).
+    """
+    missing = [
+        f'{name}: no subscription on {topic} yet'
+        for name, topics in required.items()
+        if name in reports
+        for topic in topics
+        if topic not in reports[name]['subscriptions']
+    ]
+    ends = {'publishers': {}, 'subscriptions': {}}
+    for name, report in reports.items():
+        for kind in ends:
+            for topic, counts in report[kind].items():
+                ends[kind].setdefault(topic, []).extend((name, n) for n in counts)
+    for kind, peers, what in (
+        ('publishers', 'subscriptions', 'readers'),
+        ('subscriptions', 'publishers', 'writers'),
+    ):
+        for topic, endpoints in sorted(ends[kind].items()):
+            wanted = len(ends[peers].get(topic, ()))
+            missing += [
+                f'{name}: {n} of {wanted} {what} matched on {topic}'
+                for name, n in endpoints
+                if n < wanted
+            ]
+    return missing
+
+
+def _start_when_matched(watch: GraphWatch, group: NodeGroup, name: str) -> None:
+    """Call ``sim/start`` once every node of the run has matched the others (RuntimeError else)."""
+    deadline = time.monotonic() + MATCH_TIMEOUT
+    missing = ['no node answered ~/matched_endpoints yet']
+    while time.monotonic() < deadline:
+        for process, proc in group.procs.items():
+            if proc.returncode is not None:
+                raise RuntimeError(
+                    f'{name}: node {process} ended before the run started (exit code '
+                    f'{proc.returncode}); its log ({proc.log_path}):\n{proc.tail()}'
+                )
+        reports = {p: watch.matched_endpoints(PROCESS_NODES[p][0].lstrip('/')) for p in group.procs}
+        silent = sorted(p for p, r in reports.items() if r is None)
+        missing = [f'{p}: no answer to ~/matched_endpoints' for p in silent] or unmatched(reports)
+        if not missing:
+            break
+        watch.spin(0.05)
+    else:
+        raise RuntimeError(
+            f'{name}: the nodes did not all match each other within {MATCH_TIMEOUT:g} s: '
+            + '; '.join(missing[:6])
+        )
+    refused = _call_trigger(watch, 'sim/start')
+    if refused:
+        raise RuntimeError(f'{name}: sim/start: {refused}')
+
+
+def _call_trigger(watch: GraphWatch, service: str, timeout: float = 10.0) -> str:
+    """Call a std_srvs/Trigger service; returns '' on success, else the reason."""
+    from std_srvs.srv import Trigger
+
+    client = watch.node.create_client(Trigger, service)
+    try:
+        if not client.wait_for_service(timeout_sec=timeout):
+            return f'no service within {timeout:g} s'
+        future = client.call_async(Trigger.Request())
+        if not watch.wait_for(future.done, timeout) or future.result() is None:
+            return f'no answer within {timeout:g} s'
+        result = future.result()
+        return '' if result.success else result.message or 'refused'
+    finally:
+        watch.node.destroy_client(client)
 
 
 # Nodes each process of a run creates (a process's extra nodes: the recorder's and the live view's

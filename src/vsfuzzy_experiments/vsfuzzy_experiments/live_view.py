@@ -271,6 +271,7 @@ class LiveView(Node):
         # is subscribed only while a client listens to what it feeds (as foxglove_bridge does):
         # with nobody watching, the graph has no extra reader at all.
         self.sink = Node(SINK_NODE, context=self.context)
+        self.endpoint_nodes = (self.sink,)  # its matches answer ~/matched_endpoints too
         self.subs: dict[str, object] = {}
         self.unwanted_since: dict[str, float] = {}
 

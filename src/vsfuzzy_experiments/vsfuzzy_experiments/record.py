@@ -168,6 +168,7 @@ class Recorder(Node):
         self.t0 = time.monotonic()
         self.lock = threading.Lock()
         self.sink = Node('recorder_sink', context=self.context)  # subscriptions only; never spun
+        self.endpoint_nodes = (self.sink,)  # its matches answer ~/matched_endpoints too
         self.drain = SubscriptionDrain(self.sink, self.lock)
         known = {self.resolve_topic_name(t): v for t, v in EXPERIMENT_TOPICS.items()}
         for topic, (type_name, latched) in known.items():

@@ -45,6 +45,7 @@ class GraphWatch:
             PlannerStatus, 'planner_status', self._on_status, qos.LATCHED
         )
         self.diagnostics: list = []
+        self._matched_clients: dict = {}  # node name -> its ~/matched_endpoints client
         if diagnostics:
             from diagnostic_msgs.msg import DiagnosticArray
 
@@ -133,6 +134,33 @@ class GraphWatch:
             return [] if result.successful else [f'{node}: {result.reason}']
         finally:
             self.node.destroy_client(client)
+
+    def matched_endpoints(self, node: str, timeout: float = 5.0) -> dict | None:
+        """
+        Return a node's matched endpoints (its ``~/matched_endpoints``), None without an answer.
+
+        ``{'publishers': {topic: [n, ...]}, 'subscriptions': {topic: [n, ...]}}``: per endpoint,
+        the peers it has matched (vsfuzzy_ros.node.matched_endpoints).
+        """
+        import json
+
+        from std_srvs.srv import Trigger
+
+        client = self._matched_clients.get(node)
+        if client is None:
+            client = self._matched_clients[node] = self.node.create_client(
+                Trigger, f'/{node}/matched_endpoints'
+            )
+        if not client.service_is_ready():
+            self.spin(0.05)
+            return None
+        future = client.call_async(Trigger.Request())
+        if not self.wait_for(future.done, timeout) or future.result() is None:
+            return None
+        try:
+            return json.loads(future.result().message)
+        except ValueError:
+            return None
 
     # ---- waiting ------------------------------------------------------------------------------
     def spin(self, seconds: float) -> None:

@@ -2,7 +2,10 @@
 The main loop every node of the project uses.
 
 ``run(factory)`` initialises rclpy, builds the node, spins it on the chosen executor and shuts down
-cleanly on Ctrl-C (SIGINT) and SIGTERM.  A node ends itself with an exit code by calling
+cleanly on Ctrl-C (SIGINT), SIGTERM and SIGHUP, at any moment: a signal during start-up (the
+imports before ``run``, when the console script is a :func:`vsfuzzy_ros.entry.node_entry`;
+rclpy.init; the node's construction) ends the node with exit code 0 and no Traceback, as one while
+it spins.  A node ends itself with an exit code by calling
 :func:`request_exit` from a callback (the planner when its path is done, the simulator on a
 timeout); the loop finishes the current callback, logs the message and returns the code. A
 :class:`StartupError` (bad parameters, invalid path, ...) prints one clear line and exits with 2.
@@ -10,6 +13,7 @@ timeout); the loop finishes the current callback, logs the message and returns t
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import sys
@@ -20,7 +24,17 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-__all__ = ['StartupError', 'request_exit', 'run', 'make_executor', 'wait_for_acks', 'EXECUTOR_ENV']
+from .entry import early_signals, RUNNER_SIGNALS
+
+__all__ = [
+    'StartupError',
+    'request_exit',
+    'run',
+    'make_executor',
+    'wait_for_acks',
+    'matched_endpoints',
+    'EXECUTOR_ENV',
+]
 
 EXECUTOR_ENV = 'VSFUZZY_EXECUTOR'
 ACK_TIMEOUT_S = 5.0
@@ -33,6 +47,47 @@ def wait_for_acks(node: Node, timeout: float) -> bool:
 
     deadline = Duration(seconds=timeout)
     return all(pub.wait_for_all_acked(deadline) for pub in node.publishers)
+
+
+# Topics every rclpy node has; nothing of a run travels on them.
+INFRASTRUCTURE_TOPICS = ('/rosout', '/parameter_events')
+
+
+def matched_endpoints(nodes) -> dict[str, dict[str, list[int]]]:
+    """
+    Return the matched peers of every endpoint of ``nodes``, by topic.
+
+    ``{'publishers': {topic: [n, ...]}, 'subscriptions': {topic: [n, ...]}}``, one count per
+    endpoint (a node may subscribe twice to a topic); services and :data:`INFRASTRUCTURE_TOPICS`
+    left out.
+    """
+    out: dict[str, dict[str, list[int]]] = {'publishers': {}, 'subscriptions': {}}
+    for node in nodes:
+        for pub in node.publishers:
+            if pub.topic_name not in INFRASTRUCTURE_TOPICS:
+                out['publishers'].setdefault(pub.topic_name, []).append(
+                    pub.get_subscription_count()
+                )
+        for sub in node.subscriptions:
+            if sub.topic_name not in INFRASTRUCTURE_TOPICS:
+                out['subscriptions'].setdefault(sub.topic_name, []).append(
+                    sub.get_publisher_count()
+                )
+    return out
+
+
+def serve_matched_endpoints(node: Node) -> None:
+    """Serve ``~/matched_endpoints`` on ``node`` (see the module docstring)."""
+    from std_srvs.srv import Trigger
+
+    nodes = (node, *getattr(node, 'endpoint_nodes', ()))
+
+    def answer(_request, response):
+        response.success = True
+        response.message = json.dumps(matched_endpoints(nodes), sort_keys=True)
+        return response
+
+    node.create_service(Trigger, '~/matched_endpoints', answer)
 
 
 def request_exit(node: Node, code: int = 0, message: str = '') -> None:
@@ -130,13 +185,16 @@ def run(
     signalled: list[int] = []
     previous = {
         sig: signal.signal(sig, lambda signum, _frame: signalled.append(signum))
-        for sig in (signal.SIGINT, signal.SIGTERM)
+        for sig in RUNNER_SIGNALS
     }
+    signalled += early_signals()  # before run(): during the imports of the console script
+    if signalled:
+        _restore(previous)
+        return 0
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except Exception as exc:  # noqa: BLE001 - rclpy raises its RCLError for unusable --ros-args
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        _restore(previous)
         reason = str(exc).split(', at /')[0]
         print(
             f'[{name}] cannot start: invalid ROS arguments: {reason}', file=sys.stderr, flush=True
@@ -145,7 +203,10 @@ def run(
     node = executor = None
     code = 0
     try:
+        if signalled:  # during rclpy.init
+            return 0
         node = factory()
+        serve_matched_endpoints(node)
         executor = make_executor()
         executor.add_node(node)
         # spin_once in a loop, not spin(): the EventsExecutor's spin() swallows exceptions raised
@@ -176,6 +237,10 @@ def run(
         # Freed while the flag still catches signals: a second Ctrl-C must not raise inside the
         # C++ destructors of the node's entities (that aborts the process).
         node = executor = None
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        _restore(previous)
     return code
+
+
+def _restore(handlers: dict) -> None:
+    for sig, handler in handlers.items():
+        signal.signal(sig, handler)

@@ -3,13 +3,27 @@ Start the project's nodes as separate OS processes and stop them cleanly.
 
 Used by the experiment runner, the end-to-end tests and the benchmarks: each node runs exactly as
 ``ros2 run PACKAGE EXECUTABLE --ros-args --params-file FILE`` would run it, on a private
-ROS_DOMAIN_ID, with its output in a log file.  Stopping sends SIGINT (the nodes close cleanly),
-then SIGTERM, then SIGKILL, each after a timeout, so no test leaves a process behind.
+ROS_DOMAIN_ID, with its output in a log file.  Stopping sends SIGTERM (the nodes close cleanly, as
+on Ctrl-C; a node still importing its modules ends silently, where a SIGINT would print a
+KeyboardInterrupt Traceback), then SIGKILL after a timeout, so no test leaves a process behind.
+
+A run ends whole however its runner ends:
+
+* each node is started with ``PR_SET_PDEATHSIG`` = SIGTERM (Linux): when the runner dies, even by
+  SIGKILL or the OOM killer, the kernel sends its nodes SIGTERM and they close as on Ctrl-C (the
+  recorder closes its bag).  The signal follows the *thread* that started the node, so a group is
+  started and stopped by one thread (the ``with`` block);
+* :func:`exit_on_signals` (from ``vsfuzzy_ros.entry``) turns SIGINT, SIGTERM and SIGHUP into
+  :class:`Interrupted` (a KeyboardInterrupt) in the runner, once: the ``with NodeGroup`` block
+  then stops every node
+  within :data:`INTERRUPT_STOP_S` (SIGTERM to all at once, SIGKILL to what is left) and the
+  runner exits with :func:`signal_exit_code` (128 + the signal's number, the shell's convention).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+import functools
 import os
 from pathlib import Path
 import signal
@@ -20,6 +34,8 @@ from typing import Any, Iterable, Mapping
 
 import yaml
 
+from .entry import exit_on_signals, Interrupted, RUNNER_SIGNALS, signal_exit_code
+
 __all__ = [
     'NodeSpec',
     'NodeProcess',
@@ -27,10 +43,49 @@ __all__ = [
     'executable_path',
     'write_params',
     'apply_network_defaults',
+    'parent_death_signal',
     'DISCOVERY',
+    'Interrupted',
+    'exit_on_signals',
+    'signal_exit_code',
+    'INTERRUPT_STOP_S',
+    'RUNNER_SIGNALS',
 ]
 
 DISCOVERY = ('localhost', 'subnet')
+# s an interrupted group takes at most to stop: SIGTERM to every node, SIGKILL after
+# INTERRUPT_STOP_S - KILL_WAIT_S (a node closes in well under a second: its spin loop notices the
+# signal within 0.1 s, then the recorder flushes and closes its bag), then the reaping.
+INTERRUPT_STOP_S = 4.0
+KILL_WAIT_S = 0.5
+
+
+@functools.lru_cache(maxsize=1)
+def _prctl():
+    """Return libc's prctl (None where there is none: not Linux)."""
+    import ctypes
+
+    try:
+        return ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return None
+
+
+def parent_death_signal():
+    """Return a ``preexec_fn`` that asks for SIGTERM when the runner dies (None off Linux)."""
+    prctl = _prctl()
+    if prctl is None:
+        return None
+    pr_set_pdeathsig = 1  # <sys/prctl.h>
+    parent = os.getpid()
+
+    def preexec() -> None:
+        # Runs in the child between fork and exec: no imports, no locks taken.
+        prctl(pr_set_pdeathsig, int(signal.SIGTERM), 0, 0, 0)
+        if os.getppid() != parent:  # the runner died before the request took effect
+            os._exit(1)
+
+    return preexec
 
 
 def fastdds_profile() -> str | None:
@@ -118,7 +173,12 @@ class NodeProcess:
             cmd += ['--ros-args', '--params-file', str(params_file)]
         self._log = open(self.log_path, 'wb')
         self.proc = subprocess.Popen(
-            cmd, stdout=self._log, stderr=subprocess.STDOUT, env=dict(env), start_new_session=True
+            cmd,
+            stdout=self._log,
+            stderr=subprocess.STDOUT,
+            env=dict(env),
+            start_new_session=True,
+            preexec_fn=parent_death_signal(),
         )
 
     @property
@@ -128,15 +188,20 @@ class NodeProcess:
     def wait(self, timeout: float | None = None) -> int:
         return self.proc.wait(timeout=timeout)
 
-    def stop(self, timeout: float = 10.0) -> int:
-        """SIGINT, then SIGTERM, then SIGKILL; returns the exit code."""
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-            if self.proc.poll() is not None:
-                break
+    def signal(self, sig: int) -> None:
+        """Send ``sig`` to the node's process group (nothing when it has ended)."""
+        if self.proc.poll() is None:
             try:
                 os.killpg(self.proc.pid, sig)
             except ProcessLookupError:
+                pass
+
+    def stop(self, timeout: float = 10.0) -> int:
+        """SIGTERM, then SIGKILL after ``timeout`` s; returns the exit code."""
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            if self.proc.poll() is not None:
                 break
+            self.signal(sig)
             try:
                 self.proc.wait(timeout=timeout)
             except subprocess.TimeoutExpired:
@@ -185,13 +250,23 @@ class NodeGroup:
         try:
             for spec in self.specs:
                 self.procs[spec.name] = NodeProcess(spec, self.env, self.log_dir)
+        except KeyboardInterrupt:
+            self.stop_now()
+            raise
         except BaseException:
             self.stop()
             raise
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.stop()
+    def __exit__(self, exc_type, *exc) -> None:
+        if exc_type is not None and issubclass(exc_type, KeyboardInterrupt):
+            self.stop_now()
+            return
+        try:
+            self.stop()
+        except KeyboardInterrupt:  # interrupted while stopping: the rest at once
+            self.stop_now()
+            raise
 
     def __getitem__(self, name: str) -> NodeProcess:
         return self.procs[name]
@@ -214,8 +289,32 @@ class NodeGroup:
         )
 
     def stop(self) -> dict[str, int]:
+        """Stop the nodes one after the other (the last started first); returns the exit codes."""
         codes = {name: proc.stop() for name, proc in reversed(list(self.procs.items()))}
+        self._cleanup()
+        return codes
+
+    def stop_now(self, bound: float = INTERRUPT_STOP_S) -> dict[str, int]:
+        """
+        Stop every node within ``bound`` seconds: SIGTERM to all at once, SIGKILL to the rest.
+
+        For an interrupted run: the nodes close in parallel (the recorder its bag), and one that
+        hangs on the way out is killed instead of holding the runner up.
+        """
+        procs = list(self.procs.values())
+        for proc in reversed(procs):
+            proc.signal(signal.SIGTERM)
+        deadline = time.monotonic() + max(bound - KILL_WAIT_S, 0.0)
+        for proc in procs:
+            try:
+                proc.proc.wait(timeout=max(deadline - time.monotonic(), 0.0))
+            except subprocess.TimeoutExpired:
+                proc.signal(signal.SIGKILL)
+        codes = {name: proc.stop(timeout=KILL_WAIT_S) for name, proc in self.procs.items()}
+        self._cleanup()
+        return codes
+
+    def _cleanup(self) -> None:
         if self._tmp is not None:
             self._tmp.cleanup()
             self._tmp = None
-        return codes

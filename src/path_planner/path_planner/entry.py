@@ -1,0 +1,7 @@
+"""Console scripts of path_planner: signals handled before the node's imports (vsfuzzy_ros.entry)."""
+
+from vsfuzzy_ros.entry import node_entry
+
+__all__ = ['planner']
+
+planner = node_entry('path_planner.node')

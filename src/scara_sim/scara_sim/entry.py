@@ -1,0 +1,8 @@
+"""Console scripts of scara_sim: signals handled before the node's imports (vsfuzzy_ros.entry)."""
+
+from vsfuzzy_ros.entry import node_entry
+
+__all__ = ['sim', 'hardware_bridge']
+
+sim = node_entry('scara_sim.node')
+hardware_bridge = node_entry('scara_sim.bridge')

@@ -1,0 +1,7 @@
+"""Console scripts of vsfuzzy_controller: signals handled before the node's imports (vsfuzzy_ros.entry)."""
+
+from vsfuzzy_ros.entry import node_entry
+
+__all__ = ['controller']
+
+controller = node_entry('vsfuzzy_controller.node')

@@ -1,0 +1,119 @@
+"""
+A runner that gets a signal mid-run ends whole: no process of it remains, its bag is closed.
+
+``scripts/experiment`` as a user starts it (a real process tree: the runner and its four nodes),
+then SIGTERM, SIGHUP, SIGINT or SIGKILL to the runner.  Its processes are found by a marker in
+their environment (every node inherits the runner's), so a node that escaped its process group is
+found too.  Then a new run on the same domain exits 0 and computes what the in-process loop
+computes (no leftover hears it, or is heard).
+"""
+
+import os
+from pathlib import Path
+import signal
+import subprocess
+import time
+import uuid
+
+import numpy as np
+import pytest
+from scara_model import load_model
+from vsfuzzy_experiments.experiment import run_in_process, Scenario
+from vsfuzzy_experiments.runs import load_bag
+from vsfuzzy_ros.domains import lease_domain
+
+pytestmark = pytest.mark.e2e
+
+ROOT = Path(__file__).resolve().parents[3]
+SCENARIO = 'joint_move'  # 3.5 s of path: the shortest run of every node
+BOUND_S = 5.0  # the issue's bound: no process of the run left 5 s after the signal
+STARTED_S = 120.0  # s for set-up, start and discovery of a run on a loaded host
+
+
+def processes_with(marker: str) -> list[int]:
+    """Return the pids of the processes whose environment holds ``marker``."""
+    pids = []
+    for entry in Path('/proc').iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            if marker.encode() in (entry / 'environ').read_bytes():
+                pids.append(int(entry.name))
+        except OSError:  # ended meanwhile, or not ours to read
+            continue
+    return pids
+
+
+def wait_for(condition, timeout: float, poll: float = 0.02) -> bool:
+    end = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > end:
+            return False
+        time.sleep(poll)
+    return True
+
+
+def start_runner(out: Path, domain: int, marker: str) -> tuple[subprocess.Popen, Path]:
+    env = dict(os.environ, VSFUZZY_DOMAIN=str(domain), VSFUZZY_RUN_MARKER=marker)
+    log = out.with_suffix('.stderr')
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with open(log, 'wb') as stderr:
+        proc = subprocess.Popen(
+            [str(ROOT / 'scripts' / 'experiment'), SCENARIO, '--out', str(out)],
+            stdout=subprocess.DEVNULL,
+            stderr=stderr,
+            env=env,
+            start_new_session=True,
+        )
+    return proc, log
+
+
+def free_domain() -> int:
+    with lease_domain(seed=os.getpid() ^ time.time_ns()) as lease:
+        return lease.id
+
+
+@pytest.mark.parametrize(
+    'sig',
+    [signal.SIGTERM, signal.SIGHUP, signal.SIGINT, signal.SIGKILL],
+    ids=['SIGTERM', 'SIGHUP', 'SIGINT', 'SIGKILL'],
+)
+def test_a_signalled_runner_leaves_no_process_and_the_next_run_is_exact(tmp_path, sig):
+    domain = free_domain()
+    marker = f'vsfuzzy-signal-test-{uuid.uuid4().hex}'
+    runner, log = start_runner(tmp_path / 'first', domain, marker)
+    try:
+        # Mid-run: the planner streams (the runner prints the planned time), all four nodes up.
+        assert wait_for(lambda: b's planned' in log.read_bytes(), STARTED_S), log.read_text()
+        nodes = set(processes_with(marker)) - {runner.pid}
+        assert len(nodes) == 4, (nodes, log.read_text())
+        t0 = time.monotonic()
+        runner.send_signal(sig)
+        code = runner.wait(timeout=BOUND_S + 5.0)
+        gone = wait_for(lambda: not processes_with(marker), BOUND_S + 5.0)
+        elapsed = time.monotonic() - t0
+    finally:
+        for pid in processes_with(marker):  # a failed test leaves nothing either
+            os.kill(pid, signal.SIGKILL)
+    print(f'{sig.name}: runner exit {code}, its processes gone after {elapsed:.2f} s')
+    assert gone and elapsed < BOUND_S, (elapsed, log.read_text())
+    assert code == (-sig if sig == signal.SIGKILL else 128 + sig), log.read_text()
+    if sig != signal.SIGKILL:
+        assert f'interrupted ({sig.name})' in log.read_text()
+    # The recorder closed its bag (on the runner's SIGTERM, or on the one its parent's death sent).
+    bags = list((tmp_path / 'first').glob(f'{SCENARIO}*/{SCENARIO}*/metadata.yaml'))
+    assert len(bags) == 1, list((tmp_path / 'first').rglob('*'))
+
+    second, log2 = start_runner(tmp_path / 'second', domain, marker)
+    assert second.wait(timeout=STARTED_S + 120.0) == 0, log2.read_text()
+    (bag,) = [
+        p.parent for p in (tmp_path / 'second').glob(f'{SCENARIO}*/{SCENARIO}*/metadata.yaml')
+    ]
+    model = load_model()
+    dds = load_bag(bag, sample_time=model.sample_time)
+    scenario = Scenario.load(SCENARIO)
+    scenario.name = f'{SCENARIO}_{scenario.controller_name}'
+    local = run_in_process(scenario, model)
+    assert np.array_equal(dds.theta_true, local.theta_true)
+    assert np.array_equal(dds.torque, local.torque)
+

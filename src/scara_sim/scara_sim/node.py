@@ -13,12 +13,12 @@ Lock-step: sample k is published, then the plant waits for the command stamped k
 and publishes k+1 — deterministic, as fast as the graph allows; a late command is waited for
 (the sample published again after ``republish_timeout``), never replaced.  The first sample goes
 out only once ``min_state_subscribers`` readers of joint_states and ``min_clock_subscribers`` of
-/clock have *matched* this node's writers (discovered is not enough: a writer sends a sample only to
-the readers it has matched), a controller's joint_commands writer has matched this node's reader,
-and, with ``autostart: false``, ``~/start`` was called (the experiment runner calls it once every
-node of the run has matched every other); without a command for ``command_timeout`` seconds the
-run ends with exit code 1. Real time: a 200 Hz wall-clock timer
-applies the latest command; one older than ``watchdog_samples`` samples is replaced by zero torque
+/clock have *matched* this node's writers (discovered is not enough: a writer sends a sample only
+to the readers it has matched), a controller's joint_commands writer has matched this node's
+reader, and, with ``autostart: false``, ``~/start`` was called (the experiment runner calls it
+once every node of the run has matched every other); without a command for ``command_timeout``
+seconds the run ends with exit code 1. Real time: a 200 Hz wall-clock timer applies the latest
+command; one older than ``watchdog_samples`` samples is replaced by zero torque
 and reported, as a drive's watchdog would.
 """
 

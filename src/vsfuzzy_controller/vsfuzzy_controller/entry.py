@@ -1,4 +1,8 @@
-"""Console scripts of vsfuzzy_controller: signals handled before the node's imports (vsfuzzy_ros.entry)."""
+"""
+Console scripts of vsfuzzy_controller: the signals handled before the node's imports.
+
+See vsfuzzy_ros.entry.
+"""
 
 from vsfuzzy_ros.entry import node_entry
 

@@ -187,8 +187,21 @@ def test_live_view_refuses_a_busy_port_and_unknown_parameters():
 
 @pytest.mark.parametrize('rate', [2.0])
 def test_live_rate_paces_a_lockstep_run_and_changes_no_result(tmp_path, rate):
+    """
+    ``live_rate`` holds a run to at most that many times real time; the results are the same.
+
+    Pacing shows only below the speed the host gives the graph: a loaded host (two CPU hogs: the
+    graph at about 0.6 x real time here) is slower than 2 x unpaced.  So the pace asked for is
+    ``rate``, or half the unpaced run's own real-time factor when that is lower (printed), and the
+    check is that the paced run is well below the unpaced speed (at most 3/4 of it).  The bound:
+    the bag's real-time factor is the stamps' span over the recorder's reception span, and a first
+    message received d late shortens that span by d; pacing at half speed stays below 3/4 of the
+    unpaced speed for any d below a third of the paced run (seconds: far above a loaded host's
+    delivery delays).
+    """
     scenario = Scenario.load('joint_move')
     fast = run_over_dds(scenario, MODEL, tmp_path / 'fast', domain_id=next(fresh_domain_ids()))
+    pace = min(rate, fast.real_time_factor / 2.0)
     t0 = time.monotonic()
     paced = run_over_dds(
         scenario,
@@ -196,13 +209,21 @@ def test_live_rate_paces_a_lockstep_run_and_changes_no_result(tmp_path, rate):
         tmp_path / 'paced',
         domain_id=next(fresh_domain_ids()),
         live=('127.0.0.1', free_tcp_port()),
-        live_rate=rate,
+        live_rate=pace,
     )
     wall = time.monotonic() - t0
     duration = paced.samples * MODEL.sample_time
-    assert wall >= duration / rate, (wall, duration)
-    assert paced.real_time_factor <= rate * 1.05, paced.real_time_factor
+    print(
+        f'unpaced {fast.real_time_factor:.2f} x real time, paced at {pace:.2f}: '
+        f'{paced.real_time_factor:.2f} x, {wall:.1f} s for {duration:.2f} s of path'
+    )
+    assert wall >= duration / pace, (wall, duration)
+    assert paced.real_time_factor <= 0.75 * fast.real_time_factor, (
+        paced.real_time_factor,
+        fast.real_time_factor,
+    )
     assert np.array_equal(paced.torque, fast.torque)
+    assert np.array_equal(paced.theta_true, fast.theta_true)
 
 
 def test_live_wait_without_a_client_starts_the_run_after_the_wait(tmp_path):

@@ -116,4 +116,3 @@ def test_a_signalled_runner_leaves_no_process_and_the_next_run_is_exact(tmp_path
     local = run_in_process(scenario, model)
     assert np.array_equal(dds.theta_true, local.theta_true)
     assert np.array_equal(dds.torque, local.torque)
-

@@ -480,7 +480,13 @@ RUN_SUBSCRIPTIONS = {
         '/sim/true_joint_states',
     ),
 }
-MATCH_TIMEOUT = 45.0  # s: below the sim's startup_timeout (60 s), so the runner names what is missing
+HARDWARE_SUBSCRIPTIONS = {
+    'controller': ('/joint_states', '/joint_reference'),
+    'bridge': ('/joint_commands',),
+    'recorder': RUN_SUBSCRIPTIONS['recorder'][:-1],  # no true states from a real arm
+}
+# s: below the sim's startup_timeout (60 s), so the runner names what is missing
+MATCH_TIMEOUT = 45.0
 
 
 def unmatched(reports: Mapping[str, dict], required=RUN_SUBSCRIPTIONS) -> list[str]:
@@ -520,6 +526,16 @@ def unmatched(reports: Mapping[str, dict], required=RUN_SUBSCRIPTIONS) -> list[s
 
 def _start_when_matched(watch: GraphWatch, group: NodeGroup, name: str) -> None:
     """Call ``sim/start`` once every node of the run has matched the others (RuntimeError else)."""
+    wait_until_matched(watch, group, name)
+    refused = _call_trigger(watch, 'sim/start')
+    if refused:
+        raise RuntimeError(f'{name}: sim/start: {refused}')
+
+
+def wait_until_matched(
+    watch: GraphWatch, group: NodeGroup, name: str, required=RUN_SUBSCRIPTIONS
+) -> None:
+    """Return once :func:`unmatched` finds nothing; RuntimeError naming what is missing else."""
     deadline = time.monotonic() + MATCH_TIMEOUT
     missing = ['no node answered ~/matched_endpoints yet']
     while time.monotonic() < deadline:
@@ -529,20 +545,20 @@ def _start_when_matched(watch: GraphWatch, group: NodeGroup, name: str) -> None:
                     f'{name}: node {process} ended before the run started (exit code '
                     f'{proc.returncode}); its log ({proc.log_path}):\n{proc.tail()}'
                 )
-        reports = {p: watch.matched_endpoints(PROCESS_NODES[p][0].lstrip('/')) for p in group.procs}
+        reports = {
+            p: watch.matched_endpoints(PROCESS_NODES[p][0].lstrip('/')) for p in group.procs
+        }
         silent = sorted(p for p, r in reports.items() if r is None)
-        missing = [f'{p}: no answer to ~/matched_endpoints' for p in silent] or unmatched(reports)
-        if not missing:
-            break
-        watch.spin(0.05)
-    else:
-        raise RuntimeError(
-            f'{name}: the nodes did not all match each other within {MATCH_TIMEOUT:g} s: '
-            + '; '.join(missing[:6])
+        missing = [f'{p}: no answer to ~/matched_endpoints' for p in silent] or unmatched(
+            reports, required
         )
-    refused = _call_trigger(watch, 'sim/start')
-    if refused:
-        raise RuntimeError(f'{name}: sim/start: {refused}')
+        if not missing:
+            return
+        watch.spin(0.05)
+    raise RuntimeError(
+        f'{name}: the nodes did not all match each other within {MATCH_TIMEOUT:g} s: '
+        + '; '.join(missing[:6])
+    )
 
 
 def _call_trigger(watch: GraphWatch, service: str, timeout: float = 10.0) -> str:
@@ -856,6 +872,8 @@ def run_on_hardware(
                 )
             if not watch.wait_for(discovered, 30.0):
                 raise RuntimeError(f'{scenario.name}: the nodes did not discover each other')
+            # Matched too, before the arm moves: no reader misses the run's first samples.
+            wait_until_matched(watch, group, scenario.name, HARDWARE_SUBSCRIPTIONS)
             call('hardware_bridge/enable', SetBool.Request(data=True))
             watch.spin(0.5)  # holding the first pose under control
             call('planner/start', Trigger.Request())

@@ -218,12 +218,13 @@ def main(args=None) -> int:
     import signal
     import subprocess
 
-    from vsfuzzy_ros.processes import executable_path
+    from vsfuzzy_ros.processes import executable_path, parent_death_signal
 
     command = [str(executable_path('vsfuzzy_experiments', 'live_view'))]
     command += ['--host', options.live_host, '--port', str(options.live_port)]
     print(f'live view: ws://{options.live_host}:{options.live_port}', file=sys.stderr)
-    viewer = subprocess.Popen(command)
+    # SIGTERM to the viewer when play dies, even by SIGKILL: it never outlives the player.
+    viewer = subprocess.Popen(command, preexec_fn=parent_death_signal())
     try:
         return play(options, args)
     finally:

@@ -61,6 +61,26 @@ def test_lockstep_steps_once_per_matching_command():
     node.destroy_node()
 
 
+def test_without_autostart_sample_0_waits_for_start_and_for_matched_peers():
+    from std_srvs.srv import Trigger
+
+    node = SimNode(parameter_overrides=parameters(autostart=False))
+    out = Captured(node)
+    connected = [True]
+    node._connected = lambda: connected[0]  # matched peers, as the graph would report them
+    node._supervise()
+    assert not node.started and out.states == []  # connected, but ~/start not called
+    connected[0] = False
+    assert node._on_start(None, Trigger.Response()).success
+    node._supervise()
+    assert not node.started and out.states == []  # asked, but not every peer matched yet
+    connected[0] = True
+    node._supervise()
+    assert node.started and [s.header.stamp.nanosec for s in out.states] == [0]
+    assert not node._on_start(None, Trigger.Response()).success  # running already
+    node.destroy_node()
+
+
 @pytest.mark.parametrize(
     'bad',
     [
@@ -139,7 +159,7 @@ def test_no_controller_ends_with_a_clear_error(tmp_path):
         log = group['sim'].log()
     assert (
         'no controller appeared within startup_timeout' in log
-        and 'joint_commands publishers 0' in log
+        and 'joint_commands writers matched 0' in log
     )
 
 

@@ -367,7 +367,10 @@ def run_over_dds(
         **scenario.sim_parameters(ref),
         'min_state_subscribers': 3 if wait_for_viewer else 2,
         'min_clock_subscribers': 2,
-        'autostart': False,  # sim/start once every node matched the others (_start_when_matched)
+        # sim/start once every node matched the others (_start_when_matched).  Nodes placed in
+        # other network namespaces (``prefixes``) are out of the runner's reach: there the sim
+        # starts by itself once its own writers and reader matched, after a settling delay.
+        'autostart': bool(prefixes),
         'start_delay': 2.0 if across else (1.0 if wait_for_viewer else 0.0),
         'progress_interval': 1.0,
         'max_rate': float(live_rate),
@@ -397,7 +400,8 @@ def run_over_dds(
         GraphWatch(domain_id, discovery=discovery) as watch,
         NodeGroup(specs, domain_id=domain_id, log_dir=log_dir, discovery=discovery) as group,
     ):
-        _start_when_matched(watch, group, scenario.name)
+        if not prefixes:
+            _start_when_matched(watch, group, scenario.name)
         deadline = t0 + timeout + (live_wait if wait_for_viewer else 0.0)
         shown = -1
         done_at = None

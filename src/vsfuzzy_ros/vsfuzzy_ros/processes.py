@@ -15,9 +15,9 @@ A run ends whole however its runner ends:
   started and stopped by one thread (the ``with`` block);
 * :func:`exit_on_signals` (from ``vsfuzzy_ros.entry``) turns SIGINT, SIGTERM and SIGHUP into
   :class:`Interrupted` (a KeyboardInterrupt) in the runner, once: the ``with NodeGroup`` block
-  then stops every node
-  within :data:`INTERRUPT_STOP_S` (SIGTERM to all at once, SIGKILL to what is left) and the
-  runner exits with :func:`signal_exit_code` (128 + the signal's number, the shell's convention).
+  then stops every node within :data:`INTERRUPT_STOP_S` (SIGTERM to all at once, SIGKILL to what
+  is left) and the runner exits with :func:`signal_exit_code` (128 + the signal's number, the
+  shell's convention).
 """
 
 from __future__ import annotations

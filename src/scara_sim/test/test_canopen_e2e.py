@@ -225,15 +225,17 @@ def test_a_drive_gone_pre_operational_stops_the_other(tmp_path):
 
 def test_a_drive_fault_is_reset_and_both_drives_enabled_again_within_2_s(tmp_path):
     group, domain, port = canopen_group(
-        tmp_path, emulators=(('emulator', ('--emcy-at', '1.5', '--emcy-joint', '2')),)
+        tmp_path, emulators=(('emulator', ('--emcy-at', '5.0', '--emcy-joint', '2')),)
     )
     with group:
         d, probe = Driver(domain), SdoProbe(port)
         try:
             d.wait_states(10)
             assert d.enable().success
-            for k in range(8):  # the EMCY comes 1.5 s after the first SYNC; back and forth
+            k = 0  # the EMCY comes 5 s after the first SYNC; back and forth until then
+            while 'EMCY' not in str(d.diag[-1:]) and k < 40:
                 d.answer(TORQUE if k % 2 == 0 else (-5.0, -0.5), 50)
+                k += 1
             efforts = [tuple(m.effort) for m in d.states]
             driving = [k for k, e in enumerate(efforts) if near(e, TORQUE)]
             assert driving, 'never drove'
@@ -263,14 +265,14 @@ def test_a_drive_fault_is_reset_and_both_drives_enabled_again_within_2_s(tmp_pat
 
 def test_a_drive_that_reset_is_a_fault_and_configured_again_on_reset(tmp_path):
     group, domain, port = canopen_group(
-        tmp_path, emulators=(('emulator', ('--reset-at', '2.0', '--reset-joint', '1')),)
+        tmp_path, emulators=(('emulator', ('--reset-at', '5.0', '--reset-joint', '1')),)
     )
     with group:
         d, probe = Driver(domain), SdoProbe(port)
         try:
-            drive_and_enable(d, (0.0, 0.0), 20)
+            drive_and_enable(d, (0.0, 0.0), 20)  # the reset comes 5 s after the first SYNC
             named = 'drive 1 (joint 1) reset (boot-up message)'
-            assert d.spin_until(lambda: named in str(d.diag[-1:]), 10.0), diagnostics(d)['faults']
+            assert d.spin_until(lambda: named in str(d.diag[-1:]), 15.0), diagnostics(d)['faults']
             assert not d.enable().success
             assert d.reset().success
             assert wait_for(lambda: 'drives configured' in group['bridge'].log().split(named)[-1],

@@ -157,7 +157,7 @@ def test_set_parameters_override_the_bus_file(tmp_path):
         (BUS.replace('sdo: [[', 'sdo: [[0x10000, 0, 1], ['), 'index 0x10000'),
         (BUS.replace('master:', 'masters:'), "unknown key 'masters'"),
         (BUS.replace('identity: {vendor_id: 0x1234}', 'identity: {vendor: 1}'), "'vendor'"),
-        (BUS.replace('heartbeat_time: 0.01', 'heartbeat_time: .inf'), 'must be finite'),
+        (BUS.replace('heartbeat_time: 0.01', 'heartbeat_time: .inf'), 'is not a finite number'),
         (BUS.replace('port: 46001', 'port: [' + '1, ' * 5000 + '1]'), 'a number, got [1,'),
     ],
 )

@@ -13,7 +13,7 @@ master:
 defaults:                   # every drive's, unless the drive says otherwise
   eds: scara_drive.eds      # EDS or DCF, relative to this file (a DCF's values are downloaded)
   heartbeat_time: 0.02      # s, the drive's heartbeat producer time (0x1017)
-  heartbeat_timeout: 0.1    # s, a drive silent this long is a fault
+  heartbeat_timeout: 0.2    # s, a drive silent this long is a fault (10 of its periods)
   master_timeout: 0.2       # s, the drive's consumer of the bridge's heartbeat (0x1016): 10 of its periods
   abort_connection_option: 3  # 0x6007 when the bridge's heartbeat stops: 1 fault, 2 disable voltage, 3 quick stop
   quick_stop_option: 2      # 0x605A: brake on the quick-stop ramp, then SWITCH ON DISABLED

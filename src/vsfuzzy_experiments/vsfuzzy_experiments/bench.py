@@ -824,14 +824,18 @@ def _hardware_pair(model, folder: Path) -> list[tuple[str, float, dict]]:
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
             s.bind(('127.0.0.1', 0))
             port = s.getsockname()[1]
-        run, diag = run_on_hardware(
-            Scenario.load('square_200'),
-            model,
-            folder / f'{backend}{len(list(folder.iterdir()))}',
-            domain_id=next(fresh_domain_ids()),
-            board=('127.0.0.1', port),
-            can=('udp_multicast', '239.74.163.2') if backend == 'canopen' else None,
-        )
+        try:
+            run, diag = run_on_hardware(
+                Scenario.load('square_200'),
+                model,
+                folder / f'{backend}{len(list(folder.iterdir()))}',
+                domain_id=next(fresh_domain_ids()),
+                board=('127.0.0.1', port),
+                can=('udp_multicast', '239.74.163.2') if backend == 'canopen' else None,
+            )
+        except RuntimeError as exc:  # a fault stopped the run: reported, not a figure
+            out.append((backend, math.nan, {'faults': str(exc)}))
+            continue
         run.theta_true = None  # the board reports counters only: measured against measured
         out.append((backend, compute_metrics(run, model).ise_mm2s, diag))
     return out
@@ -867,12 +871,15 @@ def bench_canopen(pairs: int = 3) -> None:
                                 f'{diag.get("faults") or "none"}'
                             )
                         else:
-                            print(f'  {load:13s} link    ISE {value:7.2f}')
+                            print(
+                                f'  {load:13s} link    ISE {value:7.2f}'
+                                + (f'  ({diag["faults"]})' if math.isnan(value) else '')
+                            )
         finally:
             for h in hogs:
                 h.kill()
                 h.wait()
-        link, can = np.median(ise['link']), np.median(ise['canopen'])
+        link, can = np.nanmedian(ise['link']), np.nanmedian(ise['canopen'])
         ratio = can / link
         print(f'  {load}: median ISE link {link:.2f}, CANopen {can:.2f} mm^2 s ({ratio:.2f}x)')
         row(

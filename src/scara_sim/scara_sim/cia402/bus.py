@@ -8,7 +8,7 @@ One YAML file per bus, in the spirit of ros2_canopen's ``bus.yml``::
     defaults:                    # every drive's, unless the drive says otherwise
       eds: scara_drive.eds       # EDS or DCF, relative to this file's folder
       heartbeat_time: 0.02       # s: the drive's heartbeat producer time (0x1017)
-      heartbeat_timeout: 0.1     # s: the master's consumer of the drive's heartbeat
+      heartbeat_timeout: 0.2     # s: the master's consumer of the drive's heartbeat
       master_timeout: 0.2        # s: the drive's consumer of the master's heartbeat (0x1016)
       abort_connection_option: 3 # 0x6007, a lost master: 1 fault, 2 disable voltage, 3 quick stop
       quick_stop_option: 2       # 0x605A: 2 = quick-stop ramp, then SWITCH ON DISABLED
@@ -193,7 +193,7 @@ def _section(tree: Mapping, key: str, keys: Mapping[str, type], where: str) -> d
 
 DEFAULTS = {
     'heartbeat_time': 0.02,
-    'heartbeat_timeout': 0.1,
+    'heartbeat_timeout': 0.2,
     'master_timeout': 0.2,
     'abort_connection_option': 3,
     'quick_stop_option': 2,

@@ -49,6 +49,8 @@
     heartbeat_time: 0.0       # s, the drives' heartbeat producer time (written by SDO at start-up)
     heartbeat_timeout: 0.0    # s without a drive's heartbeat -> heartbeat fault, every torque to zero
     allow_unwatched_drives: false  # true: accept drives that cannot watch the bridge's heartbeat
+    sync_hold: 0.0            # s a SYNC may wait for the last sample's command (board-synchronous runs
+                              # on the emulator; a real bus keeps its period: 0)
 
     # The real-time loop (opt-in): the board link's thread or the SYNC thread.
     realtime:

@@ -179,6 +179,7 @@ class HardwareBridge(Node):
             torque_limits=self.model.torque_limits,
             sample_time=self.model.sample_time,
             allow_unwatched=unwatched,
+            sync_hold=p['sync_hold'],
             realtime=self.realtime,
             clock_ns=lambda: self.get_clock().now().nanoseconds,
             on_sample=self._on_status,
@@ -281,8 +282,11 @@ class HardwareBridge(Node):
     def _on_command(self, msg: JointState) -> None:
         tau = self.commands.torques(msg)
         if tau is not None:
+            stamp = stamp_to_ns(msg.header.stamp)
             with self.lock:  # judged by the stamp of the sample it answers
-                self.drive.command(tau, stamp_to_ns(msg.header.stamp))
+                fresh = self.drive.command(tau, stamp)
+            if fresh and self.canopen:
+                self.client.command_answered(stamp)
 
     def _on_enable(self, request: SetBool.Request, response: SetBool.Response) -> SetBool.Response:
         with self.lock:

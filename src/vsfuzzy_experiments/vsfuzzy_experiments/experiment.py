@@ -759,6 +759,10 @@ def run_on_hardware(
             'can_interface': can[0],
             'can_channel': can[1],
             'can_port': port,
+            # Board-synchronous on the emulator: a SYNC may wait one period for the last
+            # sample's command (the emulated bus's round trip costs what a real bus's does not).
+            **({'sync_hold': model.sample_time} if timing == 'board' and emulator_args is not None
+               else {}),
             **bridge,
         }
         if emulator_args is not None:

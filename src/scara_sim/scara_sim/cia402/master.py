@@ -193,6 +193,7 @@ class CanopenBackend:
         enable_timeout: float = 0.5,
         disable_timeout: float = 0.1,
         allow_unwatched: bool = False,
+        sync_hold: float = 0.0,
         realtime: RealtimeSettings = RealtimeSettings(),
         clock_ns: Callable[[], int] = time.time_ns,
         on_sample: Callable,
@@ -215,6 +216,9 @@ class CanopenBackend:
         self.torque_limits = tuple(torque_limits)
         self.sample_time = sample_time
         self.allow_unwatched = allow_unwatched
+        self.sync_hold = sync_hold
+        self.answered = -1  # the newest sample a fresh command answered (cycle number)
+        self.held = LatenessCounter(threshold=0.5e-3)  # SYNCs held for the command
         cycles = lambda s: max(3, int(math.ceil(s / sample_time)))  # noqa: E731
         self._commanders = [
             DriveCommander(
@@ -243,6 +247,7 @@ class CanopenBackend:
         self.echo = 1 if bus.interface in ECHOING_INTERFACES else 0
         self.heard: dict[int, int] = {}  # frames received on the COB-IDs only this master sends
         self._last_beat = 0.0
+        self._stamp0 = 0
         self._reported: set[tuple[str, str]] = set()
         # Where late cycles come from: SYNC later than its deadline by > 0.5 ms (lateness); of
         # those, the thread woke late from a sleep to the deadline (wakeups: the scheduler or
@@ -275,6 +280,29 @@ class CanopenBackend:
         with self.lock:
             for d in self.drives:
                 d.target = targets[d.joint] if enable else 0
+
+    def command_answered(self, stamp_ns: int) -> None:
+        """Note that a fresh command answering the sample stamped ``stamp_ns`` came (sync_hold)."""
+        with self._frames:
+            cycle = round((stamp_ns - self._stamp0) / (self.sample_time * 1e9))
+            if cycle > self.answered:
+                self.answered = cycle
+                self._frames.notify_all()
+
+    def _hold_for_command(self, k: int, deadline: float) -> None:
+        """
+        Wait (``sync_hold`` at most) for the command answering sample k - 1 before SYNC k.
+
+        Board-synchronous runs on the emulator: a loaded host's late answer still takes effect
+        at this SYNC.
+        """
+        if self.sync_hold <= 0.0 or k == 0 or self.want() != 'enabled':
+            return
+        end = deadline + self.sync_hold
+        with self._frames:
+            while self.answered < k - 1 and time.monotonic() < end:
+                self._frames.wait(end - time.monotonic())
+        self.held.record(time.monotonic() - deadline)
 
     def request_reset(self) -> None:
         """Clear drive faults (a fault-reset edge) and configure reset drives again."""
@@ -319,6 +347,8 @@ class CanopenBackend:
                 'max_wakeup_lateness_ms': round(self.wakeups.max * 1e3, 3),
                 'slow_answers': self.answers.late,
                 'max_answer_ms': round(self.answers.max * 1e3, 3),
+                'held_syncs': self.held.late,
+                'max_hold_ms': round(self.held.max * 1e3, 3),
                 'realtime': ', '.join(self.realtime_applied) or 'off',
             }
 
@@ -697,7 +727,8 @@ class CanopenBackend:
         period_ns = int(round(period * 1e9))
         bound = max(d.quick_stop_timeout for d in self.bus.drives) + 0.5
         t0 = time.monotonic()
-        stamp0 = self.clock_ns()
+        stamp0 = self._stamp0 = self.clock_ns()
+        self.answered = -1
         closing_since = None
         # (never so long that the drives miss the master's heartbeat)
         max_wait = max(
@@ -714,6 +745,7 @@ class CanopenBackend:
             elif now - deadline > 10 * period:  # this host stalled: skip the missed cycles
                 k = int((now - t0) / period)
                 continue
+            self._hold_for_command(k, deadline)
             self.lateness.record(time.monotonic() - deadline)
             with self.lock:
                 if self._closing:

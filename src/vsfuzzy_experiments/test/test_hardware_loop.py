@@ -111,45 +111,42 @@ def test_square_through_the_bridge_tracks_like_the_simulator(tmp_path, model, si
     )
 
 
-def test_square_over_canopen_tracks_like_the_board_link(tmp_path, model):
+def test_square_over_canopen_tracks_like_the_simulator(tmp_path, model, simulated_ise):
     """
-    Drive CiA 402 drives over CANopen (udp_multicast between processes), the bridge making SYNC.
+    Drive CiA 402 drives over CANopen (the strict emulator, udp_multicast between processes).
 
-    The ISE within 15 % of the board link's, both through the bridge and board-synchronous; no
-    incomplete sample.  Up to three pairs (this host is not real-time), all reported.
+    Board-synchronous, the bridge making SYNC (a SYNC waits up to one period for the last
+    sample's command: ``sync_hold``), so the run is the simulator's but for the RPDO taking
+    effect at the next SYNC (one sample later: 26.47 -> 25.55 mm^2 s in-process) and the late
+    answers beyond one period.  Measured (scripts/bench --only canopen): 26.6-26.9 quiet,
+    25.3-28.4 beside two CPU hogs, against the simulator's 26.47: within 10 %, no incomplete
+    sample.  A second attempt only when a fault the bridge names stopped the first.
     """
-    seen = []
-    for _ in range(3):
-        link, link_diag, _ = hardware_run(tmp_path, model)
-        bag = tmp_path / f'can{len(seen)}'
+    attempts = []
+    for _ in range(2):
         try:
             run, diag = run_on_hardware(
                 Scenario.load('square_200'),
                 model,
-                bag,
+                tmp_path / f'can{len(attempts)}',
                 domain_id=next(fresh_domain_ids()),
                 emulator_args=(),
                 can=('udp_multicast', '239.74.163.2'),
             )
-            can = measured(run, model)
-        except BridgeStopped as exc:
-            can, diag = None, exc.values
-        seen.append(
-            (
-                link and round(link.ise_mm2s, 2),
-                can and round(can.ise_mm2s, 2),
-                diag.get('can_incomplete_samples'),
-            )
-        )
-        if not (link and can and valid(diag) and valid(link_diag)):
+        except (BridgeStopped, RuntimeError) as exc:  # a fault, named: counted, reported
+            attempts.append(str(exc))
             continue
+        can = measured(run, model)
+        print(f'CANopen ISE {can.ise_mm2s:.2f}, simulator {simulated_ise:.2f} mm^2 s; {diag}')
         assert int(diag['can_samples']) > 1000 and diag['can_bad_frames'] == '0', diag
-        if (
-            abs(can.ise_mm2s - link.ise_mm2s) <= 0.15 * link.ise_mm2s
-            and diag['can_incomplete_samples'] == '0'
-        ):
-            return
-    pytest.fail(f'(link ISE, CANopen ISE, incomplete samples) {seen}: none within 15 % and whole')
+        assert diag['can_incomplete_samples'] == '0' and valid(diag), diag
+        assert abs(can.ise_mm2s - simulated_ise) <= 0.10 * simulated_ise, (
+            can.ise_mm2s,
+            simulated_ise,
+            attempts,
+        )
+        return
+    pytest.fail(f'every attempt stopped by a fault: {attempts}')
 
 
 def test_one_percent_dropped_frames_complete_without_a_watchdog_trip(

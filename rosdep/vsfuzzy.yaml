@@ -4,6 +4,13 @@
 #   echo "yaml file://$PWD/rosdep/vsfuzzy.yaml" | sudo tee /etc/ros/rosdep/sources.list.d/50-vsfuzzy.list
 #   rosdep update && rosdep install --from-paths src --ignore-src -y
 # The versions the project is tested with are pinned in requirements/python.txt.
+python3-can-pip:
+  debian:
+    pip:
+      packages: ['python-can[multicast]']
+  ubuntu:
+    pip:
+      packages: ['python-can[multicast]']
 python3-canopen-pip:
   debian:
     pip:

@@ -39,6 +39,8 @@ KEYS = {
     'sqlalchemy': 'python3-sqlalchemy',
     'canopen': 'python3-canopen-pip',
     'can': 'python3-can-pip',
+    'lz4': 'python3-lz4',
+    'zstandard': 'python3-zstandard',
 }
 ROS = {
     'rclpy',

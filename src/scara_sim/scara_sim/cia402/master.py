@@ -247,6 +247,8 @@ class CanopenBackend:
         self.echo = 1 if bus.interface in ECHOING_INTERFACES else 0
         self.heard: dict[int, int] = {}  # frames received on the COB-IDs only this master sends
         self._last_beat = 0.0
+        self._listening = 0.0  # monotonic time the cycles last resumed after a stall
+        self._last_check = math.inf
         self._stamp0 = 0
         self._reported: set[tuple[str, str]] = set()
         # Where late cycles come from: SYNC later than its deadline by > 0.5 ms (lateness); of
@@ -444,6 +446,10 @@ class CanopenBackend:
         units = []
         for d in self.drives:
             units.append(self._configure_drive(d))
+        # Last, once every drive's SDO configuration is done: each drive's consumer of our
+        # heartbeat (a slow SDO answer of one drive must not make another miss a beat).
+        for d in self.drives:
+            self._watch_master(d)
         for d in self.drives:
             operational = lambda d=d: setattr(d.node.nmt, 'state', 'OPERATIONAL')  # noqa: E731
             self._sdo(d, 'NMT operational', operational)
@@ -485,7 +491,6 @@ class CanopenBackend:
                 node, i, s, v))
         producer = int(round(desc.heartbeat_time * 1e3))
         self._sdo(d, 'write 0x1017', lambda: setattr(sdo[OD.HEARTBEAT_PRODUCER], 'raw', producer))
-        self._watch_master(d)
         return unit
 
     @staticmethod
@@ -627,8 +632,13 @@ class CanopenBackend:
     def _check(self) -> None:
         """Each drive's heartbeat, NMT state, mode, TPDOs; strangers on the bus (lock held)."""
         now = time.monotonic()
+        if now - self._last_check > 10 * self.sample_time:  # this thread stalled since
+            self._listening = now
+        self._last_check = now
         for d in self.drives:
-            silent = now - d.heartbeat > d.description.heartbeat_timeout
+            # Heard since we listen: after a stall of this thread (the host, the GIL) the
+            # receive thread gets its chance before a drive is called silent.
+            silent = now - max(d.heartbeat, self._listening) > d.description.heartbeat_timeout
             if d.booted:
                 self._fault(
                     'drive', f'{d.name} reset (boot-up message): configured again on ~/reset'
@@ -741,9 +751,13 @@ class CanopenBackend:
             now = time.monotonic()
             if deadline > now:
                 time.sleep(deadline - now)
-                self.wakeups.record(time.monotonic() - deadline)
+                woke = time.monotonic()
+                self.wakeups.record(woke - deadline)
+                if woke - deadline > 10 * period:  # stalled in the sleep
+                    self._listening = woke
             elif now - deadline > 10 * period:  # this host stalled: skip the missed cycles
                 k = int((now - t0) / period)
+                self._listening = now
                 continue
             self._hold_for_command(k, deadline)
             self.lateness.record(time.monotonic() - deadline)

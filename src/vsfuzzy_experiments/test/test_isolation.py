@@ -119,8 +119,9 @@ def test_domain_leases_are_released_when_the_experiment_ends(tmp_path):
 @pytest.mark.parametrize('size', ['256k', '1m'])
 def test_a_full_disk_under_out_is_one_line_naming_the_path_and_exit_1(tmp_path, size):
     """
-    256 kB: the recorder runs out of room; 1 MB: the report does (the bag, lz4, is 0.69 MB, the
-    report as much again).
+    Fill the disk: at 256 kB the recorder runs out of room, at 1 MB the report does.
+
+    (The square's bag, lz4, is 0.69 MB; the report as much again.)
 
     Either way one line says where, no Traceback, and no cut report is left looking whole.
     """

@@ -871,6 +871,7 @@ def run_on_hardware(
     # traffic that stalled the Python nodes for tens of ms here (and tripped the watchdog).
     clients = {
         'hardware_bridge/enable': watch.node.create_client(SetBool, 'hardware_bridge/enable'),
+        'hardware_bridge/reset': watch.node.create_client(Trigger, 'hardware_bridge/reset'),
         'planner/start': watch.node.create_client(Trigger, 'planner/start'),
     }
 
@@ -922,6 +923,11 @@ def run_on_hardware(
                 raise RuntimeError(f'{scenario.name}: the nodes did not discover each other')
             # Matched too, before the arm moves: no reader misses the run's first samples.
             wait_until_matched(watch, group, scenario.name, HARDWARE_SUBSCRIPTIONS)
+            # The start sequence of a drive: fault reset, then enable (what the start-up storm
+            # of five processes on a busy host latched, e.g. a drive that missed the bridge's
+            # heartbeat while nothing moved, is logged by the bridge and cleared here once).
+            call('hardware_bridge/reset', Trigger.Request())
+            watch.spin(0.2)  # the drives' fault reset takes SYNCs
             call('hardware_bridge/enable', SetBool.Request(data=True))
             watch.spin(0.5)  # holding the first pose under control
             call('planner/start', Trigger.Request())

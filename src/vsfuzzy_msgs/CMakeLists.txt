@@ -13,6 +13,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/TipDisturbance.msg"
   "msg/PlannerStatus.msg"
   "msg/JointAcceleration.msg"
+  "msg/ReferenceInterval.msg"
+  "msg/ModelEstimates.msg"
   "srv/ResetSim.srv"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
 )

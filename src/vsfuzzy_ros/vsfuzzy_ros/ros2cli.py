@@ -1,7 +1,7 @@
 """
 The ``ros2`` verbs the project's docs use, on rclpy, for installs without ros2cli.
 
-    scripts/ros2 node list
+    scripts/ros2 node list | info NODE
     scripts/ros2 topic list [-t] | echo TOPIC [TYPE] [--once] [--times N] | hz TOPIC | info TOPIC
     scripts/ros2 service list [-t] | call SERVICE TYPE [VALUES]
     scripts/ros2 param list [NODE] | get NODE NAME | set NODE NAME VALUE | describe NODE NAME
@@ -11,7 +11,9 @@ PyPI ship no ros2cli, and then this module answers, with ros2cli's argument shap
 exit codes (0 success, 1 the graph said no: an unknown node, topic or service, a refused parameter;
 2 bad arguments).  Values (a service request, a parameter) are YAML, as ros2cli takes them.
 Without ros2cli's daemon each command discovers the graph itself: ``--spin-time`` seconds
-(default 1.0).
+(default 1.0); ``node list`` then keeps discovering until the set of nodes has been the same for
+half a second (at most ``DISCOVERY_WAIT`` s), so a node that a loaded machine announces late is
+still listed.
 Verbs it does not have (``bag``, ``launch``, ``run``, ``interface``, ``action``, ``doctor``...)
 end with a message that says so, and what to use instead, exit 2.
 """
@@ -30,7 +32,7 @@ import yaml
 __all__ = ['main', 'message_to_dict', 'set_message_fields', 'interface_class']
 
 VERBS = {
-    'node': ('list',),
+    'node': ('list', 'info'),
     'topic': ('list', 'echo', 'hz', 'info'),
     'service': ('list', 'call'),
     'param': ('list', 'get', 'set', 'describe'),
@@ -226,9 +228,46 @@ def _topic_type(graph: Graph, topic: str, given: str | None) -> str:
 # ---- verbs ----------------------------------------------------------------------------------
 
 
+def _settled_nodes(graph: Graph, quiet: float = 0.5, wait: float = DISCOVERY_WAIT) -> list[str]:
+    """Return the graph's nodes once discovery has found some and added none for ``quiet`` s."""
+    end = time.monotonic() + wait
+    nodes = graph.nodes()
+    stable_since = time.monotonic()
+    while time.monotonic() < end and graph.rclpy.ok():
+        if nodes and time.monotonic() - stable_since >= quiet:
+            break
+        graph.spin(0.05)
+        now = graph.nodes()
+        if now != nodes:
+            nodes, stable_since = now, time.monotonic()
+    return nodes
+
+
 def node_list(graph: Graph, o) -> int:
-    for name in graph.nodes():
+    for name in _settled_nodes(graph):
         print(name)
+    return 0
+
+
+def node_info(graph: Graph, o) -> int:
+    """ros2cli's ``node info`` layout: subscribers, publishers, service servers, clients."""
+    full = _node_name(o.node_name)
+    if full not in _discovered(graph, lambda: [n for n in graph.nodes() if n == full]):
+        raise CliError(f'Unable to find node {o.node_name!r}', 1)
+    ns, _, name = full.rpartition('/')
+    ns = ns or '/'
+    node = graph.node
+    sections = (
+        ('Subscribers', node.get_subscriber_names_and_types_by_node(name, ns)),
+        ('Publishers', node.get_publisher_names_and_types_by_node(name, ns)),
+        ('Service Servers', node.get_service_names_and_types_by_node(name, ns)),
+        ('Service Clients', node.get_client_names_and_types_by_node(name, ns)),
+    )
+    print(full)
+    for title, entries in sections:
+        print(f'  {title}:')
+        for topic, types in sorted(entries):
+            print(f'    {topic}: {", ".join(types)}')
     return 0
 
 
@@ -530,6 +569,7 @@ def parser() -> argparse.ArgumentParser:
         subs[verb] = v.add_subparsers(dest='verb', metavar='VERB')
         subs[verb].required = True
     add('node', 'list', node_list, 'the nodes')
+    add('node', 'info', node_info, "a node's topics and services").add_argument('node_name')
     for verb, func in (('topic', topic_list), ('service', service_list)):
         sub = add(verb, 'list', func, f'the {verb}s')
         sub.add_argument('-t', '--show-types', action='store_true', help='with their types')

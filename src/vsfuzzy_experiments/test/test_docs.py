@@ -124,13 +124,24 @@ def check_ros_args(package, executable, args, where):
         assert not unknown, f'{where}: {executable} has no parameter(s) {unknown}'
 
 
+def option_in_help(option: str, text: str) -> bool:
+    """Whether ``--option`` is one of the help's options (a whole word: not ``--live-wait``)."""
+    return re.search(rf'(?<![\w-]){re.escape(option)}(?![\w-])', text) is not None
+
+
+def test_an_option_is_matched_whole():
+    text = 'usage: x [--live-wait S] [--out OUT]\n  --out OUT, -o OUT  where'
+    assert option_in_help('--out', text) and option_in_help('--live-wait', text)
+    assert not option_in_help('--live', text) and not option_in_help('--ou', text)
+
+
 def check_options(package, executable, args, where):
     before = args[: args.index('--ros-args')] if '--ros-args' in args else args
     text = help_text(package, executable)
     for word in before:
         option = word.split('=')[0]
         if option.startswith('--') and option not in ('--help',):
-            assert option in text, f'{where}: {executable} has no option {option}:\n{text}'
+            assert option_in_help(option, text), f'{where}: {executable} has no option {option}'
     if executable in ('experiment',) and before and not before[0].startswith('-'):
         from vsfuzzy_experiments.experiment import list_scenarios
 

@@ -189,3 +189,75 @@ def test_pip_only_keys_are_defined_for_rosdep_with_the_pinned_pypi_names():
             assert name.lower() in pinned, (
                 f'{key}: {name} is not pinned in requirements/python.txt'
             )
+
+
+def _console_scripts(setup_py: Path) -> list[str]:
+    """Return the ``console_scripts`` entries of a setup.py, read with ``ast`` (not run)."""
+    tree = ast.parse(setup_py.read_text())
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Dict):
+            for key, value in zip(node.keys, node.values):
+                if isinstance(key, ast.Constant) and key.value == 'console_scripts':
+                    return [ast.literal_eval(v) for v in value.elts]
+    return []
+
+
+ENTRY_POINTS = [
+    (p.parent.name, entry)
+    for p in sorted((WORKSPACE).glob('*/setup.py'))
+    for entry in _console_scripts(p)
+]
+
+
+def test_the_workspace_has_entry_points_to_check():
+    assert len(ENTRY_POINTS) >= 10, ENTRY_POINTS
+
+
+@pytest.mark.parametrize('package, entry', ENTRY_POINTS, ids=[e for _, e in ENTRY_POINTS])
+def test_every_console_entry_point_names_a_module_and_function_that_exist(package, entry):
+    import importlib
+
+    name, _, target = (part.strip() for part in entry.partition('='))
+    module_name, _, function = target.partition(':')
+    assert module_name.split('.')[0] == package, f'{package}: {name} runs another package'
+    module = importlib.import_module(module_name)
+    assert callable(getattr(module, function, None)), f'{package}: {name} -> {target} is missing'
+    names = [e.partition('=')[0].strip() for p, e in ENTRY_POINTS]
+    assert names.count(name) == 1, f'two packages install an executable named {name}'
+
+
+def test_setup_prunes_from_install_what_the_sources_dropped(tmp_path):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        'prune_install', WORKSPACE.parent / 'scripts' / 'lib' / 'prune_install.py'
+    )
+    prune = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(prune)
+    src = tmp_path / 'src' / 'pkg'
+    (src / 'pkg' / 'kept').mkdir(parents=True)
+    (src / 'package.xml').write_text('<package/>')
+    (src / 'setup.py').write_text(
+        "setup(entry_points={'console_scripts': ['run = pkg.entry:run']})"
+    )
+    for name in ('__init__.py', 'entry.py', 'kept/__init__.py'):
+        (src / 'pkg' / name).write_text('')
+    install = tmp_path / 'install'
+    site = install / 'pkg' / 'lib' / 'python3.11' / 'site-packages' / 'pkg'
+    (site / 'kept').mkdir(parents=True)
+    (site / 'moved').mkdir()
+    for name in ('__init__.py', 'entry.py', 'kept/__init__.py', 'gone.py', 'moved/a.py'):
+        (site / name).write_text('')
+    (site / 'data.yaml').write_text('')  # not a module: kept
+    bin_dir = install / 'pkg' / 'lib' / 'pkg'
+    bin_dir.mkdir(parents=True)
+    generated = "from importlib.metadata import distribution\nload_entry_point('x')\n"
+    for name in ('run', 'old'):
+        (bin_dir / name).write_text(generated)
+    (bin_dir / 'helper.sh').write_text('#!/bin/sh\n')  # installed on purpose: kept
+    (install / 'dropped' / 'share').mkdir(parents=True)  # a package src/ no longer has
+    assert prune.main(tmp_path) == 0
+    assert sorted(p.name for p in bin_dir.iterdir()) == ['helper.sh', 'run']
+    assert not (site / 'gone.py').exists() and not (site / 'moved').exists()
+    assert (site / 'kept' / '__init__.py').exists() and (site / 'data.yaml').exists()
+    assert not (install / 'dropped').exists()

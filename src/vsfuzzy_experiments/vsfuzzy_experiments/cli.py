@@ -376,9 +376,33 @@ def cmd_reproduce(options) -> int:
     return reproduce(out, dds=options.dds, domain=lease.id)
 
 
-def main(args=None, prog: str = 'python -m vsfuzzy_experiments.cli') -> int:
+# The installed executable of each command (`ros2 run vsfuzzy_experiments EXECUTABLE`).
+EXECUTABLES = {
+    'experiment': 'experiment',
+    'demo': 'demo',
+    'figure': 'figure',
+    'reproduce': 'reproduce_paper',
+}
+
+
+class _Commands:
+    """Subcommands whose usage line names the executable a user runs."""
+
+    def __init__(self, parser: argparse.ArgumentParser, prog: str, installed: bool) -> None:
+        self.sub = parser.add_subparsers(dest='command', required=True)
+        self.prog, self.installed = prog, installed
+
+    def add_parser(self, name: str, **kw) -> argparse.ArgumentParser:
+        if self.installed:
+            kw['prog'] = f'{self.prog} {EXECUTABLES[name]}'
+        return self.sub.add_parser(name, **kw)
+
+
+def main(
+    args=None, prog: str = 'python -m vsfuzzy_experiments.cli', installed: bool = False
+) -> int:
     parser = argparse.ArgumentParser(prog=prog)
-    sub = parser.add_subparsers(dest='command', required=True)
+    sub = _Commands(parser, prog, installed)
     p = sub.add_parser('experiment', help='run one scenario')
     p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
     p.add_argument('--controller', choices=CONTROLLERS)
@@ -494,7 +518,7 @@ def main(args=None, prog: str = 'python -m vsfuzzy_experiments.cli') -> int:
 
 
 def _entry_point(command: str) -> int:
-    return main([command, *sys.argv[1:]], prog='ros2 run vsfuzzy_experiments')
+    return main([command, *sys.argv[1:]], prog='ros2 run vsfuzzy_experiments', installed=True)
 
 
 def experiment_main() -> int:

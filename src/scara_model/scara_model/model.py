@@ -13,6 +13,7 @@ import math
 from pathlib import Path
 from typing import Any, Mapping
 
+from vsfuzzy_params import FileRefused, read_bounded_text, YamlLoader
 import yaml
 
 __all__ = [
@@ -188,6 +189,7 @@ class ScaraModel:
 # ---- loading ----------------------------------------------------------------------------------
 
 DEFAULT_MODEL_FILE = 'scara.yaml'
+MAX_MODEL_FILE_BYTES = 256 << 10  # a robot model is a few KiB; refused larger, before parsing
 
 
 def _get(mapping: Mapping[str, Any], key: str, where: str) -> Any:
@@ -302,14 +304,13 @@ def load_model(path: str | Path | None = None) -> ScaraModel:
         text = resources.files('scara_model').joinpath('data', DEFAULT_MODEL_FILE).read_text()
         origin = f'scara_model/data/{DEFAULT_MODEL_FILE}'
     else:
-        path = Path(path)
         try:
-            text = path.read_text()
-        except OSError as exc:
-            raise ModelError(f'cannot read model file {path}: {exc.strerror}') from exc
+            text = read_bounded_text(path, MAX_MODEL_FILE_BYTES)
+        except FileRefused as exc:
+            raise ModelError(f'model file: {exc}') from None
         origin = str(path)
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=YamlLoader)  # noqa: S506 - a safe loader (YAML 1.2 numbers)
     except yaml.YAMLError as exc:
         raise ModelError(f'{origin} is not valid YAML: {exc}') from exc
     try:

@@ -116,7 +116,7 @@ def test_wrong_types_are_rejected(raw):
 
 
 def test_missing_file_is_a_clear_error(tmp_path):
-    with pytest.raises(ModelError, match='cannot read model file'):
+    with pytest.raises(ModelError, match='model file: cannot read'):
         load_model(tmp_path / 'nope.yaml')
     bad = tmp_path / 'bad.yaml'
     bad.write_text('links: [unclosed')
@@ -299,3 +299,25 @@ def test_inverse_dynamics_is_the_model_inverted():
     assert np.allclose(mid[k], inverse_dynamics(p, thm, omm, a), atol=1e-9)
     with pytest.raises(ValueError, match='coulomb_band'):
         inverse_dynamics(p, theta, omega, alpha, coulomb_band=0.0)
+
+
+def test_a_model_file_that_is_not_a_regular_file_or_huge_is_refused_before_parsing(tmp_path):
+    import os
+
+    fifo = tmp_path / 'model.fifo'
+    os.mkfifo(fifo)  # opened and read, it would block for ever
+    with pytest.raises(ModelError, match=r'model file: .*model\.fifo is not a regular file'):
+        load_model(fifo)
+    huge = tmp_path / 'huge.yaml'
+    huge.write_text('# ' + 'x' * (300 << 10))
+    with pytest.raises(ModelError, match='is larger than 256 KiB'):
+        load_model(huge)
+
+
+def test_model_numbers_read_as_yaml_1_2(tmp_path):
+    text = resources.files('scara_model').joinpath('data', 'scara.yaml').read_text()
+    raw = yaml.safe_load(text)
+    raw['sample_time'] = '5e-3'  # YAML 1.1 (PyYAML's default) would read the bare 5e-3 as a string
+    path = tmp_path / 'm.yaml'
+    path.write_text(yaml.safe_dump(raw).replace("'5e-3'", '5e-3'))
+    assert load_model(path).sample_time == 0.005

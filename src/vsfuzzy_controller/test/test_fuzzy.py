@@ -209,7 +209,7 @@ def test_partition_with_gap(raw):
 
 
 def test_missing_rule_file(tmp_path):
-    with pytest.raises(RuleBaseError, match='cannot read rule file'):
+    with pytest.raises(RuleBaseError, match='rule file: cannot read'):
         load_rule_base(tmp_path / 'none.yaml')
 
 
@@ -259,3 +259,12 @@ def test_the_shape_is_a_controller_parameter():
     assert a != b
     with pytest.raises(ParameterError, match='shape.error'):
         build_controller({'shape.error': 1.0}, model)
+
+
+def test_a_rule_file_that_is_not_a_regular_file_is_refused_before_it_is_read(tmp_path):
+    import os
+
+    fifo = tmp_path / 'rules.fifo'
+    os.mkfifo(fifo)  # opened and read, it would block for ever
+    with pytest.raises(RuleBaseError, match=r'rule file: .*rules\.fifo is not a regular file'):
+        load_rule_base(fifo)

@@ -29,6 +29,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
+from vsfuzzy_params import FileRefused, read_bounded_text, YamlLoader
 import yaml
 
 __all__ = [
@@ -46,6 +47,7 @@ __all__ = [
 ]
 
 PAPER_RULES = 'paper_rules.yaml'
+MAX_RULE_FILE_BYTES = 256 << 10  # a rule base is a few KiB; refused larger, before parsing
 
 
 class RuleBaseError(ValueError):
@@ -414,12 +416,12 @@ def load_rule_base(path: str | Path | None = None) -> FuzzyKnowledge:
         origin = PAPER_RULES
     else:
         try:
-            text = Path(path).read_text()
-        except OSError as exc:
-            raise RuleBaseError(f'cannot read rule file {path}: {exc.strerror}') from exc
+            text = read_bounded_text(path, MAX_RULE_FILE_BYTES)
+        except FileRefused as exc:
+            raise RuleBaseError(f'rule file: {exc}') from None
         origin = str(path)
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=YamlLoader)  # noqa: S506 - a safe loader (YAML 1.2 numbers)
     except yaml.YAMLError as exc:
         raise RuleBaseError(f'{origin} is not valid YAML: {exc}') from exc
     try:

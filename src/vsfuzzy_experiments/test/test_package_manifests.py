@@ -61,8 +61,8 @@ ROS = {
 OPTIONAL = {'skfuzzy', 'simpful'}
 # The order of the layers: a package may import only packages of a lower layer.
 LAYERS = {
-    'scara_model': 0,
     'vsfuzzy_params': 0,
+    'scara_model': 1,
     'vsfuzzy_msgs': 1,
     'vsfuzzy_ros': 1,
     'path_planner': 2,

@@ -23,6 +23,8 @@ __all__ = [
     'ParameterError',
     'load_parameter_file',
     'read_yaml_file',
+    'read_bounded_text',
+    'FileRefused',
     'packaged_parameters',
     'validate',
     'check_overrides',
@@ -210,14 +212,17 @@ def _non_finite(tree: Any, prefix: str = '') -> tuple[str, float] | None:
     return None
 
 
-def read_yaml_file(path: str | Path, what: str = 'params-file'):
-    """
-    Return the YAML of a file, read within bounds; ParameterError (one line) otherwise.
+class FileRefused(ValueError):
+    """A file is refused before it is parsed; the message names the file and why."""
 
-    Refused before parsing: not a regular file (a FIFO would block, a device never end), larger
-    than :data:`MAX_PARAMETER_FILE_BYTES`, not UTF-8.  ``what`` names the input in the error.
-    Numbers read as YAML 1.2 (:class:`YamlLoader`); ``.inf`` or ``.nan`` anywhere is refused
-    naming its key.
+
+def read_bounded_text(path: str | Path, limit: int = MAX_PARAMETER_FILE_BYTES) -> str:
+    """
+    Return a text file's content, read within bounds; :class:`FileRefused` (one line) otherwise.
+
+    Refused: not a regular file (a FIFO would block, a device never end), larger than ``limit``
+    bytes, not UTF-8.  What every configuration file of the project (parameter files, the robot
+    model, a rule base) is read with.
     """
     import stat
 
@@ -225,25 +230,41 @@ def read_yaml_file(path: str | Path, what: str = 'params-file'):
     try:
         mode = path.stat().st_mode
     except OSError as exc:
-        raise ParameterError(what, f'cannot read {path}: {exc.strerror}') from exc
+        raise FileRefused(f'cannot read {path}: {exc.strerror}') from None
     if not stat.S_ISREG(mode):
-        raise ParameterError(what, f'{path} is not a regular file')
+        raise FileRefused(f'{path} is not a regular file')
     try:
         with path.open('rb') as f:
-            raw = f.read(MAX_PARAMETER_FILE_BYTES + 1)
+            raw = f.read(limit + 1)
     except OSError as exc:
-        raise ParameterError(what, f'cannot read {path}: {exc.strerror}') from exc
-    if len(raw) > MAX_PARAMETER_FILE_BYTES:
-        raise ParameterError(
-            what,
-            f'{path} is larger than {MAX_PARAMETER_FILE_BYTES // 1024} KiB: not a parameter file',
-        )
+        raise FileRefused(f'cannot read {path}: {exc.strerror}') from None
+    if len(raw) > limit:
+        raise FileRefused(f'{path} is larger than {limit // 1024} KiB')
     try:
-        text = raw.decode('utf-8')
+        return raw.decode('utf-8')
     except UnicodeDecodeError as exc:
-        raise ParameterError(
-            what, f'{path} is not UTF-8 text (byte {exc.start}: {raw[exc.start]:#04x})'
+        raise FileRefused(
+            f'{path} is not UTF-8 text (byte {exc.start}: {raw[exc.start]:#04x})'
         ) from None
+
+
+def read_yaml_file(path: str | Path, what: str = 'params-file'):
+    """
+    Return the YAML of a file, read within bounds; ParameterError (one line) otherwise.
+
+    Refused before parsing as :func:`read_bounded_text` refuses (at
+    :data:`MAX_PARAMETER_FILE_BYTES`).  ``what`` names the input in the error.
+    Numbers read as YAML 1.2 (:class:`YamlLoader`); ``.inf`` or ``.nan`` anywhere is refused
+    naming its key.
+    """
+    path = Path(path)
+    try:
+        text = read_bounded_text(path)
+    except FileRefused as exc:
+        message = str(exc)
+        if message.endswith(' KiB'):
+            message += ': not a parameter file'
+        raise ParameterError(what, message) from None
     try:
         data = yaml.load(text, Loader=YamlLoader)  # noqa: S506 - a safe loader
     except yaml.YAMLError as exc:

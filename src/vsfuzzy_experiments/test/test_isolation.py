@@ -98,22 +98,47 @@ def test_experiment_exits_3_when_its_bag_is_not_clean(tmp_path):
     assert verdict([load_bag(bag)]) == 3
 
 
-def test_domain_leases_are_released_when_the_experiment_ends(tmp_path):
-    """The lease lives as long as the command: afterwards the domain is free again."""
+def test_a_domain_is_leased_while_the_experiment_runs_and_free_the_moment_it_ends(tmp_path):
+    """
+    Held by the runner for its whole run over DDS, and by no node it started.
+
+    A node that inherited the lock's descriptor would keep the domain leased after the runner
+    (and would keep it for as long as an orphan lives): the lease must be free at once.
+    """
+    import time
+
+    from vsfuzzy_ros.domains import DomainBusy, lock_dir
+
     env = {**os.environ, 'VSFUZZY_BAGS': str(tmp_path)}
     probe = lease_domain()  # a free domain, given away again
     wanted = probe.id
     probe.release()
     env['VSFUZZY_DOMAIN'] = str(wanted)
-    res = subprocess.run(
-        [str(executable_path('vsfuzzy_experiments', 'experiment')), 'joint_move', '--in-process'],
+    proc = subprocess.Popen(
+        [str(executable_path('vsfuzzy_experiments', 'experiment')), 'joint_move'],
         env=env,
-        capture_output=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
         text=True,
-        timeout=120,
     )
-    assert res.returncode == 0, res.stderr
-    DomainLease(wanted).release()
+    # The lease writes its holder's pid into the lock file: wait for the runner's (reading the
+    # file, not locking it, so the runner's own lease never meets the test's).
+    lock = lock_dir() / f'domain-{wanted}.lock'
+    while proc.poll() is None and not _holder_is(lock, proc.pid):
+        time.sleep(0.02)
+    assert proc.poll() is None, proc.communicate()[1]
+    with pytest.raises(DomainBusy):
+        DomainLease(wanted)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, err
+    DomainLease(wanted).release()  # raises DomainBusy if a node still holds it
+
+
+def _holder_is(lock: Path, pid: int) -> bool:
+    try:
+        return lock.read_text().strip() == str(pid)
+    except OSError:
+        return False
 
 
 @pytest.mark.parametrize('size', ['256k', '1m'])

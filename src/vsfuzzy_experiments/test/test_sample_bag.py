@@ -17,7 +17,11 @@ def test_sample_bag_is_complete_and_analysable(tmp_path):
     assert run.samples == 1168 and run.controller == 'vsfuzzy'
     assert run.theta_true is not None and run.xy_ref is not None and run.mode is not None
     m = compute_metrics(run, load_model())
-    assert 0 < m.ise_mm2s < 100 and len(m.corner_errors_mm) == 4
+    # The figures of the bag as it was recorded (a bag does not change; the metrics must not):
+    # the true-position ISE and the worst corner, to the last digits the bag's doubles carry.
+    assert m.ise_mm2s == pytest.approx(26.127136665964, rel=1e-9)
+    assert len(m.corner_errors_mm) == 4
+    assert max(m.corner_errors_mm) == pytest.approx(1.395905970094, rel=1e-9)
     assert all(t.lost == 0 and t.gaps == 0 for t in run.timing)
     assert run.completeness.problems() == []
     assert analyse([SAMPLE], tmp_path / 'report', 'sample') == 0

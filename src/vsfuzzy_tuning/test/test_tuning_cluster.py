@@ -45,6 +45,7 @@ READ = textwrap.dedent("""
         'states': [t.state.name for t in study.trials],
         'numbers': [t.number for t in study.trials],
         'params': [t.params for t in study.trials if t.state.name == 'COMPLETE'],
+        'commands': [t.user_attrs['worker']['command'] for t in done],
         'best': None if best is None else [best.value, best.params],
     }))
 """)
@@ -61,11 +62,28 @@ def read_study(prefix, storage, name) -> dict:
     return json.loads(res.stdout)
 
 
+def wait_for_study(prefix, storage, name, first, timeout=120.0) -> None:
+    """Wait until ``first`` (a tune command) has created the study (schema and study row)."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while True:
+        res = subprocess.run(
+            [*prefix, sys.executable, '-c', READ, storage, name],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        if res.returncode == 0:
+            return
+        assert first.poll() is None, first.communicate()[1]
+        assert time.monotonic() < deadline, res.stderr
+        time.sleep(0.2)
+
+
 def test_two_hosts_share_one_study_on_postgresql_exactly(cluster, tune, tmp_path):
     hosts, url = cluster
     n = 12
-    import time
-
     workers = []
     for k, host in enumerate((hosts.a, hosts.b)):
         workers.append(
@@ -83,7 +101,8 @@ def test_two_hosts_share_one_study_on_postgresql_exactly(cluster, tune, tmp_path
                 'cluster',
             )
         )
-        time.sleep(2.0)  # the first one creates the schema and the study
+        if k == 0:  # the first one creates the schema and the study
+            wait_for_study(hosts.b.prefix, url, 'cluster', workers[0])
     outputs = [w.communicate(timeout=600) for w in workers]
     for w, (out, err) in zip(workers, outputs):
         assert w.returncode == 0, err
@@ -93,9 +112,10 @@ def test_two_hosts_share_one_study_on_postgresql_exactly(cluster, tune, tmp_path
     assert len(study['numbers']) == len(set(study['numbers']))  # nothing twice
     params = [json.dumps(p, sort_keys=True) for p in study['params']]
     assert len(params) == len(set(params))  # no point evaluated twice
-    # Both hosts ran trials: the study is really shared.
-    for out, err in outputs:
-        assert 'best trial' in out
+    # Both hosts ran trials: the study is really shared (each trial names the tune command whose
+    # worker ran it; `ip netns exec` execs the command, so its pid is the Popen's).
+    ran = {pid: study['commands'].count(pid) for pid in (w.pid for w in workers)}
+    assert all(count >= 1 for count in ran.values()) and sum(ran.values()) == n, ran
 
 
 def test_the_database_and_the_journal_give_the_same_best_for_one_seed(cluster, tune, tmp_path):

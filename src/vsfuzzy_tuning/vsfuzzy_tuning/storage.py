@@ -239,8 +239,13 @@ def _started(pid: int) -> int | None:
 
 
 def owner() -> dict:
-    """Return who this process is: machine (host name and boot), pid, start."""
-    return {'machine': _machine(), 'pid': os.getpid(), 'start': _started(os.getpid())}
+    """Return who this process is: machine (host name and boot), pid, start, and its command."""
+    return {
+        'machine': _machine(),
+        'pid': os.getpid(),
+        'start': _started(os.getpid()),
+        'command': os.getppid(),  # the tune command that spawned this worker
+    }
 
 
 def _alive_here(who: dict) -> bool | None:

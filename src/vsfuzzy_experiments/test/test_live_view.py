@@ -18,6 +18,7 @@ from pathlib import Path
 import shutil
 import socket
 import subprocess
+import threading
 import time
 
 import numpy as np
@@ -303,10 +304,18 @@ def test_ctrl_c_while_play_waits_for_a_viewer_stops_player_and_view_at_once(tmp_
         start_new_session=True,
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # as from a terminal
     )
+    lines = []
+    reader = threading.Thread(target=lambda: lines.extend(play.stdout), daemon=True)
+    reader.start()
     try:
-        time.sleep(6.0)  # past --delay (3 s): waiting for a viewer
-        os.killpg(play.pid, signal.SIGINT)
-        out, _ = play.communicate(timeout=15)
+        deadline = time.monotonic() + 60.0
+        while not any('for a client of the live view' in line for line in lines):
+            assert play.poll() is None and time.monotonic() < deadline, ''.join(lines)[-2000:]
+            time.sleep(0.05)
+        os.killpg(play.pid, signal.SIGINT)  # while it waits for a viewer
+        play.wait(timeout=15)
+        reader.join(timeout=10)
+        out = ''.join(lines)
     finally:
         if play.poll() is None:
             os.killpg(play.pid, signal.SIGKILL)

@@ -202,7 +202,7 @@ def record_flood(tmp_path, rate: int, seconds: float, during=None):
     """
     Record the flood (``vsfuzzy_experiments.flood``, 5 topics) to a bag.
 
-    ``during(recorder_pid)`` runs while the flood does.  Returns (messages sent, per-topic counts,
+    ``during(recorder_pid)`` runs once the flood has started.  Returns (messages sent, per-topic counts,
     counted lost per topic, the recorder's log, the bag).
     """
     import json
@@ -218,6 +218,8 @@ def record_flood(tmp_path, rate: int, seconds: float, during=None):
         )
         recorder = group['recorder'].proc.pid
         try:
+            started = flood.stdout.readline()  # once every topic is subscribed
+            assert started.startswith('flooding: '), started
             if during is not None:
                 during(recorder)
             out, _ = flood.communicate(timeout=120)
@@ -274,7 +276,7 @@ def test_a_recorder_stalled_for_0_4_s_at_lock_step_rates_loses_nothing(tmp_path)
     """
 
     def stall(recorder: int) -> None:
-        time.sleep(3.0)  # into the flood (it starts once subscribed, 0.5 s later)
+        time.sleep(1.0)  # 1 s into the flood (3 s long): the moment under test
         os.kill(recorder, signal.SIGSTOP)
         try:
             time.sleep(0.4)

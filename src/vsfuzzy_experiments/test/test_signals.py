@@ -17,13 +17,26 @@ NODES = [
 ]
 
 
+# What each node logs once it runs.
+RUNNING = {
+    'sim': 'controller connected',
+    'controller': 'controller, ',
+    'planner': 'planned ',
+    'recorder': 'recording to ',
+}
+
+
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM], ids=['SIGINT', 'SIGTERM'])
 def test_nodes_stop_cleanly(tmp_path, sig):
     specs = NODES + [
         NodeSpec('recorder', 'vsfuzzy_experiments', 'record', {}, ('-o', str(tmp_path / 'bag')))
     ]
     with NodeGroup(specs, domain_id=next(fresh_domain_ids()), log_dir=tmp_path / 'logs') as group:
-        time.sleep(3.0)  # up and running (the sim runs lock-step)
+        # Up and running: each node has said so (the sim has its controller, the recorder its
+        # topics), whatever the load.
+        assert wait_until(lambda: all(m in group[n].log() for n, m in RUNNING.items()), 60.0), {
+            n: group[n].tail(3) for n in RUNNING
+        }
         for proc in group.procs.values():
             assert proc.returncode is None, proc.tail()
             os.killpg(proc.proc.pid, sig)

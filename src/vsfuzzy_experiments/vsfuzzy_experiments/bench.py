@@ -539,7 +539,7 @@ def _flood_once(rate: float, seconds: float, compression: str = 'none') -> tuple
         info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
         lost = sum(json.loads(info['custom_data']['vsfuzzy.lost_messages']).values())
         received = sum(t['message_count'] for t in info['topics_with_message_count'])
-    return int(out.split()[1]), received, lost
+    return int(out.splitlines()[-1].split()[1]), received, lost  # 'sent N in ...'
 
 
 def _writer_rate(kind: str, messages: int = 100_000) -> float:

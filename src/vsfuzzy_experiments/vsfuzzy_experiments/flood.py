@@ -54,6 +54,7 @@ def main(args=None) -> int:
     ]
     publish = [p.publish for p in pubs]
     n = o.topics
+    print(f'flooding: {total} messages at {o.rate:g} msg/s', flush=True)
     sent, t0 = 0, time.monotonic()
     while sent < total:
         due = min(int((time.monotonic() - t0) * 1000.0 * per_ms) + 1, total)

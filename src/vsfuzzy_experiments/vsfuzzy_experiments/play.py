@@ -202,6 +202,7 @@ def _wait_for_viewer(node, seconds: float) -> None:
     """Wait, at most ``seconds``, until a client of the live view watches the arm."""
     from .live_view import watched
 
+    node.get_logger().info(f'waiting up to {seconds:g} s for a client of the live view')
     deadline = time.monotonic() + seconds
     while time.monotonic() < deadline and rclpy.ok():
         if watched(node):

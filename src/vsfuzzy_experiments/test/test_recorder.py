@@ -202,8 +202,8 @@ def record_flood(tmp_path, rate: int, seconds: float, during=None):
     """
     Record the flood (``vsfuzzy_experiments.flood``, 5 topics) to a bag.
 
-    ``during(recorder_pid)`` runs once the flood has started.  Returns (messages sent, per-topic counts,
-    counted lost per topic, the recorder's log, the bag).
+    ``during(recorder_pid)`` runs once the flood has started.  Returns (messages sent, per-topic
+    counts, counted lost per topic, the recorder's log, the bag).
     """
     import json
 

@@ -5,6 +5,7 @@ Reproducible studies, the budget as a constraint, resume, shared storage, and th
 configurations.
 """
 
+import math
 from pathlib import Path
 
 import pytest
@@ -75,7 +76,11 @@ def test_every_point_of_a_search_space_is_a_valid_controller(law):
     for corner in (0, -1):
         point = {d.name: d.choices[corner] if d.choices else (d.lo, d.hi)[corner] for d in dims}
         values = controller_values(law, dims, point)
-        build_controller(values, MODEL)  # validated: raises on a bad value
+        controller = build_controller(values, MODEL)  # validated: raises on a bad value
+        # And it controls: a finite torque within the motor limits, against the error.
+        tau = controller.step((0.0, 0.0), (0.0, 0.0), (0.01, -0.01), (0.0, 0.0))
+        assert all(math.isfinite(t) and abs(t) <= lim for t, lim in zip(tau, MODEL.torque_limits))
+        assert tau[0] > 0.0 and tau[1] < 0.0, (law, corner, tau)
 
 
 TUNED = Path(__file__).resolve().parents[2] / 'vsfuzzy_controller' / 'config' / 'tuned'

@@ -5,7 +5,9 @@ The planner node: a validated path streamed as joint references, one per sample.
 
 Publishes ``joint_reference`` (sensor_msgs/JointState: theta_d, theta_dot_d) and, with the same
 stamp, ``joint_reference_acceleration`` (vsfuzzy_msgs/JointAcceleration: the mean desired
-acceleration over the sample, for the controller's feedforward),
+acceleration over the sample, for the controller's feedforward), ``reference_interval``
+(vsfuzzy_msgs/ReferenceInterval, the same stamp: the desired trajectory inside the sample's hold
+interval as quadrature nodes, for the feedforward's mean over it),
 ``cartesian_reference`` (geometry_msgs/PointStamped), ``planned_path`` (nav_msgs/Path, transient
 local, before streaming starts) and ``planner_status`` (vsfuzzy_msgs/PlannerStatus, transient
 local).  Services ``~/start`` and ``~/stop`` (std_srvs/Trigger).
@@ -27,7 +29,7 @@ from rosgraph_msgs.msg import Clock
 from scara_model import forward_kinematics, load_model
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
-from vsfuzzy_msgs.msg import JointAcceleration, PlannerStatus
+from vsfuzzy_msgs.msg import JointAcceleration, PlannerStatus, ReferenceInterval
 from vsfuzzy_params import ParameterError
 from vsfuzzy_ros import qos
 from vsfuzzy_ros.joint_state import (
@@ -41,7 +43,7 @@ from vsfuzzy_ros.node import request_exit, run, StartupError
 from vsfuzzy_ros.params import declare_parameters, LiveParameters
 
 from .settings import default_parameters, plan_from_parameters, SPECS
-from .trajectory import PathError, Reference
+from .trajectory import hold_interval, IntervalCache, PathError, Reference
 
 STATUS_EVERY = 100  # samples between progress updates on planner_status
 MAX_PATH_POSES = 20_000  # poses in planned_path at most
@@ -67,12 +69,16 @@ class PlannerNode(Node):
         self.pub_acc = self.create_publisher(
             JointAcceleration, 'joint_reference_acceleration', qos.STREAM
         )
+        self.pub_interval = self.create_publisher(
+            ReferenceInterval, 'reference_interval', qos.STREAM
+        )
         self.pub_xy = self.create_publisher(PointStamped, 'cartesian_reference', qos.STREAM)
         self.pub_path = self.create_publisher(Path, 'planned_path', qos.LATCHED)
         self.create_service(Trigger, '~/start', self._on_start)
         self.create_service(Trigger, '~/stop', self._on_stop)
 
         self.ref: Reference | None = None
+        self._intervals: IntervalCache | None = None  # the nodes of self.ref's intervals
         self.running = False
         self.start_ns: int | None = None  # stamp of the first sample of the run
         self.hold_index = 0  # the row held while not running
@@ -220,6 +226,7 @@ class PlannerNode(Node):
         acc.header.stamp = stamp
         acc.acceleration = [float(a) for a in ref.alpha[index]] if moving else [0.0, 0.0]
         self.pub_acc.publish(acc)
+        self.pub_interval.publish(self._interval_message(stamp, index, moving))
         point = PointStamped()
         point.header.stamp = stamp
         point.header.frame_id = 'base_link'
@@ -237,6 +244,24 @@ class PlannerNode(Node):
                 request_exit(self, 0)
         elif moving and index % STATUS_EVERY == 0:
             self._status(PlannerStatus.STATE_RUNNING, '')
+
+    def _interval_message(self, stamp, index: int, moving: bool) -> ReferenceInterval:
+        """Return sample ``index``'s hold interval (a pose held at rest while not running)."""
+        ref = self.ref
+        if not moving:
+            nodes = hold_interval(ref.theta[index], ref.sample_time)
+        else:
+            if self._intervals is None or self._intervals.ref is not ref:
+                self._intervals = IntervalCache(ref)
+            nodes = self._intervals.nodes(index)
+        msg = ReferenceInterval(name=list(self.names), duration=float(ref.sample_time))
+        msg.header.stamp = stamp
+        msg.time = list(nodes.time)
+        msg.weight = list(nodes.weight)
+        msg.position = [x for pair in nodes.position for x in pair]
+        msg.velocity = [x for pair in nodes.velocity for x in pair]
+        msg.acceleration = [x for pair in nodes.acceleration for x in pair]
+        return msg
 
     # ---- services and status ------------------------------------------------------------------
     def _on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:

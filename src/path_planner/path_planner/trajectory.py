@@ -24,16 +24,21 @@ import math
 from typing import Sequence
 
 import numpy as np
-from scara_model import ScaraModel, Unreachable
+from scara_model import IntervalNodes, quadrature_nodes, ScaraModel, Unreachable
 from scara_model.kinematics import (
     cartesian_velocity,
     forward_kinematics,
     inverse_kinematics_array,
+    joint_accelerations,
     joint_velocities,
     radial_margin,
 )
 
 __all__ = [
+    'CartesianTimeline',
+    'IntervalCache',
+    'Intervals',
+    'JointTimeline',
     'LspbProfile',
     'PathError',
     'Reference',
@@ -199,6 +204,185 @@ class LspbProfile:
         sd = np.where(t < t1, a_acc * t, np.where(t < t2, v, v - a_dec * (t - t2)))
         return np.minimum(s, d), np.maximum(sd, 0.0)
 
+    def acceleration(self, t: np.ndarray) -> np.ndarray:
+        """s_ddot at times t: a_acc, 0, -a_dec on the three phases, 0 outside [0, duration)."""
+        t = np.asarray(t, dtype=float)
+        t1, t2 = self.t_accel, self.t_accel + self.t_cruise
+        return np.where(
+            (t >= 0.0) & (t < t1),
+            self.v_max / self.t_accel,
+            np.where((t >= t2) & (t < self.duration), -self.v_max / self.t_decel, 0.0),
+        )
+
+    @property
+    def breakpoints(self) -> tuple[float, float, float, float]:
+        """Times [s] after the side's start where s_ddot steps."""
+        return (0.0, self.t_accel, self.t_accel + self.t_cruise, self.duration)
+
+
+# ---- the continuous trajectory (for the hold intervals' quadrature nodes)
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CartesianTimeline:
+    """
+    The planned Cartesian path as a function of time: straight legs, each an LSPB in length.
+
+    Leg i starts at ``starts[i]`` from ``origins[i]`` along the unit vector ``directions[i]``;
+    before the first leg the tool is at ``origins[0]``, after a leg (a dwell, the end hold) at
+    its end.  The joint state follows from the closed-form inverse kinematics on ``elbow``.
+    """
+
+    starts: np.ndarray  # (L,) s
+    origins: np.ndarray  # (L, 2) m
+    directions: np.ndarray  # (L, 2)
+    profiles: tuple[LspbProfile, ...]
+    elbow: int
+
+    @property
+    def breakpoints(self) -> np.ndarray:
+        """Every time [s] where the desired acceleration steps (a blend starts or ends)."""
+        return np.concatenate(
+            [t0 + np.asarray(p.breakpoints) for t0, p in zip(self.starts, self.profiles)]
+        )
+
+    def cartesian(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(xy, xy_dot, xy_ddot) at ascending times ``t`` [s], each (M, 2)."""
+        t = np.asarray(t, dtype=float)
+        xy = np.empty((len(t), 2))
+        xy[:] = self.origins[0]
+        vxy, axy = np.zeros((len(t), 2)), np.zeros((len(t), 2))
+        bounds = np.searchsorted(t, np.append(self.starts, np.inf), 'left')
+        for i, (prof, a, u) in enumerate(zip(self.profiles, self.origins, self.directions)):
+            window = slice(bounds[i], bounds[i + 1])
+            local = t[window] - self.starts[i]
+            s, sd = prof.evaluate(local)
+            xy[window] = a + np.outer(s, u)
+            vxy[window] = np.outer(sd, u)
+            axy[window] = np.outer(prof.acceleration(local), u)
+        return xy, vxy, axy
+
+    def joint_state(
+        self, model: ScaraModel, t: np.ndarray, near: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """
+        (theta, omega, alpha) at ascending times ``t``, each (M, 2) [rad, rad/s, rad/s^2].
+
+        theta from the IK, on the turn of ``near`` (M, 2: the sample's unwrapped angles);
+        omega = J^-1 x_dot; alpha = J^-1 (x_ddot - J_dot omega).
+        """
+        xy, vxy, axy = self.cartesian(t)
+        th1, th2, _ = inverse_kinematics_array(model, xy[:, 0], xy[:, 1], self.elbow)
+        theta = np.column_stack([th1, th2])
+        theta += 2.0 * np.pi * np.round((near - theta) / (2.0 * np.pi))
+        w1, w2 = joint_velocities(model, theta[:, 0], theta[:, 1], vxy[:, 0], vxy[:, 1])
+        a1, a2 = joint_accelerations(
+            model, theta[:, 0], theta[:, 1], w1, w2, axy[:, 0], axy[:, 1]
+        )
+        return theta, np.column_stack([w1, w2]), np.column_stack([a1, a2])
+
+
+@dataclass(frozen=True)
+class JointTimeline:
+    """Joint-space moves as a function of time: (start time, move time, from, to) 7th-order blends."""
+
+    pieces: tuple[tuple[float, float, np.ndarray, np.ndarray], ...]
+
+    @property
+    def breakpoints(self) -> np.ndarray:
+        return np.array([t for t0, dur, _, _ in self.pieces for t in (t0, t0 + dur)])
+
+    def joint_state(
+        self, model: ScaraModel, t: np.ndarray, near: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(theta, omega, alpha) at times ``t``, each (M, 2); ``near`` is not needed here."""
+        t = np.asarray(t, dtype=float)
+        theta = np.empty((len(t), 2))
+        theta[:] = self.pieces[0][2]
+        omega, alpha = np.zeros((len(t), 2)), np.zeros((len(t), 2))
+        for t0, dur, a, b in self.pieces:
+            after = t >= t0
+            moving = after & (t < t0 + dur)
+            s, ds, dds, _ = poly7((t[after] - t0) / dur)
+            theta[after] = a + np.outer(s, b - a)
+            omega[after] = np.outer(ds / dur, b - a)
+            alpha[after] = np.outer(np.where(moving[after], dds, 0.0) / dur**2, b - a)
+        return theta, omega, alpha
+
+
+@dataclass(frozen=True)
+class Intervals:
+    """
+    The quadrature nodes of the hold intervals of samples ``first`` ... ``first + len - 1``.
+
+    Node arrays are flat over all samples; sample k's are ``offsets[k - first]`` up to
+    ``offsets[k - first + 1]``.  ``time`` is absolute [s]; :meth:`nodes` gives one sample's as
+    :class:`scara_model.IntervalNodes` (time after the sample's stamp).
+    """
+
+    first: int
+    sample_time: float
+    t: np.ndarray  # (K,) the samples' times [s]
+    offsets: np.ndarray  # (K + 1,)
+    time: np.ndarray  # (M,)
+    weight: np.ndarray  # (M,)
+    theta: np.ndarray  # (M, 2)
+    omega: np.ndarray  # (M, 2)
+    alpha: np.ndarray  # (M, 2)
+
+    def __contains__(self, k: int) -> bool:
+        return self.first <= k < self.first + len(self.t)
+
+    def nodes(self, k: int) -> IntervalNodes:
+        """Sample k's nodes as plain floats (what the controller gets, in-process or by message)."""
+        i = k - self.first
+        rows = slice(int(self.offsets[i]), int(self.offsets[i + 1]))
+        t0 = float(self.t[i])
+
+        def pairs(a):
+            return tuple((float(x), float(y)) for x, y in a[rows])
+
+        return IntervalNodes(
+            tuple(float(x) - t0 for x in self.time[rows]),
+            tuple(float(w) for w in self.weight[rows]),
+            pairs(self.theta),
+            pairs(self.omega),
+            pairs(self.alpha),
+        )
+
+
+# Gauss-Legendre points on each piece of a hold interval between the acceleration's steps (3:
+# exact for the quintic acceleration of a joint move, and far below the model's own error on the
+# IK-curved Cartesian legs).
+INTERVAL_POINTS = 3
+
+
+# Samples whose nodes are computed at once, in chunks aligned to multiples of it: the planner node
+# and the in-process runner compute the very same arrays (a vectorised sin may round an element
+# differently with its place in the array), and a 600-lap path never holds all its nodes.
+INTERVAL_CHUNK = 2000
+
+
+class IntervalCache:
+    """One reference's interval nodes, sample by sample, one aligned chunk held at a time."""
+
+    def __init__(self, ref: 'Reference') -> None:
+        self.ref = ref
+        self._chunk: Intervals | None = None
+
+    def nodes(self, k: int) -> IntervalNodes:
+        if self._chunk is None or k not in self._chunk:
+            first = (k // INTERVAL_CHUNK) * INTERVAL_CHUNK
+            self._chunk = self.ref.intervals(first, first + INTERVAL_CHUNK)
+        return self._chunk.nodes(k)
+
+
+def hold_interval(theta, sample_time: float) -> IntervalNodes:
+    """The nodes of an interval held at rest at ``theta`` (one node, weight 1)."""
+    pose = (float(theta[0]), float(theta[1]))
+    return IntervalNodes((0.5 * sample_time,), (1.0,), (pose,), ((0.0, 0.0),), ((0.0, 0.0),))
+
 
 # ---- references
 # ------------------------------------------------------------------------------------
@@ -218,6 +402,9 @@ class Reference:
     vertices: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     vertex_times: np.ndarray = field(default_factory=lambda: np.zeros(0))  # arrival times [s]
     sample_time: float = 0.005
+    # The continuous trajectory the samples are taken from (CartesianTimeline / JointTimeline).
+    timeline: CartesianTimeline | JointTimeline | None = None
+    model: ScaraModel | None = field(default=None, repr=False)
 
     @property
     def samples(self) -> int:
@@ -237,6 +424,32 @@ class Reference:
     @property
     def duration(self) -> float:
         return float(self.t[-1]) if len(self.t) else 0.0
+
+    def intervals(
+        self, start: int = 0, stop: int | None = None, points: int = INTERVAL_POINTS
+    ) -> Intervals:
+        """
+        Return the quadrature nodes of the hold intervals [t_k, t_k + T] of samples start..stop-1.
+
+        Each interval is cut where the desired acceleration steps and each piece gets ``points``
+        Gauss-Legendre nodes; the desired state at every node comes from the continuous
+        trajectory (Cartesian legs through the closed-form IK), not from the samples.  After the
+        path's end the trajectory holds its last pose.
+        """
+        if self.timeline is None or self.model is None:
+            raise ValueError(f'reference {self.name!r} carries no continuous trajectory')
+        stop = self.samples if stop is None else min(stop, self.samples)
+        if not 0 <= start < stop:
+            raise ValueError(f'no samples in [{start}, {stop}) of {self.samples}')
+        t = self.t[start:stop]
+        offsets, times, weights = quadrature_nodes(
+            t, self.sample_time, self.timeline.breakpoints, points
+        )
+        near = np.repeat(self.theta[start:stop], np.diff(offsets), axis=0)
+        theta, omega, alpha = self.timeline.joint_state(self.model, times, near)
+        return Intervals(
+            start, self.sample_time, t, offsets, times, weights, theta, omega, alpha
+        )
 
 
 def _sample_times(duration: float, T: float) -> np.ndarray:
@@ -354,6 +567,14 @@ def plan_cartesian(
         vertices=pts,
         vertex_times=np.asarray(vertex_times),
         sample_time=T,
+        timeline=CartesianTimeline(
+            np.asarray(starts),
+            np.array([leg[0] for leg in legs]),
+            np.array([(leg[1] - leg[0]) / leg[2] for leg in legs]),
+            tuple(profiles),
+            elbow,
+        ),
+        model=model,
     )
     validate_reference(
         model, ref, singularity_margin=singularity_margin, speed_fraction=speed_fraction
@@ -463,6 +684,8 @@ def plan_joint_moves(
         segment,
         vertex_times=np.array([p[0] + p[1] for p in pieces]),
         sample_time=sample_time,
+        timeline=JointTimeline(tuple((p[0], p[1], p[2], p[3]) for p in pieces)),
+        model=model,
     )
     validate_reference(model, ref, singularity_margin=None, speed_fraction=speed_fraction)
     return ref

@@ -15,6 +15,7 @@ from .dynamics import (
     mid_sample_torque,
     rigid_body_terms,
 )
+from .interval import IntervalNodes, interval_torque, quadrature_nodes
 from .kinematics import (
     cartesian_velocity,
     forward_kinematics,
@@ -23,6 +24,7 @@ from .kinematics import (
     inverse_kinematics_array,
     jacobian,
     jacobian_entries,
+    joint_accelerations,
     joint_velocities,
     radial_margin,
     singularity_distance,
@@ -42,6 +44,7 @@ from .model import (
 __all__ = [
     'DynamicsParams',
     'IKResult',
+    'IntervalNodes',
     'InertiaTerm',
     'JointSpec',
     'ModelError',
@@ -56,7 +59,10 @@ __all__ = [
     'inverse_kinematics_array',
     'jacobian',
     'jacobian_entries',
+    'joint_accelerations',
     'joint_velocities',
+    'interval_torque',
+    'quadrature_nodes',
     'inverse_dynamics',
     'kinetic_energy',
     'mid_sample_inverse_dynamics',

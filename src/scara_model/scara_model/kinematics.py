@@ -27,6 +27,7 @@ __all__ = [
     'inverse_kinematics_array',
     'jacobian',
     'joint_velocities',
+    'joint_accelerations',
     'cartesian_velocity',
     'singularity_distance',
     'radial_margin',
@@ -173,6 +174,20 @@ def joint_velocities(model: ScaraModel, theta1, theta2, xdot, ydot):
         w1 = (j22 * xdot - j12 * ydot) / det
         w2 = (-j21 * xdot + j11 * ydot) / det
     return w1, w2
+
+
+def joint_accelerations(model: ScaraModel, theta1, theta2, omega1, omega2, xddot, yddot):
+    """
+    Return theta_ddot = J^-1 (x_ddot - J_dot theta_dot) [rad/s^2], vectorised, in closed form.
+
+    J_dot theta_dot of the planar arm is -(a1 c1 w1^2 + a2 c12 (w1 + w2)^2,
+    a1 s1 w1^2 + a2 s12 (w1 + w2)^2): the centripetal acceleration of the tool.  Singular where
+    :func:`joint_velocities` is.
+    """
+    w12 = omega1 + omega2
+    cx = model.a1 * np.cos(theta1) * omega1**2 + model.a2 * np.cos(theta1 + theta2) * w12**2
+    cy = model.a1 * np.sin(theta1) * omega1**2 + model.a2 * np.sin(theta1 + theta2) * w12**2
+    return joint_velocities(model, theta1, theta2, xddot + cx, yddot + cy)
 
 
 def cartesian_velocity(model: ScaraModel, theta1, theta2, omega1, omega2):

@@ -57,6 +57,19 @@
       mode: none
       payload: none            # the payload the model assumes: none | paper (the model's names)
       coulomb_band: 0.05       # rad/s: Coulomb friction smoothed as tanh(omega / band)
+      interval: mean           # mean: the inverse dynamics averaged over each hold interval
+                               # (reference_interval's quadrature nodes) | mid_sample: once at the
+                               # middle with the mean acceleration (joint_reference_acceleration)
+    # What a reading means (every law): the counter's semantics and the position taken from it.
+    resolver:
+      counter: floor           # floor: angle in [reading, reading + q) (the board, the sim) | round
+      unbiased: true           # the middle of the count (floor: reading + q/2) instead of the reading
+    # A state observer between counts (every law): none | model (the feedforward's model and payload
+    # predict from the commanded torque; each reading projects the prediction into its count).
+    observer:
+      mode: none
+      max_counts: 2.0          # a prediction further outside the count: the unbiased reading instead
+      velocity_gain: 0.5       # velocity corrected by this x (the projection) / T
     # The real-time loop (opt-in; the executor's thread, in real-time timing above all).  Refused at
     # start-up with the reason when not permitted; late answers on /diagnostics (real-time timing).
     realtime:

@@ -1,30 +1,55 @@
 """
 Model-based feedforward, an option of every law (pure: no rclpy).
 
-The torque the arm needs to follow the desired trajectory, from the one robot model
-(:func:`scara_model.mid_sample_torque`: inertia, Coriolis and centrifugal terms, viscous
-friction and Coulomb friction smoothed over ``coulomb_band``), evaluated at the middle of the
-sample with the
-mean desired acceleration over it — the value a zero-order hold needs — is added to the law's
-feedback torque; the sum is limited to the torque limits.  The payload the model assumes is one of
-the model's named payloads (a controller parameter): a payload in the arm but not in the model is
-left to the feedback.
+The torque the arm needs to follow the desired trajectory over the sample's zero-order hold, from
+the one robot model (inertia, Coriolis and centrifugal terms, viscous friction and Coulomb
+friction smoothed over ``coulomb_band``), is added to the law's feedback torque; the sum is limited
+to the torque limits.  Two ways to evaluate it (``feedforward.interval``):
+
+* ``mean``: the mean of the continuous inverse dynamics over the hold interval,
+  :func:`scara_model.interval_torque` over the quadrature nodes the planner publishes
+  (``reference_interval``): a step of the LSPB acceleration inside the interval is integrated;
+* ``mid_sample``: :func:`scara_model.mid_sample_torque`, one evaluation at the middle of the
+  sample with the mean desired acceleration over it (``joint_reference_acceleration``); also the
+  fall-back when a sample's interval is missing (real time).
+
+The payload the model assumes is one of the model's named payloads (a controller parameter): a
+payload in the arm but not in the model is left to the feedback.
 """
 
 from __future__ import annotations
 
 from typing import Sequence
 
-from scara_model import dynamics_params, mid_sample_torque, saturate, ScaraModel
+from scara_model import (
+    dynamics_params,
+    IntervalNodes,
+    interval_torque,
+    mid_sample_torque,
+    saturate,
+    ScaraModel,
+)
 
-__all__ = ['ModelFeedforward', 'WithFeedforward']
+__all__ = ['INTERVAL_MODES', 'ModelFeedforward', 'WithFeedforward']
+
+INTERVAL_MODES = ('mean', 'mid_sample')
 
 
 class ModelFeedforward:
-    """tau_ff(theta_d, omega_d, alpha_d) at the middle of a sample of ``sample_time`` s."""
+    """
+    tau_ff over one sample of ``sample_time`` s: the interval mean, or at the middle of it.
+
+    ``self.params`` (the DynamicsParams the torque uses) is one attribute that may be replaced
+    between samples.  ``interval`` says which evaluation the caller feeds (``mean``: it passes
+    each sample's :class:`scara_model.IntervalNodes`).
+    """
 
     def __init__(
-        self, model: ScaraModel, payload: str = 'none', coulomb_band: float = 0.05
+        self,
+        model: ScaraModel,
+        payload: str = 'none',
+        coulomb_band: float = 0.05,
+        interval: str = 'mid_sample',
     ) -> None:
         if payload not in model.payloads:
             raise ValueError(
@@ -32,14 +57,24 @@ class ModelFeedforward:
             )
         if not coulomb_band > 0.0:
             raise ValueError(f'coulomb_band must be > 0 rad/s, got {coulomb_band}')
+        if interval not in INTERVAL_MODES:
+            raise ValueError(f"interval must be one of {', '.join(INTERVAL_MODES)}, got {interval!r}")
+        self.interval = interval
         self.params = dynamics_params(model, model.payload(payload))
         self.payload = payload
         self.coulomb_band = coulomb_band
         self.sample_time = model.sample_time
 
     def torque(
-        self, theta_d: Sequence[float], omega_d: Sequence[float], alpha_d: Sequence[float]
+        self,
+        theta_d: Sequence[float],
+        omega_d: Sequence[float],
+        alpha_d: Sequence[float],
+        interval: IntervalNodes | None = None,
     ) -> tuple[float, float]:
+        """The interval mean over ``interval`` when given, else the mid-sample torque [N m]."""
+        if interval is not None:
+            return interval_torque(self.params, interval, coulomb_band=self.coulomb_band)
         return mid_sample_torque(
             self.params,
             theta_d,
@@ -54,6 +89,9 @@ class WithFeedforward:
     """
     A law with the model's feedforward added: ``step`` takes the desired acceleration too.
 
+    ``interval``: the sample's quadrature nodes (``feedforward.interval: mean``); without them the
+    mid-sample torque of ``alpha_d``.
+
     Everything else (``name``, ``diagnostics``, ``reset``, ``configure``) is the law's.
     """
 
@@ -66,9 +104,9 @@ class WithFeedforward:
     def __getattr__(self, name):
         return getattr(self.law, name)
 
-    def step(self, theta, omega, theta_d, omega_d, dt=None, alpha_d=(0.0, 0.0)):
+    def step(self, theta, omega, theta_d, omega_d, dt=None, alpha_d=(0.0, 0.0), *, interval=None):
         feedback = self.law.step(theta, omega, theta_d, omega_d, dt)
-        ff = self.feedforward.torque(theta_d, omega_d, alpha_d)
+        ff = self.feedforward.torque(theta_d, omega_d, alpha_d, interval)
         self.last_feedforward = ff
         limits = self.torque_limits
         return (

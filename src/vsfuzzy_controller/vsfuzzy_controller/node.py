@@ -11,6 +11,12 @@ freshest reference, refusing one older than ``max_reference_age``.
 A malformed message (wrong names or lengths, NaN / inf, a stamp going back) is rejected, counted
 and logged (throttled); the sample it belongs to is answered with zero torque when its stamp is
 known, and the law restarts from scratch when valid data returns.
+
+Each reading passes the reading stage (:mod:`.reading`: the resolver's semantics, the unbiased
+reading, the optional model observer) before the law.  With feedforward and
+``feedforward.interval: mean`` each reference is paired with its ``reference_interval`` (lock-step:
+it waits for it; real time: a sample without one falls back to the mid-sample torque, counted and
+logged).
 """
 
 from __future__ import annotations
@@ -22,7 +28,12 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from scara_model import load_model
 from sensor_msgs.msg import JointState
-from vsfuzzy_msgs.msg import ControllerState, JointAcceleration, JointControlState
+from vsfuzzy_msgs.msg import (
+    ControllerState,
+    JointAcceleration,
+    JointControlState,
+    ReferenceInterval,
+)
 from vsfuzzy_params import ParameterError
 from vsfuzzy_params.realtime import (
     apply_realtime,
@@ -47,12 +58,16 @@ from .pairing import (
     AccelerationMatcher,
     DUPLICATE,
     InputRejected,
+    interval_nodes,
     LockstepPairing,
+    MAX_ACCELERATION,
     RecentAccelerations,
+    RecentIntervals,
     ReferenceBuffer,
 )
 from .settings import (
     build_controller,
+    build_reading,
     default_parameters,
     fuzzy_axes,
     input_guard,
@@ -64,9 +79,6 @@ from .settings import (
 THROTTLE_S = 2.0
 # Real time: a longer gap is treated as 10 samples (the law restarts after a rejection anyway).
 MAX_DT_SAMPLES = 10
-# |desired acceleration| beyond which a joint_reference_acceleration is refused [rad/s^2] (the
-# motors reach a few hundred at their torque limits).
-MAX_ACCELERATION = 1e5
 
 
 class ControllerNode(Node):
@@ -77,6 +89,7 @@ class ControllerNode(Node):
         try:
             self.values = declare_parameters(self, SPECS, default_parameters())
             self.law = build_controller(self.values, self.model)
+            self.reading = build_reading(self.values, self.model)
         except ParameterError as exc:
             raise StartupError(str(exc)) from exc
         self.lockstep = self.values['timing'] == 'lockstep'
@@ -110,12 +123,19 @@ class ControllerNode(Node):
         self.create_subscription(JointState, 'joint_states', self._on_state, qos.CONTROL)
         self.create_subscription(JointState, 'joint_reference', self._on_reference, qos.CONTROL)
         self.feedforward = isinstance(self.law, WithFeedforward)
-        if self.feedforward:  # the reference's acceleration, for the model's feedforward
+        # The interval mean pairs each reference with its reference_interval; the mid-sample torque
+        # with its acceleration (real time: both, the acceleration being the fall-back).
+        self.interval_mean = self.feedforward and self.law.feedforward.interval == 'mean'
+        if self.feedforward and not (self.lockstep and self.interval_mean):
             self.create_subscription(
                 JointAcceleration,
                 'joint_reference_acceleration',
                 self._on_acceleration,
                 qos.CONTROL,
+            )
+        if self.interval_mean:
+            self.create_subscription(
+                ReferenceInterval, 'reference_interval', self._on_interval, qos.CONTROL
             )
 
         self.ns_per_sample = int(round(self.model.sample_time * 1e9))
@@ -123,6 +143,7 @@ class ControllerNode(Node):
         self.references = ReferenceBuffer()
         self.matcher = AccelerationMatcher(self.values['pairing_window'])
         self.accelerations = RecentAccelerations()
+        self.intervals = RecentIntervals()
         self.guard = input_guard(self.values, self.model)
         self._window_ns = self.values['pairing_window'] * self.ns_per_sample
         self.last_state_stamp = -1
@@ -130,6 +151,8 @@ class ControllerNode(Node):
         self.answered = 0
         self.duplicates = 0
         self.missing_accelerations = 0
+        self.missing_intervals = 0  # real time: samples answered with the mid-sample torque
+        self._fallbacks_logged = 0
         self._law_fresh = True
         self._last_answered = 0
         self._last_command: JointState | None = None
@@ -290,6 +313,36 @@ class ControllerNode(Node):
             except InputRejected as exc:
                 self._reject('joint_reference', str(exc), None)
 
+    def _on_interval(self, msg: ReferenceInterval) -> None:
+        stamp = stamp_to_ns(msg.header.stamp)
+        try:
+            nodes = interval_nodes(
+                msg.name,
+                msg.duration,
+                msg.time,
+                msg.weight,
+                msg.position,
+                msg.velocity,
+                msg.acceleration,
+                joint_names=self.names,
+                sample_time=self.model.sample_time,
+                guard=self.guard,
+            )
+        except InputRejected as exc:
+            self._reject('reference_interval', str(exc), None)
+            return
+        if not self.lockstep:
+            self.intervals.add(stamp, nodes)
+            return
+        if stamp == self.pairing.last_answered:
+            return
+        ref = self.matcher.acceleration(stamp, nodes)  # the matcher's partner: the interval
+        if ref is not None:
+            try:
+                self._pair_reference(stamp, ref)
+            except InputRejected as exc:
+                self._reject('joint_reference', str(exc), None)
+
     def _pair_reference(self, stamp: int, ref: tuple) -> None:
         pair = self.pairing.add_reference(stamp, ref)
         if pair is not None:
@@ -301,6 +354,7 @@ class ControllerNode(Node):
         dt = None
         if self._law_fresh:
             self.law.reset()
+            self.reading.reset()
             self._law_fresh = False
         elif not self.lockstep or stamp_ns - self._last_answered != self.ns_per_sample:
             # The interval since the last answered state when it is not one sample (real time, or a
@@ -312,16 +366,20 @@ class ControllerNode(Node):
             )
         self._last_answered = stamp_ns
         t0 = time.perf_counter()
+        est_pos, est_vel = self.reading.estimate(pos, vel, dt)
         if self.feedforward:
-            acc = ref[3] if len(ref) > 3 else self.accelerations.at(ref[2])
-            # Real time, no acceleration received yet for this reference: none assumed (counted).
-            if acc is None:
-                self.missing_accelerations += 1
-                acc = (0.0, 0.0)
-            tau = self.law.step(pos, vel, ref[0], ref[1], dt, acc)
+            tau = self._feedforward_step(est_pos, est_vel, ref, dt)
         else:
-            tau = self.law.step(pos, vel, ref[0], ref[1], dt)
+            tau = self.law.step(est_pos, est_vel, ref[0], ref[1], dt)
+        self.reading.commanded(tau)
         compute = time.perf_counter() - t0
+        if self.reading.fallbacks != self._fallbacks_logged:
+            self._fallbacks_logged = self.reading.fallbacks
+            self.get_logger().warning(
+                f'observer: a reading the model did not predict ({self.reading.fallbacks} so far): '
+                'the unbiased reading used instead',
+                throttle_duration_sec=THROTTLE_S,
+            )
         self._last_command = make_joint_state(self.names, stamp_msg, effort=tau)
         self.pub_cmd.publish(self._last_command)
         self.answered += 1
@@ -329,10 +387,34 @@ class ControllerNode(Node):
             self.latency.record((self.get_clock().now().nanoseconds - stamp_ns) * 1e-9)
         self.pub_state.publish(self._state_message(stamp_msg, pos, vel, ref, tau, compute))
 
+    def _feedforward_step(self, pos, vel, ref, dt):
+        """The law's step with the sample's interval nodes or its acceleration."""
+        partner = ref[3] if len(ref) > 3 else None  # lock-step: joined by the matcher
+        if self.interval_mean:
+            nodes = partner if self.lockstep else self.intervals.at(ref[2], self.ns_per_sample)
+            if nodes is not None:
+                return self.law.step(pos, vel, ref[0], ref[1], dt, interval=nodes)
+            # Real time, no interval for this reference: the mid-sample torque (counted, logged).
+            self.missing_intervals += 1
+            self.get_logger().warning(
+                f'no reference_interval for the reference at {ref[2]} ns '
+                f'({self.missing_intervals} so far): the mid-sample feedforward instead',
+                throttle_duration_sec=THROTTLE_S,
+            )
+            partner = None
+        acc = partner if partner is not None else self.accelerations.at(ref[2])
+        # Real time, no acceleration received yet for this reference: none assumed (counted).
+        if acc is None:
+            self.missing_accelerations += 1
+            acc = (0.0, 0.0)
+        return self.law.step(pos, vel, ref[0], ref[1], dt, acc)
+
     def _publish_diagnostics(self) -> None:
         figures = self.latency.figures()
         values = {
             'answered': self.answered,
+            'missing_intervals': self.missing_intervals,
+            'observer_fallbacks': self.reading.fallbacks,
             'late_cycles': figures['late_cycles'],
             'max_latency_ms': figures['max_lateness_ms'],
             'realtime': ', '.join(self.realtime_applied) or 'off',

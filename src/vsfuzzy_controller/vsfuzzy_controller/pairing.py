@@ -10,7 +10,9 @@ What the controller node decides about its inputs, as pure classes (no rclpy, no
   references around it, or the newest one when it is fresh enough).
 * :class:`AccelerationMatcher`: with feedforward, a reference reaches the pairing only together
   with its acceleration (joint_reference_acceleration, the same stamp), in whichever order the two
-  arrive; :class:`RecentAccelerations` is its real-time counterpart.
+  arrive; :class:`RecentAccelerations` is its real-time counterpart.  With
+  ``feedforward.interval: mean`` the partner is the sample's reference_interval instead (the same
+  matcher), :class:`RecentIntervals` in real time; :func:`interval_nodes` checks one.
 * :class:`InputGuard`: physical plausibility — positions beyond the joint limits plus a margin,
   speeds beyond a multiple of the speed limits, references outside the joint limits.
 """
@@ -22,6 +24,8 @@ from dataclasses import dataclass
 import math
 from typing import Any, Sequence
 
+from scara_model import IntervalNodes
+
 __all__ = [
     'InputRejected',
     'Pair',
@@ -29,7 +33,10 @@ __all__ = [
     'ReferenceBuffer',
     'AccelerationMatcher',
     'RecentAccelerations',
+    'RecentIntervals',
     'InputGuard',
+    'interval_nodes',
+    'MAX_INTERVAL_NODES',
     'DUPLICATE',
 ]
 
@@ -238,6 +245,96 @@ class RecentAccelerations:
     def at(self, stamp: int):
         newest = max((s for s in self.items if s <= stamp), default=None)
         return None if newest is None else self.items[newest]
+
+
+class RecentIntervals:
+    """Real time: the hold interval of the reference a state is answered with (by stamp)."""
+
+    def __init__(self, size: int = 400) -> None:
+        self.items: OrderedDict[int, IntervalNodes] = OrderedDict()
+        self.size = size
+
+    def add(self, stamp: int, nodes: IntervalNodes) -> None:
+        self.items[stamp] = nodes
+        while len(self.items) > self.size:
+            self.items.popitem(last=False)
+
+    def at(self, stamp: int, within_ns: int):
+        """The newest interval stamped at or before ``stamp`` and less than ``within_ns`` before it."""
+        newest = max((s for s in self.items if s <= stamp), default=None)
+        if newest is None or stamp - newest >= within_ns:
+            return None
+        return self.items[newest]
+
+
+# Nodes in one reference_interval at most (3 Gauss points on each of a few pieces: a handful).
+MAX_INTERVAL_NODES = 64
+# |desired acceleration| beyond which a reference input is refused [rad/s^2] (the motors reach a
+# few hundred at their torque limits).
+MAX_ACCELERATION = 1e5
+
+
+def interval_nodes(
+    names: Sequence[str],
+    duration: float,
+    time: Sequence[float],
+    weight: Sequence[float],
+    position: Sequence[float],
+    velocity: Sequence[float],
+    acceleration: Sequence[float],
+    *,
+    joint_names: Sequence[str],
+    sample_time: float,
+    guard: 'InputGuard',
+) -> IntervalNodes:
+    """
+    Return a reference_interval's nodes, or raise InputRejected saying what is wrong with it.
+
+    Refused: other joint names, sizes that do not match (m nodes, node-major m x 2 values), a
+    duration that is not the sample time, a non-finite value, a node time outside [0, T],
+    negative weights or weights not summing to 1, accelerations beyond ``MAX_ACCELERATION``, and
+    positions / velocities the guard refuses for a reference.
+    """
+    if list(names) != list(joint_names):
+        raise InputRejected(f'reference_interval: joints {list(names)}, expected {list(joint_names)}')
+    m, n = len(weight), len(joint_names)
+    if not 1 <= m <= MAX_INTERVAL_NODES or len(time) != m:
+        raise InputRejected(
+            f'reference_interval: {m} weights and {len(time)} times, expected the same number '
+            f'between 1 and {MAX_INTERVAL_NODES}'
+        )
+    for what, values in (('position', position), ('velocity', velocity), ('acceleration', acceleration)):
+        if len(values) != m * n:
+            raise InputRejected(
+                f'reference_interval: {len(values)} {what} values, expected {m} nodes x {n} joints'
+            )
+    flat = (duration, *time, *weight, *position, *velocity, *acceleration)
+    if not all(math.isfinite(v) for v in flat):
+        raise InputRejected('reference_interval: a non-finite value')
+    if abs(duration - sample_time) > 1e-6 * sample_time:
+        raise InputRejected(
+            f'reference_interval: duration {duration:.9g} s is not the sample time {sample_time:g} s'
+        )
+    if not all(-1e-12 <= t <= duration + 1e-12 for t in time):
+        raise InputRejected(f'reference_interval: a node time outside [0, {duration:g}] s')
+    if min(weight) < 0.0 or abs(math.fsum(weight) - 1.0) > 1e-9:
+        raise InputRejected(
+            f'reference_interval: weights must be >= 0 and sum to 1, sum {math.fsum(weight):.12g}'
+        )
+    if max(abs(a) for a in acceleration) >= MAX_ACCELERATION:
+        raise InputRejected(
+            f'reference_interval: an acceleration beyond {MAX_ACCELERATION:g} rad/s^2'
+        )
+    nodes = IntervalNodes(
+        tuple(time),
+        tuple(weight),
+        tuple((position[i * n], position[i * n + 1]) for i in range(m)),
+        tuple((velocity[i * n], velocity[i * n + 1]) for i in range(m)),
+        tuple((acceleration[i * n], acceleration[i * n + 1]) for i in range(m)),
+    )
+    for p, v in zip(nodes.position, nodes.velocity):
+        guard.check_reference(p, v)
+    return nodes
 
 
 class InputGuard:

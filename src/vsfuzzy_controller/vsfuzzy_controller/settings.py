@@ -26,8 +26,10 @@ from .controllers import (
     SURFACES,
     SWITCHING_MODES,
 )
+from .feedforward import INTERVAL_MODES
 from .fuzzy import load_rule_base, reshape_knowledge, RuleBaseError
 from .pairing import InputGuard
+from .reading import COUNTERS, ModelObserver, OBSERVERS, ReadingStage
 
 __all__ = [
     'CONTROLLERS',
@@ -37,6 +39,7 @@ __all__ = [
     'RUNTIME_FIXED',
     'default_parameters',
     'build_controller',
+    'build_reading',
     'input_guard',
     'ParameterError',
 ]
@@ -302,6 +305,52 @@ SPECS = (
         choices=FEEDFORWARD_PAYLOADS,
     ),
     ParamSpec(
+        'feedforward.interval',
+        'string',
+        'mean: the mean of the inverse dynamics over each hold interval, from the quadrature '
+        'nodes on reference_interval (a step of the acceleration inside the sample integrated); '
+        'mid_sample: once at the middle of the sample with the mean acceleration '
+        '(joint_reference_acceleration)',
+        choices=INTERVAL_MODES,
+    ),
+    ParamSpec(
+        'resolver.counter',
+        'string',
+        'How the resolver counter reads an angle: floor (the last count passed, as the board and '
+        'the simulator: the angle is in [reading, reading + q)) or round (the nearest count)',
+        choices=COUNTERS,
+    ),
+    ParamSpec(
+        'resolver.unbiased',
+        'bool',
+        'Take the middle of the count as the position (a floor reading + q/2; a rounding one '
+        'as it is) instead of the reading itself; every law',
+    ),
+    ParamSpec(
+        'observer.mode',
+        'string',
+        'none: the (unbiased) reading; model: position and velocity between counts predicted '
+        "from the model and the commanded torque, each prediction projected into the reading's "
+        'count interval',
+        choices=OBSERVERS,
+    ),
+    ParamSpec(
+        'observer.max_counts',
+        'double',
+        "Model observer: a prediction further than this many counts outside the reading's "
+        'interval is not trusted: the unbiased reading instead (counted, logged)',
+        lo=0.0,
+        hi=1000.0,
+        lo_exclusive=True,
+    ),
+    ParamSpec(
+        'observer.velocity_gain',
+        'double',
+        'Model observer: the velocity corrected by this x (the projection) / T [-]',
+        lo=0.0,
+        hi=2.0,
+    ),
+    ParamSpec(
         'feedforward.coulomb_band',
         'double',
         "Speed [rad/s] over which the feedforward's Coulomb friction goes from 0 to its full "
@@ -321,6 +370,12 @@ RUNTIME_FIXED = frozenset(
         'feedforward.mode',
         'feedforward.payload',
         'feedforward.coulomb_band',
+        'feedforward.interval',
+        'resolver.counter',
+        'resolver.unbiased',
+        'observer.mode',
+        'observer.max_counts',
+        'observer.velocity_gain',
         'surface',
         'fine_step',
         'rules_file',
@@ -417,10 +472,41 @@ def build_controller(values: Mapping[str, Any], model: ScaraModel, *, surface=No
         from .feedforward import ModelFeedforward, WithFeedforward
 
         ff = ModelFeedforward(
-            model, values['feedforward.payload'], values['feedforward.coulomb_band']
+            model,
+            values['feedforward.payload'],
+            values['feedforward.coulomb_band'],
+            values['feedforward.interval'],
         )
         return WithFeedforward(law, ff, model.torque_limits)
     return law
+
+
+def build_reading(values: Mapping[str, Any], model: ScaraModel) -> ReadingStage:
+    """
+    Return the reading stage (resolver semantics, the optional model observer) before the law.
+
+    The observer's model is the feedforward's: the payload ``feedforward.payload``, Coulomb
+    friction smoothed over ``feedforward.coulomb_band``.
+    """
+    values = validate(SPECS, {**default_parameters(), **values})
+    observer = None
+    if values['observer.mode'] == 'model':
+        from scara_model import dynamics_params
+
+        observer = ModelObserver(
+            dynamics_params(model, model.payload(values['feedforward.payload'])),
+            model.sample_time,
+            coulomb_band=values['feedforward.coulomb_band'],
+            max_counts=values['observer.max_counts'],
+            velocity_gain=values['observer.velocity_gain'],
+        )
+    return ReadingStage(
+        [j.radians_per_count for j in model.joints],
+        model.sample_time,
+        counter=values['resolver.counter'],
+        unbiased=values['resolver.unbiased'],
+        observer=observer,
+    )
 
 
 def _feedback_law(values: Mapping[str, Any], model: ScaraModel, surface) -> Controller:

@@ -30,7 +30,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 from path_planner.settings import plan_from_parameters
-from path_planner.trajectory import Reference
+from path_planner.trajectory import IntervalCache, Reference
 from scara_model import load_model, ScaraModel
 from scara_sim.settings import build_plant
 from vsfuzzy_controller.settings import build_controller
@@ -260,15 +260,22 @@ def run_in_process(scenario: Scenario, model: ScaraModel, *, surface=None) -> Ru
     """
     Return the scenario with the three cores in one loop.
 
-    What the DDS graph computes, without DDS (with ``feedforward.mode: model`` the law also gets
-    each sample's desired acceleration, as the controller node gets it from the planner).
+    What the DDS graph computes, without DDS: each reading passes the controller's reading stage
+    (resolver semantics, observer) before the law; with ``feedforward.mode: model`` the law also
+    gets each sample's desired acceleration, or with ``feedforward.interval: mean`` its hold
+    interval's quadrature nodes, as the controller node gets them from the planner.
     """
     from vsfuzzy_controller.feedforward import WithFeedforward
+    from vsfuzzy_controller.settings import build_reading
 
     ref = scenario.plan(model)
     plant = build_plant(scenario.sim_parameters(ref), model)
     law = build_controller(scenario.controller, model, surface=surface)
-    alpha = ref.alpha if isinstance(law, WithFeedforward) else None
+    reading = build_reading(scenario.controller, model)
+    feedforward = isinstance(law, WithFeedforward)
+    alpha = ref.alpha if feedforward else None
+    mean = feedforward and law.feedforward.interval == 'mean'
+    intervals = IntervalCache(ref) if mean else None  # the planner node's very computation
     n = ref.samples
     meas = np.empty((n, 2))
     true = np.empty((n, 2))
@@ -280,10 +287,14 @@ def run_in_process(scenario: Scenario, model: ScaraModel, *, surface=None) -> Ru
         meas[k] = pos
         true[k] = plant.theta
         theta_d, omega_d = tuple(map(float, ref.theta[k])), tuple(map(float, ref.omega[k]))
-        if alpha is None:
-            tau = law.step(pos, vel, theta_d, omega_d)
+        est_pos, est_vel = reading.estimate(pos, vel)
+        if intervals is not None:
+            tau = law.step(est_pos, est_vel, theta_d, omega_d, None, interval=intervals.nodes(k))
+        elif alpha is not None:
+            tau = law.step(est_pos, est_vel, theta_d, omega_d, None, tuple(map(float, alpha[k])))
         else:
-            tau = law.step(pos, vel, theta_d, omega_d, None, tuple(map(float, alpha[k])))
+            tau = law.step(est_pos, est_vel, theta_d, omega_d)
+        reading.commanded(tau)
         torque[k] = tau
         d0, d1 = law.diagnostics
         mode[k] = (d0.mode, d1.mode)

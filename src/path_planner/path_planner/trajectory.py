@@ -202,6 +202,8 @@ class LspbProfile:
             np.where(t < t2, s_a + v * (t - t1), s_c + v * (t - t2) - 0.5 * a_dec * (t - t2) ** 2),
         )
         sd = np.where(t < t1, a_acc * t, np.where(t < t2, v, v - a_dec * (t - t2)))
+        # At rest from the end on (v - a_dec t_decel may round to a few 1e-17 m/s).
+        sd = np.where(t >= self.duration, 0.0, sd)
         return np.minimum(s, d), np.maximum(sd, 0.0)
 
     def acceleration(self, t: np.ndarray) -> np.ndarray:
@@ -216,7 +218,7 @@ class LspbProfile:
 
     @property
     def breakpoints(self) -> tuple[float, float, float, float]:
-        """Times [s] after the side's start where s_ddot steps."""
+        """Return the times [s] after the side's start where s_ddot steps."""
         return (0.0, self.t_accel, self.t_accel + self.t_cruise, self.duration)
 
 
@@ -285,7 +287,7 @@ class CartesianTimeline:
 
 @dataclass(frozen=True)
 class JointTimeline:
-    """Joint-space moves as a function of time: (start time, move time, from, to) 7th-order blends."""
+    """Joint-space moves as a function of time: (start, move time, from, to) 7th-order blends."""
 
     pieces: tuple[tuple[float, float, np.ndarray, np.ndarray], ...]
 
@@ -335,7 +337,7 @@ class Intervals:
         return self.first <= k < self.first + len(self.t)
 
     def nodes(self, k: int) -> IntervalNodes:
-        """Sample k's nodes as plain floats (what the controller gets, in-process or by message)."""
+        """Return sample k's nodes as plain floats (what the controller gets, either way)."""
         i = k - self.first
         rows = slice(int(self.offsets[i]), int(self.offsets[i + 1]))
         t0 = float(self.t[i])
@@ -379,7 +381,7 @@ class IntervalCache:
 
 
 def hold_interval(theta, sample_time: float) -> IntervalNodes:
-    """The nodes of an interval held at rest at ``theta`` (one node, weight 1)."""
+    """Return the nodes of an interval held at rest at ``theta`` (one node, weight 1)."""
     pose = (float(theta[0]), float(theta[1]))
     return IntervalNodes((0.5 * sample_time,), (1.0,), (pose,), ((0.0, 0.0),), ((0.0, 0.0),))
 

@@ -15,7 +15,7 @@ from .dynamics import (
     mid_sample_torque,
     rigid_body_terms,
 )
-from .interval import IntervalNodes, interval_torque, quadrature_nodes
+from .interval import interval_torque, IntervalNodes, quadrature_nodes
 from .kinematics import (
     cartesian_velocity,
     forward_kinematics,

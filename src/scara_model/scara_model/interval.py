@@ -34,6 +34,8 @@ __all__ = [
 
 # Gauss-Legendre points per piece at most (exact to degree 2 * 8 - 1 = 15: far beyond need).
 MAX_POINTS = 8
+# A breakpoint closer than this fraction of the interval to its start or end is taken as on it.
+EDGE_TOLERANCE = 1e-9
 
 
 @lru_cache(maxsize=None)
@@ -54,7 +56,8 @@ def quadrature_nodes(
     """
     Return (offsets, times, weights): the nodes of every interval [s, s + duration] of ``starts``.
 
-    Each interval is cut at the ``breakpoints`` strictly inside it (times where the integrand may
+    Each interval is cut at the ``breakpoints`` inside it (not within ``EDGE_TOLERANCE`` of its
+    edges) (times where the integrand may
     jump or kink, sorted or not) and every piece gets ``points`` Gauss-Legendre nodes.  Interval
     k's nodes are ``times[offsets[k]:offsets[k + 1]]`` (absolute times, ascending) with weights
     that sum to 1 (each piece's share of the interval).  Vectorised over the intervals.
@@ -67,9 +70,11 @@ def quadrature_nodes(
     gx, gw = gauss_legendre(points)
     cuts = np.unique(np.asarray(breakpoints, dtype=float).reshape(-1))
     ends = starts + duration
-    # Breakpoints strictly inside each interval: cuts[lo[k]:hi[k]].
-    lo = np.searchsorted(cuts, starts, side='right')
-    hi = np.searchsorted(cuts, ends, side='left')
+    # Breakpoints inside each interval, cuts[lo[k]:hi[k]]: one within EDGE_TOLERANCE of an edge
+    # is on it (a blend ending on a sample time computed in another order), cutting nothing.
+    tol = EDGE_TOLERANCE * duration
+    lo = np.searchsorted(cuts, starts + tol, side='right')
+    hi = np.searchsorted(cuts, ends - tol, side='left')
     inner = np.maximum(hi - lo, 0)
     pieces = inner + 1
     piece_offsets = np.concatenate([[0], np.cumsum(pieces)])
@@ -77,12 +82,14 @@ def quadrature_nodes(
     # Each piece's interval index and its rank inside the interval.
     owner = np.repeat(np.arange(len(starts)), pieces)
     rank = np.arange(n_pieces) - piece_offsets[owner]
-    # Piece (k, r) runs from edge r to edge r + 1 of [start_k, its inner cuts..., end_k].
+    # Piece (k, r) runs from edge r to edge r + 1 of [0, its inner cuts..., duration], relative
+    # to the interval's start (so that the weights telescope to 1 to within an ulp or two).
     padded = np.concatenate([cuts, [0.0]])  # a safe index for intervals without cuts
     first, last = rank == 0, rank == inner[owner]
-    a = np.where(first, starts[owner], padded[np.where(first, 0, lo[owner] + rank - 1)])
-    b = np.where(last, ends[owner], padded[np.where(last, 0, lo[owner] + rank)])
-    times = (a[:, None] + (b - a)[:, None] * gx[None, :]).reshape(-1)
+    s0 = starts[owner]
+    a = np.where(first, 0.0, padded[np.where(first, 0, lo[owner] + rank - 1)] - s0)
+    b = np.where(last, duration, padded[np.where(last, 0, lo[owner] + rank)] - s0)
+    times = (s0[:, None] + a[:, None] + (b - a)[:, None] * gx[None, :]).reshape(-1)
     weights = (((b - a) / duration)[:, None] * gw[None, :]).reshape(-1)
     offsets = piece_offsets * points
     return offsets, times, weights

@@ -12,6 +12,10 @@ from vsfuzzy_ros.testing import parameters, rclpy_on_fresh_domain
 
 NAMES = load_model().joint_names
 NS = 5_000_000
+# The law's torque for a reference 0.01 rad above a reading of 0 on the base joint: the unbiased
+# reading (on by default) takes the arm at the middle of its count, q/2 above the reading.
+Q1 = load_model().joints[0].radians_per_count
+TAU_0_01 = 145.0 * (0.01 - Q1 / 2) / 0.30
 
 
 ros = pytest.fixture(scope='module', autouse=True)(rclpy_on_fresh_domain)
@@ -47,7 +51,7 @@ def test_lockstep_pairs_by_stamp_in_any_arrival_order():
     node._on_reference(ref(1, pos=(0.02, 0.0)))
     assert [c.header.stamp.nanosec for c in out.commands] == [0, NS]
     # Each command is the law applied to the pair of its own sample.
-    assert out.commands[0].effort[0] == pytest.approx(145.0 * 0.01 / 0.30)
+    assert out.commands[0].effort[0] == pytest.approx(TAU_0_01)
     assert out.states[1].joints[0].reference_position == 0.02
     assert out.states[1].header.stamp.nanosec == NS
     assert out.states[0].controller == 'vsfuzzy' and out.states[0].compute_time > 0
@@ -90,7 +94,7 @@ def test_malformed_state_gets_zero_torque_and_is_counted(bad, reason, caplog):
     # Valid data again: the law answers normally (and has restarted from scratch).
     node._on_reference(ref(1))
     node._on_state(state(1))
-    assert out.commands[-1].effort[0] == pytest.approx(145.0 * 0.01 / 0.30)
+    assert out.commands[-1].effort[0] == pytest.approx(TAU_0_01)
     node.destroy_node()
 
 

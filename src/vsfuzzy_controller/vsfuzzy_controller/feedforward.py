@@ -23,8 +23,8 @@ from typing import Sequence
 
 from scara_model import (
     dynamics_params,
-    IntervalNodes,
     interval_torque,
+    IntervalNodes,
     mid_sample_torque,
     saturate,
     ScaraModel,
@@ -58,7 +58,9 @@ class ModelFeedforward:
         if not coulomb_band > 0.0:
             raise ValueError(f'coulomb_band must be > 0 rad/s, got {coulomb_band}')
         if interval not in INTERVAL_MODES:
-            raise ValueError(f"interval must be one of {', '.join(INTERVAL_MODES)}, got {interval!r}")
+            raise ValueError(
+                f"interval must be one of {', '.join(INTERVAL_MODES)}, got {interval!r}"
+            )
         self.interval = interval
         self.params = dynamics_params(model, model.payload(payload))
         self.payload = payload
@@ -72,7 +74,7 @@ class ModelFeedforward:
         alpha_d: Sequence[float],
         interval: IntervalNodes | None = None,
     ) -> tuple[float, float]:
-        """The interval mean over ``interval`` when given, else the mid-sample torque [N m]."""
+        """Return the mean over ``interval`` when given, else the mid-sample torque [N m]."""
         if interval is not None:
             return interval_torque(self.params, interval, coulomb_band=self.coulomb_band)
         return mid_sample_torque(

@@ -376,8 +376,8 @@ class ControllerNode(Node):
         if self.reading.fallbacks != self._fallbacks_logged:
             self._fallbacks_logged = self.reading.fallbacks
             self.get_logger().warning(
-                f'observer: a reading the model did not predict ({self.reading.fallbacks} so far): '
-                'the unbiased reading used instead',
+                f'observer: a reading the model did not predict ({self.reading.fallbacks} '
+                'so far): the unbiased reading used instead',
                 throttle_duration_sec=THROTTLE_S,
             )
         self._last_command = make_joint_state(self.names, stamp_msg, effort=tau)
@@ -388,7 +388,7 @@ class ControllerNode(Node):
         self.pub_state.publish(self._state_message(stamp_msg, pos, vel, ref, tau, compute))
 
     def _feedforward_step(self, pos, vel, ref, dt):
-        """The law's step with the sample's interval nodes or its acceleration."""
+        """Return the law's step with the sample's interval nodes or its acceleration."""
         partner = ref[3] if len(ref) > 3 else None  # lock-step: joined by the matcher
         if self.interval_mean:
             nodes = partner if self.lockstep else self.intervals.at(ref[2], self.ns_per_sample)

@@ -260,7 +260,7 @@ class RecentIntervals:
             self.items.popitem(last=False)
 
     def at(self, stamp: int, within_ns: int):
-        """The newest interval stamped at or before ``stamp`` and less than ``within_ns`` before it."""
+        """Return the newest interval at or before ``stamp`` and less than ``within_ns`` before."""
         newest = max((s for s in self.items if s <= stamp), default=None)
         if newest is None or stamp - newest >= within_ns:
             return None
@@ -296,14 +296,17 @@ def interval_nodes(
     positions / velocities the guard refuses for a reference.
     """
     if list(names) != list(joint_names):
-        raise InputRejected(f'reference_interval: joints {list(names)}, expected {list(joint_names)}')
+        raise InputRejected(
+            f'reference_interval: joints {list(names)}, expected {list(joint_names)}'
+        )
     m, n = len(weight), len(joint_names)
     if not 1 <= m <= MAX_INTERVAL_NODES or len(time) != m:
         raise InputRejected(
             f'reference_interval: {m} weights and {len(time)} times, expected the same number '
             f'between 1 and {MAX_INTERVAL_NODES}'
         )
-    for what, values in (('position', position), ('velocity', velocity), ('acceleration', acceleration)):
+    arrays = (('position', position), ('velocity', velocity), ('acceleration', acceleration))
+    for what, values in arrays:
         if len(values) != m * n:
             raise InputRejected(
                 f'reference_interval: {len(values)} {what} values, expected {m} nodes x {n} joints'
@@ -313,7 +316,8 @@ def interval_nodes(
         raise InputRejected('reference_interval: a non-finite value')
     if abs(duration - sample_time) > 1e-6 * sample_time:
         raise InputRejected(
-            f'reference_interval: duration {duration:.9g} s is not the sample time {sample_time:g} s'
+            f'reference_interval: duration {duration:.9g} s is not the sample time '
+            f'{sample_time:g} s'
         )
     if not all(-1e-12 <= t <= duration + 1e-12 for t in time):
         raise InputRejected(f'reference_interval: a node time outside [0, {duration:g}] s')

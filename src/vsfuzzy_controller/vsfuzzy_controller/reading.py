@@ -71,7 +71,7 @@ class ModelObserver:
         self.sub_steps = sub_steps
 
     def acceleration(self, theta, omega, torque) -> tuple[float, float]:
-        """alpha = M(theta)^-1 (tau - v - friction) [rad/s^2], the model's forward dynamics."""
+        """Return alpha = M(theta)^-1 (tau - v - friction) [rad/s^2] (the forward dynamics)."""
         p = self.params
         h = inverse_dynamics(p, theta, omega, (0.0, 0.0), coulomb_band=self.coulomb_band)
         m11, m12, m22, _, _ = rigid_body_terms(p.p1, p.p2, p.p3, theta[1], 0.0, 0.0)
@@ -92,8 +92,12 @@ class ModelObserver:
             a3 = f((th[0] + 0.5 * h * om2[0], th[1] + 0.5 * h * om2[1]), om3, torque)
             om4 = (om[0] + h * a3[0], om[1] + h * a3[1])
             a4 = f((th[0] + h * om3[0], th[1] + h * om3[1]), om4, torque)
-            th = tuple(th[j] + h / 6.0 * (om[j] + 2.0 * om2[j] + 2.0 * om3[j] + om4[j]) for j in (0, 1))
-            om = tuple(om[j] + h / 6.0 * (a1[j] + 2.0 * a2[j] + 2.0 * a3[j] + a4[j]) for j in (0, 1))
+            th = tuple(
+                th[j] + h / 6.0 * (om[j] + 2.0 * om2[j] + 2.0 * om3[j] + om4[j]) for j in (0, 1)
+            )
+            om = tuple(
+                om[j] + h / 6.0 * (a1[j] + 2.0 * a2[j] + 2.0 * a3[j] + a4[j]) for j in (0, 1)
+            )
         return th, om
 
     def correct(self, theta, omega, centre, half, resolution, dt: float):
@@ -148,7 +152,7 @@ class ReadingStage:
         self._torque = None
 
     def centre(self, reading) -> tuple[float, float]:
-        """The middle of each joint's count interval [rad] (the unbiased reading)."""
+        """Return the middle of each joint's count interval [rad] (the unbiased reading)."""
         return (reading[0] + self.centre_offset[0], reading[1] + self.centre_offset[1])
 
     def estimate(self, reading, velocity, dt: float | None = None):
@@ -177,5 +181,5 @@ class ReadingStage:
         return self._state
 
     def commanded(self, torque) -> None:
-        """The torque [N m] held over the next sample (the observer's input)."""
+        """Take the torque [N m] held over the next sample (the observer's input)."""
         self._torque = (float(torque[0]), float(torque[1]))

@@ -139,6 +139,8 @@ class Scenario:
             tags.append(f'{speed_mm_s:g}mms')
         if quantise is not None:
             s.sim['quantise'] = quantise
+            # The controller knows the sensor: exact positions need no middle-of-the-count shift.
+            s.controller['resolver.unbiased'] = quantise
             if not quantise:
                 tags.append('noquant')
         s.name = name or '_'.join([self.name, *tags])

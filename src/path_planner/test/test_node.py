@@ -171,3 +171,23 @@ def test_streams_are_published_with_a_history_a_stalled_recorder_can_catch_up_fr
     node = PlannerNode(parameter_overrides=parameters(path='square'))
     assert [p.qos_profile.depth for p in (node.pub_ref, node.pub_xy)] == [1000, 1000]
     node.destroy_node()
+
+
+def test_each_reference_has_its_hold_interval_with_the_same_stamp():
+    node, refs, _ = planner(path='square', autostart=False)
+    intervals = []
+    node.pub_interval.publish = intervals.append
+    node._stream(7 * NS)  # not running: the held pose, at rest
+    assert list(intervals[0].position) == pytest.approx(list(refs[0].position))
+    assert list(intervals[0].weight) == [1.0] and set(intervals[0].velocity) == {0.0}
+    node.running = True
+    for k in range(300):
+        node._stream(1_000_000_000 + k * NS)
+    assert [i.header.stamp for i in intervals] == [r.header.stamp for r in refs]
+    cache_nodes = [node.ref.intervals(0, 300).nodes(k) for k in range(300)]
+    for msg, nodes in zip(intervals[1:], cache_nodes):
+        assert list(msg.weight) == list(nodes.weight) and msg.duration == 0.005
+        assert list(msg.acceleration) == [a for pair in nodes.acceleration for a in pair]
+        assert list(msg.name) == list(refs[0].name)
+    assert max(len(m.weight) for m in intervals) == 6  # a blend's end inside an interval
+    node.destroy_node()

@@ -52,8 +52,9 @@ def test_every_interval_is_a_partition_of_unity_with_nodes_inside():
 
 def test_a_step_of_the_acceleration_inside_the_interval_is_integrated_exactly():
     t_step = 0.0123  # inside [0.010, 0.015]
+
     def alpha(t):
-        return np.where(t < t_step, 2.5, -4.0)  # noqa: E306
+        return np.where(t < t_step, 2.5, -4.0)
 
     exact = (2.5 * (t_step - 0.010) - 4.0 * (0.015 - t_step)) / T
     got = mean_over(alpha, [0.010], [t_step], 2)

@@ -69,7 +69,7 @@
     observer:
       mode: none
       max_counts: 2.0          # a prediction further outside the count: the unbiased reading instead
-      velocity_gain: 0.5       # velocity corrected by this x (the projection) / T
+      velocity_gain: 0.1       # velocity corrected by this x (the projection) / T (0.5 oscillates)
     # The real-time loop (opt-in; the executor's thread, in real-time timing above all).  Refused at
     # start-up with the reason when not permitted; late answers on /diagnostics (real-time timing).
     realtime:

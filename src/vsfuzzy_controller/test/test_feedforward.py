@@ -1,7 +1,14 @@
 """Model feedforward (pure): the model's inverse dynamics added to any law, and its pairing."""
 
 import pytest
-from scara_model import dynamics_params, inverse_dynamics, load_model
+from scara_model import (
+    dynamics_params,
+    interval_torque,
+    IntervalNodes,
+    inverse_dynamics,
+    load_model,
+    mid_sample_torque,
+)
 from vsfuzzy_controller.feedforward import ModelFeedforward, WithFeedforward
 from vsfuzzy_controller.pairing import AccelerationMatcher, RecentAccelerations
 from vsfuzzy_controller.settings import build_controller
@@ -56,3 +63,35 @@ def test_a_reference_waits_for_its_acceleration_in_either_order_and_both_are_bou
         recent.add(s, (float(s), 0.0))
     assert recent.at(12) == (10.0, 0.0) and recent.at(100) == (15.0, 0.0)
     assert recent.at(1) is None
+
+
+NODES = IntervalNodes(
+    (0.001, 0.004),
+    (0.5, 0.5),
+    ((0.01, 0.02), (0.011, 0.021)),
+    ((0.3, 0.4), (0.31, 0.41)),
+    ((40.0, -20.0), (-40.0, 25.0)),
+)
+
+
+def test_with_an_interval_the_feedforward_is_its_mean_and_without_it_the_mid_sample_torque():
+    model = load_model()
+    law = build_controller(
+        {
+            'controller': 'pid',
+            'pid.kp': [0.0, 0.0],
+            'pid.ki': [0.0, 0.0],
+            'pid.kd': [0.0, 0.0],
+            'feedforward.mode': 'model',
+        },
+        model,
+    )
+    assert law.feedforward.interval == 'mean'  # the default
+    theta, omega, alpha = (0.01, 0.02), (0.3, 0.4), (5.0, 2.0)
+    tau = law.step(theta, omega, theta, omega, None, alpha, interval=NODES)
+    assert tau == pytest.approx(interval_torque(law.feedforward.params, NODES), rel=1e-12)
+    mid = law.step(theta, omega, theta, omega, None, alpha)
+    assert mid == pytest.approx(
+        mid_sample_torque(law.feedforward.params, theta, omega, alpha, model.sample_time)
+    )
+    assert mid != pytest.approx(tau, rel=1e-3)

@@ -4,8 +4,9 @@ import math
 
 import pytest
 from rclpy.parameter import Parameter
-from scara_model import load_model
+from scara_model import IntervalNodes, load_model
 from vsfuzzy_controller.node import ControllerNode
+from vsfuzzy_controller.pairing import InputRejected, interval_nodes
 from vsfuzzy_ros.joint_state import make_joint_state
 from vsfuzzy_ros.node import StartupError
 from vsfuzzy_ros.testing import parameters, rclpy_on_fresh_domain
@@ -249,3 +250,91 @@ def test_real_time_timing_counts_late_answers_and_refuses_a_cpu_it_may_not_use()
 
 def ref_tuple():
     return ((0.0, 0.0), (0.0, 0.0), 0)
+
+
+def interval_message(k, nodes, names=None, duration=0.005):
+    from vsfuzzy_msgs.msg import ReferenceInterval
+
+    msg = ReferenceInterval(name=list(names or NAMES), duration=duration)
+    msg.header.stamp.nanosec = k * 5_000_000
+    msg.time = list(nodes.time)
+    msg.weight = list(nodes.weight)
+    msg.position = [x for p in nodes.position for x in p]
+    msg.velocity = [x for p in nodes.velocity for x in p]
+    msg.acceleration = [x for p in nodes.acceleration for x in p]
+    return msg
+
+
+NODES = IntervalNodes(
+    (0.001, 0.004),
+    (0.5, 0.5),
+    ((0.01, 0.02), (0.011, 0.021)),
+    ((0.3, 0.4), (0.31, 0.41)),
+    ((40.0, -20.0), (-40.0, 25.0)),
+)
+
+
+@pytest.mark.parametrize(
+    'change, reason',
+    [
+        ({'weight': [0.5, 0.6]}, 'sum to 1'),
+        ({'weight': [1.5, -0.5]}, 'sum to 1'),
+        ({'time': [0.001]}, 'weights and 1 times'),
+        ({'position': [0.01, 0.02, 0.011]}, '3 position values'),
+        ({'velocity': [0.3, float('nan'), 0.31, 0.41]}, 'non-finite'),
+        ({'acceleration': [1e6, 0.0, 0.0, 0.0]}, 'beyond'),
+        ({'duration': 0.004}, 'not the sample time'),
+        ({'time': [0.001, 0.006]}, 'outside'),
+        ({'position': [0.01, 0.02, 99.0, 0.021]}, 'outside its limits'),
+        ({'name': ['a', 'b']}, 'joints'),
+    ],
+)
+def test_a_malformed_interval_is_rejected_counted_and_never_reaches_the_law(change, reason):
+    node, out = make_node(**{'feedforward.mode': 'model'})
+    msg = interval_message(0, NODES)
+    for key, value in change.items():
+        setattr(msg, key, value)
+    fields = ('name', 'duration', 'time', 'weight', 'position', 'velocity', 'acceleration')
+    with pytest.raises(InputRejected, match=reason):
+        interval_nodes(
+            *(getattr(msg, f) for f in fields),
+            joint_names=NAMES,
+            sample_time=0.005,
+            guard=node.guard,
+        )
+    node._on_interval(msg)
+    assert node.rejected == 1
+    node._on_reference(ref(0, pos=(0.01, 0.02)))
+    node._on_state(state(0))
+    assert out.commands == []  # the sample still waits for a valid interval
+    node._on_interval(interval_message(0, NODES))
+    assert len(out.commands) == 1
+    node.destroy_node()
+
+
+def test_lockstep_pairs_a_reference_with_its_interval_in_either_order():
+    node, out = make_node(**{'feedforward.mode': 'model'})
+    fields = ('name', 'duration', 'time', 'weight', 'position', 'velocity', 'acceleration')
+    msg = interval_message(0, NODES)
+    parsed = interval_nodes(
+        *(getattr(msg, f) for f in fields), joint_names=NAMES, sample_time=0.005, guard=node.guard
+    )
+    assert parsed == NODES
+    node._on_interval(interval_message(0, NODES))
+    node._on_reference(ref(0, pos=(0.01, 0.02)))
+    node._on_state(state(0))
+    node._on_reference(ref(1, pos=(0.01, 0.02)))
+    node._on_state(state(1))
+    assert len(out.commands) == 1  # sample 1 waits for its interval
+    node._on_interval(interval_message(1, NODES))
+    assert [c.header.stamp.nanosec for c in out.commands] == [0, 5_000_000]
+    node.destroy_node()
+
+
+def test_real_time_without_an_interval_falls_back_to_the_mid_sample_torque_counted():
+    node, out = make_node(**{'feedforward.mode': 'model', 'timing': 'realtime'})
+    now = node.get_clock().now().nanoseconds
+    node._on_reference(make_joint_state(NAMES, now, (0.01, 0.02), (0.0, 0.0)))
+    node._on_state(make_joint_state(NAMES, now, (0.01, 0.02), (0.0, 0.0)))
+    assert len(out.commands) == 1 and node.missing_intervals == 1
+    node.destroy_node()

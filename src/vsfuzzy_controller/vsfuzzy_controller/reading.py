@@ -52,7 +52,7 @@ class ModelObserver:
         *,
         coulomb_band: float = 0.05,
         max_counts: float = 2.0,
-        velocity_gain: float = 0.5,
+        velocity_gain: float = 0.1,
         sub_steps: int = 2,
     ) -> None:
         if not (sample_time > 0.0 and coulomb_band > 0.0):

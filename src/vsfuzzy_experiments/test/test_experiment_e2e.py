@@ -65,18 +65,24 @@ def test_conventional_leaves_a_steady_state_error_the_proposed_removes(model, tm
     assert abs(proposed[1]) < 3 * model.joints[1].radians_per_count
 
 
-def test_feedforward_over_dds_equals_in_process_and_is_recorded(model, tmp_path):
+@pytest.mark.parametrize('interval, observer', [('mean', 'model'), ('mid_sample', 'none')])
+def test_feedforward_over_dds_equals_in_process_and_is_recorded(
+    model, tmp_path, interval, observer
+):
     """
-    The planner's joint_reference_acceleration reaches the controller with every sample.
+    The planner's reference_interval and joint_reference_acceleration reach the controller.
 
     With feedforward.mode: model the DDS graph computes what the in-process loop computes, bit
-    for bit, and the bag holds the accelerations beside the references.
+    for bit — with the interval-mean feedforward and the reading stage's model observer too — and
+    the bag holds the intervals and the accelerations beside the references.
     """
     from rosbags.highlevel import AnyReader
     from vsfuzzy_experiments.experiment import tuned_params_file
 
     s = Scenario.load('square_400').with_controller_params(tuned_params_file('fuzzy_pd'))
     s.controller['feedforward.mode'] = 'model'
+    s.controller['feedforward.interval'] = interval
+    s.controller['observer.mode'] = observer
     dds = run_over_dds(s, model, tmp_path / 'ff', domain_id=next(fresh_domain_ids()))
     local = run_in_process(s, model)
     assert np.array_equal(dds.torque, local.torque)
@@ -84,14 +90,7 @@ def test_feedforward_over_dds_equals_in_process_and_is_recorded(model, tmp_path)
     ise = compute_metrics(dds, model).ise_mm2s
     assert ise < 0.03, ise  # 0.120 without the feedforward
     with AnyReader([tmp_path / 'ff']) as reader:
-        count = sum(1 for c in reader.connections if c.topic == '/joint_reference_acceleration')
-        assert count == 1
-        n = sum(
-            1
-            for _ in reader.messages(
-                connections=[
-                    c for c in reader.connections if c.topic == '/joint_reference_acceleration'
-                ]
-            )
-        )
-    assert n >= dds.samples
+        for topic in ('/joint_reference_acceleration', '/reference_interval'):
+            connections = [c for c in reader.connections if c.topic == topic]
+            assert len(connections) == 1
+            assert sum(1 for _ in reader.messages(connections=connections)) >= dds.samples

@@ -54,6 +54,7 @@ EXPERIMENT_TOPICS = {
     'joint_commands': ('sensor_msgs/msg/JointState', False),
     'joint_reference': ('sensor_msgs/msg/JointState', False),
     'joint_reference_acceleration': ('vsfuzzy_msgs/msg/JointAcceleration', False),
+    'reference_interval': ('vsfuzzy_msgs/msg/ReferenceInterval', False),
     'cartesian_reference': ('geometry_msgs/msg/PointStamped', False),
     'controller_state': ('vsfuzzy_msgs/msg/ControllerState', False),
     'planned_path': ('nav_msgs/msg/Path', True),

@@ -10,12 +10,13 @@ import math
 from hypothesis import given, settings
 from hypothesis import strategies as st
 import pytest
-from scara_model import load_model
+from scara_model import IntervalNodes, load_model
 from vsfuzzy_controller.pairing import (
     DUPLICATE,
     InputGuard,
     InputRejected,
     LockstepPairing,
+    RecentIntervals,
     ReferenceBuffer,
 )
 from vsfuzzy_controller.settings import build_controller, default_parameters, input_guard
@@ -170,3 +171,17 @@ def test_every_law_returns_finite_torques_within_the_limits_for_any_input(values
     # After the garbage a sane sample gives a sane, finite answer (no NaN kept in the state).
     tau = law.step((0.1, 0.1), (0.0, 0.0), (0.1, 0.1), (0.0, 0.0))
     assert all(math.isfinite(t) for t in tau)
+
+
+def test_recent_intervals_give_the_reference_its_own_interval_and_never_an_old_one():
+    def nodes(x):
+        return IntervalNodes((0.0025,), (1.0,), ((x, 0.0),), ((0.0, 0.0),), ((0.0, 0.0),))
+
+    recent = RecentIntervals(size=3)
+    for k in range(5):
+        recent.add(k * T_NS, nodes(float(k)))
+    assert recent.at(4 * T_NS, T_NS).position[0][0] == 4.0  # its own stamp
+    assert recent.at(4 * T_NS + T_NS // 2, T_NS).position[0][0] == 4.0  # inside its interval
+    assert recent.at(5 * T_NS, T_NS) is None  # a sample late: the interval is another sample's
+    assert recent.at(1 * T_NS, T_NS) is None  # pushed out of the bounded history
+    assert len(recent.items) == 3

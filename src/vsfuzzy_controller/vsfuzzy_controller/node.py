@@ -79,6 +79,8 @@ from .settings import (
 THROTTLE_S = 2.0
 # Real time: a longer gap is treated as 10 samples (the law restarts after a rejection anyway).
 MAX_DT_SAMPLES = 10
+# Lock-step feedforward: this many references waiting for their partner message is worth a warning.
+WAITING_WARN = 20
 
 
 class ControllerNode(Node):
@@ -285,8 +287,16 @@ class ControllerNode(Node):
                 if stamp == self.pairing.last_answered:
                     return  # a re-published reference of the answered sample
                 ref = self.matcher.reference(stamp, ref)
-                if ref is None:
-                    return  # waiting for its acceleration
+                if ref is None:  # waiting for its interval or acceleration
+                    if len(self.matcher.references) > WAITING_WARN:
+                        self.get_logger().warning(
+                            f'{len(self.matcher.references)} references wait for their '
+                            + ('reference_interval' if self.interval_mean else 'acceleration')
+                            + ': is the planner publishing it? (feedforward.interval: '
+                            'mid_sample needs joint_reference_acceleration only)',
+                            throttle_duration_sec=THROTTLE_S,
+                        )
+                    return
             self._pair_reference(stamp, ref)
         except InputRejected as exc:
             self._reject('joint_reference', str(exc), None)

@@ -38,6 +38,14 @@ from .model import (
     saturate,
     ScaraModel,
 )
+from .regressor import (
+    dynamics_from_parameters,
+    momentum_regressor,
+    nominal_parameters,
+    PARAMETERS,
+    power_regressor,
+    regressor,
+)
 
 __all__ = [
     'DynamicsParams',
@@ -45,11 +53,13 @@ __all__ = [
     'InertiaTerm',
     'JointSpec',
     'ModelError',
+    'PARAMETERS',
     'Payload',
     'ScaraModel',
     'Unreachable',
     'cartesian_velocity',
     'coriolis',
+    'dynamics_from_parameters',
     'dynamics_params',
     'forward_kinematics',
     'inverse_kinematics',
@@ -63,8 +73,12 @@ __all__ = [
     'mid_sample_torque',
     'load_model',
     'mass_matrix',
+    'momentum_regressor',
+    'nominal_parameters',
+    'power_regressor',
     'model_from_dict',
     'radial_margin',
+    'regressor',
     'rigid_body_terms',
     'saturate',
     'singularity_distance',

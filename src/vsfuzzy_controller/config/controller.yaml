@@ -57,6 +57,21 @@
       mode: none
       payload: none            # the payload the model assumes: none | paper (the model's names)
       coulomb_band: 0.05       # rad/s: Coulomb friction smoothed as tanh(omega / band)
+    # Online identification of the model the feedforward uses (needs feedforward.mode: model):
+    # recursive least squares on the momentum form of the dynamics, torque and regressor low-passed
+    # alike; estimates on model_estimates, ~/reset_estimates back to feedforward.payload's values.
+    identification:
+      mode: none               # none | payload (Mp, Ip) | payload_friction (also Tc_j, b_j)
+      signal: measured         # measured: the readings | desired: the reference
+      forgetting: 0.998        # per updating sample
+      initial_std: [5.0, 0.05, 3.2, 0.17, 0.24, 0.035]  # Mp kg, Ip kg m^2, Tc N m, b N m s/rad
+      filter_bandwidth: 8.0    # Hz, the low-pass on torque and regressor
+      min_speed: 0.15          # rad/s: a joint's equation only while it moves (stiction at rest)
+      excitation_threshold: 0.01   # ||Y_j initial_std|| / torque limit below it: held
+      torque_noise: [1.0, 0.1]     # N m, std of the filtered torque residual per joint
+      max_payload_mass: 20.0   # kg
+      max_payload_inertia: 1.0 # kg m^2
+      friction_factor: 3.0     # friction estimates in [0, this x the model's]
     # The real-time loop (opt-in; the executor's thread, in real-time timing above all).  Refused at
     # start-up with the reason when not permitted; late answers on /diagnostics (real-time timing).
     realtime:

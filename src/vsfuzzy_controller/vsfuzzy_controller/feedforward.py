@@ -15,7 +15,13 @@ from __future__ import annotations
 
 from typing import Sequence
 
-from scara_model import dynamics_params, mid_sample_torque, saturate, ScaraModel
+from scara_model import (
+    dynamics_params,
+    DynamicsParams,
+    mid_sample_torque,
+    saturate,
+    ScaraModel,
+)
 
 __all__ = ['ModelFeedforward', 'WithFeedforward']
 
@@ -49,12 +55,19 @@ class ModelFeedforward:
             coulomb_band=self.coulomb_band,
         )
 
+    def set_params(self, params: DynamicsParams) -> None:
+        """Use the model with other parameters from the next torque (online identification)."""
+        self.params = params
+
 
 class WithFeedforward:
     """
     A law with the model's feedforward added: ``step`` takes the desired acceleration too.
 
-    Everything else (``name``, ``diagnostics``, ``reset``, ``configure``) is the law's.
+    Everything else (``name``, ``diagnostics``, ``configure``) is the law's.  With an online
+    identification attached (:meth:`attach_identification`) each sample first updates the estimates
+    from the reading and the torque this object commanded before it, and the feedforward uses
+    them.
     """
 
     def __init__(self, law, feedforward: ModelFeedforward, torque_limits) -> None:
@@ -62,16 +75,47 @@ class WithFeedforward:
         self.feedforward = feedforward
         self.torque_limits = tuple(torque_limits)
         self.last_feedforward = (0.0, 0.0)
+        self.identification = None
+        self._applied = None  # the torque commanded at the last sample (held since)
 
     def __getattr__(self, name):
         return getattr(self.law, name)
 
     def step(self, theta, omega, theta_d, omega_d, dt=None, alpha_d=(0.0, 0.0)):
+        if self.identification is not None:
+            self._identify(theta, omega, theta_d, omega_d, dt)
         feedback = self.law.step(theta, omega, theta_d, omega_d, dt)
         ff = self.feedforward.torque(theta_d, omega_d, alpha_d)
         self.last_feedforward = ff
         limits = self.torque_limits
-        return (
+        self._applied = (
             saturate(feedback[0] + ff[0], limits[0]),
             saturate(feedback[1] + ff[1], limits[1]),
         )
+        return self._applied
+
+    def reset(self) -> None:
+        """Restart the law; an identification keeps its estimates but not its signal history."""
+        self.law.reset()
+        self._applied = None
+        if self.identification is not None:
+            self.identification.restart()
+
+    def attach_identification(self, identification) -> None:
+        """Identify online (:class:`~vsfuzzy_controller.identification.OnlineIdentification`)."""
+        self.identification = identification
+        self.feedforward.set_params(identification.dynamics_params())
+
+    def reset_estimates(self) -> None:
+        """Return the estimates to nominal and the covariance to its initial value."""
+        self.identification.reset()
+        self.feedforward.set_params(self.identification.dynamics_params())
+
+    def _identify(self, theta, omega, theta_d, omega_d, dt) -> None:
+        ident = self.identification
+        if ident.settings.signal == 'desired':
+            ident.observe(theta_d, omega_d, self._applied, dt)
+        else:
+            ident.observe(theta, omega, self._applied, dt)
+        if ident.updating:
+            self.feedforward.set_params(ident.dynamics_params())

@@ -27,6 +27,8 @@ from .controllers import (
     SWITCHING_MODES,
 )
 from .fuzzy import load_rule_base, reshape_knowledge, RuleBaseError
+from .identification import OnlineIdentification
+from .identification_specs import identification_settings, IDENTIFICATION_SPECS
 from .pairing import InputGuard
 
 __all__ = [
@@ -37,6 +39,7 @@ __all__ = [
     'RUNTIME_FIXED',
     'default_parameters',
     'build_controller',
+    'identification_settings',
     'input_guard',
     'ParameterError',
 ]
@@ -310,6 +313,7 @@ SPECS = (
         hi=10.0,
         lo_exclusive=True,
     ),
+    *IDENTIFICATION_SPECS,
     *REALTIME_SPECS,
 )
 
@@ -321,6 +325,7 @@ RUNTIME_FIXED = frozenset(
         'feedforward.mode',
         'feedforward.payload',
         'feedforward.coulomb_band',
+        'identification.mode',
         'surface',
         'fine_step',
         'rules_file',
@@ -412,6 +417,13 @@ def build_controller(values: Mapping[str, Any], model: ScaraModel, *, surface=No
     ``surface`` reuses prebuilt tables.
     """
     values = validate(SPECS, {**default_parameters(), **values})
+    identify = values['identification.mode'] != 'none'
+    if identify and values['feedforward.mode'] != 'model':
+        raise ParameterError(
+            'identification.mode',
+            f"'{values['identification.mode']}' identifies the model the feedforward uses: it "
+            "needs feedforward.mode: model (it is 'none')",
+        )
     law = _feedback_law(values, model, surface)
     if values['feedforward.mode'] == 'model':
         from .feedforward import ModelFeedforward, WithFeedforward
@@ -419,8 +431,19 @@ def build_controller(values: Mapping[str, Any], model: ScaraModel, *, surface=No
         ff = ModelFeedforward(
             model, values['feedforward.payload'], values['feedforward.coulomb_band']
         )
-        return WithFeedforward(law, ff, model.torque_limits)
+        law = WithFeedforward(law, ff, model.torque_limits)
+        if identify:
+            law.attach_identification(_identification(values, model))
     return law
+
+
+def _identification(values: Mapping[str, Any], model: ScaraModel) -> OnlineIdentification:
+    return OnlineIdentification(
+        model,
+        identification_settings(values),
+        model.payload(values['feedforward.payload']),
+        values['feedforward.coulomb_band'],
+    )
 
 
 def _feedback_law(values: Mapping[str, Any], model: ScaraModel, surface) -> Controller:

@@ -261,7 +261,9 @@ def run_in_process(scenario: Scenario, model: ScaraModel, *, surface=None) -> Ru
     Return the scenario with the three cores in one loop.
 
     What the DDS graph computes, without DDS (with ``feedforward.mode: model`` the law also gets
-    each sample's desired acceleration, as the controller node gets it from the planner).
+    each sample's desired acceleration, as the controller node gets it from the planner; with
+    ``identification.mode`` the law identifies as the node does, and ``Run.estimates`` holds the
+    estimates after each sample).
     """
     from vsfuzzy_controller.feedforward import WithFeedforward
 
@@ -275,6 +277,8 @@ def run_in_process(scenario: Scenario, model: ScaraModel, *, surface=None) -> Ru
     torque = np.empty((n, 2))
     mode = np.empty((n, 2), dtype=np.int8)
     sat = np.empty((n, 2), dtype=bool)
+    ident = getattr(law, 'identification', None) if alpha is not None else None
+    estimates = None if ident is None else np.empty((n, ident.n))
     for k in range(n):
         pos, vel = plant.measure()
         meas[k] = pos
@@ -288,6 +292,8 @@ def run_in_process(scenario: Scenario, model: ScaraModel, *, surface=None) -> Ru
         d0, d1 = law.diagnostics
         mode[k] = (d0.mode, d1.mode)
         sat[k] = (d0.saturated, d1.saturated)
+        if estimates is not None:
+            estimates[k] = ident.estimates
         plant.step(tau)
     return Run(
         scenario.name,
@@ -300,6 +306,9 @@ def run_in_process(scenario: Scenario, model: ScaraModel, *, surface=None) -> Ru
         mode,
         sat,
         ref.xy.copy(),
+        estimates=None
+        if estimates is None
+        else {name: estimates[:, i].copy() for i, name in enumerate(ident.names)},
         controller=law.name,
         sample_time=ref.sample_time,
         source='in-process',

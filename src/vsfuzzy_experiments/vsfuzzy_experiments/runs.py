@@ -116,6 +116,8 @@ class Run:
     mode: np.ndarray | None = None  # (N, 2) 0 PD / 1 PID
     saturated: np.ndarray | None = None  # (N, 2) bool
     xy_ref: np.ndarray | None = None  # (N, 2) m
+    # Online identification: parameter name -> (N,) estimate after each sample (SI units).
+    estimates: dict[str, np.ndarray] | None = None
     controller: str = ''
     sample_time: float = 0.005
     timing: list[TopicTiming] = field(default_factory=list)

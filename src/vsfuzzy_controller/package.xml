@@ -14,6 +14,7 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>scara_model</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
   <exec_depend>vsfuzzy_msgs</exec_depend>
   <exec_depend>vsfuzzy_params</exec_depend>
   <exec_depend>vsfuzzy_ros</exec_depend>

@@ -323,6 +323,8 @@ class OnlineIdentification:
         A parameter at a bound is fixed there and the others take their mean conditioned on it
         (P's correlations), repeated until none leaves its range.
         """
+        if np.all((raw >= self.lower) & (raw <= self.upper)):
+            return raw.copy()
         phi = raw.copy()
         fixed = np.zeros(self.n, bool)
         for _ in range(self.n):
@@ -334,7 +336,8 @@ class OnlineIdentification:
             free = ~fixed
             if free.any():
                 shift = raw[fixed] - target[fixed]
-                gain = self.p[np.ix_(free, fixed)] @ np.linalg.pinv(self.p[np.ix_(fixed, fixed)])
-                phi[free] = raw[free] - gain @ shift
+                # P_ff P_cc^-1 (raw_c - bound_c): P_cc is positive definite (a covariance).
+                step = np.linalg.solve(self.p[np.ix_(fixed, fixed)], shift)
+                phi[free] = raw[free] - self.p[np.ix_(free, fixed)] @ step
             phi[fixed] = target[fixed]
         return np.clip(phi, self.lower, self.upper)

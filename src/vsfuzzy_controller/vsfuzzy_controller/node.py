@@ -8,6 +8,11 @@ and answers with a joint_commands of that stamp; nothing is answered twice or pa
 sample, so a simulated run is deterministic.  Real-time timing answers each joint_states with the
 freshest reference, refusing one older than ``max_reference_age``.
 
+With ``identification.mode`` payload or payload_friction (and the model's feedforward) the law
+identifies the model online and the node publishes the estimates on ``model_estimates``
+(vsfuzzy_msgs/ModelEstimates) with every answered sample; ``~/reset_estimates``
+(std_srvs/Trigger) returns them to the nominal values.
+
 A malformed message (wrong names or lengths, NaN / inf, a stamp going back) is rejected, counted
 and logged (throttled); the sample it belongs to is answered with zero torque when its stamp is
 known, and the law restarts from scratch when valid data returns.
@@ -22,7 +27,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from scara_model import load_model
 from sensor_msgs.msg import JointState
-from vsfuzzy_msgs.msg import ControllerState, JointAcceleration, JointControlState
+from std_srvs.srv import Trigger
+from vsfuzzy_msgs.msg import ControllerState, JointAcceleration, JointControlState, ModelEstimates
 from vsfuzzy_params import ParameterError
 from vsfuzzy_params.realtime import (
     apply_realtime,
@@ -43,6 +49,7 @@ from vsfuzzy_ros.params import declare_parameters, LiveParameters
 
 from .controllers import FuzzyController, PidController
 from .feedforward import WithFeedforward
+from .identification_specs import identification_settings
 from .pairing import (
     AccelerationMatcher,
     DUPLICATE,
@@ -117,6 +124,9 @@ class ControllerNode(Node):
                 self._on_acceleration,
                 qos.CONTROL,
             )
+        self.identification = getattr(self.law, 'identification', None)
+        if self.identification is not None:
+            self._start_identification()
 
         self.ns_per_sample = int(round(self.model.sample_time * 1e9))
         self.pairing = LockstepPairing(self.values['pairing_window'], self.ns_per_sample)
@@ -138,11 +148,42 @@ class ControllerNode(Node):
             f'surface {self.values["surface"]}, T = {self.model.sample_time * 1e3:.1f} ms'
         )
 
+    # ---- identification -----------------------------------------------------------------------
+    def _start_identification(self) -> None:
+        """model_estimates every sample and ~/reset_estimates (identification.mode not none)."""
+        self.pub_estimates = self.create_publisher(ModelEstimates, 'model_estimates', qos.STREAM)
+        self.create_service(Trigger, '~/reset_estimates', self._on_reset_estimates)
+
+    def _on_reset_estimates(self, _request, response):
+        self.law.reset_estimates()
+        ident = self.identification
+        response.success = True
+        response.message = 'estimates back to the nominal ' + ', '.join(
+            f'{n} = {v:g}' for n, v in zip(ident.names, ident.nominal)
+        )
+        self.get_logger().info(response.message)
+        return response
+
+    def _estimates_message(self, stamp_msg) -> ModelEstimates:
+        ident = self.identification
+        msg = ModelEstimates(
+            mode=self.values['identification.mode'],
+            name=list(ident.names),
+            value=ident.estimates.tolist(),
+            nominal=ident.nominal.tolist(),
+            covariance=ident.covariance.ravel().tolist(),
+            updating=ident.updating,
+            updates=ident.updates,
+        )
+        msg.header.stamp = stamp_msg
+        return msg
+
     # ---- parameters ---------------------------------------------------------------------------
     def _check_parameters(self, candidate, changed) -> None:
         fuzzy_axes(candidate)
         pid_gains(candidate)
         input_guard(candidate, self.model)
+        identification_settings(candidate)
 
     def _apply_parameters(self, values, changed) -> None:
         self.values = values
@@ -165,6 +206,8 @@ class ControllerNode(Node):
                 derivative=self.values['pid.derivative'],
                 anti_windup=self.values['pid.anti_windup'],
             )
+        if self.identification is not None:  # from the next sample; the estimates kept
+            self.identification.configure(identification_settings(self.values))
 
     # ---- input --------------------------------------------------------------------------------
     def _reject(self, what: str, reason: str, stamp_ns: int | None) -> None:
@@ -328,6 +371,8 @@ class ControllerNode(Node):
         if not self.lockstep:
             self.latency.record((self.get_clock().now().nanoseconds - stamp_ns) * 1e-9)
         self.pub_state.publish(self._state_message(stamp_msg, pos, vel, ref, tau, compute))
+        if self.identification is not None:
+            self.pub_estimates.publish(self._estimates_message(stamp_msg))
 
     def _publish_diagnostics(self) -> None:
         figures = self.latency.figures()

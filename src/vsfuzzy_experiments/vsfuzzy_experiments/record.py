@@ -56,6 +56,7 @@ EXPERIMENT_TOPICS = {
     'joint_reference_acceleration': ('vsfuzzy_msgs/msg/JointAcceleration', False),
     'cartesian_reference': ('geometry_msgs/msg/PointStamped', False),
     'controller_state': ('vsfuzzy_msgs/msg/ControllerState', False),
+    'model_estimates': ('vsfuzzy_msgs/msg/ModelEstimates', False),
     'planned_path': ('nav_msgs/msg/Path', True),
     'planner_status': ('vsfuzzy_msgs/msg/PlannerStatus', True),
     'tool_position': ('geometry_msgs/msg/PointStamped', False),

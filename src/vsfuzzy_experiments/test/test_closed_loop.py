@@ -81,3 +81,37 @@ def test_model_feedforward_removes_most_of_the_tracking_error_of_a_tuned_law():
             s.controller['feedforward.payload'] = 'none'
             blind = compute_metrics(run_in_process(s, model), model).ise_mm2s
             assert ff < blind < plain, (ff, blind, plain)
+
+
+def test_online_identification_finds_the_payload_the_model_is_not_told_of():
+    """
+    The shipped pid-feedforward, the paper's payload in the arm only, two laps of the hexagon.
+
+    Measured: the mass within 5 % after 0.08 s of motion (3.758 at the end); the second lap's
+    true ISE 0.0076 mm^2 s, as with the payload in the model (0.0078), against 1.45 blind.
+    """
+    from scara_model import load_model
+    from vsfuzzy_experiments.experiment import run_in_process, Scenario, tuned_params_file
+    from vsfuzzy_experiments.metrics import cartesian_error, ise_mm2s
+
+    model = load_model()
+    s = Scenario.load('hexagon_400').with_overrides(payload='paper')
+    s = s.with_controller_params(tuned_params_file('pid-feedforward'))
+    s.planner['repeat'] = 2
+    ref = s.plan(model)
+    lap = int(np.searchsorted(ref.t, ref.vertex_times[5] - 1e-9))
+
+    def second_lap(run):
+        return ise_mm2s(cartesian_error(model, run.xy_ref, run.theta_true)[lap:], ref.sample_time)
+
+    blind = run_in_process(s, model)
+    assert blind.estimates is None
+    s.controller['identification.mode'] = 'payload'
+    run = run_in_process(s, model)
+    assert set(run.estimates) == {'payload_mass', 'payload_inertia'}
+    mass = run.estimates['payload_mass']
+    assert mass.shape == (ref.samples,) and mass[0] == 0.0  # from the model's payload, 'none'
+    moving = int(np.argmax(np.any(ref.omega != 0.0, axis=1)))
+    after = moving + int(0.5 / ref.sample_time)
+    assert np.all(np.abs(mass[after:] / 3.76 - 1.0) < 0.05)  # within 5 % from 0.5 s of motion
+    assert second_lap(run) < 0.012 and second_lap(run) < 0.02 * second_lap(blind)

@@ -56,9 +56,13 @@ def nominal_parameters(model: ScaraModel, payload: Payload = Payload()) -> np.nd
 
 
 def dynamics_from_parameters(model: ScaraModel, phi) -> DynamicsParams:
-    """Return the DynamicsParams of the model with the parameters phi (the inverse of nominal)."""
+    """
+    Return the DynamicsParams of the model with the parameters phi (the inverse of nominal).
+
+    A negative payload mass or inertia is a ModelError (:class:`~scara_model.model.Payload`).
+    """
     mass, inertia, tc1, tc2, b1, b2 = (float(v) for v in phi)
-    p1, p2, p3 = model.inertia_terms(Payload(max(mass, 0.0), max(inertia, 0.0)))
+    p1, p2, p3 = model.inertia_terms(Payload(mass, inertia))
     return DynamicsParams(p1, p2, p3, (b1, b2), (tc1, tc2), model.torque_limits)
 
 

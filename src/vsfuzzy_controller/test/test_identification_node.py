@@ -125,6 +125,12 @@ def test_identification_parameters_take_effect_or_are_refused_at_runtime():
         0
     ].successful
     assert ident.upper[0] == 2.0
+    ident.raw[0] = 3.76  # as if identified: the new bound applies to what the feedforward uses
+    assert node.set_parameters([Parameter('identification.max_payload_mass', value=1.5)])[
+        0
+    ].successful
+    assert ident.estimates[0] == 1.5
+    assert node.law.feedforward.params.p1 == pytest.approx(0.123 + 0.08 * 1.5)
     node.destroy_node()
 
 

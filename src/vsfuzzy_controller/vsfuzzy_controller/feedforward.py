@@ -111,6 +111,11 @@ class WithFeedforward:
         self.identification.reset()
         self.feedforward.set_params(self.identification.dynamics_params())
 
+    def configure_identification(self, settings) -> None:
+        """New identification settings from the next sample; the estimates (re-bounded) kept."""
+        self.identification.configure(settings)
+        self.feedforward.set_params(self.identification.dynamics_params())
+
     def _identify(self, theta, omega, theta_d, omega_d, dt) -> None:
         ident = self.identification
         if ident.settings.signal == 'desired':

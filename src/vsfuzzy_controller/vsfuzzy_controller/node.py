@@ -207,7 +207,7 @@ class ControllerNode(Node):
                 anti_windup=self.values['pid.anti_windup'],
             )
         if self.identification is not None:  # from the next sample; the estimates kept
-            self.identification.configure(identification_settings(self.values))
+            self.law.configure_identification(identification_settings(self.values))
 
     # ---- input --------------------------------------------------------------------------------
     def _reject(self, what: str, reason: str, stamp_ns: int | None) -> None:

@@ -43,7 +43,14 @@ __all__ = [
 ]
 
 # The identifiable parameters, in the order of phi and of vsfuzzy_msgs/ModelEstimates.
-PARAMETERS = ('payload_mass', 'payload_inertia', 'coulomb_1', 'coulomb_2', 'viscous_1', 'viscous_2')
+PARAMETERS = (
+    'payload_mass',
+    'payload_inertia',
+    'coulomb_1',
+    'coulomb_2',
+    'viscous_1',
+    'viscous_2',
+)
 # rad: the step of the central difference of M(theta2) (error ~ h^2 relative: 1e-12).
 _DTHETA = 1e-6
 

@@ -1,4 +1,4 @@
-"""The linear-in-parameters form of the dynamics is the one kernel: tau0 + Y phi = inverse dynamics."""
+"""The dynamics linear in the parameters are the one kernel: tau0 + Y phi = inverse dynamics."""
 
 import math
 

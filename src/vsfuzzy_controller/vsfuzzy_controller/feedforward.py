@@ -112,7 +112,7 @@ class WithFeedforward:
         self.feedforward.set_params(self.identification.dynamics_params())
 
     def configure_identification(self, settings) -> None:
-        """Apply new identification settings from the next sample; the estimates (re-bounded) kept."""
+        """Apply new identification settings (from the next sample; the estimates re-bounded)."""
         self.identification.configure(settings)
         self.feedforward.set_params(self.identification.dynamics_params())
 

@@ -286,3 +286,20 @@ def test_the_mode_cannot_change_on_a_running_identification():
     ident = OnlineIdentification(MODEL, IdentificationSettings(mode='payload'))
     with pytest.raises(ValueError, match='cannot change'):
         ident.configure(IdentificationSettings(mode='payload_friction'))
+
+
+def test_non_finite_input_is_skipped_and_a_broken_covariance_restarts():
+    ident = OnlineIdentification(MODEL, IdentificationSettings(mode='payload'), Payload(), BAND)
+    data = list(_simulate(TRUE, _tracking_torque(TRUE), 120))
+    _identify(ident, data[:100])
+    theta, omega, _ = data[100]
+    ident.observe(theta, omega, (float('nan'), 0.0))  # a torque no drive applies
+    phi, updates = ident.estimates, ident.updates
+    ident.observe(*data[101][:2], data[101][2])  # closes the interval of the NaN: skipped
+    assert not ident.updating and np.array_equal(ident.estimates, phi)
+    ident.observe((float('inf'), 0.0), omega, data[101][2])  # a reading no resolver gives
+    assert np.array_equal(ident.estimates, phi) and ident.updates == updates
+    ident.p[0, 0] = -1.0  # as if rounding had broken it
+    _identify(ident, data[102:])
+    assert ident.resets_of_covariance == 1
+    assert np.all(np.isfinite(ident.estimates)) and np.all(np.diag(ident.covariance) > 0.0)

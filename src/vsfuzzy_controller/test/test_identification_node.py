@@ -125,6 +125,8 @@ def test_identification_parameters_take_effect_or_are_refused_at_runtime():
         0
     ].successful
     assert ident.upper[0] == 2.0
+    res = node.set_parameters([Parameter('identification.min_speed', value=0.05)])[0]
+    assert not res.successful and 'feedforward.coulomb_band' in res.reason  # 0.05 < 2 x 0.05
     ident.raw[0] = 3.76  # as if identified: the new bound applies to what the feedforward uses
     assert node.set_parameters([Parameter('identification.max_payload_mass', value=1.5)])[
         0

@@ -13,7 +13,7 @@ from vsfuzzy_params import ParameterError, ParamSpec
 
 from .identification import IDENTIFICATION_MODES, IdentificationSettings, SIGNALS
 
-__all__ = ['IDENTIFICATION_SPECS', 'identification_settings']
+__all__ = ['IDENTIFICATION_SPECS', 'identification_settings', 'MIN_SPEED_PER_BAND']
 
 IDENTIFICATION_SPECS = (
     ParamSpec(
@@ -110,9 +110,26 @@ IDENTIFICATION_SPECS = (
 )
 
 
+# A joint's equation needs the feedforward's smooth Coulomb law at nearly its full value,
+# tanh(min_speed / band) >= tanh(2) = 0.96, or the estimates absorb the difference.
+MIN_SPEED_PER_BAND = 2.0
+
+
 def identification_settings(values: Mapping[str, Any]) -> IdentificationSettings:
-    """Return the settings of validated parameter values (mode 'none': the payload's defaults)."""
+    """
+    Return the settings of validated parameter values (mode 'none': the payload's defaults).
+
+    A ParameterError names what is inconsistent.
+    """
     mode = values['identification.mode']
+    band = values['feedforward.coulomb_band']
+    if mode != 'none' and values['identification.min_speed'] < MIN_SPEED_PER_BAND * band:
+        raise ParameterError(
+            'identification.min_speed',
+            f"{values['identification.min_speed']:g} rad/s is below {MIN_SPEED_PER_BAND:g} x "
+            f'feedforward.coulomb_band ({band:g} rad/s): inside the band the modelled Coulomb '
+            'friction is not yet at its level and the estimates would absorb the difference',
+        )
     try:
         return IdentificationSettings(
             mode='payload' if mode == 'none' else mode,

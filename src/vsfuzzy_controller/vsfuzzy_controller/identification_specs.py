@@ -61,7 +61,7 @@ IDENTIFICATION_SPECS = (
         'identification.min_speed',
         'double',
         "A joint's equation is used only while |omega| is at least this [rad/s] (at rest "
-        'stiction holds it; keep it a few feedforward.coulomb_band)',
+        'stiction holds it; at least 2 x feedforward.coulomb_band)',
         lo=0.0,
         hi=10.0,
         lo_exclusive=True,

@@ -95,3 +95,35 @@ def test_feedforward_over_dds_equals_in_process_and_is_recorded(model, tmp_path)
             )
         )
     assert n >= dds.samples
+
+
+def test_identification_over_dds_equals_in_process_and_is_recorded(model, tmp_path):
+    """
+    The controller node identifies exactly what the in-process law identifies.
+
+    The paper's payload in the arm, not in the model: model_estimates is recorded with every
+    sample, and its values are Run.estimates of the in-process run, bit for bit.
+    """
+    from rosbags.highlevel import AnyReader
+    from vsfuzzy_experiments.experiment import tuned_params_file
+
+    s = Scenario.load('hexagon_400').with_overrides(payload='paper')
+    s = s.with_controller_params(tuned_params_file('pid-feedforward'))
+    s.controller['identification.mode'] = 'payload'
+    dds = run_over_dds(s, model, tmp_path / 'ident', domain_id=next(fresh_domain_ids()))
+    local = run_in_process(s, model)
+    assert np.array_equal(dds.torque, local.torque)
+    with AnyReader([tmp_path / 'ident']) as reader:
+        topic = [c for c in reader.connections if c.topic == '/model_estimates']
+        assert [c.msgtype for c in topic] == ['vsfuzzy_msgs/msg/ModelEstimates']
+        recorded = {}
+        for connection, _, raw in reader.messages(connections=topic):
+            msg = reader.deserialize(raw, connection.msgtype)
+            stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+            recorded[stamp] = (list(msg.name), msg.value.copy())
+    assert len(recorded) == local.samples
+    names, _ = next(iter(recorded.values()))
+    assert names == list(local.estimates) == ['payload_mass', 'payload_inertia']
+    values = np.array([recorded[k][1] for k in sorted(recorded)])
+    assert np.array_equal(values, np.column_stack([local.estimates[n] for n in names]))
+    assert abs(values[-1, 0] / 3.76 - 1.0) < 0.02

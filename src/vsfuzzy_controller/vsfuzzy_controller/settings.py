@@ -28,6 +28,8 @@ from .controllers import (
 )
 from .feedforward import INTERVAL_MODES
 from .fuzzy import load_rule_base, reshape_knowledge, RuleBaseError
+from .identification import OnlineIdentification
+from .identification_specs import identification_settings, IDENTIFICATION_SPECS
 from .pairing import InputGuard
 from .reading import COUNTERS, ModelObserver, OBSERVERS, ReadingStage
 
@@ -40,6 +42,7 @@ __all__ = [
     'default_parameters',
     'build_controller',
     'build_reading',
+    'identification_settings',
     'input_guard',
     'ParameterError',
 ]
@@ -359,6 +362,7 @@ SPECS = (
         hi=10.0,
         lo_exclusive=True,
     ),
+    *IDENTIFICATION_SPECS,
     *REALTIME_SPECS,
 )
 
@@ -376,6 +380,7 @@ RUNTIME_FIXED = frozenset(
         'observer.mode',
         'observer.max_counts',
         'observer.velocity_gain',
+        'identification.mode',
         'surface',
         'fine_step',
         'rules_file',
@@ -467,6 +472,13 @@ def build_controller(values: Mapping[str, Any], model: ScaraModel, *, surface=No
     ``surface`` reuses prebuilt tables.
     """
     values = validate(SPECS, {**default_parameters(), **values})
+    identify = values['identification.mode'] != 'none'
+    if identify and values['feedforward.mode'] != 'model':
+        raise ParameterError(
+            'identification.mode',
+            f"'{values['identification.mode']}' identifies the model the feedforward uses: it "
+            "needs feedforward.mode: model (it is 'none')",
+        )
     law = _feedback_law(values, model, surface)
     if values['feedforward.mode'] == 'model':
         from .feedforward import ModelFeedforward, WithFeedforward
@@ -477,7 +489,9 @@ def build_controller(values: Mapping[str, Any], model: ScaraModel, *, surface=No
             values['feedforward.coulomb_band'],
             values['feedforward.interval'],
         )
-        return WithFeedforward(law, ff, model.torque_limits)
+        law = WithFeedforward(law, ff, model.torque_limits)
+        if identify:
+            law.attach_identification(_identification(values, model))
     return law
 
 
@@ -506,6 +520,15 @@ def build_reading(values: Mapping[str, Any], model: ScaraModel) -> ReadingStage:
         counter=values['resolver.counter'],
         unbiased=values['resolver.unbiased'],
         observer=observer,
+    )
+
+
+def _identification(values: Mapping[str, Any], model: ScaraModel) -> OnlineIdentification:
+    return OnlineIdentification(
+        model,
+        identification_settings(values),
+        model.payload(values['feedforward.payload']),
+        values['feedforward.coulomb_band'],
     )
 
 

@@ -57,6 +57,7 @@ EXPERIMENT_TOPICS = {
     'reference_interval': ('vsfuzzy_msgs/msg/ReferenceInterval', False),
     'cartesian_reference': ('geometry_msgs/msg/PointStamped', False),
     'controller_state': ('vsfuzzy_msgs/msg/ControllerState', False),
+    'model_estimates': ('vsfuzzy_msgs/msg/ModelEstimates', False),
     'planned_path': ('nav_msgs/msg/Path', True),
     'planner_status': ('vsfuzzy_msgs/msg/PlannerStatus', True),
     'tool_position': ('geometry_msgs/msg/PointStamped', False),

@@ -19,7 +19,12 @@ from vsfuzzy_ros.testing import parameters, rclpy_on_fresh_domain
 
 NAMES = load_model().joint_names
 NS = 5_000_000
-IDENTIFY = {'controller': 'pid', 'feedforward.mode': 'model', 'identification.mode': 'payload'}
+IDENTIFY = {
+    'controller': 'pid',
+    'feedforward.mode': 'model',
+    'feedforward.interval': 'mid_sample',  # this peer publishes joint_reference_acceleration
+    'identification.mode': 'payload',
+}
 
 ros = pytest.fixture(scope='module', autouse=True)(rclpy_on_fresh_domain)
 

@@ -160,22 +160,179 @@ def test_completeness_names_every_problem():
     assert 'end of the run is unknown' in Completeness().problems()[0]
 
 
-def test_the_resolver_floor_is_half_a_count_through_the_jacobian_and_the_hold_is_found():
-    from scara_model import jacobian, load_model
+@pytest.fixture(scope='module')
+def square():
     from vsfuzzy_experiments.experiment import Scenario
-    from vsfuzzy_experiments.metrics import hold_start, resolver_floor
 
-    model = load_model()
-    ref = Scenario.load('square_200').plan(model)
-    half = np.array([0.5 * j.radians_per_count for j in model.joints])
-    direct = sum(
-        float(np.sum((jacobian(model, *th) * half) ** 2)) * 1e6 * ref.sample_time
-        for th in ref.theta
-    )
-    assert resolver_floor(model, ref.theta, ref.sample_time) == pytest.approx(direct, rel=1e-12)
+    return Scenario.load('square_200').plan(load_model())
+
+
+def test_the_hold_is_found(square):
+    from vsfuzzy_experiments.metrics import hold_start
+
+    ref = square
     k = hold_start(ref.theta)
     assert np.all(ref.theta[k:] == ref.theta[-1]) and np.any(ref.theta[k - 1] != ref.theta[-1])
     assert (ref.samples - k) * ref.sample_time == pytest.approx(0.5, abs=0.01)  # the 0.5 s hold
+
+
+def _sq_errors(model, xy, readings):
+    return np.sum(cartesian_error(model, xy, readings) ** 2, axis=1) * 1e6  # mm^2 per sample
+
+
+@pytest.mark.parametrize('offset', [0.0, 0.5])
+def test_the_floor_reading_is_on_the_grid_and_attains_the_floor(model, square, offset):
+    from vsfuzzy_experiments.metrics import counts_of, exact_floor, floor_readings, grid_offset
+
+    q = counts_of(model)
+    r = floor_readings(model, square.theta, offset=offset, xy_ref=square.xy)
+    assert grid_offset(r, q) == offset
+    assert np.all(np.abs(r - square.theta) <= 2.0 * q)  # within two counts of theta_d
+    # The "perfect" reading, held at the floor's reading at every sample, shows the floor exactly.
+    floor = exact_floor(model, square.theta, T, offset=offset, xy_ref=square.xy)
+    assert ise_mm2s(cartesian_error(model, square.xy, r), T) == floor
+    # Nearest per joint is not nearest in x, y: the cross term of J^T J makes a neighbour nearer
+    # at some samples, so the per-joint figure (the issue's 0.0039 on this path) is no floor.
+    r0 = (np.round(square.theta / q - offset) + offset) * q
+    per_joint = _sq_errors(model, square.xy, r0)
+    exact = _sq_errors(model, square.xy, r)
+    assert np.all(exact <= per_joint)
+    assert 0.05 < np.mean(exact < per_joint) < 0.5
+    assert np.sum(per_joint) * T > 1.1 * floor
+
+
+def test_no_reading_on_the_grid_shows_less_than_the_floor(model, square):
+    from hypothesis import given, settings, strategies as st
+    from vsfuzzy_experiments.metrics import counts_of, exact_floor, floor_readings
+
+    q = counts_of(model)
+    th = square.theta[::7]  # every 7th sample: a path of its own
+    xy = square.xy[::7]
+    floors = {o: exact_floor(model, th, T, offset=o, xy_ref=xy) for o in (0.0, 0.5)}
+    best = {o: floor_readings(model, th, offset=o, xy_ref=xy) for o in (0.0, 0.5)}
+
+    @settings(max_examples=200, deadline=None)
+    @given(
+        offset=st.sampled_from([0.0, 0.5]),
+        seed=st.integers(0, 2**32 - 1),
+        moved=st.floats(0.0, 1.0),
+        spread=st.floats(0.0, 3.0),
+    )
+    def check(offset, seed, moved, spread):
+        # Readings a good controller shows: the floor's own, a fraction ``moved`` of the samples
+        # a count or a few away on either joint; or near theta_d joint by joint.
+        rng = np.random.default_rng(seed)
+        step = rng.integers(-1, 2, th.shape) * (rng.random(th.shape) < moved)
+        near_floor = best[offset] + step * q
+        k = np.round(th / q - offset + rng.normal(0.0, spread, th.shape))
+        for readings in (near_floor, (k + offset) * q):
+            assert ise_mm2s(cartesian_error(model, xy, readings), T) >= floors[offset]
+
+    check()
+
+
+def test_the_floor_is_the_mean_square_of_a_uniform_rounding(model, square):
+    # A path that crosses many counts: theta_d's distance to the nearest count is about uniform on
+    # [-q/2, q/2], mean square q^2 / 12 (a third of "half a count on each joint", q^2 / 4).
+    from scara_model import jacobian_entries
+    from vsfuzzy_experiments.metrics import counts_of
+
+    q = counts_of(model)
+    moving = square.theta[: len(square.theta) - 100]
+    d = moving / q - np.round(moving / q)
+    assert np.mean(d * d, axis=0) == pytest.approx([1 / 12, 1 / 12], rel=0.1)
+    th = moving
+    j11, j12, j21, j22 = jacobian_entries(model.a1, model.a2, th[:, 0], th[:, 1], np.sin, np.cos)
+    col1, col2 = j11 * j11 + j21 * j21, j12 * j12 + j22 * j22
+    uniform = float(np.sum(col1 * q[0] ** 2 + col2 * q[1] ** 2) / 12 * 1e6 * T)
+    r0 = np.round(th / q) * q
+    per_joint = ise_mm2s(cartesian_error(model, square.xy[: len(th)], r0), T)
+    assert per_joint == pytest.approx(uniform, rel=0.1)
+
+
+def test_the_floors_of_the_two_headline_paths(model, square):
+    # Pinned: the exact floors (whole counts / their middles) of the 200 mm/s square and the
+    # 400 mm/s hexagon, and the per-joint-nearest figure the issue quoted (0.0039 on the square).
+    from vsfuzzy_experiments.experiment import Scenario
+    from vsfuzzy_experiments.metrics import counts_of, exact_floor
+
+    hexagon = Scenario.load('hexagon_400').plan(model)
+    got = {
+        (name, o): exact_floor(model, ref.theta, T, offset=o, xy_ref=ref.xy)
+        for name, ref in (('square', square), ('hexagon', hexagon))
+        for o in (0.0, 0.5)
+    }
+    assert got[('square', 0.0)] == pytest.approx(0.00309, rel=0.01)
+    assert got[('square', 0.5)] == pytest.approx(0.00274, rel=0.01)
+    assert got[('hexagon', 0.0)] == pytest.approx(0.00156, rel=0.01)
+    assert got[('hexagon', 0.5)] == pytest.approx(0.00107, rel=0.01)
+    q = counts_of(model)
+    r0 = np.round(square.theta / q) * q
+    assert ise_mm2s(cartesian_error(model, square.xy, r0), T) == pytest.approx(0.0039, rel=0.01)
+
+
+def test_grid_offset_tells_the_readings_grid(model):
+    from vsfuzzy_experiments.metrics import counts_of, grid_offset
+
+    q = counts_of(model)
+    k = np.array([[3.0, -7.0], [12345.0, 0.0]])
+    assert grid_offset(k * q, q) == 0.0
+    assert grid_offset((k + 0.5) * q, q) == 0.5
+    assert grid_offset((k + 0.3) * q, q) is None
+    assert grid_offset(np.array([[0.1, 0.2]]), q) is None  # a continuous reading
+    with pytest.raises(ValueError, match='offset must be one of'):
+        from vsfuzzy_experiments.metrics import floor_readings
+
+        floor_readings(model, k * q, offset=0.25)
+
+
+def test_metrics_give_true_and_measured_ise_beside_the_floor_per_lap(model):
+    from vsfuzzy_experiments.experiment import Scenario
+    from vsfuzzy_experiments.metrics import compute_metrics, counts_of, exact_floor
+    from vsfuzzy_experiments.runs import describe_from_scenario
+
+    s = Scenario.load('square_200')
+    s.planner['repeat'] = 2
+    ref = s.plan(model)
+    q = counts_of(model)
+    n = ref.samples
+    true = ref.theta + 0.3 * q  # the true angle between counts
+    reading = np.floor(true / q) * q
+    view = reading + 0.5 * q  # an unbiased reading: the middle of the count
+    run = Run('r', ref.t, ref.theta, ref.omega, reading, true, xy_ref=ref.xy, theta_ctrl=view)
+    describe_from_scenario(run, {'planner': s.planner, 'sim': {'payload_mass': 3.76}}, model)
+    assert len(run.laps) == 2 and run.laps[0] == 0
+    # Lap 2 starts where the arm is due back at the first vertex, half way through the motion.
+    k = int(run.laps[1])
+    assert np.allclose(ref.xy[k], ref.vertices[0], atol=1e-9)
+    assert 0.4 < k / n < 0.6
+    assert run.truth['payload_mass'] == 3.76
+    assert run.truth['coulomb_1'] == model.coulomb_friction[0]
+    m = compute_metrics(run, model)
+    assert m.floor_grid == 0.5 and m.measured_from == 'controller'
+    floor = exact_floor(model, ref.theta, T, offset=0.5, xy_ref=ref.xy)
+    assert m.floor_mm2s == pytest.approx(floor)
+    assert m.ise_measured_mm2s >= m.floor_mm2s
+    assert m.ise_true_mm2s == m.ise_mm2s
+    assert m.ise_measured_mm2s == pytest.approx(
+        ise_mm2s(cartesian_error(model, ref.xy, view), T)
+    )
+    assert [lap.lap for lap in m.laps] == [1, 2]
+    assert sum(lap.ise_true_mm2s for lap in m.laps) == pytest.approx(m.ise_true_mm2s)
+    assert sum(lap.floor_mm2s for lap in m.laps) == pytest.approx(m.floor_mm2s)
+    assert m.laps[1].start == pytest.approx(ref.t[k])
+
+
+def test_estimates_at_the_end_of_each_lap(model):
+    from vsfuzzy_experiments.metrics import estimates_at
+
+    t = np.arange(10) * T
+    run = Run('r', t, np.zeros((10, 2)), np.zeros((10, 2)), np.zeros((10, 2)))
+    assert estimates_at(run, 0.02) == {}
+    run.estimates = {'payload_mass': np.arange(10) * 0.5}
+    run.estimates_t = t
+    assert estimates_at(run, 0.02) == {'payload_mass': 2.0}  # the sample at 0.02 s
+    assert estimates_at(run, -1.0) == {}
 
 
 def test_law_measures_count_what_a_law_adds_to_the_paths_torque():

@@ -25,7 +25,7 @@ from vsfuzzy_params.cli import new_path
 
 from .bagio import BagError
 from .metrics import compute_metrics
-from .report import metrics_table, plot_errors, plot_torque, plot_xy, text_table, write_report
+from .report import lap_table, run_sections, text_table, write_report
 from .runs import bag_problems, load_bag
 
 
@@ -56,22 +56,12 @@ def analyse(bags: list[Path], out_dir: Path, title: str) -> int:
             print(f'error: {exc}', file=sys.stderr)
             return 1
     metrics = [compute_metrics(r, model) for r in runs]
-    table = metrics_table(metrics)
-    print(text_table(table))
     out_dir.mkdir(parents=True, exist_ok=True)
-    plots = [
-        plot_errors(runs, out_dir / 'joint_errors.png', title),
-        plot_xy(runs, model, out_dir / 'xy.png', title),
-        plot_torque(runs, model, out_dir / 'torque.png', title),
-    ]
-    sections = [
-        (
-            'Comparison',
-            'Errors from the true joint positions where the bag has them.',
-            table,
-            [p for p in plots if p is not None],
-        )
-    ]
+    sections = run_sections(runs, metrics, model, out_dir, title)
+    print(text_table(sections[0][2]))
+    laps = lap_table(metrics)
+    if laps:
+        print('\n' + text_table(laps))
     unhealthy = 0
     for run in runs:
         rows = timing_rows(run)

@@ -82,6 +82,9 @@ def project_typestore(extra_types: tuple[str, ...] = ()):
         'vsfuzzy_msgs/msg/ControllerState',
         'vsfuzzy_msgs/msg/TipDisturbance',
         'vsfuzzy_msgs/msg/PlannerStatus',
+        'vsfuzzy_msgs/msg/JointAcceleration',
+        'vsfuzzy_msgs/msg/ReferenceInterval',
+        'vsfuzzy_msgs/msg/ModelEstimates',
         *extra_types,
     ]
     add_types(store, wanted)

@@ -21,8 +21,8 @@ recorder    the bag writer alone (rosbags' own, the recorder's with every CRC: u
 loss        the lock-step square across two network namespaces, loss-free and with 2 % of the
             datagrams dropped both ways: real-time factors side by side, ISE identity (needs
             root)
-feedforward the tuned laws with and without the model's inverse dynamics added (in-process): ISE
-            beside the floor of half a resolver count
+feedforward the tuned laws with and without the model's inverse dynamics added (in-process): true
+            ISE beside the exact floor of the reading
 rt          a 5 ms loop of absolute deadlines without and with the real-time settings (SCHED_FIFO
             80, mlockall, frozen garbage collector), quiet and beside two CPU hogs: lateness
             p50 / p99 / p99.9 / max and involuntary context switches
@@ -706,13 +706,13 @@ def bench_loss(trials: int = 3) -> None:
 
 def bench_feedforward() -> None:
     from .experiment import run_in_process, ScenarioError, Scenario, tuned_params_file
-    from .metrics import compute_metrics, resolver_floor
+    from .metrics import compute_metrics
 
     model = load_model()
     print(
         "\n== feedforward: each law tuned without feedforward, the same with the model's inverse "
         'dynamics added (mid-sample, Coulomb band 0.05 rad/s), and tuned with it '
-        '(LAW-feedforward), in-process, beside the floor of half a resolver count'
+        '(LAW-feedforward), in-process: true ISE beside the exact floor of the reading'
     )
     # (scenario, payload in the arm, payload the model assumes)
     cases = [('square_200', None, 'none'), ('square_400', None, 'none')]
@@ -723,9 +723,7 @@ def bench_feedforward() -> None:
             base = Scenario.load(name)
             if payload:
                 base = base.with_overrides(payload=payload, name=name)
-            ref = base.plan(model)
-            floor = resolver_floor(model, ref.theta, ref.sample_time)
-            ise = []
+            ise, floor = [], math.nan
             for tuned, ff in ((law, False), (law, True), (f'{law}-feedforward', True)):
                 try:
                     s = base.with_controller_params(tuned_params_file(tuned))
@@ -736,18 +734,20 @@ def bench_feedforward() -> None:
                     s.controller.update(
                         {'feedforward.mode': 'model', 'feedforward.payload': assumed}
                     )
-                ise.append(compute_metrics(run_in_process(s, model), model).ise_mm2s)
+                m = compute_metrics(run_in_process(s, model), model)
+                ise.append(m.ise_true_mm2s)
+                floor = m.floor_mm2s
             where = name
             if payload:
                 where += ' 3.76 kg' + (', not in the model' if assumed == 'none' else '')
             print(
                 f'  {law:12s} {where:37s} ISE {ise[0]:10.4f} -> {ise[1]:8.4f} with feedforward, '
-                f'{ise[2]:8.4f} tuned with it ({ise[2] / floor:4.1f}x the floor {floor:.4f})'
+                f'{ise[2]:8.4f} tuned with it ({ise[2] / floor:4.1f}x the floor {floor:.5f})'
             )
             row(
                 f'feedforward, `{law}`, {where}',
                 f'ISE {ise[0]:.4g} → {ise[1]:.4f} (feedforward added) → {ise[2]:.4f} mm²·s '
-                f'(tuned with it: {ise[2] / floor:.1f}× the floor {floor:.4f})',
+                f'(tuned with it: {ise[2] / floor:.1f}× the exact floor {floor:.5f})',
             )
 
 

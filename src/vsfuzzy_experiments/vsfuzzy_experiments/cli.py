@@ -32,7 +32,7 @@ from .experiment import (
 )
 from .live_view import add_live_options
 from .metrics import compute_metrics
-from .report import metrics_table, plot_errors, plot_torque, plot_xy, text_table, write_report
+from .report import lap_table, run_sections, text_table, write_report
 
 CONTROLLERS = ('vsfuzzy', 'fuzzy_pd', 'pid')
 
@@ -125,28 +125,12 @@ def run_one(
 
 def compare(runs, model, out_dir: Path, title: str, intro: str = '') -> str:
     metrics = [compute_metrics(r, model) for r in runs]
-    table = metrics_table(metrics)
     out_dir.mkdir(parents=True, exist_ok=True)
-    plots = [
-        plot_errors(runs, out_dir / 'joint_errors.png', title),
-        plot_xy(runs, model, out_dir / 'xy.png', title),
-        plot_torque(runs, model, out_dir / 'torque.png', title),
-    ]
-    paths = write_report(
-        out_dir,
-        title,
-        [
-            (
-                'Comparison',
-                'Errors from the true joint positions.',
-                table,
-                [p for p in plots if p is not None],
-            )
-        ],
-        metrics,
-        intro,
-    )
-    return f'{text_table(table)}\n\nreport: {paths["html"]}'
+    sections = run_sections(runs, metrics, model, out_dir, title)
+    paths = write_report(out_dir, title, sections, metrics, intro)
+    laps = lap_table(metrics)
+    text = text_table(sections[0][2]) + (f'\n\n{text_table(laps)}' if laps else '')
+    return f'{text}\n\nreport: {paths["html"]}'
 
 
 # ---- commands

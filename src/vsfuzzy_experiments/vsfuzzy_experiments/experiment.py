@@ -21,6 +21,7 @@ from collections import Counter
 import contextlib
 import copy
 from dataclasses import dataclass, field
+import json
 import math
 import os
 from pathlib import Path
@@ -36,7 +37,7 @@ from scara_sim.settings import build_plant
 from vsfuzzy_controller.settings import build_controller
 from vsfuzzy_ros.processes import apply_network_defaults, NodeGroup, NodeSpec
 
-from .runs import load_bag, Run
+from .runs import describe_from_scenario, load_bag, Run
 from .watch import GraphWatch
 
 __all__ = [
@@ -178,6 +179,20 @@ class Scenario:
     def plan(self, model: ScaraModel) -> Reference:
         return plan_from_parameters(self.planner, model)
 
+    def description_json(self, *, plant: str) -> str:
+        """
+        Return the scenario as run, for the bag (the recorder's run_description), as JSON.
+
+        ``plant``: 'sim' (the sim block is the plant: its truth is known) or 'hardware' (no sim
+        block: the arm's payload and friction are not the scenario's to say).
+        """
+        if plant not in ('sim', 'hardware'):
+            raise ValueError(f"plant must be 'sim' or 'hardware', got {plant!r}")
+        d = {'name': self.name, 'planner': self.planner, 'controller': self.controller}
+        if plant == 'sim':
+            d['sim'] = self.sim
+        return json.dumps(d, sort_keys=True, default=float)
+
     def check(self, model: ScaraModel) -> Reference:
         """
         Every block validated and the path planned before anything starts.
@@ -271,6 +286,7 @@ def run_in_process(scenario: Scenario, model: ScaraModel, *, surface=None) -> Ru
     alpha = ref.alpha if isinstance(law, WithFeedforward) else None
     n = ref.samples
     meas = np.empty((n, 2))
+    view = np.empty((n, 2))  # the law's own view of the position: theta_d - e
     true = np.empty((n, 2))
     torque = np.empty((n, 2))
     mode = np.empty((n, 2), dtype=np.int8)
@@ -286,10 +302,11 @@ def run_in_process(scenario: Scenario, model: ScaraModel, *, surface=None) -> Ru
             tau = law.step(pos, vel, theta_d, omega_d, None, tuple(map(float, alpha[k])))
         torque[k] = tau
         d0, d1 = law.diagnostics
+        view[k] = (theta_d[0] - d0.error, theta_d[1] - d1.error)
         mode[k] = (d0.mode, d1.mode)
         sat[k] = (d0.saturated, d1.saturated)
         plant.step(tau)
-    return Run(
+    run = Run(
         scenario.name,
         ref.t.copy(),
         ref.theta.copy(),
@@ -303,7 +320,10 @@ def run_in_process(scenario: Scenario, model: ScaraModel, *, surface=None) -> Ru
         controller=law.name,
         sample_time=ref.sample_time,
         source='in-process',
+        theta_ctrl=view,
     )
+    describe_from_scenario(run, {'planner': scenario.planner, 'sim': scenario.sim}, model, ref)
+    return run
 
 
 # s the sim may take to exit after the planner reported DONE (its last sample is 5 ms later).
@@ -395,7 +415,9 @@ def run_over_dds(
     timeout = timeout or (60.0 + 2.0 * duration * (1.0 + (1.0 / live_rate if live_rate else 0.0)))
     t0 = time.monotonic()
     expected = expected_nodes(specs)
-    next(s for s in specs if s.name == 'recorder').params['allowed_publishers'] = sorted(expected)
+    recorder = next(s for s in specs if s.name == 'recorder')
+    recorder.params['allowed_publishers'] = sorted(expected)
+    recorder.params['run_description'] = scenario.description_json(plant='sim')
     # The watch first: a stranger already on the domain is discovered while the nodes start, before
     # sample 0.
     with (
@@ -865,6 +887,7 @@ def run_on_hardware(
         ),
     ]
     specs[0].params['allowed_publishers'] = sorted(expected_nodes(specs))  # the recorder's
+    specs[0].params['run_description'] = scenario.description_json(plant='hardware')
     timeout = timeout or (60.0 + 3.0 * ref.duration)
     watch = GraphWatch(domain_id, diagnostics=True)
     # Every client exists before anything moves: creating endpoints mid-run sets off discovery

@@ -12,8 +12,17 @@ Definitions (the paper's where it has one):
   to rest at a vertex;
 * settling: time from the end of the reference motion until the Cartesian error stays below a band;
 * switches: PD -> PID transitions per joint; time in each mode and in torque saturation;
-* the resolver floor: the ISE of a perfect controller, half a resolver count on each joint mapped
-  through the Jacobian at the desired pose;
+* true and measured ISE: from the true position (``true_joint_states``) and from the position the
+  controller measured (its own view: the middle of the count when it reads unbiased);
+* the exact floor of a reading whose values lie on the grid ``(k + offset) q`` (offset 0: whole
+  counts, the floor counter's; 1/2: their middles, an unbiased reading): per sample, the Cartesian
+  error of the reading nearest the reference, summed as the ISE.  No controller can show a
+  MEASURED ISE below it; the TRUE ISE has no floor (the true angle can sit between counts), and
+  the exact floor is the scale it is reported against.  To first order it is sum ||J d||^2 T, d
+  each joint's distance from theta_d to the nearest reading, mean square q^2 / 12 (not q^2 / 4:
+  half a count on each joint is three times the floor and bounds nothing);
+* laps: with a repeated path, each lap's true and measured ISE and floor, and the model
+  estimates at its end;
 * the hold: the samples from the reference's last change to the end (the arm asked to stand);
 * what a law adds to the torque: tau - tau_path, tau_path the mid-sample inverse dynamics of the
   desired trajectory (the same for every law, with or without feedforward); its torque-rate RMS is
@@ -36,7 +45,14 @@ __all__ = [
     'corner_errors',
     'settling_time',
     'switch_count',
-    'resolver_floor',
+    'counts_of',
+    'grid_offset',
+    'floor_readings',
+    'exact_floor',
+    'measured_view',
+    'Lap',
+    'lap_figures',
+    'estimates_at',
     'hold_start',
     'path_torque',
     'torque_rate_rms',
@@ -112,22 +128,116 @@ def switch_count(mode: np.ndarray) -> int:
     return int(np.sum((m[1:] == 1) & (m[:-1] == 0)))
 
 
-def resolver_floor(model: ScaraModel, theta_ref: np.ndarray, sample_time: float) -> float:
-    """
-    Return the ISE [mm^2 s] of a perfect controller: half a resolver count on each joint.
+def counts_of(model: ScaraModel) -> np.ndarray:
+    """Return the resolver's count q [rad] per joint, shape (2,)."""
+    return np.array([j.radians_per_count for j in model.joints])
 
-    Mapped through the Jacobian at the desired pose (the two joints' errors independent:
-    |J1|^2 h1^2 + |J2|^2 h2^2), summed over the whole path.
+
+def grid_offset(theta: np.ndarray, counts: np.ndarray, *, tol: float = 1e-6) -> float | None:
     """
+    Return the grid a reading takes its values on, in counts: 0.0, 0.5 or None.
+
+    0.0 when every sample of ``theta`` [rad] is a whole number of counts (the floor counter's
+    reading ``floor(theta / q) q``), 0.5 when every one is at the middle of a count (an unbiased
+    reading, ``(k + 1/2) q``), None when the values are on neither (no quantisation, an observer's
+    estimate): such a reading has no floor.  ``tol`` in counts.
+    """
+    u = np.asarray(theta, float) / counts
+    if u.size == 0 or not np.all(np.isfinite(u)):
+        return None
+    for offset in GRID_OFFSETS:
+        frac = u - offset
+        if np.all(np.abs(frac - np.round(frac)) <= tol):
+            return offset
+    return None
+
+
+# The grids a reading can take its values on, in counts: whole counts, or their middles.
+GRID_OFFSETS = (0.0, 0.5)
+
+
+def floor_readings(
+    model: ScaraModel,
+    theta_ref: np.ndarray,
+    *,
+    offset: float = 0.0,
+    xy_ref: np.ndarray | None = None,
+) -> np.ndarray:
+    """
+    Return, per sample, the reading nearest the reference: (N, 2) rad on the grid (k + offset) q.
+
+    "Nearest" in the Cartesian error ``||x_d - FK(r)||`` over every reading r the grid holds
+    (``x_d`` is ``xy_ref``, else FK(theta_d)), not joint by joint: through the Jacobian the
+    squared error is ``d^T J^T J d``, whose cross term can make a neighbour of the per-joint
+    nearest count nearer (at 13-16 % of the polygons' samples).  Searched exactly: any r nearer
+    than the per-joint nearest one r0 has ``sigma_min(J) |theta_d - r| <= ||x_d - FK(r0)||``, so
+    the search covers that many counts around r0 on each joint (plus one for the curvature of
+    FK, second order in a count): 2-3 counts on the polygons.  Near the straight-arm singularity
+    (sigma_min -> 0: the joint move's start) that bound grows without limit; there the search
+    stops at ``MAX_FLOOR_SPAN`` counts and the reading is the nearest within them.
+    """
+    if offset not in GRID_OFFSETS:
+        raise ValueError(f'offset must be one of {GRID_OFFSETS} counts, got {offset!r}')
     from scara_model import jacobian_entries
 
+    q = counts_of(model)
     th = np.asarray(theta_ref, float)
-    h1, h2 = (0.5 * j.radians_per_count for j in model.joints)
+    if th.ndim != 2 or th.shape[1] != 2 or not np.all(np.isfinite(th)):
+        raise ValueError(f'theta_ref must be finite, shape (N, 2), got shape {th.shape}')
+    if xy_ref is None:
+        xy_ref = np.column_stack(forward_kinematics(model, th[:, 0], th[:, 1]))
+    r0 = (np.round(th / q - offset) + offset) * q
+    e0 = np.sum(cartesian_error(model, xy_ref, r0) ** 2, axis=1)
     j11, j12, j21, j22 = jacobian_entries(
         model.a1, model.a2, th[:, 0], th[:, 1], sin=np.sin, cos=np.cos
     )
-    col1, col2 = j11 * j11 + j21 * j21, j12 * j12 + j22 * j22  # |dx/dtheta_i|^2
-    return float(np.sum(col1 * h1 * h1 + col2 * h2 * h2) * 1e6 * sample_time)
+    # The least singular value of J: the square root of J^T J's least eigenvalue.
+    a, c, b = j11 * j11 + j21 * j21, j12 * j12 + j22 * j22, j11 * j12 + j21 * j22
+    sigma_min = np.sqrt(np.maximum((a + c) / 2 - np.hypot((a - c) / 2, b), 0.0))
+    with np.errstate(divide='ignore', invalid='ignore'):
+        reach = np.sqrt(e0) / sigma_min  # rad on each joint; inf at the singularity
+    need = np.max(reach[:, None] / q, axis=0) if len(th) else np.zeros(2)
+    span = np.minimum(np.ceil(np.nan_to_num(need, posinf=MAX_FLOOR_SPAN)) + 1, MAX_FLOOR_SPAN)
+    span = span.astype(int)
+    best, best_e = r0, e0
+    for k1 in range(-span[0], span[0] + 1):
+        for k2 in range(-span[1], span[1] + 1):
+            if k1 == 0 and k2 == 0:
+                continue
+            r = r0 + np.array([k1, k2]) * q
+            e = np.sum(cartesian_error(model, xy_ref, r) ** 2, axis=1)
+            nearer = e < best_e
+            best = np.where(nearer[:, None], r, best)
+            best_e = np.where(nearer, e, best_e)
+    return best
+
+
+MAX_FLOOR_SPAN = 8  # counts searched around the per-joint nearest reading, at most
+
+
+def exact_floor(
+    model: ScaraModel,
+    theta_ref: np.ndarray,
+    sample_time: float,
+    *,
+    offset: float = 0.0,
+    xy_ref: np.ndarray | None = None,
+) -> float:
+    """
+    Return the exact floor [mm^2 s] of a reading on the grid ``(k + offset) q``.
+
+    The ISE of the reading nearest the reference at every sample (:func:`floor_readings`): the
+    least MEASURED ISE (from positions on that grid) any controller can show on the path.  The
+    true position has no such floor (it can sit between counts); the exact floor is the scale the
+    true ISE is reported against.  To first order it is ``sum ||J d||^2 T`` with ``d`` the
+    distance from theta_d to the nearest reading; ``d`` of a path that crosses many counts is
+    close to uniform on [-q/2, q/2], mean square ``q^2 / 12``.
+    """
+    r = floor_readings(model, theta_ref, offset=offset, xy_ref=xy_ref)
+    if xy_ref is None:
+        th = np.asarray(theta_ref, float)
+        xy_ref = np.column_stack(forward_kinematics(model, th[:, 0], th[:, 1]))
+    return ise_mm2s(cartesian_error(model, xy_ref, r), sample_time)
 
 
 def hold_start(theta_ref: np.ndarray) -> int:
@@ -164,12 +274,91 @@ def torque_rate_rms(torque: np.ndarray) -> np.ndarray:
     return np.sqrt(np.mean(d * d, axis=0)) if len(d) else np.zeros(2)
 
 
+def measured_view(run: Run, model: ScaraModel) -> tuple[np.ndarray, float | None]:
+    """
+    Return the position the controller measured, (N, 2) rad, and the grid it lies on.
+
+    The controller's own view where the run has it (``run.theta_ctrl``: controller_state's
+    measured_position in a bag, theta_d - e in-process), which is the middle of the count when the
+    controller reads unbiased; else the reading as published (``joint_states``).  The grid in
+    counts (:func:`grid_offset`): 0.0, 0.5, or None (not on a grid: no floor for it).
+    """
+    view = run.theta_ctrl if run.theta_ctrl is not None else run.theta_meas
+    return view, grid_offset(view, counts_of(model))
+
+
+@dataclass
+class Lap:
+    """One lap of a repeated path (``repeat: N``): its samples and its figures."""
+
+    lap: int  # 1-based
+    start: float  # s, the lap's first sample
+    end: float  # s, after its last sample
+    ise_true_mm2s: float | None
+    ise_measured_mm2s: float | None
+    floor_mm2s: float | None
+    estimates: dict[str, float] = field(default_factory=dict)  # at the lap's end (last published)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def lap_figures(run: Run, model: ScaraModel) -> list[Lap]:
+    """
+    Return each lap's true and measured ISE, exact floor and the estimates at its end.
+
+    Laps from ``run.laps`` (first sample of each); a run without them is one lap.  The floor is
+    on the grid of the controller's reading (:func:`measured_view`, whole counts when it is on
+    none).  Needs ``run.xy_ref``.
+    """
+    if run.xy_ref is None:
+        return []
+    T = run.sample_time
+    starts = [0] if run.laps is None or len(run.laps) == 0 else [int(k) for k in run.laps]
+    bounds = list(zip(starts, starts[1:] + [run.samples]))
+    view, grid = measured_view(run, model)
+    out = []
+    for i, (a, b) in enumerate(bounds):
+        part = slice(a, b)
+        xy = run.xy_ref[part]
+        true = run.theta_true[part] if run.theta_true is not None else None
+        end = float(run.t[b - 1]) + T
+        out.append(
+            Lap(
+                lap=i + 1,
+                start=float(run.t[a]),
+                end=end,
+                ise_true_mm2s=ise_mm2s(cartesian_error(model, xy, true), T)
+                if true is not None
+                else None,
+                ise_measured_mm2s=ise_mm2s(cartesian_error(model, xy, view[part]), T),
+                floor_mm2s=exact_floor(
+                    model, run.theta_ref[part], T, offset=grid or 0.0, xy_ref=xy
+                ),
+                estimates=estimates_at(run, end),
+            )
+        )
+    return out
+
+
+def estimates_at(run: Run, t: float) -> dict[str, float]:
+    """Return the last published estimate of each parameter at or before time ``t`` [s]."""
+    if not run.estimates or run.estimates_t is None or len(run.estimates_t) == 0:
+        return {}
+    k = int(np.searchsorted(run.estimates_t, t + 1e-9, side='right')) - 1
+    if k < 0:
+        return {}
+    return {name: float(v[k]) for name, v in run.estimates.items()}
+
+
 @dataclass
 class LawMeasures:
     """What a tuner scores and budgets of one run (see the module docstring)."""
 
-    ise: float  # mm^2 s
-    floor: float  # mm^2 s, the resolver floor of the path
+    ise: float  # mm^2 s, true
+    floor: float  # mm^2 s, the exact floor of the controller's reading (:func:`exact_floor`)
+    ise_measured: float  # mm^2 s, the controller's own view of the position (>= floor on a grid)
+    floor_grid: float | None  # the controller's reading's grid in counts (0, 0.5, None: no grid)
     hold_error_counts: list[float]  # mean |e| over the hold, resolver counts per joint
     final_error_counts: list[float]  # |e| at the last sample, counts per joint
     torque_rate: list[float]  # torque-rate RMS of tau - tau_path over the run, N m per joint
@@ -199,9 +388,12 @@ def law_measures(
     hold_s = (run.samples - k) * T
     mode = run.mode if run.mode is not None else np.zeros((run.samples, 2), np.int8)
     changes = np.sum(mode[k + 1 :] != mode[k:-1], axis=0)  # noqa: E203
+    view, grid = measured_view(run, model)
     return LawMeasures(
         ise=ise_mm2s(cartesian_error(model, run.xy_ref, run.theta_true), T),
-        floor=resolver_floor(model, run.theta_ref, T),
+        floor=exact_floor(model, run.theta_ref, T, offset=grid or 0.0, xy_ref=run.xy_ref),
+        ise_measured=ise_mm2s(cartesian_error(model, run.xy_ref, view), T),
+        floor_grid=grid,
         hold_error_counts=np.mean(e[k:], axis=0).tolist(),
         final_error_counts=e[-1].tolist(),
         torque_rate=torque_rate_rms(added).tolist(),
@@ -234,6 +426,14 @@ class Metrics:
     time_in_pid: list[float] = field(default_factory=list)  # s per joint
     time_saturated: list[float] = field(default_factory=list)  # s per joint
     uses_true_position: bool = True
+    # Both errors beside the exact floor (Cartesian paths): the true ISE (true_joint_states) and
+    # the measured one (the controller's view, see measured_view), the floor on that view's grid.
+    ise_true_mm2s: float | None = None
+    ise_measured_mm2s: float | None = None
+    floor_mm2s: float | None = None
+    floor_grid: float | None = None  # counts: 0 whole counts, 0.5 their middles, None no grid
+    measured_from: str = ''  # 'controller' (its own view) or 'reading' (joint_states)
+    laps: list[Lap] = field(default_factory=list)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -270,9 +470,23 @@ def compute_metrics(
         ).tolist()
         motion_end = float(run.t[corners[-1]]) if len(corners) else float(run.t[-1])
         m.settling_time = settling_time(norm, run.t, motion_end, settling_band)
+        _add_floor_figures(m, run, model)
     if run.mode is not None:
         m.switches = [switch_count(run.mode[:, j]) for j in (0, 1)]
         m.time_in_pid = (np.sum(run.mode == 1, axis=0) * T).tolist()
     if run.saturated is not None:
         m.time_saturated = (np.sum(run.saturated, axis=0) * T).tolist()
     return m
+
+
+def _add_floor_figures(m: Metrics, run: Run, model: ScaraModel) -> None:
+    """Fill the true and measured ISE, the exact floor and the laps of a Cartesian run."""
+    T = run.sample_time
+    view, grid = measured_view(run, model)
+    if run.theta_true is not None:
+        m.ise_true_mm2s = ise_mm2s(cartesian_error(model, run.xy_ref, run.theta_true), T)
+    m.ise_measured_mm2s = ise_mm2s(cartesian_error(model, run.xy_ref, view), T)
+    m.floor_grid = grid
+    m.floor_mm2s = exact_floor(model, run.theta_ref, T, offset=grid or 0.0, xy_ref=run.xy_ref)
+    m.measured_from = 'controller' if run.theta_ctrl is not None else 'reading'
+    m.laps = lap_figures(run, model)

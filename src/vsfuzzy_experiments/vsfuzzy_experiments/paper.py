@@ -246,7 +246,7 @@ def tuned_table(model, ise_runs) -> list[list[str]]:
     Each law tuned without and with the model's feedforward (LAW, LAW-feedforward).
     """
     from .experiment import tuned_params_file
-    from .metrics import resolver_floor
+    from .metrics import exact_floor
 
     tuned = [law + suffix for law in TUNED_LAWS for suffix in ('', '-feedforward')]
     rows = [['path', 'floor', 'vsfuzzy paper', 'fuzzy_pd paper', *tuned]]
@@ -256,7 +256,7 @@ def tuned_table(model, ise_runs) -> list[list[str]]:
             ref = scenario.plan(model)
             row = [
                 f'{shape} {speed} mm/s',
-                f'{resolver_floor(model, ref.theta, ref.sample_time):.3g}',
+                f'{exact_floor(model, ref.theta, ref.sample_time, xy_ref=ref.xy):.3g}',
                 *[
                     f'{compute_metrics(ise_runs[(shape, speed, c)], model).ise_mm2s:.3g}'
                     for c in ('vsfuzzy', 'fuzzy_pd')
@@ -413,15 +413,17 @@ def reproduce(out: Path, *, dds: bool, domain: int) -> int:
         ('4. Look-up tables', lut_text, lut_rows, []),
         (
             '5. Tuned configurations on the polygons [ISE, mm²·s]',
-            'Each law tuned by scripts/tune with the same objective (the ISE in resolver floors '
+            'Each law tuned by scripts/tune with the same objective (the ISE in exact floors '
             'plus the hold error beyond one count, worst of three friction plants), budget '
             "(torque-rate RMS of what the law adds to the path's inverse-dynamics torque <= 5 / "
             '1 N m over the run and over the hold, at most 5 PD <-> PID changes per second of '
             'hold, saturation <= 1 %), trials and seed on the square at 200 / 400 mm/s and the '
             "joint move, without and with the model's feedforward (LAW-feedforward) "
             "(share/vsfuzzy_controller/config/tuned/; each file's header says how).  The "
-            'triangles and hexagons were never tuned on.  "floor": the ISE of a perfect '
-            'controller, half a resolver count on each joint.  "paper" = Table 1 scaling.',
+            'triangles and hexagons were never tuned on.  "floor": the exact floor of the reading '
+            '(whole counts): at every sample the Cartesian error of the reading nearest the '
+            'reference, the least measured ISE any controller can show; the true ISE in the '
+            'table can be below it.  "paper" = Table 1 scaling.',
             tuned_rows,
             [],
         ),

@@ -16,6 +16,9 @@ A topic has one type: an experiment topic the one of :data:`EXPERIMENT_TOPICS`, 
 one seen.  A publisher of another type on it (a stranger) is refused with a warning, never
 recorded in place of the real one, and named in the bag's ``metadata.yaml`` (custom data
 ``vsfuzzy.foreign_publishers``), so ``analyse`` and ``experiment`` report the bag as not clean.
+The parameter ``run_description`` (a JSON object: the scenario as run) goes to ``metadata.yaml``
+(custom data ``vsfuzzy.run``), where ``analyse`` finds a repeated path's laps and the plant's
+truth.
 The parameter ``allowed_publishers`` (node names, '/namespace/name'; empty: everyone) lists the
 nodes of the recorder's run; a publisher of another node on a recorded topic (an unlisted one) is
 named in a warning and in ``metadata.yaml`` (``vsfuzzy.unlisted_publishers``): while only unlisted
@@ -45,6 +48,7 @@ from vsfuzzy_params import check_overrides, ParameterError
 from vsfuzzy_ros.node import request_exit, run, StartupError
 
 from .bagio import BagError, BagWriter, COMPRESSIONS, qos_for_bag, SequenceGaps
+from .runs import RUN_DESCRIPTION_KEY
 
 # Every topic of an experiment (docs/architecture.md) with its type and whether it is latched;
 # relative names resolve in the recorder's namespace.  These are subscribed at once, before their
@@ -54,6 +58,8 @@ EXPERIMENT_TOPICS = {
     'joint_commands': ('sensor_msgs/msg/JointState', False),
     'joint_reference': ('sensor_msgs/msg/JointState', False),
     'joint_reference_acceleration': ('vsfuzzy_msgs/msg/JointAcceleration', False),
+    'reference_interval': ('vsfuzzy_msgs/msg/ReferenceInterval', False),
+    'model_estimates': ('vsfuzzy_msgs/msg/ModelEstimates', False),
     'cartesian_reference': ('geometry_msgs/msg/PointStamped', False),
     'controller_state': ('vsfuzzy_msgs/msg/ControllerState', False),
     'planned_path': ('nav_msgs/msg/Path', True),
@@ -161,8 +167,10 @@ class Recorder(Node):
         super().__init__('recorder')
         self.options = options
         try:
-            check_overrides(getattr(self, '_parameter_overrides', {}), ['allowed_publishers'])
+            overrides = getattr(self, '_parameter_overrides', {})
+            check_overrides(overrides, ['allowed_publishers', 'run_description'])
             self.allowed = self._allowed_publishers()
+            self.run_description = self._run_description()
         except ParameterError as exc:
             raise StartupError(str(exc)) from exc
         try:
@@ -214,6 +222,26 @@ class Recorder(Node):
                 'allowed_publishers', f'{bad[0]!r} is not a node name like /sim or /ns/sim'
             )
         return frozenset(names)
+
+    def _run_description(self) -> str:
+        """Return the run's description (JSON object) for metadata.yaml, '' when none."""
+        desc = ParameterDescriptor(
+            name='run_description',
+            type=ParameterType.PARAMETER_STRING,
+            read_only=True,
+            description='the scenario as run, a JSON object {name, planner, sim, controller}, '
+            f"stored in metadata.yaml's custom data {RUN_DESCRIPTION_KEY} (analyse finds the "
+            "laps and the plant's truth in it); empty: none",
+        )
+        value = str(self.declare_parameter('run_description', '', desc).value or '')
+        if value:
+            try:
+                parsed = json.loads(value)
+            except ValueError as exc:
+                raise ParameterError('run_description', f'not JSON: {exc}') from None
+            if not isinstance(parsed, dict):
+                raise ParameterError('run_description', 'must be a JSON object')
+        return value
 
     def _flush(self) -> None:
         error = self.drain.error
@@ -410,6 +438,8 @@ class Recorder(Node):
         self.bag.set_custom_data(
             'vsfuzzy.unlisted_publishers', json.dumps(self.unlisted.as_dict(), sort_keys=True)
         )
+        if self.run_description:
+            self.bag.set_custom_data(RUN_DESCRIPTION_KEY, self.run_description)
         self.bag.set_custom_data(
             'vsfuzzy.foreign_publishers',
             json.dumps({t: sorted(v) for t, v in self.foreign.items()}, sort_keys=True),

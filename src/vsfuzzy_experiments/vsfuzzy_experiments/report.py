@@ -4,7 +4,11 @@ Plots (PNG), comparison tables, and reports (Markdown, self-contained HTML, CSV,
 Plots compare several runs of one scenario overlaid:
 * joint errors over time in mrad, with the PID mode of the variable-structure runs shaded;
 * XY desired vs actual, with a zoom on the corner of largest error;
-* commanded torque with the motor limits.
+* commanded torque with the motor limits;
+* the controller's model estimates over time beside the plant's truth (runs that identify).
+
+Tables: the figures of each run (true and measured ISE beside the exact floor of the reading),
+and each lap of a repeated path with the estimates at its end.
 """
 
 from __future__ import annotations
@@ -35,7 +39,10 @@ __all__ = [
     'plot_xy',
     'plot_torque',
     'plot_fronts',
+    'plot_estimates',
     'metrics_table',
+    'lap_table',
+    'run_sections',
     'write_report',
 ]
 
@@ -236,6 +243,9 @@ def metrics_table(metrics: Sequence[Metrics]) -> list[list[str]]:
             'run',
             'controller',
             'ISE [mm²·s]',
+            'measured ISE',
+            'exact floor',
+            'ISE / floor',
             'RMS [mm]',
             'max [mm]',
             'worst corner [mm]',
@@ -252,6 +262,9 @@ def metrics_table(metrics: Sequence[Metrics]) -> list[list[str]]:
                 m.name,
                 m.controller,
                 _fmt(m.ise_mm2s, 4),
+                _fmt(m.ise_measured_mm2s, 4),
+                _fmt(m.floor_mm2s, 3),
+                _ratio(m.ise_mm2s, m.floor_mm2s),
                 _fmt(m.cart_rms_mm),
                 _fmt(m.cart_max_mm),
                 _fmt(max(m.corner_errors_mm) if m.corner_errors_mm else None),
@@ -263,6 +276,137 @@ def metrics_table(metrics: Sequence[Metrics]) -> list[list[str]]:
             ]
         )
     return mark_best(rows)
+
+
+def _ratio(ise: float | None, floor: float | None) -> str:
+    if ise is None or not floor:
+        return '—'
+    return f'{ise / floor:.3g}'
+
+
+GRID_NAMES = {0.0: 'whole counts', 0.5: 'middle of the count', None: 'no grid'}
+
+
+def floor_text(metrics: Sequence[Metrics]) -> str:
+    """Say what the ISE columns are and on which grid each run's floor is."""
+    grids = sorted(
+        f'{m.name}: {GRID_NAMES.get(m.floor_grid, m.floor_grid)} ({m.measured_from})'
+        for m in metrics
+        if m.floor_mm2s is not None
+    )
+    return (
+        'ISE from the true position where the run has it (true_joint_states), else the measured '
+        'one; measured ISE from the position the controller used (its own view in '
+        'controller_state, else joint_states).  Exact floor: at every sample the Cartesian '
+        "error of the reading nearest the reference, on the grid of the controller's reading "
+        '(no controller can show a measured ISE below it; the true ISE can be below it).  '
+        + ('Grids: ' + '; '.join(grids) + '.' if grids else '')
+    )
+
+
+def lap_table(metrics: Sequence[Metrics]) -> list[list[str]]:
+    """Return rows (header first): each lap of each run with more than one, or with estimates."""
+    rows = [
+        [
+            'run',
+            'lap',
+            'from [s]',
+            'to [s]',
+            'true ISE [mm²·s]',
+            'measured ISE',
+            'exact floor',
+            'true / floor',
+            'estimates at the end',
+        ]
+    ]
+    for m in metrics:
+        if len(m.laps) < 2 and not any(lap.estimates for lap in m.laps):
+            continue
+        for lap in m.laps:
+            rows.append(
+                [
+                    m.name,
+                    str(lap.lap),
+                    f'{lap.start:.3f}',
+                    f'{lap.end:.3f}',
+                    _fmt(lap.ise_true_mm2s, 4),
+                    _fmt(lap.ise_measured_mm2s, 4),
+                    _fmt(lap.floor_mm2s, 3),
+                    _ratio(lap.ise_true_mm2s, lap.floor_mm2s),
+                    ', '.join(f'{k} {v:.4g}' for k, v in lap.estimates.items()) or '—',
+                ]
+            )
+    return rows if len(rows) > 1 else []
+
+
+def plot_estimates(runs: Sequence[Run], path: Path, title: str = '') -> Path | None:
+    """
+    Draw each estimated parameter over time, one axis each, beside its truth where known.
+
+    Truth (the run's ``truth``: the scenario's payload, the plant's friction) dashed, the model's
+    nominal value dotted, lap starts as vertical lines.  None when no run has estimates.
+    """
+    runs = [r for r in runs if r.estimates]
+    if not runs:
+        return None
+    names = []
+    for r in runs:
+        names += [n for n in r.estimates if n not in names]
+    fig, axes = plt.subplots(
+        len(names), 1, figsize=(10, 2.2 * len(names) + 1), sharex=True, layout='constrained'
+    )
+    for ax, name in zip(np.atleast_1d(axes), names):
+        for i, run in enumerate(runs):
+            colour = _colour(run, i)
+            if name in run.estimates:
+                t, v = run.estimates_t, run.estimates[name]
+                ax.plot(t, v, color=colour, lw=1.0, label=f'{run.name}: estimate')
+            if name in run.truth:
+                truth = run.truth[name]
+                ax.axhline(truth, color=colour, ls='--', lw=0.9, label=f'{run.name}: truth')
+            if name in run.estimates_nominal:
+                nominal = run.estimates_nominal[name]
+                ax.axhline(nominal, color='0.5', ls=':', lw=0.9, label='the model (nominal)')
+            for k in (run.laps if run.laps is not None else [])[1:]:
+                ax.axvline(run.t[k], color=colour, lw=0.5, alpha=0.5)
+        ax.set_ylabel(name, fontsize=9)
+        ax.grid(alpha=0.3)
+    np.atleast_1d(axes)[-1].set_xlabel('time [s]')
+    fig.suptitle(title or 'Model estimates (vertical lines: lap starts)')
+    _legend_below(fig, axes, ncols=3)
+    save_figure(fig, path)
+    plt.close(fig)
+    return path
+
+
+def run_sections(
+    runs: Sequence[Run],
+    metrics: Sequence[Metrics],
+    model: ScaraModel,
+    out_dir: Path,
+    title: str,
+) -> list[tuple[str, str, list[list[str]], list[Path]]]:
+    """Return the report's sections of compared runs: the table and plots, laps, estimates."""
+    table = metrics_table(metrics)
+    plots = [
+        plot_errors(runs, out_dir / 'joint_errors.png', title),
+        plot_xy(runs, model, out_dir / 'xy.png', title),
+        plot_torque(runs, model, out_dir / 'torque.png', title),
+    ]
+    sections = [('Comparison', floor_text(metrics), table, [p for p in plots if p is not None])]
+    laps = lap_table(metrics)
+    estimates = plot_estimates(runs, out_dir / 'estimates.png', title)
+    if laps or estimates:
+        sections.append(
+            (
+                'Laps and model estimates',
+                'Each lap of a repeated path (from the planner: the sample the arm is due back '
+                'at the first vertex), the estimates at its end (the last published).',
+                laps,
+                [estimates] if estimates else [],
+            )
+        )
+    return sections
 
 
 BEST = '**'  # wraps the best value of a column (lowest magnitude), rendered per format
@@ -347,7 +491,7 @@ def plot_fronts(fronts, path: Path, title: str = '') -> Path:
     ax.set_xscale('log')
     ax.set_yscale('log')
     ax.set_xlabel('torque-rate RMS of tau - tau_path, worst joint / its budget')
-    ax.set_ylabel('objective (sum of ISE / resolver floor + hold counts)')
+    ax.set_ylabel('objective (sum of ISE / exact floor + hold counts)')
     if title:
         ax.set_title(title)
     ax.legend(fontsize=8)

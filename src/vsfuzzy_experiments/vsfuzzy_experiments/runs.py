@@ -16,11 +16,25 @@ from rosbags.typesys import get_typestore, Stores
 
 from .bagio import add_types, BagError, type_disagreements
 
-__all__ = ['Completeness', 'Run', 'TopicTiming', 'bag_problems', 'load_bag', 'REQUIRED_TOPICS']
+__all__ = [
+    'Completeness',
+    'Run',
+    'TopicTiming',
+    'bag_problems',
+    'describe_from_scenario',
+    'lap_starts',
+    'load_bag',
+    'plant_truth',
+    'REQUIRED_TOPICS',
+    'RUN_DESCRIPTION_KEY',
+]
 
 REQUIRED_TOPICS = ('/joint_states', '/joint_reference')
 # Topics published when something happens, not every sample: no period statistics for them.
 EVENT_TOPICS = ('/planned_path', '/planner_status', '/disturbance')
+# metadata.yaml custom data: the scenario as run (JSON {name, planner, sim, controller}),
+# written by the recorder from its run_description parameter (the experiment runner sets it).
+RUN_DESCRIPTION_KEY = 'vsfuzzy.run'
 
 
 @dataclass
@@ -59,6 +73,8 @@ class Completeness:
     type_disagreements: list[str] = field(default_factory=list)
     # topic: (first, last) wall-clock reception [ns] per the recorder (bags it wrote)
     reception_spans: dict[str, tuple[int, int]] = field(default_factory=dict)
+    # the scenario as run (RUN_DESCRIPTION_KEY), {} when the bag does not say
+    run_description: dict = field(default_factory=dict)
 
     def problems(self) -> list[str]:
         """Why the bag is not a complete, loss-free record of its run (empty when it is)."""
@@ -124,6 +140,21 @@ class Run:
     real_time_factor: float | None = None
     republished: int = 0  # bags: joint_states published again for the same sample (losses)
     completeness: Completeness | None = None  # bags only
+    # The controller's own view of the position, (N, 2) rad: controller_state's measured_position
+    # in a bag, theta_d - e in-process (the middle of the count when it reads unbiased).
+    theta_ctrl: np.ndarray | None = None
+    # First sample of each lap of a repeated path (planner ``repeat: N``), (L,) int, laps[0] == 0;
+    # None: not known (one lap).
+    laps: np.ndarray | None = None
+    # The controller's model estimates (vsfuzzy_msgs/ModelEstimates on model_estimates): name ->
+    # (M,) values in SI units, at the times estimates_t (M,) s on this run's time base (t[0] = 0);
+    # empty when the run has none.  estimates_nominal: name -> the model's value.
+    estimates: dict[str, np.ndarray] = field(default_factory=dict)
+    estimates_t: np.ndarray | None = None
+    estimates_nominal: dict[str, float] = field(default_factory=dict)
+    # The true values of the estimated parameters where the run knows them (the scenario's payload
+    # and the plant's friction: payload_mass, payload_inertia, coulomb_1, ...): name -> SI value.
+    truth: dict[str, float] = field(default_factory=dict)
 
     @property
     def samples(self) -> int:
@@ -196,6 +227,8 @@ def _read_custom_data(path: Path, completeness: Completeness) -> None:
         completeness.reception_spans = {
             str(k): (int(v[0]), int(v[1])) for k, v in (json.loads(spans) if spans else {}).items()
         }
+        described = custom.get(RUN_DESCRIPTION_KEY)
+        completeness.run_description = dict(json.loads(described)) if described else {}
     except (yaml.YAMLError, KeyError, TypeError, ValueError):
         pass
 
@@ -271,6 +304,7 @@ def load_bag(path: str | Path, *, name: str | None = None, sample_time: float = 
     true: dict[int, object] = {}
     ctrl: dict[int, object] = {}
     xy: dict[int, object] = {}
+    estimates: dict[int, object] = {}
     stamps: dict[str, list[int]] = {}
     completeness = Completeness()
     status = None
@@ -291,6 +325,8 @@ def load_bag(path: str | Path, *, name: str | None = None, sample_time: float = 
             ctrl[stamp] = msg
         elif topic == '/cartesian_reference':
             xy[stamp] = msg
+        elif topic == '/model_estimates':
+            estimates[stamp] = msg
     missing = [t for t, d in (('/joint_states', states), ('/joint_reference', refs)) if not d]
     if missing:
         raise BagError(
@@ -349,6 +385,8 @@ def load_bag(path: str | Path, *, name: str | None = None, sample_time: float = 
         run.mode = np.array(column('mode', 0), dtype=np.int8)
         run.saturated = np.array(column('saturated', False))
         run.controller = ctrl[answered[0]].controller
+        if len(answered) == len(keys):
+            run.theta_ctrl = np.array(column('measured_position', 0.0))
     if xy:
         # A reference whose cartesian_reference is missing (a recorder that discovered that
         # publisher a moment late) gets FK(theta_d): the planner's own IK round trip is exact to
@@ -369,6 +407,14 @@ def load_bag(path: str | Path, *, name: str | None = None, sample_time: float = 
         for topic, s in sorted(stamps.items())
         if topic not in EVENT_TOPICS
     ]
+    _estimates_into(run, estimates, t0)
+    if completeness.run_description:
+        from scara_model import load_model
+
+        try:
+            describe_from_scenario(run, completeness.run_description, load_model())
+        except (ValueError, KeyError, TypeError):  # a description this version cannot plan
+            run.laps = None
     if status is not None:
         completeness.planner_state = int(status.state)
         completeness.planner_sample = int(status.sample)
@@ -376,6 +422,25 @@ def load_bag(path: str | Path, *, name: str | None = None, sample_time: float = 
     completeness.samples = run.samples
     run.completeness = completeness
     return run
+
+
+def _estimates_into(run: Run, by_stamp: dict[int, object], t0: int) -> None:
+    """Fill run.estimates from model_estimates messages (a parameter missing from one: NaN)."""
+    if not by_stamp:
+        return
+    stamps = sorted(by_stamp)
+    names: list[str] = []
+    for k in stamps:
+        names += [n for n in by_stamp[k].name if n not in names]
+    values = {n: np.full(len(stamps), np.nan) for n in names}
+    for i, k in enumerate(stamps):
+        msg = by_stamp[k]
+        for n, v in zip(msg.name, msg.value):
+            values[n][i] = v
+        for n, v in zip(msg.name, msg.nominal):
+            run.estimates_nominal.setdefault(n, float(v))
+    run.estimates = values
+    run.estimates_t = (np.asarray(stamps, dtype=np.int64) - t0) * 1e-9
 
 
 def bag_problems(run: Run) -> list[str]:
@@ -390,3 +455,101 @@ def bag_problems(run: Run) -> list[str]:
     if bad:
         problems.append(f'timing gaps or missing samples on {len(bad)} topic(s): {", ".join(bad)}')
     return problems
+
+
+def lap_starts(ref, repeat: int) -> np.ndarray:
+    """
+    Return the first sample of each lap of a planned path, (repeat,) int, the first 0.
+
+    From the planner's own trajectory (``path_planner.trajectory.Reference``): its legs are an
+    optional approach move, then ``repeat`` times the polygon's sides; lap r + 1 starts at the
+    sample the arm is due back at the first vertex after lap r (the approach belongs to lap 1, the
+    end hold to the last).  A ValueError when the legs do not make ``repeat`` laps.
+    """
+    if not (isinstance(repeat, int) and repeat >= 1):
+        raise ValueError(f'repeat must be an integer >= 1, got {repeat!r}')
+    legs = len(ref.vertex_times)
+    per_lap, approach = divmod(legs, repeat)
+    if repeat > 1 and (approach > 1 or per_lap < 1):
+        raise ValueError(f'{legs} legs do not make {repeat} laps of one polygon')
+    if repeat == 1:
+        return np.zeros(1, dtype=int)
+    ends = [float(ref.vertex_times[approach + r * per_lap - 1]) for r in range(1, repeat)]
+    later = np.searchsorted(ref.t, np.asarray(ends) - 1e-9, side='left')
+    return np.concatenate([[0], later]).astype(int)
+
+
+# The parameters model_estimates names, and where the plant's true value of each comes from.
+_FRICTION_TRUTH = (
+    ('coulomb', 'coulomb_friction', 'friction_scale.coulomb'),
+    ('viscous', 'viscous_friction', 'friction_scale.viscous'),
+)
+
+
+def plant_truth(sim: dict, model) -> dict[str, float]:
+    """
+    Return the true value of each estimated parameter of a simulated plant: name -> SI value.
+
+    ``sim``: the simulator's parameters (a scenario's sim block; defaults for the rest): the
+    payload's mass and inertia, each joint's Coulomb and viscous coefficient times the plant's
+    friction scale (0 with that friction off).
+    """
+    from scara_sim.settings import default_parameters
+
+    v = {**default_parameters(), **sim}
+    truth = {
+        'payload_mass': float(v['payload_mass']),
+        'payload_inertia': float(v['payload_inertia']),
+    }
+    nominal = {'coulomb': model.coulomb_friction, 'viscous': model.viscous_friction}
+    for kind, switch, scale in _FRICTION_TRUTH:
+        for j in (0, 1):
+            on = bool(v[switch])
+            truth[f'{kind}_{j + 1}'] = float(nominal[kind][j] * v[scale]) if on else 0.0
+    return truth
+
+
+def describe_from_scenario(run: Run, description: dict, model, ref=None) -> None:
+    """
+    Give a run the laps and the plant's truth of the scenario it ran (``{planner, sim, ...}``).
+
+    The path is planned again from the planner block (or ``ref``, the plan itself) and found in
+    the run by its reference (the first sample that moves, then every sample compared): a run
+    whose reference is not that path gets no laps.  The truth only where the plant is the
+    simulator's (a sim block).
+    """
+    from path_planner.settings import default_parameters, plan_from_parameters
+
+    planner = dict(description.get('planner') or {})
+    repeat = int({**default_parameters(), **planner}['repeat'])
+    if 'sim' in description:
+        run.truth = plant_truth(dict(description.get('sim') or {}), model)
+    if repeat == 1:
+        run.laps = np.zeros(1, dtype=int)
+        return
+    ref = ref if ref is not None else plan_from_parameters(planner, model)
+    offset = _offset_in(run.theta_ref, ref.theta)
+    if offset is None:
+        return
+    starts = lap_starts(ref, repeat) + offset
+    starts[0] = 0
+    run.laps = starts[(starts >= 0) & (starts < run.samples)]
+
+
+def _offset_in(recorded: np.ndarray, planned: np.ndarray) -> int | None:
+    """Return k such that recorded[i + k] == planned[i] where both exist, or None."""
+
+    def first_move(th):
+        moving = np.nonzero(np.any(th != th[0], axis=1))[0]
+        return int(moving[0]) if len(moving) else None
+
+    a, b = first_move(recorded), first_move(planned)
+    if a is None or b is None:
+        return None
+    k = a - b
+    lo, hi = max(0, -k), min(len(planned), len(recorded) - k)
+    if hi - lo < 2:
+        return None
+    if not np.allclose(recorded[lo + k : hi + k], planned[lo:hi], atol=1e-9):  # noqa: E203
+        return None
+    return k

@@ -30,13 +30,17 @@ def settings(**kw):
     return TuneSettings(**{**base, **kw})
 
 
-def test_the_objective_is_the_ise_in_resolver_floors_plus_counts_beyond_one():
+def test_the_objective_is_the_ise_in_exact_floors_plus_counts_beyond_one():
     ev = Evaluator(Settings(training=FAST, robust=False))
     scales = {'controller': 'fuzzy_pd', 'scaling.error': [0.02, 0.05]}
     score = ev.score(scales)
     d = score.details['square_400']
     assert d['ise_over_floor'] == pytest.approx(d['ise'] / d['floor'])
-    assert d['floor'] == pytest.approx(0.00571, rel=0.01)  # half a count on each joint
+    # The exact floor of the reading on whole counts (the floor counter's; the old figure, half a
+    # count on each joint through J, was 0.00571: q^2 / 4 where a rounding has q^2 / 12, and
+    # joint by joint where a neighbouring count can be nearer).
+    assert d['floor'] == pytest.approx(0.00180, rel=0.01)
+    assert d['ise_measured'] >= d['floor']
     expected = sum(max(0.0, c - 1.0) for c in d['hold_error_counts'])
     assert d['steady_counts'] == pytest.approx(expected)
     assert score.objective == pytest.approx(d['ise_over_floor'] + 1.0 * expected)

@@ -10,7 +10,8 @@ the spread is the objective's noise.  The laws are ranked; a difference smaller 
 the two (the root of the sum of their variances) is called a tie.  Every configuration also runs
 the held-out cases (the eight polygon cases and the impact, never tuned on; with feedforward the
 payload cases also with the payload not in the model), each checked against the budget and
-flagged where it is exceeded, and the headline figures are printed beside the resolver floor.
+flagged where it is exceeded, and the headline figures (true and measured ISE) are printed beside
+the exact floor of the reading.
 
 ``--fronts``: journal files of Pareto studies (``scripts/tune --pareto``) or a fronts.json this
 command wrote: every law's front, with and without feedforward, on one figure, and which law
@@ -38,6 +39,16 @@ __all__ = ['configurations', 'rank', 'load_fronts', 'dominance', 'front_table', 
 
 FRONTS_TITLE = 'Pareto fronts: tracking against torque rate, the same trials for every law'
 HEADLINE = (('square_200', None), ('hexagon_400', 'none'), ('hexagon_400', 'paper'))
+# The headline table's columns: the true ISE over the exact floor, the measured ISE beside.
+HEADLINE_COLUMNS = [
+    'law',
+    'case',
+    'true ISE [mm^2 s]',
+    'measured ISE',
+    'exact floor',
+    'x floor',
+    'budget',
+]
 
 
 def shipped_folder() -> Path:
@@ -230,6 +241,7 @@ def main(args=None) -> int:
                             label(law, ff),
                             r['case'],
                             f'{r["ise"]:.4g}',
+                            f'{r["ise_measured"]:.4g}',
                             f'{r["floor"]:.4g}',
                             f'{r["ise"] / r["floor"]:.2f}',
                             'EXCEEDED: ' + ', '.join(r['over_budget'])
@@ -270,10 +282,10 @@ def main(args=None) -> int:
     if headline:
         sections.append(
             (
-                'Headline figures beside the resolver floor (in-process, nominal plant)',
+                'Headline figures beside the exact floor (in-process, nominal plant)',
                 'hexagon_400_payload3.76: the payload in the model; "payload not in the model": '
                 'the feedforward without it.',
-                [['law', 'case', 'ISE [mm^2 s]', 'floor', 'x floor', 'budget']] + headline,
+                [HEADLINE_COLUMNS] + headline,
                 [],
             )
         )
@@ -321,7 +333,7 @@ def main(args=None) -> int:
     print(text_table(ranking))
     print('\n' + text_table(pairs))
     if headline:
-        print('\n' + text_table([['law', 'case', 'ISE', 'floor', 'x floor', 'budget']] + headline))
+        print('\n' + text_table([HEADLINE_COLUMNS] + headline))
     if fronts:
         print('\nPareto fronts: the best objective at a torque-rate ratio of at most')
         print(text_table(table))

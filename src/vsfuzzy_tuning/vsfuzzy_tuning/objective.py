@@ -2,8 +2,10 @@
 What the tuner minimises and what it may not exceed, the same for every law.
 
 Objective (minimised): over the training scenarios (square 200 and 400 mm/s, the joint move with
-no payload and with 3.76 kg), each scenario's ISE in multiples of its resolver floor (the ISE of a
-perfect controller: half a count on each joint), plus ``steady_weight`` x the mean |e| over the
+no payload and with 3.76 kg), each scenario's true ISE in multiples of its exact floor (the least
+measured ISE any controller can show with the controller's reading: at every sample the Cartesian
+error of the reading nearest the reference; vsfuzzy_experiments.metrics.exact_floor), plus
+``steady_weight`` x the mean |e| over the
 final hold in resolver counts beyond a one-count dead band (both joints; a law that stands within
 a count pays nothing).  The ISE dominates: it is >= ~1 per scenario, the steady part is 0 unless
 the arm stands more than a count off.  Robust: each scenario also runs on plants with the
@@ -141,7 +143,7 @@ class Score:
 
 
 def term(m: LawMeasures, steady_weight: float) -> tuple[float, float, float]:
-    """Return (term, ISE / floor, counts beyond the dead band) of one run."""
+    """Return (term, true ISE / exact floor, counts beyond the dead band) of one run."""
     tracking = m.ise / m.floor if m.ise is not None and math.isfinite(m.ise) else 1e6
     steady = float(sum(max(0.0, c - 1.0) for c in m.hold_error_counts))
     if not math.isfinite(steady):
@@ -231,6 +233,7 @@ class Evaluator:
                 'ise_over_floor': tracking,
                 'steady_counts': steady,
                 'ise': m.ise,
+                'ise_measured': m.ise_measured,
                 'floor': m.floor,
                 'hold_error_counts': m.hold_error_counts,
                 'torque_rate': m.torque_rate,

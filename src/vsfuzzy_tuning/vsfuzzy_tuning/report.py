@@ -84,6 +84,8 @@ def measure_table(rows: list[dict], baseline: list[dict] | None = None) -> list[
         head.append('ISE default [mm^2 s]')
     head += [
         'ISE [mm^2 s]',
+        'measured ISE',
+        'exact floor',
         'x floor',
         'hold error [counts]',
         'torque-rate RMS of tau - tau_path [N m]',
@@ -99,6 +101,8 @@ def measure_table(rows: list[dict], baseline: list[dict] | None = None) -> list[
             line.append(f'{default.get(r["case"].split(",")[0], math.nan):.4g}')
         line += [
             f'{r["ise"]:.4g}',
+            f'{r["ise_measured"]:.4g}',
+            f'{r["floor"]:.4g}',
             f'{r["ise"] / r["floor"]:.3g}',
             ' / '.join(f'{x:.2f}' for x in r['hold_error_counts']),
             ' / '.join(f'{x:.3g}' for x in r['torque_rate']),
@@ -226,7 +230,7 @@ def write_tune_report(study, settings: Settings, best, dims, out: Path, wall: fl
         f'{settings.law}{" with the model feedforward" if ff == "model" else ""}: '
         f'{settings.trials} trials, {settings.jobs} worker(s), seed {settings.seed}, sampler '
         f'{settings.sampler}, {wall:.0f} s; best trial {best.number}, objective '
-        f'{best.values[0]:.5g} (sum over the training scenarios of ISE / resolver floor plus '
+        f'{best.values[0]:.5g} (sum over the training scenarios of ISE / exact floor plus '
         f'{settings.steady_weight} x the mean hold error in counts beyond one, worst of friction '
         'x0.7, x1, x1.3).  Its noise: re-evaluated at 10 points within +-1 % of the best '
         f'parameters, {np.mean(noise):.5g} +- {np.std(noise):.2g} (range {min(noise):.5g} .. '

@@ -5,7 +5,7 @@ One fair tuner for every control law: the same objective, budget, trials and see
 
 What is tuned: see vsfuzzy_tuning.space (the variable-structure laws' boxes hold "never switch",
 the fuzzy PD they contain).  What is scored and budgeted: see vsfuzzy_tuning.objective: the ISE
-over the resolver floor on the training scenarios, worst of three friction plants, plus the hold
+over the exact floor of the reading on the training scenarios, worst of three friction plants, plus the hold
 error beyond one count; the torque-rate RMS of what the law adds to the path's own torque, over
 the run and over the hold, within a budget.  ``--feedforward model`` tunes the law with the
 model's inverse dynamics added (the payload of each scenario in the model).  ``--pareto`` tunes
@@ -104,7 +104,7 @@ def _sampler(settings: TuneSettings, worker: int):
 IDENTITY_KEY = 'vsfuzzy.settings'
 
 
-OBJECTIVE = 'ise/floor + steady counts beyond 1; budget on tau - tau_path, run and hold'
+OBJECTIVE = 'ise/exact floor + steady counts beyond 1; budget on tau - tau_path, run and hold'
 
 
 def space_of(settings: TuneSettings) -> list[Dimension]:
@@ -528,7 +528,7 @@ def params_file_text(settings: TuneSettings, trial, command: str, dims: list[Dim
     header = (
         f'# Tuned {settings.law} controller: {command}\n'
         f'# seed {settings.seed}, {settings.trials} trials, sampler {settings.sampler}, trial '
-        f'{trial.number}, objective {trial.values[0]:.6g} (sum of ISE / resolver floor + hold '
+        f'{trial.number}, objective {trial.values[0]:.6g} (sum of ISE / exact floor + hold '
         'counts beyond 1)\n'
         f'# budget: torque-rate RMS of tau - tau_path <= {list(settings.torque_rate_budget)} N m '
         f'(run and hold), <= {settings.switch_budget:g} PD <-> PID per s of hold, saturation <= '
@@ -654,7 +654,7 @@ def main(args=None) -> int:
         type=number(0.0, 100.0),
         default=1.0,
         help='weight of the mean hold error in resolver counts beyond one count, against the '
-        'ISE in resolver floors (default 1)',
+        'ISE in exact floors (default 1)',
     )
     parser.add_argument(
         '--feedforward',

@@ -7,9 +7,9 @@ What is tuned: see vsfuzzy_tuning.space (the variable-structure laws' boxes hold
 the fuzzy PD they contain).  What is scored and budgeted: see vsfuzzy_tuning.objective: the true
 ISE over the exact floor of the reading on the training scenarios, worst of three friction plants,
 plus the hold error beyond one count; the torque-rate RMS of what the law adds to the path's own
-torque, over the run and over the hold, within a budget.  ``--feedforward model`` tunes the law with the
-model's inverse dynamics added (the payload of each scenario in the model).  ``--pareto`` tunes
-the objective against the torque-rate RMS (two objectives, Optuna's multi-objective TPE) and
+torque, over the run and over the hold, within a budget.  ``--feedforward model`` tunes the law
+with the model's inverse dynamics added (the payload of each scenario in the model).
+``--pareto`` tunes the objective against the torque-rate RMS (two objectives, Optuna's multi-objective TPE) and
 keeps the front instead of one best.  A new study's first trial is its law's defaults (the
 paper's Table 1 scales; the PID's shipped gains, themselves an earlier tuning);
 ``--warm-start LAW|FILE`` enqueues another law's best (its study in the same storage) or a params

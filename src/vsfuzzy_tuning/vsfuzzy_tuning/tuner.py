@@ -8,13 +8,13 @@ the fuzzy PD they contain).  What is scored and budgeted: see vsfuzzy_tuning.obj
 ISE over the exact floor of the reading on the training scenarios, worst of three friction plants,
 plus the hold error beyond one count; the torque-rate RMS of what the law adds to the path's own
 torque, over the run and over the hold, within a budget.  ``--feedforward model`` tunes the law
-with the model's inverse dynamics added (the payload of each scenario in the model).
-``--pareto`` tunes the objective against the torque-rate RMS (two objectives, Optuna's multi-objective TPE) and
-keeps the front instead of one best.  A new study's first trial is its law's defaults (the
-paper's Table 1 scales; the PID's shipped gains, themselves an earlier tuning);
-``--warm-start LAW|FILE`` enqueues another law's best (its study in the same storage) or a params
-file next: a variable-structure law started from the tuned fuzzy PD tries that fuzzy PD
-(switching ``never``), so its best is never worse on the training objective.
+with the model's inverse dynamics added (the payload of each scenario in the model). ``--pareto``
+tunes the objective against the torque-rate RMS (two objectives, Optuna's multi-objective TPE) and
+keeps the front instead of one best.  A new study's first trial is its law's defaults (the paper's
+Table 1 scales; the PID's shipped gains, themselves an earlier tuning); ``--warm-start LAW|FILE``
+enqueues another law's best (its study in the same storage) or a params file next: a
+variable-structure law started from the tuned fuzzy PD tries that fuzzy PD (switching ``never``),
+so its best is never worse on the training objective.
 
 With ``--tune-surface`` (fuzzy laws), as MATLAB's ``tunefis``, also the surface: the output
 singletons NS / PS (odd-symmetric and monotone by construction: at -+c with 0 < c < 1) and the

@@ -23,6 +23,11 @@ loss        the lock-step square across two network namespaces, loss-free and wi
             root)
 feedforward the tuned laws with and without the model's inverse dynamics added (in-process): true
             ISE beside the exact floor of the reading
+tracking    each shipped tuned law with feedforward on the training and held-out polygons, the
+            model right and wrong (payload not in it, friction x1.3 / x0.7; two laps, the last
+            on its own): true and measured ISE beside the exact floor, each controller option
+            (resolver.unbiased, feedforward.interval, observer, identification) on and off, an
+            option the controller lacks skipped and named
 rt          a 5 ms loop of absolute deadlines without and with the real-time settings (SCHED_FIFO
             80, mlockall, frozen garbage collector), quiet and beside two CPU hogs: lateness
             p50 / p99 / p99.9 / max and involuntary context switches
@@ -58,6 +63,7 @@ SECTIONS = (
     'loss',
     'live',
     'feedforward',
+    'tracking',
     'rt',
     'canopen',
     'soak',
@@ -751,6 +757,35 @@ def bench_feedforward() -> None:
             )
 
 
+# ---- tracking
+# ---------------------------------------------------------------------------------------
+
+
+def bench_tracking() -> None:
+    """Print true and measured ISE beside the exact floor, model right and wrong, per option."""
+    from .tracking import print_rows, tracking_rows
+
+    model = load_model()
+    print(
+        '\n== tracking: each shipped tuned law with feedforward (LAW-feedforward), in-process, '
+        'on the training paths (square 200, hexagon 400) and held-out ones (triangle 400, '
+        'octagon 400), the model right and wrong (payload not in it, friction x1.3 / x0.7): '
+        'true and measured ISE [mm^2 s] beside the exact floor of the reading; each controller '
+        'option on and off'
+    )
+    t0 = time.monotonic()
+    rows, skipped = tracking_rows(model)
+    print_rows(rows, skipped)
+    print(f'  {len(rows)} runs in {time.monotonic() - t0:.0f} s')
+    for r in rows:
+        if r.option == 'as shipped' and not r.error:
+            row(
+                f'tracking, `{r.law}-feedforward`, {r.path}, {r.plant}',
+                f'true ISE {r.ise_true:.4g} mm²·s = {r.ratio:.2f}× the exact floor '
+                f'{r.floor:.4g} (measured {r.ise_measured:.4g})',
+            )
+
+
 # ---- real-time loop
 # ---------------------------------------------------------------------------------
 
@@ -1078,6 +1113,8 @@ def main(args=None, extra: dict | None = None, doc: str = '') -> int:
         bench_live()
     if 'feedforward' in sections:
         bench_feedforward()
+    if 'tracking' in sections:
+        bench_tracking()
     if 'rt' in sections:
         bench_rt()
     if 'canopen' in sections:

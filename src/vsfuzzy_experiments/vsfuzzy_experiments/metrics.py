@@ -297,7 +297,8 @@ class Lap:
     ise_true_mm2s: float | None
     ise_measured_mm2s: float | None
     floor_mm2s: float | None
-    estimates: dict[str, float] = field(default_factory=dict)  # at the lap's end (last published)
+    # the last published at or before the lap's last sample
+    estimates: dict[str, float] = field(default_factory=dict)
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -335,7 +336,7 @@ def lap_figures(run: Run, model: ScaraModel) -> list[Lap]:
                 floor_mm2s=exact_floor(
                     model, run.theta_ref[part], T, offset=grid or 0.0, xy_ref=xy
                 ),
-                estimates=estimates_at(run, end),
+                estimates=estimates_at(run, float(run.t[b - 1])),  # of the lap's last sample
             )
         )
     return out

@@ -83,14 +83,14 @@ def start_publisher(tmp_path: Path, env, n: int, rate: float, keep_alive: float 
     )
 
 
-def record(tmp_path, n=2000, rate=400.0, stop=signal.SIGINT, flush=1.0, args=()):
+def record(tmp_path, n=2000, rate=400.0, stop=signal.SIGINT, flush=1.0, args=(), params=None):
     """Record the publisher's topics; returns (bag path, recorder exit code, recorder log)."""
     bag = tmp_path / 'bag'
     spec = NodeSpec(
         'recorder',
         'vsfuzzy_experiments',
         'record',
-        {},
+        dict(params or {}),
         ('-o', str(bag), '--flush-interval', str(flush), *args),
     )
     with NodeGroup([spec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / 'logs') as group:
@@ -512,6 +512,33 @@ def test_allowed_publishers_that_are_not_node_names_are_refused_at_start(tmp_pat
         log = group['recorder'].log()
     assert code == 2, log
     assert "allowed_publishers': 'sim' is not a node name" in log, log
+    assert 'Traceback' not in log
+
+
+def test_the_run_description_is_stored_in_the_bag_and_bad_json_refused_at_start(tmp_path):
+    import yaml
+    from vsfuzzy_experiments.record import EXPERIMENT_TOPICS
+    from vsfuzzy_experiments.runs import RUN_DESCRIPTION_KEY
+
+    assert EXPERIMENT_TOPICS['model_estimates'][0] == 'vsfuzzy_msgs/msg/ModelEstimates'
+    assert EXPERIMENT_TOPICS['reference_interval'][0] == 'vsfuzzy_msgs/msg/ReferenceInterval'
+    described = '{"name": "square_200", "planner": {"repeat": 2}}'
+    bag, code, log = record(tmp_path, n=50, params={'run_description': described})
+    assert code == 0, log
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert info['custom_data'][RUN_DESCRIPTION_KEY] == described
+    spec = NodeSpec(
+        'recorder',
+        'vsfuzzy_experiments',
+        'record',
+        {'run_description': '[1, 2]'},
+        ('-o', str(tmp_path / 'refused')),
+    )
+    logs = tmp_path / 'logs2'
+    with NodeGroup([spec], domain_id=next(fresh_domain_ids()), log_dir=logs) as group:
+        code = group['recorder'].wait(timeout=30)
+        log = group['recorder'].log()
+    assert code == 2 and 'run_description' in log and 'must be a JSON object' in log, log
     assert 'Traceback' not in log
 
 

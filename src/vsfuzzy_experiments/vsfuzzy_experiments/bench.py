@@ -777,13 +777,17 @@ def bench_tracking() -> None:
     rows, skipped = tracking_rows(model)
     print_rows(rows, skipped)
     print(f'  {len(rows)} runs in {time.monotonic() - t0:.0f} s')
+    cases: dict[tuple[str, str], list] = {}
     for r in rows:
         if r.option == 'as shipped' and not r.error:
-            row(
-                f'tracking, `{r.law}-feedforward`, {r.path}, {r.plant}',
-                f'true ISE {r.ise_true:.4g} mm²·s = {r.ratio:.2f}× the exact floor '
-                f'{r.floor:.4g} (measured {r.ise_measured:.4g})',
-            )
+            cases.setdefault((r.path, r.plant), []).append(r)
+    for (path, plant), shipped in cases.items():
+        laps = f', {shipped[0].laps} laps' if shipped[0].laps > 1 else ''
+        row(
+            f'tracking, {path}, {plant}{laps}: true ISE [mm²·s] (× the exact floor '
+            f'{shipped[0].floor:.4g}) of each LAW-feedforward',
+            ', '.join(f'`{r.law}` {r.ise_true:.4g} ({r.ratio:.1f}×)' for r in shipped),
+        )
 
 
 # ---- real-time loop

@@ -95,3 +95,18 @@ def test_feedforward_over_dds_equals_in_process_and_is_recorded(model, tmp_path)
             )
         )
     assert n >= dds.samples
+
+
+def test_a_repeated_path_over_dds_gives_each_lap_as_in_process(model, tmp_path):
+    """The bag carries the scenario as run; the laps are the planner's, found in the bag."""
+    s = Scenario.load('hexagon_400').with_overrides(payload='paper', name='hexagon_two_laps')
+    s.planner['repeat'] = 2
+    dds = run_over_dds(s, model, tmp_path / s.name, domain_id=next(fresh_domain_ids()))
+    local = run_in_process(s, model)
+    assert list(dds.laps) == list(local.laps) and len(dds.laps) == 2
+    assert dds.truth == local.truth and dds.truth['payload_mass'] == 3.76
+    assert np.array_equal(dds.theta_ctrl, local.theta_ctrl)  # the controller's own view
+    a, b = compute_metrics(dds, model), compute_metrics(local, model)
+    assert [lap.ise_true_mm2s for lap in a.laps] == [lap.ise_true_mm2s for lap in b.laps]
+    assert [lap.ise_measured_mm2s for lap in a.laps] == [lap.ise_measured_mm2s for lap in b.laps]
+    assert a.floor_mm2s == b.floor_mm2s and a.floor_grid == 0.0

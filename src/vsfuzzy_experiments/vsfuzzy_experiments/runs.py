@@ -30,8 +30,10 @@ __all__ = [
 ]
 
 REQUIRED_TOPICS = ('/joint_states', '/joint_reference')
-# Topics published when something happens, not every sample: no period statistics for them.
-EVENT_TOPICS = ('/planned_path', '/planner_status', '/disturbance')
+# Topics published when something happens, not every sample: no period statistics for them
+# (model_estimates: at the controller's rate, only while it identifies; its losses are still
+# counted by the recorder).
+EVENT_TOPICS = ('/planned_path', '/planner_status', '/disturbance', '/model_estimates')
 # metadata.yaml custom data: the scenario as run (JSON {name, planner, sim, controller}),
 # written by the recorder from its run_description parameter (the experiment runner sets it).
 RUN_DESCRIPTION_KEY = 'vsfuzzy.run'

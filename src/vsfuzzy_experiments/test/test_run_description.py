@@ -175,3 +175,26 @@ def test_the_tracking_bench_runs_known_options_and_names_the_unknown(capsys):
     out = capsys.readouterr().out
     assert 'skipped option observer: the controller has no such parameter' in out
     assert 'last lap' in out
+
+
+def test_the_tracking_rows_print_the_estimates_at_the_end_of_each_lap_beside_the_truth():
+    from vsfuzzy_experiments.tracking import print_rows, TrackingRow
+
+    row = TrackingRow(
+        'hexagon 400',
+        'payload 3.76 kg not in the model',
+        True,
+        'pid',
+        'identification=payload',
+        0.002,
+        0.003,
+        0.0026,
+        2,
+        {'true': 0.0005, 'measured': 0.0016, 'floor': 0.0016},
+        [{'payload_mass': 3.5}, {'payload_mass': 3.785}],
+        {'payload_mass': 3.76},
+    )
+    lines = []
+    print_rows([row], [], out=lines.append)
+    assert any('0.00200' in line and '0.77' in line and '0.31x' in line for line in lines), lines
+    assert lines[-1].strip() == 'estimates at the end of lap 2: payload_mass 3.785 (truth 3.76)'

@@ -76,6 +76,9 @@ class TrackingRow:
     floor: float
     laps: int = 1
     last_lap: dict[str, float] = field(default_factory=dict)  # true, measured, floor (laps > 1)
+    # the model estimates at the end of each lap (runs that identify), and the plant's truth
+    estimates: list[dict[str, float]] = field(default_factory=list)
+    truth: dict[str, float] = field(default_factory=dict)
     error: str = ''  # why the run could not be made (the other fields NaN)
 
     @property
@@ -108,10 +111,13 @@ def _scenario(path, plant, law: str, laps: int) -> Scenario:
 
 def _run(scenario: Scenario, model: ScaraModel, row: TrackingRow) -> TrackingRow:
     try:
-        m = compute_metrics(run_in_process(scenario, model), model)
+        run = run_in_process(scenario, model)
+        m = compute_metrics(run, model)
     except (ScenarioError, ValueError) as exc:
         row.error = str(exc)
         return row
+    row.estimates = [lap.estimates for lap in m.laps if lap.estimates]
+    row.truth = {k: v for k, v in run.truth.items() if row.estimates and k in row.estimates[-1]}
     row.ise_true, row.ise_measured, row.floor = m.ise_true_mm2s, m.ise_measured_mm2s, m.floor_mm2s
     if row.laps > 1 and m.laps:
         last = m.laps[-1]
@@ -189,3 +195,11 @@ def print_rows(rows: list[TrackingRow], skipped: list[str], out=print) -> None:
             lap = r.last_lap
             line += f'   {lap["true"]:9.5f}, {lap["true"] / lap["floor"]:6.2f}x'
         out(line)
+        for i, estimates in enumerate(r.estimates):
+            out(
+                f'      estimates at the end of lap {i + 1}: '
+                + ', '.join(
+                    f'{k} {v:.4g}' + (f' (truth {r.truth[k]:.4g})' if k in r.truth else '')
+                    for k, v in estimates.items()
+                )
+            )

@@ -105,7 +105,8 @@ def test_a_repeated_path_over_dds_gives_each_lap_as_in_process(model, tmp_path):
     local = run_in_process(s, model)
     assert list(dds.laps) == list(local.laps) and len(dds.laps) == 2
     assert dds.truth == local.truth and dds.truth['payload_mass'] == 3.76
-    assert np.array_equal(dds.theta_ctrl, local.theta_ctrl)  # the controller's own view
+    # The controller's own view: its measured_position over DDS, theta_d - e in-process.
+    assert np.allclose(dds.theta_ctrl, local.theta_ctrl, rtol=0.0, atol=1e-12)
     a, b = compute_metrics(dds, model), compute_metrics(local, model)
     assert [lap.ise_true_mm2s for lap in a.laps] == [lap.ise_true_mm2s for lap in b.laps]
     assert [lap.ise_measured_mm2s for lap in a.laps] == [lap.ise_measured_mm2s for lap in b.laps]

@@ -310,9 +310,10 @@ def test_metrics_give_true_and_measured_ise_beside_the_floor_per_lap(model):
     assert run.truth['coulomb_1'] == model.coulomb_friction[0]
     m = compute_metrics(run, model)
     assert m.floor_grid == 0.5 and m.measured_from == 'controller'
-    floor = exact_floor(model, ref.theta, T, offset=0.5, xy_ref=ref.xy)
-    assert m.floor_mm2s == pytest.approx(floor)
-    assert m.ise_measured_mm2s >= m.floor_mm2s
+    # The true ISE's scale on whole counts, the measured ISE's bound on the controller's grid.
+    assert m.floor_mm2s == exact_floor(model, ref.theta, T, offset=0.0, xy_ref=ref.xy)
+    assert m.measured_floor_mm2s == exact_floor(model, ref.theta, T, offset=0.5, xy_ref=ref.xy)
+    assert m.ise_measured_mm2s >= m.measured_floor_mm2s
     assert m.ise_true_mm2s == m.ise_mm2s
     assert m.ise_measured_mm2s == pytest.approx(
         ise_mm2s(cartesian_error(model, ref.xy, view), T)
@@ -320,6 +321,13 @@ def test_metrics_give_true_and_measured_ise_beside_the_floor_per_lap(model):
     assert [lap.lap for lap in m.laps] == [1, 2]
     assert sum(lap.ise_true_mm2s for lap in m.laps) == pytest.approx(m.ise_true_mm2s)
     assert sum(lap.floor_mm2s for lap in m.laps) == pytest.approx(m.floor_mm2s)
+    assert sum(lap.measured_floor_mm2s for lap in m.laps) == pytest.approx(m.measured_floor_mm2s)
+    # A reading on no grid (an observer's estimate): no bound for the measured ISE; the scale
+    # stays.
+    run.theta_ctrl = view + 0.1 * q
+    m = compute_metrics(run, model)
+    assert m.floor_grid is None and m.measured_floor_mm2s is None
+    assert m.floor_mm2s == exact_floor(model, ref.theta, T, offset=0.0, xy_ref=ref.xy)
     assert m.laps[1].start == pytest.approx(ref.t[k])
 
 

@@ -169,7 +169,9 @@ def test_the_tracking_bench_runs_known_options_and_names_the_unknown(capsys):
     ]
     nominal, payload = rows[0], rows[3]
     assert nominal.laps == 1 and payload.laps == 2 and payload.last_lap
-    assert nominal.ise_measured >= nominal.floor and nominal.floor == pytest.approx(0.00156, 0.01)
+    assert nominal.floor == pytest.approx(0.00156, 0.01)
+    assert nominal.measured_floor == nominal.floor
+    assert nominal.ise_measured >= nominal.measured_floor
     assert payload.ise_true > 10 * nominal.ise_true  # the payload the model is not told of
     print_rows(rows, skipped)
     out = capsys.readouterr().out
@@ -189,6 +191,7 @@ def test_the_tracking_rows_print_the_estimates_at_the_end_of_each_lap_beside_the
         0.002,
         0.003,
         0.0026,
+        0.0018,
         2,
         {'true': 0.0005, 'measured': 0.0016, 'floor': 0.0016},
         [{'payload_mass': 3.5}, {'payload_mass': 3.785}],

@@ -18,7 +18,8 @@ Definitions (the paper's where it has one):
   counts, the floor counter's; 1/2: their middles, an unbiased reading): per sample, the Cartesian
   error of the reading nearest the reference, summed as the ISE.  No controller can show a
   MEASURED ISE below it; the TRUE ISE has no floor (the true angle can sit between counts), and
-  the exact floor is the scale it is reported against.  To first order it is sum ||J d||^2 T, d
+  the exact floor on whole counts (the resolver's own, the same for every controller) is the
+  scale it is reported against.  To first order it is sum ||J d||^2 T, d
   each joint's distance from theta_d to the nearest reading, mean square q^2 / 12 (not q^2 / 4:
   half a count on each joint is three times the floor and bounds nothing);
 * laps: with a repeated path, each lap's true and measured ISE and floor, and the model
@@ -49,6 +50,7 @@ __all__ = [
     'grid_offset',
     'floor_readings',
     'exact_floor',
+    'run_floors',
     'measured_view',
     'Lap',
     'lap_figures',
@@ -274,6 +276,26 @@ def torque_rate_rms(torque: np.ndarray) -> np.ndarray:
     return np.sqrt(np.mean(d * d, axis=0)) if len(d) else np.zeros(2)
 
 
+def run_floors(
+    model: ScaraModel,
+    theta_ref: np.ndarray,
+    sample_time: float,
+    xy_ref: np.ndarray | None,
+    grid: float | None,
+) -> tuple[float, float | None]:
+    """
+    Return (the exact floor on whole counts, the exact floor of the controller's reading) [mm^2 s].
+
+    The first is the scale of the TRUE ISE, the same for every controller on a path (the
+    resolver's own counts, the floor counter's grid); the second bounds the MEASURED ISE, on the
+    grid the controller's reading lies on (``grid``: 0, 0.5; None: on none, no bound).
+    """
+    counts = exact_floor(model, theta_ref, sample_time, offset=0.0, xy_ref=xy_ref)
+    if grid is None or grid == 0.0:
+        return counts, counts if grid is not None else None
+    return counts, exact_floor(model, theta_ref, sample_time, offset=grid, xy_ref=xy_ref)
+
+
 def measured_view(run: Run, model: ScaraModel) -> tuple[np.ndarray, float | None]:
     """
     Return the position the controller measured, (N, 2) rad, and the grid it lies on.
@@ -296,7 +318,8 @@ class Lap:
     end: float  # s, after its last sample
     ise_true_mm2s: float | None
     ise_measured_mm2s: float | None
-    floor_mm2s: float | None
+    floor_mm2s: float | None  # exact floor on whole counts: the true ISE's scale
+    measured_floor_mm2s: float | None  # on the grid of the controller's reading: its bound
     # the last published at or before the lap's last sample
     estimates: dict[str, float] = field(default_factory=dict)
 
@@ -308,9 +331,8 @@ def lap_figures(run: Run, model: ScaraModel) -> list[Lap]:
     """
     Return each lap's true and measured ISE, exact floor and the estimates at its end.
 
-    Laps from ``run.laps`` (first sample of each); a run without them is one lap.  The floor is
-    on the grid of the controller's reading (:func:`measured_view`, whole counts when it is on
-    none).  Needs ``run.xy_ref``.
+    Laps from ``run.laps`` (first sample of each); a run without them is one lap.  Both floors of
+    :func:`run_floors`.  Needs ``run.xy_ref``.
     """
     if run.xy_ref is None:
         return []
@@ -324,6 +346,7 @@ def lap_figures(run: Run, model: ScaraModel) -> list[Lap]:
         xy = run.xy_ref[part]
         true = run.theta_true[part] if run.theta_true is not None else None
         end = float(run.t[b - 1]) + T
+        floor, measured_floor = run_floors(model, run.theta_ref[part], T, xy, grid)
         out.append(
             Lap(
                 lap=i + 1,
@@ -333,9 +356,8 @@ def lap_figures(run: Run, model: ScaraModel) -> list[Lap]:
                 if true is not None
                 else None,
                 ise_measured_mm2s=ise_mm2s(cartesian_error(model, xy, view[part]), T),
-                floor_mm2s=exact_floor(
-                    model, run.theta_ref[part], T, offset=grid or 0.0, xy_ref=xy
-                ),
+                floor_mm2s=floor,
+                measured_floor_mm2s=measured_floor,
                 estimates=estimates_at(run, float(run.t[b - 1])),  # of the lap's last sample
             )
         )
@@ -357,8 +379,9 @@ class LawMeasures:
     """What a tuner scores and budgets of one run (see the module docstring)."""
 
     ise: float  # mm^2 s, true
-    floor: float  # mm^2 s, the exact floor of the controller's reading (:func:`exact_floor`)
-    ise_measured: float  # mm^2 s, the controller's own view of the position (>= floor on a grid)
+    floor: float  # mm^2 s, the exact floor on whole counts (the true ISE's scale, run_floors)
+    ise_measured: float  # mm^2 s, the controller's own view of the position
+    measured_floor: float | None  # mm^2 s, its bound: the floor of the controller's reading
     floor_grid: float | None  # the controller's reading's grid in counts (0, 0.5, None: no grid)
     hold_error_counts: list[float]  # mean |e| over the hold, resolver counts per joint
     final_error_counts: list[float]  # |e| at the last sample, counts per joint
@@ -390,10 +413,12 @@ def law_measures(
     mode = run.mode if run.mode is not None else np.zeros((run.samples, 2), np.int8)
     changes = np.sum(mode[k + 1 :] != mode[k:-1], axis=0)  # noqa: E203
     view, grid = measured_view(run, model)
+    floor, measured_floor = run_floors(model, run.theta_ref, T, run.xy_ref, grid)
     return LawMeasures(
         ise=ise_mm2s(cartesian_error(model, run.xy_ref, run.theta_true), T),
-        floor=exact_floor(model, run.theta_ref, T, offset=grid or 0.0, xy_ref=run.xy_ref),
+        floor=floor,
         ise_measured=ise_mm2s(cartesian_error(model, run.xy_ref, view), T),
+        measured_floor=measured_floor,
         floor_grid=grid,
         hold_error_counts=np.mean(e[k:], axis=0).tolist(),
         final_error_counts=e[-1].tolist(),
@@ -427,11 +452,13 @@ class Metrics:
     time_in_pid: list[float] = field(default_factory=list)  # s per joint
     time_saturated: list[float] = field(default_factory=list)  # s per joint
     uses_true_position: bool = True
-    # Both errors beside the exact floor (Cartesian paths): the true ISE (true_joint_states) and
-    # the measured one (the controller's view, see measured_view), the floor on that view's grid.
+    # Both errors beside the exact floor (Cartesian paths): the true ISE (true_joint_states) over
+    # the floor on whole counts (run_floors), the measured one (the controller's view, see
+    # measured_view) beside the floor of that view's grid, which bounds it.
     ise_true_mm2s: float | None = None
     ise_measured_mm2s: float | None = None
     floor_mm2s: float | None = None
+    measured_floor_mm2s: float | None = None
     floor_grid: float | None = None  # counts: 0 whole counts, 0.5 their middles, None no grid
     measured_from: str = ''  # 'controller' (its own view) or 'reading' (joint_states)
     laps: list[Lap] = field(default_factory=list)
@@ -488,6 +515,6 @@ def _add_floor_figures(m: Metrics, run: Run, model: ScaraModel) -> None:
         m.ise_true_mm2s = ise_mm2s(cartesian_error(model, run.xy_ref, run.theta_true), T)
     m.ise_measured_mm2s = ise_mm2s(cartesian_error(model, run.xy_ref, view), T)
     m.floor_grid = grid
-    m.floor_mm2s = exact_floor(model, run.theta_ref, T, offset=grid or 0.0, xy_ref=run.xy_ref)
+    m.floor_mm2s, m.measured_floor_mm2s = run_floors(model, run.theta_ref, T, run.xy_ref, grid)
     m.measured_from = 'controller' if run.theta_ctrl is not None else 'reading'
     m.laps = lap_figures(run, model)

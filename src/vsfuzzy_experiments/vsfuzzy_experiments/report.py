@@ -243,9 +243,10 @@ def metrics_table(metrics: Sequence[Metrics]) -> list[list[str]]:
             'run',
             'controller',
             'ISE [mm²·s]',
-            'measured ISE',
             'exact floor',
             'ISE / floor',
+            'measured ISE',
+            'its floor',
             'RMS [mm]',
             'max [mm]',
             'worst corner [mm]',
@@ -262,9 +263,10 @@ def metrics_table(metrics: Sequence[Metrics]) -> list[list[str]]:
                 m.name,
                 m.controller,
                 _fmt(m.ise_mm2s, 4),
-                _fmt(m.ise_measured_mm2s, 4),
                 _fmt(m.floor_mm2s, 3),
                 _ratio(m.ise_mm2s, m.floor_mm2s),
+                _fmt(m.ise_measured_mm2s, 4),
+                _fmt(m.measured_floor_mm2s, 3),
                 _fmt(m.cart_rms_mm),
                 _fmt(m.cart_max_mm),
                 _fmt(max(m.corner_errors_mm) if m.corner_errors_mm else None),
@@ -296,11 +298,12 @@ def floor_text(metrics: Sequence[Metrics]) -> str:
     )
     return (
         'ISE from the true position where the run has it (true_joint_states), else the measured '
-        'one; measured ISE from the position the controller used (its own view in '
-        'controller_state, else joint_states).  Exact floor: at every sample the Cartesian '
-        "error of the reading nearest the reference, on the grid of the controller's reading "
-        '(no controller can show a measured ISE below it; the true ISE can be below it).  '
-        + ('Grids: ' + '; '.join(grids) + '.' if grids else '')
+        'one.  Exact floor: at every sample the Cartesian error of the reading nearest the '
+        "reference, on the resolver's whole counts: the scale of the true ISE, which can be "
+        'below it.  Measured ISE: from the position the controller used (its own view in '
+        'controller_state, else joint_states); its floor, on the grid of that reading, bounds '
+        'it (no controller can show less).  '
+        + ('Reading grids: ' + '; '.join(grids) + '.' if grids else '')
     )
 
 
@@ -313,9 +316,10 @@ def lap_table(metrics: Sequence[Metrics]) -> list[list[str]]:
             'from [s]',
             'to [s]',
             'true ISE [mm²·s]',
-            'measured ISE',
             'exact floor',
             'true / floor',
+            'measured ISE',
+            'its floor',
             'estimates at the end',
         ]
     ]
@@ -330,9 +334,10 @@ def lap_table(metrics: Sequence[Metrics]) -> list[list[str]]:
                     f'{lap.start:.3f}',
                     f'{lap.end:.3f}',
                     _fmt(lap.ise_true_mm2s, 4),
-                    _fmt(lap.ise_measured_mm2s, 4),
                     _fmt(lap.floor_mm2s, 3),
                     _ratio(lap.ise_true_mm2s, lap.floor_mm2s),
+                    _fmt(lap.ise_measured_mm2s, 4),
+                    _fmt(lap.measured_floor_mm2s, 3),
                     ', '.join(f'{k} {v:.4g}' for k, v in lap.estimates.items()) or '—',
                 ]
             )

@@ -73,7 +73,8 @@ class TrackingRow:
     option: str  # 'as shipped' or 'PARAMETER=VALUE'
     ise_true: float
     ise_measured: float
-    floor: float
+    floor: float  # on whole counts: the true ISE's scale
+    measured_floor: float | None = None  # on the grid of the controller's reading (None: none)
     laps: int = 1
     last_lap: dict[str, float] = field(default_factory=dict)  # true, measured, floor (laps > 1)
     # the model estimates at the end of each lap (runs that identify), and the plant's truth
@@ -119,6 +120,7 @@ def _run(scenario: Scenario, model: ScaraModel, row: TrackingRow) -> TrackingRow
     row.estimates = [lap.estimates for lap in m.laps if lap.estimates]
     row.truth = {k: v for k, v in run.truth.items() if row.estimates and k in row.estimates[-1]}
     row.ise_true, row.ise_measured, row.floor = m.ise_true_mm2s, m.ise_measured_mm2s, m.floor_mm2s
+    row.measured_floor = m.measured_floor_mm2s
     if row.laps > 1 and m.laps:
         last = m.laps[-1]
         row.last_lap = {
@@ -163,7 +165,9 @@ def tracking_rows(
 
 def _failed(path, plant, law, option, laps, error) -> TrackingRow:
     nan = math.nan
-    return TrackingRow(path[0], plant[0], path[3], law, option, nan, nan, nan, laps, {}, error)
+    row = TrackingRow(path[0], plant[0], path[3], law, option, nan, nan, nan, nan, laps)
+    row.error = error
+    return row
 
 
 def print_rows(rows: list[TrackingRow], skipped: list[str], out=print) -> None:
@@ -180,16 +184,17 @@ def print_rows(rows: list[TrackingRow], skipped: list[str], out=print) -> None:
             kind = 'training' if r.training else 'held out'
             out(f'\n  {r.path} ({kind}), {r.plant}' + (f', {r.laps} laps' if r.laps > 1 else ''))
             out(
-                f'    {"law":13s} {"option":32s} {"true ISE":>9s} {"measured":>9s} '
-                f'{"floor":>8s} {"x floor":>7s}'
+                f'    {"law":13s} {"option":32s} {"true ISE":>9s} {"floor":>8s} {"x floor":>7s} '
+                f'{"measured":>9s} {"its floor":>9s}'
                 + ('   last lap: true ISE, x its floor' if r.laps > 1 else '')
             )
         if r.error:
             out(f'    {r.law:13s} {r.option:32s} not run: {r.error}')
             continue
+        bound = f'{r.measured_floor:9.5f}' if r.measured_floor is not None else f'{"none":>9s}'
         line = (
-            f'    {r.law:13s} {r.option:32s} {r.ise_true:9.5f} {r.ise_measured:9.5f} '
-            f'{r.floor:8.5f} {r.ratio:7.2f}'
+            f'    {r.law:13s} {r.option:32s} {r.ise_true:9.5f} {r.floor:8.5f} {r.ratio:7.2f} '
+            f'{r.ise_measured:9.5f} {bound}'
         )
         if r.last_lap:
             lap = r.last_lap

@@ -44,9 +44,10 @@ HEADLINE_COLUMNS = [
     'law',
     'case',
     'true ISE [mm^2 s]',
-    'measured ISE',
     'exact floor',
     'x floor',
+    'measured ISE',
+    'its floor',
     'budget',
 ]
 
@@ -241,9 +242,10 @@ def main(args=None) -> int:
                             label(law, ff),
                             r['case'],
                             f'{r["ise"]:.4g}',
-                            f'{r["ise_measured"]:.4g}',
                             f'{r["floor"]:.4g}',
                             f'{r["ise"] / r["floor"]:.2f}',
+                            f'{r["ise_measured"]:.4g}',
+                            '—' if r['measured_floor'] is None else f'{r["measured_floor"]:.4g}',
                             'EXCEEDED: ' + ', '.join(r['over_budget'])
                             if r['over_budget']
                             else 'within',

@@ -235,6 +235,7 @@ class Evaluator:
                 'ise': m.ise,
                 'ise_measured': m.ise_measured,
                 'floor': m.floor,
+                'measured_floor': m.measured_floor,
                 'hold_error_counts': m.hold_error_counts,
                 'torque_rate': m.torque_rate,
                 'hold_torque_rate': m.hold_torque_rate,

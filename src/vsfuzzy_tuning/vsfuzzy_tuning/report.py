@@ -84,9 +84,10 @@ def measure_table(rows: list[dict], baseline: list[dict] | None = None) -> list[
         head.append('ISE default [mm^2 s]')
     head += [
         'ISE [mm^2 s]',
-        'measured ISE',
         'exact floor',
         'x floor',
+        'measured ISE',
+        'its floor',
         'hold error [counts]',
         'torque-rate RMS of tau - tau_path [N m]',
         'hold torque-rate RMS [N m]',
@@ -101,9 +102,10 @@ def measure_table(rows: list[dict], baseline: list[dict] | None = None) -> list[
             line.append(f'{default.get(r["case"].split(",")[0], math.nan):.4g}')
         line += [
             f'{r["ise"]:.4g}',
-            f'{r["ise_measured"]:.4g}',
             f'{r["floor"]:.4g}',
             f'{r["ise"] / r["floor"]:.3g}',
+            f'{r["ise_measured"]:.4g}',
+            _maybe(r['measured_floor']),
             ' / '.join(f'{x:.2f}' for x in r['hold_error_counts']),
             ' / '.join(f'{x:.3g}' for x in r['torque_rate']),
             ' / '.join(f'{x:.3g}' for x in r['hold_torque_rate']),
@@ -112,6 +114,10 @@ def measure_table(rows: list[dict], baseline: list[dict] | None = None) -> list[
         ]
         out.append(line)
     return out
+
+
+def _maybe(value: float | None) -> str:
+    return '—' if value is None else f'{value:.4g}'
 
 
 def objective_noise(

@@ -33,6 +33,7 @@ Definitions (the paper's where it has one):
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+import hashlib
 
 import numpy as np
 from scara_model import forward_kinematics, Payload, ScaraModel
@@ -197,10 +198,10 @@ def floor_readings(
     a, c, b = j11 * j11 + j21 * j21, j12 * j12 + j22 * j22, j11 * j12 + j21 * j22
     sigma_min = np.sqrt(np.maximum((a + c) / 2 - np.hypot((a - c) / 2, b), 0.0))
     with np.errstate(divide='ignore', invalid='ignore'):
-        reach = np.sqrt(e0) / sigma_min  # rad on each joint; inf at the singularity
+        # rad on each joint; inf at the singularity, 0 where the per-joint nearest is exact
+        reach = np.where(e0 > 0.0, np.sqrt(e0) / sigma_min, 0.0)
     need = np.max(reach[:, None] / q, axis=0) if len(th) else np.zeros(2)
-    span = np.minimum(np.ceil(np.nan_to_num(need, posinf=MAX_FLOOR_SPAN)) + 1, MAX_FLOOR_SPAN)
-    span = span.astype(int)
+    span = np.minimum(np.ceil(np.minimum(need, MAX_FLOOR_SPAN)) + 1, MAX_FLOOR_SPAN).astype(int)
     best, best_e = r0, e0
     for k1 in range(-span[0], span[0] + 1):
         for k2 in range(-span[1], span[1] + 1):
@@ -235,11 +236,24 @@ def exact_floor(
     distance from theta_d to the nearest reading; ``d`` of a path that crosses many counts is
     close to uniform on [-q/2, q/2], mean square ``q^2 / 12``.
     """
-    r = floor_readings(model, theta_ref, offset=offset, xy_ref=xy_ref)
+    th = np.ascontiguousarray(theta_ref, dtype=float)
     if xy_ref is None:
-        th = np.asarray(theta_ref, float)
         xy_ref = np.column_stack(forward_kinematics(model, th[:, 0], th[:, 1]))
-    return ise_mm2s(cartesian_error(model, xy_ref, r), sample_time)
+    xy = np.ascontiguousarray(xy_ref, dtype=float)
+    # The same path is scored again and again (a tuner's every trial): remembered by its bytes.
+    arm = (model.a1, model.a2, *counts_of(model).tolist(), float(offset), float(sample_time))
+    digest = hashlib.blake2b(
+        repr((arm, th.shape)).encode() + th.tobytes() + xy.tobytes(), digest_size=16
+    ).digest()
+    if digest not in _FLOORS:
+        r = floor_readings(model, th, offset=offset, xy_ref=xy)
+        if len(_FLOORS) >= 256:
+            _FLOORS.pop(next(iter(_FLOORS)))
+        _FLOORS[digest] = ise_mm2s(cartesian_error(model, xy, r), sample_time)
+    return _FLOORS[digest]
+
+
+_FLOORS: dict[bytes, float] = {}  # exact floors of the paths seen, oldest first
 
 
 def hold_start(theta_ref: np.ndarray) -> int:

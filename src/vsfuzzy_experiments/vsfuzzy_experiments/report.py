@@ -344,6 +344,15 @@ def lap_table(metrics: Sequence[Metrics]) -> list[list[str]]:
     return rows if len(rows) > 1 else []
 
 
+# Units of the estimated parameters (vsfuzzy_msgs/ModelEstimates), by name without the joint.
+ESTIMATE_UNITS = {
+    'payload_mass': 'kg',
+    'payload_inertia': 'kg·m²',
+    'coulomb': 'N·m',
+    'viscous': 'N·m·s/rad',
+}
+
+
 def plot_estimates(runs: Sequence[Run], path: Path, title: str = '') -> Path | None:
     """
     Draw each estimated parameter over time, one axis each, beside its truth where known.
@@ -351,8 +360,7 @@ def plot_estimates(runs: Sequence[Run], path: Path, title: str = '') -> Path | N
     Truth (the run's ``truth``: the scenario's payload, the plant's friction) dashed, the model's
     nominal value dotted, lap starts as vertical lines.  None when no run has estimates.
     """
-    runs = [r for r in runs if r.estimates]
-    if not runs:
+    if not any(r.estimates for r in runs):
         return None
     names = []
     for r in runs:
@@ -361,7 +369,9 @@ def plot_estimates(runs: Sequence[Run], path: Path, title: str = '') -> Path | N
         len(names), 1, figsize=(10, 2.2 * len(names) + 1), sharex=True, layout='constrained'
     )
     for ax, name in zip(np.atleast_1d(axes), names):
-        for i, run in enumerate(runs):
+        for i, run in enumerate(runs):  # a run's colour is its place in the list, as elsewhere
+            if not run.estimates:
+                continue
             colour = _colour(run, i)
             if name in run.estimates:
                 t, v = run.estimates_t, run.estimates[name]
@@ -374,7 +384,8 @@ def plot_estimates(runs: Sequence[Run], path: Path, title: str = '') -> Path | N
                 ax.axhline(nominal, color='0.5', ls=':', lw=0.9, label='the model (nominal)')
             for k in (run.laps if run.laps is not None else [])[1:]:
                 ax.axvline(run.t[k], color=colour, lw=0.5, alpha=0.5)
-        ax.set_ylabel(name, fontsize=9)
+        unit = ESTIMATE_UNITS.get(name) or ESTIMATE_UNITS.get(name.rsplit('_', 1)[0], 'SI')
+        ax.set_ylabel(f'{name} [{unit}]', fontsize=9)
         ax.grid(alpha=0.3)
     np.atleast_1d(axes)[-1].set_xlabel('time [s]')
     fig.suptitle(title or 'Model estimates (vertical lines: lap starts)')

@@ -122,7 +122,21 @@ class Completeness:
 
 @dataclass
 class Run:
-    """Aligned arrays of one run; optional parts are None when the source lacked them."""
+    """
+    Aligned arrays of one run; optional parts are None when the source lacked them.
+
+    Filled the same by the bag loader and by an in-process runner:
+
+    * ``theta_ctrl`` (N, 2) rad: the position the controller used (controller_state's
+      ``measured_position``; in-process theta_d - e), which the measured ISE is computed from;
+    * ``laps`` (L,) int: the first sample of each lap of a repeated path, ``laps[0] == 0``
+      (:func:`describe_from_scenario`: from the planner's own trajectory);
+    * ``estimates``: parameter name (as vsfuzzy_msgs/ModelEstimates names it: payload_mass,
+      payload_inertia, coulomb_1, ...) -> (M,) values in SI units, at ``estimates_t`` (M,) s on
+      this run's time base (t[0] = 0), one entry per published estimate (NaN where a message
+      lacked the name); ``estimates_nominal``: name -> the model's value; ``truth``: name -> the
+      plant's true value where the run knows it (a simulated plant, :func:`plant_truth`).
+    """
 
     name: str
     t: np.ndarray  # (N,) s, sample times

@@ -159,9 +159,13 @@ def test_the_tracking_bench_runs_known_options_and_names_the_unknown(capsys):
 
     hexagon = [c for c in CASES if c[0][0] == 'hexagon 400']
     cases = [hexagon[0], hexagon[1]]  # nominal, payload not in the model
-    options = (('feedforward.coulomb_band', (0.05, 0.1)), ('observer', ('none', 'model')))
+    options = (
+        ('feedforward.coulomb_band=0.05', {'feedforward.coulomb_band': 0.05}),
+        ('feedforward.coulomb_band=0.1', {'feedforward.coulomb_band': 0.1}),
+        ('band + observer', {'feedforward.coulomb_band': 0.1, 'observer': 'model'}),
+    )
     rows, skipped = tracking_rows(MODEL, cases=cases, laws=('pid',), options=options, laps=2)
-    assert skipped == ['observer']
+    assert skipped == ['band + observer (no parameter observer)']
     assert [r.option for r in rows[:3]] == [
         'as shipped',
         'feedforward.coulomb_band=0.05',
@@ -175,7 +179,7 @@ def test_the_tracking_bench_runs_known_options_and_names_the_unknown(capsys):
     assert payload.ise_true > 10 * nominal.ise_true  # the payload the model is not told of
     print_rows(rows, skipped)
     out = capsys.readouterr().out
-    assert 'skipped option observer: the controller has no such parameter' in out
+    assert 'skipped option band + observer (no parameter observer): the controller does not' in out
     assert 'last lap' in out
 
 

@@ -9,9 +9,10 @@ the true ISE (from the true position) and the measured ISE (from the position th
 used) beside the exact floor of the reading, and their ratio; with the model wrong the path runs
 ``laps`` times and the last lap is given on its own (what online identification is for).
 
-Each controller option (:data:`OPTIONS`: a parameter and the values to compare) runs as an
-override over the tuned file, one option at a time; an option the controller does not know is
-skipped and said so.  The rows are data (:func:`tracking_rows`), printed by :func:`print_rows`.
+Each controller option (:data:`OPTIONS`: a name and the parameter overrides it sets, one
+parameter's values one at a time and their combinations) runs over the tuned file; an option
+naming a parameter the controller does not know is skipped and said so.  The rows are data
+(:func:`tracking_rows`), printed by :func:`print_rows`.
 """
 
 from __future__ import annotations
@@ -52,13 +53,26 @@ PLANTS = (
 )
 CASES = [(p, q) for p in PATHS for q in PLANTS]
 LAWS = ('fuzzy_pd', 'vsfuzzy', 'vsfuzzy_soft', 'pid')
-# The controller options compared on and off: (parameter, values).  Parameters of later streams
-# are listed before they exist: the bench skips them, saying so, until the controller has them.
-OPTIONS: tuple[tuple[str, tuple[Any, ...]], ...] = (
+# The controller options compared on and off: (name, parameter overrides).  Parameters of later
+# streams are listed before they exist: the bench skips them, saying so, until the controller has
+# them.  Add a row to compare another option or combination.
+SINGLE = (
     ('resolver.unbiased', (False, True)),
     ('feedforward.interval', ('mean', 'mid_sample')),
     ('observer', ('none', 'model')),
     ('identification', ('none', 'payload', 'payload_friction')),
+)
+OPTIONS: tuple[tuple[str, dict[str, Any]], ...] = tuple(
+    (f'{p}={v}', {p: v}) for p, values in SINGLE for v in values
+) + (
+    (
+        'unbiased + mean interval + identification',
+        {
+            'resolver.unbiased': True,
+            'feedforward.interval': 'mean',
+            'identification': 'payload_friction',
+        },
+    ),
 )
 
 
@@ -87,13 +101,19 @@ class TrackingRow:
         return self.ise_true / self.floor if self.floor else math.nan
 
 
-def known_options(options=OPTIONS) -> tuple[list[tuple[str, tuple]], list[str]]:
-    """Return (the options the controller knows, the parameters it does not)."""
+def known_options(options=OPTIONS) -> tuple[list[tuple[str, dict]], list[str]]:
+    """Return (the options the controller knows, a line for each it does not: why)."""
     from vsfuzzy_controller.settings import SPECS
 
     names = {spec.name for spec in SPECS}
-    known = [(p, values) for p, values in options if p in names]
-    return known, [p for p, _ in options if p not in names]
+    known, skipped = [], []
+    for label, override in options:
+        unknown = [p for p in override if p not in names]
+        if unknown:
+            skipped.append(f'{label} (no parameter {", ".join(unknown)})')
+        else:
+            known.append((label, dict(override)))
+    return known, skipped
 
 
 def _scenario(path, plant, law: str, laps: int) -> Scenario:
@@ -140,10 +160,9 @@ def tracking_rows(
     laps: int = 2,
     progress: Callable[[str], None] | None = None,
 ) -> tuple[list[TrackingRow], list[str]]:
-    """Return every run's row and the option parameters skipped (the controller lacks them)."""
+    """Return every run's row and the options skipped (the controller lacks a parameter)."""
     known, skipped = known_options(options)
-    variants = [('as shipped', {})]
-    variants += [(f'{p}={v}', {p: v}) for p, values in known for v in values]
+    variants = [('as shipped', {})] + known
     rows = []
     for path, plant in cases:
         n = laps if plant[2] else 1
@@ -172,11 +191,8 @@ def _failed(path, plant, law, option, laps, error) -> TrackingRow:
 
 def print_rows(rows: list[TrackingRow], skipped: list[str], out=print) -> None:
     """Print the rows grouped by case, each law's options beneath it."""
-    for p in skipped:
-        out(
-            f'  skipped option {p}: the controller has no such parameter (on this branch); its '
-            'rows appear once it has'
-        )
+    for line in skipped:
+        out(f'  skipped option {line}: the controller does not know it (rows once it does)')
     case = None
     for r in rows:
         if (r.path, r.plant) != case:
@@ -184,16 +200,16 @@ def print_rows(rows: list[TrackingRow], skipped: list[str], out=print) -> None:
             kind = 'training' if r.training else 'held out'
             out(f'\n  {r.path} ({kind}), {r.plant}' + (f', {r.laps} laps' if r.laps > 1 else ''))
             out(
-                f'    {"law":13s} {"option":32s} {"true ISE":>9s} {"floor":>8s} {"x floor":>7s} '
+                f'    {"law":13s} {"option":44s} {"true ISE":>9s} {"floor":>8s} {"x floor":>7s} '
                 f'{"measured":>9s} {"its floor":>9s}'
                 + ('   last lap: true ISE, x its floor' if r.laps > 1 else '')
             )
         if r.error:
-            out(f'    {r.law:13s} {r.option:32s} not run: {r.error}')
+            out(f'    {r.law:13s} {r.option:44s} not run: {r.error}')
             continue
         bound = f'{r.measured_floor:9.5f}' if r.measured_floor is not None else f'{"none":>9s}'
         line = (
-            f'    {r.law:13s} {r.option:32s} {r.ise_true:9.5f} {r.floor:8.5f} {r.ratio:7.2f} '
+            f'    {r.law:13s} {r.option:44s} {r.ise_true:9.5f} {r.floor:8.5f} {r.ratio:7.2f} '
             f'{r.ise_measured:9.5f} {bound}'
         )
         if r.last_lap:

@@ -137,6 +137,17 @@ def test_a_hardware_description_has_no_truth_and_a_bag_without_one_no_laps(two_l
     loaded = load_bag(tmp_path / 'bare')
     assert loaded.laps is None and loaded.truth == {}
     assert len(compute_metrics(loaded, MODEL).laps) == 1  # the whole run, one lap
+    # A description this version cannot plan: no laps, and the reason kept (analyse prints it).
+    bag = BagWriter(tmp_path / 'unplannable')
+    for k in range(50):
+        for topic, msgtype, msg in _messages(run, k):
+            bag.add_topic(topic, msgtype)
+            bag.write(topic, T0 + k * 5_000_000, _cdr(msg, msgtype))
+    bag.set_custom_data(RUN_DESCRIPTION_KEY, json.dumps({'planner': {'repeat': 2, 'sides': 2}}))
+    bag.close()
+    loaded = load_bag(tmp_path / 'unplannable')
+    assert loaded.laps is None
+    assert 'sides' in loaded.completeness.run_description_error
 
 
 def test_the_report_plots_the_estimates_and_tables_the_laps(two_laps, tmp_path):

@@ -77,6 +77,9 @@ def analyse(bags: list[Path], out_dir: Path, title: str) -> int:
         )
         for p in problems:
             print(f'  - {p}')
+        note = run.completeness.run_description_error if run.completeness else ''
+        if note:
+            print(f'  note: the scenario the bag describes cannot be planned ({note}): no laps')
         text = f'source: {run.source}' + ''.join(f'\n\n**Problem:** {p}' for p in problems)
         sections.append((f'Completeness and timing: {run.name}', text, rows, []))
     paths = write_report(out_dir, title, sections, metrics)

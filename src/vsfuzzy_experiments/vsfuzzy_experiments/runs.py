@@ -75,8 +75,10 @@ class Completeness:
     type_disagreements: list[str] = field(default_factory=list)
     # topic: (first, last) wall-clock reception [ns] per the recorder (bags it wrote)
     reception_spans: dict[str, tuple[int, int]] = field(default_factory=dict)
-    # the scenario as run (RUN_DESCRIPTION_KEY), {} when the bag does not say
+    # the scenario as run (RUN_DESCRIPTION_KEY), {} when the bag does not say; why it could not
+    # be used (planned again), '' when it could
     run_description: dict = field(default_factory=dict)
+    run_description_error: str = ''
 
     def problems(self) -> list[str]:
         """Why the bag is not a complete, loss-free record of its run (empty when it is)."""
@@ -429,8 +431,9 @@ def load_bag(path: str | Path, *, name: str | None = None, sample_time: float = 
 
         try:
             describe_from_scenario(run, completeness.run_description, load_model())
-        except (ValueError, KeyError, TypeError):  # a description this version cannot plan
+        except (ValueError, KeyError, TypeError) as exc:  # a description this version cannot plan
             run.laps = None
+            completeness.run_description_error = f'{type(exc).__name__}: {exc}'
     if status is not None:
         completeness.planner_state = int(status.state)
         completeness.planner_sample = int(status.sample)

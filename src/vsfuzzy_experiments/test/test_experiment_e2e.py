@@ -126,3 +126,19 @@ def test_identification_over_dds_equals_in_process_and_is_recorded(model, tmp_pa
     values = np.array([recorded[k][1] for k in sorted(recorded)])
     assert np.array_equal(values, np.column_stack([local.estimates[n] for n in names]))
     assert abs(values[-1, 0] / 3.76 - 1.0) < 0.02
+
+
+def test_a_repeated_path_over_dds_gives_each_lap_as_in_process(model, tmp_path):
+    """The bag carries the scenario as run; the laps are the planner's, found in the bag."""
+    s = Scenario.load('hexagon_400').with_overrides(payload='paper', name='hexagon_two_laps')
+    s.planner['repeat'] = 2
+    dds = run_over_dds(s, model, tmp_path / s.name, domain_id=next(fresh_domain_ids()))
+    local = run_in_process(s, model)
+    assert list(dds.laps) == list(local.laps) and len(dds.laps) == 2
+    assert dds.truth == local.truth and dds.truth['payload_mass'] == 3.76
+    # The controller's own view: its measured_position over DDS, theta_d - e in-process.
+    assert np.allclose(dds.theta_ctrl, local.theta_ctrl, rtol=0.0, atol=1e-12)
+    a, b = compute_metrics(dds, model), compute_metrics(local, model)
+    assert [lap.ise_true_mm2s for lap in a.laps] == [lap.ise_true_mm2s for lap in b.laps]
+    assert [lap.ise_measured_mm2s for lap in a.laps] == [lap.ise_measured_mm2s for lap in b.laps]
+    assert a.floor_mm2s == b.floor_mm2s and a.floor_grid == 0.0

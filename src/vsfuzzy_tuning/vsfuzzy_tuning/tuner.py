@@ -4,17 +4,17 @@ One fair tuner for every control law: the same objective, budget, trials and see
     ros2 run vsfuzzy_tuning tune --law vsfuzzy --trials 300 --jobs 2     (or scripts/tune)
 
 What is tuned: see vsfuzzy_tuning.space (the variable-structure laws' boxes hold "never switch",
-the fuzzy PD they contain).  What is scored and budgeted: see vsfuzzy_tuning.objective: the ISE
-over the resolver floor on the training scenarios, worst of three friction plants, plus the hold
-error beyond one count; the torque-rate RMS of what the law adds to the path's own torque, over
-the run and over the hold, within a budget.  ``--feedforward model`` tunes the law with the
-model's inverse dynamics added (the payload of each scenario in the model).  ``--pareto`` tunes
-the objective against the torque-rate RMS (two objectives, Optuna's multi-objective TPE) and
-keeps the front instead of one best.  A new study's first trial is its law's defaults (the
-paper's Table 1 scales; the PID's shipped gains, themselves an earlier tuning);
-``--warm-start LAW|FILE`` enqueues another law's best (its study in the same storage) or a params
-file next: a variable-structure law started from the tuned fuzzy PD tries that fuzzy PD
-(switching ``never``), so its best is never worse on the training objective.
+the fuzzy PD they contain).  What is scored and budgeted: see vsfuzzy_tuning.objective: the true
+ISE over the exact floor of the reading on the training scenarios, worst of three friction plants,
+plus the hold error beyond one count; the torque-rate RMS of what the law adds to the path's own
+torque, over the run and over the hold, within a budget.  ``--feedforward model`` tunes the law
+with the model's inverse dynamics added (the payload of each scenario in the model). ``--pareto``
+tunes the objective against the torque-rate RMS (two objectives, Optuna's multi-objective TPE) and
+keeps the front instead of one best.  A new study's first trial is its law's defaults (the paper's
+Table 1 scales; the PID's shipped gains, themselves an earlier tuning); ``--warm-start LAW|FILE``
+enqueues another law's best (its study in the same storage) or a params file next: a
+variable-structure law started from the tuned fuzzy PD tries that fuzzy PD (switching ``never``),
+so its best is never worse on the training objective.
 
 With ``--tune-surface`` (fuzzy laws), as MATLAB's ``tunefis``, also the surface: the output
 singletons NS / PS (odd-symmetric and monotone by construction: at -+c with 0 < c < 1) and the
@@ -104,7 +104,7 @@ def _sampler(settings: TuneSettings, worker: int):
 IDENTITY_KEY = 'vsfuzzy.settings'
 
 
-OBJECTIVE = 'ise/floor + steady counts beyond 1; budget on tau - tau_path, run and hold'
+OBJECTIVE = 'ise/exact floor + steady counts beyond 1; budget on tau - tau_path, run and hold'
 
 
 def space_of(settings: TuneSettings) -> list[Dimension]:
@@ -528,7 +528,7 @@ def params_file_text(settings: TuneSettings, trial, command: str, dims: list[Dim
     header = (
         f'# Tuned {settings.law} controller: {command}\n'
         f'# seed {settings.seed}, {settings.trials} trials, sampler {settings.sampler}, trial '
-        f'{trial.number}, objective {trial.values[0]:.6g} (sum of ISE / resolver floor + hold '
+        f'{trial.number}, objective {trial.values[0]:.6g} (sum of ISE / exact floor + hold '
         'counts beyond 1)\n'
         f'# budget: torque-rate RMS of tau - tau_path <= {list(settings.torque_rate_budget)} N m '
         f'(run and hold), <= {settings.switch_budget:g} PD <-> PID per s of hold, saturation <= '
@@ -654,7 +654,7 @@ def main(args=None) -> int:
         type=number(0.0, 100.0),
         default=1.0,
         help='weight of the mean hold error in resolver counts beyond one count, against the '
-        'ISE in resolver floors (default 1)',
+        'ISE in exact floors (default 1)',
     )
     parser.add_argument(
         '--feedforward',

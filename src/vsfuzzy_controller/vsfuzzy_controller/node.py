@@ -439,7 +439,10 @@ class ControllerNode(Node):
         self.answered += 1
         if not self.lockstep:
             self.latency.record((self.get_clock().now().nanoseconds - stamp_ns) * 1e-9)
-        self.pub_state.publish(self._state_message(stamp_msg, pos, vel, ref, tau, compute))
+        # The controller's view: the position and velocity the law used (the reading stage's).
+        self.pub_state.publish(
+            self._state_message(stamp_msg, est_pos, est_vel, ref, tau, compute)
+        )
         if self.identification is not None:
             self.pub_estimates.publish(self._estimates_message(stamp_msg))
 

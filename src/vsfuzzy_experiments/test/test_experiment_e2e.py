@@ -141,4 +141,4 @@ def test_a_repeated_path_over_dds_gives_each_lap_as_in_process(model, tmp_path):
     a, b = compute_metrics(dds, model), compute_metrics(local, model)
     assert [lap.ise_true_mm2s for lap in a.laps] == [lap.ise_true_mm2s for lap in b.laps]
     assert [lap.ise_measured_mm2s for lap in a.laps] == [lap.ise_measured_mm2s for lap in b.laps]
-    assert a.floor_mm2s == b.floor_mm2s and a.floor_grid == 0.0
+    assert a.floor_mm2s == b.floor_mm2s and a.floor_grid == 0.5  # the middle of the count

@@ -10,8 +10,9 @@ float64 steady_state_membership   # mu of "steady state" in [0, 1]: 0 or 1 with 
 
 float64 reference_position   # theta_d [rad]
 float64 reference_velocity   # theta_dot_d [rad/s]
-float64 measured_position    # theta [rad]
-float64 measured_velocity    # theta_dot [rad/s]
+float64 measured_position    # theta [rad], as the law used it (the reading's middle when
+                             # resolver.unbiased, the observer's estimate with observer.mode: model)
+float64 measured_velocity    # theta_dot [rad/s], as the law used it
 
 float64 error                # e = theta_d - theta [rad]
 float64 error_rate           # e_dot = (e(k) - e(k-1)) / T [rad/s]

@@ -40,7 +40,9 @@ def test_the_objective_is_the_ise_in_exact_floors_plus_counts_beyond_one():
     # count on each joint through J, was 0.00571: q^2 / 4 where a rounding has q^2 / 12, and
     # joint by joint where a neighbouring count can be nearer).
     assert d['floor'] == pytest.approx(0.00180, rel=0.01)
-    assert d['measured_floor'] == d['floor']  # the controller reads whole counts
+    # The controller reads the middle of the count (resolver.unbiased, the default): its measured
+    # ISE is bounded by the floor of that grid, not of whole counts.
+    assert d['measured_floor'] == pytest.approx(0.00141, rel=0.01)
     assert d['ise_measured'] >= d['measured_floor']
     expected = sum(max(0.0, c - 1.0) for c in d['hold_error_counts'])
     assert d['steady_counts'] == pytest.approx(expected)

@@ -224,3 +224,22 @@ def test_compare_ranks_the_configurations_of_a_folder(tmp_path, capsys):
     assert 'fuzzy_pd' in out and 'pid + feedforward' in out
     assert (tmp_path / 'r' / 'report.html').exists()
     assert main(['--configs', str(tmp_path / 'nothing')]) == 2
+
+
+def test_an_identifying_study_runs_every_case_with_the_payload_unknown_to_the_model():
+    known = Evaluator(Settings(training=(('joint_move', 'paper'),), feedforward='model'))
+    case = known.cases[0]
+    assert known.scenario_of(case, {}).controller['feedforward.payload'] == 'paper'
+    assert 'identification.mode' not in known.scenario_of(case, {}).controller
+    ident = Evaluator(
+        Settings(
+            training=(('joint_move', 'paper'),),
+            feedforward='model',
+            identification='payload_friction',
+        )
+    )
+    s = ident.scenario_of(ident.cases[0], {'controller': 'pid'}, (1.3, 0.7))
+    assert s.controller['feedforward.payload'] == 'none'  # the arm carries 3.76 kg
+    assert s.controller['identification.mode'] == 'payload_friction'
+    assert s.sim['payload_mass'] == 3.76
+    assert (s.sim['friction_scale.coulomb'], s.sim['friction_scale.viscous']) == (1.3, 0.7)

@@ -21,7 +21,10 @@ limit on at most 1 % of the samples.  With ``pareto`` the torque-rate RMS (the
 worst joint, over the budget) is a second objective instead of a limit.
 
 With ``feedforward: model`` each run's law gets the model's feedforward with the payload of the
-scenario in the model; the report adds the payload cases with the payload not in the model.
+scenario in the model; the report adds the payload cases with the payload not in the model.  With
+``identification`` (``payload`` or ``payload_friction``) too, the law identifies the model online
+and every run starts with the payload unknown to the model: the training set then holds the
+payload unknown and (robust) the friction x0.7 and x1.3.
 """
 
 from __future__ import annotations
@@ -91,6 +94,9 @@ class Settings:
     tune_surface: bool = False
     feedforward: str = 'none'
     pareto: bool = False
+    # With feedforward: the law identifies the model online (identification.mode) and every
+    # training run starts with the payload unknown to the model (feedforward.payload 'none').
+    identification: str = 'none'
 
 
 def scenario_for(name: str, payload: str | None) -> Scenario:
@@ -176,15 +182,14 @@ class Evaluator:
             return self.surface
         return make_surface(reshape_knowledge(self.knowledge, **shape), 'paper')
 
-    def run(
+    def scenario_of(
         self,
         case: Case,
         controller: dict,
         plant: tuple[float, float] = PLANTS[0],
-        surface=None,
         feedforward: str | None = None,
-    ) -> LawMeasures:
-        """Return the measures of one case on one plant (``feedforward``: default the study's)."""
+    ) -> Scenario:
+        """Return the scenario one run of a case is (``feedforward``: default the study's)."""
         ff = self.settings.feedforward if feedforward is None else feedforward
         scenario = case.scenario
         extra = (
@@ -192,7 +197,10 @@ class Evaluator:
             if ff == 'model'
             else {}
         )
-        s = Scenario(
+        if ff == 'model' and self.settings.identification != 'none':
+            extra['identification.mode'] = self.settings.identification
+            extra['feedforward.payload'] = 'none'  # the payload unknown: the law identifies it
+        return Scenario(
             scenario.name,
             planner=scenario.planner,
             sim={
@@ -202,6 +210,17 @@ class Evaluator:
             },
             controller={**scenario.controller, **controller, **extra},
         )
+
+    def run(
+        self,
+        case: Case,
+        controller: dict,
+        plant: tuple[float, float] = PLANTS[0],
+        surface=None,
+        feedforward: str | None = None,
+    ) -> LawMeasures:
+        """Return the measures of one case on one plant (``feedforward``: default the study's)."""
+        s = self.scenario_of(case, controller, plant, feedforward)
         if surface is None:
             surface = self.surface_for(controller)
         run = run_in_process(s, self.model, surface=surface)

@@ -132,6 +132,7 @@ def study_identity(settings: TuneSettings) -> dict:
         'law': settings.law,
         'objective': OBJECTIVE,
         'feedforward': settings.feedforward,
+        'identification': settings.identification,
         'pareto': settings.pareto,
         'torque_rate_budget': list(settings.torque_rate_budget),
         'saturation_budget': settings.saturation_budget,
@@ -535,7 +536,14 @@ def params_file_text(settings: TuneSettings, trial, command: str, dims: list[Dim
         f'{settings.saturation_budget:.0%} of samples; robust over '
         f'friction x{[p[0] for p in PLANTS]}\n'
     )
-    if settings.feedforward == 'model':
+    if settings.feedforward == 'model' and settings.identification != 'none':
+        values['feedforward.mode'] = 'model'
+        values['identification.mode'] = settings.identification
+        header += (
+            "# with the model's feedforward and online identification "
+            f'({settings.identification}): tuned with the payload unknown to the model\n'
+        )
+    elif settings.feedforward == 'model':
         values['feedforward.mode'] = 'model'
         header += (
             "# with the model's feedforward: set feedforward.payload to the payload in the arm "
@@ -664,6 +672,13 @@ def main(args=None) -> int:
         'in the model)',
     )
     parser.add_argument(
+        '--identification',
+        choices=('none', 'payload', 'payload_friction'),
+        default='none',
+        help='with --feedforward model: the law identifies the payload (and the friction) online, '
+        'every training run with the payload unknown to the model (default none)',
+    )
+    parser.add_argument(
         '--pareto',
         action='store_true',
         help='tune the objective against the torque-rate RMS (two objectives; the front is kept '
@@ -710,7 +725,10 @@ def main(args=None) -> int:
         tune_surface=o.tune_surface,
         feedforward=o.feedforward,
         pareto=o.pareto,
+        identification=o.identification,
     )
+    if o.identification != 'none' and o.feedforward != 'model':
+        parser.error('--identification needs --feedforward model (it identifies what it feeds)')
     if o.pareto and o.sampler == 'cmaes':
         parser.error('--pareto needs --sampler tpe (CMA-ES tunes one objective)')
     if o.tune_surface and o.law == 'pid':

@@ -47,6 +47,7 @@ __all__ = [
     'Case',
     'Score',
     'scenario_for',
+    'identification_values',
     'Evaluator',
 ]
 
@@ -97,6 +98,25 @@ class Settings:
     # With feedforward: the law identifies the model online (identification.mode) and every
     # training run starts with the payload unknown to the model (feedforward.payload 'none').
     identification: str = 'none'
+
+
+def identification_values(settings: Settings, controller: dict) -> dict:
+    """
+    Return the identification parameters a study's law runs with.
+
+    The mode, and the speed above which a joint's equation is used at least twice the Coulomb
+    band the law was given (the controller refuses less: inside the band the smoothed Coulomb
+    friction is not at its level), with the controller's default as the least.
+    """
+    from vsfuzzy_controller.settings import default_parameters
+
+    defaults = default_parameters()
+    band = float(controller.get('feedforward.coulomb_band', defaults['feedforward.coulomb_band']))
+    least = float(defaults['identification.min_speed'])
+    return {
+        'identification.mode': settings.identification,
+        'identification.min_speed': max(least, round(2.0 * band * 1.01, 6)),
+    }
 
 
 def scenario_for(name: str, payload: str | None) -> Scenario:
@@ -198,7 +218,7 @@ class Evaluator:
             else {}
         )
         if ff == 'model' and self.settings.identification != 'none':
-            extra['identification.mode'] = self.settings.identification
+            extra.update(identification_values(self.settings, controller))
             extra['feedforward.payload'] = 'none'  # the payload unknown: the law identifies it
         return Scenario(
             scenario.name,

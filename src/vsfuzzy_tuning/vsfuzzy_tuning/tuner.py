@@ -53,7 +53,14 @@ import time
 
 from scara_model import load_model
 
-from .objective import CONSTRAINT_NAMES, Evaluator, FEEDFORWARD, PLANTS, Settings
+from .objective import (
+    CONSTRAINT_NAMES,
+    Evaluator,
+    FEEDFORWARD,
+    identification_values,
+    PLANTS,
+    Settings,
+)
 from .space import base_controller, controller_values, Dimension, LAWS, point_of, search_space
 from .storage import (
     check_storage,
@@ -185,8 +192,14 @@ def make_study(settings: TuneSettings, storage: str, name: str, worker: int = 0)
 
 def _objective(settings: TuneSettings, evaluator: Evaluator, dims: list[Dimension]):
     def objective(trial):
+        from vsfuzzy_params import ParameterError
+
         x = {d.name: d.suggest(trial) for d in dims}
-        score = evaluator.score(controller_values(settings.law, dims, x))
+        try:
+            score = evaluator.score(controller_values(settings.law, dims, x))
+        except ParameterError as exc:  # a point the controller refuses: a failed trial, said why
+            trial.set_user_attr('refused', str(exc))
+            return None
         constraints = score.constraints
         if settings.pareto:  # the torque rate is an objective: only saturation limits
             constraints = [
@@ -538,7 +551,7 @@ def params_file_text(settings: TuneSettings, trial, command: str, dims: list[Dim
     )
     if settings.feedforward == 'model' and settings.identification != 'none':
         values['feedforward.mode'] = 'model'
-        values['identification.mode'] = settings.identification
+        values.update(identification_values(settings, values))
         header += (
             "# with the model's feedforward and online identification "
             f'({settings.identification}): tuned with the payload unknown to the model\n'

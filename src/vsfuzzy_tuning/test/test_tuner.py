@@ -361,3 +361,19 @@ def test_reclaim_fails_the_trials_of_gone_processes_only(tmp_path):
         states = {t.number: t.state.name for t in study.trials}
         assert states[mine.number] == 'RUNNING' and states[remote.number] == 'FAIL', states
         assert states[anonymous.number] == 'FAIL'  # started > 2 s ago, nobody said it runs it
+
+
+def test_a_point_the_controller_refuses_is_a_failed_trial_with_its_reason():
+    """A refused configuration fails its trial (said why), it never ends the worker."""
+    import optuna
+    from vsfuzzy_tuning.objective import Evaluator
+    from vsfuzzy_tuning.space import Dimension
+    from vsfuzzy_tuning.tuner import _objective
+
+    s = settings(trials=1, jobs=1)
+    evaluator = Evaluator(s, MODEL)
+    # pid.kp must be > 0: a dimension reaching below it is refused by the controller's specs.
+    dims = [Dimension('pid.kp', -1, -5.0, -1.0, log=False)]
+    trial = optuna.trial.FixedTrial({'pid.kp': -2.0})
+    assert _objective(s, evaluator, dims)(trial) is None
+    assert 'pid.kp' in trial.user_attrs['refused']

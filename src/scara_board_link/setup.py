@@ -15,8 +15,8 @@ setup(
     extras_require={'test': ['pytest']},
     maintainer='vsfuzzy developers',
     maintainer_email='dev@vsfuzzy.invalid',
-    description="The bus to the project's I/O board: protocol v3 (pure), its transports, the link thread, "
-    "the key, counter conversions, and the bridge's backend 'link'.",
+    description="The bus to the project's I/O board: protocol v3 (pure), its transports, the link "
+    "thread, the key, counter conversions, and the bridge's backend 'link'.",
     license='Apache-2.0',
     entry_points={
         # The bridge's backends (scara_hardware.backends finds them by this group).

@@ -7,7 +7,17 @@
   <maintainer email="dev@vsfuzzy.invalid">vsfuzzy developers</maintainer>
   <license>Apache-2.0</license>
 
-  <!-- DEPS -->
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>python3-canopen-pip</exec_depend>
+  <exec_depend>scara_hardware</exec_depend>
+  <exec_depend>vsfuzzy_params</exec_depend>
+  <exec_depend>vsfuzzy_ros</exec_depend>
+
+  <test_depend>ament_flake8</test_depend>
+  <test_depend>ament_pep257</test_depend>
+  <test_depend>python3-pytest</test_depend>
+  <test_depend>scara_model</test_depend>
+  <test_depend>std_msgs</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

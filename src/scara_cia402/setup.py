@@ -18,8 +18,8 @@ setup(
     extras_require={'test': ['pytest']},
     maintainer='vsfuzzy developers',
     maintainer_email='dev@vsfuzzy.invalid',
-    description='CiA 402 servo drives over CANopen: the drive profile (pure), the bus description, the '
-    "master and the bridge's backend 'canopen', the drives' EDS.",
+    description='CiA 402 servo drives over CANopen: the drive profile (pure), the bus '
+    "description, the master and the bridge's backend 'canopen', the drives' EDS.",
     license='Apache-2.0',
     entry_points={
         # The bridge's backends (scara_hardware.backends finds them by this group).

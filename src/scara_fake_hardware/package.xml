@@ -7,7 +7,19 @@
   <maintainer email="dev@vsfuzzy.invalid">vsfuzzy developers</maintainer>
   <license>Apache-2.0</license>
 
-  <!-- DEPS -->
+  <exec_depend>python3-can-pip</exec_depend>
+  <exec_depend>python3-canopen-pip</exec_depend>
+  <exec_depend>scara_board_link</exec_depend>
+  <exec_depend>scara_cia402</exec_depend>
+  <exec_depend>scara_model</exec_depend>
+  <exec_depend>scara_sim</exec_depend>
+  <exec_depend>vsfuzzy_params</exec_depend>
+
+  <test_depend>ament_flake8</test_depend>
+  <test_depend>ament_pep257</test_depend>
+  <test_depend>python3-pytest</test_depend>
+  <test_depend>scara_hardware</test_depend>
+  <test_depend>vsfuzzy_ros</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -15,8 +15,8 @@ setup(
     extras_require={'test': ['pytest']},
     maintainer='vsfuzzy developers',
     maintainer_email='dev@vsfuzzy.invalid',
-    description='Fake hardware for the hardware bridge: an emulator of the I/O board and an emulator of '
-    'two CiA 402 drives, each with the simulated arm behind it.',
+    description='Fake hardware for the hardware bridge: an emulator of the I/O board and an '
+    'emulator of two CiA 402 drives, each with the simulated arm behind it.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

@@ -7,7 +7,19 @@
   <maintainer email="dev@vsfuzzy.invalid">vsfuzzy developers</maintainer>
   <license>Apache-2.0</license>
 
-  <!-- DEPS -->
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>scara_model</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>vsfuzzy_params</exec_depend>
+  <exec_depend>vsfuzzy_ros</exec_depend>
+
+  <test_depend>ament_flake8</test_depend>
+  <test_depend>ament_pep257</test_depend>
+  <test_depend>python3-pytest</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

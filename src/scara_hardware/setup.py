@@ -18,8 +18,9 @@ setup(
     extras_require={'test': ['pytest']},
     maintainer='vsfuzzy developers',
     maintainer_email='dev@vsfuzzy.invalid',
-    description='The hardware interface of the SCARA: the hardware bridge node, the drive rules (Drive, '
-    'DriveSafety, the command watchdog) and the backend interface every bus implements.',
+    description='The hardware interface of the SCARA: the hardware bridge node, the drive rules '
+    '(Drive, DriveSafety, the command watchdog) and the backend interface every bus '
+    'implements.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [

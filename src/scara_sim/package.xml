@@ -3,21 +3,16 @@
 <package format="3">
   <name>scara_sim</name>
   <version>0.1.0</version>
-  <description>The simulated SCARA (coupled stick-slip dynamics, resolver quantisation, disturbances) in lock-step or real time, the hardware bridge to the real drives, and an emulator of the I/O board.</description>
+  <description>The simulated SCARA (coupled stick-slip dynamics, resolver quantisation, disturbances) in lock-step or real time.</description>
   <maintainer email="dev@vsfuzzy.invalid">vsfuzzy developers</maintainer>
   <license>Apache-2.0</license>
 
-  <exec_depend>ament_index_python</exec_depend>
-  <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
-  <exec_depend>python3-can-pip</exec_depend>
-  <exec_depend>python3-canopen-pip</exec_depend>
-  <exec_depend>python3-serial</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>scara_hardware</exec_depend>
   <exec_depend>scara_model</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
-  <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>vsfuzzy_msgs</exec_depend>
   <exec_depend>vsfuzzy_params</exec_depend>

@@ -11,7 +11,7 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config', glob('config/*.yaml') + glob('config/*.eds')),
+        ('share/' + package_name + '/config', glob('config/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
@@ -19,14 +19,11 @@ setup(
     maintainer='vsfuzzy developers',
     maintainer_email='dev@vsfuzzy.invalid',
     description='The simulated SCARA (coupled stick-slip dynamics, resolver quantisation, '
-    'disturbances) in lock-step or real time, the hardware bridge to the real '
-    'drives, and an emulator of the I/O board.',
+    'disturbances) in lock-step or real time.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'sim = scara_sim.entry:sim',
-            'hardware_bridge = scara_sim.entry:hardware_bridge',
-            'device_emulator = scara_sim.emulator:main',
         ],
     },
 )

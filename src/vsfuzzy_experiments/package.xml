@@ -24,6 +24,9 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>scara_board_link</exec_depend>
+  <exec_depend>scara_cia402</exec_depend>
+  <exec_depend>scara_hardware</exec_depend>
   <exec_depend>scara_model</exec_depend>
   <exec_depend>scara_sim</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>

@@ -1,1 +1,1 @@
-"""The link to the I/O board: protocol (pure), transports, counter conversions."""
+"""The bus to the I/O board: protocol v3 (pure), transports, the link thread, a bridge backend."""

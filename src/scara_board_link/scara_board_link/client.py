@@ -25,7 +25,8 @@ class LinkClient:
     """
     The link thread and its callbacks.
 
-    ``on_status(status, now)``, ``on_reply(reply)``, ``on_lost(why)`` and ``on_error(text)`` are
+    ``on_status(status, now)``, ``on_reply(reply)``, ``on_lost(why)``, ``on_error(text)`` and
+    ``on_internal(text)`` (an exception in this thread's own code; default: ``on_error``) are
     called on the link thread with :attr:`lock` held; every other caller takes the lock too.
     """
 
@@ -40,6 +41,7 @@ class LinkClient:
         on_reply,
         on_lost,
         on_error,
+        on_internal=None,
         takeover: bool = False,
     ) -> None:
         self._open = open_transport
@@ -52,6 +54,7 @@ class LinkClient:
             on_lost,
             on_error,
         )
+        self._on_internal = on_internal or on_error
         self.transport = None
         self.connected = False
         self.backoff = FIRST_BACKOFF
@@ -152,7 +155,7 @@ class LinkClient:
                 except Exception as exc:  # noqa: BLE001 - a driver thread must not die silently
                     if self._stop.is_set():
                         break
-                    self._on_error(
+                    self._on_internal(
                         f'internal error in the link thread: {type(exc).__name__}: {exc}'
                     )
 

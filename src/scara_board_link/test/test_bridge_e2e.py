@@ -14,9 +14,9 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticStatus
 import pytest
+from scara_hardware.bridge_settings import brake_law, default_parameters
+from scara_hardware.testing import diagnostics, Driver as SharedDriver, free_udp_port, TEST_BRIDGE
 from scara_model import load_model
-from scara_sim.bridge_settings import brake_law, default_parameters
-from scara_sim.testing import diagnostics, Driver as SharedDriver, TEST_BRIDGE
 from std_msgs.msg import Bool
 from vsfuzzy_ros.joint_state import make_joint_state, stamp_to_ns
 from vsfuzzy_ros.processes import NodeGroup, NodeSpec
@@ -24,13 +24,9 @@ from vsfuzzy_ros.testing import fresh_domain_ids
 
 pytestmark = pytest.mark.e2e
 MODEL = load_model()
+EMULATOR = ('scara_fake_hardware', 'device_emulator')  # (package, executable)
+BRIDGE = ('scara_hardware', 'hardware_bridge')
 NAMES = MODEL.joint_names
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
 
 
 class Driver(SharedDriver):
@@ -58,14 +54,14 @@ def bridge_group(tmp_path, port, *, emulator_args=(), bridge=None):
     specs = [
         NodeSpec(
             'emulator',
-            'scara_sim',
+            'scara_fake_hardware',
             'device_emulator',
             {},
             ('--udp', f'127.0.0.1:{port}', *emulator_args),
         ),
         NodeSpec(
             'bridge',
-            'scara_sim',
+            'scara_hardware',
             'hardware_bridge',
             {'port': port, **TEST_BRIDGE, **(bridge or {})},
         ),
@@ -153,6 +149,31 @@ def approx(torque):
     return pytest.approx(torque, abs=0.01)
 
 
+WATCHDOG_WINDOW_S = 10 * MODEL.sample_time  # watchdog_samples 10 (the watchdog test's)
+
+
+def stall_seen(answered, before: dict, after: dict, window: float) -> str:
+    """
+    Return the stall that explains an early watchdog trip ('' when none is seen).
+
+    ``answered``: the Driver's (stamp answered, sent) pairs [ns] of the attempt; ``before`` /
+    ``after``: the bridge's /diagnostics values before the attempt and at the trip.  Seen: an
+    answer that went out ``window`` [s] or more after its sample, two answered samples more than
+    ``window`` apart (this process stalled and answered only the newest), or the bridge's STATUS
+    frames later than ``window`` during the attempt (its link thread stalled).
+    """
+    lags = [(sent - stamp) * 1e-9 for stamp, sent in answered]
+    gaps = [(b[0] - a[0]) * 1e-9 for a, b in zip(answered, answered[1:])]
+    late = float(after['max_lateness_ms']) * 1e-3
+    if lags and max(lags) >= window:
+        return f'an answer {max(lags) * 1e3:.0f} ms after its sample'
+    if gaps and max(gaps) > window:
+        return f'answered samples {max(gaps) * 1e3:.0f} ms apart'
+    if late >= window and late > float(before['max_lateness_ms']) * 1e-3:
+        return f'the bridge got a STATUS frame {late * 1e3:.0f} ms late'
+    return ''
+
+
 def test_starts_disabled_then_drives_and_the_watchdog_stops_within_two_samples(tmp_path):
     port = free_udp_port()
     group, domain = bridge_group(
@@ -165,31 +186,33 @@ def test_starts_disabled_then_drives_and_the_watchdog_stops_within_two_samples(t
             assert all(effort(m) == (0.0, 0.0) for m in d.states)  # starts at 0 V
             d.answer((5.0, 0.5), 20)
             assert effort(d.states[-1]) == (0.0, 0.0)  # disabled: commands ignored
-            # With watchdog_samples 10 an answer later than 50 ms (a stall of this host: 20-30 ms
-            # every 0.5 s here, more under load) trips the watchdog before the test stops
-            # answering now and then: that is the watchdog working, not failing, and detected
-            # (the stop's sample is not 11 after the last answered one).  So: short attempts
-            # (drive 15 samples, stop answering, measure), up to six.
-            results = []
-            for _ in range(6):
+            # The watchdog trips at the 11th sample after the last one answered.  It trips
+            # earlier only when an answer came more than 10 samples (50 ms) late: a stall of this
+            # host (20-30 ms every 0.5 s here, more under load), which is the watchdog working.
+            # An early trip is retried only when the test sees that cause — its own answers 50 ms
+            # or more behind their sample, or the bridge's STATUS frames 50 ms late — and counted;
+            # an early trip without it fails at once.
+            retries = []
+            while True:
                 assert d.reset().success
+                before = diagnostic(d, lambda v: True)
+                d.answered.clear()
                 assert d.enable().success
                 d.answer((5.0, 0.5), 15)
                 last = stamp_to_ns(d.states[-1].header.stamp)  # the last sample answered
                 values = diagnostic(d, lambda v: 'watchdog' in v['faults'])
                 stop = int(values['stop_stamp_ns'])
                 d.wait_states(brake_samples_bound((10.0, 10.0)) + 5)
-                k_last = [stamp_to_ns(m.header.stamp) for m in d.states].index(last)
-                k_stop = [stamp_to_ns(m.header.stamp) for m in d.states].index(stop)
-                results.append((k_stop - k_last, values['output_mode']))
-                if k_stop - k_last < 11:
-                    continue  # tripped before the test stopped (a stall): counted in results
-                # Fresh for 10 samples after the last one answered: it trips at the 11th.
-                assert k_stop - k_last == 11, results
-                print('watchdog stop:', check_stop(d.states, stop, (5.0, 0.5)), results)
-                break
-            else:
-                raise AssertionError(f'every attempt tripped early: {results}')
+                stamps = [stamp_to_ns(m.header.stamp) for m in d.states]
+                k_last, k_stop = stamps.index(last), stamps.index(stop)
+                if k_stop - k_last == 11:
+                    break
+                cause = stall_seen(d.answered, before, values, WATCHDOG_WINDOW_S)
+                assert k_stop - k_last < 11 and cause and len(retries) < 3, (
+                    k_stop - k_last, cause, retries
+                )
+                retries.append(cause)
+            print('watchdog stop:', check_stop(d.states, stop, (5.0, 0.5)), 'retries:', retries)
             values = diagnostic(d, lambda v: v['output_mode'] == 'off')
             assert 'command watchdog' in values['faults'] and int(values['watchdog_trips']) >= 1
             assert int(values['brakes']) >= 1 and values['brake_timeouts'] == '0', values
@@ -327,9 +350,16 @@ def test_disable_and_estop_brake_within_two_samples_then_give_zero_output(tmp_pa
             d.answer((-4.0, 0.3), brake_samples_bound((10.0, 10.0)) + 5)
             stop = int(values['stop_stamp_ns'])
             estop = check_stop(d.states, stop, (-4.0, 0.3))
-            # The e-stop's way over DDS to the bridge (measured, not bounded: the host's load).
+            # From the e-stop to its effect, as the CANopen twin bounds it: the commanded torque
+            # is gone within 3 samples of the first sample after the e-stop (one to reach the
+            # bridge over DDS, the stop's command reaching the board by its next tick, the
+            # sample that reports it).
+            stamps = [stamp_to_ns(m.header.stamp) for m in d.states]
+            late = stamps.index(stop) + estop['to_brake'] - (stamps.index(published) + 1)
             delivery = (stop - published) / 1e6
-            print(f'disable: {disabled}; e-stop: {estop}, reached the bridge in {delivery} ms')
+            print(f'disable: {disabled}; e-stop: {estop}, reached the bridge in {delivery} ms, '
+                  f'in effect {late} samples after the first sample after it')
+            assert 0 <= late <= 3, (late, estop, delivery)
             res = d.enable()
             assert not res.success and 'emergency stop' in res.message  # latched
             assert 'emergency stop' in d.reset().message
@@ -359,7 +389,7 @@ def test_counters_wrap_and_the_link_comes_back_after_the_emulator_restarts(tmp_p
             d.spin(1.0)
             n_before = len(d.states)
             spec = NodeSpec(
-                'emulator2', 'scara_sim', 'device_emulator', {}, ('--udp', f'127.0.0.1:{port}')
+                'emulator2', *EMULATOR, {}, ('--udp', f'127.0.0.1:{port}')
             )
             from vsfuzzy_ros.processes import NodeProcess
 
@@ -419,7 +449,7 @@ def test_a_stalled_board_host_costs_one_reconnect_and_no_bad_frame(tmp_path):
 
 def test_serial_link_over_a_pseudo_terminal(tmp_path):
     domain = next(fresh_domain_ids())
-    emu = NodeSpec('emulator', 'scara_sim', 'device_emulator', {}, ('--pty',))
+    emu = NodeSpec('emulator', *EMULATOR, {}, ('--pty',))
     with NodeGroup([emu], domain_id=domain, log_dir=tmp_path) as group:
         end = time.monotonic() + 20
         while (
@@ -432,7 +462,7 @@ def test_serial_link_over_a_pseudo_terminal(tmp_path):
         bridge = NodeProcess(
             NodeSpec(
                 'bridge',
-                'scara_sim',
+                'scara_hardware',
                 'hardware_bridge',
                 {'transport': 'serial', 'serial_port': pty, 'baud': 921600},
             ),
@@ -466,7 +496,7 @@ def forged_frames():
     """
     import struct
 
-    from scara_sim.link.protocol import cobs_encode, Command, encode, Hello
+    from scara_board_link.protocol import cobs_encode, Command, encode, Hello
 
     wrong = b'not the secret of this arm'
     v1 = struct.pack('<BBH', 1, 3, 7) + struct.pack('<hhB', 32767, 32767, 1) + b'\x00\x00'
@@ -496,7 +526,7 @@ def test_forged_frames_and_a_strangers_hello_first_never_move_a_disabled_arm(tmp
     port = free_udp_port()
     attacker = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     domain = next(fresh_domain_ids())
-    emu = NodeSpec('emulator', 'scara_sim', 'device_emulator', {}, ('--udp', f'127.0.0.1:{port}'))
+    emu = NodeSpec('emulator', *EMULATOR, {}, ('--udp', f'127.0.0.1:{port}'))
     with NodeGroup([emu], domain_id=domain, log_dir=tmp_path) as group:
         end = time.monotonic() + 20
         while 'board at' not in group['emulator'].log() and time.monotonic() < end:
@@ -506,7 +536,7 @@ def test_forged_frames_and_a_strangers_hello_first_never_move_a_disabled_arm(tmp
         from vsfuzzy_ros.processes import NodeProcess
 
         bridge = NodeProcess(
-            NodeSpec('bridge', 'scara_sim', 'hardware_bridge', {'port': port}), group.env, tmp_path
+            NodeSpec('bridge', *BRIDGE, {'port': port}), group.env, tmp_path
         )
         d = Driver(domain)
         try:
@@ -578,8 +608,8 @@ def test_replayed_frames_from_the_bridges_own_address_are_rejected(tmp_path):
     relay.start()
     domain = next(fresh_domain_ids())
     specs = [
-        NodeSpec('emulator', 'scara_sim', 'device_emulator', {}, ('--udp', f'127.0.0.1:{port}')),
-        NodeSpec('bridge', 'scara_sim', 'hardware_bridge', {'port': relay.port}),
+        NodeSpec('emulator', *EMULATOR, {}, ('--udp', f'127.0.0.1:{port}')),
+        NodeSpec('bridge', *BRIDGE, {'port': relay.port}),
     ]
     with NodeGroup(specs, domain_id=domain, log_dir=tmp_path) as group:
         d = Driver(domain)
@@ -653,7 +683,7 @@ def test_garbage_at_1khz_breaks_no_frame_and_a_restarted_bridge_takes_over_withi
             again = NodeProcess(
                 NodeSpec(
                     'bridge2',
-                    'scara_sim',
+                    'scara_hardware',
                     'hardware_bridge',
                     {'port': port, 'local_port': new_port},
                 ),
@@ -678,7 +708,7 @@ def test_garbage_at_1khz_breaks_no_frame_and_a_restarted_bridge_takes_over_withi
 
 
 def test_keys_others_can_read_are_refused_and_bad_addresses_exit_2(tmp_path):
-    from scara_sim.link.keys import create_key
+    from scara_board_link.keys import create_key
 
     key = tmp_path / 'arm.key'
     create_key(key)
@@ -686,17 +716,17 @@ def test_keys_others_can_read_are_refused_and_bad_addresses_exit_2(tmp_path):
     domain = next(fresh_domain_ids())
     port = free_udp_port()
     specs = [
-        NodeSpec('emulator', 'scara_sim', 'device_emulator', {}, ('--key-file', str(key))),
+        NodeSpec('emulator', *EMULATOR, {}, ('--key-file', str(key))),
         NodeSpec(
-            'unresolvable', 'scara_sim', 'hardware_bridge', {'address': 'no-such-board.invalid'}
+            'unresolvable', *BRIDGE, {'address': 'no-such-board.invalid'}
         ),
         NodeSpec(
             'noserial',
-            'scara_sim',
+            'scara_hardware',
             'hardware_bridge',
             {'transport': 'serial', 'serial_port': str(tmp_path / 'ttyNONE')},
         ),
-        NodeSpec('bridge', 'scara_sim', 'hardware_bridge', {'key_file': str(key), 'port': port}),
+        NodeSpec('bridge', *BRIDGE, {'key_file': str(key), 'port': port}),
     ]
     with NodeGroup(specs, domain_id=domain, log_dir=tmp_path) as group:
         for name in ('emulator', 'unresolvable', 'noserial'):
@@ -767,7 +797,7 @@ def test_runtime_parameters_are_applied_as_a_set_or_refused(tmp_path):
 def test_forged_status_frames_never_become_joint_states(tmp_path):
     import struct
 
-    from scara_sim.link.protocol import cobs_encode, encode, Status
+    from scara_board_link.protocol import cobs_encode, encode, Status
 
     port, bridge_port = free_udp_port(), free_udp_port()
     group, domain = bridge_group(tmp_path, port, bridge={'local_port': bridge_port})
@@ -827,8 +857,8 @@ def test_a_captured_hello_replayed_from_many_ports_neither_blocks_the_bridge_nor
     The real bridge still connects within 1 s, the board answers far fewer bytes than it received
     (small COOKIEs, rate-limited), drops the copies unread, and opens no session for them.
     """
-    from scara_sim.link.keys import create_key, load_key
-    from scara_sim.link.protocol import PcLink
+    from scara_board_link.keys import create_key, load_key
+    from scara_board_link.protocol import PcLink
 
     key = tmp_path / 'arm.key'
     create_key(key)
@@ -864,7 +894,7 @@ def test_a_captured_hello_replayed_from_many_ports_neither_blocks_the_bridge_nor
         time.sleep(0.5)
         bridge = NodeProcess(
             NodeSpec(
-                'bridge', 'scara_sim', 'hardware_bridge', {'port': port, 'key_file': str(key)}
+                'bridge', *BRIDGE, {'port': port, 'key_file': str(key)}
             ),
             group.env,
             tmp_path,
@@ -909,7 +939,7 @@ def test_a_second_pc_is_refused_while_the_first_drives_the_arm_and_takes_it_only
             assert d.enable().success
             d.answer((0.0, 0.2), 20)  # the first PC drives the arm
             second = NodeProcess(
-                NodeSpec('second', 'scara_sim', 'hardware_bridge', {'port': port}),
+                NodeSpec('second', *BRIDGE, {'port': port}),
                 group.env,
                 tmp_path,
             )
@@ -923,7 +953,7 @@ def test_a_second_pc_is_refused_while_the_first_drives_the_arm_and_takes_it_only
             assert values['taken_over'] == '0' and values['timeouts'] == '0', values
             taker = NodeProcess(
                 NodeSpec(
-                    'taker', 'scara_sim', 'hardware_bridge', {'port': port, 'takeover': True}
+                    'taker', *BRIDGE, {'port': port, 'takeover': True}
                 ),
                 group.env,
                 tmp_path,
@@ -992,7 +1022,7 @@ def test_a_real_time_setting_not_permitted_stops_the_bridge_with_the_reason(para
             'setpriv',
             '--bounding-set=-sys_nice',
             '--inh-caps=-sys_nice',
-            str(executable_path('scara_sim', 'hardware_bridge')),
+            str(executable_path('scara_hardware', 'hardware_bridge')),
             '--ros-args',
             '-p',
             parameter,

@@ -5,9 +5,9 @@ import os
 import struct
 
 import pytest
-from scara_sim.link.counters import CounterUnwrapper, counts_to_u32
-from scara_sim.link.keys import create_key, KeyFileError, load_key
-from scara_sim.link.protocol import (
+from scara_board_link.counters import CounterUnwrapper, counts_to_u32
+from scara_board_link.keys import create_key, KeyFileError, load_key
+from scara_board_link.protocol import (
     BoardLink,
     Busy,
     Closed,
@@ -447,7 +447,7 @@ def test_counter_wrap_around():
 
 
 def test_board_clock_keeps_the_board_intervals():
-    from scara_sim.link.counters import BoardClock
+    from scara_board_link.counters import BoardClock
 
     clock = BoardClock()
     # Statuses every 5000 us on the board, received with jitter (and one very late).

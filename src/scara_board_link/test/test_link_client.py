@@ -4,9 +4,10 @@ import contextlib
 import threading
 import time
 
-from scara_sim.link.client import LinkClient
-from scara_sim.link.protocol import BoardLink, Command, HelloReply, parse
-from scara_sim.link.transport import UdpTransport
+from scara_board_link.client import LinkClient
+from scara_board_link.protocol import BoardLink, Command, HelloReply, parse
+from scara_board_link.transport import UdpTransport
+from scara_hardware.testing import wait_for
 
 KEY = bytes(range(32))
 
@@ -79,13 +80,6 @@ def running_client(board, events):
     finally:
         client.stop()
         client.close()
-
-
-def wait_for(condition, timeout):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end and not condition():
-        time.sleep(0.005)
-    return condition()
 
 
 def test_a_first_status_slower_than_the_back_off_does_not_start_another_handshake():

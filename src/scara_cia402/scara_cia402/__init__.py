@@ -1,1 +1,1 @@
-"""CiA 402 servo drives over CANopen: the profile (pure), the bridge's master, the emulator."""
+"""CiA 402 servo drives over CANopen: the profile (pure), the bus description, the master."""

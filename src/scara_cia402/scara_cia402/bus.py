@@ -24,6 +24,10 @@ every key and value and names the key path of the first problem (:class:`BusErro
 :func:`load_object_dictionary` reads an EDS or DCF within bounds and checks that it has the
 objects the backend uses (a random or huge file is one line, never a hang).  ROS parameters that
 are set (non-empty) override the file: :func:`apply_overrides`.
+
+The emulated bus between processes (python-can's ``udp_multicast``: one bus per UDP port) is
+named here once: :data:`UDP_MULTICAST_GROUP` and :func:`udp_bus_port` (a run's and a test's
+ports derive from their ROS domain id, on two bases so that the two never share a bus).
 """
 
 from __future__ import annotations
@@ -37,6 +41,11 @@ from typing import Any, Mapping, Sequence
 from vsfuzzy_params import ParameterError, read_yaml_file
 
 __all__ = [
+    'UDP_MULTICAST_GROUP',
+    'UDP_PORT_BASES',
+    'udp_bus_port',
+    'default_bus_file',
+    'default_eds',
     'BusError',
     'BusDescription',
     'DriveDescription',
@@ -47,6 +56,33 @@ __all__ = [
     'MASTER_WATCH_OBJECTS',
     'MAX_OD_FILE_BYTES',
 ]
+
+# python-can's default IPv4 group of udp_multicast (every emulated bus; a bus is a port).
+UDP_MULTICAST_GROUP = '239.74.163.2'
+# The first UDP port of an emulated bus, + the ROS domain id: experiment runs, tests.
+UDP_PORT_BASES = {'run': 45000, 'test': 46000}
+
+
+def udp_bus_port(domain_id: int, kind: str = 'run') -> int:
+    """Return the UDP port of the emulated bus of ROS domain ``domain_id`` ('run' or 'test')."""
+    return UDP_PORT_BASES[kind] + domain_id
+
+
+def _shared_config(name: str) -> Path:
+    from ament_index_python.packages import get_package_share_directory
+
+    return Path(get_package_share_directory('scara_cia402')) / 'config' / name
+
+
+def default_eds() -> Path:
+    """Return the shipped drives' EDS file (share/scara_cia402/config/scara_drive.eds)."""
+    return _shared_config('scara_drive.eds')
+
+
+def default_bus_file() -> Path:
+    """Return the shipped bus description (share/scara_cia402/config/canopen_bus.yaml)."""
+    return _shared_config('canopen_bus.yaml')
+
 
 # An EDS/DCF larger than this is refused before it is parsed (a vendor's are 20-500 kB; a 50 MB
 # file kept python-canopen's parser busy for minutes).

@@ -9,7 +9,7 @@ mN m).  At the topics: rad, rad/s, N m.
 
 :func:`next_control` is what the master writes to move a drive to the state it wants; the
 drive's side of the profile (the power state machine, quick stop, heartbeat consumer) is the
-emulator's, in :mod:`scara_sim.cia402.strict_drive`.
+emulator's, in :mod:`scara_cia402.strict_drive`.
 """
 
 from __future__ import annotations

@@ -1,5 +1,9 @@
 """
-The hardware bridge's CiA 402 backend: the CANopen master of the two joint drives.
+The hardware bridge's backend ``canopen``: the CANopen master of the two CiA 402 joint drives.
+
+:class:`CanopenBackend` implements :class:`scara_hardware.interface.Backend` (installed under the
+entry-point group ``scara_hardware.backends`` as ``canopen``).  The drives brake on their own:
+a controlled stop is their quick stop (0x605A, 0x6085), asked through ``want``.
 
 On python-canopen over python-can (SocketCAN ``can0`` on a real bus, ``udp_multicast`` between
 processes for the emulator), as the bus description (:mod:`.bus`) says.  At start-up, for each
@@ -42,14 +46,15 @@ import threading
 import time
 from typing import Callable, Sequence
 
-from scara_model import saturate
+from scara_hardware.interface import Backend, BusEvents, JointSample
 from vsfuzzy_params.realtime import apply_thread_settings, LatenessCounter, RealtimeSettings
 
-from .bus import BusDescription
+from .bus import apply_overrides, BusDescription, default_bus_file, default_eds, load_bus
+from .bus import load_object_dictionary
 from .commander import DriveCommander
 from .drive_profile import EMCY_CODES, MODE_CST, OD, State, state_of, stop_receiving, Units
 
-__all__ = ['CanopenSample', 'CanopenIO', 'CanopenBackend', 'CanopenError', 'ECHOING_INTERFACES']
+__all__ = ['CanopenSample', 'CanopenBackend', 'CanopenError', 'ECHOING_INTERFACES']
 
 # Interfaces on which a node receives the frames it sends itself (python-can's udp_multicast
 # loops multicast back to every socket of the group; SocketCAN does not give a socket its own).
@@ -86,39 +91,6 @@ class CanopenSample:
     position: tuple[int, int]  # counts
     velocity: tuple[int, int]  # counts/s
     torque: tuple[int, int]  # per mille of the rated torque
-
-
-class CanopenIO:
-    """
-    The bridge's conversions for CiA 402 drives (the board link's DriveIO counterpart).
-
-    The units come from the backend once it has read each drive's rated torque; before that no
-    torque goes out (0).
-    """
-
-    def __init__(self, backend: 'CanopenBackend', torque_limits: Sequence[float]) -> None:
-        self.backend = backend
-        self.torque_limits = tuple(torque_limits)
-
-    def reset(self) -> None:
-        pass  # positions are absolute counts: no history
-
-    def sample(self, st: CanopenSample, now_ns: int):
-        """Return (stamp [ns], positions [rad], velocities [rad/s], torques [N m])."""
-        u = self.backend.units
-        return (
-            st.stamp_ns,
-            [u[j].position(st.position[j]) for j in (0, 1)],
-            [u[j].velocity(st.velocity[j]) for j in (0, 1)],
-            [u[j].torque(st.torque[j]) for j in (0, 1)],
-        )
-
-    def output(self, torque: Sequence[float]) -> tuple[int, int]:
-        """Return the target torques in per mille, the motors' limits applied first."""
-        u = self.backend.units
-        if u is None:
-            return (0, 0)
-        return tuple(u[j].per_mille(saturate(torque[j], self.torque_limits[j])) for j in (0, 1))
 
 
 def _network_class():
@@ -170,7 +142,7 @@ class _Drive:
         return None if self.word is None else state_of(self.word)
 
 
-class CanopenBackend:
+class CanopenBackend(Backend):
     """
     The CANopen master (see the module docstring).
 
@@ -179,6 +151,9 @@ class CanopenBackend:
     under the lock) returns what the drives should do: 'enabled', 'disabled' or 'quick_stop'.
     ``ods``: each drive's checked object dictionary (:func:`.bus.load_object_dictionary`).
     """
+
+    title = 'CiA 402 drives'
+    brakes_itself = True
 
     def __init__(
         self,
@@ -217,17 +192,8 @@ class CanopenBackend:
         self.sample_time = sample_time
         self.allow_unwatched = allow_unwatched
         self.sync_hold = sync_hold
-        self.answered = -1  # the newest sample a fresh command answered (cycle number)
-        self.held = LatenessCounter(threshold=0.5e-3)  # SYNCs held for the command
-        cycles = lambda s: max(3, int(math.ceil(s / sample_time)))  # noqa: E731
-        self._commanders = [
-            DriveCommander(
-                enable_cycles=cycles(enable_timeout),
-                disable_cycles=cycles(disable_timeout),
-                quick_stop_cycles=cycles(d.quick_stop_timeout),
-            )
-            for d in bus.drives
-        ]
+        self.answered_cycle = -1  # the newest sample a fresh command answered (cycle number)
+        self._commanders = self._make_commanders(enable_timeout, disable_timeout)
         self.realtime = realtime
         self.clock_ns = clock_ns
         self.on_sample, self.on_up, self.on_lost = on_sample, on_up, on_lost
@@ -237,6 +203,25 @@ class CanopenBackend:
         self._stop = threading.Event()
         self._closing = False
         self._thread = threading.Thread(target=self._loop, name='canopen-sync', daemon=True)
+        self._init_state()
+        self._init_counters()
+        where = f'{bus.interface} {bus.channel}' + (f' port {bus.port}' if bus.port else '')
+        self.where = f'{where}, nodes {list(bus.node_ids)}'
+
+    def _make_commanders(self, enable_timeout: float, disable_timeout: float) -> list:
+        """One DriveCommander per drive, its bounds in cycles (3 at least)."""
+        cycles = lambda s: max(3, int(math.ceil(s / self.sample_time)))  # noqa: E731
+        return [
+            DriveCommander(
+                enable_cycles=cycles(enable_timeout),
+                disable_cycles=cycles(disable_timeout),
+                quick_stop_cycles=cycles(d.quick_stop_timeout),
+            )
+            for d in self.bus.drives
+        ]
+
+    def _init_state(self) -> None:
+        """Start with the bus and the drives unknown: nothing connected, nothing heard."""
         self.network = None
         self.drives: list[_Drive] = []
         self.units: list[Units] | None = None
@@ -244,19 +229,23 @@ class CanopenBackend:
         self.bus_ok = True
         self.cycle = 0
         self.reset_requested = False
-        self.echo = 1 if bus.interface in ECHOING_INTERFACES else 0
+        self.echo = 1 if self.bus.interface in ECHOING_INTERFACES else 0
         self.heard: dict[int, int] = {}  # frames received on the COB-IDs only this master sends
         self._last_beat = 0.0
         self._listening = 0.0  # monotonic time the cycles last resumed after a stall
         self._last_check = math.inf
         self._stamp0 = 0
         self._reported: set[tuple[str, str]] = set()
+
+    def _init_counters(self) -> None:
+        """Set the counts and lateness figures of /diagnostics to zero."""
+        self.held = LatenessCounter(threshold=0.5e-3)  # SYNCs held for the command
         # Where late cycles come from: SYNC later than its deadline by > 0.5 ms (lateness); of
         # those, the thread woke late from a sleep to the deadline (wakeups: the scheduler or
         # the GIL), or the drives' answer to the last SYNC took longer than a period (answers).
         self.lateness = LatenessCounter(threshold=0.5e-3)
         self.wakeups = LatenessCounter(threshold=0.5e-3)
-        self.answers = LatenessCounter(threshold=sample_time)
+        self.answers = LatenessCounter(threshold=self.sample_time)
         self.realtime_applied: list[str] = []
         self.counts = {
             'syncs': 0,
@@ -270,8 +259,73 @@ class CanopenBackend:
             'tx_errors': 0,
             'foreign_frames': 0,
         }
-        where = f'{bus.interface} {bus.channel}' + (f' port {bus.port}' if bus.port else '')
-        self.where = f'{where}, nodes {list(bus.node_ids)}'
+
+    @classmethod
+    def from_parameters(cls, p, model, events: BusEvents, realtime, clock_ns):
+        """Return the master of the bus the parameters describe; ValueError (BusError) if bad."""
+        bus = apply_overrides(load_bus(p['bus_file'] or default_bus_file()), p, str(default_eds()))
+        unwatched = p['allow_unwatched_drives']
+        checked = [
+            load_object_dictionary(d.eds, d.node_id, allow_unwatched=unwatched) for d in bus.drives
+        ]
+        for _, warning in checked:
+            if warning:
+                events.warning(warning + ' (accepted: allow_unwatched_drives)')
+        backend = cls(
+            bus,
+            [od for od, _ in checked],
+            counts_per_rev=[int(c) for c in p['counts_per_rev']],
+            signs=[int(x) for x in p['signs']],
+            offsets=list(p['offsets']),
+            torque_limits=model.torque_limits,
+            sample_time=model.sample_time,
+            allow_unwatched=unwatched,
+            sync_hold=p['sync_hold'],
+            realtime=realtime,
+            clock_ns=clock_ns,
+            on_sample=lambda sample, now: events.sample(backend.joint_sample(sample)),
+            on_up=lambda: events.up(f'drives configured ({backend.where}), operational'),
+            on_lost=lambda why: events.lost('the CAN bus to the drives', why),
+            on_fault=events.fault,
+            on_error=events.error,
+            want=events.want,
+        )
+        return backend
+
+    def joint_sample(self, st: CanopenSample) -> JointSample:
+        """Return a SYNC's values in SI units (the units read from each drive at set-up)."""
+        u = self.units
+        return JointSample(
+            st.stamp_ns,
+            [u[j].position(st.position[j]) for j in (0, 1)],
+            [u[j].velocity(st.velocity[j]) for j in (0, 1)],
+            [u[j].torque(st.torque[j]) for j in (0, 1)],
+        )
+
+    def command(self, torque: tuple[float, float], enable: bool) -> None:
+        """Take torques [N m, within the limits]: per mille of each drive's rated torque."""
+        u = self.units
+        targets = (0, 0) if u is None else tuple(u[j].per_mille(torque[j]) for j in (0, 1))
+        self.send_command(targets, enable)
+
+    def answered(self, stamp: int) -> None:
+        self.command_answered(stamp)
+
+    def reset(self) -> None:
+        self.request_reset()
+
+    def diagnostics(self) -> dict:
+        return self.figures()
+
+    def summary(self) -> str:
+        c = self.counts
+        return (
+            f'{c["samples"]} samples of {c["syncs"]} SYNCs, incomplete {c["incomplete_samples"]}, '
+            f'bad frames {c["bad_frames"]}, EMCY {c["emcy"]}'
+        )
+
+    def describe(self) -> str:
+        return f'canopen ({self.where})'
 
     # ---- the bridge's calls (any thread) --------------------------------------------------------
     def start(self) -> None:
@@ -287,8 +341,8 @@ class CanopenBackend:
         """Note that a fresh command answering the sample stamped ``stamp_ns`` came (sync_hold)."""
         with self._frames:
             cycle = round((stamp_ns - self._stamp0) / (self.sample_time * 1e9))
-            if cycle > self.answered:
-                self.answered = cycle
+            if cycle > self.answered_cycle:
+                self.answered_cycle = cycle
                 self._frames.notify_all()
 
     def _hold_for_command(self, k: int, deadline: float) -> None:
@@ -302,7 +356,7 @@ class CanopenBackend:
             return
         end = deadline + self.sync_hold
         with self._frames:
-            while self.answered < k - 1 and time.monotonic() < end:
+            while self.answered_cycle < k - 1 and time.monotonic() < end:
                 self._frames.wait(end - time.monotonic())
         self.held.record(time.monotonic() - deadline)
 
@@ -706,8 +760,9 @@ class CanopenBackend:
                 self._stop.wait(0.05 if isinstance(exc, Reconfigure) else 1.0)  # and try again
             except Exception as exc:  # noqa: BLE001 - a driver thread must not die silently
                 with self.lock:
-                    self.on_error(
-                        f'internal error in the CANopen thread: {type(exc).__name__}: {exc}'
+                    self.on_fault(
+                        'internal',
+                        f'internal error in the CANopen thread: {type(exc).__name__}: {exc}',
                     )
                 self._stop.wait(1.0)
 
@@ -738,7 +793,7 @@ class CanopenBackend:
         bound = max(d.quick_stop_timeout for d in self.bus.drives) + 0.5
         t0 = time.monotonic()
         stamp0 = self._stamp0 = self.clock_ns()
-        self.answered = -1
+        self.answered_cycle = -1
         closing_since = None
         # (never so long that the drives miss the master's heartbeat)
         max_wait = max(

@@ -15,16 +15,9 @@ import sys
 import time
 
 import pytest
+from scara_cia402.testing import CAN_GROUP, canopen_group, SdoProbe
+from scara_hardware.testing import diagnostics, Driver, near, wait_for
 from scara_model import load_model
-from scara_sim.testing import (
-    CAN_GROUP,
-    canopen_group,
-    diagnostics,
-    Driver,
-    near,
-    SdoProbe,
-    wait_for,
-)
 from std_msgs.msg import Bool
 
 pytestmark = pytest.mark.e2e
@@ -451,7 +444,7 @@ def test_a_bad_bus_file_or_eds_stops_the_bridge_at_start_up_with_one_line(tmp_pa
         (['-p', 'node_ids:=[3, 3]'], 'node ids must differ'),
     ):
         res = subprocess.run(
-            [str(executable_path('scara_sim', 'hardware_bridge')), '--ros-args',
+            [str(executable_path('scara_hardware', 'hardware_bridge')), '--ros-args',
              '-p', 'backend:=canopen', *params],
             capture_output=True,
             text=True,
@@ -464,7 +457,7 @@ def test_a_bad_bus_file_or_eds_stops_the_bridge_at_start_up_with_one_line(tmp_pa
 
 
 def _bus_file(tmp_path, drives_extra: str = '', eds: str = '') -> str:
-    from scara_sim.bridge import default_eds
+    from scara_cia402.bus import default_eds
 
     path = tmp_path / 'bus.yaml'
     path.write_text(
@@ -515,7 +508,7 @@ def test_a_drive_that_cannot_watch_the_bridge_is_named_and_needs_consent(tmp_pat
 
 
 def test_the_values_of_a_dcf_are_downloaded_to_the_drive(tmp_path):
-    from scara_sim.bridge import default_eds
+    from scara_cia402.bus import default_eds
 
     text = open(default_eds()).read()
     head, _, rest = text.partition('[6085]')  # the quick-stop deceleration, counts/s^2

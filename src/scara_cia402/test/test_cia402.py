@@ -3,8 +3,8 @@
 import math
 
 import pytest
-from scara_sim.cia402.drive_profile import next_control, State, state_of, statusword, Units
-from scara_sim.cia402.strict_drive import HeartbeatConsumer, PowerStateMachine, QuickStopRamp
+from scara_cia402.drive_profile import next_control, State, state_of, statusword, Units
+from scara_cia402.strict_drive import HeartbeatConsumer, PowerStateMachine, QuickStopRamp
 
 S = State
 # The sequence of controlwords that puts a fresh (powered-up) drive in each state.

@@ -1,12 +1,12 @@
 """
 Emulator of two CiA 402 servo drives (CANopen) with the simulated arm behind them.
 
-    ros2 run scara_sim device_emulator --canopen [--can-interface udp_multicast --can-port P]
+    ros2 run scara_fake_hardware cia402_emulator [--can-interface udp_multicast --can-port P]
 
 Written from the standards (CiA 301 v4.2 communication profile, CiA 402 / IEC 61800-7-201 drive
 profile) as a test double at least as strict as a real drive.  Each drive is a CANopen device
-with the object dictionary of share/scara_sim/config/scara_drive.eds
-(:mod:`~scara_sim.cia402.emulated_drive`); both joints' plant (the simulator's model and
+with the object dictionary of share/scara_cia402/config/scara_drive.eds
+(:mod:`~scara_fake_hardware.emulated_drive`); both joints' plant (the simulator's model and
 stick-slip code) runs in every process.
 
 CiA 301, what each drive does
@@ -42,7 +42,7 @@ CiA 301, what each drive does
     * EMCY 0x80+id: error code, error register (0x1001), 5 bytes 0; 0x0000 after a fault reset.
 
 CiA 402, the drive profile
-    * The power state machine (:class:`~scara_sim.cia402.strict_drive.PowerStateMachine`):
+    * The power state machine (:class:`~scara_cia402.strict_drive.PowerStateMachine`):
       NOT READY TO SWITCH ON -> SWITCH ON DISABLED at power-up, then every transition 2-16 of
       the standard; fault reset on a RISING EDGE of controlword bit 7 from one applied
       controlword to the next (a 0x80 then a 0x00 between the same two SYNCs never give an
@@ -113,11 +113,13 @@ import sys
 import threading
 import time
 
+from scara_cia402.bus import default_eds, UDP_MULTICAST_GROUP
 from scara_model import dynamics_params, load_model, Payload
+from scara_sim.plant import ScaraPlant, SimConfig
 from vsfuzzy_params.cli import number
 
+from .arm import add_arm_options
 from .emulated_drive import ABORT_CONNECTION, DriveParams, EmulatedDrive, HEARTBEAT_CONSUMER
-from ..plant import ScaraPlant, SimConfig
 
 __all__ = ['Cia402Emulator', 'main', 'default_eds', 'QUICK_STOP_DECEL_RAD', 'FOLLOWING_ERROR']
 
@@ -216,7 +218,7 @@ class Cia402Emulator:
 
     # ---- output ---------------------------------------------------------------------------------
     def _log(self, text: str) -> None:
-        self.log(f'[device_emulator] {text}')
+        self.log(f'[cia402_emulator] {text}')
 
     def _send(self, can_id: int, data: bytes) -> None:
         import can
@@ -395,30 +397,21 @@ def _arrival(timestamp: float) -> float:
     return now - late if 0.0 <= late < 1.0 else now
 
 
-def default_eds() -> Path:
-    from ament_index_python.packages import get_package_share_directory
-
-    return Path(get_package_share_directory('scara_sim')) / 'config' / 'scara_drive.eds'
-
-
 def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
 def _parser() -> argparse.ArgumentParser:
-    from ..emulator import add_arm_options
-
     parser = argparse.ArgumentParser(
-        prog='device_emulator --canopen',
+        prog='cia402_emulator',
         description=__doc__.split('\n\n')[0],
         epilog='Fault-injection times S are emulated seconds (samples x 5 ms) since the first '
         'SYNC.  Exit codes: 0 done, 2 bad usage or the bus cannot be opened, 1 the bus failed.',
     )
-    parser.add_argument('--canopen', action='store_true', help='(this emulator)')
     parser.add_argument('--can-interface', default='udp_multicast', help='python-can interface')
     parser.add_argument(
         '--can-channel',
-        default='239.74.163.2',
+        default=UDP_MULTICAST_GROUP,
         help='the channel (udp_multicast: the multicast group; socketcan: vcan0, can0)',
     )
     parser.add_argument(
@@ -520,7 +513,7 @@ def _u32(text: str) -> int:
 
 
 def _quick_stop_option(text: str) -> int:
-    from .strict_drive import QUICK_STOP_OPTIONS
+    from scara_cia402.strict_drive import QUICK_STOP_OPTIONS
 
     value = _int(text, -32768, 32767, 'a quick stop option code')
     if value not in QUICK_STOP_OPTIONS:
@@ -542,7 +535,7 @@ def _open_bus(o):
     try:
         return can.Bus(interface=o.can_interface, channel=o.can_channel, **options)
     except Exception as exc:  # noqa: BLE001 - python-can raises many kinds
-        print(f'[device_emulator] cannot open the CAN bus: {exc}', file=sys.stderr, flush=True)
+        print(f'[cia402_emulator] cannot open the CAN bus: {exc}', file=sys.stderr, flush=True)
         return None
 
 
@@ -578,7 +571,7 @@ def main(args=None) -> int:
             log=lambda text: print(text, flush=True),
         )
     except Exception as exc:  # noqa: BLE001 - a bad EDS: one line
-        print(f'[device_emulator] cannot load the drives: {exc}', file=sys.stderr, flush=True)
+        print(f'[cia402_emulator] cannot load the drives: {exc}', file=sys.stderr, flush=True)
         bus.shutdown()
         return 2
     return _run(emulator, bus, o)
@@ -590,7 +583,7 @@ def _run(emulator: Cia402Emulator, bus, o) -> int:
     threads = emulator.start()
     where = f'{o.can_interface} {o.can_channel}' + (f' port {o.can_port}' if o.can_port else '')
     ids = [d.id for d in emulator.drives.values()]
-    print(f'[device_emulator] CiA 402 drives {ids} on {where}', flush=True)
+    print(f'[cia402_emulator] CiA 402 drives {ids} on {where}', flush=True)
     if o.ready_file:
         Path(o.ready_file).write_text(where + '\n')
     try:
@@ -604,5 +597,5 @@ def _run(emulator: Cia402Emulator, bus, o) -> int:
         for t in threads:
             t.join(timeout=2.0)
         bus.shutdown()
-        print(f'[device_emulator] stopped: {emulator.summary()}', flush=True)
+        print(f'[cia402_emulator] stopped: {emulator.summary()}', flush=True)
     return 1 if emulator.failed else 0

@@ -1,8 +1,8 @@
 """
 Emulator of the I/O board (DACs + quadrature counters) with the simulated arm behind it.
 
-    ros2 run scara_sim device_emulator --udp 127.0.0.1:9750          # or, without ROS:
-    python -m scara_sim.emulator --pty              # prints the serial port to open
+    ros2 run scara_fake_hardware device_emulator --udp 127.0.0.1:9750     # or, without ROS:
+    python -m scara_fake_hardware.device_emulator --pty     # prints the serial port to open
 
 At 200 Hz on the wall clock it integrates the plant (the same model and stick-slip code as the
 simulator) with the torque of the last COMMAND (volts -> torque of the drives; 0 V while disabled),
@@ -32,14 +32,15 @@ import signal
 import sys
 import time
 
+from scara_board_link.counters import counts_to_u32
+from scara_board_link.keys import KeyFileError, load_key, load_or_create_default
+from scara_board_link.protocol import BoardLink, dac_to_volts
+from scara_board_link.transport import LinkError, PtyTransport, UdpTransport
 from scara_model import load_model, Payload
+from scara_sim.plant import ScaraPlant, SimConfig
 from vsfuzzy_params.cli import host_port, number
 
-from .link.counters import counts_to_u32
-from .link.keys import KeyFileError, load_key, load_or_create_default
-from .link.protocol import BoardLink, dac_to_volts
-from .link.transport import LinkError, PtyTransport, UdpTransport
-from .plant import ScaraPlant, SimConfig
+from .arm import add_arm_options
 
 FAULT_WATCHDOG = 0x0001
 
@@ -219,47 +220,12 @@ def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def add_arm_options(parser) -> None:
-    """Add the emulated arm's options (payload, initial pose), shared by both emulators."""
-    parser.add_argument(
-        '--payload-mass', type=number(0.0, 50.0), default=0.0, help='kg, in [0, 50]'
-    )
-    parser.add_argument(
-        '--payload-inertia', type=number(0.0, 5.0), default=0.0, help='kg m^2, in [0, 5]'
-    )
-    parser.add_argument(
-        '--initial',
-        type=number(-7.0, 7.0),
-        nargs=2,
-        default=(0.0, 0.0),
-        metavar=('THETA1', 'THETA2'),
-        help='initial joint angles [rad], in [-7, 7]',
-    )
-
-
-def main(args=None) -> int:
-    argv = sys.argv[1:] if args is None else list(args)
-    if '--canopen' in argv:
-        from .cia402.emulator import main as canopen_main
-
-        return canopen_main(argv)
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog='device_emulator',
         description=__doc__.split('\n\n')[0],
-        epilog='CiA 402 drives instead: device_emulator --canopen [--can-interface I] '
-        '[--can-channel C] [--can-port P] [--node-ids ID1 ID2] [--joints J ...] [--eds FILE] '
-        '[--refuse-enable J] [--emcy-at S] [--emcy-joint J] [--emcy-code CODE] [--preop-at S] '
-        '[--preop-joint J] [--silent-at S] [--silent-joint J] [--reset-at S] [--reset-joint J] '
-        '[--no-heartbeat-consumer] [--vendor-id N] [--product-code N] [--quick-stop-option N] '
-        '[--initial T1 T2] [--payload-mass KG] [--payload-inertia KGM2] [--duration S] '
-        '[--ready-file PATH] '
-        '(device_emulator --canopen --help explains them)',
-    )
-    parser.add_argument(
-        '--canopen',
-        action='store_true',
-        help='two CiA 402 drives over CANopen instead of the I/O board (device_emulator '
-        '--canopen --help: its options)',
+        epilog='CiA 402 drives instead: ros2 run scara_fake_hardware cia402_emulator (its --help '
+        'explains its options).  Exit codes: 0 done, 2 bad usage or a key that cannot be used.',
     )
     where = parser.add_mutually_exclusive_group()
     where.add_argument(
@@ -290,6 +256,13 @@ def main(args=None) -> int:
         metavar=('C1', 'C2'),
         help='counts added to the counters (e.g. near 2^32 to exercise the wrap)',
     )
+    _fault_options(parser)
+    _run_options(parser)
+    return parser
+
+
+def _fault_options(parser) -> None:
+    """Add the fault injection: lost, corrupted, late frames, a silent board, its watchdog."""
     parser.add_argument(
         '--drop',
         type=number(0.0, 1.0),
@@ -316,6 +289,10 @@ def main(args=None) -> int:
         default=20,
         help='samples without a command -> 0 V',
     )
+
+
+def _run_options(parser) -> None:
+    """Add how long it runs, its random seed, its clock through host stalls, the ready file."""
     parser.add_argument(
         '--duration',
         type=number(0.0, 1e7, lo_exclusive=True),
@@ -335,39 +312,39 @@ def main(args=None) -> int:
         help='written (with where the board listens) once the port is bound: a runner starts '
         'the bridge only then, and never against another board that holds the port',
     )
-    o = parser.parse_args(argv)
-    try:
-        if o.allow_unauthenticated and not o.key_file:
-            secret = b''
-            print(
-                '[device_emulator] WARNING: unauthenticated: anybody who reaches this port can '
-                'drive the '
-                'arm',
-                flush=True,
-            )
-        elif o.key_file:
-            secret = load_key(o.key_file)
-        else:
-            secret, path, created = load_or_create_default()
-            if created:
-                print(
-                    f'[device_emulator] created a new default link key {path} (owner-only)',
-                    flush=True,
-                )
-    except KeyFileError as exc:
-        print(f'[device_emulator] cannot start: {exc}', file=sys.stderr, flush=True)
-        return 2
+
+
+def _say(text: str, **kwargs) -> None:
+    print(f'[device_emulator] {text}', flush=True, **kwargs)
+
+
+def _secret(o) -> bytes:
+    """Return the link secret the options ask for; KeyFileError when it cannot be used."""
+    if o.allow_unauthenticated and not o.key_file:
+        _say('WARNING: unauthenticated: anybody who reaches this port can drive the arm')
+        return b''
+    if o.key_file:
+        return load_key(o.key_file)
+    secret, path, created = load_or_create_default()
+    if created:
+        _say(f'created a new default link key {path} (owner-only)')
+    return secret
+
+
+def _open_transport(o, parser):
+    """Return (the transport, where it listens); a UDP address that cannot be bound: usage."""
     if o.pty:
         transport = PtyTransport()
-        where_text = f'serial port {transport.slave_name}'
-    else:
-        host, port = o.udp
-        try:
-            transport = UdpTransport((host, port))
-        except LinkError as exc:
-            parser.error(str(exc))
-        where_text = f'UDP {host}:{port}'
-    board = BoardEmulator(
+        return transport, f'serial port {transport.slave_name}'
+    host, port = o.udp
+    try:
+        return UdpTransport((host, port)), f'UDP {host}:{port}'
+    except LinkError as exc:
+        parser.error(str(exc))
+
+
+def _board(o, transport, secret: bytes) -> BoardEmulator:
+    return BoardEmulator(
         transport,
         secret,
         payload=Payload(o.payload_mass, o.payload_inertia),
@@ -382,7 +359,32 @@ def main(args=None) -> int:
         seed=o.seed,
         catch_up=o.catch_up,
     )
-    print(f'[device_emulator] board at {board.rate_hz} Hz on {where_text}', flush=True)
+
+
+def _summary(board: BoardEmulator, transport) -> str:
+    link = board.link
+    return (
+        f'stopped: {board.plant.sample} samples, frames sent {board.sent}, dropped '
+        f'{board.dropped}, corrupted {board.corrupted}, received good {link.good} rejected '
+        f'{dict(link.rejected)}, datagrams malformed {getattr(transport, "malformed", 0)}, '
+        f'session takeovers {link.takeovers}, cookies {link.cookies}, throttled '
+        f'{link.throttled}, replays dropped {link.replays_dropped}, busy refusals {link.busy}, '
+        f'ticks skipped in host stalls {board.skipped_ticks}'
+    )
+
+
+def main(args=None) -> int:
+    """Run the board emulator: options, the key, the transport, the board, until stopped."""
+    parser = _parser()
+    o = parser.parse_args(sys.argv[1:] if args is None else list(args))
+    try:
+        secret = _secret(o)
+    except KeyFileError as exc:
+        _say(f'cannot start: {exc}', file=sys.stderr)
+        return 2
+    transport, where_text = _open_transport(o, parser)
+    board = _board(o, transport, secret)
+    _say(f'board at {board.rate_hz} Hz on {where_text}')
     if o.ready_file:
         Path(o.ready_file).write_text(where_text + '\n')
     signal.signal(signal.SIGTERM, _interrupt)
@@ -392,18 +394,7 @@ def main(args=None) -> int:
         pass
     finally:
         transport.close()
-        print(
-            f'[device_emulator] stopped: {board.plant.sample} samples, frames sent {board.sent}, '
-            f'dropped {board.dropped}, corrupted {board.corrupted}, received good '
-            f'{board.link.good} rejected {dict(board.link.rejected)}, datagrams malformed '
-            f'{getattr(transport, "malformed", 0)}, session takeovers {board.link.takeovers}, '
-            f'cookies {board.link.cookies}, throttled {board.link.throttled}, replays dropped '
-            f'{board.link.replays_dropped}, busy refusals '
-            f'{board.link.busy}, '
-            'ticks '
-            f'skipped in host stalls {board.skipped_ticks}',
-            flush=True,
-        )
+        _say(_summary(board, transport))
     return 0
 
 

@@ -1,12 +1,13 @@
 """
-One emulated CiA 402 drive as a CANopen device, around a :mod:`.strict_drive` core.
+One emulated CiA 402 drive as a CANopen device around :mod:`scara_cia402.strict_drive`.
 
 Its object dictionary, SDO server, NMT slave, heartbeat producer and consumer, EMCY producer and
-PDOs.  No thread and no clock of its own: :class:`~scara_sim.cia402.emulator.Cia402Emulator` calls
-it under one lock with the frame and the time (``now``, monotonic seconds), and gives it a ``send``
-that never raises.  The object dictionary is python-canopen's (parsed from the EDS); reads and
-writes of every object, by SDO or PDO, go through :meth:`EmulatedDrive.read` /
-:meth:`EmulatedDrive.write`, so an SDO client sees what the PDOs carry.
+PDOs.  No thread and no clock of its own:
+:class:`~scara_fake_hardware.cia402_emulator.Cia402Emulator` calls it under one lock with the frame
+and the time (``now``, monotonic seconds), and gives it a ``send`` that never raises.  The object
+dictionary is python-canopen's (parsed from the EDS); reads and writes of every object, by SDO or
+PDO, go through :meth:`EmulatedDrive.read` / :meth:`EmulatedDrive.write`, so an SDO client sees
+what the PDOs carry.
 """
 
 from __future__ import annotations
@@ -29,9 +30,9 @@ from canopen.sdo.constants import (
     REQUEST_UPLOAD,
 )
 
-from .drive_profile import MODE_CST, OD, State
-from .strict_drive import ABORT_OPTIONS, HeartbeatConsumer, PowerStateMachine, QUICK_STOP_OPTIONS
-from .strict_drive import QuickStopRamp
+from scara_cia402.drive_profile import MODE_CST, OD, State
+from scara_cia402.strict_drive import ABORT_OPTIONS, HeartbeatConsumer, PowerStateMachine
+from scara_cia402.strict_drive import QUICK_STOP_OPTIONS, QuickStopRamp
 
 __all__ = ['EmulatedDrive', 'DriveParams', 'ABORT', 'NMT_CODES']
 

@@ -18,14 +18,14 @@ import time
 import can
 import canopen
 import pytest
+from scara_cia402.bus import default_eds
+from scara_cia402.drive_profile import State, state_of
+from scara_cia402.testing import can_bus_port, CAN_GROUP
 from scara_model import load_model
-from scara_sim.cia402.drive_profile import State, state_of
-from scara_sim.cia402.emulator import default_eds
 from vsfuzzy_ros.processes import executable_path, NodeGroup, NodeSpec
 from vsfuzzy_ros.testing import fresh_domain_ids
 
 pytestmark = pytest.mark.e2e
-CAN_GROUP = '239.74.163.2'
 MODEL = load_model()
 T = MODEL.sample_time
 Q1 = MODEL.joints[0].radians_per_count
@@ -156,15 +156,15 @@ class _Recorder(can.Listener):
 def drives(tmp_path, *args):
     """Start the emulator (both drives) on a bus of this test's own; yield the test's master."""
     domain = next(fresh_domain_ids())
-    port = 47000 + domain
+    port = can_bus_port(domain)
     ready = tmp_path / 'emulator.ready'
     bus = ('--can-interface', 'udp_multicast', '--can-channel', CAN_GROUP, '--can-port', str(port))
     spec = NodeSpec(
         'emulator',
-        'scara_sim',
-        'device_emulator',
+        'scara_fake_hardware',
+        'cia402_emulator',
         {},
-        ('--canopen', *bus, '--ready-file', str(ready), *args),
+        (*bus, '--ready-file', str(ready), *args),
     )
     group = NodeGroup([spec], domain_id=domain, log_dir=tmp_path)
     with group:
@@ -484,15 +484,15 @@ def test_a_random_frame_flood_is_counted_and_the_drive_still_answers(tmp_path):
 
 
 def test_a_bus_that_cannot_be_opened_exits_2_with_one_line():
-    exe = str(executable_path('scara_sim', 'device_emulator'))
+    exe = str(executable_path('scara_fake_hardware', 'cia402_emulator'))
     done = subprocess.run(
-        [exe, '--canopen', '--can-interface', 'no_such_interface', '--duration', '5'],
+        [exe, '--can-interface', 'no_such_interface', '--duration', '5'],
         capture_output=True,
         text=True,
         timeout=60,
     )
     assert done.returncode == 2, done
-    assert done.stderr.strip().startswith('[device_emulator] cannot open the CAN bus')
+    assert done.stderr.strip().startswith('[cia402_emulator] cannot open the CAN bus')
     assert len(done.stderr.strip().splitlines()) == 1, done.stderr
 
 

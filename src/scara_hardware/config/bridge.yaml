@@ -1,5 +1,5 @@
 # Parameters of the hardware bridge (ROS 2 parameter file); the node's defaults ARE this file.
-#   ros2 run scara_sim hardware_bridge --ros-args -p transport:=serial -p serial_port:=/dev/ttyUSB0
+#   ros2 run scara_hardware hardware_bridge --ros-args -p transport:=serial -p serial_port:=/dev/ttyUSB0
 /**:
   ros__parameters:
     backend: link             # link: the project's I/O board; canopen: CiA 402 drives (below)
@@ -39,7 +39,7 @@
 
     # CANopen (backend: canopen): CiA 402 servo drives, cyclic synchronous torque.  The bus, the
     # master and each drive are described in the bus file; the parameters below override it when set.
-    bus_file: ''              # '' = share/scara_sim/config/canopen_bus.yaml
+    bus_file: ''              # '' = share/scara_cia402/config/canopen_bus.yaml
     can_interface: ''         # python-can interface: socketcan; udp_multicast between processes (the emulator)
     can_channel: ''           # socketcan: the interface (can0); udp_multicast: the multicast group
     bitrate: 0                # bit/s (socketcan; set the interface's own with ip link)

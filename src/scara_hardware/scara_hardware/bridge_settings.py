@@ -219,7 +219,7 @@ SPECS = (
         'string',
         'CANopen: the bus description (YAML: the bus, the master, each drive: node id, EDS/DCF, '
         "SDO writes, scale, heartbeat times, identity); empty: the package's "
-        'share/scara_sim/config/canopen_bus.yaml.  The CANopen parameters below that are set '
+        'share/scara_cia402/config/canopen_bus.yaml.  The CANopen parameters below that are set '
         '(non-empty, non-zero) override it',
         read_only=True,
     ),
@@ -266,7 +266,7 @@ SPECS = (
         'eds_files',
         'string_array',
         "CANopen: each drive's EDS or DCF file; empty: the bus file's (the shipped one names "
-        "the emulator's share/scara_sim/config/scara_drive.eds)",
+        "the emulator's share/scara_cia402/config/scara_drive.eds)",
         length=2,
         read_only=True,
     ),
@@ -335,7 +335,8 @@ def speed_limits_for_path(peaks: Sequence[float], model) -> list[float]:
 
 def default_parameters() -> dict:
     """Return the bridge's defaults: the drive values derived from the model, then bridge.yaml."""
-    return {**model_parameters(load_model()), **packaged_parameters('scara_sim', 'bridge.yaml')}
+    packaged = packaged_parameters('scara_hardware', 'bridge.yaml')
+    return {**model_parameters(load_model()), **packaged}
 
 
 def drive_limits(p, sample_time: float | None = None) -> DriveLimits:

@@ -1,13 +1,14 @@
 """
-The bridge's drives: conversions between the I/O board and the joints, the drive logic, the brake.
+The bridge's drives above every backend: the drive logic, the torque limits and the brake law.
 
-Pure: no clock, no I/O, no ROS; the bridge node adapts it to topics and services.
+Pure: no clock, no I/O, no ROS; the bridge node adapts it to topics and services, a backend
+(:mod:`scara_hardware.interface`) to a bus.
 
-Board samples in: 32-bit quadrature counters unwrapped to rad (offsets, signs), velocities in
-rad/s, the DAC values the board applied as torques, the board's sample time mapped to this
-host's clock.  Torques out: saturated at the motors' limits, converted with the drive gain and
-clamped to the DAC's range.  A controlled stop (``DriveSafety.output_mode == 'brake'``) sends the
-torque of :class:`BrakeLaw` from every sample until standstill.
+Samples in: a backend's :class:`~scara_hardware.interface.JointSample` (SI units), judged by
+:class:`~scara_hardware.safety.DriveSafety`.  Torques out: saturated at the motors' limits here,
+once, and handed to the backend in N m.  A controlled stop (``DriveSafety.output_mode ==
+'brake'``) sends the torque of :class:`BrakeLaw` from every sample until standstill, unless the
+drives brake on their own (then zero torque, powered).
 """
 
 from __future__ import annotations
@@ -19,84 +20,18 @@ from typing import Callable, Sequence
 from scara_model import saturate
 from scara_model.dynamics import rigid_body_terms
 
-from .link.counters import BoardClock, CounterUnwrapper
-from .link.protocol import dac_to_volts, HelloReply, Status, volts_to_dac
+from .interface import JointSample
 from .safety import BRAKE, TORQUE
 
-__all__ = ['BoardSample', 'BrakeLaw', 'Drive', 'DriveIO']
+__all__ = ['BrakeLaw', 'Drive', 'Judged']
 
 
 @dataclass
-class BoardSample:
-    stamp: int  # ns: the board's sample time mapped to this host's clock
-    position: list[float]  # rad
-    velocity: list[float]  # rad/s
-    applied: list[float]  # N m: what the board applied
+class Judged:
+    """What the drive rules made of one sample."""
+
     faults: list[str]  # fault kinds this sample latched
-    first: bool  # the first sample of a link session
-
-
-class DriveIO:
-    def __init__(
-        self,
-        counts_per_rev: Sequence[int],
-        signs: Sequence[int],
-        offsets: Sequence[float],
-        volts_per_newton_metre: Sequence[float],
-        torque_limits: Sequence[float],
-        volts_full_scale: float,
-    ) -> None:
-        self.counts_per_rev = tuple(int(c) for c in counts_per_rev)
-        self.counters = [
-            CounterUnwrapper(c, int(s), o) for c, s, o in zip(self.counts_per_rev, signs, offsets)
-        ]
-        self.clock = BoardClock()
-        self.gain = tuple(volts_per_newton_metre)
-        self.torque_limits = tuple(torque_limits)
-        self.full_scale = volts_full_scale
-
-    @classmethod
-    def from_parameters(cls, p, model) -> 'DriveIO':
-        return cls(
-            p['counts_per_rev'],
-            p['signs'],
-            p['offsets'],
-            p['volts_per_newton_metre'],
-            model.torque_limits,
-            model.volts_full_scale,
-        )
-
-    def check_board(self, reply: HelloReply) -> str:
-        """Return what is wrong with the board a session opened to ('' when it matches)."""
-        if reply.counts_per_rev != self.counts_per_rev:
-            return (
-                f'the board reports {reply.counts_per_rev} counts per rev, configured '
-                f'{self.counts_per_rev}: check counts_per_rev'
-            )
-        return ''
-
-    def reset(self) -> None:
-        """Forget the counters' and the clock's history (a new link session)."""
-        for c in self.counters:
-            c.reset()
-        self.clock.reset()
-
-    def sample(self, st: Status, now_ns: int):
-        """Return (stamp [ns], positions [rad], velocities [rad/s], applied torques [N m])."""
-        pos = [self.counters[j].update(st.counter[j]) for j in (0, 1)]
-        vel = [self.counters[j].velocity(st.velocity[j]) for j in (0, 1)]
-        applied = [dac_to_volts(st.applied_dac[j], self.full_scale) / self.gain[j] for j in (0, 1)]
-        # Stamped with the board's sample time (mapped to this clock), not with our receive time.
-        return self.clock.stamp_ns(st.board_time_us, now_ns), pos, vel, applied
-
-    def output(self, torque: Sequence[float]) -> tuple[int, int]:
-        """Return the DAC values of torques [N m] (saturated at the motors' limits)."""
-        return tuple(
-            volts_to_dac(
-                saturate(torque[j], self.torque_limits[j]) * self.gain[j], self.full_scale
-            )
-            for j in (0, 1)
-        )
+    first: bool  # the first sample since the drives became reachable
 
 
 class BrakeLaw:
@@ -116,7 +51,7 @@ class BrakeLaw:
     loop ``omega_k+1 = omega_k - T/time_constant omega_k-1`` stays well damped).  The defaults
     (30, 60) rad/s^2 and 20 ms stop the shipped paths' peak speeds within 0.1 s and 0.1 rad and
     the speed limits within 0.2 s and 0.35 rad (from each state: w T + w^2 / (2 s a) + a tc^2 with
-    s = :meth:`scale` there; src/scara_sim/test/test_drive.py checks it on the plant).
+    s = :meth:`scale` there; src/scara_sim/test/test_brake.py checks it on the plant).
     """
 
     def __init__(
@@ -172,27 +107,29 @@ class BrakeLaw:
 
 class Drive:
     """
-    The drives as the bridge runs them: the safety rules, the conversions, every COMMAND sent.
+    The drives as the bridge runs them: the safety rules, the torque limits, every command sent.
 
-    Pure: ``send(output, enable)`` puts a command on the bus: ``io`` converts (a DriveIO for the
-    board link: DAC values; a CanopenIO for CiA 402 drives: per mille of the rated torque).  What
-    goes out follows :attr:`DriveSafety.output_mode <scara_sim.safety.DriveSafety.output_mode>`,
-    after every event that may have changed it and on every sample while not ``'torque'``:
+    Pure: ``send(torque, enable)`` hands torques [N m] to the backend, which converts them for its
+    bus (:meth:`~scara_hardware.interface.Backend.command`); the motors' ``torque_limits`` [N m]
+    are applied here and nowhere else.  What goes out follows
+    :attr:`DriveSafety.output_mode <scara_hardware.safety.DriveSafety.output_mode>`, after every
+    event that may have changed it and on every sample while not ``'torque'``:
 
     * ``'torque'``: a fresh command's torque (enable on), when it arrives;
     * ``'brake'``: ``brake``'s torque from the latest sample (enable on); without a brake law
       (CiA 402 drives: their own quick stop brakes) zero torque, enable on;
-    * ``'off'``: 0 V with enable off.
+    * ``'off'``: zero torque with enable off.
     """
 
     def __init__(
         self,
         safety,
-        io,
-        send: Callable[[tuple[int, int], bool], None],
+        send: Callable[[tuple[float, float], bool], None],
+        torque_limits: Sequence[float],
         brake: BrakeLaw | None = None,
     ) -> None:
-        self.safety, self.io, self._send_command, self.brake = safety, io, send, brake
+        self.safety, self._send_command, self.brake = safety, send, brake
+        self.torque_limits = tuple(float(t) for t in torque_limits)
         self.last_sample: tuple[list[float], list[float]] | None = None  # (rad, rad/s)
 
     def braking_torque(self) -> tuple[float, float]:
@@ -201,17 +138,21 @@ class Drive:
             return (0.0, 0.0)
         return self.brake.torque(*self.last_sample)
 
+    def limited(self, torque: Sequence[float]) -> tuple[float, float]:
+        """Return ``torque`` [N m] saturated at the motors' limits (NaN: 0)."""
+        return tuple(saturate(torque[j], self.torque_limits[j]) for j in (0, 1))
+
     def _send(self, torque: Sequence[float]) -> None:
         mode = self.safety.output_mode
         if mode == TORQUE:
-            self._send_command(self.io.output(torque), True)
+            self._send_command(self.limited(torque), True)
         elif mode == BRAKE:
-            self._send_command(self.io.output(self.braking_torque()), True)
+            self._send_command(self.limited(self.braking_torque()), True)
         else:
-            self._send_command((0, 0), False)
+            self._send_command((0.0, 0.0), False)
 
     def zero(self) -> None:
-        """Send what the mode allows without a command: the brake's torque, or 0 V."""
+        """Send what the mode allows without a command: the brake's torque, or none."""
         self._send((0.0, 0.0))
 
     def command(self, torque: Sequence[float], stamp: int) -> bool:
@@ -226,18 +167,16 @@ class Drive:
             self._send(torque)
         return fresh
 
-    def on_status(self, st: Status, now_ns: int) -> BoardSample:
-        """Take a STATUS frame: the sample to publish, the faults it latched, whether first."""
+    def on_sample(self, sample: JointSample) -> Judged:
+        """Take a backend's sample: the faults it latched, whether it is the first one."""
         first = not self.safety.connected
         if first:
             self.safety.link_up()
-            self.io.reset()
-        stamp, pos, vel, applied = self.io.sample(st, now_ns)
-        self.last_sample = (pos, vel)
-        faults = self.safety.on_sample(pos, vel, stamp)
+        self.last_sample = (sample.position, sample.velocity)
+        faults = self.safety.on_sample(sample.position, sample.velocity, sample.stamp)
         if self.safety.output_mode != TORQUE:
             self.zero()
-        return BoardSample(stamp, pos, vel, applied, faults, first)
+        return Judged(faults, first)
 
     def latch(self, kind: str, why: str) -> bool:
         """Latch a fault (a controlled stop or 0 V); True when it is new."""
@@ -258,7 +197,7 @@ class Drive:
         return new
 
     def shutdown(self) -> None:
-        """Disable the outputs and send 0 V a few times (a datagram may be lost)."""
+        """Disable the outputs and send zero a few times (a datagram may be lost)."""
         self.safety.enabled = False
         self.safety.braking = False
         for _ in range(3):

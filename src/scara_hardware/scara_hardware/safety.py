@@ -34,7 +34,7 @@ Output modes (:attr:`DriveSafety.output_mode`, what a backend does on every samp
 * ``'brake'``: a controlled stop (category 1).  It begins when a fault or an e-stop latches, or the
   outputs are disabled, while the outputs were in ``'torque'`` and a joint moves faster than
   ``standstill_speed``.  The outputs stay powered and decelerate every joint towards standstill
-  with a bounded torque (the board link: :class:`~scara_sim.drive.BrakeLaw`, a deceleration
+  with a bounded torque (the board link: :class:`~scara_hardware.drive.BrakeLaw`, a deceleration
   limited per joint and within the motors' torque limits, from the latest measured velocity;
   CiA 402 drives: their own quick stop, 0x6085).  It ends in ``'off'`` on the first sample with
   every joint at or below ``standstill_speed``, or after ``brake_samples`` samples whatever the
@@ -303,7 +303,7 @@ class DriveSafety:
         """
         Return the age [samples] of a command answering the sample stamped ``stamp`` [ns].
 
-        See :meth:`RecentSamples.age <scara_sim.watchdog.RecentSamples.age>`: None when older
+        See :meth:`RecentSamples.age <scara_hardware.watchdog.RecentSamples.age>`: None when older
         than ``command_age_samples`` (or before any sample), -1 when after the newest sample.
         """
         return self.recent.age(stamp)

@@ -1,39 +1,38 @@
 """
 Helpers of the hardware bridge's tests (installed, so every test file uses the same ones).
 
-:class:`Driver` is a test's own ROS node playing the controller and the operator; the CANopen
-helpers put emulated drives and the bridge on a ``udp_multicast`` bus of the test's own and read
-a drive's objects by SDO as any tool on the bus would.
+:class:`Driver` is a test's own ROS node playing the controller and the operator of a bridge;
+:func:`wait_for` polls a condition, :func:`free_udp_port` finds a port for a board.  The CANopen
+helpers (a bus of the test's own, an SDO probe) are in :mod:`scara_cia402.testing`.
 """
 
 from __future__ import annotations
 
 import gc
+import socket
 import time
 
 __all__ = [
-    'CAN_GROUP',
     'TEST_BRIDGE',
     'Driver',
-    'canopen_group',
-    'can_bus_port',
     'diagnostics',
+    'free_udp_port',
     'near',
-    'SdoProbe',
+    'stamp_ns',
     'wait_for',
 ]
 
-# python-can's udp_multicast bus: one bus per UDP port; the group every test uses.
-CAN_GROUP = '239.74.163.2'
-CAN_TEST_PORT_BASE = 46000  # + the test's domain id (the runner's runs use 45000 + id)
 # A test's Driver is a Python process beside other tests (and CPU hogs): its answers can be 10-50
 # ms late, beyond the default command_age_samples (2, tested on its own): here a command stays
 # fresh for 20 samples (100 ms), so the rules under test see the Driver's torques.
 TEST_BRIDGE = {'command_age_samples': 20}
 
 
-def can_bus_port(domain: int) -> int:
-    return CAN_TEST_PORT_BASE + domain
+def free_udp_port() -> int:
+    """Return a UDP port of 127.0.0.1 that nothing holds now (the kernel's choice)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(('127.0.0.1', 0))
+        return s.getsockname()[1]
 
 
 def wait_for(condition, timeout: float, step: float = 0.01) -> bool:
@@ -65,6 +64,7 @@ class Driver:
         self.node = rclpy.create_node('bridge_test', context=self.context)
         self.states: list = []
         self.diag: list = []
+        self.answered: list[tuple[int, int]] = []  # (stamp answered, sent) [ns]: see answer
         self.node.create_subscription(JointState, 'joint_states', self.states.append, qos.CONTROL)
         self.node.create_subscription(DiagnosticArray, '/diagnostics', self.diag.append, 10)
         self.cmd = self.node.create_publisher(JointState, 'joint_commands', qos.CONTROL)
@@ -104,6 +104,7 @@ class Driver:
             if answer is not None and len(self.states) > seen:
                 seen = len(self.states)
                 self._publish(answer)
+                self.answered.append((stamp_ns(self.states[-1]), time.time_ns()))
             return future.done()
 
         self.spin_until(done, timeout)
@@ -133,8 +134,10 @@ class Driver:
         """
         Act as a controller: answer each joint_states with ``torque``.
 
-        (Garbage collection off meanwhile: in a long test session a collection can pause this
-        process longer than a sample.)
+        Each answer is noted in :attr:`answered` as (the stamp answered [ns], this host's clock
+        when it went out [ns]): a test tells its own stall from the bridge's by them.  (Garbage
+        collection off meanwhile: in a long test session a collection can pause this process
+        longer than a sample.)
         """
         gc.disable()
         try:
@@ -142,6 +145,7 @@ class Driver:
                 n = len(self.states)
                 assert self.spin_until(lambda: len(self.states) > n, 10.0), 'no joint_states 10 s'
                 self._publish(torque)
+                self.answered.append((stamp_ns(self.states[-1]), time.time_ns()))
         finally:
             gc.enable()
 
@@ -150,6 +154,11 @@ class Driver:
 
         self.node.destroy_node()
         rclpy.shutdown(context=self.context)
+
+
+def stamp_ns(msg) -> int:
+    """Return a message's header stamp [ns]."""
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
 
 
 def diagnostics(d: Driver, torque=None, timeout: float = 5.0) -> dict:
@@ -168,57 +177,3 @@ def diagnostics(d: Driver, torque=None, timeout: float = 5.0) -> dict:
 def near(effort, torque, tol=(0.05, 0.004)) -> bool:
     """Whether an applied torque is within a per mille of the rated (0.05 / 0.0033 N m)."""
     return all(abs(e - t) <= tol[j] for j, (e, t) in enumerate(zip(effort, torque)))
-
-
-def canopen_group(tmp_path, *, emulators=(('emulator', ()),), bridge=None, domain=None):
-    """Emulator process(es) and the bridge with backend canopen on a bus of this test's own."""
-    from vsfuzzy_ros.processes import NodeGroup, NodeSpec
-    from vsfuzzy_ros.testing import fresh_domain_ids
-
-    domain = next(fresh_domain_ids()) if domain is None else domain
-    port = can_bus_port(domain)
-    bus = ('--can-interface', 'udp_multicast', '--can-channel', CAN_GROUP, '--can-port', str(port))
-    specs = [
-        NodeSpec(name, 'scara_sim', 'device_emulator', {}, ('--canopen', *bus, *args))
-        for name, args in emulators
-    ]
-    if bridge is not False:
-        specs.append(
-            NodeSpec(
-                'bridge',
-                'scara_sim',
-                'hardware_bridge',
-                {
-                    'backend': 'canopen',
-                    **TEST_BRIDGE,
-                    'can_interface': 'udp_multicast',
-                    'can_channel': CAN_GROUP,
-                    'can_port': port,
-                    **(bridge or {}),
-                },
-            )
-        )
-    return NodeGroup(specs, domain_id=domain, log_dir=tmp_path), domain, port
-
-
-class SdoProbe:
-    """A node of the test's own on a udp_multicast bus: reads drives' objects by SDO."""
-
-    def __init__(self, port: int, node_ids=(1, 2)) -> None:
-        import canopen
-        from scara_sim.bridge import default_eds
-
-        self.network = canopen.Network()
-        self.network.connect(interface='udp_multicast', channel=CAN_GROUP, port=port)
-        self.nodes = {i: self.network.add_node(i, default_eds()) for i in node_ids}
-
-    def read(self, node_id: int, index: int, sub: int | None = None) -> int:
-        obj = self.nodes[node_id].sdo[index]
-        return int((obj[sub] if sub is not None else obj).raw)
-
-    def power(self, node_id: int) -> tuple[int, int]:
-        """(statusword, torque actual value [per mille]) of a drive."""
-        return self.read(node_id, 0x6041), self.read(node_id, 0x6077)
-
-    def close(self) -> None:
-        self.network.disconnect()

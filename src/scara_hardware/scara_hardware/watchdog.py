@@ -5,7 +5,7 @@ Time is counted in samples, and a command counts for the sample it answers (its 
 that sample's), never for when it arrived: a command is fresh while the sample being run is at
 most ``limit`` samples after the sample the command was for; without a fresh command the outputs
 go to zero.  So a starved controller whose late answers keep arriving expires it.  The hardware
-bridge counts board samples (:class:`~scara_sim.safety.DriveSafety` latches a fault when it
+bridge counts board samples (:class:`~scara_hardware.safety.DriveSafety` latches a fault when it
 expires and stops the arm); the real-time simulator counts its own samples from the stamps (it
 runs the sample with zero torque).  Both use this one type.
 """

@@ -1,7 +1,7 @@
 """The drive's safety rules, sample by sample (pure: no processes, no clocks)."""
 
 import pytest
-from scara_sim.safety import BRAKE, DriveLimits, DriveSafety, OFF, TORQUE
+from scara_hardware.safety import BRAKE, DriveLimits, DriveSafety, OFF, TORQUE
 
 LIMITS = DriveLimits((-3.0, -2.5), (3.0, 2.5), (18.0, 28.0), 3)
 NAMES = ('base', 'upper')

@@ -1,1 +1,1 @@
-"""scara_sim."""
+"""The simulated SCARA: the plant, the sim node, lock-step."""

@@ -6,7 +6,6 @@ See vsfuzzy_ros.entry.
 
 from vsfuzzy_ros.entry import node_entry
 
-__all__ = ['sim', 'hardware_bridge']
+__all__ = ['sim']
 
 sim = node_entry('scara_sim.node')
-hardware_bridge = node_entry('scara_sim.bridge')

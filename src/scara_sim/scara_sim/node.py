@@ -22,7 +22,7 @@ command.  A command counts for the sample it answers (its header stamp): one ans
 more than ``watchdog_samples`` samples before the newest is stale (counted, never applied), and a
 sample without a fresh command runs with zero torque, reported, as a drive's watchdog would.
 That is all the stop the simulator models: no brake, the arm coasts against its friction (the
-hardware bridge brakes under control: scara_sim.safety).
+hardware bridge brakes under control: scara_hardware.safety).
 """
 
 from __future__ import annotations
@@ -32,6 +32,7 @@ import time
 from geometry_msgs.msg import PointStamped
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
+from scara_hardware.watchdog import CommandWatchdog, RecentSamples
 from scara_model import load_model, Payload
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
@@ -60,7 +61,6 @@ from .settings import (
     sim_config,
     SPECS,
 )
-from .watchdog import CommandWatchdog, RecentSamples
 
 THROTTLE_S = 2.0
 

@@ -1,8 +1,8 @@
 """The sim's lock-step bookkeeping and the drives' command watchdog: no processes, no clocks."""
 
 import pytest
+from scara_hardware.watchdog import CommandWatchdog
 from scara_sim.lockstep import APPLY, Lockstep, REPEAT, REPUBLISH, STALE, TIMED_OUT
-from scara_sim.watchdog import CommandWatchdog
 
 
 def test_only_the_awaited_sample_is_applied_and_repeats_are_told_from_stale_commands():

@@ -7,6 +7,7 @@ command timeouts).
 
 import math
 import time
+import types
 
 import pytest
 from rclpy.parameter import Parameter
@@ -81,20 +82,39 @@ def test_without_autostart_sample_0_waits_for_start_and_for_matched_peers():
     node.destroy_node()
 
 
+class Warnings:
+    """A logger that keeps what it is told to warn (the node's rejections)."""
+
+    def __init__(self) -> None:
+        self.lines: list[str] = []
+
+    def warning(self, text: str, **_throttle) -> None:
+        self.lines.append(text)
+
+
 @pytest.mark.parametrize(
-    'bad',
+    'bad, reason',
     [
-        command(0, (math.nan, 0.0)),
-        command(0, (0.0, math.inf)),
-        command(0, (1.0,)),
-        command(0, (1.0, 1.0), names=('x', 'y')),
+        (command(0, (math.nan, 0.0)), 'effort holds a non-finite value (nan)'),
+        (command(0, (0.0, math.inf)), 'effort holds a non-finite value (inf)'),
+        (command(0, (1.0,)), 'effort has 1 values, expected 2'),
+        (
+            command(0, (1.0, 1.0), names=('x', 'y')),
+            "joint names ['x', 'y'] do not match ['base_joint', 'upper_joint']",
+        ),
     ],
+    ids=['nan', 'inf', 'length', 'names'],
 )
-def test_malformed_command_applies_zero_torque_and_counts(bad):
+def test_malformed_command_applies_zero_torque_and_counts(bad, reason):
     node, out = started(quantise=False)
+    log = Warnings()
+    node.commands.node = types.SimpleNamespace(get_logger=lambda: log)
     node._on_command(bad)
     assert node.commands.rejected == 1 and node.plant.sample == 1
     assert node.plant.applied == (0.0, 0.0) and node.plant.theta == (0.0, 0.0)
+    assert log.lines == [
+        f'rejected joint_commands (1 so far): {reason}; (0.0, 0.0) N m instead'
+    ], log.lines
     node.destroy_node()
 
 

@@ -216,7 +216,8 @@ EMULATOR = {
 @pytest.mark.parametrize('case', list(EMULATOR))
 def test_the_emulator_checks_its_options_too(tmp_path, case):
     res = subprocess.run(
-        [sys.executable, '-m', 'scara_sim.emulator', '--duration', '0.1', *EMULATOR[case]],
+        [sys.executable, '-m', 'scara_fake_hardware.device_emulator', '--duration', '0.1',
+         *EMULATOR[case]],
         capture_output=True,
         text=True,
         timeout=60,

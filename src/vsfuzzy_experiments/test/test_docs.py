@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[3]
 DOCS = [ROOT / 'README.md', *sorted((ROOT / 'docs').glob('*.md'))]
 NODES = {  # executable -> (module with SPECS, node name)
     ('scara_sim', 'sim'): ('scara_sim.settings', 'sim'),
-    ('scara_sim', 'hardware_bridge'): ('scara_sim.bridge_settings', 'hardware_bridge'),
+    ('scara_hardware', 'hardware_bridge'): ('scara_hardware.bridge_settings', 'hardware_bridge'),
     ('vsfuzzy_controller', 'controller'): ('vsfuzzy_controller.settings', 'controller'),
     ('path_planner', 'planner'): ('path_planner.settings', 'planner'),
 }

@@ -15,6 +15,8 @@ import threading
 
 import numpy as np
 import pytest
+from scara_cia402.bus import UDP_MULTICAST_GROUP
+from scara_hardware.testing import free_udp_port
 from scara_model import load_model
 from vsfuzzy_experiments.experiment import (
     BridgeStopped,
@@ -26,12 +28,6 @@ from vsfuzzy_experiments.metrics import compute_metrics
 from vsfuzzy_ros.testing import fresh_domain_ids
 
 pytestmark = pytest.mark.e2e
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(('127.0.0.1', 0))
-        return s.getsockname()[1]
 
 
 def measured(run, model):
@@ -131,7 +127,7 @@ def test_square_over_canopen_tracks_like_the_simulator(tmp_path, model, simulate
                 tmp_path / f'can{len(attempts)}',
                 domain_id=next(fresh_domain_ids()),
                 emulator_args=(),
-                can=('udp_multicast', '239.74.163.2'),
+                can=('udp_multicast', UDP_MULTICAST_GROUP),
             )
         except (BridgeStopped, RuntimeError) as exc:  # a fault, named: counted, reported
             attempts.append(str(exc))

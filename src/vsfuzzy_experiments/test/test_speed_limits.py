@@ -7,8 +7,8 @@ above them, and far below the motors' own limits.
 
 import numpy as np
 import pytest
+from scara_hardware.bridge_settings import default_parameters, speed_limits_for_path, SPEED_MARGIN
 from scara_model import load_model
-from scara_sim.bridge_settings import default_parameters, speed_limits_for_path, SPEED_MARGIN
 from vsfuzzy_experiments.experiment import list_scenarios, Scenario
 
 MODEL = load_model()

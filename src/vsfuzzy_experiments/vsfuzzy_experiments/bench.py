@@ -816,7 +816,7 @@ def _hardware_pair(model, folder: Path) -> list[tuple[str, float, dict]]:
 
     from vsfuzzy_ros.testing import fresh_domain_ids
 
-    from .experiment import run_on_hardware, Scenario
+    from .experiment import run_on_hardware, Scenario, UDP_MULTICAST_GROUP
     from .metrics import compute_metrics
 
     out = []
@@ -831,7 +831,7 @@ def _hardware_pair(model, folder: Path) -> list[tuple[str, float, dict]]:
                 folder / f'{backend}{len(list(folder.iterdir()))}',
                 domain_id=next(fresh_domain_ids()),
                 board=('127.0.0.1', port),
-                can=('udp_multicast', '239.74.163.2') if backend == 'canopen' else None,
+                can=('udp_multicast', UDP_MULTICAST_GROUP) if backend == 'canopen' else None,
             )
         except RuntimeError as exc:  # a fault stopped the run: reported, not a figure
             out.append((backend, math.nan, {'faults': str(exc)}))

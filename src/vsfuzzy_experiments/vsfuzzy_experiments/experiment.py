@@ -31,6 +31,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 from path_planner.settings import plan_from_parameters
 from path_planner.trajectory import Reference
+from scara_cia402.bus import udp_bus_port, UDP_MULTICAST_GROUP  # noqa: F401 - cli's default
 from scara_model import load_model, ScaraModel
 from scara_sim.settings import build_plant
 from vsfuzzy_controller.settings import build_controller
@@ -675,12 +676,9 @@ def _check_bridge_stopped(watch: GraphWatch, name: str) -> None:
     raise BridgeStopped(f'{name}: the hardware bridge stopped the arm ({how}): {why}', values)
 
 
-UDP_MULTICAST_GROUP = '239.74.163.2'  # python-can's default IPv4 group; a port per run
-
-
 def can_port(domain_id: int) -> int:
     """Return the UDP port of a run's emulated CAN bus: one per leased domain, never shared."""
-    return 45000 + domain_id
+    return udp_bus_port(domain_id, 'run')
 
 
 @contextlib.contextmanager
@@ -771,11 +769,10 @@ def run_on_hardware(
             board_specs.append(
                 NodeSpec(
                     'emulator',
-                    'scara_sim',
-                    'device_emulator',
+                    'scara_fake_hardware',
+                    'cia402_emulator',
                     {},
                     (
-                        '--canopen',
                         '--can-interface',
                         can[0],
                         '--can-channel',
@@ -797,7 +794,7 @@ def run_on_hardware(
     elif emulator_args is not None:
         # A key of this run's own: this run's bridge can only pair with this run's emulator, never
         # with another run's board on the same address.
-        from scara_sim.link.keys import create_key
+        from scara_board_link.keys import create_key
 
         if not bridge.get('key_file') and not bridge.get('allow_unauthenticated'):
             key = log_dir / 'board.key'
@@ -815,7 +812,7 @@ def run_on_hardware(
         board_specs.append(
             NodeSpec(
                 'emulator',
-                'scara_sim',
+                'scara_fake_hardware',
                 'device_emulator',
                 {},
                 (
@@ -834,12 +831,12 @@ def run_on_hardware(
                 ),
             )
         )
-    from scara_sim.bridge_settings import speed_limits_for_path
+    from scara_hardware.bridge_settings import speed_limits_for_path
 
     specs += [
         NodeSpec(
             'bridge',
-            'scara_sim',
+            'scara_hardware',
             'hardware_bridge',
             {
                 **({} if can else {'address': board[0], 'port': board[1]}),

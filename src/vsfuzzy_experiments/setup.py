@@ -27,7 +27,6 @@ setup(
             'record = vsfuzzy_experiments.entry:record',
             'play = vsfuzzy_experiments.play:main',
             'analyse = vsfuzzy_experiments.analyse_cli:main',
-            'tune = vsfuzzy_experiments.tuner:main',
             'experiment = vsfuzzy_experiments.entry:experiment',
             'demo = vsfuzzy_experiments.entry:demo',
             'reproduce_paper = vsfuzzy_experiments.entry:reproduce_paper',

@@ -1,14 +1,11 @@
 """
 The PC <-> I/O-board link protocol, version 3 (pure encode / decode and session logic, no I/O).
 
-Why version 2: version 1 trusted anyone who could reach the board's port (forged COMMANDs moved a
-disabled arm, replayed frames were applied again, one stream of garbage broke every frame of every
-sender).  Version 2 added an authenticated session.  Why version 3: one captured HELLO, replayed
-from many source addresses, kept the real bridge from connecting (the replays pushed its pending
-handshake out) and turned the board into a reflector (a 78-byte answer to each); and a second PC
-holding the key took a running arm over without a word.  Version 3 adds a stateless address check
-(a cookie, as DTLS's HelloVerifyRequest and WireGuard's cookie reply), answers to unproven
-addresses that are never larger than what they answer and are rate-limited, and one owner per arm.
+An authenticated session (HMAC-SHA256, strictly increasing 64-bit sequence numbers, one frame per
+datagram, the peer pinned), a stateless address check before any handshake state (a cookie, as
+DTLS's HelloVerifyRequest and WireGuard's cookie reply), answers to unproven addresses never
+larger than what they answer and rate-limited, and one owner per arm with an explicit take-over.
+(Why versions 1 and 2 were replaced: docs/decisions.md, 11.)
 
 Framing
     Each frame is COBS-encoded and ends with one 0x00 byte.  Over UDP a datagram carries exactly

@@ -944,8 +944,13 @@ def test_a_second_pc_is_refused_while_the_first_drives_the_arm_and_takes_it_only
                 tmp_path,
             )
             try:
-                d.answer((0.0, 0.2), 300)  # 1.5 s of control while the second one tries
-                assert 'driving the arm for another PC' in second.log(), second.tail()
+                # Control goes on while the second one starts and tries (a condition, not a
+                # time: a process start on a loaded host takes seconds).
+                end = time.monotonic() + 30.0
+                while 'driving the arm for another PC' not in second.log():
+                    assert time.monotonic() < end, second.tail()
+                    d.answer((0.0, 0.2), 20)
+                d.answer((0.0, 0.2), 100)  # and a while after its refusal
                 assert 'board connected' not in second.log()
             finally:
                 second.stop()

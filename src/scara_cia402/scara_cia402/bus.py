@@ -68,18 +68,18 @@ def udp_bus_port(domain_id: int, kind: str = 'run') -> int:
     return UDP_PORT_BASES[kind] + domain_id
 
 
-def _shared_config(name: str) -> Path:
+def _shared_config(name: str) -> str:
     from ament_index_python.packages import get_package_share_directory
 
-    return Path(get_package_share_directory('scara_cia402')) / 'config' / name
+    return str(Path(get_package_share_directory('scara_cia402')) / 'config' / name)
 
 
-def default_eds() -> Path:
+def default_eds() -> str:
     """Return the shipped drives' EDS file (share/scara_cia402/config/scara_drive.eds)."""
     return _shared_config('scara_drive.eds')
 
 
-def default_bus_file() -> Path:
+def default_bus_file() -> str:
     """Return the shipped bus description (share/scara_cia402/config/canopen_bus.yaml)."""
     return _shared_config('canopen_bus.yaml')
 

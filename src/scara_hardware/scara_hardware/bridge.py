@@ -1,7 +1,7 @@
 """
 The hardware bridge: the real arm's drives behind the simulator's topics.
 
-    ros2 run scara_hardware hardware_bridge [--ros-args -p transport:=serial -p serial_port:=...]
+    ros2 run scara_hardware hardware_bridge [--ros-args --params-file FILE -p NAME:=VALUE ...]
 
 Publishes ``joint_states`` at the drives' rate and ``/diagnostics``; subscribes
 ``joint_commands`` and ``~/estop`` (std_msgs/Bool, true latches); services ``~/enable``
@@ -52,7 +52,7 @@ class HardwareBridge(Node):
         super().__init__('hardware_bridge', **node_options)
         self.model = load_model()
         self.names = self.model.joint_names
-        p = self._parameters()
+        p = self._bridge_parameters()
         self.realtime_applied: list[str] = []
         self.io = self._open_bus(p)
         self.lock = self.io.lock
@@ -80,7 +80,7 @@ class HardwareBridge(Node):
         )
 
     # ---- start-up ------------------------------------------------------------------------------
-    def _parameters(self) -> dict:
+    def _bridge_parameters(self) -> dict:
         """Declare and validate the parameters (the real-time ones checked now, not in a loop)."""
         try:
             p = declare_parameters(self, SPECS, default_parameters())

@@ -43,9 +43,9 @@ SPECS = (
     ParamSpec(
         'backend',
         'string',
-        "link: the project's I/O board (protocol v3); canopen: CiA 402 servo drives over "
+        'The bus to the drives, an installed backend (entry-point group scara_hardware.backends):'
+        " link: the project's I/O board (protocol v3); canopen: CiA 402 servo drives over "
         'CANopen (cyclic synchronous torque)',
-        choices=('link', 'canopen'),
         read_only=True,
     ),
     ParamSpec(

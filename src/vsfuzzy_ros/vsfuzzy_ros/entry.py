@@ -96,6 +96,7 @@ def node_entry(module: str, function: str = 'main') -> Callable[[], int]:
         return getattr(importlib.import_module(module), function)()
 
     main.__doc__ = f'Run {module}.{function} with the signals handled from the start.'
+    main.target = (module, function)  # what it runs (tests import it)
     return main
 
 

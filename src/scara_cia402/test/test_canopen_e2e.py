@@ -274,6 +274,10 @@ def test_a_drive_that_reset_is_a_fault_and_configured_again_on_reset(tmp_path):
             d.answer((1.0, 0.1), 30)
             assert near(d.states[-1].effort, (1.0, 0.1)), d.states[-1].effort
             assert all(enabled(probe.power(n)[0]) for n in (1, 2))
+            # The reconfiguration is the CAN bus's, never said of a board link.
+            log = group['bridge'].log()
+            assert 'the CAN bus to the drives lost (a drive was reset' in log, log[-2000:]
+            assert 'the board' not in log and 'board connected' not in log, log[-2000:]
         finally:
             probe.close()
             d.close()

@@ -264,7 +264,7 @@ class DriveSafety:
             f'{f.kind} fault ({f.first})' for f in self.faults.values()
         ]
         if not self.connected:
-            blockers.append('no link to the board')
+            blockers.append('no link to the drives')
         if not self.authenticated:
             blockers.append('the link is not authenticated: ' + self.unauthenticated_reason)
         if blockers:

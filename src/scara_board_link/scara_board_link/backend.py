@@ -95,9 +95,9 @@ class BoardLinkBackend(Backend):
     title = 'link and drives'
 
     def __init__(
-        self, opener, where: str, secret: bytes, p, model, events: BusEvents, realtime
+        self, opener, where: str, secret: bytes, p, model, events: BusEvents, realtime, clock_ns
     ) -> None:
-        self.events, self.realtime, self.where = events, realtime, where
+        self.events, self.realtime, self.where, self.clock_ns = events, realtime, where, clock_ns
         self.transport = p['transport']
         self.sample_time = model.sample_time
         self.io = BoardIO.from_parameters(p, model)
@@ -130,9 +130,8 @@ class BoardLinkBackend(Backend):
         secret, problem, note = resolve_secret(p['key_file'], p['allow_unauthenticated'])
         if note:
             (events.error if problem else events.warning)(note)
-        backend = cls(opener, where, secret, p, model, events, realtime)
-        backend.unauthenticated = problem
-        backend.clock_ns = clock_ns
+        backend = cls(opener, where, secret, p, model, events, realtime, clock_ns)
+        backend.unauthenticated = problem  # the outputs stay disabled: DriveSafety refuses
         return backend
 
     def describe(self) -> str:

@@ -31,7 +31,6 @@ setup(
             'demo = vsfuzzy_experiments.entry:demo',
             'reproduce_paper = vsfuzzy_experiments.entry:reproduce_paper',
             'figure = vsfuzzy_experiments.cli:figure_main',
-            'bench = vsfuzzy_experiments.bench:main',
             'live_view = vsfuzzy_experiments.entry:live_view',
         ],
     },

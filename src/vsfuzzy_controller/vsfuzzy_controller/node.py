@@ -8,9 +8,20 @@ and answers with a joint_commands of that stamp; nothing is answered twice or pa
 sample, so a simulated run is deterministic.  Real-time timing answers each joint_states with the
 freshest reference, refusing one older than ``max_reference_age``.
 
+With ``identification.mode`` payload or payload_friction (and the model's feedforward) the law
+identifies the model online and the node publishes the estimates on ``model_estimates``
+(vsfuzzy_msgs/ModelEstimates) with every answered sample; ``~/reset_estimates``
+(std_srvs/Trigger) returns them to the nominal values.
+
 A malformed message (wrong names or lengths, NaN / inf, a stamp going back) is rejected, counted
 and logged (throttled); the sample it belongs to is answered with zero torque when its stamp is
 known, and the law restarts from scratch when valid data returns.
+
+Each reading passes the reading stage (:mod:`.reading`: the resolver's semantics, the unbiased
+reading, the optional model observer) before the law.  With feedforward and
+``feedforward.interval: mean`` each reference is paired with its ``reference_interval`` (lock-step:
+it waits for it; real time: a sample without one falls back to the mid-sample torque, counted and
+logged).
 """
 
 from __future__ import annotations
@@ -22,7 +33,14 @@ from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.node import Node
 from scara_model import load_model
 from sensor_msgs.msg import JointState
-from vsfuzzy_msgs.msg import ControllerState, JointAcceleration, JointControlState
+from std_srvs.srv import Trigger
+from vsfuzzy_msgs.msg import (
+    ControllerState,
+    JointAcceleration,
+    JointControlState,
+    ModelEstimates,
+    ReferenceInterval,
+)
 from vsfuzzy_params import ParameterError
 from vsfuzzy_params.realtime import (
     apply_realtime,
@@ -43,16 +61,21 @@ from vsfuzzy_ros.params import declare_parameters, LiveParameters
 
 from .controllers import FuzzyController, PidController
 from .feedforward import WithFeedforward
+from .identification_specs import identification_settings
 from .pairing import (
     AccelerationMatcher,
     DUPLICATE,
     InputRejected,
+    interval_nodes,
     LockstepPairing,
+    MAX_ACCELERATION,
     RecentAccelerations,
+    RecentIntervals,
     ReferenceBuffer,
 )
 from .settings import (
     build_controller,
+    build_reading,
     default_parameters,
     fuzzy_axes,
     input_guard,
@@ -64,9 +87,8 @@ from .settings import (
 THROTTLE_S = 2.0
 # Real time: a longer gap is treated as 10 samples (the law restarts after a rejection anyway).
 MAX_DT_SAMPLES = 10
-# |desired acceleration| beyond which a joint_reference_acceleration is refused [rad/s^2] (the
-# motors reach a few hundred at their torque limits).
-MAX_ACCELERATION = 1e5
+# Lock-step feedforward: this many references waiting for their partner message is worth a warning.
+WAITING_WARN = 20
 
 
 class ControllerNode(Node):
@@ -77,6 +99,7 @@ class ControllerNode(Node):
         try:
             self.values = declare_parameters(self, SPECS, default_parameters())
             self.law = build_controller(self.values, self.model)
+            self.reading = build_reading(self.values, self.model)
         except ParameterError as exc:
             raise StartupError(str(exc)) from exc
         self.lockstep = self.values['timing'] == 'lockstep'
@@ -110,19 +133,30 @@ class ControllerNode(Node):
         self.create_subscription(JointState, 'joint_states', self._on_state, qos.CONTROL)
         self.create_subscription(JointState, 'joint_reference', self._on_reference, qos.CONTROL)
         self.feedforward = isinstance(self.law, WithFeedforward)
-        if self.feedforward:  # the reference's acceleration, for the model's feedforward
+        # The interval mean pairs each reference with its reference_interval; the mid-sample torque
+        # with its acceleration (real time: both, the acceleration being the fall-back).
+        self.interval_mean = self.feedforward and self.law.feedforward.interval == 'mean'
+        if self.feedforward and not (self.lockstep and self.interval_mean):
             self.create_subscription(
                 JointAcceleration,
                 'joint_reference_acceleration',
                 self._on_acceleration,
                 qos.CONTROL,
             )
+        if self.interval_mean:
+            self.create_subscription(
+                ReferenceInterval, 'reference_interval', self._on_interval, qos.CONTROL
+            )
+        self.identification = getattr(self.law, 'identification', None)
+        if self.identification is not None:
+            self._start_identification()
 
         self.ns_per_sample = int(round(self.model.sample_time * 1e9))
         self.pairing = LockstepPairing(self.values['pairing_window'], self.ns_per_sample)
         self.references = ReferenceBuffer()
         self.matcher = AccelerationMatcher(self.values['pairing_window'])
         self.accelerations = RecentAccelerations()
+        self.intervals = RecentIntervals()
         self.guard = input_guard(self.values, self.model)
         self._window_ns = self.values['pairing_window'] * self.ns_per_sample
         self.last_state_stamp = -1
@@ -130,6 +164,8 @@ class ControllerNode(Node):
         self.answered = 0
         self.duplicates = 0
         self.missing_accelerations = 0
+        self.missing_intervals = 0  # real time: samples answered with the mid-sample torque
+        self._fallbacks_logged = 0
         self._law_fresh = True
         self._last_answered = 0
         self._last_command: JointState | None = None
@@ -138,11 +174,42 @@ class ControllerNode(Node):
             f'surface {self.values["surface"]}, T = {self.model.sample_time * 1e3:.1f} ms'
         )
 
+    # ---- identification -----------------------------------------------------------------------
+    def _start_identification(self) -> None:
+        """model_estimates every sample and ~/reset_estimates (identification.mode not none)."""
+        self.pub_estimates = self.create_publisher(ModelEstimates, 'model_estimates', qos.STREAM)
+        self.create_service(Trigger, '~/reset_estimates', self._on_reset_estimates)
+
+    def _on_reset_estimates(self, _request, response):
+        self.law.reset_estimates()
+        ident = self.identification
+        response.success = True
+        response.message = 'estimates back to the nominal ' + ', '.join(
+            f'{n} = {v:g}' for n, v in zip(ident.names, ident.nominal)
+        )
+        self.get_logger().info(response.message)
+        return response
+
+    def _estimates_message(self, stamp_msg) -> ModelEstimates:
+        ident = self.identification
+        msg = ModelEstimates(
+            mode=self.values['identification.mode'],
+            name=list(ident.names),
+            value=ident.estimates.tolist(),
+            nominal=ident.nominal.tolist(),
+            covariance=ident.covariance.ravel().tolist(),
+            updating=ident.updating,
+            updates=ident.updates,
+        )
+        msg.header.stamp = stamp_msg
+        return msg
+
     # ---- parameters ---------------------------------------------------------------------------
     def _check_parameters(self, candidate, changed) -> None:
         fuzzy_axes(candidate)
         pid_gains(candidate)
         input_guard(candidate, self.model)
+        identification_settings(candidate)
 
     def _apply_parameters(self, values, changed) -> None:
         self.values = values
@@ -165,6 +232,8 @@ class ControllerNode(Node):
                 derivative=self.values['pid.derivative'],
                 anti_windup=self.values['pid.anti_windup'],
             )
+        if self.identification is not None:  # from the next sample; the estimates kept
+            self.law.configure_identification(identification_settings(self.values))
 
     # ---- input --------------------------------------------------------------------------------
     def _reject(self, what: str, reason: str, stamp_ns: int | None) -> None:
@@ -262,8 +331,16 @@ class ControllerNode(Node):
                 if stamp == self.pairing.last_answered:
                     return  # a re-published reference of the answered sample
                 ref = self.matcher.reference(stamp, ref)
-                if ref is None:
-                    return  # waiting for its acceleration
+                if ref is None:  # waiting for its interval or acceleration
+                    if len(self.matcher.references) > WAITING_WARN:
+                        self.get_logger().warning(
+                            f'{len(self.matcher.references)} references wait for their '
+                            + ('reference_interval' if self.interval_mean else 'acceleration')
+                            + ': is the planner publishing it? (feedforward.interval: '
+                            'mid_sample needs joint_reference_acceleration only)',
+                            throttle_duration_sec=THROTTLE_S,
+                        )
+                    return
             self._pair_reference(stamp, ref)
         except InputRejected as exc:
             self._reject('joint_reference', str(exc), None)
@@ -290,6 +367,36 @@ class ControllerNode(Node):
             except InputRejected as exc:
                 self._reject('joint_reference', str(exc), None)
 
+    def _on_interval(self, msg: ReferenceInterval) -> None:
+        stamp = stamp_to_ns(msg.header.stamp)
+        try:
+            nodes = interval_nodes(
+                msg.name,
+                msg.duration,
+                msg.time,
+                msg.weight,
+                msg.position,
+                msg.velocity,
+                msg.acceleration,
+                joint_names=self.names,
+                sample_time=self.model.sample_time,
+                guard=self.guard,
+            )
+        except InputRejected as exc:
+            self._reject('reference_interval', str(exc), None)
+            return
+        if not self.lockstep:
+            self.intervals.add(stamp, nodes)
+            return
+        if stamp == self.pairing.last_answered:
+            return
+        ref = self.matcher.acceleration(stamp, nodes)  # the matcher's partner: the interval
+        if ref is not None:
+            try:
+                self._pair_reference(stamp, ref)
+            except InputRejected as exc:
+                self._reject('joint_reference', str(exc), None)
+
     def _pair_reference(self, stamp: int, ref: tuple) -> None:
         pair = self.pairing.add_reference(stamp, ref)
         if pair is not None:
@@ -301,6 +408,7 @@ class ControllerNode(Node):
         dt = None
         if self._law_fresh:
             self.law.reset()
+            self.reading.reset()
             self._law_fresh = False
         elif not self.lockstep or stamp_ns - self._last_answered != self.ns_per_sample:
             # The interval since the last answered state when it is not one sample (real time, or a
@@ -312,27 +420,57 @@ class ControllerNode(Node):
             )
         self._last_answered = stamp_ns
         t0 = time.perf_counter()
+        est_pos, est_vel = self.reading.estimate(pos, vel, dt)
         if self.feedforward:
-            acc = ref[3] if len(ref) > 3 else self.accelerations.at(ref[2])
-            # Real time, no acceleration received yet for this reference: none assumed (counted).
-            if acc is None:
-                self.missing_accelerations += 1
-                acc = (0.0, 0.0)
-            tau = self.law.step(pos, vel, ref[0], ref[1], dt, acc)
+            tau = self._feedforward_step(est_pos, est_vel, ref, dt)
         else:
-            tau = self.law.step(pos, vel, ref[0], ref[1], dt)
+            tau = self.law.step(est_pos, est_vel, ref[0], ref[1], dt)
+        self.reading.commanded(tau)
         compute = time.perf_counter() - t0
+        if self.reading.fallbacks != self._fallbacks_logged:
+            self._fallbacks_logged = self.reading.fallbacks
+            self.get_logger().warning(
+                f'observer: a reading the model did not predict ({self.reading.fallbacks} '
+                'so far): the unbiased reading used instead',
+                throttle_duration_sec=THROTTLE_S,
+            )
         self._last_command = make_joint_state(self.names, stamp_msg, effort=tau)
         self.pub_cmd.publish(self._last_command)
         self.answered += 1
         if not self.lockstep:
             self.latency.record((self.get_clock().now().nanoseconds - stamp_ns) * 1e-9)
         self.pub_state.publish(self._state_message(stamp_msg, pos, vel, ref, tau, compute))
+        if self.identification is not None:
+            self.pub_estimates.publish(self._estimates_message(stamp_msg))
+
+    def _feedforward_step(self, pos, vel, ref, dt):
+        """Return the law's step with the sample's interval nodes or its acceleration."""
+        partner = ref[3] if len(ref) > 3 else None  # lock-step: joined by the matcher
+        if self.interval_mean:
+            nodes = partner if self.lockstep else self.intervals.at(ref[2], self.ns_per_sample)
+            if nodes is not None:
+                return self.law.step(pos, vel, ref[0], ref[1], dt, interval=nodes)
+            # Real time, no interval for this reference: the mid-sample torque (counted, logged).
+            self.missing_intervals += 1
+            self.get_logger().warning(
+                f'no reference_interval for the reference at {ref[2]} ns '
+                f'({self.missing_intervals} so far): the mid-sample feedforward instead',
+                throttle_duration_sec=THROTTLE_S,
+            )
+            partner = None
+        acc = partner if partner is not None else self.accelerations.at(ref[2])
+        # Real time, no acceleration received yet for this reference: none assumed (counted).
+        if acc is None:
+            self.missing_accelerations += 1
+            acc = (0.0, 0.0)
+        return self.law.step(pos, vel, ref[0], ref[1], dt, acc)
 
     def _publish_diagnostics(self) -> None:
         figures = self.latency.figures()
         values = {
             'answered': self.answered,
+            'missing_intervals': self.missing_intervals,
+            'observer_fallbacks': self.reading.fallbacks,
             'late_cycles': figures['late_cycles'],
             'max_latency_ms': figures['max_lateness_ms'],
             'realtime': ', '.join(self.realtime_applied) or 'off',

@@ -66,10 +66,14 @@ LAYERS = {
     'vsfuzzy_msgs': 1,
     'vsfuzzy_ros': 1,
     'path_planner': 2,
-    'scara_sim': 2,
+    'scara_hardware': 2,
     'vsfuzzy_controller': 2,
-    'vsfuzzy_experiments': 3,
-    'vsfuzzy_tuning': 4,
+    'scara_sim': 3,
+    'scara_board_link': 3,
+    'scara_cia402': 3,
+    'scara_fake_hardware': 4,
+    'vsfuzzy_experiments': 5,
+    'vsfuzzy_tuning': 6,
 }
 # Modules that decide, compute or validate: no rclpy, no package that needs it.
 PURE = [
@@ -79,12 +83,23 @@ PURE = [
     'path_planner/path_planner/settings.py',
     'scara_sim/scara_sim/plant.py',
     'scara_sim/scara_sim/settings.py',
-    'scara_sim/scara_sim/safety.py',
     'scara_sim/scara_sim/lockstep.py',
-    'scara_sim/scara_sim/watchdog.py',
-    'scara_sim/scara_sim/drive.py',
-    'scara_sim/scara_sim/bridge_settings.py',
-    'scara_sim/scara_sim/link',
+    'scara_hardware/scara_hardware/safety.py',
+    'scara_hardware/scara_hardware/watchdog.py',
+    'scara_hardware/scara_hardware/drive.py',
+    'scara_hardware/scara_hardware/interface.py',
+    'scara_hardware/scara_hardware/backends.py',
+    'scara_hardware/scara_hardware/bridge_settings.py',
+    'scara_board_link/scara_board_link/protocol.py',
+    'scara_board_link/scara_board_link/transport.py',
+    'scara_board_link/scara_board_link/client.py',
+    'scara_board_link/scara_board_link/keys.py',
+    'scara_board_link/scara_board_link/counters.py',
+    'scara_board_link/scara_board_link/backend.py',
+    'scara_cia402/scara_cia402/drive_profile.py',
+    'scara_cia402/scara_cia402/strict_drive.py',
+    'scara_cia402/scara_cia402/commander.py',
+    'scara_cia402/scara_cia402/bus.py',
     'vsfuzzy_controller/vsfuzzy_controller/controllers.py',
     'vsfuzzy_controller/vsfuzzy_controller/fuzzy.py',
     'vsfuzzy_controller/vsfuzzy_controller/lut.py',
@@ -222,6 +237,10 @@ def test_every_console_entry_point_names_a_module_and_function_that_exist(packag
     assert module_name.split('.')[0] == package, f'{package}: {name} runs another package'
     module = importlib.import_module(module_name)
     assert callable(getattr(module, function, None)), f'{package}: {name} -> {target} is missing'
+    inner = getattr(getattr(module, function), 'target', None)  # a node_entry: what it runs
+    if inner is not None:
+        run = getattr(importlib.import_module(inner[0]), inner[1], None)
+        assert callable(run), f'{package}: {name} runs {inner[0]}.{inner[1]}, which is missing'
     names = [e.partition('=')[0].strip() for p, e in ENTRY_POINTS]
     assert names.count(name) == 1, f'two packages install an executable named {name}'
 

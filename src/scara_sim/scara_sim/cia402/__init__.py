@@ -1,1 +1,0 @@
-"""CiA 402 servo drives over CANopen: the profile (pure), the bridge's master, the emulator."""

@@ -1,1 +1,0 @@
-"""The link to the I/O board: protocol (pure), transports, counter conversions."""

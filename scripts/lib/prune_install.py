@@ -1,12 +1,13 @@
 """
-Remove from install/ what the sources no longer have (run by scripts/setup after colcon build).
+Remove from install/ (and colcon's staging in build/) what the sources no longer have.
 
 colcon copies a Python package's modules and writes a script per console entry point, but never
 removes one: a module moved to another package, or an executable dropped from setup.py, would stay
 importable and runnable from install/ and hide the move until a fresh clone fails.  This removes,
 for each package of src/: the console scripts setup.py no longer declares, and the installed
-modules (and their folders) with no source file; and the install folder of a package src/ no
-longer has.  It prints each removal.
+(and staged: build/PKG/build/lib) modules and folders with no source file; and the install
+folder of a package src/ no longer has.  Run by scripts/setup after colcon build; it prints each
+removal.
 """
 
 from __future__ import annotations
@@ -40,7 +41,12 @@ def prune_package(src: Path, install: Path) -> list[Path]:
         for script in lib.iterdir():
             if script.is_file() and script.name not in keep and _generated(script):
                 removed.append(script)
-    for site in install.glob(f'lib/python*/site-packages/{name}'):
+    # colcon's ament_python build copies the modules to build/<pkg>/build/lib first and installs
+    # from there: a stale copy there comes back with every build.
+    staged = [install.parent.parent / 'build' / name / 'build' / 'lib' / name]
+    for site in [*install.glob(f'lib/python*/site-packages/{name}'), *staged]:
+        if not site.is_dir():
+            continue
         for path in sorted(site.rglob('*'), reverse=True):
             rel = path.relative_to(site)
             if '__pycache__' in rel.parts:

@@ -275,8 +275,52 @@ def test_setup_prunes_from_install_what_the_sources_dropped(tmp_path):
         (bin_dir / name).write_text(generated)
     (bin_dir / 'helper.sh').write_text('#!/bin/sh\n')  # installed on purpose: kept
     (install / 'dropped' / 'share').mkdir(parents=True)  # a package src/ no longer has
+    staged = tmp_path / 'build' / 'pkg' / 'build' / 'lib' / 'pkg'  # colcon installs from here
+    staged.mkdir(parents=True)
+    (staged / 'gone.py').write_text('')
+    (staged / 'entry.py').write_text('')
     assert prune.main(tmp_path) == 0
+    assert sorted(p.name for p in staged.iterdir()) == ['entry.py']
     assert sorted(p.name for p in bin_dir.iterdir()) == ['helper.sh', 'run']
     assert not (site / 'gone.py').exists() and not (site / 'moved').exists()
     assert (site / 'kept' / '__init__.py').exists() and (site / 'data.yaml').exists()
     assert not (install / 'dropped').exists()
+
+
+# ---- docs/architecture.md: the picture of the packages, generated from the manifests -----------
+ARCHITECTURE = WORKSPACE.parent / 'docs' / 'architecture.md'
+
+
+def architecture_picture() -> str:
+    """Return the Mermaid picture of the packages: one box per layer, an arrow per dependency."""
+    lines = ['```mermaid', 'graph BT']
+    for layer in sorted(set(LAYERS.values())):
+        members = sorted(p for p, n in LAYERS.items() if n == layer)
+        lines.append(f'  subgraph layer{layer}[" "]')
+        lines += [f'    {p}' for p in members]
+        lines.append('  end')
+    for package in PACKAGES:
+        for dep in sorted(declared(package, 'depend', 'exec_depend', 'build_depend') & set(LAYERS)):
+            lines.append(f'  {package} --> {dep}')
+    lines.append('```')
+    return '\n'.join(lines)
+
+
+def test_the_architecture_picture_is_the_manifests():
+    """The picture in docs/architecture.md is generated from the package.xml files: it cannot drift."""
+    text = ARCHITECTURE.read_text()
+    start = text.index('```mermaid')
+    end = text.index('```', start + 3) + 3
+    expected = architecture_picture()
+    assert text[start:end] == expected, 'docs/architecture.md should hold:\n' + expected
+
+
+def test_the_architecture_table_lists_every_package_and_the_layers_sentence_matches():
+    text = ARCHITECTURE.read_text()
+    listed = set(re.findall(r'^\| `([a-z0-9_]+)` \| ament_', text, re.M))
+    assert listed == set(PACKAGES), sorted(set(PACKAGES) ^ listed)
+    sentence = re.search(r'Layers, lowest first:(.*?);', text, re.S).group(1)
+    groups = [re.findall(r'`([a-z0-9_]+)`', g) for g in sentence.split('→')]
+    assert [sorted(g) for g in groups] == [
+        sorted(p for p, n in LAYERS.items() if n == layer) for layer in sorted(set(LAYERS.values()))
+    ]

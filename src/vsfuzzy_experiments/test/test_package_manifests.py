@@ -300,14 +300,14 @@ def architecture_picture() -> str:
         lines += [f'    {p}' for p in members]
         lines.append('  end')
     for package in PACKAGES:
-        for dep in sorted(declared(package, 'depend', 'exec_depend', 'build_depend') & set(LAYERS)):
-            lines.append(f'  {package} --> {dep}')
+        deps = declared(package, 'depend', 'exec_depend', 'build_depend') & set(LAYERS)
+        lines += [f'  {package} --> {dep}' for dep in sorted(deps)]
     lines.append('```')
     return '\n'.join(lines)
 
 
 def test_the_architecture_picture_is_the_manifests():
-    """The picture in docs/architecture.md is generated from the package.xml files: it cannot drift."""
+    """The picture in docs/architecture.md is what the package.xml files say: it cannot drift."""
     text = ARCHITECTURE.read_text()
     start = text.index('```mermaid')
     end = text.index('```', start + 3) + 3
@@ -321,6 +321,7 @@ def test_the_architecture_table_lists_every_package_and_the_layers_sentence_matc
     assert listed == set(PACKAGES), sorted(set(PACKAGES) ^ listed)
     sentence = re.search(r'Layers, lowest first:(.*?);', text, re.S).group(1)
     groups = [re.findall(r'`([a-z0-9_]+)`', g) for g in sentence.split('→')]
+    layers = sorted(set(LAYERS.values()))
     assert [sorted(g) for g in groups] == [
-        sorted(p for p, n in LAYERS.items() if n == layer) for layer in sorted(set(LAYERS.values()))
+        sorted(p for p, n in LAYERS.items() if n == layer) for layer in layers
     ]

@@ -185,7 +185,9 @@ def test_the_tracking_bench_runs_known_options_and_names_the_unknown(capsys):
     nominal, payload = rows[0], rows[3]
     assert nominal.laps == 1 and payload.laps == 2 and payload.last_lap
     assert nominal.floor == pytest.approx(0.00156, 0.01)
-    assert nominal.measured_floor == nominal.floor
+    # The shipped laws read the middle of the count (resolver.unbiased): their measured ISE has the
+    # floor of that grid (0.00107 on this hexagon), below the whole counts' floor.
+    assert nominal.measured_floor == pytest.approx(0.00107, 0.01)
     assert nominal.ise_measured >= nominal.measured_floor
     assert payload.ise_true > 10 * nominal.ise_true  # the payload the model is not told of
     print_rows(rows, skipped)

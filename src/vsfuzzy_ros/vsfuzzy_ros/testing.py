@@ -10,6 +10,10 @@ __all__ = ['fresh_domain_ids', 'parameters', 'rclpy_on_fresh_domain']
 
 _domains: Iterator[int] | None = None
 _leases: list = []  # held until this test process ends
+# Ids one test process leases at most, then uses again in turn (a test's nodes are stopped when
+# it ends): a runner under test leases its own id from those left (a whole suite once held all
+# 101, and every runner it started then failed with DomainBusy).
+MAX_HELD = 40
 
 
 def fresh_domain_ids() -> Iterator[int]:
@@ -19,7 +23,8 @@ def fresh_domain_ids() -> Iterator[int]:
     VSFUZZY_TEST_DOMAIN_BASE (set per run by scripts/test) upwards, wrapping inside 1..101 (the ids
     Fast DDS accepts on Linux), so tests that start nodes never hear a leftover of another test or
     run.  Each id is leased (``vsfuzzy_ros.domains``) for the rest of the test process; ids that
-    another run holds — a second test run, a user's experiment — are skipped.
+    another run holds — a second test run, a user's experiment — are skipped.  At most
+    :data:`MAX_HELD` are leased; then they are used again in turn.
     """
     global _domains
     if _domains is None:
@@ -32,6 +37,9 @@ def _leased(base: int) -> Iterator[int]:
 
     busy = 0
     for i in itertools.count():
+        if len(_leases) >= MAX_HELD:  # ours in turn: the rest stay free for the runs under test
+            yield _leases[i % MAX_HELD].id
+            continue
         domain_id = 1 + (base - 1 + i) % 101
         if any(lease.id == domain_id for lease in _leases):
             yield domain_id  # ours already (wrapped around)

@@ -981,6 +981,19 @@ def test_a_second_pc_is_refused_while_the_first_drives_the_arm_and_takes_it_only
 
 
 # ---- the real-time loop -----------------------------------------------------------------------
+def _fifo_80_permitted() -> bool:
+    """Whether a process of this user may take SCHED_FIFO 80 (root, CAP_SYS_NICE, rtprio >= 80)."""
+    import subprocess
+    import sys
+
+    probe = 'import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(80))'
+    return subprocess.run([sys.executable, '-c', probe], capture_output=True).returncode == 0
+
+
+# What the bridge does without the permission is the next test's (refused, exit 2, the reason).
+@pytest.mark.skipif(
+    not _fifo_80_permitted(), reason='SCHED_FIFO 80 needs CAP_SYS_NICE or an rtprio limit >= 80'
+)
 def test_the_real_time_settings_apply_and_are_reported(tmp_path):
     port = free_udp_port()
     settings = {

@@ -148,3 +148,9 @@ def test_identification_without_the_feedforward_refuses_to_start():
     assert plain.identification is None
     assert plain.count_publishers('model_estimates') == 0
     plain.destroy_node()
+
+
+def test_identification_with_the_model_observer_refuses_to_start():
+    """The observer predicts from the model being identified: the estimates would fit it."""
+    with pytest.raises(StartupError, match='fitted to themselves'):
+        ControllerNode(parameter_overrides=parameters(**IDENTIFY, **{'observer.mode': 'model'}))

@@ -479,6 +479,13 @@ def build_controller(values: Mapping[str, Any], model: ScaraModel, *, surface=No
             f"'{values['identification.mode']}' identifies the model the feedforward uses: it "
             "needs feedforward.mode: model (it is 'none')",
         )
+    if identify and values['observer.mode'] != 'none':
+        raise ParameterError(
+            'identification.mode',
+            f"'{values['identification.mode']}' fits the model to the readings: with "
+            f"observer.mode: {values['observer.mode']} the law gets the observer's predictions "
+            'from that same model instead, and the estimates would be fitted to themselves',
+        )
     law = _feedback_law(values, model, surface)
     if values['feedforward.mode'] == 'model':
         from .feedforward import ModelFeedforward, WithFeedforward

@@ -12,8 +12,8 @@ exit codes (0 success, 1 the graph said no: an unknown node, topic or service, a
 2 bad arguments).  Values (a service request, a parameter) are YAML, as ros2cli takes them.
 Without ros2cli's daemon each command discovers the graph itself: ``--spin-time`` seconds
 (default 1.0); ``node list`` then keeps discovering until the set of nodes has been the same for
-half a second (at most ``DISCOVERY_WAIT`` s), so a node that a loaded machine announces late is
-still listed.
+a second, or for as long as the first node took to appear (at most ``DISCOVERY_WAIT`` s), so a
+node that a loaded machine announces late is still listed.
 Verbs it does not have (``bag``, ``launch``, ``run``, ``interface``, ``action``, ``doctor``...)
 end with a message that says so, and what to use instead, exit 2.
 """
@@ -228,18 +228,28 @@ def _topic_type(graph: Graph, topic: str, given: str | None) -> str:
 # ---- verbs ----------------------------------------------------------------------------------
 
 
-def _settled_nodes(graph: Graph, quiet: float = 0.5, wait: float = DISCOVERY_WAIT) -> list[str]:
-    """Return the graph's nodes once discovery has found some and added none for ``quiet`` s."""
-    end = time.monotonic() + wait
+def _settled_nodes(graph: Graph, quiet: float = 1.0, wait: float = DISCOVERY_WAIT) -> list[str]:
+    """
+    Return the graph's nodes once discovery has found some and added none for a while.
+
+    The while is ``quiet`` s, or as long as the first node took to appear if that was longer (a
+    loaded machine announces its nodes slowly: the next one may be as far behind), within
+    ``wait`` s in all.
+    """
+    t0 = time.monotonic()
+    end = t0 + wait
     nodes = graph.nodes()
-    stable_since = time.monotonic()
+    first_seen = t0 if nodes else None
+    stable_since = t0
     while time.monotonic() < end and graph.rclpy.ok():
-        if nodes and time.monotonic() - stable_since >= quiet:
+        if nodes and time.monotonic() - stable_since >= max(quiet, first_seen - t0):
             break
         graph.spin(0.05)
         now = graph.nodes()
         if now != nodes:
             nodes, stable_since = now, time.monotonic()
+            if first_seen is None and nodes:
+                first_seen = stable_since
     return nodes
 
 

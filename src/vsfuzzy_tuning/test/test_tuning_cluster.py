@@ -62,6 +62,20 @@ def read_study(prefix, storage, name) -> dict:
     return json.loads(res.stdout)
 
 
+# Whether the study exists, read with plain SQL: an Optuna storage opened here would create the
+# schema itself, racing the tune command that is creating it ("relation studies already exists").
+EXISTS = textwrap.dedent("""
+    import sys
+    import psycopg2
+    try:
+        with psycopg2.connect(sys.argv[1], connect_timeout=5) as db, db.cursor() as cur:
+            cur.execute('SELECT 1 FROM studies WHERE study_name = %s', (sys.argv[2],))
+            sys.exit(0 if cur.fetchone() else 1)
+    except psycopg2.Error:
+        sys.exit(1)  # no server yet, or no schema yet
+""")
+
+
 def wait_for_study(prefix, storage, name, first, timeout=120.0) -> None:
     """Wait until ``first`` (a tune command) has created the study (schema and study row)."""
     import time
@@ -69,7 +83,7 @@ def wait_for_study(prefix, storage, name, first, timeout=120.0) -> None:
     deadline = time.monotonic() + timeout
     while True:
         res = subprocess.run(
-            [*prefix, sys.executable, '-c', READ, storage, name],
+            [*prefix, sys.executable, '-c', EXISTS, storage, name],
             capture_output=True,
             text=True,
             timeout=60,

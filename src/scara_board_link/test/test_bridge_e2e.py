@@ -15,7 +15,13 @@ import time
 from diagnostic_msgs.msg import DiagnosticStatus
 import pytest
 from scara_hardware.bridge_settings import brake_law, default_parameters
-from scara_hardware.testing import diagnostics, Driver as SharedDriver, free_udp_port, TEST_BRIDGE
+from scara_hardware.testing import (
+    diagnostics,
+    Driver as SharedDriver,
+    free_udp_port,
+    TEST_BRIDGE,
+    wait_for,
+)
 from scara_model import load_model
 from std_msgs.msg import Bool
 from vsfuzzy_ros.joint_state import make_joint_state, stamp_to_ns
@@ -839,15 +845,6 @@ def test_forged_status_frames_never_become_joint_states(tmp_path):
 # ---- protocol v3: cookies, no reflection, one owner per arm ------------------------------------
 
 
-def _wait_for(condition, timeout: float, step: float = 0.02) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if condition():
-            return True
-        time.sleep(step)
-    return condition()
-
-
 def test_a_captured_hello_replayed_from_many_ports_neither_blocks_the_bridge_nor_is_reflected(
     tmp_path,
 ):
@@ -888,7 +885,7 @@ def test_a_captured_hello_replayed_from_many_ports_neither_blocks_the_bridge_nor
     from vsfuzzy_ros.processes import NodeProcess
 
     with group:
-        assert _wait_for(lambda: 'board at' in group['emulator'].log(), 20)
+        assert wait_for(lambda: 'board at' in group['emulator'].log(), 20)
         flooder = threading.Thread(target=flood, daemon=True)
         flooder.start()
         time.sleep(0.5)
@@ -900,7 +897,7 @@ def test_a_captured_hello_replayed_from_many_ports_neither_blocks_the_bridge_nor
             tmp_path,
         )
         try:
-            assert _wait_for(lambda: 'board connected' in bridge.log(), 30), bridge.tail()
+            assert wait_for(lambda: 'board connected' in bridge.log(), 30), bridge.tail()
             m = re.search(r'board connected \(handshake ([0-9.]+) ms\)', bridge.log())
             stop.set()
             flooder.join()
@@ -964,7 +961,7 @@ def test_a_second_pc_is_refused_while_the_first_drives_the_arm_and_takes_it_only
                 tmp_path,
             )
             try:
-                assert _wait_for(lambda: 'board connected' in taker.log(), 30), taker.tail()
+                assert wait_for(lambda: 'board connected' in taker.log(), 30), taker.tail()
                 d.spin(0.5)
                 values = diag_values(d)
                 assert values['taken_over'] == '1' and values['connected'] == 'False', values

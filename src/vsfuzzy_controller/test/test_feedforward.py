@@ -10,7 +10,7 @@ from scara_model import (
     mid_sample_torque,
 )
 from vsfuzzy_controller.feedforward import ModelFeedforward, WithFeedforward
-from vsfuzzy_controller.pairing import AccelerationMatcher, RecentAccelerations
+from vsfuzzy_controller.pairing import AccelerationMatcher, RecentByStamp
 from vsfuzzy_controller.settings import build_controller
 
 MODEL = load_model()
@@ -58,7 +58,7 @@ def test_a_reference_waits_for_its_acceleration_in_either_order_and_both_are_bou
     for k in range(100):  # a stream of accelerations that never get a reference
         m.acceleration(1000 + k, (0.0, 0.0))
     assert len(m.accelerations) == 3 and m.dropped == 97
-    recent = RecentAccelerations(size=4)
+    recent = RecentByStamp(size=4)
     for s in (5, 15, 10):
         recent.add(s, (float(s), 0.0))
     assert recent.at(12) == (10.0, 0.0) and recent.at(100) == (15.0, 0.0)

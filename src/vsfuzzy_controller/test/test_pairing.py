@@ -16,7 +16,7 @@ from vsfuzzy_controller.pairing import (
     InputGuard,
     InputRejected,
     LockstepPairing,
-    RecentIntervals,
+    RecentByStamp,
     ReferenceBuffer,
 )
 from vsfuzzy_controller.settings import build_controller, default_parameters, input_guard
@@ -177,7 +177,7 @@ def test_recent_intervals_give_the_reference_its_own_interval_and_never_an_old_o
     def nodes(x):
         return IntervalNodes((0.0025,), (1.0,), ((x, 0.0),), ((0.0, 0.0),), ((0.0, 0.0),))
 
-    recent = RecentIntervals(size=3)
+    recent = RecentByStamp(size=3)
     for k in range(5):
         recent.add(k * T_NS, nodes(float(k)))
     assert recent.at(4 * T_NS, T_NS).position[0][0] == 4.0  # its own stamp

@@ -69,8 +69,7 @@ from .pairing import (
     interval_nodes,
     LockstepPairing,
     MAX_ACCELERATION,
-    RecentAccelerations,
-    RecentIntervals,
+    RecentByStamp,
     ReferenceBuffer,
 )
 from .settings import (
@@ -155,8 +154,8 @@ class ControllerNode(Node):
         self.pairing = LockstepPairing(self.values['pairing_window'], self.ns_per_sample)
         self.references = ReferenceBuffer()
         self.matcher = AccelerationMatcher(self.values['pairing_window'])
-        self.accelerations = RecentAccelerations()
-        self.intervals = RecentIntervals()
+        self.accelerations = RecentByStamp()
+        self.intervals = RecentByStamp()
         self.guard = input_guard(self.values, self.model)
         self._window_ns = self.values['pairing_window'] * self.ns_per_sample
         self.last_state_stamp = -1

@@ -10,9 +10,9 @@ What the controller node decides about its inputs, as pure classes (no rclpy, no
   references around it, or the newest one when it is fresh enough).
 * :class:`AccelerationMatcher`: with feedforward, a reference reaches the pairing only together
   with its acceleration (joint_reference_acceleration, the same stamp), in whichever order the two
-  arrive; :class:`RecentAccelerations` is its real-time counterpart.  With
+  arrive; :class:`RecentByStamp` is its real-time counterpart.  With
   ``feedforward.interval: mean`` the partner is the sample's reference_interval instead (the same
-  matcher), :class:`RecentIntervals` in real time; :func:`interval_nodes` checks one.
+  matcher), :class:`RecentByStamp` in real time; :func:`interval_nodes` checks one.
 * :class:`InputGuard`: physical plausibility — positions beyond the joint limits plus a margin,
   speeds beyond a multiple of the speed limits, references outside the joint limits.
 """
@@ -32,8 +32,7 @@ __all__ = [
     'LockstepPairing',
     'ReferenceBuffer',
     'AccelerationMatcher',
-    'RecentAccelerations',
-    'RecentIntervals',
+    'RecentByStamp',
     'InputGuard',
     'interval_nodes',
     'MAX_INTERVAL_NODES',
@@ -230,39 +229,26 @@ class AccelerationMatcher:
         return None if joined is None else (*joined[0], acc)
 
 
-class RecentAccelerations:
-    """Real time: the acceleration of the newest reference at or before a stamp."""
+class RecentByStamp:
+    """
+    Real time: what the planner sent with each reference (its acceleration, its hold interval).
+
+    ``at(stamp)`` is the newest item at or before ``stamp``; with ``within_ns`` only one less
+    than that before it (an older one belongs to another sample).
+    """
 
     def __init__(self, size: int = 400) -> None:
-        self.items: OrderedDict[int, tuple] = OrderedDict()
+        self.items: OrderedDict[int, object] = OrderedDict()
         self.size = size
 
-    def add(self, stamp: int, acc: tuple) -> None:
-        self.items[stamp] = acc
+    def add(self, stamp: int, item) -> None:
+        self.items[stamp] = item
         while len(self.items) > self.size:
             self.items.popitem(last=False)
 
-    def at(self, stamp: int):
+    def at(self, stamp: int, within_ns: int | None = None):
         newest = max((s for s in self.items if s <= stamp), default=None)
-        return None if newest is None else self.items[newest]
-
-
-class RecentIntervals:
-    """Real time: the hold interval of the reference a state is answered with (by stamp)."""
-
-    def __init__(self, size: int = 400) -> None:
-        self.items: OrderedDict[int, IntervalNodes] = OrderedDict()
-        self.size = size
-
-    def add(self, stamp: int, nodes: IntervalNodes) -> None:
-        self.items[stamp] = nodes
-        while len(self.items) > self.size:
-            self.items.popitem(last=False)
-
-    def at(self, stamp: int, within_ns: int):
-        """Return the newest interval at or before ``stamp`` and less than ``within_ns`` before."""
-        newest = max((s for s in self.items if s <= stamp), default=None)
-        if newest is None or stamp - newest >= within_ns:
+        if newest is None or (within_ns is not None and stamp - newest >= within_ns):
             return None
         return self.items[newest]
 

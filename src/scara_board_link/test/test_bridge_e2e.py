@@ -962,9 +962,10 @@ def test_a_second_pc_is_refused_while_the_first_drives_the_arm_and_takes_it_only
             )
             try:
                 assert wait_for(lambda: 'board connected' in taker.log(), 30), taker.tail()
-                d.spin(0.5)
-                values = diag_values(d)
-                assert values['taken_over'] == '1' and values['connected'] == 'False', values
+                # The first bridge's next diagnostics after it heard of the takeover (a
+                # condition: on a loaded host that message can come a second or more late).
+                values = diagnostic(d, lambda v: v['taken_over'] == '1', 30.0)
+                assert values['connected'] == 'False', values
             finally:
                 taker.stop()
         finally:

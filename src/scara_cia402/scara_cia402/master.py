@@ -16,7 +16,9 @@ all synchronous), the description's own SDO writes, the drive's heartbeat produc
 and last its consumer of the master's heartbeat (0x1016) with the abort connection option
 (0x6007): a drive whose master dies stops itself.  Then NMT OPERATIONAL.
 
-Its own thread (the ``realtime.*`` settings apply to it) runs the cycle on absolute deadlines:
+Its own thread (the ``realtime.*`` settings apply to it) runs the cycle on absolute deadlines
+(with ``sync_hold``, the emulator's board-synchronous runs, a SYNC waits for the last sample's
+command and a late one moves the later deadlines with it):
 
 1. each drive's RPDO with ONE controlword (:class:`.commander.DriveCommander`) and its target;
 2. SYNC — the RPDOs take effect at this SYNC (CiA 301) — and the master's heartbeat when due;
@@ -251,6 +253,7 @@ class CanopenBackend(Backend):
             'syncs': 0,
             'samples': 0,
             'incomplete_samples': 0,
+            'unanswered_syncs': 0,
             'bad_frames': 0,
             'duplicate_frames': 0,
             'emcy': 0,
@@ -350,15 +353,20 @@ class CanopenBackend(Backend):
         Wait (``sync_hold`` at most) for the command answering sample k - 1 before SYNC k.
 
         Board-synchronous runs on the emulator: a loaded host's late answer still takes effect
-        at this SYNC.
+        at this SYNC.  Enabled, a SYNC that goes without that command (the answer later than
+        its deadline and the hold) is counted: ``can_unanswered_syncs``, the samples whose
+        drives kept an older torque.
         """
-        if self.sync_hold <= 0.0 or k == 0 or self.want() != 'enabled':
-            return
-        end = deadline + self.sync_hold
         with self._frames:
-            while self.answered_cycle < k - 1 and time.monotonic() < end:
-                self._frames.wait(end - time.monotonic())
-        self.held.record(time.monotonic() - deadline)
+            if k == 0 or self.want() != 'enabled':
+                return
+            if self.sync_hold > 0.0:
+                end = deadline + self.sync_hold
+                while self.answered_cycle < k - 1 and time.monotonic() < end:
+                    self._frames.wait(end - time.monotonic())
+                self.held.record(time.monotonic() - deadline)
+            if self.answered_cycle < k - 1:
+                self.counts['unanswered_syncs'] += 1
 
     def request_reset(self) -> None:
         """Clear drive faults (a fault-reset edge) and configure reset drives again."""
@@ -426,7 +434,8 @@ class CanopenBackend(Backend):
                 self.counts['duplicate_frames'] += 1
                 drive.conflicting = drive.conflicting or previous[1] != values
             drive.frames[which] = (self.cycle, values)
-            self._frames.notify_all()
+            if all(f is not None and f[0] == self.cycle for f in drive.frames):
+                self._frames.notify_all()  # the drive's sample is whole: one wake-up, not two
 
     def _on_heartbeat(self, drive: _Drive, state: int) -> None:
         with self.lock:
@@ -815,7 +824,13 @@ class CanopenBackend(Backend):
                 self._listening = now
                 continue
             self._hold_for_command(k, deadline)
-            self.lateness.record(time.monotonic() - deadline)
+            late = time.monotonic() - deadline
+            self.lateness.record(late)
+            if self.sync_hold > 0.0 and late > self.lateness.threshold:
+                # Board-synchronous on the emulator: the schedule slips with a late SYNC (the
+                # emulated drives pause with this host, as the board emulator does), never a
+                # burst of SYNCs past their deadlines that no command could answer in time.
+                t0 += late
             with self.lock:
                 if self._closing:
                     closing_since = closing_since or time.monotonic()

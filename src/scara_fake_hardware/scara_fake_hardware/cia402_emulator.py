@@ -79,8 +79,10 @@ The timing model
     reads between two SYNCs therefore see the state the plant will have at the next SYNC.
     Without a SYNC for more than 3 sample times (a tool driving the drives by SDO only) the
     plant advances on its own wall clock, one sample every 5 ms, with the same step (3); the
-    first SYNC takes over again at once.  Fault-injection times (``--emcy-at`` ...) are emulated
-    seconds (samples x 5 ms) since the first SYNC.  Heartbeats are on the wall clock.
+    first SYNC takes over again at once (the samples between two SYNCs so run are counted in the
+    summary line: a SYNC-synchronous run has none).  Fault-injection times (``--emcy-at`` ...)
+    are emulated seconds (samples x 5 ms) since the first SYNC.  Heartbeats are on the wall
+    clock.
 
 Bad frames and a master's mistakes
     A frame for these drives that the standard does not allow (an SDO request not of 8 bytes or
@@ -191,6 +193,9 @@ class Cia402Emulator:
         self.events = _Events(events)
         self.emcy_code = emcy_code
         self.syncs = self.frames_in = 0
+        # Samples the plant ran on the wall clock between two SYNCs (a SYNC more than
+        # FREE_RUN_AFTER samples late): a SYNC-synchronous run has none.
+        self.free_samples = self._free_since_sync = 0
         self.sent = self.send_errors = 0
         self.bad_frames = 0
         self._bad_logged: dict[str, float] = {}
@@ -278,6 +283,9 @@ class Cia402Emulator:
         if all(d.silent for d in self.drives.values()):
             return
         self.syncs += 1
+        if self.first_sync_sample is not None:
+            self.free_samples += self._free_since_sync
+        self._free_since_sync = 0
         self.last_sync = now
         self.next_free = math.inf
         if self.first_sync_sample is None:
@@ -332,6 +340,7 @@ class Cia402Emulator:
                     self.next_free = now
                 if now >= self.next_free:
                     self._step()
+                    self._free_since_sync += 1
                     self.next_free = max(self.next_free + T, now - T)
                 due = min(due, self.next_free)
                 self.report_bad_frames(now)
@@ -378,7 +387,8 @@ class Cia402Emulator:
         overwritten = sum(d.rpdos_overwritten for d in drives)
         cut = sum(d.sm.ramps_cut for d in drives)
         return (
-            f'{self.syncs} SYNCs, {self.plant.sample} samples, {tpdos} TPDOs sent, {emcy} EMCY, '
+            f'{self.syncs} SYNCs, {self.plant.sample} samples ({self.free_samples} on the wall '
+            f'clock between two SYNCs), {tpdos} TPDOs sent, {emcy} EMCY, '
             f'bad frames {self.bad_frames}, send errors {self.send_errors}, RPDOs replaced '
             f'before their SYNC {overwritten}, quick-stop ramps cut {cut}'
         )

@@ -292,8 +292,9 @@ SPECS = (
         'double',
         'CANopen, board-synchronous runs (publish_clock): the longest a SYNC waits past its '
         'deadline for the command answering the last sample [s], so that on a loaded host a '
-        'late answer still takes effect at that SYNC (0: the SYNC keeps its period, as a real '
-        "bus's drives expect; the emulator's runs use one period)",
+        'late answer still takes effect at that SYNC, and a late SYNC moves the later deadlines '
+        "with it (0: the SYNC keeps its period, as a real bus's drives expect; the emulator's "
+        'runs use one period)',
         lo=0.0,
         hi=0.02,
         read_only=True,

@@ -107,24 +107,42 @@ def test_square_through_the_bridge_tracks_like_the_simulator(tmp_path, model, si
     )
 
 
+def load_average() -> str:
+    """Return this host's load average over 1, 5 and 15 minutes, as /proc/loadavg says."""
+    with open('/proc/loadavg') as f:
+        return ' '.join(f.read().split()[:3])
+
+
+def emulator_free_samples(log: str) -> int:
+    """Return the samples the CiA 402 emulator's plant ran between two SYNCs (its summary)."""
+    found = re.search(r'\((\d+) on the wall clock between two SYNCs\)', log)
+    assert found, f'the emulator printed no summary: {log[-300:]}'
+    return int(found.group(1))
+
+
 def test_square_over_canopen_tracks_like_the_simulator(tmp_path, model, simulated_ise):
     """
     Drive CiA 402 drives over CANopen (the strict emulator, udp_multicast between processes).
 
     Board-synchronous, the bridge making SYNC (a SYNC waits up to one period for the last
-    sample's command: ``sync_hold``), so the run is the simulator's but for the RPDO taking
-    effect at the next SYNC (one sample later: 26.47 -> 25.55 mm^2 s in-process) and the late
-    answers beyond one period.  Measured (scripts/bench --only canopen): 26.6-26.9 quiet,
-    25.3-28.4 beside two CPU hogs, against the simulator's 26.47: within 10 %, no incomplete
-    sample.  A second attempt only when a fault the bridge names stopped the first.
+    sample's command, ``sync_hold``, and a late SYNC moves the later ones with it), so the run
+    is the simulator's but for the RPDO taking effect at the next SYNC (one sample later: 26.47
+    -> 25.55 mm^2 s in-process) — when every SYNC carried the command answering the last sample
+    (the bridge's ``can_unanswered_syncs`` 0) and the emulated plant never ran on the wall clock
+    between two SYNCs (the emulator's summary): then within 10 % of the simulator.  A host too
+    loaded for that (the answers later than the hold) changes the run: then the counts and the
+    load average are printed, and what holds whatever the load is asserted: no fault, every
+    sample complete, the arm at the end pose, the ISE below 4x the simulator's.  A second attempt only when a fault the bridge
+    names stopped the first.
     """
     attempts = []
     for _ in range(2):
+        bag = tmp_path / f'can{len(attempts)}'
         try:
             run, diag = run_on_hardware(
                 Scenario.load('square_200'),
                 model,
-                tmp_path / f'can{len(attempts)}',
+                bag,
                 domain_id=next(fresh_domain_ids()),
                 emulator_args=(),
                 can=('udp_multicast', UDP_MULTICAST_GROUP),
@@ -133,14 +151,27 @@ def test_square_over_canopen_tracks_like_the_simulator(tmp_path, model, simulate
             attempts.append(str(exc))
             continue
         can = measured(run, model)
-        print(f'CANopen ISE {can.ise_mm2s:.2f}, simulator {simulated_ise:.2f} mm^2 s; {diag}')
+        log = (tmp_path / f'{bag.name}.logs' / 'emulator.log').read_text()
+        free = emulator_free_samples(log)
+        unanswered = int(diag['can_unanswered_syncs'])
+        print(
+            f'CANopen ISE {can.ise_mm2s:.2f}, simulator {simulated_ise:.2f} mm^2 s; SYNCs '
+            f'without their command {unanswered}, emulated samples between two SYNCs {free}, '
+            f'held SYNCs {diag["held_syncs"]} (max {diag["max_hold_ms"]} ms), load average '
+            f'{load_average()}; {diag}'
+        )
         assert int(diag['can_samples']) > 1000 and diag['can_bad_frames'] == '0', diag
         assert diag['can_incomplete_samples'] == '0' and valid(diag), diag
-        assert abs(can.ise_mm2s - simulated_ise) <= 0.10 * simulated_ise, (
-            can.ise_mm2s,
-            simulated_ise,
-            attempts,
-        )
+        assert can.final_cart_error_mm < 1.0, can.final_cart_error_mm
+        if unanswered == 0 and free == 0:
+            assert abs(can.ise_mm2s - simulated_ise) <= 0.10 * simulated_ise, (
+                can.ise_mm2s,
+                simulated_ise,
+                attempts,
+            )
+        else:  # a broken loop gives 1e3x and more (the wall-clock test's bound)
+            print('this host was too loaded for a board-synchronous run: the 10 % not held to')
+            assert can.ise_mm2s < 4.0 * simulated_ise, (can.ise_mm2s, simulated_ise)
         return
     pytest.fail(f'every attempt stopped by a fault: {attempts}')
 

@@ -132,8 +132,8 @@ def test_square_over_canopen_tracks_like_the_simulator(tmp_path, model, simulate
     between two SYNCs (the emulator's summary): then within 10 % of the simulator.  A host too
     loaded for that (the answers later than the hold) changes the run: then the counts and the
     load average are printed, and what holds whatever the load is asserted: no fault, every
-    sample complete, the arm at the end pose, the ISE below 4x the simulator's.  A second attempt only when a fault the bridge
-    names stopped the first.
+    sample complete, the arm at the end pose, the ISE below 4x the simulator's.  A second
+    attempt only when a fault the bridge names stopped the first.
     """
     attempts = []
     for _ in range(2):

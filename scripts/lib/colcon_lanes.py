@@ -1,0 +1,47 @@
+"""
+Spread the workspace's packages over lanes of `colcon test` by their test time, the longest first.
+
+    colcon list --names-only | python3 scripts/lib/colcon_lanes.py N
+
+Prints N lines, each the package names of one lane (space-separated, possibly empty): a greedy
+longest-processing-time split (each package, longest first, to the lane with the least time so
+far) of the seconds in SECONDS (measured by `scripts/test --colcon`, one package after another:
+colcon's "Finished <<< PKG [Ns]"); a package not listed counts DEFAULT_SECONDS.  Within a lane
+the packages keep colcon's order.  Update SECONDS when a package's tests grow or packages change.
+"""
+
+import sys
+
+# s of `colcon test` per package (sequential, this project's 2-core machine, 2026-12-22).
+SECONDS = {
+    'vsfuzzy_experiments': 540,
+    'scara_cia402': 162,
+    'vsfuzzy_tuning': 132,
+}
+DEFAULT_SECONDS = 20
+
+
+def lanes(names: list[str], n: int) -> list[list[str]]:
+    """Return ``n`` lanes of ``names`` (colcon's order kept within each lane)."""
+    order = {name: k for k, name in enumerate(names)}
+    load = [0.0] * n
+    out: list[list[str]] = [[] for _ in range(n)]
+    for name in sorted(names, key=lambda p: (-SECONDS.get(p, DEFAULT_SECONDS), order[p])):
+        lane = min(range(n), key=lambda k: (load[k], k))
+        load[lane] += SECONDS.get(name, DEFAULT_SECONDS)
+        out[lane].append(name)
+    return [sorted(lane, key=order.__getitem__) for lane in out]
+
+
+def main() -> int:
+    if len(sys.argv) != 2 or not sys.argv[1].isdigit() or int(sys.argv[1]) < 1:
+        print('usage: colcon list --names-only | colcon_lanes.py N (N >= 1)', file=sys.stderr)
+        return 2
+    names = [line.strip() for line in sys.stdin if line.strip()]
+    for lane in lanes(names, int(sys.argv[1])):
+        print(' '.join(lane))
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

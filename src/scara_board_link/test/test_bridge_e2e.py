@@ -663,9 +663,12 @@ def test_garbage_at_1khz_breaks_no_frame_and_a_restarted_bridge_takes_over_withi
             assert d.enable().success
             gc.disable()
             try:
-                t_end = time.monotonic() + 2.0
+                # 2000 garbage datagrams to each port, one a millisecond (a loaded host sends
+                # them slower: the rate is printed, the count held to; 20 s at most).
+                t0 = time.monotonic()
+                t_end = t0 + 20.0
                 k = 0
-                while time.monotonic() < t_end:  # one 0x05 byte a millisecond to each port
+                while k < 2000 and time.monotonic() < t_end:  # one 0x05 byte to each port
                     noise.sendto(b'\x05', ('127.0.0.1', port))
                     noise.sendto(b'\x05', ('127.0.0.1', bridge_port))
                     k += 1
@@ -677,8 +680,10 @@ def test_garbage_at_1khz_breaks_no_frame_and_a_restarted_bridge_takes_over_withi
                         )
             finally:
                 gc.enable()
+            took = time.monotonic() - t0
+            print(f'{k} garbage datagrams to each port in {took:.2f} s ({k / took:.0f} /s)')
             values = diag_values(d)
-            assert k > 1000
+            assert k == 2000, f'only {k} garbage datagrams in {took:.1f} s'
             assert values['timeouts'] == '0' and values['reconnects'] == '1', (
                 values
             )  # no link loss

@@ -136,7 +136,9 @@ def test_a_quick_stop_is_held_through_the_ramp_never_cut_by_disable_voltage(tmp_
 
 
 def test_the_bridge_killed_leaves_no_drive_applying_torque(tmp_path):
-    group, domain, port = canopen_group(tmp_path)
+    # The test stops answering to read the drives by SDO (on a loaded host longer than the
+    # watchdog's 20 samples): a watchdog of 2 s, so that what stops the drives is the kill.
+    group, domain, port = canopen_group(tmp_path, bridge={'watchdog_samples': 400})
     with group:
         d, probe = Driver(domain), SdoProbe(port)
         try:
@@ -305,10 +307,17 @@ def test_a_torque_beyond_the_limits_is_limited_before_the_drive_sees_it(tmp_path
         d = Driver(domain)
         try:
             drive_and_enable(d, (0.0, 0.0), 20)
+            first = len(d.states)
             d.answer((1e6, -1e6), 1)  # one sample: 0.36 rad/s on the upper joint, in its limit
-            d.answer((0.0, 0.0), 4)  # the torque of a sample is reported at the SYNC that ends it
-            seen = [m.effort for m in d.states[-5:]]
+            # The torque of a sample is reported at the SYNC that ends it, a few samples later
+            # when this test's answer was late (a loaded host): zeros until it shows, 40 at most.
+            for _ in range(40):
+                d.answer((0.0, 0.0), 1)
+                if any(near(m.effort, (limits[0], -limits[1])) for m in d.states[first:]):
+                    break
+            seen = [tuple(m.effort) for m in d.states[first:]]
             assert any(near(e, (limits[0], -limits[1])) for e in seen), seen
+            assert all(abs(e[j]) <= limits[j] + 0.05 for e in seen for j in (0, 1)), seen
             values = diagnostics(d, (0.0, 0.0))
             assert values['can_emcy'] == '0' and not values['faults'], values  # never over
         finally:

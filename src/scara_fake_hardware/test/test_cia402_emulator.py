@@ -189,7 +189,11 @@ def stopped_log(master: Master, sig=signal.SIGINT) -> str:
     assert proc.wait(timeout=20.0) == 0, proc.tail()
     proc.stop()
     log = proc.log()
-    assert re.search(r'stopped: \d+ SYNCs, \d+ samples, \d+ TPDOs sent, \d+ EMCY, bad frames', log)
+    assert re.search(
+        r'stopped: \d+ SYNCs, \d+ samples \(\d+ on the wall clock between two SYNCs\), '
+        r'\d+ TPDOs sent, \d+ EMCY, bad frames',
+        log,
+    ), log[-500:]
     return log
 
 

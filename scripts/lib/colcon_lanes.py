@@ -12,11 +12,22 @@ the packages keep colcon's order.  Update SECONDS when a package's tests grow or
 
 import sys
 
-# s of `colcon test` per package (sequential, this project's 2-core machine, 2026-12-22).
+# s of `colcon test` per package: `scripts/test --colcon` in two lanes on this project's 2-core
+# machine, load 5-7 from other work (2026-12-22; one package after another they took 0.85-0.9x).
 SECONDS = {
-    'vsfuzzy_experiments': 540,
-    'scara_cia402': 162,
-    'vsfuzzy_tuning': 132,
+    'vsfuzzy_experiments': 762,
+    'vsfuzzy_tuning': 285,
+    'scara_cia402': 211,
+    'scara_board_link': 124,
+    'vsfuzzy_ros': 67,
+    'vsfuzzy_controller': 48,
+    'scara_fake_hardware': 41,
+    'scara_sim': 23,
+    'vsfuzzy_msgs': 20,
+    'path_planner': 17,
+    'scara_model': 10,
+    'vsfuzzy_params': 8,
+    'scara_hardware': 7,
 }
 DEFAULT_SECONDS = 20
 

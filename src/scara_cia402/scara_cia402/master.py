@@ -234,6 +234,7 @@ class CanopenBackend(Backend):
         self.echo = 1 if self.bus.interface in ECHOING_INTERFACES else 0
         self.heard: dict[int, int] = {}  # frames received on the COB-IDs only this master sends
         self._last_beat = 0.0
+        self._beat_lock = threading.Lock()
         self._listening = 0.0  # monotonic time the cycles last resumed after a stall
         self._last_check = math.inf
         self._stamp0 = 0
@@ -486,11 +487,26 @@ class CanopenBackend(Backend):
             network.subscribe(cob, self._on_own_cob)
 
     def _beat(self) -> None:
-        """Send the master's heartbeat when due (also between the SDO transfers of set-up)."""
-        now = time.monotonic()
-        if now - self._last_beat >= self.bus.master_heartbeat_time:
-            self._last_beat = now
-            self.network.send_message(0x700 + self.bus.master_node_id, bytes([0x05]))
+        """Send the master's heartbeat when due (the cycle's thread; in set-up also a helper's)."""
+        with self._beat_lock:
+            now = time.monotonic()
+            if now - self._last_beat >= self.bus.master_heartbeat_time:
+                self._last_beat = now
+                self.network.send_message(0x700 + self.bus.master_node_id, bytes([0x05]))
+
+    def _beat_until(self, done: threading.Event) -> None:
+        """
+        Beat while the drives are configured by SDO (no drive is enabled then).
+
+        One drive's slow SDO answer (a timeout is 0.3 s, a drive's consumer of our heartbeat
+        0.2 s) must not make another drive, already watching us, miss a beat.  The cycles beat
+        on their own thread: a stalled control loop is never covered by this one.
+        """
+        while not done.wait(0.5 * self.bus.master_heartbeat_time):
+            try:
+                self._beat()
+            except BusSendError:
+                pass  # the SDO transfer fails too, and says so on the configuring thread
 
     def _sdo(self, d: _Drive, what: str, action: Callable):
         """Run one SDO transfer (heartbeat kept); CanopenError naming the drive and the object."""
@@ -506,6 +522,18 @@ class CanopenBackend(Backend):
 
     def _configure(self) -> list[Units]:
         """Configure every drive by SDO (see the module docstring); return the units."""
+        done = threading.Event()
+        beats = threading.Thread(
+            target=self._beat_until, args=(done,), name='canopen-setup-heartbeat', daemon=True
+        )
+        beats.start()
+        try:
+            return self._configure_drives()
+        finally:
+            done.set()
+            beats.join()
+
+    def _configure_drives(self) -> list[Units]:
         units = []
         for d in self.drives:
             units.append(self._configure_drive(d))

@@ -36,6 +36,19 @@ def no_traceback(tmp_path):
         assert 'Traceback' not in text, f'{log.name}: {text[-3000:]}'
 
 
+def diagnostics_until(d: Driver, condition, timeout: float, torque=None) -> dict:
+    """
+    Return the first /diagnostics values that meet ``condition`` (the last after timeout).
+
+    The samples answered with ``torque`` meanwhile, if given.
+    """
+    end = time.monotonic() + timeout
+    values = diagnostics(d, torque)
+    while not condition(values) and time.monotonic() < end:
+        values = diagnostics(d, torque)
+    return values
+
+
 def effort(msg):
     return tuple(round(e, 3) for e in msg.effort)
 
@@ -192,7 +205,8 @@ def test_a_drive_gone_silent_stops_the_other_within_its_timeout(tmp_path):
             took = time.monotonic() - t0
             assert took <= timeout + 0.1, f'{took:.3f} s until drive 1 left OPERATION ENABLED'
             assert wait_for(lambda: probe.power(1)[1] == 0, 1.0)  # its ramp ended
-            values = diagnostics(d)
+            # (the first /diagnostics this test reads may have been published before the fault)
+            values = diagnostics_until(d, lambda v: v['faults'], 5.0)
             assert 'heartbeat lost: drive 2 (joint 2) silent' in values['faults'], values
             assert not d.enable().success
         finally:
@@ -240,7 +254,7 @@ def test_a_drive_fault_is_reset_and_both_drives_enabled_again_within_2_s(tmp_pat
             assert not any(
                 near(e, TORQUE) or near(e, (-5.0, -0.5)) for e in efforts[stopped + 1 :]  # noqa
             ), efforts
-            values = diagnostics(d)
+            values = diagnostics_until(d, lambda v: '0x8611' in v['faults'], 5.0)
             assert '0x8611 following error' in values['faults'], values['faults']
             refused = d.enable()
             assert not refused.success and 'drive fault' in refused.message
@@ -293,7 +307,7 @@ def test_a_drive_that_refuses_to_enable_is_a_fault_not_a_silent_zero(tmp_path):
             d.wait_states(10)
             assert d.enable().success
             d.answer(TORQUE, 200)
-            values = diagnostics(d)
+            values = diagnostics_until(d, lambda v: 'OPERATION ENABLED' in v['faults'], 5.0)
             assert 'did not reach OPERATION ENABLED' in values['faults'], values['faults']
             assert effort(d.states[-1]) == (0.0, 0.0)
         finally:
@@ -307,6 +321,10 @@ def test_a_torque_beyond_the_limits_is_limited_before_the_drive_sees_it(tmp_path
         d = Driver(domain)
         try:
             drive_and_enable(d, (0.0, 0.0), 20)
+            # (a zero torque does not tell an enabled drive: the drives say when they are)
+            both = '1: operation enabled, 2: operation enabled'
+            values = diagnostics_until(d, lambda v: v['drive_states'] == both, 5.0, (0.0, 0.0))
+            assert values['drive_states'] == both, values
             first = len(d.states)
             d.answer((1e6, -1e6), 1)  # one sample: 0.36 rad/s on the upper joint, in its limit
             # The torque of a sample is reported at the SYNC that ends it, a few samples later

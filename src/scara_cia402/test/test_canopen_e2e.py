@@ -315,7 +315,10 @@ def test_a_drive_that_refuses_to_enable_is_a_fault_not_a_silent_zero(tmp_path):
 
 
 def test_a_torque_beyond_the_limits_is_limited_before_the_drive_sees_it(tmp_path):
-    group, domain, _ = canopen_group(tmp_path)
+    # Each SYNC waits (20 ms at most) for this test's answer to the last sample: on a loaded
+    # host its answers came samples late, so that the one large torque was stale, or applied
+    # until the speed limit latched.  The limit is what is tested here, not the timing.
+    group, domain, _ = canopen_group(tmp_path, bridge={'sync_hold': 0.02})
     limits = load_model().torque_limits
     with group:
         d = Driver(domain)

@@ -5,8 +5,8 @@ colcon copies a Python package's modules and writes a script per console entry p
 removes one: a module moved to another package, or an executable dropped from setup.py, would stay
 importable and runnable from install/ and hide the move until a fresh clone fails.  This removes,
 for each package of src/: the console scripts setup.py no longer declares, and the installed
-(and staged: build/PKG/build/lib) modules and folders with no source file; and the install
-folder of a package src/ no longer has.  Run by scripts/setup after colcon build; it prints each
+(and staged: build/PKG/build/lib) modules and folders with no source file, the installed config
+files (share/PKG/config) with none; and the install folder of a package src/ no longer has.  Run by scripts/setup after colcon build; it prints each
 removal.
 """
 
@@ -56,6 +56,16 @@ def prune_package(src: Path, install: Path) -> list[Path]:
                 removed.append(path)
             elif path.is_dir() and not source.exists():
                 removed.append(path)
+    # Its config files (share/<pkg>/config is the source's config/ in every package): a scenario
+    # or a layout moved to another package would stay installed where the old docs point.
+    config = install / 'share' / name / 'config'
+    if config.is_dir():
+        for path in sorted(config.rglob('*'), reverse=True):
+            source = src / 'config' / path.relative_to(config)
+            if not source.exists():
+                removed.append(path)
+        if not (src / 'config').exists():
+            removed.append(config)
     return removed
 
 
@@ -72,7 +82,7 @@ def main(root: Path) -> int:
     for path in removed:
         print(f'removed from install/ (no longer in src/): {path.relative_to(root)}')
         if path.is_dir():
-            shutil.rmtree(path)
+            shutil.rmtree(path, ignore_errors=True)
         elif path.exists():
             path.unlink()
     return 0

@@ -1,5 +1,3 @@
-from glob import glob
-
 from setuptools import find_packages, setup
 
 package_name = 'vsfuzzy_experiments'
@@ -11,22 +9,21 @@ setup(
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
         ('share/' + package_name, ['package.xml']),
-        ('share/' + package_name + '/config/scenarios', glob('config/scenarios/*.yaml')),
-        ('share/' + package_name + '/config', ['config/foxglove_layout.json']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
     extras_require={'test': ['pytest']},
     maintainer='vsfuzzy developers',
     maintainer_email='dev@vsfuzzy.invalid',
-    description='Experiments of the vsfuzzy project: scenarios, the experiment runner, MCAP bag '
-    'recording and replay, analysis (ISE, steady-state errors, plots, reports).',
+    description='Experiments of the vsfuzzy project: the paper reproduction, the benchmarks, the '
+    'commands the scripts call, and every executable of the experiments (record, play, analyse, '
+    'live_view, experiment, demo, figure, reproduce_paper).',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
             'record = vsfuzzy_experiments.entry:record',
-            'play = vsfuzzy_experiments.play:main',
-            'analyse = vsfuzzy_experiments.analyse_cli:main',
+            'play = vsfuzzy_experiments.entry:play',
+            'analyse = vsfuzzy_experiments.entry:analyse',
             'experiment = vsfuzzy_experiments.entry:experiment',
             'demo = vsfuzzy_experiments.entry:demo',
             'reproduce_paper = vsfuzzy_experiments.entry:reproduce_paper',

@@ -14,13 +14,16 @@
   <exec_depend>python3-sqlalchemy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>scara_model</exec_depend>
+  <exec_depend>vsfuzzy_analysis</exec_depend>
   <exec_depend>vsfuzzy_controller</exec_depend>
   <exec_depend>vsfuzzy_experiments</exec_depend>
   <exec_depend>vsfuzzy_params</exec_depend>
+  <exec_depend>vsfuzzy_scenarios</exec_depend>
 
   <test_depend>ament_flake8</test_depend>
   <test_depend>ament_pep257</test_depend>
   <test_depend>python3-pytest</test_depend>
+  <test_depend>vsfuzzy_bringup</test_depend>
   <test_depend>vsfuzzy_ros</test_depend>
 
   <export>

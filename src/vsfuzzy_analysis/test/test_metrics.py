@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 from scara_model import forward_kinematics, inverse_kinematics, load_model
-from vsfuzzy_experiments.bagio import BagError
-from vsfuzzy_experiments.metrics import (
+from vsfuzzy_analysis.metrics import (
     cartesian_error,
     compute_metrics,
     corner_errors,
@@ -13,7 +12,8 @@ from vsfuzzy_experiments.metrics import (
     settling_time,
     switch_count,
 )
-from vsfuzzy_experiments.runs import load_bag, Run
+from vsfuzzy_analysis.runs import load_bag, Run
+from vsfuzzy_bag.bagio import BagError
 
 T = 0.005
 
@@ -123,7 +123,7 @@ def test_missing_and_foreign_bags_are_clear_errors(tmp_path):
 
 
 def test_sequence_gaps_count_losses_per_topic_and_publisher():
-    from vsfuzzy_experiments.bagio import SequenceGaps
+    from vsfuzzy_bag.bagio import SequenceGaps
 
     g = SequenceGaps()
     assert [g.record('/a', s) for s in (1, 2, 3, 7, 8)] == [0, 0, 0, 3, 0]
@@ -137,7 +137,7 @@ def test_sequence_gaps_count_losses_per_topic_and_publisher():
 
 
 def test_completeness_names_every_problem():
-    from vsfuzzy_experiments.runs import Completeness
+    from vsfuzzy_analysis.runs import Completeness
     from vsfuzzy_msgs.msg import PlannerStatus
 
     ok = Completeness(planner_state=PlannerStatus.STATE_DONE, planned_samples=100, samples=100)
@@ -162,13 +162,13 @@ def test_completeness_names_every_problem():
 
 @pytest.fixture(scope='module')
 def square():
-    from vsfuzzy_experiments.experiment import Scenario
+    from vsfuzzy_scenarios.scenario import Scenario
 
     return Scenario.load('square_200').plan(load_model())
 
 
 def test_the_hold_is_found(square):
-    from vsfuzzy_experiments.metrics import hold_start
+    from vsfuzzy_analysis.metrics import hold_start
 
     ref = square
     k = hold_start(ref.theta)
@@ -182,7 +182,7 @@ def _sq_errors(model, xy, readings):
 
 @pytest.mark.parametrize('offset', [0.0, 0.5])
 def test_the_floor_reading_is_on_the_grid_and_attains_the_floor(model, square, offset):
-    from vsfuzzy_experiments.metrics import counts_of, exact_floor, floor_readings, grid_offset
+    from vsfuzzy_analysis.metrics import counts_of, exact_floor, floor_readings, grid_offset
 
     q = counts_of(model)
     r = floor_readings(model, square.theta, offset=offset, xy_ref=square.xy)
@@ -203,7 +203,7 @@ def test_the_floor_reading_is_on_the_grid_and_attains_the_floor(model, square, o
 
 def test_no_reading_on_the_grid_shows_less_than_the_floor(model, square):
     from hypothesis import given, settings, strategies as st
-    from vsfuzzy_experiments.metrics import counts_of, exact_floor, floor_readings
+    from vsfuzzy_analysis.metrics import counts_of, exact_floor, floor_readings
 
     q = counts_of(model)
     th = square.theta[::7]  # every 7th sample: a path of its own
@@ -235,7 +235,7 @@ def test_the_floor_is_the_mean_square_of_a_uniform_rounding(model, square):
     # A path that crosses many counts: theta_d's distance to the nearest count is about uniform on
     # [-q/2, q/2], mean square q^2 / 12 (a third of "half a count on each joint", q^2 / 4).
     from scara_model import jacobian_entries
-    from vsfuzzy_experiments.metrics import counts_of
+    from vsfuzzy_analysis.metrics import counts_of
 
     q = counts_of(model)
     moving = square.theta[: len(square.theta) - 100]
@@ -253,8 +253,8 @@ def test_the_floor_is_the_mean_square_of_a_uniform_rounding(model, square):
 def test_the_floors_of_the_two_headline_paths(model, square):
     # Pinned: the exact floors (whole counts / their middles) of the 200 mm/s square and the
     # 400 mm/s hexagon, and the per-joint-nearest figure the issue quoted (0.0039 on the square).
-    from vsfuzzy_experiments.experiment import Scenario
-    from vsfuzzy_experiments.metrics import counts_of, exact_floor
+    from vsfuzzy_analysis.metrics import counts_of, exact_floor
+    from vsfuzzy_scenarios.scenario import Scenario
 
     hexagon = Scenario.load('hexagon_400').plan(model)
     got = {
@@ -272,7 +272,7 @@ def test_the_floors_of_the_two_headline_paths(model, square):
 
 
 def test_grid_offset_tells_the_readings_grid(model):
-    from vsfuzzy_experiments.metrics import counts_of, grid_offset
+    from vsfuzzy_analysis.metrics import counts_of, grid_offset
 
     q = counts_of(model)
     k = np.array([[3.0, -7.0], [12345.0, 0.0]])
@@ -281,15 +281,15 @@ def test_grid_offset_tells_the_readings_grid(model):
     assert grid_offset((k + 0.3) * q, q) is None
     assert grid_offset(np.array([[0.1, 0.2]]), q) is None  # a continuous reading
     with pytest.raises(ValueError, match='offset must be one of'):
-        from vsfuzzy_experiments.metrics import floor_readings
+        from vsfuzzy_analysis.metrics import floor_readings
 
         floor_readings(model, k * q, offset=0.25)
 
 
 def test_metrics_give_true_and_measured_ise_beside_the_floor_per_lap(model):
-    from vsfuzzy_experiments.experiment import Scenario
-    from vsfuzzy_experiments.metrics import compute_metrics, counts_of, exact_floor
-    from vsfuzzy_experiments.runs import describe_from_scenario
+    from vsfuzzy_analysis.metrics import compute_metrics, counts_of, exact_floor
+    from vsfuzzy_analysis.runs import describe_from_scenario
+    from vsfuzzy_scenarios.scenario import Scenario
 
     s = Scenario.load('square_200')
     s.planner['repeat'] = 2
@@ -332,7 +332,7 @@ def test_metrics_give_true_and_measured_ise_beside_the_floor_per_lap(model):
 
 
 def test_estimates_at_the_end_of_each_lap(model):
-    from vsfuzzy_experiments.metrics import estimates_at
+    from vsfuzzy_analysis.metrics import estimates_at
 
     t = np.arange(10) * T
     run = Run('r', t, np.zeros((10, 2)), np.zeros((10, 2)), np.zeros((10, 2)))
@@ -345,9 +345,9 @@ def test_estimates_at_the_end_of_each_lap(model):
 
 def test_law_measures_count_what_a_law_adds_to_the_paths_torque():
     from scara_model import load_model
-    from vsfuzzy_experiments.experiment import Scenario
-    from vsfuzzy_experiments.metrics import hold_start, law_measures, path_torque
-    from vsfuzzy_experiments.runs import Run
+    from vsfuzzy_analysis.metrics import hold_start, law_measures, path_torque
+    from vsfuzzy_analysis.runs import Run
+    from vsfuzzy_scenarios.scenario import Scenario
 
     model = load_model()
     ref = Scenario.load('square_200').plan(model)

@@ -4,9 +4,9 @@ from pathlib import Path
 
 import pytest
 from scara_model import load_model
-from vsfuzzy_experiments.analyse_cli import analyse
-from vsfuzzy_experiments.metrics import compute_metrics
-from vsfuzzy_experiments.runs import load_bag
+from vsfuzzy_analysis.analyse_cli import analyse
+from vsfuzzy_analysis.metrics import compute_metrics
+from vsfuzzy_analysis.runs import load_bag
 
 SAMPLE = Path(__file__).resolve().parents[3] / 'bags' / 'sample' / 'square_200_vsfuzzy'
 
@@ -123,7 +123,7 @@ def test_replay_of_the_sample_bag_is_recorded_whole(tmp_path):
 def _compressed_copy(dst: Path) -> Path:
     """Return the sample bag rewritten with zstd-compressed chunks."""
     from rosbags.highlevel import AnyReader
-    from vsfuzzy_experiments.bagio import BagWriter
+    from vsfuzzy_bag.bagio import BagWriter
 
     writer = BagWriter(dst, compression='zstd')
     with AnyReader([SAMPLE]) as reader:

@@ -21,9 +21,9 @@ from pathlib import Path
 import sys
 
 from scara_model import load_model
+from vsfuzzy_bag.bagio import BagError
 from vsfuzzy_params.cli import new_path
 
-from .bagio import BagError
 from .metrics import compute_metrics
 from .report import lap_table, run_sections, text_table, write_report
 from .runs import bag_problems, load_bag

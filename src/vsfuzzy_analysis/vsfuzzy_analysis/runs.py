@@ -13,8 +13,7 @@ from pathlib import Path
 
 import numpy as np
 from rosbags.typesys import get_typestore, Stores
-
-from .bagio import add_types, BagError, type_disagreements
+from vsfuzzy_bag.bagio import add_types, BagError, RUN_DESCRIPTION_KEY, type_disagreements
 
 __all__ = [
     'Completeness',
@@ -26,7 +25,6 @@ __all__ = [
     'load_bag',
     'plant_truth',
     'REQUIRED_TOPICS',
-    'RUN_DESCRIPTION_KEY',
 ]
 
 REQUIRED_TOPICS = ('/joint_states', '/joint_reference')
@@ -34,9 +32,6 @@ REQUIRED_TOPICS = ('/joint_states', '/joint_reference')
 # (model_estimates: at the controller's rate, only while it identifies; its losses are still
 # counted by the recorder).
 EVENT_TOPICS = ('/planned_path', '/planner_status', '/disturbance', '/model_estimates')
-# metadata.yaml custom data: the scenario as run (JSON {name, planner, sim, controller}),
-# written by the recorder from its run_description parameter (the experiment runner sets it).
-RUN_DESCRIPTION_KEY = 'vsfuzzy.run'
 
 
 @dataclass
@@ -191,7 +186,7 @@ def _iter_messages(path: Path, completeness: Completeness):
     Yield (topic, msgtype, log_time, message) of every intact message of a bag or .mcap file.
 
     Read chunk by chunk, each checked before any of its messages is used
-    (:func:`~vsfuzzy_experiments.bagio.iter_intact_messages`): damaged chunks and messages the
+    (:func:`~vsfuzzy_bag.bagio.iter_intact_messages`): damaged chunks and messages the
     file's statistics count but that could not be read make ``completeness.read_error``.  A bag
     without usable metadata (a recorder killed before it closed it) is read the same way and
     marked not closed.
@@ -254,7 +249,7 @@ def _read_custom_data(path: Path, completeness: Completeness) -> None:
 
 
 def _iter_mcap_stream(path: Path, cause: Exception | None, completeness: Completeness):
-    from .bagio import iter_intact_messages, StreamCheck
+    from vsfuzzy_bag.bagio import iter_intact_messages, StreamCheck
 
     mcaps = [path] if path.suffix == '.mcap' else sorted(path.glob('*.mcap'))
     if not mcaps:

@@ -46,10 +46,14 @@ __all__ = [
     'type_disagreements',
     'qos_for_bag',
     'COMPRESSIONS',
+    'RUN_DESCRIPTION_KEY',
 ]
 
 COMPRESSIONS = ('none', 'lz4', 'zstd')  # what a chunk's bytes are written as
 CHUNK_SIZE = 1 << 20  # bytes of messages in one chunk before it is closed (1 MiB)
+# metadata.yaml custom data: the scenario as run (JSON {name, planner, sim, controller}),
+# written by the recorder from its run_description parameter (the experiment runner sets it).
+RUN_DESCRIPTION_KEY = 'vsfuzzy.run'
 
 
 class BagError(RuntimeError):

@@ -43,7 +43,7 @@ from .bagio import (
     StreamCheck,
     type_disagreements,
 )
-from .live_view import add_live_options
+from .live_options import add_live_options
 from .record import message_class
 
 
@@ -200,7 +200,7 @@ VIEWER_SETTLE = 1.0  # s between seeing the live view's subscription and the fir
 
 def _wait_for_viewer(node, seconds: float) -> None:
     """Wait, at most ``seconds``, until a client of the live view watches the arm."""
-    from .live_view import watched
+    from .live_options import watched
 
     node.get_logger().info(f'waiting up to {seconds:g} s for a client of the live view')
     deadline = time.monotonic() + seconds

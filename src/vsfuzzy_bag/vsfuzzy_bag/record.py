@@ -47,8 +47,14 @@ from rclpy.utilities import remove_ros_args
 from vsfuzzy_params import check_overrides, ParameterError
 from vsfuzzy_ros.node import request_exit, run, StartupError
 
-from .bagio import BagError, BagWriter, COMPRESSIONS, qos_for_bag, SequenceGaps
-from .runs import RUN_DESCRIPTION_KEY
+from .bagio import (
+    BagError,
+    BagWriter,
+    COMPRESSIONS,
+    qos_for_bag,
+    RUN_DESCRIPTION_KEY,
+    SequenceGaps,
+)
 
 # Every topic of an experiment (docs/architecture.md) with its type and whether it is latched;
 # relative names resolve in the recorder's namespace.  These are subscribed at once, before their

@@ -7,9 +7,11 @@ In lock-step.
 import numpy as np
 import pytest
 from scara_model import load_model
-from vsfuzzy_experiments.experiment import run_in_process, run_over_dds, Scenario
-from vsfuzzy_experiments.metrics import compute_metrics
+from vsfuzzy_analysis.metrics import compute_metrics
+from vsfuzzy_bringup.runner import run_over_dds
 from vsfuzzy_ros.testing import fresh_domain_ids
+from vsfuzzy_scenarios.in_process import run_in_process
+from vsfuzzy_scenarios.scenario import Scenario
 
 pytestmark = pytest.mark.e2e
 
@@ -77,7 +79,7 @@ def test_feedforward_over_dds_equals_in_process_and_is_recorded(
     the bag holds the intervals and the accelerations beside the references.
     """
     from rosbags.highlevel import AnyReader
-    from vsfuzzy_experiments.experiment import tuned_params_file
+    from vsfuzzy_scenarios.scenario import tuned_params_file
 
     s = Scenario.load('square_400').with_controller_params(tuned_params_file('fuzzy_pd'))
     s.controller['feedforward.mode'] = 'model'
@@ -104,7 +106,7 @@ def test_identification_over_dds_equals_in_process_and_is_recorded(model, tmp_pa
     sample, and its values are Run.estimates of the in-process run, bit for bit.
     """
     from rosbags.highlevel import AnyReader
-    from vsfuzzy_experiments.experiment import tuned_params_file
+    from vsfuzzy_scenarios.scenario import tuned_params_file
 
     s = Scenario.load('hexagon_400').with_overrides(payload='paper')
     s = s.with_controller_params(tuned_params_file('pid-feedforward'))

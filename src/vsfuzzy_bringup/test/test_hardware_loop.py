@@ -18,14 +18,11 @@ import pytest
 from scara_cia402.bus import UDP_MULTICAST_GROUP
 from scara_hardware.testing import free_udp_port
 from scara_model import load_model
-from vsfuzzy_experiments.experiment import (
-    BridgeStopped,
-    run_in_process,
-    run_on_hardware,
-    Scenario,
-)
-from vsfuzzy_experiments.metrics import compute_metrics
+from vsfuzzy_analysis.metrics import compute_metrics
+from vsfuzzy_bringup.runner import BridgeStopped, run_on_hardware
 from vsfuzzy_ros.testing import fresh_domain_ids
+from vsfuzzy_scenarios.in_process import run_in_process
+from vsfuzzy_scenarios.scenario import Scenario
 
 pytestmark = pytest.mark.e2e
 

@@ -7,10 +7,12 @@ the datagrams lost both ways.
 
 import pytest
 from scara_model import load_model
-from vsfuzzy_experiments.experiment import run_in_process, run_over_dds, Scenario
-from vsfuzzy_experiments.metrics import compute_metrics
-from vsfuzzy_experiments.netns import namespaces_available, TwoHosts
+from vsfuzzy_analysis.metrics import compute_metrics
+from vsfuzzy_bringup.netns import namespaces_available, TwoHosts
+from vsfuzzy_bringup.runner import run_over_dds
 from vsfuzzy_ros.testing import fresh_domain_ids
+from vsfuzzy_scenarios.in_process import run_in_process
+from vsfuzzy_scenarios.scenario import Scenario
 
 pytestmark = [
     pytest.mark.e2e,

@@ -1,11 +1,13 @@
 """
-Scenarios and the two ways to run one.
+The experiment runner: a scenario's nodes started as separate processes, and the bag read back.
 
-A scenario (YAML in ``config/scenarios``) gives the planner's, the simulator's and the controller's
-parameters.  :func:`run_in_process` runs the three cores in one Python loop (no DDS);
 :func:`run_over_dds` starts the simulator, the planner, the controller and the recorder as separate
-processes on a private ROS_DOMAIN_ID, in lock-step, and loads the bag.  Both give a :class:`Run`
-with the same arrays, so their metrics can be compared exactly.
+processes on a private ROS_DOMAIN_ID, in lock-step, and loads the bag; :func:`run_on_hardware`
+starts the planner, the controller, the hardware bridge (and the device emulator) and the recorder
+in real time.  Both give a :class:`~vsfuzzy_analysis.runs.Run` with the arrays
+:func:`vsfuzzy_scenarios.in_process.run_in_process` gives, so their metrics can be compared
+exactly.  The processes are the installed executables (``record`` and ``live_view`` are
+vsfuzzy_experiments').
 
 A lock-step run starts (the runner calls ``sim/start``) only once every node of it holds the
 subscriptions it needs (:data:`RUN_SUBSCRIPTIONS`) and every writer and reader of the run has
@@ -19,10 +21,6 @@ from __future__ import annotations
 
 from collections import Counter
 import contextlib
-import copy
-from dataclasses import dataclass, field
-import json
-import math
 import os
 from pathlib import Path
 import sys
@@ -30,232 +28,21 @@ import time
 from typing import Any, Callable, Mapping
 
 import numpy as np
-from path_planner.settings import plan_from_parameters
-from path_planner.trajectory import IntervalCache, Reference
-from scara_cia402.bus import udp_bus_port, UDP_MULTICAST_GROUP  # noqa: F401 - cli's default
-from scara_model import load_model, ScaraModel
-from scara_sim.settings import build_plant
-from vsfuzzy_controller.settings import build_controller
+from scara_cia402.bus import udp_bus_port
+from scara_model import ScaraModel
+from vsfuzzy_analysis.runs import load_bag, Run
 from vsfuzzy_ros.processes import apply_network_defaults, NodeGroup, NodeSpec
+from vsfuzzy_scenarios.scenario import Scenario
 
-from .runs import describe_from_scenario, load_bag, Run
 from .watch import GraphWatch
 
 __all__ = [
-    'Scenario',
-    'ScenarioError',
-    'tuned_params_file',
-    'scenario_dir',
-    'list_scenarios',
-    'run_in_process',
     'run_on_hardware',
     'BridgeStopped',
     'run_over_dds',
+    'recorder_spec',
+    'live_view_spec',
 ]
-
-
-class ScenarioError(ValueError):
-    """A scenario file that is missing, malformed or names unknown parameters."""
-
-
-def scenario_dir() -> Path:
-    """Installed scenarios (share/vsfuzzy_experiments/config/scenarios)."""
-    from ament_index_python.packages import get_package_share_directory
-
-    return Path(get_package_share_directory('vsfuzzy_experiments')) / 'config' / 'scenarios'
-
-
-def list_scenarios() -> list[str]:
-    return sorted(p.stem for p in scenario_dir().glob('*.yaml'))
-
-
-@dataclass
-class Scenario:
-    name: str
-    description: str = ''
-    planner: dict[str, Any] = field(default_factory=dict)
-    sim: dict[str, Any] = field(default_factory=dict)
-    controller: dict[str, Any] = field(default_factory=dict)
-
-    @classmethod
-    def load(cls, name_or_path: str | Path) -> 'Scenario':
-        path = Path(name_or_path)
-        if not path.suffix:
-            path = scenario_dir() / f'{name_or_path}.yaml'
-        if not path.exists():
-            raise ScenarioError(
-                f"scenario '{name_or_path}' not found (known: {', '.join(list_scenarios())})"
-            )
-        from vsfuzzy_params import ParameterError, read_yaml_file
-
-        try:
-            data = read_yaml_file(path, 'scenario')
-        except ParameterError as exc:
-            raise ScenarioError(str(exc)) from None
-        if not isinstance(data, dict):
-            raise ScenarioError(f'{path}: expected a mapping')
-        unknown = set(data) - {'name', 'description', 'planner', 'sim', 'controller'}
-        if unknown:
-            raise ScenarioError(f'{path}: unknown key(s) {", ".join(sorted(unknown))}')
-        return cls(
-            name=str(data.get('name', path.stem)),
-            description=str(data.get('description', '')),
-            planner=dict(data.get('planner') or {}),
-            sim=dict(data.get('sim') or {}),
-            controller=dict(data.get('controller') or {}),
-        )
-
-    def with_overrides(
-        self,
-        *,
-        controller: str | None = None,
-        payload: str | float | None = None,
-        speed_mm_s: float | None = None,
-        quantise: bool | None = None,
-        name: str | None = None,
-    ) -> 'Scenario':
-        s = copy.deepcopy(self)
-        tags = []
-        if controller is not None:
-            s.controller['controller'] = controller
-        if payload is not None:
-            named = load_model().payloads  # the model's named payloads ('none', 'paper')
-            if isinstance(payload, str) and payload in named:
-                mass, inertia = named[payload].mass, named[payload].inertia
-            else:
-                try:
-                    mass, inertia = float(payload), 0.0
-                except ValueError:
-                    mass = math.nan
-                if not (math.isfinite(mass) and 0.0 <= mass <= 50.0):
-                    raise ScenarioError(
-                        "--payload must be 'none', 'paper' or a mass in [0, 50] kg, got "
-                        f'{payload!r}'
-                    )
-            s.sim['payload_mass'], s.sim['payload_inertia'] = mass, inertia
-            tags.append(f'payload{mass:g}')
-        if speed_mm_s is not None:
-            if not (math.isfinite(speed_mm_s) and 0 < speed_mm_s <= 10000):
-                raise ScenarioError(f'--speed must be in (0, 10000] mm/s, got {speed_mm_s}')
-            s.planner['v_max'] = speed_mm_s / 1000.0
-            tags.append(f'{speed_mm_s:g}mms')
-        if quantise is not None:
-            s.sim['quantise'] = quantise
-            # The controller knows the sensor: exact positions need no middle-of-the-count shift.
-            s.controller['resolver.unbiased'] = quantise
-            if not quantise:
-                tags.append('noquant')
-        s.name = name or '_'.join([self.name, *tags])
-        return s
-
-    def with_controller_params(self, path: str | Path) -> 'Scenario':
-        """
-        Return the scenario with a controller params file merged over its controller block.
-
-        The file is in ``--params-file`` format; a ScenarioError names the file and the key when it
-        is unusable.
-        """
-        from vsfuzzy_controller.settings import SPECS, unused_by_law
-        from vsfuzzy_params import load_parameter_file, ParameterError, validate
-
-        try:
-            values = load_parameter_file(path, 'controller')
-            validate(SPECS, values, require_all=False)
-        except ParameterError as exc:
-            raise ScenarioError(f'{path}: {exc}') from None
-        if not values:
-            raise ScenarioError(f'{path}: no controller parameters (a /** or /controller section)')
-        s = copy.deepcopy(self)
-        s.controller.update(values)
-        unused = unused_by_law(s.controller_name, values)
-        if unused:
-            raise ScenarioError(
-                f'{path}: {", ".join(unused)} not used by the {s.controller_name} law (set '
-                "'controller' in the file, or drop them)"
-            )
-        return s
-
-    @property
-    def controller_name(self) -> str:
-        return self.controller.get('controller', 'vsfuzzy')
-
-    def plan(self, model: ScaraModel) -> Reference:
-        return plan_from_parameters(self.planner, model)
-
-    def description_json(self, *, plant: str) -> str:
-        """
-        Return the scenario as run, for the bag (the recorder's run_description), as JSON.
-
-        ``plant``: 'sim' (the sim block is the plant: its truth is known) or 'hardware' (no sim
-        block: the arm's payload and friction are not the scenario's to say).
-        """
-        if plant not in ('sim', 'hardware'):
-            raise ValueError(f"plant must be 'sim' or 'hardware', got {plant!r}")
-        d = {'name': self.name, 'planner': self.planner, 'controller': self.controller}
-        if plant == 'sim':
-            d['sim'] = self.sim
-        return json.dumps(d, sort_keys=True, default=float)
-
-    def check(self, model: ScaraModel) -> Reference:
-        """
-        Every block validated and the path planned before anything starts.
-
-        A ScenarioError naming the block and the parameter otherwise.  Returns the plan.
-        """
-        from path_planner.settings import SPECS as PLANNER
-        from path_planner.trajectory import PathError
-        from scara_sim.settings import SPECS as SIM
-        from vsfuzzy_controller.settings import SPECS as CONTROLLER
-        from vsfuzzy_params import ParameterError, validate
-
-        for block, specs, values in (
-            ('planner', PLANNER, self.planner),
-            ('sim', SIM, self.sim),
-            ('controller', CONTROLLER, self.controller),
-        ):
-            try:
-                validate(specs, values, require_all=False)
-            except ParameterError as exc:
-                raise ScenarioError(f'scenario {self.name}, {block}: {exc}') from None
-        try:
-            ref = self.plan(model)
-            build_plant(self.sim_parameters(ref), model)
-        except (PathError, ParameterError, ValueError) as exc:
-            raise ScenarioError(f'scenario {self.name}: {exc}') from None
-        return ref
-
-    def sim_parameters(self, ref: Reference) -> dict[str, Any]:
-        """
-        Return the simulator's parameters.
-
-        The scenario's, the arm at rest on the path's first pose, and the run as long as the path.
-        """
-        params = dict(self.sim)
-        params['initial_position'] = [float(v) for v in ref.theta[0]]
-        params['duration'] = ref.samples * ref.sample_time
-        return params
-
-
-def tuned_params_file(law: str) -> Path:
-    """
-    Return the shipped tuned configuration of a law.
-
-    (share/vsfuzzy_controller/config/tuned/LAW.yaml).
-    """
-    from ament_index_python.packages import get_package_share_directory
-
-    path = (
-        Path(get_package_share_directory('vsfuzzy_controller'))
-        / 'config'
-        / 'tuned'
-        / f'{law}.yaml'
-    )
-    if not path.exists():
-        known = sorted(p.stem for p in path.parent.glob('*.yaml'))
-        raise ScenarioError(
-            f"no tuned configuration '{law}' (shipped: {', '.join(known) or 'none'})"
-        )
-    return path
 
 
 def live_view_spec(host: str = '127.0.0.1', port: int = 8765) -> NodeSpec:
@@ -274,88 +61,13 @@ def recorder_spec(
     return NodeSpec('recorder', 'vsfuzzy_experiments', 'record', params, options)
 
 
-def run_in_process(scenario: Scenario, model: ScaraModel, *, surface=None) -> Run:
-    """
-    Return the scenario with the three cores in one loop.
-
-    What the DDS graph computes, without DDS: each reading passes the controller's reading stage
-    (resolver semantics, observer) before the law; with ``feedforward.mode: model`` the law also
-    gets each sample's desired acceleration, or with ``feedforward.interval: mean`` its hold
-    interval's quadrature nodes, as the controller node gets them from the planner; with
-    ``identification.mode`` the law identifies as the node does, and ``Run.estimates`` holds the
-    estimates after each sample.
-    """
-    from vsfuzzy_controller.feedforward import WithFeedforward
-    from vsfuzzy_controller.settings import build_reading
-
-    ref = scenario.plan(model)
-    plant = build_plant(scenario.sim_parameters(ref), model)
-    law = build_controller(scenario.controller, model, surface=surface)
-    reading = build_reading(scenario.controller, model)
-    feedforward = isinstance(law, WithFeedforward)
-    alpha = ref.alpha if feedforward else None
-    mean = feedforward and law.feedforward.interval == 'mean'
-    intervals = IntervalCache(ref) if mean else None  # the planner node's very computation
-    n = ref.samples
-    meas = np.empty((n, 2))
-    view = np.empty((n, 2))  # the law's own view of the position: theta_d - e
-    true = np.empty((n, 2))
-    torque = np.empty((n, 2))
-    mode = np.empty((n, 2), dtype=np.int8)
-    sat = np.empty((n, 2), dtype=bool)
-    ident = getattr(law, 'identification', None) if alpha is not None else None
-    estimates = None if ident is None else np.empty((n, ident.n))
-    for k in range(n):
-        pos, vel = plant.measure()
-        meas[k] = pos
-        true[k] = plant.theta
-        theta_d, omega_d = tuple(map(float, ref.theta[k])), tuple(map(float, ref.omega[k]))
-        est_pos, est_vel = reading.estimate(pos, vel)
-        if intervals is not None:
-            tau = law.step(est_pos, est_vel, theta_d, omega_d, None, interval=intervals.nodes(k))
-        elif alpha is not None:
-            tau = law.step(est_pos, est_vel, theta_d, omega_d, None, tuple(map(float, alpha[k])))
-        else:
-            tau = law.step(est_pos, est_vel, theta_d, omega_d)
-        reading.commanded(tau)
-        torque[k] = tau
-        d0, d1 = law.diagnostics
-        view[k] = (theta_d[0] - d0.error, theta_d[1] - d1.error)
-        mode[k] = (d0.mode, d1.mode)
-        sat[k] = (d0.saturated, d1.saturated)
-        if estimates is not None:
-            estimates[k] = ident.estimates
-        plant.step(tau)
-    run = Run(
-        scenario.name,
-        ref.t.copy(),
-        ref.theta.copy(),
-        ref.omega.copy(),
-        meas,
-        true,
-        torque,
-        mode,
-        sat,
-        ref.xy.copy(),
-        estimates=None
-        if estimates is None
-        else {name: estimates[:, i].copy() for i, name in enumerate(ident.names)},
-        controller=law.name,
-        sample_time=ref.sample_time,
-        source='in-process',
-        theta_ctrl=view,
-    )
-    describe_from_scenario(run, {'planner': scenario.planner, 'sim': scenario.sim}, model, ref)
-    return run
-
-
 # s the sim may take to exit after the planner reported DONE (its last sample is 5 ms later).
 SIM_EXIT_GRACE = 10.0
 
 
 def _start_without_viewer(watch: GraphWatch, name: str, waited: float, progress) -> None:
     """Let a sim that waits for a live view client start without one (unless one came)."""
-    from .live_view import watched
+    from vsfuzzy_bag.live_options import watched
 
     if watched(watch.node):
         return

@@ -129,7 +129,7 @@ CASES = {
         lambda t: [
             sys.executable,
             '-m',
-            'vsfuzzy_experiments.play',
+            'vsfuzzy_bag.play',
             str(SAMPLE),
             '--start',
             '1e300',
@@ -137,14 +137,14 @@ CASES = {
         'outside the valid range',
     ),
     'play --rate nan': (
-        lambda t: [sys.executable, '-m', 'vsfuzzy_experiments.play', str(SAMPLE), '--rate', 'nan'],
+        lambda t: [sys.executable, '-m', 'vsfuzzy_bag.play', str(SAMPLE), '--rate', 'nan'],
         'outside the valid range',
     ),
     'analyse -o FILE': (
         lambda t: [
             sys.executable,
             '-m',
-            'vsfuzzy_experiments.analyse_cli',
+            'vsfuzzy_analysis.analyse_cli',
             str(SAMPLE),
             '-o',
             str(t / 'pytest-file'),

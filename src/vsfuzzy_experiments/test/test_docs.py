@@ -143,7 +143,7 @@ def check_options(package, executable, args, where):
         if option.startswith('--') and option not in ('--help',):
             assert option_in_help(option, text), f'{where}: {executable} has no option {option}'
     if executable in ('experiment',) and before and not before[0].startswith('-'):
-        from vsfuzzy_experiments.experiment import list_scenarios
+        from vsfuzzy_scenarios.scenario import list_scenarios
 
         name = before[0]
         assert name in list_scenarios() or (ROOT / name).exists(), f'{where}: no scenario {name}'

@@ -12,12 +12,13 @@ import textwrap
 
 import pytest
 from scara_model import load_model
+from vsfuzzy_analysis.runs import load_bag
+from vsfuzzy_bringup.runner import run_over_dds
 from vsfuzzy_experiments.cli import new_run_dir, verdict
-from vsfuzzy_experiments.experiment import run_over_dds, Scenario
-from vsfuzzy_experiments.runs import load_bag
 from vsfuzzy_ros.domains import DomainLease, lease_domain
 from vsfuzzy_ros.processes import executable_path
 from vsfuzzy_ros.testing import fresh_domain_ids
+from vsfuzzy_scenarios.scenario import Scenario
 
 SAMPLE = Path(__file__).resolve().parents[3] / 'bags' / 'sample' / 'square_200_vsfuzzy'
 

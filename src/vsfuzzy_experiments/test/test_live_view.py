@@ -24,9 +24,10 @@ import time
 import numpy as np
 import pytest
 from scara_model import forward_kinematics, load_model
-from vsfuzzy_experiments.experiment import run_over_dds, Scenario
-from vsfuzzy_experiments.metrics import compute_metrics
+from vsfuzzy_analysis.metrics import compute_metrics
+from vsfuzzy_bringup.runner import run_over_dds
 from vsfuzzy_ros.testing import fresh_domain_ids
+from vsfuzzy_scenarios.scenario import Scenario
 
 JS = Path(__file__).resolve().parent / 'js'
 MODEL = load_model()
@@ -354,7 +355,7 @@ def _frame(payload: bytes, opcode: int) -> bytes:
 
 
 def test_malformed_client_messages_are_counted_and_their_log_throttled():
-    from vsfuzzy_experiments.live_view import MalformedMessages
+    from vsfuzzy_live.live_view import MalformedMessages
     from vsfuzzy_ros.processes import executable_path
 
     port = free_tcp_port()

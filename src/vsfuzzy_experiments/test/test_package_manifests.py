@@ -68,12 +68,17 @@ LAYERS = {
     'path_planner': 2,
     'scara_hardware': 2,
     'vsfuzzy_controller': 2,
+    'vsfuzzy_bag': 2,
     'scara_sim': 3,
     'scara_board_link': 3,
     'scara_cia402': 3,
+    'vsfuzzy_live': 3,
     'scara_fake_hardware': 4,
-    'vsfuzzy_experiments': 5,
-    'vsfuzzy_tuning': 6,
+    'vsfuzzy_analysis': 4,
+    'vsfuzzy_scenarios': 5,
+    'vsfuzzy_bringup': 6,
+    'vsfuzzy_experiments': 7,
+    'vsfuzzy_tuning': 8,
 }
 # Modules that decide, compute or validate: no rclpy, no package that needs it.
 PURE = [
@@ -106,8 +111,14 @@ PURE = [
     'vsfuzzy_controller/vsfuzzy_controller/pairing.py',
     'vsfuzzy_controller/vsfuzzy_controller/settings.py',
     'vsfuzzy_controller/vsfuzzy_controller/tuning.py',
+    'vsfuzzy_analysis/vsfuzzy_analysis/metrics.py',
+    'vsfuzzy_analysis/vsfuzzy_analysis/report.py',
+    'vsfuzzy_analysis/vsfuzzy_analysis/analyse_cli.py',
+    'vsfuzzy_scenarios/vsfuzzy_scenarios',
 ]
 NEEDS_RCLPY = {'rclpy', 'vsfuzzy_ros', 'vsfuzzy_msgs', 'rcl_interfaces'}
+# vsfuzzy_ros.entry's wrappers: node_entry('pkg.module') imports pkg.module when it runs.
+ENTRY_WRAPPERS = {'node_entry', 'runner_entry'}
 
 INTERFACE = re.compile(r'^([a-z_]+)/(msg|srv)/[A-Z]\w*$')
 PACKAGES = sorted(p.parent.name for p in WORKSPACE.glob('*/package.xml'))
@@ -121,6 +132,14 @@ def imports(files) -> set[str]:
                 names |= {a.name.split('.')[0] for a in node.names}
             elif isinstance(node, ast.ImportFrom) and node.level == 0:
                 names.add(node.module.split('.')[0])
+            elif (
+                isinstance(node, ast.Call)
+                and getattr(node.func, 'id', None) in ENTRY_WRAPPERS
+                and node.args
+                and isinstance(node.args[0], ast.Constant)
+            ):
+                # A console entry that imports its module once the signals are handled.
+                names.add(node.args[0].value.split('.')[0])
             elif isinstance(node, ast.Constant) and isinstance(node.value, str):
                 # A type named as 'pkg/msg/Type' is imported at run time (the recorder does).
                 match = INTERFACE.match(node.value)
@@ -274,6 +293,13 @@ def test_setup_prunes_from_install_what_the_sources_dropped(tmp_path):
     for name in ('run', 'old'):
         (bin_dir / name).write_text(generated)
     (bin_dir / 'helper.sh').write_text('#!/bin/sh\n')  # installed on purpose: kept
+    (src / 'config' / 'kept').mkdir(parents=True)
+    (src / 'config' / 'kept' / 'a.yaml').write_text('')
+    config = install / 'pkg' / 'share' / 'pkg' / 'config'
+    (config / 'kept').mkdir(parents=True)
+    (config / 'moved').mkdir()
+    for name in ('kept/a.yaml', 'kept/gone.yaml', 'moved/b.yaml', 'layout.json'):
+        (config / name).write_text('')  # only kept/a.yaml has a source
     (install / 'dropped' / 'share').mkdir(parents=True)  # a package src/ no longer has
     staged = tmp_path / 'build' / 'pkg' / 'build' / 'lib' / 'pkg'  # colcon installs from here
     staged.mkdir(parents=True)
@@ -284,6 +310,7 @@ def test_setup_prunes_from_install_what_the_sources_dropped(tmp_path):
     assert sorted(p.name for p in bin_dir.iterdir()) == ['helper.sh', 'run']
     assert not (site / 'gone.py').exists() and not (site / 'moved').exists()
     assert (site / 'kept' / '__init__.py').exists() and (site / 'data.yaml').exists()
+    assert sorted(str(p.relative_to(config)) for p in config.rglob('*')) == ['kept', 'kept/a.yaml']
     assert not (install / 'dropped').exists()
 
 

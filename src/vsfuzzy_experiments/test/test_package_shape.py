@@ -5,8 +5,8 @@ None holds over 3,000 lines of Python without tests, no function is over 80 line
 imports itself through others, and the two emulators never import each other.
 
 Checked with ``ast`` (nothing is imported).  ``PACKAGES`` lists the packages held to it (the
-simulated arm, the hardware interface, the buses, the fake hardware); a package joins the list
-once its functions are a screen long.
+simulated arm, the hardware interface, the buses, the fake hardware, the experiments' packages);
+a package joins the list once its functions are a screen long.
 """
 
 import ast
@@ -21,6 +21,8 @@ PACKAGES = [
     'scara_board_link',
     'scara_cia402',
     'scara_fake_hardware',
+    'vsfuzzy_live',
+    'vsfuzzy_scenarios',
 ]
 MAX_LINES = 3000
 MAX_FUNCTION_LINES = 80

@@ -46,8 +46,8 @@ def cases():
     The polygons of the ISE table with the three laws, Table 3's joint moves, soft switching and
     the shipped tuned configurations.
     """
-    from vsfuzzy_experiments.experiment import Scenario, tuned_params_file
     from vsfuzzy_experiments.paper import joint_move
+    from vsfuzzy_scenarios.scenario import Scenario, tuned_params_file
 
     for shape in ('square', 'triangle', 'hexagon'):
         for speed in (200, 400):
@@ -77,8 +77,8 @@ def cases():
 
 
 def figures(scenario, model) -> dict:
-    from vsfuzzy_experiments.experiment import run_in_process
-    from vsfuzzy_experiments.metrics import compute_metrics
+    from vsfuzzy_analysis.metrics import compute_metrics
+    from vsfuzzy_scenarios.in_process import run_in_process
 
     run = run_in_process(scenario, model)
     m = compute_metrics(run, model)

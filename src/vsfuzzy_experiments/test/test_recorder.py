@@ -21,8 +21,8 @@ import time
 import zlib
 
 import pytest
-from vsfuzzy_experiments.analyse_cli import analyse
-from vsfuzzy_experiments.bagio import iter_intact_messages, StreamCheck
+from vsfuzzy_analysis.analyse_cli import analyse
+from vsfuzzy_bag.bagio import iter_intact_messages, StreamCheck
 from vsfuzzy_ros.processes import executable_path, NodeGroup, NodeSpec
 from vsfuzzy_ros.testing import fresh_domain_ids
 import yaml
@@ -169,8 +169,8 @@ def test_bag_is_readable_by_mcap_ros2_support(tmp_path):
 
 
 def test_sigkill_keeps_what_was_flushed(tmp_path):
-    from vsfuzzy_experiments.bagio import read_mcap_stream
-    from vsfuzzy_experiments.runs import _iter_messages, Completeness
+    from vsfuzzy_analysis.runs import _iter_messages, Completeness
+    from vsfuzzy_bag.bagio import read_mcap_stream
 
     n = 600
     bag, code, _ = record(tmp_path, n=n, rate=400.0, stop=signal.SIGKILL, flush=0.5)
@@ -200,7 +200,7 @@ FLOOD_TOPICS = [f'/flood/t{i}' for i in range(5)]
 
 def record_flood(tmp_path, rate: int, seconds: float, during=None):
     """
-    Record the flood (``vsfuzzy_experiments.flood``, 5 topics) to a bag.
+    Record the flood (``vsfuzzy_bag.flood``, 5 topics) to a bag.
 
     ``during(recorder_pid)`` runs once the flood has started.  Returns (messages sent, per-topic
     counts, counted lost per topic, the recorder's log, the bag).
@@ -212,7 +212,7 @@ def record_flood(tmp_path, rate: int, seconds: float, during=None):
         'recorder', 'vsfuzzy_experiments', 'record', {}, ('-o', str(bag), *FLOOD_TOPICS)
     )
     with NodeGroup([spec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / 'logs') as group:
-        command = [sys.executable, '-m', 'vsfuzzy_experiments.flood', '--rate', str(rate)]
+        command = [sys.executable, '-m', 'vsfuzzy_bag.flood', '--rate', str(rate)]
         flood = subprocess.Popen(
             [*command, '--seconds', str(seconds)], env=group.env, stdout=subprocess.PIPE, text=True
         )
@@ -325,7 +325,7 @@ STRANGERS = textwrap.dedent("""
 
 def test_a_publisher_of_another_type_is_refused_counted_and_named(tmp_path):
     """Never a crash, never recorded in place of the real topic; the bag names it."""
-    from vsfuzzy_experiments.runs import _iter_messages, Completeness
+    from vsfuzzy_analysis.runs import _iter_messages, Completeness
 
     script = tmp_path / 'strangers.py'
     script.write_text(STRANGERS)
@@ -383,7 +383,7 @@ def small_disk(tmp_path):
 def test_a_full_disk_ends_the_recording_with_one_line_and_keeps_what_was_written(
     tmp_path, small_disk
 ):
-    from vsfuzzy_experiments.runs import _iter_messages, Completeness
+    from vsfuzzy_analysis.runs import _iter_messages, Completeness
 
     bag = small_disk / 'bag'
     spec = NodeSpec(
@@ -449,7 +449,7 @@ def test_a_publisher_not_of_the_run_is_refused_counted_and_named_in_the_bag(tmp_
     publisher (whose messages cannot be told apart from its by rclpy) the 200 of the run are
     written, counted as mixed, never lost.
     """
-    from vsfuzzy_experiments.runs import _iter_messages, Completeness
+    from vsfuzzy_analysis.runs import _iter_messages, Completeness
 
     script = tmp_path / 'intruder.py'
     script.write_text(INTRUDER)
@@ -518,9 +518,9 @@ def test_allowed_publishers_that_are_not_node_names_are_refused_at_start(tmp_pat
 
 
 def test_the_run_description_is_stored_in_the_bag_and_bad_json_refused_at_start(tmp_path):
+    from vsfuzzy_bag.bagio import RUN_DESCRIPTION_KEY
+    from vsfuzzy_bag.record import EXPERIMENT_TOPICS
     import yaml
-    from vsfuzzy_experiments.record import EXPERIMENT_TOPICS
-    from vsfuzzy_experiments.runs import RUN_DESCRIPTION_KEY
 
     assert EXPERIMENT_TOPICS['model_estimates'][0] == 'vsfuzzy_msgs/msg/ModelEstimates'
     assert EXPERIMENT_TOPICS['reference_interval'][0] == 'vsfuzzy_msgs/msg/ReferenceInterval'

@@ -13,7 +13,8 @@ import subprocess
 
 from scara_model import load_model
 from vsfuzzy_experiments.cli import compare
-from vsfuzzy_experiments.experiment import run_in_process, Scenario
+from vsfuzzy_scenarios.in_process import run_in_process
+from vsfuzzy_scenarios.scenario import Scenario
 
 JS = Path(__file__).resolve().parent / 'js'
 

@@ -10,10 +10,12 @@ import json
 import numpy as np
 import pytest
 from scara_model import load_model
-from vsfuzzy_experiments.bagio import BagWriter, project_typestore
-from vsfuzzy_experiments.experiment import run_in_process, Scenario
-from vsfuzzy_experiments.metrics import compute_metrics
-from vsfuzzy_experiments.runs import load_bag, RUN_DESCRIPTION_KEY
+from vsfuzzy_analysis.metrics import compute_metrics
+from vsfuzzy_analysis.runs import load_bag
+from vsfuzzy_bag.bagio import BagWriter, project_typestore
+from vsfuzzy_bag.bagio import RUN_DESCRIPTION_KEY
+from vsfuzzy_scenarios.in_process import run_in_process
+from vsfuzzy_scenarios.scenario import Scenario
 
 MODEL = load_model()
 T0 = 1_000_000_000  # ns, the first sample's stamp
@@ -151,7 +153,7 @@ def test_a_hardware_description_has_no_truth_and_a_bag_without_one_no_laps(two_l
 
 
 def test_the_report_plots_the_estimates_and_tables_the_laps(two_laps, tmp_path):
-    from vsfuzzy_experiments.report import lap_table, run_sections
+    from vsfuzzy_analysis.report import lap_table, run_sections
 
     _, run = two_laps
     run.estimates = {'payload_mass': np.linspace(0.0, 3.7, 10)}

@@ -18,9 +18,10 @@ import uuid
 import numpy as np
 import pytest
 from scara_model import load_model
-from vsfuzzy_experiments.experiment import run_in_process, Scenario
-from vsfuzzy_experiments.runs import load_bag
+from vsfuzzy_analysis.runs import load_bag
 from vsfuzzy_ros.domains import lease_domain
+from vsfuzzy_scenarios.in_process import run_in_process
+from vsfuzzy_scenarios.scenario import Scenario
 
 pytestmark = pytest.mark.e2e
 

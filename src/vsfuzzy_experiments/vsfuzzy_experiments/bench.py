@@ -528,7 +528,7 @@ def _flood_once(rate: float, seconds: float, compression: str = 'none') -> tuple
                 [
                     sys.executable,
                     '-m',
-                    'vsfuzzy_experiments.flood',
+                    'vsfuzzy_bag.flood',
                     '--rate',
                     str(rate),
                     '--seconds',
@@ -557,7 +557,7 @@ def _writer_rate(kind: str, messages: int = 100_000) -> float:
     """
     from rosbags.rosbag2 import StoragePlugin, Writer
 
-    from .bagio import BagWriter, project_typestore
+    from vsfuzzy_bag.bagio import BagWriter, project_typestore
 
     store = project_typestore()
     msg = store.types['sensor_msgs/msg/JointState'](
@@ -643,9 +643,11 @@ def bench_recorder(trials: int = 3, seconds: float = 4.0) -> None:
 
 
 def bench_loss(trials: int = 3) -> None:
-    from .experiment import run_in_process, run_over_dds, Scenario
-    from .metrics import compute_metrics
-    from .netns import namespaces_available, TwoHosts
+    from vsfuzzy_analysis.metrics import compute_metrics
+    from vsfuzzy_bringup.netns import namespaces_available, TwoHosts
+    from vsfuzzy_bringup.runner import run_over_dds
+    from vsfuzzy_scenarios.in_process import run_in_process
+    from vsfuzzy_scenarios.scenario import Scenario
 
     print(
         f'\n== lock-step square across two network namespaces (veth), {trials} runs each, side '
@@ -711,8 +713,9 @@ def bench_loss(trials: int = 3) -> None:
 
 
 def bench_feedforward() -> None:
-    from .experiment import run_in_process, ScenarioError, Scenario, tuned_params_file
-    from .metrics import compute_metrics
+    from vsfuzzy_analysis.metrics import compute_metrics
+    from vsfuzzy_scenarios.in_process import run_in_process
+    from vsfuzzy_scenarios.scenario import Scenario, ScenarioError, tuned_params_file
 
     model = load_model()
     print(
@@ -855,8 +858,10 @@ def _hardware_pair(model, folder: Path) -> list[tuple[str, float, dict]]:
 
     from vsfuzzy_ros.testing import fresh_domain_ids
 
-    from .experiment import run_on_hardware, Scenario, UDP_MULTICAST_GROUP
-    from .metrics import compute_metrics
+    from scara_cia402.bus import UDP_MULTICAST_GROUP
+    from vsfuzzy_analysis.metrics import compute_metrics
+    from vsfuzzy_bringup.runner import run_on_hardware
+    from vsfuzzy_scenarios.scenario import Scenario
 
     out = []
     for backend in ('link', 'canopen'):
@@ -945,8 +950,9 @@ def bench_live(trials: int = 5) -> None:
     import socket
     import subprocess
 
-    from .experiment import run_over_dds, Scenario
-    from .metrics import compute_metrics
+    from vsfuzzy_analysis.metrics import compute_metrics
+    from vsfuzzy_bringup.runner import run_over_dds
+    from vsfuzzy_scenarios.scenario import Scenario
 
     print(
         '\n== live: the lock-step square without / with the live view and a Foxglove client '
@@ -1009,7 +1015,7 @@ def bench_live(trials: int = 5) -> None:
 def bench_soak(seconds: float) -> None:
     from vsfuzzy_ros.processes import NodeGroup, NodeSpec
 
-    from .experiment import recorder_spec
+    from vsfuzzy_bringup.runner import recorder_spec
 
     print(
         f'\n== soak: {seconds:.0f} s of simulated lock-step (sim + controller + planner + '

@@ -16,23 +16,18 @@ import signal
 import sys
 import time
 
+from scara_cia402.bus import UDP_MULTICAST_GROUP
 from scara_model import load_model
+from vsfuzzy_analysis.metrics import compute_metrics
+from vsfuzzy_analysis.report import lap_table, run_sections, text_table, write_report
+from vsfuzzy_bag.live_options import add_live_options
+from vsfuzzy_bringup.runner import run_over_dds, stderr_progress
 from vsfuzzy_params.cli import host_port, number
 from vsfuzzy_ros.domains import DomainBusy, DomainLease, lease_domain
 from vsfuzzy_ros.entry import exit_on_signals, signal_exit_code
 from vsfuzzy_ros.processes import DISCOVERY
-
-from .experiment import (
-    run_in_process,
-    run_over_dds,
-    Scenario,
-    ScenarioError,
-    stderr_progress,
-    UDP_MULTICAST_GROUP,
-)
-from .live_view import add_live_options
-from .metrics import compute_metrics
-from .report import lap_table, run_sections, text_table, write_report
+from vsfuzzy_scenarios.in_process import run_in_process
+from vsfuzzy_scenarios.scenario import Scenario, ScenarioError
 
 CONTROLLERS = ('vsfuzzy', 'fuzzy_pd', 'pid')
 
@@ -145,7 +140,7 @@ def live_option(options) -> tuple[str, int] | None:
     wait = getattr(options, 'live_wait', 0.0)
     print(
         f'live view: ws://{host}:{port} (Foxglove: open connection; layout '
-        'share/vsfuzzy_experiments/config/foxglove_layout.json)'
+        'share/vsfuzzy_live/config/foxglove_layout.json)'
         + (f'; each run waits up to {wait:g} s for it to connect' if wait else ''),
         file=sys.stderr,
     )
@@ -161,7 +156,7 @@ def cmd_experiment(options) -> int:
         quantise=False if options.no_quantise else None,
     )
     if options.tuned is not None:
-        from .experiment import tuned_params_file
+        from vsfuzzy_scenarios.scenario import tuned_params_file
 
         law = options.tuned or scenario.controller_name
         scenario = scenario.with_controller_params(tuned_params_file(law))
@@ -177,7 +172,7 @@ def cmd_experiment(options) -> int:
     domain = lease.id
     out = new_run_dir(options.out or default_bag_root(), scenario.name)
     if options.hardware:
-        from .experiment import run_on_hardware
+        from vsfuzzy_bringup.runner import run_on_hardware
 
         host, port = options.board
         emulator = () if options.emulate else None
@@ -246,7 +241,7 @@ def verdict(runs) -> int:
 
     The reasons are printed (incomplete, lossy, timing gaps, strangers' messages).
     """
-    from .runs import bag_problems
+    from vsfuzzy_analysis.runs import bag_problems
 
     bad = 0
     for run in runs:
@@ -269,7 +264,7 @@ def demo_scenarios() -> list[Scenario]:
     the model's feedforward, and the tuned PID baseline (config/tuned/pid.yaml; the PID's
     defaults are the gains of an earlier tuning, the paper reproduction's baseline).
     """
-    from .experiment import tuned_params_file
+    from vsfuzzy_scenarios.scenario import tuned_params_file
 
     base = Scenario.load('square_200')
     scenarios = [
@@ -342,7 +337,7 @@ def cmd_demo(options) -> int:
 
 def cmd_figure(options) -> int:
     """Draw the README's picture: the demo's runs (in-process: the same numbers as over DDS)."""
-    from .report import plot_demo
+    from vsfuzzy_analysis.report import plot_demo
 
     model = load_model()
     runs = [run_in_process(s, model) for s in demo_scenarios()]

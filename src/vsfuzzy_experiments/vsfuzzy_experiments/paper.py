@@ -20,12 +20,13 @@ import time
 
 import numpy as np
 from scara_model import load_model
+from vsfuzzy_analysis.metrics import compute_metrics
+from vsfuzzy_analysis.report import plot_errors, plot_xy, text_table, write_report
+from vsfuzzy_bringup.runner import run_over_dds
 from vsfuzzy_controller.fuzzy import load_rule_base
 from vsfuzzy_controller.lut import build_tables
-
-from .experiment import run_in_process, run_over_dds, Scenario, ScenarioError
-from .metrics import compute_metrics
-from .report import plot_errors, plot_xy, text_table, write_report
+from vsfuzzy_scenarios.in_process import run_in_process
+from vsfuzzy_scenarios.scenario import Scenario, ScenarioError
 
 # Paper Table 3 (simulation and experiment rows): (A conventional, B proposed) in rad.
 PAPER_TABLE3 = {
@@ -245,8 +246,8 @@ def tuned_table(model, ise_runs) -> list[list[str]]:
 
     Each law tuned without and with the model's feedforward (LAW, LAW-feedforward).
     """
-    from .experiment import tuned_params_file
-    from .metrics import exact_floor
+    from vsfuzzy_analysis.metrics import exact_floor
+    from vsfuzzy_scenarios.scenario import tuned_params_file
 
     tuned = [law + suffix for law in TUNED_LAWS for suffix in ('', '-feedforward')]
     rows = [['path', 'floor', 'vsfuzzy paper', 'fuzzy_pd paper', *tuned]]
@@ -282,8 +283,8 @@ def fronts_figure(out: Path) -> tuple[str, list[Path]]:
     """
     import json
 
-    from .experiment import tuned_params_file
-    from .report import plot_fronts
+    from vsfuzzy_analysis.report import plot_fronts
+    from vsfuzzy_scenarios.scenario import tuned_params_file
 
     path = tuned_params_file('pid').parent / 'fronts.json'
     if not path.exists():

@@ -23,9 +23,9 @@ import math
 from typing import Any, Callable
 
 from scara_model import ScaraModel
-
-from .experiment import run_in_process, Scenario, ScenarioError, tuned_params_file
-from .metrics import compute_metrics
+from vsfuzzy_analysis.metrics import compute_metrics
+from vsfuzzy_scenarios.in_process import run_in_process
+from vsfuzzy_scenarios.scenario import Scenario, ScenarioError, tuned_params_file
 
 __all__ = ['CASES', 'OPTIONS', 'PLANTS', 'LAWS', 'TrackingRow', 'tracking_rows', 'print_rows']
 

@@ -23,7 +23,7 @@ samples a second, a person sees 50; the others never leave the middleware), forw
 without decoding them, builds frames only for the samples it forwards, lets the SDK drop the
 oldest messages of a slow client, and runs at a lower CPU priority (nice +10) than the graph.
 Open it in Foxglove: open connection, ``ws://localhost:8765``, then import the layout
-``share/vsfuzzy_experiments/config/foxglove_layout.json``.
+``share/vsfuzzy_live/config/foxglove_layout.json``.
 """
 
 from __future__ import annotations
@@ -59,12 +59,12 @@ from rclpy.serialization import deserialize_message, serialize_message
 from scara_model import forward_kinematics, load_model
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
+from vsfuzzy_bag.bagio import project_typestore
+from vsfuzzy_bag.live_options import SINK_NODE
+from vsfuzzy_bag.record import EXPERIMENT_TOPICS, message_class
 from vsfuzzy_params import check_overrides, ParameterError
 from vsfuzzy_params.cli import number
 from vsfuzzy_ros.node import run, StartupError
-
-from .bagio import project_typestore
-from .record import EXPERIMENT_TOPICS, message_class
 
 __all__ = ['LiveView', 'main']
 
@@ -148,17 +148,6 @@ def sdk_logging() -> MalformedMessages:
 UNSUBSCRIBE_AFTER = 5.0  # s without a client for a topic before its subscription goes
 SCENE_PERIOD = 0.2  # s (wall) between path updates
 DESCRIPTION_PERIOD = 2.0  # s (wall) between repeats of /robot_description
-SINK_NODE = 'live_view_sink'  # the node holding the subscriptions
-
-
-def watched(node) -> bool:
-    """
-    Tell whether, as far as ``node`` has discovered, a live view client watches the arm.
-
-    The view then subscribes to joint_states (the topic its frames come from).
-    """
-    infos = node.get_subscriptions_info_by_topic('/joint_states')
-    return any(i.node_name == SINK_NODE for i in infos)
 
 
 def _z_rotation(angle: float) -> Quaternion:
@@ -375,35 +364,6 @@ class _Listener(foxglove.ServerListener):
     def on_subscribe(self, client, channel) -> None:
         if self.node is not None and channel.topic == '/robot_description':
             self.node.publish_description()
-
-
-def add_live_options(parser, *, rate: bool) -> None:
-    """Add --live, --live-host, --live-port, --live-wait (and --live-rate) to a tool."""
-    parser.add_argument(
-        '--live',
-        action='store_true',
-        help='serve the run to Foxglove while it runs (ros2 run vsfuzzy_experiments live_view)',
-    )
-    parser.add_argument('--live-host', default='127.0.0.1', help='live view address')
-    parser.add_argument(
-        '--live-port', type=number(1, 65535, integer=True), default=8765, help='live view port'
-    )
-    if rate:
-        parser.add_argument(
-            '--live-rate',
-            type=number(0.0, 1000.0),
-            default=0.0,
-            metavar='R',
-            help='lock-step runs at most R times real time (1: watch it live; 0: full speed)',
-        )
-    parser.add_argument(
-        '--live-wait',
-        type=number(0.0, 3600.0),
-        default=0.0,
-        metavar='S',
-        help='start once a Foxglove client watches the arm, or after S s without one '
-        '(default 0: at once)',
-    )
 
 
 def parse_args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:

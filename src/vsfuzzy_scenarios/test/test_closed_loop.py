@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 from scara_model import load_model
-from vsfuzzy_experiments.experiment import run_in_process, Scenario
+from vsfuzzy_scenarios.in_process import run_in_process
+from vsfuzzy_scenarios.scenario import Scenario
 
 
 @pytest.fixture(scope='module')
@@ -61,8 +62,9 @@ def test_model_feedforward_removes_most_of_the_tracking_error_of_a_tuned_law():
     payload in the model): the feedback no longer has to discover inertia and coupling as error.
     """
     from scara_model import load_model
-    from vsfuzzy_experiments.experiment import run_in_process, Scenario, tuned_params_file
-    from vsfuzzy_experiments.metrics import compute_metrics
+    from vsfuzzy_analysis.metrics import compute_metrics
+    from vsfuzzy_scenarios.in_process import run_in_process
+    from vsfuzzy_scenarios.scenario import Scenario, tuned_params_file
 
     model = load_model()
     for name, payload in (('square_400', None), ('hexagon_400', 'paper')):
@@ -91,8 +93,9 @@ def test_online_identification_finds_the_payload_the_model_is_not_told_of():
     true ISE 0.0076 mm^2 s, as with the payload in the model (0.0078), against 1.45 blind.
     """
     from scara_model import load_model
-    from vsfuzzy_experiments.experiment import run_in_process, Scenario, tuned_params_file
-    from vsfuzzy_experiments.metrics import cartesian_error, ise_mm2s
+    from vsfuzzy_analysis.metrics import cartesian_error, ise_mm2s
+    from vsfuzzy_scenarios.in_process import run_in_process
+    from vsfuzzy_scenarios.scenario import Scenario, tuned_params_file
 
     model = load_model()
     s = Scenario.load('hexagon_400').with_overrides(payload='paper')

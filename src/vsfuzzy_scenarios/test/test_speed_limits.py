@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scara_hardware.bridge_settings import default_parameters, speed_limits_for_path, SPEED_MARGIN
 from scara_model import load_model
-from vsfuzzy_experiments.experiment import list_scenarios, Scenario
+from vsfuzzy_scenarios.scenario import list_scenarios, Scenario
 
 MODEL = load_model()
 

@@ -18,7 +18,7 @@ import tempfile
 import time
 
 import pytest
-from vsfuzzy_experiments.netns import namespaces_available, TwoHosts
+from vsfuzzy_bringup.netns import namespaces_available, TwoHosts
 from vsfuzzy_ros.processes import executable_path
 
 PORT = 55432

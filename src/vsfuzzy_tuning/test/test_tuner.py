@@ -139,7 +139,8 @@ def test_steady_state_survives_tuning():
     an error of more than a count.  Printed here, reported in the README, not asserted either way.)
     """
     import numpy as np
-    from vsfuzzy_experiments.experiment import run_in_process, Scenario
+    from vsfuzzy_scenarios.in_process import run_in_process
+    from vsfuzzy_scenarios.scenario import Scenario
 
     counts = np.array([j.radians_per_count for j in MODEL.joints])
     final = {}
@@ -161,9 +162,11 @@ def test_steady_state_survives_tuning():
 @pytest.mark.e2e
 @pytest.mark.parametrize('tuned', ['vsfuzzy', 'fuzzy_pd-feedforward'])
 def test_a_tuned_law_over_dds_gives_the_in_process_ise_bit_for_bit(tmp_path, tuned):
-    from vsfuzzy_experiments.experiment import run_in_process, run_over_dds, Scenario
-    from vsfuzzy_experiments.metrics import compute_metrics
+    from vsfuzzy_analysis.metrics import compute_metrics
+    from vsfuzzy_bringup.runner import run_over_dds
     from vsfuzzy_ros.testing import fresh_domain_ids
+    from vsfuzzy_scenarios.in_process import run_in_process
+    from vsfuzzy_scenarios.scenario import Scenario
 
     s = Scenario.load('square_200').with_controller_params(TUNED / f'{tuned}.yaml')
     dds = run_over_dds(s, MODEL, tmp_path / 'bag', domain_id=next(fresh_domain_ids()))

@@ -193,7 +193,7 @@ def main(args=None) -> int:
     )
     o = parser.parse_args(sys.argv[1:] if args is None else args)
     from scara_model import load_model
-    from vsfuzzy_experiments.report import plot_fronts, text_table, write_report
+    from vsfuzzy_analysis.report import plot_fronts, text_table, write_report
 
     o.out = o.out or Path(os.environ.get('VSFUZZY_BAGS', 'bags')) / 'compare'
     folder = o.configs or shipped_folder()

@@ -4,7 +4,7 @@ What the tuner minimises and what it may not exceed, the same for every law.
 Objective (minimised): over the training scenarios (square 200 and 400 mm/s, the joint move with
 no payload and with 3.76 kg), each scenario's true ISE in multiples of its exact floor (the least
 measured ISE any controller can show with the controller's reading: at every sample the Cartesian
-error of the reading nearest the reference; vsfuzzy_experiments.metrics.exact_floor), plus
+error of the reading nearest the reference; vsfuzzy_analysis.metrics.exact_floor), plus
 ``steady_weight`` x the mean |e| over the
 final hold in resolver counts beyond a one-count dead band (both joints; a law that stands within
 a count pays nothing).  The ISE dominates: it is >= ~1 per scenario, the steady part is 0 unless
@@ -35,8 +35,9 @@ from typing import Any
 
 import numpy as np
 from scara_model import load_model, Payload, ScaraModel
-from vsfuzzy_experiments.experiment import run_in_process, Scenario
-from vsfuzzy_experiments.metrics import law_measures, LawMeasures, path_torque
+from vsfuzzy_analysis.metrics import law_measures, LawMeasures, path_torque
+from vsfuzzy_scenarios.in_process import run_in_process
+from vsfuzzy_scenarios.scenario import Scenario
 
 __all__ = [
     'TRAINING',

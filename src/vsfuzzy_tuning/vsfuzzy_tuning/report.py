@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 from scara_model import load_model
-from vsfuzzy_experiments.report import write_report
+from vsfuzzy_analysis.report import write_report
 
 from .objective import Case, Evaluator, HELD_OUT, scenario_for, Settings, term, TRAINING
 from .space import base_controller, controller_values

@@ -1,0 +1,1 @@
+"""The bag tools (the rosbag2 role): the MCAP reader and writer, record, play, flood."""

@@ -1,0 +1,28 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypenslocation="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>vsfuzzy_live</name>
+  <version>0.1.0</version>
+  <description>The live view of vsfuzzy (the foxglove_bridge role): a run or a replayed bag served over the Foxglove WebSocket protocol, and Foxglove's layout for it.</description>
+  <maintainer email="dev@vsfuzzy.invalid">vsfuzzy developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>ament_index_python</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>python3-foxglove-sdk-pip</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>scara_model</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>vsfuzzy_bag</exec_depend>
+  <exec_depend>vsfuzzy_params</exec_depend>
+  <exec_depend>vsfuzzy_ros</exec_depend>
+
+  <test_depend>ament_flake8</test_depend>
+  <test_depend>ament_pep257</test_depend>
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,1 @@
+"""Scenarios, pure: the YAMLs, loading and validation, and a scenario run in-process."""

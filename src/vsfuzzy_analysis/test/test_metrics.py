@@ -1,6 +1,7 @@
 """Metric functions on synthetic data with known answers, and the loader's errors."""
 
 import numpy as np
+from path_planner.settings import plan_from_parameters
 import pytest
 from scara_model import forward_kinematics, inverse_kinematics, load_model
 from vsfuzzy_analysis.metrics import (
@@ -16,6 +17,9 @@ from vsfuzzy_analysis.runs import load_bag, Run
 from vsfuzzy_bag.bagio import BagError
 
 T = 0.005
+# The planner blocks of the scenarios square_200 and hexagon_400 (vsfuzzy_scenarios).
+SQUARE_200 = {'path': 'square', 'v_max': 0.2}
+HEXAGON_400 = {'path': 'hexagon', 'v_max': 0.4}
 
 
 @pytest.fixture(scope='module')
@@ -162,9 +166,7 @@ def test_completeness_names_every_problem():
 
 @pytest.fixture(scope='module')
 def square():
-    from vsfuzzy_scenarios.scenario import Scenario
-
-    return Scenario.load('square_200').plan(load_model())
+    return plan_from_parameters(SQUARE_200, load_model())
 
 
 def test_the_hold_is_found(square):
@@ -254,9 +256,8 @@ def test_the_floors_of_the_two_headline_paths(model, square):
     # Pinned: the exact floors (whole counts / their middles) of the 200 mm/s square and the
     # 400 mm/s hexagon, and the per-joint-nearest figure the issue quoted (0.0039 on the square).
     from vsfuzzy_analysis.metrics import counts_of, exact_floor
-    from vsfuzzy_scenarios.scenario import Scenario
 
-    hexagon = Scenario.load('hexagon_400').plan(model)
+    hexagon = plan_from_parameters(HEXAGON_400, model)
     got = {
         (name, o): exact_floor(model, ref.theta, T, offset=o, xy_ref=ref.xy)
         for name, ref in (('square', square), ('hexagon', hexagon))
@@ -289,18 +290,16 @@ def test_grid_offset_tells_the_readings_grid(model):
 def test_metrics_give_true_and_measured_ise_beside_the_floor_per_lap(model):
     from vsfuzzy_analysis.metrics import compute_metrics, counts_of, exact_floor
     from vsfuzzy_analysis.runs import describe_from_scenario
-    from vsfuzzy_scenarios.scenario import Scenario
 
-    s = Scenario.load('square_200')
-    s.planner['repeat'] = 2
-    ref = s.plan(model)
+    planner = {**SQUARE_200, 'repeat': 2}
+    ref = plan_from_parameters(planner, model)
     q = counts_of(model)
     n = ref.samples
     true = ref.theta + 0.3 * q  # the true angle between counts
     reading = np.floor(true / q) * q
     view = reading + 0.5 * q  # an unbiased reading: the middle of the count
     run = Run('r', ref.t, ref.theta, ref.omega, reading, true, xy_ref=ref.xy, theta_ctrl=view)
-    describe_from_scenario(run, {'planner': s.planner, 'sim': {'payload_mass': 3.76}}, model)
+    describe_from_scenario(run, {'planner': planner, 'sim': {'payload_mass': 3.76}}, model)
     assert len(run.laps) == 2 and run.laps[0] == 0
     # Lap 2 starts where the arm is due back at the first vertex, half way through the motion.
     k = int(run.laps[1])
@@ -347,10 +346,9 @@ def test_law_measures_count_what_a_law_adds_to_the_paths_torque():
     from scara_model import load_model
     from vsfuzzy_analysis.metrics import hold_start, law_measures, path_torque
     from vsfuzzy_analysis.runs import Run
-    from vsfuzzy_scenarios.scenario import Scenario
 
     model = load_model()
-    ref = Scenario.load('square_200').plan(model)
+    ref = plan_from_parameters(SQUARE_200, model)
     tau = path_torque(model, ref.theta, ref.omega, ref.sample_time)
     n = ref.samples
     mode = np.zeros((n, 2), np.int8)

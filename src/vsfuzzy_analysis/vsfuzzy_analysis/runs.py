@@ -311,43 +311,60 @@ def _timing(topic: str, stamps: list[int], T: float) -> TopicTiming:
     )
 
 
-def load_bag(path: str | Path, *, name: str | None = None, sample_time: float = 0.005) -> Run:
-    """Load a bag into a :class:`Run`; a missing file or topic is a :class:`BagError` naming it."""
-    path = Path(path)
-    states: dict[int, object] = {}
-    refs: dict[int, object] = {}
-    true: dict[int, object] = {}
-    ctrl: dict[int, object] = {}
-    xy: dict[int, object] = {}
-    estimates: dict[int, object] = {}
-    stamps: dict[str, list[int]] = {}
-    completeness = Completeness()
-    status = None
-    for topic, msgtype, _, msg in _iter_messages(path, completeness):
+# The per-sample topics a run is built from: topic -> the _BagMessages field keyed by stamp.
+_SAMPLE_TOPICS = {
+    '/joint_states': 'states',
+    '/joint_reference': 'refs',
+    '/controller_state': 'ctrl',
+    '/cartesian_reference': 'xy',
+    '/model_estimates': 'estimates',
+}
+
+
+@dataclass
+class _BagMessages:
+    """A bag's stamped messages: per sample topic, stamp -> message (the last one of a stamp)."""
+
+    states: dict[int, object] = field(default_factory=dict)
+    refs: dict[int, object] = field(default_factory=dict)
+    true: dict[int, object] = field(default_factory=dict)
+    ctrl: dict[int, object] = field(default_factory=dict)
+    xy: dict[int, object] = field(default_factory=dict)
+    estimates: dict[int, object] = field(default_factory=dict)
+    stamps: dict[str, list[int]] = field(default_factory=dict)  # every stamp of every topic
+    status: object = None  # the last planner_status
+
+
+def _collect(path: Path, completeness: Completeness) -> _BagMessages:
+    """Return the bag's stamped messages, sorted by topic and stamp."""
+    found = _BagMessages()
+    for topic, _, _, msg in _iter_messages(path, completeness):
         if not hasattr(msg, 'header'):
             continue
         if topic == '/planner_status':
-            status = msg
+            found.status = msg
         stamp = _stamp(msg)
-        stamps.setdefault(topic, []).append(stamp)
-        if topic == '/joint_states':
-            states[stamp] = msg
-        elif topic == '/joint_reference':
-            refs[stamp] = msg
+        found.stamps.setdefault(topic, []).append(stamp)
+        if topic in _SAMPLE_TOPICS:
+            getattr(found, _SAMPLE_TOPICS[topic])[stamp] = msg
         elif topic.endswith('/true_joint_states'):
-            true[stamp] = msg
-        elif topic == '/controller_state':
-            ctrl[stamp] = msg
-        elif topic == '/cartesian_reference':
-            xy[stamp] = msg
-        elif topic == '/model_estimates':
-            estimates[stamp] = msg
-    missing = [t for t, d in (('/joint_states', states), ('/joint_reference', refs)) if not d]
+            found.true[stamp] = msg
+    required = (('/joint_states', found.states), ('/joint_reference', found.refs))
+    missing = [topic for topic, by_stamp in required if not by_stamp]
     if missing:
         raise BagError(
             f'{path} lacks the topic(s) {", ".join(missing)} (found: '
-            f'{", ".join(sorted(stamps)) or "no stamped messages"})'
+            f'{", ".join(sorted(found.stamps)) or "no stamped messages"})'
         )
+    return found
+
+
+def _pair_samples(path: Path, states: dict, refs: dict) -> tuple[list[int], dict[int, int]]:
+    """
+    Return the samples' stamps and, per sample, the stamp of the reference it was controlled on.
+
+    Lock-step: the same sample stamp; real time: the freshest reference at or before the state.
+    """
     keys = sorted(k for k in states if k in refs)
     if len(keys) >= 0.9 * len(states):
         ref_of = {k: k for k in keys}  # lock-step: the same sample stamp
@@ -362,79 +379,110 @@ def load_bag(path: str | Path, *, name: str | None = None, sample_time: float = 
         raise BagError(
             f'{path}: no joint_states sample has a joint_reference of the same or an earlier stamp'
         )
+    return keys, ref_of
 
+
+def _controller_into(run: Run, ctrl: dict, keys: list[int]) -> None:
+    """Fill the run's torque, modes and saturation from controller_state (when it answered)."""
+    answered = [k for k in keys if k in ctrl]
+    if not answered or len(answered) < 0.5 * len(keys):
+        return
+    # Real time: a sample the controller refused (no reference yet, or a stale one after the
+    # path ended) has a zero-torque command but no controller_state; it counts as torque 0, PD
+    # mode.
+
+    def column(field, missing):
+        return [
+            [getattr(j, field) for j in ctrl[k].joints] if k in ctrl else [missing, missing]
+            for k in keys
+        ]
+
+    run.torque = np.array(column('torque', 0.0))
+    run.mode = np.array(column('mode', 0), dtype=np.int8)
+    run.saturated = np.array(column('saturated', False))
+    run.controller = ctrl[answered[0]].controller
+    if len(answered) == len(keys):
+        run.theta_ctrl = np.array(column('measured_position', 0.0))
+
+
+def _cartesian_into(run: Run, xy: dict, ref_of: dict[int, int], keys: list[int]) -> None:
+    """Fill the run's Cartesian reference from cartesian_reference (FK of the rest)."""
+    if not xy:
+        return
+    # A reference whose cartesian_reference is missing (a recorder that discovered that
+    # publisher a moment late) gets FK(theta_d): the planner's own IK round trip is exact to
+    # 1e-12 m.
+    from scara_model import forward_kinematics, load_model
+
+    fx, fy = forward_kinematics(load_model(), run.theta_ref[:, 0], run.theta_ref[:, 1])
+    run.xy_ref = np.array(
+        [
+            [xy[ref_of[k]].point.x, xy[ref_of[k]].point.y] if ref_of[k] in xy else [fx[i], fy[i]]
+            for i, k in enumerate(keys)
+        ]
+    )
+
+
+def _described_into(run: Run, completeness: Completeness) -> None:
+    """Give the run the laps and the truth of the scenario its bag describes (if it does)."""
+    if not completeness.run_description:
+        return
+    from scara_model import load_model
+
+    try:
+        describe_from_scenario(run, completeness.run_description, load_model())
+    except (ValueError, KeyError, TypeError) as exc:  # a description this version cannot plan
+        run.laps = None
+        completeness.run_description_error = f'{type(exc).__name__}: {exc}'
+
+
+def _status_into(completeness: Completeness, status) -> None:
+    if status is not None:
+        completeness.planner_state = int(status.state)
+        completeness.planner_sample = int(status.sample)
+        completeness.planned_samples = int(status.total_samples)
+
+
+def load_bag(path: str | Path, *, name: str | None = None, sample_time: float = 0.005) -> Run:
+    """Load a bag into a :class:`Run`; a missing file or topic is a :class:`BagError` naming it."""
+    path = Path(path)
+    completeness = Completeness()
+    found = _collect(path, completeness)
+    states, refs = found.states, found.refs
+    keys, ref_of = _pair_samples(path, states, refs)
     t0 = keys[0]
-    t = (np.asarray(keys, dtype=np.int64) - t0) * 1e-9
-    pair = lambda d, field: np.array([list(getattr(d[k], field)) for k in keys])  # noqa: E731
 
-    def ref_pair(name):
-        return np.array([list(getattr(refs[ref_of[k]], name)) for k in keys])
+    def pair(d, field):
+        return np.array([list(getattr(d[k], field)) for k in keys])
+
+    def ref_pair(field):
+        return np.array([list(getattr(refs[ref_of[k]], field)) for k in keys])
 
     run = Run(
         name or path.name,
-        t,
+        (np.asarray(keys, dtype=np.int64) - t0) * 1e-9,
         ref_pair('position'),
         ref_pair('velocity'),
         pair(states, 'position'),
         sample_time=sample_time,
         source=str(path),
     )
-    run.republished = len(stamps['/joint_states']) - len(states)
+    run.republished = len(found.stamps['/joint_states']) - len(states)
     span = completeness.reception_spans.get('/joint_states')
     if span and span[1] > span[0]:
         run.real_time_factor = (max(states) - min(states)) / (span[1] - span[0])
-    if all(k in true for k in keys):
-        run.theta_true = pair(true, 'position')
-    answered = [k for k in keys if k in ctrl]
-    if answered and len(answered) >= 0.5 * len(keys):
-        # Real time: a sample the controller refused (no reference yet, or a stale one after the
-        # path ended) has a zero-torque command but no controller_state; it counts as torque 0, PD
-        # mode.
-        def column(field, missing):
-            return [
-                [getattr(j, field) for j in ctrl[k].joints] if k in ctrl else [missing, missing]
-                for k in keys
-            ]
-
-        run.torque = np.array(column('torque', 0.0))
-        run.mode = np.array(column('mode', 0), dtype=np.int8)
-        run.saturated = np.array(column('saturated', False))
-        run.controller = ctrl[answered[0]].controller
-        if len(answered) == len(keys):
-            run.theta_ctrl = np.array(column('measured_position', 0.0))
-    if xy:
-        # A reference whose cartesian_reference is missing (a recorder that discovered that
-        # publisher a moment late) gets FK(theta_d): the planner's own IK round trip is exact to
-        # 1e-12 m.
-        from scara_model import forward_kinematics, load_model
-
-        fx, fy = forward_kinematics(load_model(), run.theta_ref[:, 0], run.theta_ref[:, 1])
-        run.xy_ref = np.array(
-            [
-                [xy[ref_of[k]].point.x, xy[ref_of[k]].point.y]
-                if ref_of[k] in xy
-                else [fx[i], fy[i]]
-                for i, k in enumerate(keys)
-            ]
-        )
+    if all(k in found.true for k in keys):
+        run.theta_true = pair(found.true, 'position')
+    _controller_into(run, found.ctrl, keys)
+    _cartesian_into(run, found.xy, ref_of, keys)
     run.timing = [
         _timing(topic, s, sample_time)
-        for topic, s in sorted(stamps.items())
+        for topic, s in sorted(found.stamps.items())
         if topic not in EVENT_TOPICS
     ]
-    _estimates_into(run, estimates, t0)
-    if completeness.run_description:
-        from scara_model import load_model
-
-        try:
-            describe_from_scenario(run, completeness.run_description, load_model())
-        except (ValueError, KeyError, TypeError) as exc:  # a description this version cannot plan
-            run.laps = None
-            completeness.run_description_error = f'{type(exc).__name__}: {exc}'
-    if status is not None:
-        completeness.planner_state = int(status.state)
-        completeness.planner_sample = int(status.sample)
-        completeness.planned_samples = int(status.total_samples)
+    _estimates_into(run, found.estimates, t0)
+    _described_into(run, completeness)
+    _status_into(completeness, found.status)
     completeness.samples = run.samples
     run.completeness = completeness
     return run

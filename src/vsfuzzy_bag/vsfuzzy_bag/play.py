@@ -62,20 +62,36 @@ def _qos(conn) -> QoSProfile:
     )
 
 
-def play(options: argparse.Namespace, args) -> int:
+class _NotPlayed(Exception):
+    """The bag cannot be played at all: the exit code, and the lines that say why."""
+
+    def __init__(self, code: int, *lines: str) -> None:
+        super().__init__(lines[-1])
+        self.code, self.lines = code, lines
+
+    def report(self) -> int:
+        for line in self.lines:
+            print(f'error: {line}', file=sys.stderr)
+        return self.code
+
+
+def _open_checked(bag: Path):
+    """
+    Return the bag's open reader and the type each topic's MCAP schema names.
+
+    :class:`_NotPlayed` when it cannot be opened or read (1) or its metadata.yaml names other
+    types than its MCAP schemas (3): nothing is sent then.
+    """
     from rosbags.highlevel import AnyReader, AnyReaderError
     from rosbags.rosbag2 import ReaderError
 
-    bag = options.bag
     if not bag.exists():
-        print(f'error: bag {bag} does not exist', file=sys.stderr)
-        return 1
+        raise _NotPlayed(1, f'bag {bag} does not exist')
     try:
         reader = AnyReader([bag])
         reader.open()
     except (AnyReaderError, ReaderError, OSError) as exc:
-        print(f'error: cannot open {bag}: {exc}', file=sys.stderr)
-        return 1
+        raise _NotPlayed(1, f'cannot open {bag}: {exc}') from None
     try:
         disagree = type_disagreements(bag)
         types = {}
@@ -83,38 +99,106 @@ def play(options: argparse.Namespace, args) -> int:
             types.update(mcap_topic_types(path))
     except (BagError, OSError) as exc:
         reader.close()
-        print(f'error: cannot read {bag}: {exc}', file=sys.stderr)
-        return 1
+        raise _NotPlayed(1, f'cannot read {bag}: {exc}') from None
     if disagree:
         reader.close()
-        for line in disagree:
-            print(f'error: {bag}: {line}', file=sys.stderr)
-        print(f'error: {bag}: nothing played: the types disagree (exit 3)', file=sys.stderr)
-        return 3
+        raise _NotPlayed(
+            3,
+            *(f'{bag}: {line}' for line in disagree),
+            f'{bag}: nothing played: the types disagree (exit 3)',
+        )
+    return reader, types
+
+
+def _publishers(node, reader, types: dict, options) -> dict:
+    """Return a publisher per connection played (its recorded QoS), by connection id."""
+    wanted = None
+    if options.topics:
+        wanted = {t if t.startswith('/') else '/' + t for t in options.topics}
+    missing = sorted((wanted or set()) - {c.topic for c in reader.connections})
+    if missing:
+        raise BagError(f'{options.bag} has no topic {", ".join(missing)}')
+    pubs = {}
+    for c in reader.connections:
+        if wanted is not None and c.topic not in wanted:
+            continue
+        if options.clock and c.topic == '/clock':
+            continue
+        try:
+            cls = message_class(types.get(c.topic, c.msgtype))
+            pubs[c.id] = node.create_publisher(cls, c.topic, _qos(c))
+        except (ImportError, AttributeError, ValueError) as exc:
+            node.get_logger().warning(
+                f'skipping {c.topic}: type {types.get(c.topic, c.msgtype)} unavailable ({exc})'
+            )
+    return pubs
+
+
+def _wait_for_subscribers(pubs: dict, delay: float) -> None:
+    """
+    Return once every topic has a subscriber, or after ``delay`` s.
+
+    Discovery takes a while (0.3 - 2 s here); some topics never get one (nobody listens to them).
+    """
+    deadline = time.monotonic() + delay
+    while (
+        time.monotonic() < deadline
+        and rclpy.ok()
+        and not all(p.get_subscription_count() for p in pubs.values())
+    ):
+        time.sleep(0.02)
+
+
+def _replay(bag: Path, check: StreamCheck, by_topic: dict, clock_pub, window, rate: float):
+    """
+    Publish the intact messages within ``window`` (log times [ns]) on their original timing.
+
+    ``by_topic``: the publisher of each topic played.
+
+    Returns (messages sent, seconds it took), or None when interrupted.
+    """
+    start_ns, stop_ns = window
+    t_wall0 = time.monotonic()
+    sent = 0
+    for topic, _schema, log_time, raw in _intact(bag, check):
+        pub = by_topic.get(topic)
+        if pub is None or not start_ns <= log_time <= stop_ns:
+            continue
+        delay = t_wall0 + (log_time - start_ns) * 1e-9 / rate - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        if not rclpy.ok():
+            return None  # interrupted mid-replay
+        if clock_pub is not None:
+            msg = Clock()
+            msg.clock.sec, msg.clock.nanosec = divmod(log_time, 1_000_000_000)
+            clock_pub.publish(msg)
+        pub.publish(raw)
+        sent += 1
+    return sent, time.monotonic() - t_wall0
+
+
+def _verdict(bag: Path, check: StreamCheck, sent: int) -> int:
+    """Return 0 when every message of the bag was read, else 3 with each reason printed."""
+    problems = check.problems()
+    if not problems:
+        return 0
+    for line in problems:
+        print(f'error: {bag}: {line}', file=sys.stderr)
+    print(f'error: {bag}: played {sent} messages; the bag is damaged (exit 3)', file=sys.stderr)
+    return 3
+
+
+def play(options: argparse.Namespace, args) -> int:
+    bag = options.bag
+    try:
+        reader, types = _open_checked(bag)
+    except _NotPlayed as exc:
+        return exc.report()
     rclpy.init(args=args)
     node = rclpy.create_node('player')
     try:
-        wanted = None
-        if options.topics:
-            wanted = {t if t.startswith('/') else '/' + t for t in options.topics}
-        conns = [
-            c
-            for c in reader.connections
-            if (wanted is None or c.topic in wanted)
-            and not (options.clock and c.topic == '/clock')
-        ]
-        missing = sorted((wanted or set()) - {c.topic for c in reader.connections})
-        if missing:
-            raise BagError(f'{bag} has no topic {", ".join(missing)}')
-        pubs = {}
-        for c in conns:
-            try:
-                cls = message_class(types.get(c.topic, c.msgtype))
-                pubs[c.id] = node.create_publisher(cls, c.topic, _qos(c))
-            except (ImportError, AttributeError, ValueError) as exc:
-                node.get_logger().warning(
-                    f'skipping {c.topic}: type {types.get(c.topic, c.msgtype)} unavailable ({exc})'
-                )
+        pubs = _publishers(node, reader, types, options)
         clock_pub = node.create_publisher(Clock, '/clock', 10) if options.clock else None
         start_ns = reader.start_time + int(options.start * 1e9)
         stop_ns = (
@@ -123,53 +207,20 @@ def play(options: argparse.Namespace, args) -> int:
             else reader.start_time + int(options.stop * 1e9)
         )
         node.get_logger().info(f'playing {bag} ({len(pubs)} topics) at rate {options.rate}')
-        # Discovery takes a while (0.3 - 2 s here): start once every topic has a subscriber, or
-        # after --delay when some never get one (nobody listens to them).
-        deadline = time.monotonic() + options.delay
-        while (
-            time.monotonic() < deadline
-            and rclpy.ok()
-            and not all(p.get_subscription_count() for p in pubs.values())
-        ):
-            time.sleep(0.02)
+        _wait_for_subscribers(pubs, options.delay)
         if options.live and options.live_wait:
             _wait_for_viewer(node, options.live_wait)
         if not rclpy.ok():
             return 0  # interrupted (rclpy's handler shut the context down) before the first
         time.sleep(0.1)
-        t_wall0 = time.monotonic()
-        sent = 0
         check = StreamCheck()
-        by_topic = {c.topic: c for c in conns if c.id in pubs}
-        for topic, _schema, log_time, raw in _intact(bag, check):
-            conn = by_topic.get(topic)
-            if conn is None or not start_ns <= log_time <= stop_ns:
-                continue
-            due = t_wall0 + (log_time - start_ns) * 1e-9 / options.rate
-            delay = due - time.monotonic()
-            if delay > 0:
-                time.sleep(delay)
-            if not rclpy.ok():
-                return 0  # interrupted mid-replay
-            if clock_pub is not None:
-                sec, nsec = divmod(log_time, 1_000_000_000)
-                msg = Clock()
-                msg.clock.sec, msg.clock.nanosec = sec, nsec
-                clock_pub.publish(msg)
-            pubs[conn.id].publish(raw)
-            sent += 1
-        node.get_logger().info(f'played {sent} messages in {time.monotonic() - t_wall0:.2f} s')
+        by_topic = {c.topic: pubs[c.id] for c in reader.connections if c.id in pubs}
+        played = _replay(bag, check, by_topic, clock_pub, (start_ns, stop_ns), options.rate)
+        if played is None:
+            return 0
+        node.get_logger().info(f'played {played[0]} messages in {played[1]:.2f} s')
         time.sleep(0.5)  # let reliable subscribers take the last messages
-        problems = check.problems()
-        if problems:
-            for line in problems:
-                print(f'error: {bag}: {line}', file=sys.stderr)
-            print(
-                f'error: {bag}: played {sent} messages; the bag is damaged (exit 3)',
-                file=sys.stderr,
-            )
-            return 3
-        return 0
+        return _verdict(bag, check, played[0])
     except BagError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 1

@@ -19,7 +19,7 @@ from scara_cia402.bus import UDP_MULTICAST_GROUP
 from scara_hardware.testing import free_udp_port
 from scara_model import load_model
 from vsfuzzy_analysis.metrics import compute_metrics
-from vsfuzzy_bringup.runner import BridgeStopped, run_on_hardware
+from vsfuzzy_bringup.hardware import BridgeStopped, run_on_hardware
 from vsfuzzy_ros.testing import fresh_domain_ids
 from vsfuzzy_scenarios.in_process import run_in_process
 from vsfuzzy_scenarios.scenario import Scenario

@@ -21,8 +21,11 @@ PACKAGES = [
     'scara_board_link',
     'scara_cia402',
     'scara_fake_hardware',
+    'vsfuzzy_bag',
     'vsfuzzy_live',
+    'vsfuzzy_analysis',
     'vsfuzzy_scenarios',
+    'vsfuzzy_bringup',
 ]
 MAX_LINES = 3000
 MAX_FUNCTION_LINES = 80

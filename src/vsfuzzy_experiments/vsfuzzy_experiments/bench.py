@@ -209,13 +209,10 @@ def _simpful_controller(kb):
     return fs
 
 
-def bench_controller(calls: int) -> None:
-    from vsfuzzy_controller.fuzzy import load_rule_base
+def _bench_project_laws(model, inputs) -> dict[str, float]:
+    """Time one control step of each project law; return the medians [ns]."""
     from vsfuzzy_controller.settings import build_controller
 
-    model = load_model()
-    print('\n== controller: one control step for both joints (Python %s)' % sys.version.split()[0])
-    inputs = _inputs(calls)
     laws = {
         'vsfuzzy, paper tables (LUT)': build_controller({'controller': 'vsfuzzy'}, model),
         'vsfuzzy, direct inference': build_controller(
@@ -230,60 +227,66 @@ def bench_controller(calls: int) -> None:
         t = timed(law.step, inputs)
         results[name] = np.median(t)
         print(f'  {name:34s} {stats(t)}')
-    kb = load_rule_base()
-    rng = np.random.default_rng(3)
-    pts = np.column_stack([rng.uniform(-0.45, 0.45, (400, 2)), rng.uniform(-0.95, 0.95, 400)])
-    exact = np.array([kb.pid(*p).output for p in pts])
+    return results
+
+
+def _bench_skfuzzy(kb, pts, exact, calls: int) -> float | None:
+    """Time the same rules in scikit-fuzzy (median [ns]), None when it is not installed."""
     try:
         sk = _skfuzzy_controller(kb)
     except ImportError:
         print('  scikit-fuzzy not installed (scripts/bench installs requirements/bench.txt)')
-        sk = None
-    if sk is not None:
+        return None
 
-        def sk_step(e):
-            out = []
-            for j in (0, 1):  # both joints, as the project's step does
-                sk.input['E'], sk.input['DE'], sk.input['SE'] = e
-                sk.compute()
-                out.append(sk.output['U'])
-            return out
+    def sk_step(e):
+        out = []
+        for j in (0, 1):  # both joints, as the project's step does
+            sk.input['E'], sk.input['DE'], sk.input['SE'] = e
+            sk.compute()
+            out.append(sk.output['U'])
+        return out
 
-        n = max(200, calls // 50)
-        t = timed(sk_step, [(tuple(p),) for p in pts[np.arange(n) % len(pts)]])
-        results['scikit-fuzzy'] = np.median(t)
-        diff = np.array([sk_step(tuple(p))[0] for p in pts[:200]]) - exact[:200]
-        print(f'  {"scikit-fuzzy 0.5 (Mamdani, centroid)":34s} {stats(t)}')
-        print(
-            f"      agreement with the paper's inference: max |dU| {np.abs(diff).max():.3f}, RMS "
-            f'{np.sqrt(np.mean(diff**2)):.3f} (it has min implication and centroid only: no '
-            'Larsen product or centre average, so it cannot match)'
-        )
+    n = max(200, calls // 50)
+    t = timed(sk_step, [(tuple(p),) for p in pts[np.arange(n) % len(pts)]])
+    diff = np.array([sk_step(tuple(p))[0] for p in pts[:200]]) - exact[:200]
+    print(f'  {"scikit-fuzzy 0.5 (Mamdani, centroid)":34s} {stats(t)}')
+    print(
+        f"      agreement with the paper's inference: max |dU| {np.abs(diff).max():.3f}, RMS "
+        f'{np.sqrt(np.mean(diff**2)):.3f} (it has min implication and centroid only: no '
+        'Larsen product or centre average, so it cannot match)'
+    )
+    return np.median(t)
+
+
+def _bench_simpful(kb, pts, exact, calls: int) -> float | None:
+    """Time the same rules in simpful (median [ns]), None when it is not installed."""
     try:
         sp = _simpful_controller(kb)
     except ImportError:
-        sp = None
-    if sp is not None:
+        return None
 
-        def sp_step(e):
-            out = []
-            for j in (0, 1):
-                sp.set_variable('E', e[0])
-                sp.set_variable('DE', e[1])
-                sp.set_variable('SE', e[2])
-                out.append(sp.Sugeno_inference(['U'])['U'])
-            return out
+    def sp_step(e):
+        out = []
+        for j in (0, 1):
+            sp.set_variable('E', e[0])
+            sp.set_variable('DE', e[1])
+            sp.set_variable('SE', e[2])
+            out.append(sp.Sugeno_inference(['U'])['U'])
+        return out
 
-        n = max(500, calls // 20)
-        t = timed(sp_step, [(tuple(p),) for p in pts[np.arange(n) % len(pts)]])
-        results['simpful'] = np.median(t)
-        diff = np.array([sp_step(tuple(p))[0] for p in pts]) - exact
-        print(f'  {"simpful 2.12 (Sugeno, singletons)":34s} {stats(t)}')
-        print(
-            f"      agreement with the paper's inference: max |dU| {np.abs(diff).max():.2e} "
-            '(zero-order '
-            'Sugeno with min AND = Larsen product + centre average on symmetric sets)'
-        )
+    n = max(500, calls // 20)
+    t = timed(sp_step, [(tuple(p),) for p in pts[np.arange(n) % len(pts)]])
+    diff = np.array([sp_step(tuple(p))[0] for p in pts]) - exact
+    print(f'  {"simpful 2.12 (Sugeno, singletons)":34s} {stats(t)}')
+    print(
+        f"      agreement with the paper's inference: max |dU| {np.abs(diff).max():.2e} "
+        '(zero-order '
+        'Sugeno with min AND = Larsen product + centre average on symmetric sets)'
+    )
+    return np.median(t)
+
+
+def _controller_rows(results: dict[str, float]) -> None:
     lut = results['vsfuzzy, paper tables (LUT)']
     row('control step, both joints, LUT `vsfuzzy`', f'{lut / 1e3:.1f} µs', '≤ 10 µs')
     row(
@@ -302,6 +305,24 @@ def bench_controller(calls: int) -> None:
         f'  target: LUT vsfuzzy <= 10 us median: {"met" if lut / 1e3 <= 10 else "NOT met"} '
         f'({lut / 1e3:.2f} us)'
     )
+
+
+def bench_controller(calls: int) -> None:
+    """Time a control step of the project's laws, and of the same rules in two fuzzy libraries."""
+    from vsfuzzy_controller.fuzzy import load_rule_base
+
+    model = load_model()
+    print('\n== controller: one control step for both joints (Python %s)' % sys.version.split()[0])
+    results = _bench_project_laws(model, _inputs(calls))
+    kb = load_rule_base()
+    rng = np.random.default_rng(3)
+    pts = np.column_stack([rng.uniform(-0.45, 0.45, (400, 2)), rng.uniform(-0.95, 0.95, 400)])
+    exact = np.array([kb.pid(*p).output for p in pts])
+    for name, bench in (('scikit-fuzzy', _bench_skfuzzy), ('simpful', _bench_simpful)):
+        median = bench(kb, pts, exact, calls)
+        if median is not None:
+            results[name] = median
+    _controller_rows(results)
 
 
 # ---- plant
@@ -860,7 +881,7 @@ def _hardware_pair(model, folder: Path) -> list[tuple[str, float, dict]]:
 
     from scara_cia402.bus import UDP_MULTICAST_GROUP
     from vsfuzzy_analysis.metrics import compute_metrics
-    from vsfuzzy_bringup.runner import run_on_hardware
+    from vsfuzzy_bringup.hardware import run_on_hardware
     from vsfuzzy_scenarios.scenario import Scenario
 
     out = []

@@ -147,8 +147,8 @@ def live_option(options) -> tuple[str, int] | None:
     return host, port
 
 
-def cmd_experiment(options) -> int:
-    model = load_model()
+def _scenario_of(options, model):
+    """Return the scenario the experiment command's options ask for, checked."""
     scenario = Scenario.load(options.scenario).with_overrides(
         controller=options.controller,
         payload=options.payload,
@@ -165,6 +165,67 @@ def cmd_experiment(options) -> int:
         scenario = scenario.with_controller_params(options.controller_params)
     scenario.name = f'{scenario.name}_{scenario.controller_name}'
     scenario.check(model)
+    return scenario
+
+
+def _can_bus(options) -> str | None:
+    """Return the CAN bus INTERFACE:CHANNEL of a CANopen run, None for the board link."""
+    if options.backend != 'canopen':
+        return None
+    bus = options.can or f'udp_multicast:{UDP_MULTICAST_GROUP}'
+    if ':' not in bus:
+        raise ScenarioError(f'--can {bus}: INTERFACE:CHANNEL, e.g. socketcan:can0')
+    return bus
+
+
+def _print_bus_health(diag: dict, bus: str | None) -> None:
+    """Print the bus's health over the run, from the bridge's last diagnostics."""
+    if bus is None:
+        print(
+            f'link: {diag.get("frames_good")} good / {diag.get("frames_bad")} bad frames, '
+            f'round trip {diag.get("rtt_median_ms")} ms median, watchdog trips '
+            f'{diag.get("watchdog_trips")}'
+        )
+    else:
+        print(
+            f'CANopen: {diag.get("can_samples")} samples of {diag.get("can_syncs")} SYNCs, '
+            f'incomplete {diag.get("can_incomplete_samples")}, bad frames '
+            f'{diag.get("can_bad_frames")}, EMCY {diag.get("can_emcy")}, late cycles '
+            f'{diag.get("late_cycles")}, watchdog trips {diag.get("watchdog_trips")}'
+        )
+
+
+def _hardware_experiment(options, scenario, model, domain: int, out: Path, live):
+    """Return the scenario run through the hardware bridge, with the bus's health printed."""
+    from vsfuzzy_bringup.hardware import run_on_hardware
+
+    host, port = options.board
+    bus = _can_bus(options)
+    where = f'{host}:{port}' if bus is None else f'CiA 402 drives on {bus}'
+    print(
+        f'{scenario.name}: real time through the hardware bridge to {where}'
+        f'{" (device emulator)" if options.emulate else ""}, domain {domain}; output {out}',
+        file=sys.stderr,
+    )
+    run, diag = run_on_hardware(
+        scenario,
+        model,
+        out / scenario.name,
+        domain_id=domain,
+        board=(host, int(port)),
+        emulator_args=() if options.emulate else None,
+        timing='realtime' if options.wall_clock else 'board',
+        live=live,
+        can=None if bus is None else tuple(bus.split(':', 1)),
+    )
+    run.theta_true = None
+    _print_bus_health(diag, bus)
+    return run
+
+
+def cmd_experiment(options) -> int:
+    model = load_model()
+    scenario = _scenario_of(options, model)
     if options.live and options.in_process:
         raise ScenarioError('--live shows a run over DDS: drop --in-process')
     live = live_option(options)
@@ -172,46 +233,7 @@ def cmd_experiment(options) -> int:
     domain = lease.id
     out = new_run_dir(options.out or default_bag_root(), scenario.name)
     if options.hardware:
-        from vsfuzzy_bringup.runner import run_on_hardware
-
-        host, port = options.board
-        emulator = () if options.emulate else None
-        bus = None
-        if options.backend == 'canopen':
-            bus = options.can or f'udp_multicast:{UDP_MULTICAST_GROUP}'
-            if ':' not in bus:
-                raise ScenarioError(f'--can {bus}: INTERFACE:CHANNEL, e.g. socketcan:can0')
-        where = f'{host}:{port}' if bus is None else f'CiA 402 drives on {bus}'
-        print(
-            f'{scenario.name}: real time through the hardware bridge to {where}'
-            f'{" (device emulator)" if options.emulate else ""}, domain {domain}; output {out}',
-            file=sys.stderr,
-        )
-        run, diag = run_on_hardware(
-            scenario,
-            model,
-            out / scenario.name,
-            domain_id=domain,
-            board=(host, int(port)),
-            emulator_args=emulator,
-            timing='realtime' if options.wall_clock else 'board',
-            live=live,
-            can=None if bus is None else tuple(bus.split(':', 1)),
-        )
-        run.theta_true = None
-        if bus is None:
-            print(
-                f'link: {diag.get("frames_good")} good / {diag.get("frames_bad")} bad frames, '
-                f'round trip {diag.get("rtt_median_ms")} ms median, watchdog trips '
-                f'{diag.get("watchdog_trips")}'
-            )
-        else:
-            print(
-                f'CANopen: {diag.get("can_samples")} samples of {diag.get("can_syncs")} SYNCs, '
-                f'incomplete {diag.get("can_incomplete_samples")}, bad frames '
-                f'{diag.get("can_bad_frames")}, EMCY {diag.get("can_emcy")}, late cycles '
-                f'{diag.get("late_cycles")}, watchdog trips {diag.get("watchdog_trips")}'
-            )
+        run = _hardware_experiment(options, scenario, model, domain, out, live)
         print(compare([run], model, out / 'report', scenario.name))
         return verdict([run])
     print(
@@ -377,40 +399,8 @@ class _Commands:
         return self.sub.add_parser(name, **kw)
 
 
-def main(
-    args=None, prog: str = 'python -m vsfuzzy_experiments.cli', installed: bool = False
-) -> int:
-    parser = argparse.ArgumentParser(prog=prog)
-    sub = _Commands(parser, prog, installed)
-    p = sub.add_parser('experiment', help='run one scenario')
-    p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
-    p.add_argument('--controller', choices=CONTROLLERS)
-    p.add_argument('--payload', help="'none', 'paper' (3.76 kg, 0.012 kg m^2) or a mass in kg")
-    p.add_argument(
-        '--controller-params',
-        metavar='FILE',
-        help="a controller --params-file merged over the scenario's controller block",
-    )
-    p.add_argument(
-        '--tuned',
-        nargs='?',
-        const='',
-        default=None,
-        metavar='NAME',
-        help='the shipped tuned configuration of the controller (or NAME: vsfuzzy, '
-        "vsfuzzy_soft, fuzzy_pd, pid, each also as NAME-feedforward: tuned with the model's "
-        'feedforward) from share/vsfuzzy_controller/config/tuned',
-    )
-    p.add_argument(
-        '--speed',
-        type=number(0.0, 10000.0, lo_exclusive=True),
-        metavar='MM_S',
-        help='LSPB cruise speed [mm/s], in (0, 10000]; the path must also respect the motors',
-    )
-    p.add_argument(
-        '--no-quantise', action='store_true', help='report exact positions (no resolver counts)'
-    )
-    p.add_argument('--in-process', action='store_true', help='no DDS: the three cores in one loop')
+def _add_hardware_options(p: argparse.ArgumentParser) -> None:
+    """Add the options of a run through the hardware bridge to the experiment command."""
     p.add_argument(
         '--hardware',
         action='store_true',
@@ -445,6 +435,40 @@ def main(
         help='with --hardware: planner and controller on the wall clock instead of following '
         "the board's /clock",
     )
+
+
+def _add_experiment(sub: _Commands) -> None:
+    """Add the experiment command: one scenario."""
+    p = sub.add_parser('experiment', help='run one scenario')
+    p.add_argument('scenario', help='scenario name (config/scenarios) or YAML file')
+    p.add_argument('--controller', choices=CONTROLLERS)
+    p.add_argument('--payload', help="'none', 'paper' (3.76 kg, 0.012 kg m^2) or a mass in kg")
+    p.add_argument(
+        '--controller-params',
+        metavar='FILE',
+        help="a controller --params-file merged over the scenario's controller block",
+    )
+    p.add_argument(
+        '--tuned',
+        nargs='?',
+        const='',
+        default=None,
+        metavar='NAME',
+        help='the shipped tuned configuration of the controller (or NAME: vsfuzzy, '
+        "vsfuzzy_soft, fuzzy_pd, pid, each also as NAME-feedforward: tuned with the model's "
+        'feedforward) from share/vsfuzzy_controller/config/tuned',
+    )
+    p.add_argument(
+        '--speed',
+        type=number(0.0, 10000.0, lo_exclusive=True),
+        metavar='MM_S',
+        help='LSPB cruise speed [mm/s], in (0, 10000]; the path must also respect the motors',
+    )
+    p.add_argument(
+        '--no-quantise', action='store_true', help='report exact positions (no resolver counts)'
+    )
+    p.add_argument('--in-process', action='store_true', help='no DDS: the three cores in one loop')
+    _add_hardware_options(p)
     p.add_argument(
         '--discovery',
         choices=DISCOVERY,
@@ -454,10 +478,18 @@ def main(
     p.add_argument('--out', type=Path, help='output root (default: ./bags or $VSFUZZY_BAGS)')
     add_live_options(p, rate=True)
     p.set_defaults(func=cmd_experiment)
+
+
+def _add_demo(sub: _Commands) -> None:
+    """Add the demo command: the README's main job."""
     p = sub.add_parser('demo', help='the 200 mm/s square with the paper-scaled and tuned laws')
     p.add_argument('--out', type=Path)
     add_live_options(p, rate=True)
     p.set_defaults(func=cmd_demo)
+
+
+def _add_figure(sub: _Commands) -> None:
+    """Add the figure command: the README's picture."""
     p = sub.add_parser('figure', help="the README's picture of the demo's runs (in-process)")
     p.add_argument(
         '-o',
@@ -467,13 +499,20 @@ def main(
         help='PNG to write (default docs/images/demo_square.png)',
     )
     p.set_defaults(func=cmd_figure)
+
+
+def _add_reproduce(sub: _Commands) -> None:
+    """Add the reproduce command: the paper's experiments."""
     p = sub.add_parser('reproduce', help="the paper's experiments and a report beside its numbers")
     p.add_argument('--out', type=Path)
     p.add_argument(
         '--dds', action='store_true', help='run the polygon experiments over DDS (slower)'
     )
     p.set_defaults(func=cmd_reproduce)
-    options = parser.parse_args(sys.argv[1:] if args is None else args)
+
+
+def _run(options) -> int:
+    """Run the command; an error is one line and its exit code (README: exit codes)."""
     try:
         return options.func(options)
     except ScenarioError as exc:
@@ -494,6 +533,16 @@ def main(
         where = f' ({exc.filename})' if exc.filename else ''
         print(f'\nerror: {exc.strerror or exc}{where}', file=sys.stderr)
         return 1
+
+
+def main(
+    args=None, prog: str = 'python -m vsfuzzy_experiments.cli', installed: bool = False
+) -> int:
+    parser = argparse.ArgumentParser(prog=prog)
+    sub = _Commands(parser, prog, installed)
+    for add in (_add_experiment, _add_demo, _add_figure, _add_reproduce):
+        add(sub)
+    return _run(parser.parse_args(sys.argv[1:] if args is None else args))
 
 
 def _entry_point(command: str) -> int:

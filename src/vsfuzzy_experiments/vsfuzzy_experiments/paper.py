@@ -14,6 +14,7 @@ differs from the paper the report says by how much.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from pathlib import Path
 import sys
 import time
@@ -299,13 +300,58 @@ def fronts_figure(out: Path) -> tuple[str, list[Path]]:
     return text, [figure]
 
 
-def reproduce(out: Path, *, dds: bool, domain: int) -> int:
-    model = load_model()
-    t0 = time.monotonic()
-    out.mkdir(parents=True, exist_ok=True)
-    _say(f'reproducing the paper into {out} ({"polygons over DDS" if dds else "in-process"})')
+# The report's texts of its sections.
+TABLE3_TEXT = (
+    'True position error at t = 3.5 s. The paper gives no switching thresholds; these '
+    'runs use '
+    'the project defaults (3e-5 rad, e_ss_max 0.01 / 0.005 rad). A is where stiction '
+    'caught the arm, so it '
+    'varies with the trajectory; the sweep below averages over amplitudes. With '
+    'quantised feedback '
+    'the proposed controller stops within about one resolver count (1.6e-4 rad base, '
+    '2.5e-4 rad '
+    'upper): a true error inside the count it reads as zero is invisible to it. Where the '
+    'conventional controller happened to stop closer than that (B/A above 100 %), the '
+    'bar below '
+    'does not apply (its error is under 1 mrad).'
+)
+ISE_TEXT = (
+    'ISE = Σ ‖x_d − x‖² [mm²] · T, Cartesian, true positions. The paper prints these '
+    'values only '
+    'in its figure. The PID was tuned on the 200 mm/s square within the proposed '
+    "controller's "
+    "torque-rate budget (vsfuzzy_controller/data/pid_tuning.md); with the paper's Table 1 "
+    'scaling the fuzzy laws are much softer than that PID, so the PID tracks far better '
+    'here — '
+    'unlike the paper\'s Fig. 10(e)/(f), whose PID was only "roughly" tuned.'
+)
+TUNED_TEXT = (
+    'Each law tuned by scripts/tune with the same objective (the ISE in exact floors '
+    'plus the hold error beyond one count, worst of three friction plants), budget '
+    "(torque-rate RMS of what the law adds to the path's inverse-dynamics torque <= 5 / "
+    '1 N m over the run and over the hold, at most 5 PD <-> PID changes per second of '
+    'hold, saturation <= 1 %), trials and seed on the square at 200 / 400 mm/s and the '
+    "joint move, without and with the model's feedforward (LAW-feedforward) "
+    "(share/vsfuzzy_controller/config/tuned/; each file's header says how).  The "
+    'triangles and hexagons were never tuned on.  "floor": the exact floor of the reading '
+    '(whole counts): at every sample the Cartesian error of the reading nearest the '
+    'reference, the least measured ISE any controller can show; the true ISE in the '
+    'table can be below it.  "paper" = Table 1 scaling.'
+)
+LAWS = ('fuzzy_pd', 'vsfuzzy', 'pid')  # the conventional, the proposed, the baseline
 
-    _say('1/4 Table 3: joint-space move, steady-state errors')
+
+@dataclass
+class _Part:
+    """A part of the reproduction: its report sections, its checks, its tables for the console."""
+
+    sections: list = field(default_factory=list)
+    checks: list[str] = field(default_factory=list)
+    tables: list[tuple[str, list]] = field(default_factory=list)  # (console title, rows)
+
+
+def _table3_part(model, out: Path) -> _Part:
+    """Table 3 and its amplitude sweep: the joint move's steady-state errors."""
     t3_rows, t3_checks, fig7 = table3(model)
     sw_rows, sw_checks = sweep(model)
     fig7_plot = plot_errors(
@@ -313,32 +359,50 @@ def reproduce(out: Path, *, dds: bool, domain: int) -> int:
         out / 'fig7_joint_errors_3.76kg.png',
         'Joint move with 3.76 kg: conventional vs proposed (cf. paper Fig. 7a)',
     )
+    return _Part(
+        sections=[
+            ('1. Table 3: steady-state errors (joint move 0 → 1 rad)', TABLE3_TEXT, t3_rows,
+             [fig7_plot]),
+            ('Table 3, amplitude sweep 0.8 … 1.2 rad (quantised)', '', sw_rows, []),
+        ],
+        checks=t3_checks + sw_checks,
+        tables=[
+            ('Table 3 (joint move, steady-state error)', t3_rows),
+            ('Table 3 sweep', sw_rows),
+        ],
+    )
 
-    _say('2/4 Fig. 10: ISE of the polygons')
+
+def _ise_part(model, out: Path, *, dds: bool, domain: int) -> tuple[_Part, dict]:
+    """Fig. 10: the polygons' ISE (and their runs, which the later parts compare with)."""
     ise_rows, ise_checks, ise_runs = ise_table(model, dds=dds, domain=domain, bag_dir=out / 'bags')
     xy_plots = [
         plot_xy(
-            [ise_runs[(shape, 400, c)] for c in ('fuzzy_pd', 'vsfuzzy', 'pid')],
+            [ise_runs[(shape, 400, c)] for c in LAWS],
             model,
             out / f'fig10_{shape}_400.png',
             f'{shape} at 400 mm/s',
         )
         for shape in POLYGONS
     ]
+    part = _Part(
+        sections=[('2. Fig. 10: ISE of the polygons [mm²·s]', ISE_TEXT, ise_rows, xy_plots)],
+        checks=ise_checks,
+        tables=[('ISE [mm^2 s]', ise_rows)],
+    )
+    return part, ise_runs
 
-    _say('3/4 impact disturbance')
-    impact_runs = [
+
+def _impact_part(model, out: Path, ise_runs: dict) -> tuple[_Part, list]:
+    """Fig. 10(g): the impact disturbance, beside each law's undisturbed square (and its runs)."""
+    runs = [
         run_in_process(
             Scenario.load('impact').with_overrides(controller=c, name=f'impact_{c}'), model
         )
-        for c in ('fuzzy_pd', 'vsfuzzy', 'pid')
+        for c in LAWS
     ]
-    impact_metrics = [compute_metrics(r, model) for r in impact_runs]
-    undisturbed = {
-        c: compute_metrics(ise_runs[('square', 200, c)], model)
-        for c in ('fuzzy_pd', 'vsfuzzy', 'pid')
-    }
-    impact_rows = [
+    undisturbed = {c: compute_metrics(ise_runs[('square', 200, c)], model) for c in LAWS}
+    rows = [
         [
             'controller',
             'ISE [mm²·s]',
@@ -348,8 +412,8 @@ def reproduce(out: Path, *, dds: bool, domain: int) -> int:
             'e_ss base / upper [rad]',
         ]
     ]
-    for m in impact_metrics:
-        impact_rows.append(
+    for m in (compute_metrics(r, model) for r in runs):
+        rows.append(
             [
                 m.controller,
                 f'{m.ise_mm2s:.2f}',
@@ -359,84 +423,66 @@ def reproduce(out: Path, *, dds: bool, domain: int) -> int:
                 f'{m.steady_state_error[0]:+.1e} / {m.steady_state_error[1]:+.1e}',
             ]
         )
-    impact_plots = [
-        plot_errors(
-            impact_runs, out / 'impact_joint_errors.png', 'Impact: 100 N for 20 ms at t = 2 s'
-        ),
-        plot_xy(impact_runs, model, out / 'impact_xy.png', 'Impact: tool path'),
+    plots = [
+        plot_errors(runs, out / 'impact_joint_errors.png', 'Impact: 100 N for 20 ms at t = 2 s'),
+        plot_xy(runs, model, out / 'impact_xy.png', 'Impact: tool path'),
     ]
+    section = (
+        '3. Impact disturbance (Fig. 10(g))',
+        'All three controllers stay stable and return to the path.',
+        rows,
+        plots,
+    )
+    return _Part(sections=[section], tables=[('Impact', rows)]), runs
 
-    _say('4/4 look-up tables; the tuned configurations on the polygons')
+
+def _tables_part(model, out: Path, ise_runs: dict) -> _Part:
+    """Return the look-up tables, the tuned configurations on the polygons, the Pareto fronts."""
     lut_rows, lut_text = lut_report()
     tuned_rows = tuned_table(model, ise_runs)
     fronts_text, fronts_plots = fronts_figure(out)
+    return _Part(
+        sections=[
+            ('4. Look-up tables', lut_text, lut_rows, []),
+            (
+                '5. Tuned configurations on the polygons [ISE, mm²·s]',
+                TUNED_TEXT,
+                tuned_rows,
+                [],
+            ),
+            ('6. Pareto fronts: tracking against torque rate', fronts_text, [], fronts_plots),
+        ],
+        tables=[('Look-up tables', lut_rows)],
+    )
 
-    checks = t3_checks + sw_checks + ise_checks
+
+def _checks_section(checks: list[str]) -> tuple:
     failed = [c for c in checks if c.startswith('FAIL')]
-    sections = [
-        (
-            '1. Table 3: steady-state errors (joint move 0 → 1 rad)',
-            'True position error at t = 3.5 s. The paper gives no switching thresholds; these '
-            'runs use '
-            'the project defaults (3e-5 rad, e_ss_max 0.01 / 0.005 rad). A is where stiction '
-            'caught the arm, so it '
-            'varies with the trajectory; the sweep below averages over amplitudes. With '
-            'quantised feedback '
-            'the proposed controller stops within about one resolver count (1.6e-4 rad base, '
-            '2.5e-4 rad '
-            'upper): a true error inside the count it reads as zero is invisible to it. Where the '
-            'conventional controller happened to stop closer than that (B/A above 100 %), the '
-            'bar below '
-            'does not apply (its error is under 1 mrad).',
-            t3_rows,
-            [fig7_plot],
-        ),
-        ('Table 3, amplitude sweep 0.8 … 1.2 rad (quantised)', '', sw_rows, []),
-        (
-            '2. Fig. 10: ISE of the polygons [mm²·s]',
-            'ISE = Σ ‖x_d − x‖² [mm²] · T, Cartesian, true positions. The paper prints these '
-            'values only '
-            'in its figure. The PID was tuned on the 200 mm/s square within the proposed '
-            "controller's "
-            "torque-rate budget (vsfuzzy_controller/data/pid_tuning.md); with the paper's Table 1 "
-            'scaling the fuzzy laws are much softer than that PID, so the PID tracks far better '
-            'here — '
-            'unlike the paper\'s Fig. 10(e)/(f), whose PID was only "roughly" tuned.',
-            ise_rows,
-            xy_plots,
-        ),
-        (
-            '3. Impact disturbance (Fig. 10(g))',
-            'All three controllers stay stable and return to the path.',
-            impact_rows,
-            impact_plots,
-        ),
-        ('4. Look-up tables', lut_text, lut_rows, []),
-        (
-            '5. Tuned configurations on the polygons [ISE, mm²·s]',
-            'Each law tuned by scripts/tune with the same objective (the ISE in exact floors '
-            'plus the hold error beyond one count, worst of three friction plants), budget '
-            "(torque-rate RMS of what the law adds to the path's inverse-dynamics torque <= 5 / "
-            '1 N m over the run and over the hold, at most 5 PD <-> PID changes per second of '
-            'hold, saturation <= 1 %), trials and seed on the square at 200 / 400 mm/s and the '
-            "joint move, without and with the model's feedforward (LAW-feedforward) "
-            "(share/vsfuzzy_controller/config/tuned/; each file's header says how).  The "
-            'triangles and hexagons were never tuned on.  "floor": the exact floor of the reading '
-            '(whole counts): at every sample the Cartesian error of the reading nearest the '
-            'reference, the least measured ISE any controller can show; the true ISE in the '
-            'table can be below it.  "paper" = Table 1 scaling.',
-            tuned_rows,
-            [],
-        ),
-        ('6. Pareto fronts: tracking against torque rate', fronts_text, [], fronts_plots),
-        (
-            'Checks',
-            f'{len(checks) - len(failed)} of {len(checks)} pass; FAIL lines say by how much; '
-            '"n/a" marks cases outside the bar (the conventional error is already below 1 mrad).',
-            [['check']] + [[c] for c in checks],
-            [],
-        ),
-    ]
+    return (
+        'Checks',
+        f'{len(checks) - len(failed)} of {len(checks)} pass; FAIL lines say by how much; '
+        '"n/a" marks cases outside the bar (the conventional error is already below 1 mrad).',
+        [['check']] + [[c] for c in checks],
+        [],
+    )
+
+
+def reproduce(out: Path, *, dds: bool, domain: int) -> int:
+    """Reproduce the paper's experiments into ``out``; 1 when a check fails, else 0."""
+    model = load_model()
+    t0 = time.monotonic()
+    out.mkdir(parents=True, exist_ok=True)
+    _say(f'reproducing the paper into {out} ({"polygons over DDS" if dds else "in-process"})')
+    _say('1/4 Table 3: joint-space move, steady-state errors')
+    table3_part = _table3_part(model, out)
+    _say('2/4 Fig. 10: ISE of the polygons')
+    ise_part, ise_runs = _ise_part(model, out, dds=dds, domain=domain)
+    _say('3/4 impact disturbance')
+    impact_part, impact_runs = _impact_part(model, out, ise_runs)
+    _say('4/4 look-up tables; the tuned configurations on the polygons')
+    parts = [table3_part, ise_part, impact_part, _tables_part(model, out, ise_runs)]
+    checks = [c for part in parts for c in part.checks]
+    sections = [s for part in parts for s in part.sections] + [_checks_section(checks)]
     all_metrics = [compute_metrics(r, model) for r in list(ise_runs.values()) + impact_runs]
     paths = write_report(
         out,
@@ -447,11 +493,8 @@ def reproduce(out: Path, *, dds: bool, domain: int) -> int:
         + (' and over DDS' if dds else '')
         + f'; took {time.monotonic() - t0:.0f} s.',
     )
-    print('Table 3 (joint move, steady-state error)\n' + text_table(t3_rows))
-    print('\nTable 3 sweep\n' + text_table(sw_rows))
-    print('\nISE [mm^2 s]\n' + text_table(ise_rows))
-    print('\nImpact\n' + text_table(impact_rows))
-    print('\nLook-up tables\n' + text_table(lut_rows))
+    tables = [table for part in parts for table in part.tables]
+    print('\n\n'.join(f'{title}\n{text_table(rows)}' for title, rows in tables))
     print('\nChecks\n' + '\n'.join(checks))
     print(f'\nreport: {paths["html"]} ({time.monotonic() - t0:.0f} s)')
-    return 1 if failed else 0
+    return 1 if any(c.startswith('FAIL') for c in checks) else 0

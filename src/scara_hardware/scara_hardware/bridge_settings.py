@@ -12,7 +12,7 @@ and rounded up to 0.5 rad/s that is the default ``speed_limits`` of ``config/bri
 and 4.5 rad/s — 19 % and 16 % of the motors' 18.8 and 28.3 rad/s.  A faster path gets the same
 margin over its own peaks (:func:`speed_limits_for_path`, what ``experiment --hardware``
 passes), never above the motors'.
-``src/vsfuzzy_experiments/test/test_speed_limits.py`` recomputes the peaks and checks all this.
+``src/vsfuzzy_scenarios/test/test_speed_limits.py`` recomputes the peaks and checks all this.
 """
 
 from __future__ import annotations

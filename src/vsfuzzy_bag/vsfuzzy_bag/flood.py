@@ -1,7 +1,7 @@
 """
 A load generator for the recorder benchmark: JointState messages on N topics at a total rate.
 
-    python -m vsfuzzy_experiments.flood --topics 5 --rate 25000 --seconds 5 [--prefix /flood]
+    python -m vsfuzzy_bag.flood --topics 5 --rate 25000 --seconds 5 [--prefix /flood]
 
 Publishes pre-serialized messages (``qos.STREAM``, the nodes' publisher profile: reliable, depth
 1000) in bursts of one millisecond, waits for every subscriber to acknowledge, and prints

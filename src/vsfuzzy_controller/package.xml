@@ -10,11 +10,11 @@
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
-  <exec_depend>python3-yaml</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>scara_model</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>vsfuzzy_inference</exec_depend>
   <exec_depend>vsfuzzy_msgs</exec_depend>
   <exec_depend>vsfuzzy_params</exec_depend>
   <exec_depend>vsfuzzy_ros</exec_depend>

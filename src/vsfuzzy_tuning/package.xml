@@ -16,6 +16,7 @@
   <exec_depend>scara_model</exec_depend>
   <exec_depend>vsfuzzy_controller</exec_depend>
   <exec_depend>vsfuzzy_experiments</exec_depend>
+  <exec_depend>vsfuzzy_inference</exec_depend>
   <exec_depend>vsfuzzy_params</exec_depend>
 
   <test_depend>ament_flake8</test_depend>

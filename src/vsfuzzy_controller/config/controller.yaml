@@ -35,7 +35,7 @@
     error_rate_source: difference   # difference: (e(k)-e(k-1))/T (paper) | velocity: theta_dot_d - theta_dot
     surface: paper                  # paper: 21x21 + 11x11x21 tables | fine: tables at fine_step | direct
     fine_step: 0.02                 # step of the fine tables
-    rules_file: ''                  # empty: the paper's rules (vsfuzzy_controller/data/paper_rules.yaml)
+    rules_file: ''                  # empty: the paper's rules (vsfuzzy_inference's data/paper_rules.yaml)
     shape:                          # the sets reshaped (the tuner's --tune-surface); 0.5 = the paper's
       output: 0.5                   # output singletons NS / PS at -+ this
       error: 0.5                    # E's NS / PS centres at -+ this (the partition reshaped with them)

@@ -253,3 +253,18 @@ def test_laws_configure_validates_as_a_whole(model, vsf):
     with pytest.raises(ValueError):
         pid.configure(derivative='measurement', anti_windup='sometimes')
     assert pid.derivative == 'error'
+
+
+def test_the_shape_is_a_controller_parameter():
+    from scara_model import load_model
+    from vsfuzzy_controller.settings import build_controller
+    from vsfuzzy_params import ParameterError
+
+    model = load_model()
+    paper = build_controller({'controller': 'vsfuzzy'}, model)
+    shaped = build_controller({'controller': 'vsfuzzy', 'shape.error': 0.2}, model)
+    a = paper.step((0.0, 0.0), (0.0, 0.0), (0.03, 0.01), (0.0, 0.0))
+    b = shaped.step((0.0, 0.0), (0.0, 0.0), (0.03, 0.01), (0.0, 0.0))
+    assert a != b
+    with pytest.raises(ParameterError, match='shape.error'):
+        build_controller({'shape.error': 1.0}, model)

@@ -24,9 +24,8 @@ import math
 from typing import Sequence
 
 from scara_model import saturate
-
-from .fuzzy import FuzzyKnowledge
-from .lut import build_tables, FuzzyTables
+from vsfuzzy_inference.fuzzy import FuzzyKnowledge
+from vsfuzzy_inference.lut import build_tables, FuzzyTables
 
 __all__ = [
     'AxisDiagnostics',

@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Any, Mapping
 
 from scara_model import load_model, ScaraModel
+from vsfuzzy_inference.fuzzy import load_rule_base, reshape_knowledge, RuleBaseError
 from vsfuzzy_params import packaged_parameters, ParameterError, ParamSpec, validate
 from vsfuzzy_params.realtime import SPECS as REALTIME_SPECS
 
@@ -27,7 +28,6 @@ from .controllers import (
     SWITCHING_MODES,
 )
 from .feedforward import INTERVAL_MODES
-from .fuzzy import load_rule_base, reshape_knowledge, RuleBaseError
 from .identification import OnlineIdentification
 from .identification_specs import identification_settings, IDENTIFICATION_SPECS
 from .pairing import InputGuard

@@ -6,8 +6,8 @@ import itertools
 
 import numpy as np
 import pytest
-from vsfuzzy_controller.fuzzy import FuzzySet, load_rule_base, rule_bases_from_dict, RuleBaseError
-from vsfuzzy_controller.lut import build_tables, Grid
+from vsfuzzy_inference.fuzzy import FuzzySet, load_rule_base, rule_bases_from_dict, RuleBaseError
+from vsfuzzy_inference.lut import build_tables, Grid
 import yaml
 
 
@@ -23,7 +23,7 @@ def tables(kb):
 
 @pytest.fixture()
 def raw():
-    text = resources.files('vsfuzzy_controller').joinpath('data', 'paper_rules.yaml').read_text()
+    text = resources.files('vsfuzzy_inference').joinpath('data', 'paper_rules.yaml').read_text()
     return yaml.safe_load(text)
 
 
@@ -132,7 +132,7 @@ def test_tables_equal_direct_inference_at_every_grid_point(kb, tables):
 
 
 def test_trilinear_is_exact_on_a_linear_function(kb):
-    from vsfuzzy_controller.lut import Table3D
+    from vsfuzzy_inference.lut import Table3D
 
     g = Grid.over(-0.5, 0.5, 0.1)
     gz = Grid.over(-1.0, 1.0, 0.1)
@@ -218,7 +218,7 @@ def test_missing_rule_file(tmp_path):
 
 
 def test_reshaping_to_the_papers_values_is_the_same_knowledge():
-    from vsfuzzy_controller.fuzzy import reshape_knowledge
+    from vsfuzzy_inference.fuzzy import reshape_knowledge
 
     kb = load_rule_base()
     assert reshape_knowledge(kb) is kb
@@ -226,8 +226,8 @@ def test_reshaping_to_the_papers_values_is_the_same_knowledge():
 
 def test_a_reshaped_surface_stays_a_partition_odd_symmetric_and_monotone():
     import numpy as np
-    from vsfuzzy_controller.fuzzy import reshape_knowledge
-    from vsfuzzy_controller.lut import build_tables
+    from vsfuzzy_inference.fuzzy import reshape_knowledge
+    from vsfuzzy_inference.lut import build_tables
 
     kb = reshape_knowledge(load_rule_base(), output=0.3, error=0.2, error_rate=0.7)
     e_var = kb.two_input.inputs[0]
@@ -244,21 +244,6 @@ def test_a_reshaped_surface_stays_a_partition_odd_symmetric_and_monotone():
     for e in np.linspace(-1, 1, 21):
         for de in np.linspace(-1, 1, 21):
             assert tables.pd(e, de) == pytest.approx(kb.pd(e, de), abs=1e-12)
-
-
-def test_the_shape_is_a_controller_parameter():
-    from scara_model import load_model
-    from vsfuzzy_controller.settings import build_controller
-    from vsfuzzy_params import ParameterError
-
-    model = load_model()
-    paper = build_controller({'controller': 'vsfuzzy'}, model)
-    shaped = build_controller({'controller': 'vsfuzzy', 'shape.error': 0.2}, model)
-    a = paper.step((0.0, 0.0), (0.0, 0.0), (0.03, 0.01), (0.0, 0.0))
-    b = shaped.step((0.0, 0.0), (0.0, 0.0), (0.03, 0.01), (0.0, 0.0))
-    assert a != b
-    with pytest.raises(ParameterError, match='shape.error'):
-        build_controller({'shape.error': 1.0}, model)
 
 
 def test_a_rule_file_that_is_not_a_regular_file_is_refused_before_it_is_read(tmp_path):

@@ -412,7 +412,7 @@ def rule_bases_from_dict(data: Mapping[str, Any]) -> FuzzyKnowledge:
 def load_rule_base(path: str | Path | None = None) -> FuzzyKnowledge:
     """Load a rule file: the paper's (packaged) by default."""
     if path is None or str(path) == '':
-        text = resources.files('vsfuzzy_controller').joinpath('data', PAPER_RULES).read_text()
+        text = resources.files('vsfuzzy_inference').joinpath('data', PAPER_RULES).read_text()
         origin = PAPER_RULES
     else:
         try:

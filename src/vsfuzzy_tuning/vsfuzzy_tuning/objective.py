@@ -182,7 +182,7 @@ class Evaluator:
 
     def __init__(self, settings: Settings, model: ScaraModel | None = None) -> None:
         from vsfuzzy_controller.controllers import make_surface
-        from vsfuzzy_controller.fuzzy import load_rule_base
+        from vsfuzzy_inference.fuzzy import load_rule_base
 
         self.settings = settings
         self.model = model or load_model()
@@ -193,7 +193,7 @@ class Evaluator:
     def surface_for(self, controller: dict):
         """Return the tables of a configuration: the paper's, or rebuilt for a reshaped one."""
         from vsfuzzy_controller.controllers import make_surface
-        from vsfuzzy_controller.fuzzy import reshape_knowledge
+        from vsfuzzy_inference.fuzzy import reshape_knowledge
 
         if controller.get('controller') == 'pid':
             return None

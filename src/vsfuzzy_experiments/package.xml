@@ -33,6 +33,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>vsfuzzy_controller</exec_depend>
+  <exec_depend>vsfuzzy_inference</exec_depend>
   <exec_depend>vsfuzzy_msgs</exec_depend>
   <exec_depend>vsfuzzy_params</exec_depend>
   <exec_depend>vsfuzzy_ros</exec_depend>

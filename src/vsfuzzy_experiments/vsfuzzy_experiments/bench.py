@@ -210,8 +210,8 @@ def _simpful_controller(kb):
 
 
 def bench_controller(calls: int) -> None:
-    from vsfuzzy_controller.fuzzy import load_rule_base
     from vsfuzzy_controller.settings import build_controller
+    from vsfuzzy_inference.fuzzy import load_rule_base
 
     model = load_model()
     print('\n== controller: one control step for both joints (Python %s)' % sys.version.split()[0])

@@ -20,8 +20,8 @@ import time
 
 import numpy as np
 from scara_model import load_model
-from vsfuzzy_controller.fuzzy import load_rule_base
-from vsfuzzy_controller.lut import build_tables
+from vsfuzzy_inference.fuzzy import load_rule_base
+from vsfuzzy_inference.lut import build_tables
 
 from .experiment import run_in_process, run_over_dds, Scenario, ScenarioError
 from .metrics import compute_metrics

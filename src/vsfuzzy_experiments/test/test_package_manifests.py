@@ -63,6 +63,7 @@ OPTIONAL = {'skfuzzy', 'simpful'}
 LAYERS = {
     'vsfuzzy_params': 0,
     'scara_model': 1,
+    'vsfuzzy_inference': 1,
     'vsfuzzy_msgs': 1,
     'vsfuzzy_ros': 1,
     'path_planner': 2,
@@ -79,6 +80,7 @@ LAYERS = {
 PURE = [
     'scara_model/scara_model',
     'vsfuzzy_params/vsfuzzy_params',
+    'vsfuzzy_inference/vsfuzzy_inference',
     'path_planner/path_planner/trajectory.py',
     'path_planner/path_planner/settings.py',
     'scara_sim/scara_sim/plant.py',
@@ -101,8 +103,6 @@ PURE = [
     'scara_cia402/scara_cia402/commander.py',
     'scara_cia402/scara_cia402/bus.py',
     'vsfuzzy_controller/vsfuzzy_controller/controllers.py',
-    'vsfuzzy_controller/vsfuzzy_controller/fuzzy.py',
-    'vsfuzzy_controller/vsfuzzy_controller/lut.py',
     'vsfuzzy_controller/vsfuzzy_controller/pairing.py',
     'vsfuzzy_controller/vsfuzzy_controller/settings.py',
     'vsfuzzy_controller/vsfuzzy_controller/tuning.py',

@@ -24,8 +24,7 @@ import math
 from typing import Sequence
 
 from scara_model import saturate
-from vsfuzzy_inference.fuzzy import FuzzyKnowledge
-from vsfuzzy_inference.lut import build_tables, FuzzyTables
+from vsfuzzy_inference.lut import DirectSurface, FuzzyTables
 
 __all__ = [
     'AxisDiagnostics',
@@ -38,15 +37,12 @@ __all__ = [
     'MODE_PID',
     'ERROR_RATE_SOURCES',
     'SWITCHING_MODES',
-    'SURFACES',
-    'DirectSurface',
 ]
 
 MODE_PD = 0  # values equal vsfuzzy_msgs/JointControlState MODE_PD / MODE_PID
 MODE_PID = 1
 ERROR_RATE_SOURCES = ('difference', 'velocity')
 SWITCHING_MODES = ('crisp', 'soft', 'never')
-SURFACES = ('paper', 'fine', 'direct')
 
 
 class AxisDiagnostics:
@@ -183,31 +179,6 @@ class AxisFuzzyParams:
             raise ValueError(
                 'soft switching: each "full" breakpoint must be below its "zero" breakpoint'
             )
-
-
-class DirectSurface:
-    """Direct inference in place of the tables (same interface as :class:`FuzzyTables`)."""
-
-    def __init__(self, knowledge: FuzzyKnowledge) -> None:
-        self.knowledge = knowledge
-
-    def pd(self, e: float, de: float) -> float:
-        return self.knowledge.pd(e, de)
-
-    def pid(self, e: float, de: float, se: float) -> tuple[float, bool]:
-        res = self.knowledge.pid(e, de, se)
-        return res.output, res.fallback
-
-
-def make_surface(knowledge: FuzzyKnowledge, surface: str = 'paper', fine_step: float = 0.02):
-    """'paper': the paper's 0.1 tables; 'fine': tables at ``fine_step``; 'direct': no table."""
-    if surface == 'paper':
-        return build_tables(knowledge, 0.1)
-    if surface == 'fine':
-        return build_tables(knowledge, fine_step)
-    if surface == 'direct':
-        return DirectSurface(knowledge)
-    raise ValueError(f"surface must be one of {', '.join(SURFACES)}, got '{surface}'")
 
 
 class FuzzyController(Controller):

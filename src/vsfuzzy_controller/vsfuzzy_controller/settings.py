@@ -11,6 +11,7 @@ from typing import Any, Mapping
 
 from scara_model import load_model, ScaraModel
 from vsfuzzy_inference.fuzzy import load_rule_base, reshape_knowledge, RuleBaseError
+from vsfuzzy_inference.lut import make_surface, SURFACES
 from vsfuzzy_params import packaged_parameters, ParameterError, ParamSpec, validate
 from vsfuzzy_params.realtime import SPECS as REALTIME_SPECS
 
@@ -22,9 +23,7 @@ from .controllers import (
     DERIVATIVE_MODES,
     ERROR_RATE_SOURCES,
     FuzzyController,
-    make_surface,
     PidController,
-    SURFACES,
     SWITCHING_MODES,
 )
 from .feedforward import INTERVAL_MODES

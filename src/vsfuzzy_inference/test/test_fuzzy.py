@@ -168,6 +168,20 @@ def test_finer_tables_are_more_accurate(kb, tables):
 # -------------------------------------------------------------------------
 
 
+def test_make_surface_gives_the_tables_asked_for_or_direct_inference(kb):
+    from vsfuzzy_inference.lut import DirectSurface, make_surface
+
+    paper, fine = make_surface(kb, 'paper'), make_surface(kb, 'fine', 0.05)
+    assert paper.pd_table.gx.step == pytest.approx(0.1) and paper.memory().entries == 441 + 2541
+    assert fine.pd_table.gx.step == pytest.approx(0.05)
+    direct = make_surface(kb, 'direct')
+    assert isinstance(direct, DirectSurface)
+    assert direct.pd(0.23, -0.41) == kb.pd(0.23, -0.41)
+    assert direct.pid(0.8, 0.1, 1.0) == (pytest.approx(kb.pd(0.8, 0.1)), True)
+    with pytest.raises(ValueError, match="surface must be one of paper, fine, direct, got 'lut'"):
+        make_surface(kb, 'lut')
+
+
 def test_unknown_label(raw):
     raw['table']['rows']['PS'][2] = 'HUGE'
     with pytest.raises(RuleBaseError, match="table.rows.PS: unknown label 'HUGE'"):

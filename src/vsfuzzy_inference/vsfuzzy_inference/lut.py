@@ -16,6 +16,9 @@ the default parameters).
 
 Interpolation is the paper's multilinear formula.  Lookups are pure Python on flat lists: one
 sample for two joints must cost a few microseconds.
+
+The surface a law evaluates (:func:`make_surface`, one of :data:`SURFACES`): the paper's tables,
+finer tables, or direct inference without a table (:class:`DirectSurface`).
 """
 
 from __future__ import annotations
@@ -26,7 +29,19 @@ import numpy as np
 
 from .fuzzy import FuzzyKnowledge
 
-__all__ = ['Grid', 'Table2D', 'Table3D', 'FuzzyTables', 'build_tables', 'TableMemory']
+__all__ = [
+    'DirectSurface',
+    'FuzzyTables',
+    'Grid',
+    'SURFACES',
+    'Table2D',
+    'Table3D',
+    'TableMemory',
+    'build_tables',
+    'make_surface',
+]
+
+SURFACES = ('paper', 'fine', 'direct')
 
 
 @dataclass(frozen=True)
@@ -202,3 +217,28 @@ def build_tables(
     e3, de3, se3 = np.meshgrid(g3.points(), g3.points(), gs.points(), indexing='ij')
     u3 = knowledge.pid_array(e3, de3, se3)
     return FuzzyTables(knowledge, Table2D(g2, g2, u2), Table3D(g3, g3, gs, u3))
+
+
+class DirectSurface:
+    """Direct inference in place of the tables (same interface as :class:`FuzzyTables`)."""
+
+    def __init__(self, knowledge: FuzzyKnowledge) -> None:
+        self.knowledge = knowledge
+
+    def pd(self, e: float, de: float) -> float:
+        return self.knowledge.pd(e, de)
+
+    def pid(self, e: float, de: float, se: float) -> tuple[float, bool]:
+        res = self.knowledge.pid(e, de, se)
+        return res.output, res.fallback
+
+
+def make_surface(knowledge: FuzzyKnowledge, surface: str = 'paper', fine_step: float = 0.02):
+    """'paper': the paper's 0.1 tables; 'fine': tables at ``fine_step``; 'direct': no table."""
+    if surface == 'paper':
+        return build_tables(knowledge, 0.1)
+    if surface == 'fine':
+        return build_tables(knowledge, fine_step)
+    if surface == 'direct':
+        return DirectSurface(knowledge)
+    raise ValueError(f"surface must be one of {', '.join(SURFACES)}, got '{surface}'")

@@ -181,8 +181,8 @@ class Evaluator:
     """Scores controller parameters on the training set (pure computation, in-process runs)."""
 
     def __init__(self, settings: Settings, model: ScaraModel | None = None) -> None:
-        from vsfuzzy_controller.controllers import make_surface
         from vsfuzzy_inference.fuzzy import load_rule_base
+        from vsfuzzy_inference.lut import make_surface
 
         self.settings = settings
         self.model = model or load_model()
@@ -192,8 +192,8 @@ class Evaluator:
 
     def surface_for(self, controller: dict):
         """Return the tables of a configuration: the paper's, or rebuilt for a reshaped one."""
-        from vsfuzzy_controller.controllers import make_surface
         from vsfuzzy_inference.fuzzy import reshape_knowledge
+        from vsfuzzy_inference.lut import make_surface
 
         if controller.get('controller') == 'pid':
             return None

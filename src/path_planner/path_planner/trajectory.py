@@ -480,83 +480,12 @@ def plan_cartesian(
     is elsewhere).  Raises :class:`PathError` unless every sample passes
     :func:`validate_reference`.
     """
-    pts = np.asarray(vertices, dtype=float)
-    if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
-        raise PathError('geometry', f'need at least two (x, y) vertices, got shape {pts.shape}')
-    if not np.all(np.isfinite(pts)):
-        raise PathError('geometry', 'vertices must be finite numbers')
-    if not (isinstance(repeat, int) and repeat >= 1):
-        raise PathError('geometry', f'repeat must be an integer >= 1, got {repeat}')
-    loop = list(pts) + ([pts[0]] if closed else [])
-    waypoints = []
-    labels = []  # side index of each leg; -1 = approach move
-    if start is not None and math.hypot(start[0] - pts[0][0], start[1] - pts[0][1]) > 1e-9:
-        waypoints.append(np.asarray(start, dtype=float))
-        labels.append(-1)
-    waypoints.append(loop[0])
-    n_sides = len(loop) - 1
-    for r in range(repeat):
-        for i in range(1, len(loop)):
-            waypoints.append(loop[i])
-            labels.append(i - 1)
-    # Legs: (from, to, label); zero-length legs are an input error (two equal vertices).
-    legs = []
-    for j, label in enumerate(labels):
-        a, b = waypoints[j], waypoints[j + 1]
-        d = float(np.hypot(*(b - a)))
-        if d < 1e-9:
-            raise PathError(
-                'geometry',
-                f'side {label} has zero length (repeated vertex)',
-                side=label,
-                vertex=(label + 1) % max(n_sides, 1),
-            )
-        legs.append((a, b, d, label))
-
-    # Piecewise timeline.
-    T = timing.sample_time
-    starts, profiles = [], []
-    t = 0.0
-    vertex_times = []
-    for a, b, d, label in legs:
-        prof = LspbProfile(d, timing.v_max, timing.accel_fraction, timing.decel_fraction)
-        starts.append(t)
-        profiles.append(prof)
-        t += prof.duration
-        vertex_times.append(t)
-        t += timing.dwell
-    total = t - timing.dwell + timing.end_hold
-    ts = _sample_times(total, T)
-    xy = np.empty((len(ts), 2))
-    vxy = np.zeros((len(ts), 2))
-    segment = np.full(len(ts), -1, dtype=int)
-    xy[:] = waypoints[0]
-    # Each leg fills the samples from its start to the next leg's start (its dwell holds its end);
-    # every later sample belongs to a later leg.  (Linear in the samples: a 600-lap path plans
-    # too.)
-    ends = starts[1:] + [math.inf]
-    for (a, b, d, label), t0, t_next, prof in zip(legs, starts, ends, profiles):
-        u = (b - a) / d
-        i0, i1 = np.searchsorted(ts, t0, 'left'), np.searchsorted(ts, t_next, 'left')
-        window = slice(i0, i1)
-        s, sd = prof.evaluate(ts[window] - t0)
-        xy[window] = a + np.outer(s, u)
-        vxy[window] = np.outer(sd, u)
-        i_end = np.searchsorted(ts, t0 + prof.duration, 'left')
-        i1 = max(i0, i_end)
-        segment[i0:i1] = label
-    theta1, theta2, codes = inverse_kinematics_array(model, xy[:, 0], xy[:, 1], elbow)
-    bad = np.nonzero(codes != Unreachable.OK)[0]
-    if len(bad):
-        k = int(bad[0])
-        raise PathError(
-            'reach',
-            f'{_where(segment[k], ts[k])}: point ({xy[k, 0]:.4f}, {xy[k, 1]:.4f}) m '
-            f'is unreachable: {Unreachable.TEXT[int(codes[k])]}',
-            side=int(segment[k]),
-            time=float(ts[k]),
-        )
-    theta = np.column_stack([np.unwrap(theta1), np.unwrap(theta2)])
+    pts = _checked_vertices(vertices, repeat)
+    legs = _legs(pts, closed, repeat, start)
+    starts, profiles, vertex_times, total = _leg_timing(legs, timing)
+    ts = _sample_times(total, timing.sample_time)
+    xy, vxy, segment = _sample_legs(legs, starts, profiles, ts)
+    theta = _joint_path(model, xy, ts, segment, elbow)
     w1, w2 = joint_velocities(model, theta[:, 0], theta[:, 1], vxy[:, 0], vxy[:, 1])
     ref = Reference(
         name,
@@ -568,7 +497,7 @@ def plan_cartesian(
         segment,
         vertices=pts,
         vertex_times=np.asarray(vertex_times),
-        sample_time=T,
+        sample_time=timing.sample_time,
         timeline=CartesianTimeline(
             np.asarray(starts),
             np.array([leg[0] for leg in legs]),
@@ -582,6 +511,114 @@ def plan_cartesian(
         model, ref, singularity_margin=singularity_margin, speed_fraction=speed_fraction
     )
     return ref
+
+
+def _checked_vertices(vertices: Sequence[Sequence[float]], repeat: int) -> np.ndarray:
+    """Return the vertices as an (n, 2) array, or a :class:`PathError` for bad geometry."""
+    pts = np.asarray(vertices, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2:
+        raise PathError('geometry', f'need at least two (x, y) vertices, got shape {pts.shape}')
+    if not np.all(np.isfinite(pts)):
+        raise PathError('geometry', 'vertices must be finite numbers')
+    if not (isinstance(repeat, int) and repeat >= 1):
+        raise PathError('geometry', f'repeat must be an integer >= 1, got {repeat}')
+    return pts
+
+
+def _legs(
+    pts: np.ndarray, closed: bool, repeat: int, start: Sequence[float] | None
+) -> list[tuple[np.ndarray, np.ndarray, float, int]]:
+    """
+    Return the straight legs (from, to, length, side index; -1 = the approach move) in order.
+
+    The approach from ``start`` comes first when it is elsewhere, then the loop ``repeat`` times.
+    A zero-length leg is an input error (two equal vertices).
+    """
+    loop = list(pts) + ([pts[0]] if closed else [])
+    waypoints = []
+    labels = []  # side index of each leg; -1 = approach move
+    if start is not None and math.hypot(start[0] - pts[0][0], start[1] - pts[0][1]) > 1e-9:
+        waypoints.append(np.asarray(start, dtype=float))
+        labels.append(-1)
+    waypoints.append(loop[0])
+    n_sides = len(loop) - 1
+    for r in range(repeat):
+        for i in range(1, len(loop)):
+            waypoints.append(loop[i])
+            labels.append(i - 1)
+    legs = []
+    for j, label in enumerate(labels):
+        a, b = waypoints[j], waypoints[j + 1]
+        d = float(np.hypot(*(b - a)))
+        if d < 1e-9:
+            raise PathError(
+                'geometry',
+                f'side {label} has zero length (repeated vertex)',
+                side=label,
+                vertex=(label + 1) % max(n_sides, 1),
+            )
+        legs.append((a, b, d, label))
+    return legs
+
+
+def _leg_timing(legs, timing: Timing) -> tuple[list[float], list[LspbProfile], list[float], float]:
+    """Return each leg's start time and LSPB profile, the vertex arrival times and the duration."""
+    starts, profiles = [], []
+    t = 0.0
+    vertex_times = []
+    for a, b, d, label in legs:
+        prof = LspbProfile(d, timing.v_max, timing.accel_fraction, timing.decel_fraction)
+        starts.append(t)
+        profiles.append(prof)
+        t += prof.duration
+        vertex_times.append(t)
+        t += timing.dwell
+    return starts, profiles, vertex_times, t - timing.dwell + timing.end_hold
+
+
+def _sample_legs(
+    legs, starts: list[float], profiles: list[LspbProfile], ts: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """
+    Return the tool position, velocity and side index at the sample times ``ts``.
+
+    Each leg fills the samples from its start to the next leg's start (its dwell holds its end);
+    every later sample belongs to a later leg.  (Linear in the samples: a 600-lap path plans too.)
+    """
+    xy = np.empty((len(ts), 2))
+    vxy = np.zeros((len(ts), 2))
+    segment = np.full(len(ts), -1, dtype=int)
+    xy[:] = legs[0][0]
+    ends = starts[1:] + [math.inf]
+    for (a, b, d, label), t0, t_next, prof in zip(legs, starts, ends, profiles):
+        u = (b - a) / d
+        i0, i1 = np.searchsorted(ts, t0, 'left'), np.searchsorted(ts, t_next, 'left')
+        window = slice(i0, i1)
+        s, sd = prof.evaluate(ts[window] - t0)
+        xy[window] = a + np.outer(s, u)
+        vxy[window] = np.outer(sd, u)
+        i_end = np.searchsorted(ts, t0 + prof.duration, 'left')
+        i1 = max(i0, i_end)
+        segment[i0:i1] = label
+    return xy, vxy, segment
+
+
+def _joint_path(
+    model: ScaraModel, xy: np.ndarray, ts: np.ndarray, segment: np.ndarray, elbow: int
+) -> np.ndarray:
+    """Return the joint angles (N, 2) of the tool positions, unwrapped; unreachable: PathError."""
+    theta1, theta2, codes = inverse_kinematics_array(model, xy[:, 0], xy[:, 1], elbow)
+    bad = np.nonzero(codes != Unreachable.OK)[0]
+    if len(bad):
+        k = int(bad[0])
+        raise PathError(
+            'reach',
+            f'{_where(segment[k], ts[k])}: point ({xy[k, 0]:.4f}, {xy[k, 1]:.4f}) m '
+            f'is unreachable: {Unreachable.TEXT[int(codes[k])]}',
+            side=int(segment[k]),
+            time=float(ts[k]),
+        )
+    return np.column_stack([np.unwrap(theta1), np.unwrap(theta2)])
 
 
 def poly7(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -625,55 +662,9 @@ def plan_joint_moves(
     The paper's test is ``[((1.0, 1.0), 1.5, 2.0)]`` from (0, 0): 0 -> 1 rad in 1.5 s, hold to 3.5
     s.
     """
-    if not moves:
-        raise PathError('geometry', 'a joint-space plan needs at least one move')
-    q0 = np.asarray(start, dtype=float)
-    if q0.shape != (2,) or not np.all(np.isfinite(q0)):
-        raise PathError('geometry', f'start must be two finite angles, got {start!r}')
-    pieces = []
-    t = 0.0
-    for i, (goal, move_time, hold) in enumerate(moves):
-        q1 = np.asarray(goal, dtype=float)
-        if q1.shape != (2,) or not np.all(np.isfinite(q1)):
-            raise PathError('geometry', f'move {i}: goal must be two finite angles, got {goal!r}')
-        if not (move_time > 0 and hold >= 0):
-            raise PathError('timing', f'move {i}: move time must be > 0 and hold >= 0')
-        # The blend's peaks, not the samples: a move shorter than a sample has no sample at its
-        # peak.
-        for j, spec in enumerate(model.joints):
-            dq = abs(float(q1[j] - q0[j]))
-            peak_v, peak_a = POLY7_PEAK_RATE * dq / move_time, POLY7_PEAK_ACCEL * dq / move_time**2
-            v_lim, a_lim = spec.speed_limit * speed_fraction, acceleration_limits(model)[j]
-            if peak_v > v_lim:
-                raise PathError(
-                    'speed',
-                    f'move {i}: {spec.name} would peak at {peak_v:.4g} rad/s, above its '
-                    f'limit {v_lim:.4g} rad/s: give the move at least '
-                    f'{POLY7_PEAK_RATE * dq / v_lim:.4g} s',
-                    time=t,
-                )
-            if peak_a > a_lim:
-                raise PathError(
-                    'acceleration',
-                    f'move {i}: {spec.name} would peak at {peak_a:.4g} rad/s^2, '
-                    f'above what its motor reaches ({a_lim:.4g} rad/s^2): give the move at least '
-                    f'{math.sqrt(POLY7_PEAK_ACCEL * dq / a_lim):.4g} s',
-                    time=t,
-                )
-        pieces.append((t, move_time, q0, q1, i))
-        t += move_time + hold
-        q0 = q1
-    ts = _sample_times(t, sample_time)
-    theta = np.empty((len(ts), 2))
-    omega = np.zeros((len(ts), 2))
-    segment = np.full(len(ts), -1, dtype=int)
-    theta[:] = pieces[0][2]
-    for t0, dur, a, b, i in pieces:
-        after = ts >= t0
-        s, ds, _, _ = poly7((ts[after] - t0) / dur)
-        theta[after] = a + np.outer(s, b - a)
-        omega[after] = np.outer(ds / dur, b - a)
-        segment[after & (ts < t0 + dur)] = i
+    pieces, duration = _joint_pieces(model, start, moves, speed_fraction)
+    ts = _sample_times(duration, sample_time)
+    theta, omega, segment = _sample_pieces(pieces, ts)
     x, y = forward_kinematics(model, theta[:, 0], theta[:, 1])
     vx, vy = cartesian_velocity(model, theta[:, 0], theta[:, 1], omega[:, 0], omega[:, 1])
     ref = Reference(
@@ -691,6 +682,89 @@ def plan_joint_moves(
     )
     validate_reference(model, ref, singularity_margin=None, speed_fraction=speed_fraction)
     return ref
+
+
+def _joint_pieces(
+    model: ScaraModel,
+    start: Sequence[float],
+    moves: Sequence[tuple[Sequence[float], float, float]],
+    speed_fraction: float,
+) -> tuple[list[tuple[float, float, np.ndarray, np.ndarray, int]], float]:
+    """
+    Return the checked moves as (start time, move time, from, to, index) and the total duration.
+
+    Each move is refused (:class:`PathError`) for a bad goal or time, or when its blend would peak
+    above a joint's speed limit or above the acceleration its motor reaches.
+    """
+    if not moves:
+        raise PathError('geometry', 'a joint-space plan needs at least one move')
+    q0 = np.asarray(start, dtype=float)
+    if q0.shape != (2,) or not np.all(np.isfinite(q0)):
+        raise PathError('geometry', f'start must be two finite angles, got {start!r}')
+    pieces = []
+    t = 0.0
+    for i, (goal, move_time, hold) in enumerate(moves):
+        q1 = np.asarray(goal, dtype=float)
+        if q1.shape != (2,) or not np.all(np.isfinite(q1)):
+            raise PathError('geometry', f'move {i}: goal must be two finite angles, got {goal!r}')
+        if not (move_time > 0 and hold >= 0):
+            raise PathError('timing', f'move {i}: move time must be > 0 and hold >= 0')
+        _check_move_peaks(model, i, q0, q1, move_time, speed_fraction, t)
+        pieces.append((t, move_time, q0, q1, i))
+        t += move_time + hold
+        q0 = q1
+    return pieces, t
+
+
+def _check_move_peaks(
+    model: ScaraModel,
+    i: int,
+    q0: np.ndarray,
+    q1: np.ndarray,
+    move_time: float,
+    speed_fraction: float,
+    t: float,
+) -> None:
+    """
+    Refuse move ``i`` (q0 -> q1 in ``move_time``) if a joint's blend peaks above its limits.
+
+    The blend's peaks, not the samples: a move shorter than a sample has no sample at its peak.
+    """
+    for j, spec in enumerate(model.joints):
+        dq = abs(float(q1[j] - q0[j]))
+        peak_v, peak_a = POLY7_PEAK_RATE * dq / move_time, POLY7_PEAK_ACCEL * dq / move_time**2
+        v_lim, a_lim = spec.speed_limit * speed_fraction, acceleration_limits(model)[j]
+        if peak_v > v_lim:
+            raise PathError(
+                'speed',
+                f'move {i}: {spec.name} would peak at {peak_v:.4g} rad/s, above its '
+                f'limit {v_lim:.4g} rad/s: give the move at least '
+                f'{POLY7_PEAK_RATE * dq / v_lim:.4g} s',
+                time=t,
+            )
+        if peak_a > a_lim:
+            raise PathError(
+                'acceleration',
+                f'move {i}: {spec.name} would peak at {peak_a:.4g} rad/s^2, '
+                f'above what its motor reaches ({a_lim:.4g} rad/s^2): give the move at least '
+                f'{math.sqrt(POLY7_PEAK_ACCEL * dq / a_lim):.4g} s',
+                time=t,
+            )
+
+
+def _sample_pieces(pieces, ts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Return the joint angles, speeds and move index at the sample times ``ts``."""
+    theta = np.empty((len(ts), 2))
+    omega = np.zeros((len(ts), 2))
+    segment = np.full(len(ts), -1, dtype=int)
+    theta[:] = pieces[0][2]
+    for t0, dur, a, b, i in pieces:
+        after = ts >= t0
+        s, ds, _, _ = poly7((ts[after] - t0) / dur)
+        theta[after] = a + np.outer(s, b - a)
+        omega[after] = np.outer(ds / dur, b - a)
+        segment[after & (ts < t0 + dur)] = i
+    return theta, omega, segment
 
 
 def _where(segment: int, t: float) -> str:

@@ -95,25 +95,8 @@ class ControllerNode(Node):
         super().__init__('controller', **node_options)
         self.model = load_model()
         self.names = self.model.joint_names
-        try:
-            self.values = declare_parameters(self, SPECS, default_parameters())
-            self.law = build_controller(self.values, self.model)
-            self.reading = build_reading(self.values, self.model)
-        except ParameterError as exc:
-            raise StartupError(str(exc)) from exc
-        self.lockstep = self.values['timing'] == 'lockstep'
-        try:  # the executor's thread is this one: scheduling, affinity, memory, collector
-            self.realtime = RealtimeSettings.from_parameters(self.values)
-            self.realtime_applied = apply_realtime(self.realtime)
-        except (ValueError, RealtimeError) as exc:
-            raise StartupError(str(exc)) from exc
-        # Real time: how late each sample is answered after its stamp (a cycle is late beyond
-        # half a sample); reported on /diagnostics.
-        self.latency = LatenessCounter(threshold=0.5 * self.model.sample_time)
-        self.pub_diag = None
-        if not self.lockstep:
-            self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-            self.create_timer(1.0, self._publish_diagnostics)
+        self._build_law()
+        self._apply_realtime()
         self.live = LiveParameters(
             self,
             SPECS,
@@ -126,7 +109,40 @@ class ControllerNode(Node):
                 for name in RUNTIME_FIXED
             },
         )
+        self._connect()
+        self._create_bookkeeping()
+        self.get_logger().info(
+            f'{self.law.name} controller, {self.values["timing"]} timing, '
+            f'surface {self.values["surface"]}, T = {self.model.sample_time * 1e3:.1f} ms'
+        )
 
+    def _build_law(self) -> None:
+        """Declare the parameters, build the law and the reading stage; bad ones: no start."""
+        try:
+            self.values = declare_parameters(self, SPECS, default_parameters())
+            self.law = build_controller(self.values, self.model)
+            self.reading = build_reading(self.values, self.model)
+        except ParameterError as exc:
+            raise StartupError(str(exc)) from exc
+        self.lockstep = self.values['timing'] == 'lockstep'
+
+    def _apply_realtime(self) -> None:
+        """Apply the real-time settings to this thread; real time: the lateness on /diagnostics."""
+        try:  # the executor's thread is this one: scheduling, affinity, memory, collector
+            self.realtime = RealtimeSettings.from_parameters(self.values)
+            self.realtime_applied = apply_realtime(self.realtime)
+        except (ValueError, RealtimeError) as exc:
+            raise StartupError(str(exc)) from exc
+        # Real time: how late each sample is answered after its stamp (a cycle is late beyond
+        # half a sample); reported on /diagnostics.
+        self.latency = LatenessCounter(threshold=0.5 * self.model.sample_time)
+        self.pub_diag = None
+        if not self.lockstep:
+            self.pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+            self.create_timer(1.0, self._publish_diagnostics)
+
+    def _connect(self) -> None:
+        """Create the publishers and the subscriptions the law needs (feedforward, estimates)."""
         self.pub_cmd = self.create_publisher(JointState, 'joint_commands', qos.STREAM)
         self.pub_state = self.create_publisher(ControllerState, 'controller_state', qos.STREAM)
         self.create_subscription(JointState, 'joint_states', self._on_state, qos.CONTROL)
@@ -150,6 +166,8 @@ class ControllerNode(Node):
         if self.identification is not None:
             self._start_identification()
 
+    def _create_bookkeeping(self) -> None:
+        """Create the pairing buffers, the input guard and the counters, all empty."""
         self.ns_per_sample = int(round(self.model.sample_time * 1e9))
         self.pairing = LockstepPairing(self.values['pairing_window'], self.ns_per_sample)
         self.references = ReferenceBuffer()
@@ -168,10 +186,6 @@ class ControllerNode(Node):
         self._law_fresh = True
         self._last_answered = 0
         self._last_command: JointState | None = None
-        self.get_logger().info(
-            f'{self.law.name} controller, {self.values["timing"]} timing, '
-            f'surface {self.values["surface"]}, T = {self.model.sample_time * 1e3:.1f} ms'
-        )
 
     # ---- identification -----------------------------------------------------------------------
     def _start_identification(self) -> None:

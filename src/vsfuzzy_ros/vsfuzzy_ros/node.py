@@ -166,39 +166,14 @@ def run(
     With ``specs``, ``-h`` / ``--help`` before ``--ros-args`` prints the node's parameters and
     exits 0 (``defaults()`` gives their default values).
     """
-    argv = list(sys.argv if args is None else args)
-    before_ros = argv[1:]
-    if '--ros-args' in argv:
-        del before_ros[argv.index('--ros-args') - 1 :]  # noqa: E203 - ruff's slice spacing
-    if specs is not None and ({'-h', '--help'} & set(before_ros)):
-        try:
-            values = defaults() if defaults else None
-        except Exception:  # noqa: BLE001 - help without defaults is still help
-            values = None
-        print(node_help(name, command or f'ros2 run ... {name}', specs, values))
+    if specs is not None and _help_asked(list(sys.argv if args is None else args)):
+        _print_help(name, command, specs, defaults)
         return 0
-    # SIGINT / SIGTERM end the loop through a flag, not by shutting the context down under a
-    # running callback (rclpy's own handlers): so no callback dies mid-publish with a traceback,
-    # and close() still runs with a valid context (it may publish, and log to /rosout).
-    # The flag is set from before rclpy.init: a Ctrl-C during start-up raised KeyboardInterrupt
-    # inside rclpy's C++ (a callback of node creation), which aborts the process.
-    signalled: list[int] = []
-    previous = {
-        sig: signal.signal(sig, lambda signum, _frame: signalled.append(signum))
-        for sig in RUNNER_SIGNALS
-    }
-    signalled += early_signals()  # before run(): during the imports of the console script
+    signalled, previous = _catch_signals()
     if signalled:
         _restore(previous)
         return 0
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except Exception as exc:  # noqa: BLE001 - rclpy raises its RCLError for unusable --ros-args
-        _restore(previous)
-        reason = str(exc).split(', at /')[0]
-        print(
-            f'[{name}] cannot start: invalid ROS arguments: {reason}', file=sys.stderr, flush=True
-        )
+    if not _init_rclpy(args, name, previous):
         return 2
     node = executor = None
     code = 0
@@ -209,10 +184,7 @@ def run(
         serve_matched_endpoints(node)
         executor = make_executor()
         executor.add_node(node)
-        # spin_once in a loop, not spin(): the EventsExecutor's spin() swallows exceptions raised
-        # in callbacks and never returns; spin_once propagates them.
-        while rclpy.ok() and getattr(node, '_vsfuzzy_exit', None) is None and not signalled:
-            executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+        _spin_until_exit(node, executor, signalled)
         code, message = getattr(node, '_vsfuzzy_exit', None) or (0, '')
         if message:
             (node.get_logger().error if code else node.get_logger().info)(message)
@@ -227,17 +199,86 @@ def run(
         pass
     finally:
         if node is not None:
-            closer = getattr(node, 'close', None)
-            if closer is not None:
-                closed = closer()  # a node may fail on the way out (e.g. a full disk): its code
-                if isinstance(closed, int) and closed and not code:
-                    code = closed
-            node.destroy_node()
+            code = _close(node, code)
         rclpy.try_shutdown()
         # Freed while the flag still catches signals: a second Ctrl-C must not raise inside the
         # C++ destructors of the node's entities (that aborts the process).
         node = executor = None
         _restore(previous)
+    return code
+
+
+def _help_asked(argv: list[str]) -> bool:
+    """Return whether ``-h`` or ``--help`` comes before ``--ros-args`` (argv[0] the program)."""
+    before_ros = argv[1:]
+    if '--ros-args' in argv:
+        del before_ros[argv.index('--ros-args') - 1 :]  # noqa: E203 - ruff's slice spacing
+    return bool({'-h', '--help'} & set(before_ros))
+
+
+def _print_help(name: str, command: str | None, specs, defaults) -> None:
+    """Print the node's parameters with their defaults (without them if ``defaults()`` fails)."""
+    try:
+        values = defaults() if defaults else None
+    except Exception:  # noqa: BLE001 - help without defaults is still help
+        values = None
+    print(node_help(name, command or f'ros2 run ... {name}', specs, values))
+
+
+def _catch_signals() -> tuple[list[int], dict]:
+    """
+    Record SIGINT / SIGTERM / SIGHUP in a list from now on; return it and the previous handlers.
+
+    They end the loop through that flag, not by shutting the context down under a running
+    callback (rclpy's own handlers): so no callback dies mid-publish with a traceback, and close()
+    still runs with a valid context (it may publish, and log to /rosout).  The flag is set from
+    before rclpy.init: a Ctrl-C during start-up raised KeyboardInterrupt inside rclpy's C++ (a
+    callback of node creation), which aborts the process.  The list starts with the signals that
+    came during the imports of the console script, before run().
+    """
+    signalled: list[int] = []
+    previous = {
+        sig: signal.signal(sig, lambda signum, _frame: signalled.append(signum))
+        for sig in RUNNER_SIGNALS
+    }
+    signalled += early_signals()
+    return signalled, previous
+
+
+def _init_rclpy(args: list[str] | None, name: str, previous: dict) -> bool:
+    """
+    Initialise rclpy without its signal handlers; return whether it could.
+
+    Unusable ROS arguments: the ``previous`` signal handlers back, one line on stderr, False.
+    """
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # noqa: BLE001 - rclpy raises its RCLError for unusable --ros-args
+        _restore(previous)
+        reason = str(exc).split(', at /')[0]
+        print(
+            f'[{name}] cannot start: invalid ROS arguments: {reason}', file=sys.stderr, flush=True
+        )
+        return False
+    return True
+
+
+def _spin_until_exit(node: Node, executor, signalled: list[int]) -> None:
+    """Spin until the context shuts down, the node requests its exit or a signal comes."""
+    # spin_once in a loop, not spin(): the EventsExecutor's spin() swallows exceptions raised
+    # in callbacks and never returns; spin_once propagates them.
+    while rclpy.ok() and getattr(node, '_vsfuzzy_exit', None) is None and not signalled:
+        executor.spin_once(timeout_sec=SPIN_TIMEOUT_S)
+
+
+def _close(node: Node, code: int) -> int:
+    """Call the node's ``close()`` if it has one and destroy it; return the exit code."""
+    closer = getattr(node, 'close', None)
+    if closer is not None:
+        closed = closer()  # a node may fail on the way out (e.g. a full disk): its code
+        if isinstance(closed, int) and closed and not code:
+            code = closed
+    node.destroy_node()
     return code
 
 

@@ -628,14 +628,53 @@ class Progress:
 
 
 def main(args=None) -> int:
-    from vsfuzzy_params.cli import number
+    parser = _parser()
+    o = parser.parse_args(sys.argv[1:] if args is None else args)
+    settings = _settings(o, parser)
+    name = o.study_name or study_name(settings)
+    out = o.out or Path(os.environ.get('VSFUZZY_BAGS', 'bags')) / f'tune-{name}'
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        print(f'error: cannot create {out}: {exc.strerror}', file=sys.stderr)
+        return 2
+    storage = o.storage or str(out / 'study.journal')
+    command = portable_command(sys.argv[1:] if args is None else args)
+    with _Signals() as signals:
+        try:
+            return _tune(o, settings, name, out, storage, command)
+        except Stopped as stop:
+            signals.raising = False  # a second signal does not cut the stop short
+            return _stopped(stop.signum, settings, storage, name)
+        except (StorageFailure, WorkerFailure) as exc:
+            signals.raising = False
+            return _failed(storage, exc)
+        except Exception as exc:
+            signals.raising = False
+            if failure_reason(exc) is None:
+                raise
+            return _failed(storage, exc)
 
+
+def _parser() -> argparse.ArgumentParser:
+    """Return the command line of ``tune``: the study, the objective, the law, the output."""
     parser = argparse.ArgumentParser(
         prog='tune',
         description=__doc__.split('\n\n')[0],
         epilog='\n\n'.join(__doc__.split('\n\n')[1:]),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    _study_arguments(parser)
+    _objective_arguments(parser)
+    _law_arguments(parser)
+    _output_arguments(parser)
+    return parser
+
+
+def _study_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the law, the number of trials, the workers, the seed and the sampler."""
+    from vsfuzzy_params.cli import number
+
     parser.add_argument('--law', choices=LAWS, default='vsfuzzy', help='the control law to tune')
     parser.add_argument(
         '--trials',
@@ -656,6 +695,12 @@ def main(args=None) -> int:
         help='worker i samples with seed + i (one worker: reproducible)',
     )
     parser.add_argument('--sampler', choices=('tpe', 'cmaes'), default='tpe')
+
+
+def _objective_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the budgets and the weight of the steady-state error in the objective."""
+    from vsfuzzy_params.cli import number
+
     parser.add_argument(
         '--torque-rate-budget',
         type=number(0.0, 1000.0, lo_exclusive=True),
@@ -677,6 +722,10 @@ def main(args=None) -> int:
         help='weight of the mean hold error in resolver counts beyond one count, against the '
         'ISE in exact floors (default 1)',
     )
+
+
+def _law_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add what the law includes: feedforward, identification, Pareto, warm start, surface."""
     parser.add_argument(
         '--feedforward',
         choices=FEEDFORWARD,
@@ -712,6 +761,10 @@ def main(args=None) -> int:
         'and monotone, and the inner breakpoints of E and DE, kept symmetric; the '
         'tables are rebuilt per trial and become the shape.* controller parameters)',
     )
+
+
+def _output_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the output folder, the storage, the study's name and the report switch."""
     parser.add_argument(
         '--out', type=Path, default=None, help='output folder (default bags/tune-LAW)'
     )
@@ -724,7 +777,10 @@ def main(args=None) -> int:
     parser.add_argument(
         '--no-report', action='store_true', help='skip the held-out runs and the report'
     )
-    o = parser.parse_args(sys.argv[1:] if args is None else args)
+
+
+def _settings(o: argparse.Namespace, parser: argparse.ArgumentParser) -> TuneSettings:
+    """Return the study's settings from the command line; exit 2 for options that conflict."""
     settings = TuneSettings(
         law=o.law,
         trials=o.trials,
@@ -748,29 +804,7 @@ def main(args=None) -> int:
         parser.error(
             '--tune-surface tunes a fuzzy surface: use it with vsfuzzy, vsfuzzy_soft or fuzzy_pd'
         )
-    name = o.study_name or study_name(settings)
-    out = o.out or Path(os.environ.get('VSFUZZY_BAGS', 'bags')) / f'tune-{name}'
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        print(f'error: cannot create {out}: {exc.strerror}', file=sys.stderr)
-        return 2
-    storage = o.storage or str(out / 'study.journal')
-    command = portable_command(sys.argv[1:] if args is None else args)
-    with _Signals() as signals:
-        try:
-            return _tune(o, settings, name, out, storage, command)
-        except Stopped as stop:
-            signals.raising = False  # a second signal does not cut the stop short
-            return _stopped(stop.signum, settings, storage, name)
-        except (StorageFailure, WorkerFailure) as exc:
-            signals.raising = False
-            return _failed(storage, exc)
-        except Exception as exc:
-            signals.raising = False
-            if failure_reason(exc) is None:
-                raise
-            return _failed(storage, exc)
+    return settings
 
 
 def _failed(storage: str, exc: Exception) -> int:

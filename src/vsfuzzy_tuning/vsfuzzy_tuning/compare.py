@@ -177,6 +177,38 @@ def front_table(fronts, ratios=(0.05, 0.1, 0.2, 0.5, 1.0), margin: float = 0.1):
 
 
 def main(args=None) -> int:
+    o = _parser().parse_args(sys.argv[1:] if args is None else args)
+    from scara_model import load_model
+    from vsfuzzy_experiments.report import write_report
+
+    o.out = o.out or Path(os.environ.get('VSFUZZY_BAGS', 'bags')) / 'compare'
+    folder = o.configs or shipped_folder()
+    configs = configurations(folder)
+    if not _inputs_usable(configs, folder, o.fronts):
+        return 2
+    t0 = time.monotonic()
+    entries, held, headline = _evaluate(configs, load_model(), held_out=not o.no_held_out)
+    ranking = rank(entries)
+    pairs = _pair_table(entries)
+    o.out.mkdir(parents=True, exist_ok=True)
+    sections = _sections(ranking, pairs, headline, held)
+    fronts = load_fronts(o.fronts) if o.fronts else {}
+    table = _add_fronts(sections, fronts, o.out) if fronts else None
+    _write_json(o.out / 'compare.json', entries, held)
+    paths = write_report(
+        o.out,
+        'The tuned laws compared',
+        sections,
+        [],
+        f'{len(configs)} configurations from {folder}; {time.monotonic() - t0:.0f} s.',
+    )
+    _print_summary(ranking, pairs, headline, table)
+    print(f'\nreport: {paths["html"]}')
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    """Return the command line of ``compare``."""
     parser = argparse.ArgumentParser(
         prog='compare',
         description=__doc__.split('\n\n')[0],
@@ -191,25 +223,31 @@ def main(args=None) -> int:
     parser.add_argument(
         '--no-held-out', action='store_true', help='the training objective and noise only'
     )
-    o = parser.parse_args(sys.argv[1:] if args is None else args)
-    from scara_model import load_model
-    from vsfuzzy_experiments.report import plot_fronts, text_table, write_report
+    return parser
 
-    o.out = o.out or Path(os.environ.get('VSFUZZY_BAGS', 'bags')) / 'compare'
-    folder = o.configs or shipped_folder()
-    configs = configurations(folder)
+
+def _inputs_usable(configs: list, folder: Path, fronts: list[Path]) -> bool:
+    """Return whether there is a configuration and every front file exists (else say why)."""
     if not configs:
         print(
             f'error: no tuned configuration (LAW.yaml, LAW-feedforward.yaml) in {folder}',
             file=sys.stderr,
         )
-        return 2
-    for path in o.fronts:
+        return False
+    for path in fronts:
         if not path.is_file():
             print(f'error: --fronts {path}: no such file', file=sys.stderr)
-            return 2
-    t0 = time.monotonic()
-    model = load_model()
+            return False
+    return True
+
+
+def _evaluate(configs, model, *, held_out: bool) -> tuple[list[dict], list, list[list[str]]]:
+    """
+    Score every configuration: its objective and noise, and with ``held_out`` its cases.
+
+    Returns the entries (one per configuration), the held-out rows per label and the headline
+    rows (square 200 and hexagon 400 beside their floors).
+    """
     evaluators = {ff: Evaluator(Settings(feedforward=ff), model) for ff in FEEDFORWARD}
     entries, held, headline = [], [], []
     for law, ff, values in configs:
@@ -230,28 +268,35 @@ def main(args=None) -> int:
                 'details': score.details,
             }
         )
-        if not o.no_held_out:
+        if held_out:
             rows = evaluate_configuration(
                 values, TRAINING[:1] + HELD_OUT, feedforward=ff, evaluator=ev
             )
             held.append((label(law, ff), rows))
-            for r in rows:
-                if r['case'].startswith(('square_200', 'hexagon_400')):
-                    headline.append(
-                        [
-                            label(law, ff),
-                            r['case'],
-                            f'{r["ise"]:.4g}',
-                            f'{r["floor"]:.4g}',
-                            f'{r["ise"] / r["floor"]:.2f}',
-                            f'{r["ise_measured"]:.4g}',
-                            '—' if r['measured_floor'] is None else f'{r["measured_floor"]:.4g}',
-                            'EXCEEDED: ' + ', '.join(r['over_budget'])
-                            if r['over_budget']
-                            else 'within',
-                        ]
-                    )
-    ranking = rank(entries)
+            headline += [
+                _headline_row(label(law, ff), r)
+                for r in rows
+                if r['case'].startswith(('square_200', 'hexagon_400'))
+            ]
+    return entries, held, headline
+
+
+def _headline_row(name: str, r: dict) -> list[str]:
+    """Return one row of the headline table (:data:`HEADLINE_COLUMNS`) for a case's row."""
+    return [
+        name,
+        r['case'],
+        f'{r["ise"]:.4g}',
+        f'{r["floor"]:.4g}',
+        f'{r["ise"] / r["floor"]:.2f}',
+        f'{r["ise_measured"]:.4g}',
+        '—' if r['measured_floor'] is None else f'{r["measured_floor"]:.4g}',
+        'EXCEEDED: ' + ', '.join(r['over_budget']) if r['over_budget'] else 'within',
+    ]
+
+
+def _pair_table(entries: list[dict]) -> list[list[str]]:
+    """Return the table of each variable-structure law against the fuzzy PD (same feedforward)."""
     pairs = [['pair', 'VS objective', 'fuzzy PD objective', 'difference', 'noise of it', '']]
     by = {(e['law'], e['feedforward']): e for e in entries}
     for ff in FEEDFORWARD:
@@ -271,7 +316,11 @@ def main(args=None) -> int:
                         verdict,
                     ]
                 )
-    o.out.mkdir(parents=True, exist_ok=True)
+    return pairs
+
+
+def _sections(ranking, pairs, headline, held) -> list[tuple]:
+    """Return the report's sections: ranking, pairs, headline figures, each law's cases."""
     sections = [
         (
             'Ranking on the training objective',
@@ -295,25 +344,30 @@ def main(args=None) -> int:
         sections.append(
             (f'{name}: square 200 and the held-out cases', '', measure_table(rows), [])
         )
-    fronts = load_fronts(o.fronts) if o.fronts else {}
-    if fronts:
-        (o.out / 'fronts.json').write_text(json.dumps(fronts, indent=1))
-        table = front_table(fronts)
-        lead = dominance(fronts)
-        text = (
-            "Each front's best objective at a torque-rate ratio of at most the first column; "
-            'the lowest, point by point: '
-            + '; '.join(f'{a:.3g}-{b:.3g}x the budget: {k}' for a, b, k in lead)
-        )
-        sections.append(
-            (
-                'Pareto fronts',
-                text,
-                table,
-                [plot_fronts(fronts, o.out / 'fronts.png', FRONTS_TITLE)],
-            )
-        )
-    (o.out / 'compare.json').write_text(
+    return sections
+
+
+def _add_fronts(sections: list[tuple], fronts: dict, out: Path) -> list[list[str]]:
+    """Write fronts.json and the fronts' plot, add their section; return the fronts' table."""
+    from vsfuzzy_experiments.report import plot_fronts
+
+    (out / 'fronts.json').write_text(json.dumps(fronts, indent=1))
+    table = front_table(fronts)
+    lead = dominance(fronts)
+    text = (
+        "Each front's best objective at a torque-rate ratio of at most the first column; "
+        'the lowest, point by point: '
+        + '; '.join(f'{a:.3g}-{b:.3g}x the budget: {k}' for a, b, k in lead)
+    )
+    sections.append(
+        ('Pareto fronts', text, table, [plot_fronts(fronts, out / 'fronts.png', FRONTS_TITLE)])
+    )
+    return table
+
+
+def _write_json(path: Path, entries: list[dict], held: list) -> None:
+    """Write the configurations' figures (without the details) and the held-out cases."""
+    path.write_text(
         json.dumps(
             {
                 'configurations': [
@@ -324,23 +378,20 @@ def main(args=None) -> int:
             indent=1,
         )
     )
-    paths = write_report(
-        o.out,
-        'The tuned laws compared',
-        sections,
-        [],
-        f'{len(configs)} configurations from {folder}; {time.monotonic() - t0:.0f} s.',
-    )
+
+
+def _print_summary(ranking, pairs, headline, fronts_table) -> None:
+    """Print the ranking, the pairs, the headline figures and the fronts' table."""
+    from vsfuzzy_experiments.report import text_table
+
     print('Ranking (training objective; noise = sd at +-1 % of the parameters)')
     print(text_table(ranking))
     print('\n' + text_table(pairs))
     if headline:
         print('\n' + text_table([HEADLINE_COLUMNS] + headline))
-    if fronts:
+    if fronts_table is not None:
         print('\nPareto fronts: the best objective at a torque-rate ratio of at most')
-        print(text_table(table))
-    print(f'\nreport: {paths["html"]}')
-    return 0
+        print(text_table(fronts_table))
 
 
 if __name__ == '__main__':

@@ -662,6 +662,7 @@ def plan_joint_moves(
     The paper's test is ``[((1.0, 1.0), 1.5, 2.0)]`` from (0, 0): 0 -> 1 rad in 1.5 s, hold to 3.5
     s.
     """
+    _check_speed_fraction(speed_fraction)
     pieces, duration = _joint_pieces(model, start, moves, speed_fraction)
     ts = _sample_times(duration, sample_time)
     theta, omega, segment = _sample_pieces(pieces, ts)
@@ -771,6 +772,12 @@ def _where(segment: int, t: float) -> str:
     return f'side {segment} at t = {t:.3f} s' if segment >= 0 else f'at t = {t:.3f} s'
 
 
+def _check_speed_fraction(speed_fraction: float) -> None:
+    """Refuse a fraction of the joints' speed limits outside (0, 1] (NaN included)."""
+    if not (0 < speed_fraction <= 1.0):
+        raise PathError('timing', f'speed_fraction must be in (0, 1], got {speed_fraction}')
+
+
 def validate_reference(
     model: ScaraModel,
     ref: Reference,
@@ -779,8 +786,7 @@ def validate_reference(
     speed_fraction: float = 1.0,
 ) -> None:
     """Every sample within the limits, or a :class:`PathError` for the first that is not."""
-    if not (0 < speed_fraction <= 1.0):
-        raise PathError('timing', f'speed_fraction must be in (0, 1], got {speed_fraction}')
+    _check_speed_fraction(speed_fraction)
     if not (np.all(np.isfinite(ref.theta)) and np.all(np.isfinite(ref.omega))):
         k = int(np.nonzero(~(np.isfinite(ref.theta).all(1) & np.isfinite(ref.omega).all(1)))[0][0])
         raise PathError(

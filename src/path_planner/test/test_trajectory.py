@@ -158,6 +158,17 @@ def test_bad_inputs(model):
         plan_cartesian(model, [(0.3, math.nan), (0.4, 0.0)], Timing())
 
 
+@pytest.mark.parametrize('fraction', [0.0, -0.5, 1.5, math.nan, math.inf])
+def test_a_speed_fraction_outside_0_1_is_refused_by_both_planners(model, fraction):
+    square = preset_vertices('square')
+    with pytest.raises(PathError, match=r'speed_fraction must be in \(0, 1\]') as info:
+        plan_cartesian(model, square, Timing(), speed_fraction=fraction)
+    assert info.value.kind == 'timing'
+    with pytest.raises(PathError, match=r'speed_fraction must be in \(0, 1\]') as info:
+        plan_joint_moves(model, (0.0, 0.0), [((1.0, 1.0), 1.5, 2.0)], T, speed_fraction=fraction)
+    assert info.value.kind == 'timing'
+
+
 def test_poly7_boundary_conditions():
     s, ds, dds, ddds = poly7(np.array([0.0, 1.0]))
     assert list(s) == [0.0, 1.0]

@@ -22,6 +22,7 @@
   <exec_depend>vsfuzzy_bag</exec_depend>
   <exec_depend>vsfuzzy_bringup</exec_depend>
   <exec_depend>vsfuzzy_controller</exec_depend>
+  <exec_depend>vsfuzzy_inference</exec_depend>
   <exec_depend>vsfuzzy_live</exec_depend>
   <exec_depend>vsfuzzy_params</exec_depend>
   <exec_depend>vsfuzzy_ros</exec_depend>

@@ -17,6 +17,7 @@
   <exec_depend>vsfuzzy_analysis</exec_depend>
   <exec_depend>vsfuzzy_controller</exec_depend>
   <exec_depend>vsfuzzy_experiments</exec_depend>
+  <exec_depend>vsfuzzy_inference</exec_depend>
   <exec_depend>vsfuzzy_params</exec_depend>
   <exec_depend>vsfuzzy_scenarios</exec_depend>
 

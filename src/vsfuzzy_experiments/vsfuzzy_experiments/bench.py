@@ -309,7 +309,7 @@ def _controller_rows(results: dict[str, float]) -> None:
 
 def bench_controller(calls: int) -> None:
     """Time a control step of the project's laws, and of the same rules in two fuzzy libraries."""
-    from vsfuzzy_controller.fuzzy import load_rule_base
+    from vsfuzzy_inference.fuzzy import load_rule_base
 
     model = load_model()
     print('\n== controller: one control step for both joints (Python %s)' % sys.version.split()[0])

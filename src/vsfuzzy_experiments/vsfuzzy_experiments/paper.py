@@ -24,8 +24,8 @@ from scara_model import load_model
 from vsfuzzy_analysis.metrics import compute_metrics
 from vsfuzzy_analysis.report import plot_errors, plot_xy, text_table, write_report
 from vsfuzzy_bringup.runner import run_over_dds
-from vsfuzzy_controller.fuzzy import load_rule_base
-from vsfuzzy_controller.lut import build_tables
+from vsfuzzy_inference.fuzzy import load_rule_base
+from vsfuzzy_inference.lut import build_tables
 from vsfuzzy_scenarios.in_process import run_in_process
 from vsfuzzy_scenarios.scenario import Scenario, ScenarioError
 

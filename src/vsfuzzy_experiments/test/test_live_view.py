@@ -79,61 +79,37 @@ def tool_from_frames(transforms: list[dict]) -> tuple[float, float]:
     return x, y
 
 
-def test_live_view_serves_the_run_to_foxglove_without_changing_it(tmp_path):
-    client_cmd = node_client()
-    scenario = Scenario.load('square_200')
-    domains = fresh_domain_ids()
-    base, live = [], []
-
-    def with_live_view(k: int) -> dict:
-        port = free_tcp_port()
-        client = subprocess.Popen(
-            [*client_cmd, f'ws://127.0.0.1:{port}', '120'],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        try:
-            live.append(
-                run_over_dds(
-                    scenario,
-                    MODEL,
-                    tmp_path / f'live{k}',
-                    domain_id=next(domains),
-                    live=('127.0.0.1', port),
-                    # Sample 0 waits for the client (a loaded host may start the live view after
-                    # a whole lock-step square): the run is watched from its start.
-                    live_wait=60.0,
-                )
-            )
-            out, err = client.communicate(timeout=60)
-        finally:
-            if client.poll() is None:
-                client.kill()
-                client.wait()
-        assert client.returncode == 0, err
-        return json.loads(out)
-
-    # Pairs back to back, in alternating order (the speed ratio printed below is side by side).
-    for k in range(2):
-        if k % 2:
-            seen = with_live_view(k)
-        base.append(run_over_dds(scenario, MODEL, tmp_path / f'base{k}', domain_id=next(domains)))
-        if not k % 2:
-            seen = with_live_view(k)
-        assert not seen['errors'], seen['errors']
-
-    # The run is the run without a live view.
-    ise = {compute_metrics(r, MODEL).ise_mm2s for r in base + live}
-    assert len(ise) == 1, ise
-    ratios = [b.real_time_factor / a.real_time_factor for a, b in zip(base, live)]
-    print(
-        f'real-time factor without the live view {[round(r.real_time_factor, 2) for r in base]}, '
-        f'with it {[round(r.real_time_factor, 2) for r in live]}: ratios {np.round(ratios, 2)} '
-        '(not asserted: a timing; scripts/bench --only live measures it)'
+def run_watched(scenario, out_dir, domain_id: int, client_cmd) -> tuple:
+    """Run ``scenario`` over DDS with the live view and a Foxglove client; return (run, seen)."""
+    port = free_tcp_port()
+    client = subprocess.Popen(
+        [*client_cmd, f'ws://127.0.0.1:{port}', '120'],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
     )
+    try:
+        run = run_over_dds(
+            scenario,
+            MODEL,
+            out_dir,
+            domain_id=domain_id,
+            live=('127.0.0.1', port),
+            # Sample 0 waits for the client (a loaded host may start the live view after a
+            # whole lock-step square): the run is watched from its start.
+            live_wait=60.0,
+        )
+        out, err = client.communicate(timeout=60)
+    finally:
+        if client.poll() is None:
+            client.kill()
+            client.wait()
+    assert client.returncode == 0, err
+    return run, json.loads(out)
 
-    # Every channel advertised with its schema; the URDF served whole.
+
+def check_channels(seen: dict) -> None:
+    """Check every channel is advertised with its schema and the URDF is served whole."""
     advertised = {c['topic']: c for c in seen['channels']}
     for topic, schema in TOPICS.items():
         assert advertised[topic]['schemaName'] == schema, advertised.get(topic)
@@ -145,7 +121,9 @@ def test_live_view_serves_the_run_to_foxglove_without_changing_it(tmp_path):
     ).read_text()
     assert seen['robot_description'] == len(urdf)
 
-    # The tool frame received is the forward kinematics of the joint angles received (same stamp).
+
+def check_frames_are_the_kinematics(seen: dict) -> None:
+    """Check that each tool frame is the forward kinematics of its stamp's joint angles."""
     states = {(s['sec'], s['nsec']): s['position'] for s in seen['joint_states']}
     assert len(states) > 50, len(states)
     worst, matched = 0.0, 0
@@ -162,6 +140,39 @@ def test_live_view_serves_the_run_to_foxglove_without_changing_it(tmp_path):
         matched += 1
     print(f'{matched} frames matched to joint_states; worst |tool - FK| {worst:.2e} m')
     assert matched > 50 and worst <= 1e-9, (matched, worst)
+
+
+def test_live_view_serves_the_run_to_foxglove_without_changing_it(tmp_path):
+    client_cmd = node_client()
+    scenario = Scenario.load('square_200')
+    domains = fresh_domain_ids()
+    base, live = [], []
+
+    def watched(k: int) -> dict:
+        run, seen = run_watched(scenario, tmp_path / f'live{k}', next(domains), client_cmd)
+        live.append(run)
+        return seen
+
+    # Pairs back to back, in alternating order (the speed ratio printed below is side by side).
+    for k in range(2):
+        if k % 2:
+            seen = watched(k)
+        base.append(run_over_dds(scenario, MODEL, tmp_path / f'base{k}', domain_id=next(domains)))
+        if not k % 2:
+            seen = watched(k)
+        assert not seen['errors'], seen['errors']
+
+    # The run is the run without a live view.
+    ise = {compute_metrics(r, MODEL).ise_mm2s for r in base + live}
+    assert len(ise) == 1, ise
+    ratios = [b.real_time_factor / a.real_time_factor for a, b in zip(base, live)]
+    print(
+        f'real-time factor without the live view {[round(r.real_time_factor, 2) for r in base]}, '
+        f'with it {[round(r.real_time_factor, 2) for r in live]}: ratios {np.round(ratios, 2)} '
+        '(not asserted: a timing; scripts/bench --only live measures it)'
+    )
+    check_channels(seen)
+    check_frames_are_the_kinematics(seen)
 
 
 def test_live_view_refuses_a_busy_port_and_unknown_parameters():

@@ -4,9 +4,8 @@ The shape of the packages: a concern each, a screen per function, no import circ
 None holds over 3,000 lines of Python without tests, no function is over 80 lines, no module
 imports itself through others, and the two emulators never import each other.
 
-Checked with ``ast`` (nothing is imported).  ``PACKAGES`` lists the packages held to it (the
-simulated arm, the hardware interface, the buses, the fake hardware, the experiments' packages);
-a package joins the list once its functions are a screen long.
+Checked with ``ast`` (nothing is imported) over every package of the workspace that holds
+Python (``PACKAGES``: found, not listed, so a new package is held to it from its first commit).
 """
 
 import ast
@@ -15,18 +14,12 @@ from pathlib import Path
 import pytest
 
 WORKSPACE = Path(__file__).resolve().parents[2]
-PACKAGES = [
-    'scara_sim',
-    'scara_hardware',
-    'scara_board_link',
-    'scara_cia402',
-    'scara_fake_hardware',
-    'vsfuzzy_bag',
-    'vsfuzzy_live',
-    'vsfuzzy_analysis',
-    'vsfuzzy_scenarios',
-    'vsfuzzy_bringup',
-]
+# Every package of the workspace with Python in it (the messages package has none).
+PACKAGES = sorted(
+    p.parent.name
+    for p in WORKSPACE.glob('*/package.xml')
+    if any((p.parent / p.parent.name).glob('*.py'))
+)
 MAX_LINES = 3000
 MAX_FUNCTION_LINES = 80
 
@@ -71,6 +64,11 @@ def graph() -> dict[str, set[str]]:
         m: {i for i in imported_modules(p, f) if i in modules and i != m}
         for m, (p, f) in modules.items()
     }
+
+
+def test_every_package_with_python_is_held_to_the_shape():
+    assert {'vsfuzzy_controller', 'vsfuzzy_experiments', 'scara_sim'} <= set(PACKAGES)
+    assert 'vsfuzzy_msgs' not in PACKAGES and len(PACKAGES) >= 15, PACKAGES
 
 
 @pytest.mark.parametrize('package', PACKAGES)

@@ -14,17 +14,25 @@ import sys
 
 # s of `colcon test` per package: `scripts/test --colcon` in two lanes on this project's 2-core
 # machine, load 5-7 from other work (2026-12-22; one package after another they took 0.85-0.9x).
+# The packages split from vsfuzzy_experiments that day: the per-test times of the files they
+# received, plus their linters.
 SECONDS = {
-    'vsfuzzy_experiments': 762,
+    'vsfuzzy_experiments': 560,
     'vsfuzzy_tuning': 285,
     'scara_cia402': 211,
+    'vsfuzzy_bringup': 200,
     'scara_board_link': 124,
     'vsfuzzy_ros': 67,
-    'vsfuzzy_controller': 48,
+    'vsfuzzy_controller': 60,
     'scara_fake_hardware': 41,
+    'vsfuzzy_analysis': 30,
     'scara_sim': 23,
     'vsfuzzy_msgs': 20,
     'path_planner': 17,
+    'vsfuzzy_scenarios': 15,
+    'vsfuzzy_bag': 15,
+    'vsfuzzy_live': 10,
+    'vsfuzzy_inference': 10,
     'scara_model': 10,
     'vsfuzzy_params': 8,
     'scara_hardware': 7,

@@ -23,8 +23,15 @@ worst joint, over the budget) is a second objective instead of a limit.
 With ``feedforward: model`` each run's law gets the model's feedforward with the payload of the
 scenario in the model; the report adds the payload cases with the payload not in the model.  With
 ``identification`` (``payload`` or ``payload_friction``) too, the law identifies the model online
-and every run starts with the payload unknown to the model: the training set then holds the
-payload unknown and (robust) the friction x0.7 and x1.3.
+and every run starts with the payload unknown to the model.  An identifying law is judged on what
+it tracks once it has identified: its training set is the repeated paths
+(:data:`TRAINING_IDENTIFY`: the square at 200 mm/s without payload and at 400 mm/s with the
+3.76 kg the model is not told of), each run ``laps`` (2) times round and scored on its last lap
+(that lap's true ISE over its own exact floor), on the nominal plant and (robust) the friction
+x0.7 and x1.3; the budget still covers every lap, the first (the learning) included.  The
+one-shot joint move is left out there: its ISE would be the learning transient of a single move
+(with 3.76 kg unknown 2-3 orders of magnitude above the tracking of a lap once identified), and
+tuning for it stiffens the feedback that an identified model no longer needs.
 """
 
 from __future__ import annotations
@@ -36,10 +43,11 @@ from typing import Any
 import numpy as np
 from scara_model import load_model, Payload, ScaraModel
 from vsfuzzy_experiments.experiment import run_in_process, Scenario
-from vsfuzzy_experiments.metrics import law_measures, LawMeasures, path_torque
+from vsfuzzy_experiments.metrics import lap_figures, law_measures, LawMeasures, path_torque
 
 __all__ = [
     'TRAINING',
+    'TRAINING_IDENTIFY',
     'HELD_OUT',
     'PLANTS',
     'FEEDFORWARD',
@@ -57,6 +65,12 @@ TRAINING = (
     ('joint_move', 'none'),
     ('joint_move', 'paper'),
 )
+# An identifying law's training set: repeated paths, scored on the last of IDENTIFY_LAPS laps.
+TRAINING_IDENTIFY = (
+    ('square_200', None),
+    ('square_400', 'paper'),
+)
+IDENTIFY_LAPS = 2
 HELD_OUT = tuple(
     (f'{shape}_{speed}', payload)
     for shape in ('triangle', 'hexagon')
@@ -91,13 +105,24 @@ class Settings:
     switch_budget: float = 5.0  # PD <-> PID changes per second of hold
     steady_weight: float = 1.0
     robust: bool = True
-    training: tuple = TRAINING
+    training: tuple | None = None  # None: TRAINING, or TRAINING_IDENTIFY when identifying
     tune_surface: bool = False
     feedforward: str = 'none'
     pareto: bool = False
     # With feedforward: the law identifies the model online (identification.mode) and every
     # training run starts with the payload unknown to the model (feedforward.payload 'none').
     identification: str = 'none'
+    # Times round a closed path (the last lap scored); None: IDENTIFY_LAPS when identifying, else 1.
+    laps: int | None = None
+
+    def __post_init__(self) -> None:
+        identifying = self.identification != 'none'
+        if self.training is None:
+            self.training = TRAINING_IDENTIFY if identifying else TRAINING
+        if self.laps is None:
+            self.laps = IDENTIFY_LAPS if identifying else 1
+        if not (isinstance(self.laps, int) and self.laps >= 1):
+            raise ValueError(f'laps must be an integer >= 1, got {self.laps}')
 
 
 def identification_values(settings: Settings, controller: dict) -> dict:
@@ -220,9 +245,12 @@ class Evaluator:
         if ff == 'model' and self.settings.identification != 'none':
             extra.update(identification_values(self.settings, controller))
             extra['feedforward.payload'] = 'none'  # the payload unknown: the law identifies it
+        planner = dict(scenario.planner)
+        if self.settings.laps > 1 and planner.get('path') != 'joint':
+            planner['repeat'] = self.settings.laps
         return Scenario(
             scenario.name,
-            planner=scenario.planner,
+            planner=planner,
             sim={
                 **scenario.sim,
                 'friction_scale.coulomb': plant[0],
@@ -244,7 +272,13 @@ class Evaluator:
         if surface is None:
             surface = self.surface_for(controller)
         run = run_in_process(s, self.model, surface=surface)
-        return law_measures(run, self.model, case.payload, case.tau_path)
+        tau_path = case.tau_path if int(s.planner.get('repeat', 1)) == 1 else None
+        m = law_measures(run, self.model, case.payload, tau_path)
+        if run.laps is not None and len(run.laps) > 1:  # scored on the last lap
+            last = lap_figures(run, self.model)[-1]
+            m.ise, m.floor = last.ise_true_mm2s, last.floor_mm2s
+            m.ise_measured, m.measured_floor = last.ise_measured_mm2s, last.measured_floor_mm2s
+        return m
 
     def score(self, controller: dict, cases: list[Case] | None = None) -> Score:
         """Return how the configuration does on the training set (see the module docstring)."""

@@ -10,7 +10,11 @@ Ziegler-Nichols gains) by one to two decades either way.  With the surface tuned
 also the output singletons NS / PS and the inner breakpoints of E and DE.  With the model's
 feedforward, also the band over which its Coulomb friction is smoothed
 (``feedforward.coulomb_band``, 2 mrad/s to 0.5 rad/s: the square at 200 mm/s tracks 0.0228
-mm^2 s with 0.01 rad/s, 0.0253 with the default 0.05).
+mm^2 s with 0.01 rad/s, 0.0253 with the default 0.05).  With online identification, also its
+filter's bandwidth (0.5-20 Hz) and forgetting factor (0.99-0.99995): how fast the estimates
+follow the data against how much they wander with its noise on a model that is right (the
+hexagon at 400 mm/s, nominal, with a PID tuned for the exact feedforward: 0.0012 mm^2 s with
+8 Hz and 0.998, 0.00065 with 2 Hz and 0.9995, 0.00029 identifying nothing).
 """
 
 from __future__ import annotations
@@ -74,7 +78,12 @@ NEVER = 'never'
 
 
 def search_space(
-    law: str, model: ScaraModel, *, tune_surface: bool = False, feedforward: bool = False
+    law: str,
+    model: ScaraModel,
+    *,
+    tune_surface: bool = False,
+    feedforward: bool = False,
+    identification: bool = False,
 ) -> list[Dimension]:
     """Return the dimensions of a law (see the module docstring)."""
     if law not in LAWS:
@@ -84,6 +93,13 @@ def search_space(
     dims = list(SURFACE_DIMS) if tune_surface else []
     if feedforward:
         dims.append(Dimension('feedforward.coulomb_band', -1, 0.002, 0.5))
+    if identification:
+        if not feedforward:
+            raise ValueError('identification tunes the model the feedforward uses: needs it')
+        dims += [
+            Dimension('identification.filter_bandwidth', -1, 0.5, 20.0),
+            Dimension('identification.forgetting', -1, 0.99, 0.99995, log=False),
+        ]
     if law == 'vsfuzzy':
         dims.append(Dimension('switching.mode', -1, choices=('crisp', NEVER)))
     elif law == 'vsfuzzy_soft':

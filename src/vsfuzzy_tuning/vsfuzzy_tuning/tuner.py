@@ -121,6 +121,7 @@ def space_of(settings: TuneSettings) -> list[Dimension]:
         load_model(),
         tune_surface=settings.tune_surface,
         feedforward=settings.feedforward == 'model',
+        identification=settings.identification != 'none',
     )
 
 

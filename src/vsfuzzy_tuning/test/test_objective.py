@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scara_model import load_model
+from vsfuzzy_params import load_parameter_file
 from vsfuzzy_tuning.objective import Evaluator, HELD_OUT, Settings
 from vsfuzzy_tuning.space import controller_values, point_of, search_space
 from vsfuzzy_tuning.tuner import make_study, TuneSettings, worker_main
@@ -192,16 +193,22 @@ def test_the_ranking_calls_a_difference_below_the_noise_a_tie():
 
 def test_the_shipped_vs_laws_are_not_worse_than_the_shipped_fuzzy_pd_beyond_the_noise():
     """On the training objective, with and without feedforward: the nested box and warm start."""
-    from vsfuzzy_params import load_parameter_file
     from vsfuzzy_tuning.report import objective_noise
 
     for ff, suffix in (('none', ''), ('model', '-feedforward')):
-        ev = Evaluator(Settings(feedforward=ff))
+        files = {
+            law: load_parameter_file(TUNED / f'{law}{suffix}.yaml', 'controller')
+            for law in ('fuzzy_pd', 'vsfuzzy')
+        }
+        # Both tuned with the same identification (or none): the same objective.
+        (ident,) = {v.get('identification.mode', 'none') for v in files.values()}
+        ev = Evaluator(Settings(feedforward=ff, identification=ident))
         result = {}
-        for law in ('fuzzy_pd', 'vsfuzzy'):
-            values = load_parameter_file(TUNED / f'{law}{suffix}.yaml', 'controller')
+        for law, values in files.items():
             values.pop('feedforward.mode', None)
-            dims = search_space(law, MODEL, feedforward=ff == 'model')
+            dims = search_space(
+                law, MODEL, feedforward=ff == 'model', identification=ident != 'none'
+            )
             noise = objective_noise(ev, law, dims, point_of(law, dims, values), draws=5)
             result[law] = (ev.score(values).objective, float(np.std(noise)))
         (vs, vs_noise), (pd, pd_noise) = result['vsfuzzy'], result['fuzzy_pd']
@@ -243,3 +250,39 @@ def test_an_identifying_study_runs_every_case_with_the_payload_unknown_to_the_mo
     assert s.controller['identification.mode'] == 'payload_friction'
     assert s.sim['payload_mass'] == 3.76
     assert (s.sim['friction_scale.coulomb'], s.sim['friction_scale.viscous']) == (1.3, 0.7)
+
+
+def test_an_identifying_study_scores_the_repeated_squares_on_their_last_lap():
+    from vsfuzzy_tuning.objective import IDENTIFY_LAPS, TRAINING, TRAINING_IDENTIFY
+
+    assert Settings().training == TRAINING and Settings().laps == 1
+    ident = Settings(feedforward='model', identification='payload', robust=False)
+    assert ident.training == TRAINING_IDENTIFY and ident.laps == IDENTIFY_LAPS == 2
+    assert all(name != 'joint_move' for name, _ in ident.training)
+    with pytest.raises(ValueError, match='laps'):
+        Settings(laps=0)
+    ev = Evaluator(
+        Settings(
+            training=(('square_400', 'paper'),),
+            feedforward='model',
+            identification='payload',
+            robust=False,
+        )
+    )
+    case = ev.cases[0]
+    controller = load_parameter_file(TUNED / 'pid-feedforward.yaml', 'controller')
+    assert ev.scenario_of(case, controller).planner['repeat'] == 2
+    last = ev.run(case, controller)
+    whole = Evaluator(
+        Settings(
+            training=(('square_400', 'paper'),),
+            feedforward='model',
+            identification='payload',
+            robust=False,
+            laps=1,
+        )
+    ).run(case, controller)
+    # One lap's floor (the laps are the same path but for the start and the final hold), and the
+    # second lap, the 3.76 kg identified, tracks better than the first, which learns it.
+    assert last.floor == pytest.approx(whole.floor, rel=0.1)  # not two laps' (2x)
+    assert last.ise < 0.5 * whole.ise

@@ -112,7 +112,7 @@ class Settings:
     # With feedforward: the law identifies the model online (identification.mode) and every
     # training run starts with the payload unknown to the model (feedforward.payload 'none').
     identification: str = 'none'
-    # Times round a closed path (the last lap scored); None: IDENTIFY_LAPS when identifying, else 1.
+    # Times round a closed path (the last lap scored); None: IDENTIFY_LAPS if identifying, else 1.
     laps: int | None = None
 
     def __post_init__(self) -> None:

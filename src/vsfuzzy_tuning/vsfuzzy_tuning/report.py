@@ -16,7 +16,7 @@ import numpy as np
 from scara_model import load_model
 from vsfuzzy_experiments.report import write_report
 
-from .objective import Case, Evaluator, HELD_OUT, scenario_for, Settings, term, TRAINING
+from .objective import Case, Evaluator, HELD_OUT, scenario_for, Settings, term
 from .space import base_controller, controller_values
 from .trials import pareto_front
 
@@ -221,8 +221,8 @@ def write_tune_report(study, settings: Settings, best, dims, out: Path, wall: fl
     ff = settings.feedforward
     noise = objective_noise(evaluator, settings.law, dims, best.params)
     rows_train = measure_table(
-        evaluate_configuration(tuned, TRAINING, feedforward=ff, evaluator=evaluator),
-        evaluate_configuration(default, TRAINING, evaluator=evaluator),
+        evaluate_configuration(tuned, settings.training, feedforward=ff, evaluator=evaluator),
+        evaluate_configuration(default, settings.training, evaluator=evaluator),
     )
     rows_held = measure_table(
         evaluate_configuration(tuned, HELD_OUT, feedforward=ff, evaluator=evaluator),
@@ -238,7 +238,14 @@ def write_tune_report(study, settings: Settings, best, dims, out: Path, wall: fl
         f'{settings.sampler}, {wall:.0f} s; best trial {best.number}, objective '
         f'{best.values[0]:.5g} (sum over the training scenarios of ISE / exact floor plus '
         f'{settings.steady_weight} x the mean hold error in counts beyond one, worst of friction '
-        'x0.7, x1, x1.3).  Its noise: re-evaluated at 10 points within +-1 % of the best '
+        'x0.7, x1, x1.3'
+        + (
+            f'; each run {settings.laps} laps, the last scored, the payload unknown to the '
+            f'model, identification {settings.identification}'
+            if settings.laps > 1
+            else ''
+        )
+        + ').  Its noise: re-evaluated at 10 points within +-1 % of the best '
         f'parameters, {np.mean(noise):.5g} +- {np.std(noise):.2g} (range {min(noise):.5g} .. '
         f'{max(noise):.5g}).  Budget on every run and joint: torque-rate RMS of tau - tau_path '
         f'<= {list(settings.torque_rate_budget)} N m over the run and over the hold, at most '

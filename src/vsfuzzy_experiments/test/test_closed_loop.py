@@ -87,8 +87,8 @@ def test_online_identification_finds_the_payload_the_model_is_not_told_of():
     """
     The shipped pid-feedforward, the paper's payload in the arm only, two laps of the hexagon.
 
-    Measured: the mass within 5 % after 0.08 s of motion (3.758 at the end); the second lap's
-    true ISE 0.0076 mm^2 s, as with the payload in the model (0.0078), against 1.45 blind.
+    Measured: the mass within 5 % after 0.32 s of motion (3.800 at the end); the second lap's
+    true ISE 0.0011 mm^2 s (0.00040 with the payload in the model), against 8.85 blind.
     """
     from scara_model import load_model
     from vsfuzzy_experiments.experiment import run_in_process, Scenario, tuned_params_file
@@ -104,6 +104,7 @@ def test_online_identification_finds_the_payload_the_model_is_not_told_of():
     def second_lap(run):
         return ise_mm2s(cartesian_error(model, run.xy_ref, run.theta_true)[lap:], ref.sample_time)
 
+    s.controller['identification.mode'] = 'none'  # the shipped file identifies: blind here
     blind = run_in_process(s, model)
     assert blind.estimates is None
     s.controller['identification.mode'] = 'payload'

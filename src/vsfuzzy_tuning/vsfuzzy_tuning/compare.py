@@ -210,12 +210,16 @@ def main(args=None) -> int:
             return 2
     t0 = time.monotonic()
     model = load_model()
-    evaluators = {ff: Evaluator(Settings(feedforward=ff), model) for ff in FEEDFORWARD}
+    evaluators: dict[tuple[str, str], Evaluator] = {}
     entries, held, headline = [], [], []
     for law, ff, values in configs:
         print(f'  {label(law, ff)}: objective and noise ...', file=sys.stderr, flush=True)
-        ev = evaluators[ff]
-        dims = search_space(law, model, feedforward=ff == 'model')
+        # A file tuned with identification is scored on the objective it was tuned on.
+        ident = values.get('identification.mode', 'none') if ff == 'model' else 'none'
+        if (ff, ident) not in evaluators:
+            evaluators[ff, ident] = Evaluator(Settings(feedforward=ff, identification=ident), model)
+        ev = evaluators[ff, ident]
+        dims = search_space(law, model, feedforward=ff == 'model', identification=ident != 'none')
         point = point_of(law, dims, values)
         score = ev.score({**values})
         noise = objective_noise(ev, law, dims, point)

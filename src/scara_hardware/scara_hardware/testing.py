@@ -152,8 +152,10 @@ class Driver:
     def close(self) -> None:
         import rclpy
 
+        self.executor.shutdown()
         self.node.destroy_node()
         rclpy.shutdown(context=self.context)
+        self.context.destroy()  # the participant leaves the domain now, not at garbage collection
 
 
 def stamp_ns(msg) -> int:

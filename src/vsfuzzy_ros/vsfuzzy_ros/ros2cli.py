@@ -228,13 +228,13 @@ def _topic_type(graph: Graph, topic: str, given: str | None) -> str:
 # ---- verbs ----------------------------------------------------------------------------------
 
 
-def _settled_nodes(graph: Graph, quiet: float = 1.0, wait: float = DISCOVERY_WAIT) -> list[str]:
+def _settled_nodes(graph: Graph, quiet: float = 2.0, wait: float = DISCOVERY_WAIT) -> list[str]:
     """
     Return the graph's nodes once discovery has found some and added none for a while.
 
-    The while is ``quiet`` s, or as long as the first node took to appear if that was longer (a
-    loaded machine announces its nodes slowly: the next one may be as far behind), within
-    ``wait`` s in all.
+    The while is ``quiet`` s, or twice as long as the first node took to appear if that was
+    longer (a loaded machine announces its nodes slowly: beside two CPU hogs the next one came
+    more than a second after the first), within ``wait`` s in all.
     """
     t0 = time.monotonic()
     end = t0 + wait
@@ -242,7 +242,7 @@ def _settled_nodes(graph: Graph, quiet: float = 1.0, wait: float = DISCOVERY_WAI
     first_seen = t0 if nodes else None
     stable_since = t0
     while time.monotonic() < end and graph.rclpy.ok():
-        if nodes and time.monotonic() - stable_since >= max(quiet, first_seen - t0):
+        if nodes and time.monotonic() - stable_since >= max(quiet, 2.0 * (first_seen - t0)):
             break
         graph.spin(0.05)
         now = graph.nodes()

@@ -74,15 +74,35 @@ def free_domain() -> int:
         return lease.id
 
 
+def start_on_a_free_domain(out: Path, marker: str) -> tuple[subprocess.Popen, Path, int]:
+    """
+    Start a runner on a domain free a moment ago; again on another if it was taken meanwhile.
+
+    Between the free id's check and the runner's own lease another test process (a second colcon
+    lane) may lease it: the runner then refuses at once ("in use by another run"), a cause this
+    detects and counts, never a reason to judge a later try only.
+    """
+    for attempt in range(1, 4):
+        domain = free_domain()
+        runner, log = start_runner(out, domain, marker)
+        wait_for(lambda: runner.poll() is not None or b's planned' in log.read_bytes(), STARTED_S)
+        if runner.poll() is None or b'is in use by another run' not in log.read_bytes():
+            if attempt > 1:
+                print(f'domain taken before the runner leased it: {attempt - 1} time(s)')
+            return runner, log, domain
+    raise AssertionError(
+        f'three free domains taken before the runner leased each: {log.read_text()}'
+    )
+
+
 @pytest.mark.parametrize(
     'sig',
     [signal.SIGTERM, signal.SIGHUP, signal.SIGINT, signal.SIGKILL],
     ids=['SIGTERM', 'SIGHUP', 'SIGINT', 'SIGKILL'],
 )
 def test_a_signalled_runner_leaves_no_process_and_the_next_run_is_exact(tmp_path, sig):
-    domain = free_domain()
     marker = f'vsfuzzy-signal-test-{uuid.uuid4().hex}'
-    runner, log = start_runner(tmp_path / 'first', domain, marker)
+    runner, log, domain = start_on_a_free_domain(tmp_path / 'first', marker)
     try:
         # Mid-run: the planner streams (the runner prints the planned time), all four nodes up.
         assert wait_for(lambda: b's planned' in log.read_bytes(), STARTED_S), log.read_text()

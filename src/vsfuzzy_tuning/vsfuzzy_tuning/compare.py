@@ -255,7 +255,8 @@ def _evaluate(configs, model, *, held_out: bool) -> tuple[list[dict], list, list
         # A file tuned with identification is scored on the objective it was tuned on.
         ident = values.get('identification.mode', 'none') if ff == 'model' else 'none'
         if (ff, ident) not in evaluators:
-            evaluators[ff, ident] = Evaluator(Settings(feedforward=ff, identification=ident), model)
+            settings = Settings(feedforward=ff, identification=ident)
+            evaluators[ff, ident] = Evaluator(settings, model)
         ev = evaluators[ff, ident]
         dims = search_space(law, model, feedforward=ff == 'model', identification=ident != 'none')
         point = point_of(law, dims, values)

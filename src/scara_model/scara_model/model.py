@@ -8,13 +8,11 @@ place.  Units are SI throughout.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from importlib import resources
 import math
 from pathlib import Path
 from typing import Any, Mapping
 
-from vsfuzzy_params import FileRefused, read_bounded_text, YamlLoader
-import yaml
+from vsfuzzy_params import read_data_file
 
 __all__ = [
     'DEFAULT_MODEL_FILE',
@@ -300,19 +298,14 @@ def model_from_dict(data: Mapping[str, Any]) -> ScaraModel:
 
 def load_model(path: str | Path | None = None) -> ScaraModel:
     """Load the robot model: the packaged ``scara.yaml`` by default, or a file of the same form."""
-    if path is None:
-        text = resources.files('scara_model').joinpath('data', DEFAULT_MODEL_FILE).read_text()
-        origin = f'scara_model/data/{DEFAULT_MODEL_FILE}'
-    else:
-        try:
-            text = read_bounded_text(path, MAX_MODEL_FILE_BYTES)
-        except FileRefused as exc:
-            raise ModelError(f'model file: {exc}') from None
-        origin = str(path)
-    try:
-        data = yaml.load(text, Loader=YamlLoader)  # noqa: S506 - a safe loader (YAML 1.2 numbers)
-    except yaml.YAMLError as exc:
-        raise ModelError(f'{origin} is not valid YAML: {exc}') from exc
+    data, origin = read_data_file(
+        path,
+        package='scara_model',
+        name=DEFAULT_MODEL_FILE,
+        limit=MAX_MODEL_FILE_BYTES,
+        error=ModelError,
+        what='model file',
+    )
     try:
         return model_from_dict(data)
     except ModelError as exc:

@@ -23,14 +23,12 @@ always yields a finite number.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from importlib import resources
 import itertools
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-from vsfuzzy_params import FileRefused, read_bounded_text, YamlLoader
-import yaml
+from vsfuzzy_params import read_data_file
 
 __all__ = [
     'reshape_knowledge',
@@ -411,19 +409,14 @@ def rule_bases_from_dict(data: Mapping[str, Any]) -> FuzzyKnowledge:
 
 def load_rule_base(path: str | Path | None = None) -> FuzzyKnowledge:
     """Load a rule file: the paper's (packaged) by default."""
-    if path is None or str(path) == '':
-        text = resources.files('vsfuzzy_inference').joinpath('data', PAPER_RULES).read_text()
-        origin = PAPER_RULES
-    else:
-        try:
-            text = read_bounded_text(path, MAX_RULE_FILE_BYTES)
-        except FileRefused as exc:
-            raise RuleBaseError(f'rule file: {exc}') from None
-        origin = str(path)
-    try:
-        data = yaml.load(text, Loader=YamlLoader)  # noqa: S506 - a safe loader (YAML 1.2 numbers)
-    except yaml.YAMLError as exc:
-        raise RuleBaseError(f'{origin} is not valid YAML: {exc}') from exc
+    data, origin = read_data_file(
+        None if path is None or str(path) == '' else path,
+        package='vsfuzzy_inference',
+        name=PAPER_RULES,
+        limit=MAX_RULE_FILE_BYTES,
+        error=RuleBaseError,
+        what='rule file',
+    )
     try:
         return rule_bases_from_dict(data)
     except RuleBaseError as exc:

@@ -248,6 +248,39 @@ def read_bounded_text(path: str | Path, limit: int = MAX_PARAMETER_FILE_BYTES) -
         ) from None
 
 
+def read_data_file(
+    path: str | Path | None,
+    *,
+    package: str,
+    name: str,
+    limit: int,
+    error: type[Exception],
+    what: str,
+) -> tuple[Any, str]:
+    """
+    Return (YAML data, origin) of a data file: ``path``, or the package's ``data/NAME`` if None.
+
+    The file is read within ``limit`` bytes (:func:`read_bounded_text`), numbers as YAML 1.2
+    (:class:`YamlLoader`); a refusal or bad YAML raises ``error`` (one line naming ``what`` or the
+    origin).  The origin names the file in the caller's own errors about its content.
+    """
+    if path is None:
+        from importlib import resources
+
+        text = resources.files(package).joinpath('data', name).read_text()
+        origin = f'{package}/data/{name}'
+    else:
+        try:
+            text = read_bounded_text(path, limit)
+        except FileRefused as exc:
+            raise error(f'{what}: {exc}') from None
+        origin = str(path)
+    try:
+        return yaml.load(text, Loader=YamlLoader), origin  # noqa: S506 - a safe loader
+    except yaml.YAMLError as exc:
+        raise error(f'{origin} is not valid YAML: {exc}') from exc
+
+
 def read_yaml_file(path: str | Path, what: str = 'params-file'):
     """
     Return the YAML of a file, read within bounds; ParameterError (one line) otherwise.

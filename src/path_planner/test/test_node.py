@@ -135,27 +135,46 @@ def test_a_joint_move_too_fast_for_the_motors_is_refused_however_short():
 
 @pytest.mark.e2e
 def test_the_realtime_planner_ends_on_sigint_without_a_traceback(tmp_path):
+    import os
+    import re
     import signal
     import time
 
-    for k in range(3):
-        spec = NodeSpec('planner', 'path_planner', 'planner', {'timing': 'realtime'})
-        with NodeGroup(
-            [spec], domain_id=next(fresh_domain_ids()), log_dir=tmp_path / str(k)
-        ) as group:
-            deadline = time.monotonic() + 30
-            while 'planned square' not in group['planner'].log() and time.monotonic() < deadline:
-                time.sleep(0.05)
-            time.sleep(0.3 * k)  # mid-stream, at different moments
-            import os
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+    from vsfuzzy_ros import qos
 
-            os.killpg(group['planner'].proc.pid, signal.SIGINT)
-            assert group['planner'].wait(timeout=20) == 0
-            log = group['planner'].log()
+    # Interrupted mid-stream, at different moments: after the 1st, 20th and 200th reference
+    # this test's own subscriber received (a condition, not a sleep).
+    for k, wanted in enumerate((1, 20, 200)):
+        spec = NodeSpec('planner', 'path_planner', 'planner', {'timing': 'realtime'})
+        domain = next(fresh_domain_ids())
+        context = rclpy.Context()
+        rclpy.init(context=context, domain_id=domain)
+        listener = rclpy.create_node('sigint_listener', context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(listener)
+        got = []
+        listener.create_subscription(JointState, 'joint_reference', got.append, qos.STREAM)
+        try:
+            with NodeGroup([spec], domain_id=domain, log_dir=tmp_path / str(k)) as group:
+                deadline = time.monotonic() + 60
+                while len(got) < wanted:
+                    assert time.monotonic() < deadline, group['planner'].tail()
+                    executor.spin_once(timeout_sec=0.05)
+                os.killpg(group['planner'].proc.pid, signal.SIGINT)
+                assert group['planner'].wait(timeout=20) == 0
+                log = group['planner'].log()
+        finally:
+            executor.shutdown()
+            listener.destroy_node()
+            context.try_shutdown()
         assert 'Traceback' not in log and 'FATAL' not in log and 'context is invalid' not in log, (
             log
         )
-        assert 'streamed' in log
+        streamed = re.search(r'streamed (\d+) references', log)
+        assert streamed and int(streamed.group(1)) >= len(got), log
 
 
 def test_a_long_path_plans_and_its_path_message_stays_bounded():

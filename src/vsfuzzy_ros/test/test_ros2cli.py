@@ -60,11 +60,9 @@ def peer():
 
 
 def ros2(env, *args, timeout=60):
-    # The list verbs report what discovery found in --spin-time: a loaded host needs longer than
-    # the default second (ros2cli without its daemon has the same trait).
-    spin = ('--spin-time', '3') if 'list' in args else ()
+    # The default discovery (no --spin-time): what a user types.
     return subprocess.run(
-        [str(executable_path('vsfuzzy_ros', 'ros2cli')), *args, *spin],
+        [str(executable_path('vsfuzzy_ros', 'ros2cli')), *args],
         env=env,
         capture_output=True,
         text=True,
@@ -116,3 +114,73 @@ def test_verbs_it_does_not_have_say_so_and_exit_2(peer):
         res = ros2(peer, verb, 'list')
         assert res.returncode == 2 and 'is not provided here' in res.stderr, res.stderr
     assert ros2(peer, 'topic', 'pub').returncode == 2  # argparse: invalid choice
+
+
+def test_a_running_node_is_seen_within_the_announcement_period_the_lists_wait_for(peer):
+    # The lists' wait rests on this: a fresh participant sees a node that was already running
+    # within ANNOUNCE_PERIOD + MARGIN of its start (at once, or at the node's next announcement).
+    import time
+
+    import rclpy
+    from vsfuzzy_ros.ros2cli import ANNOUNCE_PERIOD, MARGIN
+
+    firsts = []
+    for _ in range(5):
+        started = time.monotonic()
+        context = rclpy.Context()
+        rclpy.init(context=context, domain_id=int(peer['ROS_DOMAIN_ID']))
+        node = rclpy.create_node('_probe', context=context)
+        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        try:
+            while 'peer' not in node.get_node_names():
+                assert time.monotonic() - started < 2 * (ANNOUNCE_PERIOD + MARGIN), firsts
+                executor.spin_once(timeout_sec=0.02)
+            firsts.append(time.monotonic() - started)
+        finally:
+            executor.shutdown()
+            node.destroy_node()
+            context.try_shutdown()
+    print('first sight of /peer [s]:', ', '.join(f'{t:.2f}' for t in firsts))
+    assert max(firsts) < ANNOUNCE_PERIOD + MARGIN, firsts
+
+
+def test_the_lists_wait_for_the_period_for_names_and_for_quiet(capsys, monkeypatch):
+    import time
+
+    from vsfuzzy_ros import ros2cli
+
+    monkeypatch.setattr(ros2cli, 'ANNOUNCE_PERIOD', 0.6)  # shorter, for a quicker test
+    monkeypatch.setattr(ros2cli, 'MARGIN', 0.3)
+
+    class Scripted(ros2cli.Graph):
+        # The graph's waiting logic on a script of (from s, state) instead of DDS.
+        def __init__(self, script, spin_time=None):
+            self.started, self.spin_time, self.script = time.monotonic(), spin_time, script
+            self.rclpy = type('Ok', (), {'ok': staticmethod(lambda: True)})
+
+        def spin(self, seconds):
+            time.sleep(seconds)
+
+        def _state(self):
+            now = time.monotonic() - self.started
+            return [state for at, state in self.script if at <= now][-1]
+
+    def listed_after(script, spin_time=None, wait=3.0):
+        graph = Scripted(script, spin_time)
+        graph.complete(wait=wait)
+        return time.monotonic() - graph.started
+
+    floor = ros2cli.ANNOUNCE_PERIOD + ros2cli.MARGIN
+    named, unnamed = ((('/a',), (), ()), 0), ((('/a',), (), ()), 2)
+    # Nothing changes: listed at the floor, not before.
+    assert floor <= listed_after([(0.0, named)]) < floor + 1.0  # generous: a loaded host
+    # A participant discovered but not named at the floor: listed once it is, after QUIET.
+    took = listed_after([(0.0, named), (floor - 0.2, unnamed), (floor + 0.6, named)])
+    assert floor + 0.6 + ros2cli.QUIET <= took < floor + 1.6 + ros2cli.QUIET
+    assert capsys.readouterr().err == ''
+    # Never named: listed at the wait, and said so.
+    assert floor + 1.0 <= listed_after([(0.0, unnamed)], wait=floor + 1.0) < floor + 2.0
+    assert '2 endpoint(s) of participants whose nodes were not named' in capsys.readouterr().err
+    # --spin-time 0.2: the user's choice of floor; names and quiet still hold.
+    assert max(0.2, ros2cli.QUIET) <= listed_after([(0.0, named)], spin_time=0.2) < 1.5

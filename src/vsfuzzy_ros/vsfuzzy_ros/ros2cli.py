@@ -10,10 +10,13 @@ The ``ros2`` verbs the project's docs use, on rclpy, for installs without ros2cl
 PyPI ship no ros2cli, and then this module answers, with ros2cli's argument shapes, output and
 exit codes (0 success, 1 the graph said no: an unknown node, topic or service, a refused parameter;
 2 bad arguments).  Values (a service request, a parameter) are YAML, as ros2cli takes them.
-Without ros2cli's daemon each command discovers the graph itself: ``--spin-time`` seconds
-(default 1.0); ``node list`` then keeps discovering until the set of nodes has been the same for
-a second, or for as long as the first node took to appear (at most ``DISCOVERY_WAIT`` s), so a
-node that a loaded machine announces late is still listed.
+Without ros2cli's daemon each command discovers the graph itself.  The list verbs (``node list``,
+``topic list``, ``service list``, ``param list``) wait until the graph is complete: a node that
+was running before the command started is discovered at its participant's next announcement at
+the latest (``ANNOUNCE_PERIOD``), so they list after that period and a margin, once every
+discovered participant's nodes are named and nothing new has come for ``QUIET`` s (about 4 s in
+all; ``--spin-time S`` lists after S s instead).  The other verbs return as soon as what they
+name is found, and say it does not exist after ``DISCOVERY_WAIT`` s.
 Verbs it does not have (``bag``, ``launch``, ``run``, ``interface``, ``action``, ``doctor``...)
 end with a message that says so, and what to use instead, exit 2.
 """
@@ -156,18 +159,76 @@ def _values(text: str | None):
 # ---- the graph ------------------------------------------------------------------------------
 
 
-class Graph:
-    """A node of this command's own, spun until discovery has had ``spin_time`` seconds."""
+ANNOUNCE_PERIOD = 3.0
+"""
+s: Fast DDS's default participant announcement period (``leaseDuration_announcementperiod``).
 
-    def __init__(self, spin_time: float) -> None:
+A participant that is already running answers a new one's announcement at once, or else is seen
+at its own next periodic announcement.  Measured here (a sim and a controller running, a fresh
+participant 40 times): first sight 0.02-3.07 s after ``rclpy.init``, none later.
+"""
+MARGIN = 1.0  # s beyond the announcement period: a loaded host's timers run late
+QUIET = 0.5  # s without a change before a list is printed
+UNNAMED = '_NODE_NAME_UNKNOWN_'  # rmw's name for the node of an endpoint not yet named
+
+
+class Graph:
+    """A node of this command's own; ``spin_time`` (s) of discovery first when given."""
+
+    def __init__(self, spin_time: float | None) -> None:
         import rclpy
 
+        self.started = time.monotonic()  # the participant's start: the period counts from it
+        self.spin_time = spin_time
         rclpy.init()
         self.rclpy = rclpy
         self.node = rclpy.create_node(f'_ros2cli_{int(time.time() * 1000) % 10**8}')
         self.executor = rclpy.executors.SingleThreadedExecutor()
         self.executor.add_node(self.node)
-        self.spin(spin_time)
+        self.spin(1.0 if spin_time is None else spin_time)
+
+    def complete(self, wait: float = ANNOUNCE_PERIOD + MARGIN + 5.0) -> None:
+        """
+        Spin until the graph is complete, or ``wait`` s after the start (then say so on stderr).
+
+        Complete: ``ANNOUNCE_PERIOD + MARGIN`` s since the start (``spin_time`` when given), no
+        discovered endpoint of a participant whose nodes are not named yet, and ``QUIET`` s
+        without a change.
+        """
+        floor = self.started + (
+            ANNOUNCE_PERIOD + MARGIN if self.spin_time is None else self.spin_time
+        )
+        end = self.started + max(wait, floor - self.started)
+        state, since = self._state(), time.monotonic()
+        while self.rclpy.ok():
+            now = time.monotonic()
+            if now >= floor and not state[1] and now - since >= QUIET:
+                return
+            if now >= end:
+                break
+            self.spin(0.05)
+            if (new := self._state()) != state:
+                state, since = new, time.monotonic()
+        if state[1]:
+            print(
+                f'scripts/ros2: {state[1]} endpoint(s) of participants whose nodes were not named '
+                f'after {end - self.started:.1f} s of discovery; the list may be incomplete',
+                file=sys.stderr,
+            )
+
+    def _state(self) -> tuple[tuple, int]:
+        """Return the nodes, topics and services seen, and how many endpoints have no node name."""
+        topics = self.topics()
+        unnamed = sum(
+            info.node_name == UNNAMED
+            for topic in topics
+            for info in (
+                self.node.get_publishers_info_by_topic(topic)
+                + self.node.get_subscriptions_info_by_topic(topic)
+            )
+        )
+        seen = (tuple(self.nodes()), tuple(sorted(topics)), tuple(sorted(self.services())))
+        return seen, unnamed
 
     def spin(self, seconds: float) -> None:
         end = time.monotonic() + seconds
@@ -203,7 +264,9 @@ def _node_name(name: str) -> str:
     return name if name.startswith('/') else f'/{name}'
 
 
-DISCOVERY_WAIT = 5.0  # s a verb keeps discovering before it says a topic does not exist
+# s a verb keeps discovering before it says what it names does not exist: the last announcement
+# of a running participant, and a second for its names
+DISCOVERY_WAIT = ANNOUNCE_PERIOD + MARGIN + 1.0
 
 
 def _discovered(graph: Graph, lookup, wait: float = DISCOVERY_WAIT):
@@ -228,33 +291,9 @@ def _topic_type(graph: Graph, topic: str, given: str | None) -> str:
 # ---- verbs ----------------------------------------------------------------------------------
 
 
-def _settled_nodes(graph: Graph, quiet: float = 2.0, wait: float = DISCOVERY_WAIT) -> list[str]:
-    """
-    Return the graph's nodes once discovery has found some and added none for a while.
-
-    The while is ``quiet`` s, or twice as long as the first node took to appear if that was
-    longer (a loaded machine announces its nodes slowly: beside two CPU hogs the next one came
-    more than a second after the first), within ``wait`` s in all.
-    """
-    t0 = time.monotonic()
-    end = t0 + wait
-    nodes = graph.nodes()
-    first_seen = t0 if nodes else None
-    stable_since = t0
-    while time.monotonic() < end and graph.rclpy.ok():
-        if nodes and time.monotonic() - stable_since >= max(quiet, 2.0 * (first_seen - t0)):
-            break
-        graph.spin(0.05)
-        now = graph.nodes()
-        if now != nodes:
-            nodes, stable_since = now, time.monotonic()
-            if first_seen is None and nodes:
-                first_seen = stable_since
-    return nodes
-
-
 def node_list(graph: Graph, o) -> int:
-    for name in _settled_nodes(graph):
+    graph.complete()
+    for name in graph.nodes():
         print(name)
     return 0
 
@@ -282,6 +321,7 @@ def node_info(graph: Graph, o) -> int:
 
 
 def topic_list(graph: Graph, o) -> int:
+    graph.complete()
     for topic, types in sorted(graph.topics().items()):
         print(f'{topic} [{", ".join(types)}]' if o.show_types else topic)
     return 0
@@ -367,6 +407,7 @@ def topic_hz(graph: Graph, o) -> int:
 
 
 def service_list(graph: Graph, o) -> int:
+    graph.complete()
     own = f'/{graph.node.get_name()}/'
     for name, types in sorted(graph.services().items()):
         if name.startswith(own):
@@ -455,6 +496,8 @@ def _value_of(value):
 
 
 def param_list(graph: Graph, o) -> int:
+    if not o.node_name:
+        graph.complete()
     nodes = [_node_name(o.node_name)] if o.node_name else graph.nodes()
     for node in nodes:
         try:
@@ -552,20 +595,33 @@ def param_describe(graph: Graph, o) -> int:
 # ---- command line -----------------------------------------------------------------------------
 
 
+def _seconds(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value) or not 0.0 <= value <= 3600.0:
+        raise argparse.ArgumentTypeError(f'a time in [0, 3600] s is needed, got {text}')
+    return value
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog='scripts/ros2',
         description='The ros2 verbs the vsfuzzy docs use, for installs without ros2cli.',
         epilog='Provided: ' + '; '.join(f'{v} ' + ' | '.join(s) for v, s in VERBS.items()) + '.',
     )
-    p.add_argument('--spin-time', type=float, default=1.0, help='seconds of discovery (default 1)')
+    p.add_argument(
+        '--spin-time',
+        type=_seconds,
+        default=None,
+        help='seconds of discovery before a list is printed (default: until the graph is '
+        f'complete, about {ANNOUNCE_PERIOD + MARGIN:.0f} s) and before other verbs look (1 s)',
+    )
     verbs = p.add_subparsers(dest='command', metavar='COMMAND')
     verbs.required = True
 
     def add(verb, name, func, help_text):
         sub = subs[verb].add_parser(name, help=help_text)
         sub.set_defaults(func=func)
-        sub.add_argument('--spin-time', type=float, default=argparse.SUPPRESS)
+        sub.add_argument('--spin-time', type=_seconds, default=argparse.SUPPRESS)
         return sub
 
     subs = {}

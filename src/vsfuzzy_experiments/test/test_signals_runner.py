@@ -45,6 +45,19 @@ def processes_with(marker: str) -> list[int]:
     return pids
 
 
+def described(pids: list[int]) -> list[str]:
+    """Return each pid with its command line and state (what a failure names)."""
+    out = []
+    for pid in pids:
+        try:
+            cmd = (Path('/proc') / str(pid) / 'cmdline').read_bytes().replace(b'\0', b' ')
+            state = (Path('/proc') / str(pid) / 'stat').read_text().split(') ')[1][0]
+        except OSError:
+            continue
+        out.append(f'{pid} [{state}] {cmd.decode(errors="replace")[:160]}')
+    return out
+
+
 def wait_for(condition, timeout: float, poll: float = 0.02) -> bool:
     end = time.monotonic() + timeout
     while not condition():
@@ -113,11 +126,12 @@ def test_a_signalled_runner_leaves_no_process_and_the_next_run_is_exact(tmp_path
         code = runner.wait(timeout=BOUND_S + 5.0)
         gone = wait_for(lambda: not processes_with(marker), BOUND_S + 5.0)
         elapsed = time.monotonic() - t0
+        left = described(processes_with(marker))
     finally:
         for pid in processes_with(marker):  # a failed test leaves nothing either
             os.kill(pid, signal.SIGKILL)
     print(f'{sig.name}: runner exit {code}, its processes gone after {elapsed:.2f} s')
-    assert gone and elapsed < BOUND_S, (elapsed, log.read_text())
+    assert gone and elapsed < BOUND_S, (elapsed, left, log.read_text())
     assert code == (-sig if sig == signal.SIGKILL else 128 + sig), log.read_text()
     if sig != signal.SIGKILL:
         assert f'interrupted ({sig.name})' in log.read_text()

@@ -286,3 +286,40 @@ def test_an_identifying_study_scores_the_repeated_squares_on_their_last_lap():
     # second lap, the 3.76 kg identified, tracks better than the first, which learns it.
     assert last.floor == pytest.approx(whole.floor, rel=0.1)  # not two laps' (2x)
     assert last.ise < 0.5 * whole.ise
+
+
+def test_an_impact_budget_adds_the_push_as_a_constraint_on_one_whole_lap():
+    from vsfuzzy_analysis.metrics import compute_metrics
+    from vsfuzzy_scenarios.in_process import run_in_process
+    from vsfuzzy_tuning.objective import CONSTRAINT_NAMES, constraint_names
+
+    with pytest.raises(ValueError, match='impact_budget'):
+        Settings(impact_budget=0.0)
+    assert constraint_names(Settings()) == CONSTRAINT_NAMES
+    study = Settings(
+        training=FAST,
+        robust=False,
+        feedforward='model',
+        identification='payload_friction',
+        impact_budget=18.2,
+    )
+    assert constraint_names(study) == CONSTRAINT_NAMES + ('impact_ise',)
+    controller = load_parameter_file(TUNED / 'pid-feedforward.yaml', 'controller')
+    ev = Evaluator(study)
+    score = ev.score(controller)
+    assert len(score.constraints) == len(constraint_names(study))
+    # One lap with the push in it (an identifying study runs its training paths twice, scored
+    # on the second: the push, at 2 s, would fall in the first), the study's identification on.
+    s = ev.scenario_of(ev.impact, controller, laps=1)
+    assert 'repeat' not in s.planner and s.controller['identification.mode'] == 'payload_friction'
+    whole = compute_metrics(run_in_process(s, MODEL), MODEL).ise_true_mm2s
+    assert score.details['impact']['ise'] == pytest.approx(whole)
+    assert score.constraints[-1] == pytest.approx(whole - 18.2)
+    assert whole > 10.0  # the push dominates: the square alone is ~0.002 mm^2 s
+
+
+def test_a_study_with_an_impact_budget_is_another_study_and_an_old_one_resumes_as_it_was():
+    from vsfuzzy_tuning.tuner import study_identity
+
+    assert 'impact_budget' not in study_identity(settings())  # made before the budget existed
+    assert study_identity(settings(impact_budget=18.2))['impact_budget'] == 18.2

@@ -18,7 +18,11 @@ feedforward); on every training run and joint its torque-rate RMS at most ``torq
 chatter), at most ``switch_budget`` PD <-> PID changes per second of hold (default 5: a law that
 settles and integrates changes a few times, one that chatters a hundred), and the torque at its
 limit on at most 1 % of the samples.  With ``pareto`` the torque-rate RMS (the
-worst joint, over the budget) is a second objective instead of a limit.
+worst joint, over the budget) is a second objective instead of a limit.  With ``impact_budget``
+(mm^2 s) the study also runs the ``impact`` scenario (a 100 N push for 20 ms at the tip, mid-way
+along the square; one lap, the nominal plant, the study's feedforward and identification) and its
+true ISE may not exceed the budget: the tracking cases alone reward feedback that an exact model
+no longer needs, and a law tuned on them alone yields to a push (constraint ``impact_ise``).
 
 With ``feedforward: model`` each run's law gets the model's feedforward with the payload of the
 scenario in the model; the report adds the payload cases with the payload not in the model.  With
@@ -53,6 +57,7 @@ __all__ = [
     'PLANTS',
     'FEEDFORWARD',
     'Settings',
+    'constraint_names',
     'Case',
     'Score',
     'scenario_for',
@@ -80,6 +85,7 @@ HELD_OUT = tuple(
 ) + (('impact', None),)
 PLANTS = ((1.0, 1.0), (0.7, 0.7), (1.3, 1.3))  # (Coulomb, viscous) scale
 FEEDFORWARD = ('none', 'model')
+IMPACT = ('impact', None)  # the disturbance case of ``impact_budget``
 CONSTRAINT_NAMES = (
     'torque_rate_base',
     'torque_rate_upper',
@@ -115,6 +121,8 @@ class Settings:
     identification: str = 'none'
     # Times round a closed path (the last lap scored); None: IDENTIFY_LAPS if identifying, else 1.
     laps: int | None = None
+    # mm^2 s: the impact scenario's true ISE may not exceed it (None: not run, no constraint).
+    impact_budget: float | None = None
 
     def __post_init__(self) -> None:
         identifying = self.identification != 'none'
@@ -124,6 +132,15 @@ class Settings:
             self.laps = IDENTIFY_LAPS if identifying else 1
         if not (isinstance(self.laps, int) and self.laps >= 1):
             raise ValueError(f'laps must be an integer >= 1, got {self.laps}')
+        if self.impact_budget is not None and not (
+            math.isfinite(self.impact_budget) and self.impact_budget > 0.0
+        ):
+            raise ValueError(f'impact_budget must be > 0 mm^2 s, got {self.impact_budget}')
+
+
+def constraint_names(settings: Settings) -> tuple[str, ...]:
+    """Return the names of a study's constraints, in the order of :attr:`Score.constraints`."""
+    return CONSTRAINT_NAMES + (('impact_ise',) if settings.impact_budget is not None else ())
 
 
 def identification_values(settings: Settings, controller: dict) -> dict:
@@ -186,7 +203,7 @@ class Score:
 
     objective: float
     torque_rate_ratio: float  # the worst joint's torque-rate RMS over its budget
-    constraints: list[float]  # <= 0: within the budget (CONSTRAINT_NAMES)
+    constraints: list[float]  # <= 0: within the budget (constraint_names)
     details: dict[str, Any] = field(default_factory=dict)  # per scenario: its parts, worst plant
 
     @property
@@ -215,6 +232,11 @@ class Evaluator:
         self.knowledge = load_rule_base(None)
         self.surface = make_surface(self.knowledge, 'paper')
         self.cases = [Case.make(scenario_for(n, p), self.model) for n, p in settings.training]
+        self.impact = (
+            Case.make(scenario_for(*IMPACT), self.model)
+            if settings.impact_budget is not None
+            else None
+        )
 
     def surface_for(self, controller: dict):
         """Return the tables of a configuration: the paper's, or rebuilt for a reshaped one."""
@@ -234,8 +256,9 @@ class Evaluator:
         controller: dict,
         plant: tuple[float, float] = PLANTS[0],
         feedforward: str | None = None,
+        laps: int | None = None,
     ) -> Scenario:
-        """Return the scenario one run of a case is (``feedforward``: default the study's)."""
+        """Return the scenario one run of a case is (``feedforward``, ``laps``: the study's)."""
         ff = self.settings.feedforward if feedforward is None else feedforward
         scenario = case.scenario
         extra = (
@@ -247,8 +270,9 @@ class Evaluator:
             extra.update(identification_values(self.settings, controller))
             extra['feedforward.payload'] = 'none'  # the payload unknown: the law identifies it
         planner = dict(scenario.planner)
-        if self.settings.laps > 1 and planner.get('path') != 'joint':
-            planner['repeat'] = self.settings.laps
+        laps = self.settings.laps if laps is None else laps
+        if laps > 1 and planner.get('path') != 'joint':
+            planner['repeat'] = laps
         return Scenario(
             scenario.name,
             planner=planner,
@@ -267,9 +291,10 @@ class Evaluator:
         plant: tuple[float, float] = PLANTS[0],
         surface=None,
         feedforward: str | None = None,
+        laps: int | None = None,
     ) -> LawMeasures:
-        """Return the measures of one case on one plant (``feedforward``: default the study's)."""
-        s = self.scenario_of(case, controller, plant, feedforward)
+        """Return one case's measures on one plant (``feedforward``, ``laps``: the study's)."""
+        s = self.scenario_of(case, controller, plant, feedforward, laps)
         if surface is None:
             surface = self.surface_for(controller)
         run = run_in_process(s, self.model, surface=surface)
@@ -322,5 +347,14 @@ class Evaluator:
             + [float(switches[j] - st.switch_budget) for j in (0, 1)]
             + [float(sat[j] - st.saturation_budget) for j in (0, 1)]
         )
+        if self.impact is not None:
+            m = self.run(self.impact, controller, surface=surface, laps=1)
+            ise = m.ise if m.ise is not None and math.isfinite(m.ise) else 1e6
+            details['impact'] = {
+                'ise': ise,
+                'ise_measured': m.ise_measured,
+                'budget': st.impact_budget,
+            }
+            constraints.append(float(ise - st.impact_budget))
         ratio = float(np.max(np.maximum(rate, hold_rate) / budget))
         return Score(objective, ratio, constraints, details)

@@ -54,7 +54,7 @@ import time
 from scara_model import load_model
 
 from .objective import (
-    CONSTRAINT_NAMES,
+    constraint_names,
     Evaluator,
     FEEDFORWARD,
     identification_values,
@@ -150,6 +150,12 @@ def study_identity(settings: TuneSettings) -> dict:
         'training': [list(t) for t in settings.training],
         'tune_surface': settings.tune_surface,
         'dimensions': [d.name for d in space_of(settings)],
+        # Only when set: a study made before the impact budget existed resumes as it was.
+        **(
+            {'impact_budget': settings.impact_budget}
+            if settings.impact_budget is not None
+            else {}
+        ),
     }
 
 
@@ -205,9 +211,9 @@ def _objective(settings: TuneSettings, evaluator: Evaluator, dims: list[Dimensio
         if settings.pareto:  # the torque rate is an objective: only saturation limits
             constraints = [
                 c if not k.startswith(('torque_rate', 'hold_torque_rate')) else 0.0
-                for k, c in zip(CONSTRAINT_NAMES, constraints)
+                for k, c in zip(constraint_names(settings), constraints)
             ]
-        for key, c in zip(CONSTRAINT_NAMES, constraints):
+        for key, c in zip(constraint_names(settings), constraints):
             trial.set_constraint(key, c)
         trial.set_user_attr('constraints', constraints)
         trial.set_user_attr('details', score.details)
@@ -548,7 +554,13 @@ def params_file_text(settings: TuneSettings, trial, command: str, dims: list[Dim
         f'# budget: torque-rate RMS of tau - tau_path <= {list(settings.torque_rate_budget)} N m '
         f'(run and hold), <= {settings.switch_budget:g} PD <-> PID per s of hold, saturation <= '
         f'{settings.saturation_budget:.0%} of samples; robust over '
-        f'friction x{[p[0] for p in PLANTS]}\n'
+        f'friction x{[p[0] for p in PLANTS]}'
+        + (
+            f'; impact ISE <= {settings.impact_budget:g} mm^2 s'
+            if settings.impact_budget is not None
+            else ''
+        )
+        + '\n'
     )
     if settings.feedforward == 'model' and settings.identification != 'none':
         values['feedforward.mode'] = 'model'
@@ -717,6 +729,14 @@ def _objective_arguments(parser: argparse.ArgumentParser) -> None:
         help='most PD <-> PID changes per second of hold, per joint (default 5)',
     )
     parser.add_argument(
+        '--impact-budget',
+        type=number(0.0, 1e6, lo_exclusive=True),
+        default=None,
+        metavar='MM2S',
+        help='also run the impact scenario (a 100 N push for 20 ms) and keep its true ISE at '
+        'most MM2S mm^2 s (default: not run)',
+    )
+    parser.add_argument(
         '--steady-weight',
         type=number(0.0, 100.0),
         default=1.0,
@@ -796,6 +816,7 @@ def _settings(o: argparse.Namespace, parser: argparse.ArgumentParser) -> TuneSet
         feedforward=o.feedforward,
         pareto=o.pareto,
         identification=o.identification,
+        impact_budget=o.impact_budget,
     )
     if o.identification != 'none' and o.feedforward != 'model':
         parser.error('--identification needs --feedforward model (it identifies what it feeds)')

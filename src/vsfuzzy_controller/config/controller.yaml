@@ -51,6 +51,12 @@
       derivative: error        # error | measurement
       anti_windup: conditional # conditional | back_calculation | none
       tracking_time: [0.05, 0.05]   # s, back-calculation time constant
+    # Beyond a band of the error (every law): a PD on the part of the error beyond it; kp = kd = 0:
+    # off.  A push leaves the band, tracking does not (a few counts).
+    stiffening:
+      band: [0.001, 0.001]     # rad
+      kp: [0.0, 0.0]           # N m/rad
+      kd: [0.0, 0.0]           # N m s/rad
     # Model-based feedforward (every law): none | model.  model adds the robot model's inverse
     # dynamics of the desired trajectory (joint_reference_acceleration from the planner).
     feedforward:

@@ -12,6 +12,7 @@ from vsfuzzy_controller.controllers import (
     PidController,
 )
 from vsfuzzy_controller.settings import build_controller, default_parameters
+from vsfuzzy_controller.stiffening import feedback_law
 from vsfuzzy_params import ParameterError
 
 T = 0.005
@@ -41,7 +42,8 @@ def test_defaults_are_the_paper(model, vsf):
     assert p['scaling.error'] == [0.30, 0.10]
     assert p['scaling.error_integral'] == [3.0e-4, 8.0e-4]
     assert p['scaling.output'] == [145.0, 9.8]
-    assert isinstance(vsf, FuzzyController) and vsf.switching and vsf.name == 'vsfuzzy'
+    law = feedback_law(vsf)  # inside the stiffening (off by default)
+    assert isinstance(law, FuzzyController) and law.switching and vsf.name == 'vsfuzzy'
 
 
 def test_switching_sequence(vsf):

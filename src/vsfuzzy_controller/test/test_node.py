@@ -338,3 +338,23 @@ def test_real_time_without_an_interval_falls_back_to_the_mid_sample_torque_count
     node._on_state(make_joint_state(NAMES, now, (0.01, 0.02), (0.0, 0.0)))
     assert len(out.commands) == 1 and node.missing_intervals == 1
     node.destroy_node()
+
+
+def test_the_stiffening_set_at_runtime_takes_effect_beyond_its_band_and_a_bad_one_is_refused():
+    (node, out), (plain, out_plain) = make_node(), make_node()
+    for n in (node, plain):
+        n._on_reference(ref(0))
+        n._on_state(state(0))
+    assert out.commands[-1].effort[0] == pytest.approx(TAU_0_01)  # off by default
+    assert node.set_parameters([Parameter('stiffening.kp', value=[1000.0, 0.0])])[0].successful
+    for n in (node, plain):
+        n._on_reference(ref(1))
+        n._on_state(state(1))
+    beyond = 0.01 - Q1 / 2 - 0.001  # the default band, 1 mrad
+    added = out.commands[-1].effort[0] - out_plain.commands[-1].effort[0]
+    assert added == pytest.approx(1000.0 * beyond)
+    assert out.commands[-1].effort[1] == out_plain.commands[-1].effort[1]  # its kp is 0
+    for name, value in (('stiffening.kp', [-1.0, 0.0]), ('stiffening.band', [0.0, 0.001])):
+        assert not node.set_parameters([Parameter(name, value=value)])[0].successful, name
+    node.destroy_node()
+    plain.destroy_node()

@@ -81,7 +81,9 @@ from .settings import (
     pid_gains,
     RUNTIME_FIXED,
     SPECS,
+    stiffening_settings,
 )
+from .stiffening import feedback_law, stiffening_of
 
 THROTTLE_S = 2.0
 # Real time: a longer gap is treated as 10 samples (the law restarts after a rejection anyway).
@@ -223,6 +225,7 @@ class ControllerNode(Node):
         pid_gains(candidate)
         input_guard(candidate, self.model)
         identification_settings(candidate)
+        stiffening_settings(candidate)
 
     def _apply_parameters(self, values, changed) -> None:
         self.values = values
@@ -232,7 +235,8 @@ class ControllerNode(Node):
         self.guard = input_guard(self.values, self.model)
         # Scaling, thresholds and gains act from the next sample; the law keeps its state (errors
         # and integrals are in physical units), so the change is bumpless.
-        law = self.law.law if isinstance(self.law, WithFeedforward) else self.law
+        stiffening_of(self.law).configure_stiffening(stiffening_settings(self.values))
+        law = feedback_law(self.law)
         if isinstance(law, FuzzyController):
             law.configure(
                 axes=fuzzy_axes(self.values),
@@ -487,6 +491,7 @@ class ControllerNode(Node):
             'answered': self.answered,
             'missing_intervals': self.missing_intervals,
             'observer_fallbacks': self.reading.fallbacks,
+            'stiffening_engagements': ', '.join(map(str, stiffening_of(self.law).engagements)),
             'late_cycles': figures['late_cycles'],
             'max_latency_ms': figures['max_lateness_ms'],
             'realtime': ', '.join(self.realtime_applied) or 'off',

@@ -31,6 +31,7 @@ from .identification import OnlineIdentification
 from .identification_specs import identification_settings, IDENTIFICATION_SPECS
 from .pairing import InputGuard
 from .reading import COUNTERS, ModelObserver, OBSERVERS, ReadingStage
+from .stiffening import Stiffened, StiffeningSettings
 
 __all__ = [
     'CONTROLLERS',
@@ -361,6 +362,32 @@ SPECS = (
         hi=10.0,
         lo_exclusive=True,
     ),
+    ParamSpec(
+        'stiffening.band',
+        'double_array',
+        'Per joint: the error [rad] within which the law acts alone; beyond it the stiffening PD '
+        'acts on the part of the error beyond the band (every law)',
+        lo=0.0,
+        hi=1.0,
+        lo_exclusive=True,
+        length=2,
+    ),
+    ParamSpec(
+        'stiffening.kp',
+        'double_array',
+        'Per joint: the stiffening proportional gain beyond the band [N m/rad] (0: off)',
+        lo=0.0,
+        hi=1e7,
+        length=2,
+    ),
+    ParamSpec(
+        'stiffening.kd',
+        'double_array',
+        'Per joint: the stiffening derivative gain beyond the band [N m s/rad] (0: off)',
+        lo=0.0,
+        hi=1e5,
+        length=2,
+    ),
     *IDENTIFICATION_SPECS,
     *REALTIME_SPECS,
 )
@@ -452,6 +479,10 @@ def input_guard(values: Mapping[str, Any], model: ScaraModel) -> InputGuard:
     )
 
 
+def stiffening_settings(values: Mapping[str, Any]) -> StiffeningSettings:
+    return StiffeningSettings(*(tuple(values[f'stiffening.{k}']) for k in ('band', 'kp', 'kd')))
+
+
 def pid_gains(values: Mapping[str, Any]) -> list[AxisPidParams]:
     return [
         AxisPidParams(
@@ -485,7 +516,9 @@ def build_controller(values: Mapping[str, Any], model: ScaraModel, *, surface=No
             f"observer.mode: {values['observer.mode']} the law gets the observer's predictions "
             'from that same model instead, and the estimates would be fitted to themselves',
         )
-    law = _feedback_law(values, model, surface)
+    law = Stiffened(
+        _feedback_law(values, model, surface), stiffening_settings(values), model.torque_limits
+    )
     if values['feedforward.mode'] == 'model':
         from .feedforward import ModelFeedforward, WithFeedforward
 

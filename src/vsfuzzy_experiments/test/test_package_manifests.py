@@ -110,7 +110,7 @@ PURE = [
     'vsfuzzy_controller/vsfuzzy_controller/controllers.py',
     'vsfuzzy_controller/vsfuzzy_controller/pairing.py',
     'vsfuzzy_controller/vsfuzzy_controller/settings.py',
-    'vsfuzzy_controller/vsfuzzy_controller/tuning.py',
+    'vsfuzzy_tuning/vsfuzzy_tuning/ziegler_nichols.py',
     'vsfuzzy_analysis/vsfuzzy_analysis/metrics.py',
     'vsfuzzy_analysis/vsfuzzy_analysis/report.py',
     'vsfuzzy_analysis/vsfuzzy_analysis/analyse_cli.py',

@@ -14,11 +14,16 @@ pytestmark = pytest.mark.e2e
 # A node with what the docs touch: a topic at 100 Hz, a described parameter with a range and a
 # check, and a SetBool service.
 PEER = textwrap.dedent("""
+    import signal
     import rclpy
     from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, SetParametersResult
+    from rclpy.signals import SignalHandlerOptions
     from sensor_msgs.msg import JointState
     from std_srvs.srv import SetBool
-    rclpy.init()
+    # Its own SIGTERM handler: rclpy's shuts the context down under a spinning executor.
+    stop = []
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    signal.signal(signal.SIGTERM, lambda *_: stop.append(True))
     node = rclpy.create_node('peer')
     node.declare_parameter('gain', 0.5, ParameterDescriptor(
         description='a gain [N m/rad]',
@@ -38,7 +43,10 @@ PEER = textwrap.dedent("""
     node.create_service(SetBool, 'peer/enable', enable)
     node.create_timer(0.01, lambda: pub.publish(JointState(name=['a'], position=[1.25])))
     print('up', flush=True)
-    rclpy.spin(node)
+    while not stop:
+        rclpy.spin_once(node, timeout_sec=0.1)
+    node.destroy_node()
+    rclpy.shutdown()
 """)
 
 
@@ -56,7 +64,7 @@ def peer():
     assert proc.stdout.readline().strip() == 'up'
     yield env
     proc.terminate()
-    proc.wait(timeout=10)
+    assert proc.wait(timeout=10) == 0
 
 
 def ros2(env, *args, timeout=60):

@@ -323,3 +323,27 @@ def test_a_study_with_an_impact_budget_is_another_study_and_an_old_one_resumes_a
 
     assert 'impact_budget' not in study_identity(settings())  # made before the budget existed
     assert study_identity(settings(impact_budget=18.2))['impact_budget'] == 18.2
+
+
+def test_fixed_parameters_are_in_every_trial_and_the_file_and_a_bad_one_is_exit_2(capsys):
+    import argparse
+
+    from vsfuzzy_tuning.objective import fixed_values
+    from vsfuzzy_tuning.tuner import _parser, _settings
+
+    fixed = {'stiffening.kp': [5000.0, 1000.0], 'stiffening.band': [0.0008, 0.001]}
+    study = Settings(training=FAST, robust=False, fixed=fixed)
+    assert fixed_values(study) == fixed
+    ev = Evaluator(study)
+    s = ev.scenario_of(ev.cases[0], {'controller': 'pid', 'pid.kp': [1.0, 1.0]})
+    assert s.controller['stiffening.kp'] == [5000.0, 1000.0] and s.controller['pid.kp'] == [1, 1]
+    parser = _parser()
+    for bad, why in (
+        (['--fixed', 'stiffening.kp=[-1, 0]'], 'stiffening.kp'),
+        (['--fixed', 'stiffening.kp'], 'KEY=VALUE'),
+        (['--law', 'pid', '--fixed', 'pid.kp=[1, 1]'], 'the study sets it'),
+    ):
+        with pytest.raises(SystemExit) as exit_:
+            _settings(parser.parse_args(bad), parser)
+        assert exit_.value.code == 2 and why in capsys.readouterr().err, bad
+    assert isinstance(parser, argparse.ArgumentParser)

@@ -58,6 +58,7 @@ __all__ = [
     'FEEDFORWARD',
     'Settings',
     'constraint_names',
+    'fixed_values',
     'Case',
     'Score',
     'scenario_for',
@@ -123,6 +124,8 @@ class Settings:
     laps: int | None = None
     # mm^2 s: the impact scenario's true ISE may not exceed it (None: not run, no constraint).
     impact_budget: float | None = None
+    # Controller parameters held in every trial, not tuned (e.g. the stiffening): (key, value)s.
+    fixed: tuple = ()
 
     def __post_init__(self) -> None:
         identifying = self.identification != 'none'
@@ -132,10 +135,29 @@ class Settings:
             self.laps = IDENTIFY_LAPS if identifying else 1
         if not (isinstance(self.laps, int) and self.laps >= 1):
             raise ValueError(f'laps must be an integer >= 1, got {self.laps}')
+        self.fixed = tuple(sorted((str(k), _frozen(v)) for k, v in dict(self.fixed).items()))
+        if self.fixed:
+            from vsfuzzy_controller.settings import SPECS
+            from vsfuzzy_params import validate
+
+            validate(SPECS, {k: _thawed(v) for k, v in self.fixed}, require_all=False)
         if self.impact_budget is not None and not (
             math.isfinite(self.impact_budget) and self.impact_budget > 0.0
         ):
             raise ValueError(f'impact_budget must be > 0 mm^2 s, got {self.impact_budget}')
+
+
+def _frozen(value):
+    return tuple(value) if isinstance(value, list) else value
+
+
+def _thawed(value):
+    return list(value) if isinstance(value, tuple) else value
+
+
+def fixed_values(settings: Settings) -> dict[str, Any]:
+    """Return the study's fixed controller parameters as a params file holds them."""
+    return {k: _thawed(v) for k, v in settings.fixed}
 
 
 def constraint_names(settings: Settings) -> tuple[str, ...]:
@@ -281,7 +303,12 @@ class Evaluator:
                 'friction_scale.coulomb': plant[0],
                 'friction_scale.viscous': plant[1],
             },
-            controller={**scenario.controller, **controller, **extra},
+            controller={
+                **scenario.controller,
+                **fixed_values(self.settings),
+                **controller,
+                **extra,
+            },
         )
 
     def run(

@@ -57,6 +57,7 @@ from .objective import (
     constraint_names,
     Evaluator,
     FEEDFORWARD,
+    fixed_values,
     identification_values,
     PLANTS,
     Settings,
@@ -156,6 +157,7 @@ def study_identity(settings: TuneSettings) -> dict:
             if settings.impact_budget is not None
             else {}
         ),
+        **({'fixed': fixed_values(settings)} if settings.fixed else {}),
     }
 
 
@@ -545,7 +547,7 @@ def params_file_text(settings: TuneSettings, trial, command: str, dims: list[Dim
     """
     import yaml
 
-    values = controller_values(settings.law, dims, trial.params)
+    values = {**fixed_values(settings), **controller_values(settings.law, dims, trial.params)}
     header = (
         f'# Tuned {settings.law} controller: {command}\n'
         f'# seed {settings.seed}, {settings.trials} trials, sampler {settings.sampler}, trial '
@@ -729,6 +731,14 @@ def _objective_arguments(parser: argparse.ArgumentParser) -> None:
         help='most PD <-> PID changes per second of hold, per joint (default 5)',
     )
     parser.add_argument(
+        '--fixed',
+        action='append',
+        default=[],
+        metavar='KEY=VALUE',
+        help='a controller parameter held in every trial and written into the file, not tuned '
+        "(VALUE as YAML, e.g. 'stiffening.kp=[5000, 1000]'); repeatable",
+    )
+    parser.add_argument(
         '--impact-budget',
         type=number(0.0, 1e6, lo_exclusive=True),
         default=None,
@@ -800,24 +810,25 @@ def _output_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _fixed(items: list[str], parser: argparse.ArgumentParser) -> dict:
+    """Return --fixed KEY=VALUE items as parameters; exit 2 naming a malformed one."""
+    import yaml
+
+    fixed = {}
+    for item in items:
+        key, sep, text = item.partition('=')
+        try:
+            value = yaml.safe_load(text) if sep else None
+        except yaml.YAMLError:
+            value = None
+        if not key or value is None:
+            parser.error(f'--fixed {item!r}: KEY=VALUE is needed, VALUE as YAML')
+        fixed[key.strip()] = value
+    return fixed
+
+
 def _settings(o: argparse.Namespace, parser: argparse.ArgumentParser) -> TuneSettings:
     """Return the study's settings from the command line; exit 2 for options that conflict."""
-    settings = TuneSettings(
-        law=o.law,
-        trials=o.trials,
-        jobs=o.jobs,
-        seed=o.seed,
-        sampler=o.sampler,
-        torque_rate_budget=tuple(o.torque_rate_budget),
-        steady_weight=o.steady_weight,
-        switch_budget=o.switch_budget,
-        robust=not o.no_robust,
-        tune_surface=o.tune_surface,
-        feedforward=o.feedforward,
-        pareto=o.pareto,
-        identification=o.identification,
-        impact_budget=o.impact_budget,
-    )
     if o.identification != 'none' and o.feedforward != 'model':
         parser.error('--identification needs --feedforward model (it identifies what it feeds)')
     if o.pareto and o.sampler == 'cmaes':
@@ -826,6 +837,30 @@ def _settings(o: argparse.Namespace, parser: argparse.ArgumentParser) -> TuneSet
         parser.error(
             '--tune-surface tunes a fuzzy surface: use it with vsfuzzy, vsfuzzy_soft or fuzzy_pd'
         )
+    try:
+        settings = TuneSettings(
+            law=o.law,
+            trials=o.trials,
+            jobs=o.jobs,
+            seed=o.seed,
+            sampler=o.sampler,
+            torque_rate_budget=tuple(o.torque_rate_budget),
+            steady_weight=o.steady_weight,
+            switch_budget=o.switch_budget,
+            robust=not o.no_robust,
+            tune_surface=o.tune_surface,
+            feedforward=o.feedforward,
+            pareto=o.pareto,
+            identification=o.identification,
+            impact_budget=o.impact_budget,
+            fixed=_fixed(o.fixed, parser),
+        )
+    except ValueError as exc:  # a --fixed parameter the controller refuses (ParameterError)
+        parser.error(f'--fixed: {exc}')
+    tuned = {d.param for d in space_of(settings)} | {'controller', 'feedforward.mode'}
+    for key, _ in settings.fixed:
+        if key in tuned or key.startswith('identification.'):
+            parser.error(f'--fixed {key}: the study sets it (a tuned dimension or the law itself)')
     return settings
 
 

@@ -241,7 +241,10 @@ def test_real_time_timing_counts_late_answers_and_refuses_a_cpu_it_may_not_use()
     now = node.get_clock().now().nanoseconds
     node._on_reference(ref(0))
     node._answer(state(0).header.stamp, now - 20 * NS, (0.0, 0.0), (0.0, 0.0), ref_tuple())
-    node._answer(state(0).header.stamp, now, (0.0, 0.0), (0.0, 0.0), ref_tuple())
+    # On time: a deadline a second ahead of the clock (a loaded host may take more than the
+    # 2.5 ms threshold between reading the clock and the answer).
+    ahead = node.get_clock().now().nanoseconds + 200 * NS
+    node._answer(state(0).header.stamp, ahead, (0.0, 0.0), (0.0, 0.0), ref_tuple())
     figures = node.latency.figures()
     assert figures['cycles'] == 2 and figures['late_cycles'] == 1
     assert figures['max_lateness_ms'] >= 100.0

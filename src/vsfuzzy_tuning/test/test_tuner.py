@@ -7,6 +7,7 @@ configurations.
 
 import math
 from pathlib import Path
+import shlex
 
 import pytest
 from scara_model import load_model
@@ -326,6 +327,10 @@ def test_a_tuned_files_command_names_no_path_of_this_machine():
         'scripts/tune --law pid --warm-start pid-feedforward.yaml --trials 300'
     )
     assert portable_command(['--warm-start', 'fuzzy_pd']) == 'scripts/tune --warm-start fuzzy_pd'
+    # A value with a space stays one argument when the line is pasted into a shell.
+    fixed = portable_command(['--fixed', 'stiffening.kp=[5000.0, 1000.0]'])
+    assert fixed == "scripts/tune --fixed 'stiffening.kp=[5000.0, 1000.0]'"
+    assert shlex.split(fixed)[2] == 'stiffening.kp=[5000.0, 1000.0]'
 
 
 def test_reclaim_fails_the_trials_of_gone_processes_only(tmp_path):

@@ -16,7 +16,7 @@ import numpy as np
 from scara_model import load_model
 from vsfuzzy_analysis.report import write_report
 
-from .objective import Case, Evaluator, HELD_OUT, scenario_for, Settings, term
+from .objective import Case, Evaluator, HELD_OUT, IMPACT, scenario_for, Settings, term
 from .space import base_controller, controller_values
 from .trials import pareto_front
 
@@ -54,7 +54,9 @@ def evaluate_configuration(
         if feedforward == 'model' and unknown_payload and variants[0][0].model_payload != 'none':
             variants.append((Case.make(scenario, model, 'none'), ', payload not in the model'))
         for case, tag in variants:
-            m = evaluator.run(case, controller, feedforward=feedforward)
+            # The impact once round: the push is in the first lap, a study's second would miss it.
+            laps = 1 if (name, payload) == IMPACT else None
+            m = evaluator.run(case, controller, feedforward=feedforward, laps=laps)
             over = [
                 f'{what} {j}'
                 for what, values, limit in (

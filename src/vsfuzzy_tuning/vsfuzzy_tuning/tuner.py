@@ -48,6 +48,7 @@ import math
 import multiprocessing as mp
 import os
 from pathlib import Path
+import shlex
 import sys
 import time
 
@@ -616,7 +617,7 @@ def portable_command(argv) -> str:
         elif a.startswith('--warm-start='):
             a = '--warm-start=' + Path(a.split('=', 1)[1]).name
         out.append(a)
-    return ' '.join(['scripts/tune', *out])
+    return ' '.join(['scripts/tune', *(shlex.quote(a) for a in out)])
 
 
 class Progress:

@@ -57,9 +57,22 @@ def enabled(word: int) -> bool:
     return word & OE_MASK == OE
 
 
+STARVED = 'EMCY 0x8130'  # a drive's consumer missed the master's heartbeat (200 ms)
+
+
 def drive_and_enable(d: Driver, torque=TORQUE, samples: int = 40) -> None:
     d.wait_states(10)
-    assert d.enable(answer=torque).success
+    result = d.enable(answer=torque)
+    for retry in (1, 2):
+        # Refused because a drive missed the master's heartbeat before the test did anything:
+        # a host so loaded that the bridge did not send for 200 ms (the drive acts as a real one
+        # must).  That cause, detected by its EMCY code, is cleared by ~/reset and counted.
+        if result.success or STARVED not in result.message:
+            break
+        print(f'enable refused, master heartbeat missed before the test ({retry}): reset, retry')
+        assert d.reset().success, diagnostics(d)['faults']
+        result = d.enable(answer=torque)
+    assert result.success, result.message
     d.answer(torque, samples)
     assert near(d.states[-1].effort, torque), d.states[-1].effort
 

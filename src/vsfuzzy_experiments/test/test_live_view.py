@@ -384,9 +384,15 @@ def test_malformed_client_messages_are_counted_and_their_log_throttled():
                 break
             except OSError:
                 time.sleep(0.2)
+        reset = 0
         for _ in range(150):
-            for c in clients:
-                c.sendall(_frame(b'not json at all', 1) + _frame(b'\x07\x01\x02', 2))
+            for c in list(clients):
+                try:
+                    c.sendall(_frame(b'not json at all', 1) + _frame(b'\x07\x01\x02', 2))
+                except (ConnectionResetError, BrokenPipeError):  # the view dropped this client
+                    clients.remove(c)
+                    reset += 1
+        print(f'clients the view dropped mid-stream: {reset} of 2')
         time.sleep(1.0)
         for c in clients:
             c.close()
